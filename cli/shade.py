@@ -1,0 +1,210 @@
+"""``toonbake shade``: the paper's cartoon shading of a normal map.
+
+Also home of the shading options that ``toonbake sweep`` shares
+(:func:`shading_options`, :class:`Shading`).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import click
+
+from toonbake_cli.options import COLOR, VECTOR, Progress, common_options
+
+#: cli.md's example light: from the upper right, in front.
+DEFAULT_LIGHT = (0.3, 0.6, 1.0)
+
+
+def shading_options(f):
+    """The options of eqs. 1-5, shared by ``shade`` and ``sweep``."""
+    options = [
+        click.option(
+            "--ramp",
+            default="two-tone",
+            show_default=True,
+            metavar="NAME|FILE",
+            help="Shade ramp: two-tone, three-tone, cool-warm, or an image n x 1 (shade) "
+            "or n x 2 (row 0 shade, row 1 edge weights), used as stored (display values).",
+        ),
+        click.option(
+            "--base-color", type=COLOR, default=None, help="Colour the built-in ramps are tinted with [default: #e8b27d]."
+        ),
+        click.option(
+            "--ndl",
+            type=click.Choice(["clamp", "half"]),
+            default=None,
+            help="Ramp coordinate: clamp(N.L, 0, 1) or (1 + N.L)/2 [default: the ramp's; half for cool-warm, else clamp].",
+        ),
+        click.option(
+            "--filter",
+            "filter_",
+            type=click.Choice(["nearest", "linear"]),
+            default="nearest",
+            show_default=True,
+            help="Ramp sampling (nearest texel, or GPU-style linear).",
+        ),
+        click.option("--edge-ramp", metavar="FILE", default=None, help="Edge weight ramp image, n x 1, sampled at 1 - M."),
+        click.option(
+            "--edge-threshold",
+            type=float,
+            default=None,
+            metavar="T",
+            help="Built-in edge ramp: outline where M > T (M of eq. 2) [default: 0.05].",
+        ),
+        click.option(
+            "--edge-width",
+            type=click.FloatRange(min=0),
+            default=0.0,
+            show_default=True,
+            metavar="K",
+            help="Grow the outlines by K texels (anti-aliased); 0 is the 3x3 stencil.",
+        ),
+        click.option("--edge-color", type=COLOR, default=None, help="Outline colour [default: black, C' = C x W]."),
+        click.option("--no-edges", is_flag=True, help="No outlines (W = 1)."),
+        click.option(
+            "--silhouette/--no-silhouette",
+            default=None,
+            help="Outline where alpha is 0 (a billboard) or not (an atlas: chart borders draw no line) "
+            "[default: the map's toonbake:kind, else a billboard if its alpha-0 texels share one colour].",
+        ),
+        click.option(
+            "--bits",
+            type=click.Choice(["8", "16", "32"]),
+            default=None,
+            help="Output bits per channel: PNG 8 or 16, EXR 16 (half) or 32 [default: PNG 8, EXR 16].",
+        ),
+        click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads [default: one per core]."),
+        click.option("--depfile", metavar="FILE", default=None, help="Also write a Make depfile of what was read."),
+        click.option("--print-outputs", is_flag=True, help="Print the files that would be written, and stop."),
+    ]
+    for option in reversed(options):
+        f = option(f)
+    return common_options(f)
+
+
+@dataclass(frozen=True)
+class Shading:
+    """Parsed shading options; :meth:`load` reads the ramps and the map."""
+
+    ramp: str
+    base_color: tuple | None
+    ndl: str | None
+    filter: str
+    edge_ramp: str | None
+    edge_threshold: float | None
+    edge_width: float
+    edge_color: tuple | None
+    no_edges: bool
+    silhouette: bool | None
+    jobs: int | None
+
+    @classmethod
+    def from_options(cls, options: dict) -> "Shading":
+        if options["no_edges"]:
+            for name in ("edge_width", "edge_color"):
+                if options[name]:
+                    raise click.BadParameter("contradicts --no-edges", param_hint=f"--{name.replace('_', '-')}")
+        return cls(
+            ramp=options["ramp"],
+            base_color=options["base_color"],
+            ndl=options["ndl"],
+            filter=options["filter_"],
+            edge_ramp=options["edge_ramp"],
+            edge_threshold=options["edge_threshold"],
+            edge_width=options["edge_width"],
+            edge_color=options["edge_color"],
+            no_edges=options["no_edges"],
+            silhouette=options["silhouette"],
+            jobs=options["jobs"],
+        )
+
+    def load(self, normals_path: str, progress):
+        """Read the ramps and the normal map; returns (ramps, pixels, silhouette)."""
+        from toonbake import ramps, shade
+
+        progress("reading ramps")
+        choice = ramps.choose(
+            self.ramp,
+            base_color=self.base_color,
+            edge_ramp=self.edge_ramp,
+            edge_threshold=self.edge_threshold,
+            no_edges=self.no_edges,
+        )
+        progress(f"reading {normals_path}")
+        pixels, attributes = shade.load_normals(normals_path)
+        silhouette = self.silhouette if self.silhouette is not None else shade.detect_silhouette(pixels, attributes)
+        return choice, pixels, silhouette
+
+    def prepare(self, pixels, choice, silhouette: bool):
+        from toonbake import shade
+
+        return shade.prepare(
+            pixels,
+            edge_ramp=choice.edge,
+            filter=self.filter,
+            silhouette=silhouette,
+            edge_width=self.edge_width,
+            edge_color=self.edge_color or (0.0, 0.0, 0.0),
+            jobs=self.jobs,
+        )
+
+    def describe(self, choice, silhouette: bool) -> str:
+        edges = "no edges" if choice.edge is None else f"edges {choice.edge.name}"
+        return f"ramp {choice.shade.name}, {edges}, silhouette {'on' if silhouette else 'off'}"
+
+
+def write_depfile(out, path: str | None, targets: list[str], prerequisites: list[str]) -> None:
+    """Write a Make depfile through the OutputSet ``out`` (if asked for)."""
+    if path is None:
+        return
+    from toonbake.outputs import depfile_text
+
+    with open(out.reserve(path), "w", encoding="utf-8") as fh:
+        fh.write(depfile_text(targets, prerequisites))
+
+
+@click.command("shade")
+@click.argument("normals", metavar="NORMALS")
+@click.option("-o", "--output", "output", required=True, metavar="OUT", help="Output image: .png (sRGB) or .exr (linear).")
+@click.option(
+    "--light",
+    type=VECTOR,
+    default=",".join(map(str, DEFAULT_LIGHT)),
+    show_default=True,
+    help="Light direction in the normal map's (object) space; normalised.",
+)
+@shading_options
+def shade(normals: str, output: str, light: tuple, quiet: bool, bits, depfile, print_outputs, **options) -> None:
+    """Cartoon-shade a normal map NORMALS (PNG or EXR) into OUT.
+
+    The paper's equations 1-5: Laplacian edges of the encoded normals,
+    a shade ramp at N.L, an edge ramp at 1 - M, C' = C x W.
+    """
+    from toonbake import shade as shading
+    from toonbake.outputs import OutputSet
+
+    setup = Shading.from_options(options)
+    bits = shading.output_bits(output, None if bits is None else int(bits))
+    if depfile is not None and os.path.abspath(depfile) == os.path.abspath(output):
+        raise click.BadParameter("is the same file as -o", param_hint="--depfile")
+    if print_outputs:
+        for path in [output] + ([depfile] if depfile else []):
+            click.echo(path)
+        return
+    progress = Progress(quiet)
+    try:
+        choice, pixels, silhouette = setup.load(normals, progress)
+        progress("shading")
+        prepared = setup.prepare(pixels, choice, silhouette)
+        rgba = shading.shade_prepared(prepared, light, ramp=choice.shade, filter=setup.filter, ndl=setup.ndl, jobs=setup.jobs)
+        progress(f"writing {output}")
+        with OutputSet() as out:
+            shading.save(out.reserve(output), rgba, bits=bits)
+            write_depfile(out, depfile, [output], [normals, *choice.files])
+    finally:
+        progress.close()
+    if not quiet:
+        height, width = rgba.shape[:2]
+        click.echo(f"toonbake: wrote {output} ({width} x {height}; {setup.describe(choice, silhouette)})", err=True)

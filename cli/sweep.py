@@ -1,0 +1,159 @@
+"""``toonbake sweep``: an animated light sweep, every frame ``toonbake shade``."""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+from toonbake_cli.options import Progress
+from toonbake_cli.shade import Shading, shading_options, write_depfile
+
+_PREVIEW_EXTENSIONS = {"--sheet": (".png",), "--apng": (".png", ".apng"), "--gif": (".gif",)}
+
+
+def _check_preview_path(option: str, path: str | None) -> None:
+    if path is not None and os.path.splitext(path)[1].lower() not in _PREVIEW_EXTENSIONS[option]:
+        raise click.BadParameter(f"{path}: must end in {' or '.join(_PREVIEW_EXTENSIONS[option])}", param_hint=option)
+
+
+@click.command("sweep")
+@click.argument("normals", metavar="NORMALS")
+@click.option(
+    "-o", "--output", "pattern", required=True, metavar="PATTERN", help="Frame files with a frame field: out/rock.%04d.png."
+)
+@click.option("--frames", type=click.IntRange(min=1), default=36, show_default=True, help="Number of frames.")
+@click.option("--elevation", type=click.FloatRange(-90, 90), default=30.0, show_default=True, help="Light elevation, degrees.")
+@click.option("--start-azimuth", type=float, default=0.0, show_default=True, help="Azimuth of frame 0, degrees.")
+@click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The axis the light circles.")
+@click.option("--sheet", metavar="FILE.png", default=None, help="Also write all frames in one grid (contact sheet).")
+@click.option("--columns", type=click.IntRange(min=1), default=None, help="Sheet columns [default: ceil(sqrt(frames))].")
+@click.option("--apng", metavar="FILE", default=None, help="Also write a looping animated PNG.")
+@click.option("--gif", metavar="FILE", default=None, help="Also write a looping GIF.")
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=12.0, show_default=True, help="Preview frame rate.")
+@click.option(
+    "--preview-size",
+    type=click.IntRange(min=0),
+    default=256,
+    show_default=True,
+    help="Longest side of a frame in the sheet and animations (integer box filter); 0: full size.",
+)
+@click.option("--json", "json_path", metavar="FILE", default=None, help="Sidecar [default: PATTERN's stem + .sweep.json].")
+@shading_options
+def sweep(
+    normals: str,
+    pattern: str,
+    frames: int,
+    elevation: float,
+    start_azimuth: float,
+    up: str,
+    sheet,
+    columns,
+    apng,
+    gif,
+    fps: float,
+    preview_size: int,
+    json_path,
+    quiet: bool,
+    bits,
+    depfile,
+    print_outputs,
+    **options,
+) -> None:
+    """Shade NORMALS under a light circling the up axis, one file per frame.
+
+    Frame k lights from azimuth start + 360 k / frames at the given
+    elevation; each frame equals `toonbake shade` with that light. A JSON
+    sidecar lists every frame's file and light.
+    """
+    from toonbake import animation, shade as shading, sweep as sweeping
+    from toonbake.outputs import OutputSet, file_sha256, write_json
+
+    setup = Shading.from_options(options)
+    sweeping.check_pattern(pattern)
+    bits = shading.output_bits(pattern, None if bits is None else int(bits))
+    for option, path in (("--sheet", sheet), ("--apng", apng), ("--gif", gif)):
+        _check_preview_path(option, path)
+    lights = sweeping.sweep_lights(frames, elevation=elevation, start_azimuth=start_azimuth, up=up)
+    paths = [sweeping.frame_path(pattern, light.index) for light in lights]
+    json_path = json_path or sweeping.sidecar_path(pattern)
+    extras = [p for p in (sheet, apng, gif) if p]
+    outputs = paths + [json_path] + extras
+    seen: dict[str, str] = {}
+    for path in outputs + ([depfile] if depfile else []):
+        if os.path.abspath(path) in seen:
+            raise click.BadParameter(f"{path} is named twice as an output", param_hint="-o")
+        seen[os.path.abspath(path)] = path
+    if print_outputs:
+        for path in outputs + ([depfile] if depfile else []):
+            click.echo(path)
+        return
+
+    progress = Progress(quiet)
+    try:
+        choice, pixels, silhouette = setup.load(normals, progress)
+        progress("preparing")
+        prepared = setup.prepare(pixels, choice, silhouette)
+        factor = animation.preview_factor(prepared.shape, preview_size)
+        preview = (lambda rgba: animation.downsample(rgba, factor)) if extras else None
+        with OutputSet() as out:
+            tmp = [out.reserve(p) for p in paths]
+            progress(f"shading {frames} frames")
+            small = sweeping.render_frames(
+                prepared,
+                lights,
+                tmp,
+                ramp=choice.shade,
+                filter=setup.filter,
+                ndl=setup.ndl,
+                bits=bits,
+                preview=preview,
+                jobs=setup.jobs,
+            )
+            progress("writing previews")
+            if sheet:
+                sheet_bits = bits if os.path.splitext(pattern)[1].lower() == ".png" else 8
+                shading.save(out.reserve(sheet), animation.contact_sheet(small, columns), bits=sheet_bits)
+            if apng:
+                animation.write_apng(out.reserve(apng), small, fps=fps)
+            if gif:
+                animation.write_gif(out.reserve(gif), small, fps=fps)
+            folder = os.path.dirname(os.path.abspath(json_path))
+
+            def relative(path):
+                return None if path is None else os.path.relpath(path, folder).replace(os.sep, "/")
+
+            write_json(
+                out.reserve(json_path),
+                {
+                    "input": {"path": normals, "sha256": file_sha256(normals)},
+                    "frames": sweeping.sidecar(lights, paths, relative_to=folder),
+                    "sweep": {"count": frames, "elevation": elevation, "start_azimuth": start_azimuth, "up": up},
+                    "shading": {
+                        "ramp": choice.shade.name,
+                        "ndl": setup.ndl or choice.shade.ndl,
+                        "filter": setup.filter,
+                        "edges": None if choice.edge is None else choice.edge.name,
+                        "edge_width": setup.edge_width,
+                        "silhouette": silhouette,
+                        "bits": bits,
+                    },
+                    "previews": {
+                        "sheet": relative(sheet),
+                        "columns": animation.sheet_layout(frames, columns)[0] if sheet else None,
+                        "apng": relative(apng),
+                        "gif": relative(gif),
+                        "fps": fps if (apng or gif) else None,
+                        "preview_factor": factor if extras else None,
+                    },
+                },
+            )
+            write_depfile(out, depfile, outputs, [normals, *choice.files])
+    finally:
+        progress.close()
+    if not quiet:
+        height, width = prepared.shape
+        click.echo(
+            f"toonbake: wrote {frames} frames {pattern} ({width} x {height}; {setup.describe(choice, silhouette)})",
+            err=True,
+        )

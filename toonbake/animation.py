@@ -1,0 +1,152 @@
+"""Previews of a light sweep: contact sheet, APNG and GIF.
+
+Frames arrive as float32 ``(H, W, 4)`` display RGB with straight alpha
+(:func:`toonbake.shade.shade_prepared`). Pillow writes the animations and is
+imported here only (OpenImageIO, which writes every other image, has no
+animated PNG or GIF writer). All of it is deterministic: no timestamps, a
+fixed palette method, no dithering.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from toonbake.errors import OptionError
+
+
+def preview_factor(shape: tuple[int, int], size: int) -> int:
+    """The integer box-filter factor that brings a frame's longest side to at
+    most ``size`` texels (``size`` 0: full size)."""
+    if size < 0:
+        raise OptionError("--preview-size", f"must be 0 (full size) or a number of texels, not {size}")
+    if size == 0:
+        return 1
+    return max(1, math.ceil(max(shape) / size))
+
+
+def downsample(rgba: np.ndarray, factor: int) -> np.ndarray:
+    """Box-filter ``(H, W, 4)`` straight-alpha pixels by an integer factor,
+    averaging colour weighted by alpha (so transparent texels do not bleed
+    into the silhouette). The border is padded by repeating the last
+    row/column. Returns ``(ceil(H/f), ceil(W/f), 4)`` float32."""
+    if factor == 1:
+        return np.asarray(rgba, dtype=np.float32)
+    h, w = rgba.shape[:2]
+    hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
+    padded = np.pad(rgba, ((0, hp - h), (0, wp - w), (0, 0)), mode="edge").astype(np.float32)
+    padded[:, :, :3] *= padded[:, :, 3:]
+    blocks = padded.reshape(hp // factor, factor, wp // factor, factor, 4).mean(axis=(1, 3), dtype=np.float64)
+    alpha = blocks[:, :, 3:]
+    rgb = np.divide(blocks[:, :, :3], alpha, out=np.zeros_like(blocks[:, :, :3]), where=alpha > 0)
+    return np.concatenate([rgb, alpha], axis=2).astype(np.float32)
+
+
+def sheet_layout(count: int, columns: int | None) -> tuple[int, int]:
+    """(columns, rows) of a contact sheet of ``count`` frames; ``columns``
+    None: the smallest square-ish grid."""
+    if columns is None:
+        columns = math.ceil(math.sqrt(count))
+    if columns < 1:
+        raise OptionError("--columns", f"must be 1 or more, not {columns}")
+    columns = min(columns, count)
+    return columns, math.ceil(count / columns)
+
+
+def contact_sheet(frames: list[np.ndarray], columns: int | None = None) -> np.ndarray:
+    """All frames in one grid, left to right then top to bottom; empty cells
+    are transparent. ``(rows H, columns W, 4)`` float32."""
+    cols, rows = sheet_layout(len(frames), columns)
+    h, w, c = frames[0].shape
+    sheet = np.zeros((rows * h, cols * w, c), dtype=np.float32)
+    for k, frame in enumerate(frames):
+        r, q = divmod(k, cols)
+        sheet[r * h : (r + 1) * h, q * w : (q + 1) * w] = frame
+    return sheet
+
+
+def _bytes(rgba: np.ndarray) -> np.ndarray:
+    return np.rint(np.clip(np.nan_to_num(rgba, nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def _duration_ms(fps: float) -> int:
+    if not (fps > 0 and math.isfinite(fps)):
+        raise OptionError("--fps", f"must be a positive number, not {fps}")
+    return max(1, round(1000.0 / fps))
+
+
+def write_apng(path: str, frames: list[np.ndarray], *, fps: float) -> None:
+    """A looping animated PNG (8-bit RGBA, straight alpha); each frame
+    replaces the last (blend 'source', no disposal)."""
+    from PIL import Image
+
+    images = [Image.fromarray(_bytes(f), "RGBA") for f in frames]
+    images[0].save(
+        path,
+        format="PNG",
+        save_all=True,
+        append_images=images[1:],
+        duration=_duration_ms(fps),
+        loop=0,
+        disposal=0,
+        blend=0,
+    )
+
+
+def _palette(data: list[np.ndarray], colors: int) -> np.ndarray:
+    """Up to ``colors`` RGB entries (median cut over the opaque texels of
+    every frame) as ``(k, 3)`` uint8."""
+    from PIL import Image
+
+    opaque = np.concatenate([d[:, :, :3][d[:, :, 3] >= 128] for d in data])
+    if len(opaque) == 0:
+        return np.zeros((1, 3), np.uint8)
+    quantized = Image.fromarray(opaque[None], "RGB").quantize(
+        colors=colors, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+    )
+    entries = np.array(quantized.getpalette(), dtype=np.uint8).reshape(-1, 3)
+    return entries[np.unique(np.asarray(quantized))]
+
+
+def _nearest_index(rgb: np.ndarray, palette: np.ndarray) -> np.ndarray:
+    """Each texel's nearest palette entry, by squared RGB distance, computed
+    once per distinct colour (toon frames have few)."""
+    codes = (rgb[:, :, 0].astype(np.uint32) << 16) | (rgb[:, :, 1].astype(np.uint32) << 8) | rgb[:, :, 2]
+    distinct, inverse = np.unique(codes.reshape(-1), return_inverse=True)
+    colours = np.stack([(distinct >> 16) & 255, (distinct >> 8) & 255, distinct & 255], axis=1).astype(np.int32)
+    nearest = np.empty(len(distinct), dtype=np.uint8)
+    for start in range(0, len(distinct), 4096):
+        diff = colours[start : start + 4096, None, :] - palette[None, :, :].astype(np.int32)
+        nearest[start : start + 4096] = np.argmin(np.einsum("ukc,ukc->uk", diff, diff), axis=1)
+    return nearest[inverse].reshape(rgb.shape[:2])
+
+
+def write_gif(path: str, frames: list[np.ndarray], *, fps: float) -> None:
+    """A looping GIF: one palette of up to 255 colours for every frame
+    (median cut over all frames, no dithering: flat toon bands stay flat and
+    do not flicker), index 255 transparent where alpha < 0.5."""
+    from PIL import Image
+
+    data = [_bytes(f) for f in frames]
+    palette = _palette(data, 255)
+    entries = np.zeros((256, 3), np.uint8)
+    entries[: len(palette)] = palette
+    images = []
+    for d in data:
+        index = _nearest_index(d[:, :, :3], palette)
+        index[d[:, :, 3] < 128] = 255
+        image = Image.fromarray(index, "P")
+        image.putpalette(entries.reshape(-1).tolist())
+        images.append(image)
+    images[0].save(
+        path,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=_duration_ms(fps),
+        loop=0,
+        disposal=2,
+        transparency=255,
+        optimize=False,
+    )

@@ -1,0 +1,518 @@
+"""The paper's cartoon shading of a normal map (../docs/method.md, eqs. 1-5).
+
+Per texel X with the 8 neighbours of its 3x3 window, on the *encoded* normal
+values (in [0, 1], as the fragment program samples them)::
+
+    L_c = (8 X_c - A_c - ... - H_c) / 3       c in R, G, B         (1)
+    M   = max(L_R, L_G, L_B) / 3              (signed max)         (2)
+    C   = ShadeRamp(t),  t = clamp(N.L, 0, 1) (or (1 + N.L) / 2)   (3)
+    W   = EdgeRamp(clamp(1 - M, 0, 1))                             (4)
+    C'  = C x W,  alpha = the normal map's alpha                   (5)
+
+with N = normalize(2 RGB - 1) and neighbours beyond the image border
+repeating the edge texel. That is the default, literally. On top of it:
+
+Which texels the stencil sees
+    A texel is *covered* where alpha > 0 and *degenerate* where its normal is
+    missing (non-finite, or shorter than 0.5 before normalising: a zero
+    normal, 0.5 grey, even after 8- or 16-bit quantisation).
+
+    * ``silhouette=False`` (an atlas: alpha is chart coverage; gutters are
+      padded with alpha 0): the stencil only sees covered, non-degenerate
+      neighbours; the others count as copies of X (as the image border
+      does), so chart borders draw no outline.
+    * ``silhouette=True`` (a billboard: alpha is the object's silhouette):
+      a texel with alpha 0 is background and counts as encoded 0 (what a
+      fragment program samples from a cleared render target), so the
+      silhouette is outlined, as in the paper. Degenerate covered texels
+      count as copies of X.
+
+    Degenerate texels themselves get M = 0 and N = 0, so N.L = 0: they take
+    the ramp's colour at t(0) (the shadow of the clamp mapping), never NaN.
+    On a map that is fully covered with no degenerate texel both rules are
+    the literal equations.
+
+Edge width (the paper's Fig. 5)
+    ``edge_width=K > 0`` grows the edge set (texels with W < 0.5) by K texels
+    with a one-texel anti-aliased falloff: a texel at Euclidean distance d
+    from the nearest edge texel (whose weight is W_e) gets
+    ``min(W, W_e + (1 - W_e) clamp(d - K, 0, 1))``. Growth never crosses
+    from one chart (or billboard island: an 8-connected component of the
+    coverage) into another. It grows lines, not the stencil, so smooth
+    bumps stay clean at any width (sampling the stencil at offset K would
+    multiply their response by K^2). ``edge_width=0`` is the 3x3 stencil.
+
+Edge colour
+    ``C' = C W + E (1 - W)``: with E black (the default) that is eq. 5.
+
+Colour
+    Ramp values are display (sRGB-encoded) values and C' is too: a PNG stores
+    it as is; :func:`for_storage` converts it to linear for an EXR.
+
+Everything here is pure numpy over float32 ``(H, W, C)`` arrays; image files
+are read and written only by :func:`load_normals` and :func:`save`, at the
+edge. A sweep computes :func:`prepare` (decode, stencil, edge weight: all
+that does not depend on the light) once, then :func:`shade_prepared` per
+light: a dot product and a ramp lookup.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from toonbake.errors import InputError, OptionError
+from toonbake.ramps import (
+    NDL_MAPPINGS,
+    Ramp,
+    check_filter,
+    sample_table,
+    table_deltas,
+)
+
+#: Header attribute the bake (``atlas``) and billboard (``billboard``)
+#: commands write into their normal maps.
+KIND_ATTRIBUTE = "toonbake:kind"
+
+#: A normal shorter than this before normalising is missing (a unit normal
+#: quantised to 8 bits is still longer than 0.99).
+MIN_NORMAL_LENGTH = 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class Prepared:
+    """What does not depend on the light, for :func:`shade_prepared`.
+
+    normals : ``(3, H, W)`` float32 planes of unit normals (zero where
+        degenerate).
+    factor : ``(H, W, 4)`` float32, ``(W_R, W_G, W_B, alpha)``: the frame is
+        ``ramp colour (with a 4th channel of 1) * factor (+ offset)``.
+    offset : ``(H, W, 4)`` float32 ``(E (1 - W), 0)`` or None (black edges).
+    response : ``(H, W)`` float32 M of eq. 2 (None with edges off).
+    """
+
+    normals: np.ndarray
+    factor: np.ndarray
+    offset: np.ndarray | None
+    response: np.ndarray | None
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.normals.shape[1:]
+
+
+def split_normal_map(pixels: np.ndarray, *, source: str = "normal map") -> tuple[np.ndarray, np.ndarray]:
+    """``(H, W, C>=3)`` pixels -> encoded RGB ``(H, W, 3)`` and alpha ``(H, W)``
+    (1 without an alpha channel; non-finite alpha becomes 0; clamped to [0, 1])."""
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim != 3 or pixels.shape[2] < 3:
+        channels = pixels.shape[2] if pixels.ndim == 3 else 1
+        raise InputError(f"{source}: a normal map needs RGB or RGBA channels, not {channels}")
+    if pixels.shape[2] >= 4:
+        alpha = np.clip(np.nan_to_num(pixels[:, :, 3], nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+    else:
+        alpha = np.ones(pixels.shape[:2], dtype=np.float32)
+    return pixels[:, :, :3], alpha
+
+
+def _bands(height: int, jobs: int | None) -> list[tuple[int, int]]:
+    """Row ranges for ``jobs`` threads (a few per thread, to balance)."""
+    jobs = max(1, jobs or os.cpu_count() or 1)
+    if jobs == 1 or height < 128:
+        return [(0, height)]
+    step = max(32, -(-height // (4 * jobs)))
+    return [(r, min(r + step, height)) for r in range(0, height, step)]
+
+
+def _run_bands(work, height: int, jobs: int | None) -> None:
+    """Call ``work(r0, r1)`` over row bands, in threads: numpy releases the
+    GIL inside its loops, so bands of one image run on several cores."""
+    bands = _bands(height, jobs)
+    if len(bands) == 1:
+        work(*bands[0])
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=min(len(bands), jobs or os.cpu_count() or 1)) as pool:
+        for future in [pool.submit(work, r0, r1) for r0, r1 in bands]:
+            future.result()
+
+
+def _decode_band(encoded: np.ndarray, planes: np.ndarray, normals: np.ndarray, bad: np.ndarray) -> None:
+    """Encoded ``(h, W, 3)`` -> its planes ``(3, h, W)``, the unit normal
+    planes ``(3, h, W)`` and the degenerate mask ``(h, W)``, written into
+    ``planes``, ``normals`` and ``bad``.
+
+    :func:`toonbake.conventions.decode_normals`, laid out as planes (every
+    later pass, and the per-frame dot product, then runs over contiguous
+    memory), with the stricter degenerate test of this module (a quantised
+    0.5 grey is no normal either).
+    """
+    for c in range(3):
+        planes[c] = encoded[:, :, c]
+    np.multiply(planes, np.float32(2.0), out=normals)
+    normals -= np.float32(1.0)
+    length2 = normals[0] * normals[0]
+    length2 += normals[1] * normals[1]
+    length2 += normals[2] * normals[2]
+    with np.errstate(invalid="ignore"):
+        np.less(length2, np.float32(MIN_NORMAL_LENGTH**2), out=bad)
+        bad |= ~np.isfinite(length2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.sqrt(length2, out=length2)
+        np.divide(np.float32(1.0), scale, out=scale)
+    if bad.any():
+        scale[bad] = 0.0
+        normals[:, bad] = 0.0  # NaN and inf times 0 are not 0
+    normals *= scale
+
+
+def _decode(encoded: np.ndarray, jobs: int | None = 1):
+    """(encoded planes, normal planes, degenerate mask) of ``(H, W, 3)``."""
+    height, width = encoded.shape[:2]
+    planes = np.empty((3, height, width), np.float32)
+    normals = np.empty((3, height, width), np.float32)
+    bad = np.empty((height, width), bool)
+    _run_bands(
+        lambda r0, r1: _decode_band(encoded[r0:r1], planes[:, r0:r1], normals[:, r0:r1], bad[r0:r1]), height, jobs
+    )
+    return planes, normals, bad
+
+
+def _rows(plane: np.ndarray, start: int, stop: int) -> np.ndarray:
+    """Rows ``start .. stop - 1`` of an ``(H, W)`` plane, clamped to the
+    image (a view unless the range crosses the border)."""
+    if start >= 0 and stop <= plane.shape[0]:
+        return plane[start:stop]
+    return plane[np.clip(np.arange(start, stop), 0, plane.shape[0] - 1)]
+
+
+def _box3(plane: np.ndarray, r0: int, r1: int) -> np.ndarray:
+    """Sums over the 3x3 windows of rows ``r0 .. r1 - 1`` of an ``(H, W)``
+    plane, neighbours beyond the border clamped: ``(r1 - r0, W)``."""
+    v = _rows(plane, r0 - 1, r1 - 1) + plane[r0:r1]
+    v += _rows(plane, r0 + 1, r1 + 1)
+    if v.shape[1] == 1:
+        return v * np.float32(3.0)
+    out = np.empty_like(v)
+    np.add(v[:, :-2], v[:, 1:-1], out=out[:, 1:-1])
+    out[:, 1:-1] += v[:, 2:]
+    out[:, 0] = v[:, 0] + v[:, 0] + v[:, 1]
+    out[:, -1] = v[:, -1] + v[:, -1] + v[:, -2]
+    return out
+
+
+def _response_band(planes, valid, count, r0, r1, out) -> None:
+    """M of eqs. 1-2 for rows ``r0 .. r1 - 1`` into ``out`` ``(h, W)``.
+
+    ``planes`` : encoded ``(3, H, W)``, zero where not ``valid``;
+    ``valid`` : ``(H, W)`` bool or None (everything valid); ``count`` :
+    ``(H, W)`` float32 participating texels (valid, plus silhouette
+    background) or None. Each neighbour contributes ``(X - value)``: invalid
+    ones are copies of X (contribute 0), silhouette background contributes
+    ``(X - 0)``. With sums over the 3x3 window (X included: it cancels),
+    ``9 M = max_c (box(count) X_c - box(valid values)_c)``.
+    """
+    n = np.float32(9.0) if count is None else _box3(count, r0, r1)
+    best = None
+    for plane in planes:
+        r = n * plane[r0:r1]
+        r -= _box3(plane, r0, r1)
+        best = r if best is None else np.maximum(best, r, out=best)
+    # best = max_c (8X - A - ... - H); eqs. 1 and 2 divide it by 3 twice.
+    np.multiply(best, np.float32(1.0 / 9.0), out=out)
+    if valid is not None:
+        out[~valid[r0:r1]] = 0.0
+
+
+def _mask_invalid(planes: np.ndarray, bad: np.ndarray, covered: np.ndarray, silhouette: bool):
+    """Zero the encoded ``planes`` where the stencil must not see the value;
+    return (valid, count) for :func:`_response_band`, (None, None) when
+    every texel is valid (the literal equations)."""
+    valid = covered & ~bad
+    if valid.all():
+        return None, None
+    np.copyto(planes, np.float32(0.0), where=~valid)
+    participates = (valid | ~covered) if silhouette else valid
+    return valid, participates.astype(np.float32)
+
+
+def edge_response(encoded: np.ndarray, alpha: np.ndarray | None = None, *, silhouette: bool = False) -> np.ndarray:
+    """M of equations 1-2: ``(H, W)`` float32, 0 wherever X itself is
+    degenerate or (atlas) outside the charts.
+
+    ``encoded`` : ``(H, W, 3)`` float32 encoded normals (may hold NaN);
+    ``alpha`` : ``(H, W)`` or None (all covered). See the module notes for
+    which neighbours the stencil sees.
+    """
+    planes, _, bad = _decode(np.asarray(encoded, dtype=np.float32)[:, :, :3])
+    covered = np.ones(bad.shape, bool) if alpha is None else np.asarray(alpha) > 0
+    valid, count = _mask_invalid(planes, bad, covered, silhouette)
+    out = np.empty(bad.shape, np.float32)
+    _response_band(planes, valid, count, 0, bad.shape[0], out)
+    return out
+
+
+def degenerate_mask(encoded: np.ndarray) -> np.ndarray:
+    """``(H, W)`` bool: texels with no usable normal (see the module notes)."""
+    return _decode(np.asarray(encoded, dtype=np.float32)[:, :, :3])[2]
+
+
+def _components(covered: np.ndarray) -> np.ndarray | None:
+    """8-connected components of the coverage, or None if all is one."""
+    if covered.all():
+        return None
+    from scipy import ndimage
+
+    labels, _ = ndimage.label(covered, structure=np.ones((3, 3), bool))
+    return labels
+
+
+def grow_edges(weight: np.ndarray, width: float, covered: np.ndarray | None = None) -> np.ndarray:
+    """Thicken the lines of an edge weight ``(H, W, C)`` by ``width`` texels
+    (module notes, "Edge width"). ``covered`` ``(H, W)`` bool keeps growth
+    inside each chart. Returns a new array."""
+    weight = np.asarray(weight, dtype=np.float32)
+    if width <= 0:
+        return weight.copy()
+    from scipy import ndimage
+
+    strength = weight.mean(axis=2)
+    edge = strength < 0.5
+    if covered is not None:
+        edge &= covered
+    if not edge.any():
+        return weight.copy()
+    distance, (ei, ej) = ndimage.distance_transform_edt(~edge, return_indices=True)
+    nearest = weight[ei, ej]
+    falloff = np.clip(distance.astype(np.float32) - np.float32(width), 0.0, 1.0)[:, :, None]
+    grown = nearest + (1.0 - nearest) * falloff
+    if covered is not None:
+        labels = _components(covered)
+        if labels is not None:
+            grown[labels != labels[ei, ej]] = 1.0
+    return np.minimum(weight, grown)
+
+
+def prepare(
+    pixels: np.ndarray,
+    *,
+    edge_ramp: Ramp | None,
+    filter: str = "nearest",
+    silhouette: bool = False,
+    edge_width: float = 0.0,
+    edge_color=(0.0, 0.0, 0.0),
+    jobs: int | None = None,
+) -> Prepared:
+    """Everything of eqs. 1-5 that does not depend on the light.
+
+    ``pixels`` : ``(H, W, 3|4)`` float32 encoded normal map (as read; alpha
+    optional). ``edge_ramp`` None turns edges off (W = 1). ``jobs``: threads
+    (default: one per core).
+    """
+    check_filter(filter)
+    if edge_width < 0 or not np.isfinite(edge_width):
+        raise OptionError("--edge-width", f"must be 0 or more texels, not {edge_width:g}")
+    color = np.asarray(edge_color, dtype=np.float32).reshape(3)
+    encoded, alpha = split_normal_map(pixels)
+    height, width = alpha.shape
+    planes, normals, bad = _decode(encoded, jobs)
+    factor = np.empty((height, width, 4), np.float32)
+    factor[:, :, 3] = alpha
+    if edge_ramp is None:
+        factor[:, :, :3] = 1.0
+        return Prepared(normals=normals, factor=factor, offset=None, response=None)
+
+    covered = alpha > 0
+    valid, count = _mask_invalid(planes, bad, covered, silhouette)
+    response = np.empty((height, width), np.float32)
+    grow = edge_width > 0
+    weight = np.empty((height, width, edge_ramp.channels), np.float32) if grow else factor[:, :, :3]
+
+    def band(r0: int, r1: int) -> None:
+        _response_band(planes, valid, count, r0, r1, response[r0:r1])
+        weight[r0:r1] = sample_table(edge_ramp.values, np.float32(1.0) - response[r0:r1], filter)
+
+    _run_bands(band, height, jobs)
+    if grow:
+        weight = grow_edges(weight, edge_width, covered)
+        factor[:, :, :3] = weight
+    offset = None
+    if np.any(color != 0):
+        offset = np.zeros_like(factor)
+        offset[:, :, :3] = color * (1.0 - factor[:, :, :3])
+    return Prepared(normals=normals, factor=factor, offset=offset, response=response)
+
+
+def light_vector(light, *, option: str = "--light") -> np.ndarray:
+    """A light direction as a unit float64 3-vector; OptionError if it has none."""
+    v = np.asarray(light, dtype=np.float64).reshape(-1)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise OptionError(option, "must be three finite numbers X,Y,Z")
+    length = float(np.sqrt(v @ v))
+    if length < 1e-12:
+        raise OptionError(option, "is a zero vector; it has no direction")
+    return v / length
+
+
+def _ndl_to_t(d: np.ndarray, ndl: str) -> np.ndarray:
+    """N.L -> ramp coordinate t, in place (sampling clamps t to [0, 1])."""
+    if ndl == "half":
+        d += np.float32(1.0)
+        d *= np.float32(0.5)
+    return d
+
+
+class _ShadeTable:
+    """A shade ramp laid out for the per-frame lookup: rows of (R, G, B, 1),
+    so one gather and one multiply by ``factor`` give (C W, alpha)."""
+
+    def __init__(self, ramp: Ramp, filter: str):
+        if ramp.channels != 3:
+            raise ValueError("a shade ramp has three channels")
+        self.table = np.ones((ramp.size, 4), dtype=np.float32)
+        self.table[:, :3] = ramp.values
+        self.filter = check_filter(filter)
+        self.deltas = table_deltas(self.table) if filter == "linear" else None
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        return sample_table(self.table, t, self.filter, self.deltas)
+
+
+def shade_prepared(
+    prepared: Prepared,
+    light,
+    *,
+    ramp: Ramp,
+    filter: str = "nearest",
+    ndl: str | None = None,
+    jobs: int | None = None,
+) -> np.ndarray:
+    """Equations 3 and 5 for one light: ``(H, W, 4)`` float32 display RGB and
+    straight alpha. ``ndl`` None uses the ramp's own mapping; ``jobs``:
+    threads (default: one per core)."""
+    table = _ShadeTable(ramp, filter)
+    ndl = ramp.ndl if ndl is None else ndl
+    if ndl not in NDL_MAPPINGS:
+        raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
+    lx, ly, lz = light_vector(light).astype(np.float32)
+    n, factor, offset = prepared.normals, prepared.factor, prepared.offset
+    out = np.empty(factor.shape, np.float32)
+
+    def band(r0: int, r1: int) -> None:
+        d = n[0, r0:r1] * lx
+        d += n[1, r0:r1] * ly
+        d += n[2, r0:r1] * lz
+        np.multiply(table.sample(_ndl_to_t(d, ndl)), factor[r0:r1], out=out[r0:r1])
+        if offset is not None:
+            out[r0:r1] += offset[r0:r1]
+
+    _run_bands(band, out.shape[0], jobs)
+    return out
+
+
+def shade(
+    pixels: np.ndarray,
+    light,
+    *,
+    ramp: Ramp,
+    edge_ramp: Ramp | None,
+    filter: str = "nearest",
+    ndl: str | None = None,
+    silhouette: bool = False,
+    edge_width: float = 0.0,
+    edge_color=(0.0, 0.0, 0.0),
+    jobs: int | None = None,
+) -> np.ndarray:
+    """Shade a normal map ``(H, W, 3|4)`` lit from ``light`` (object space):
+    ``(H, W, 4)`` float32 display RGB and straight alpha. See the module notes."""
+    light_vector(light)  # a bad light fails before the work
+    prepared = prepare(
+        pixels,
+        edge_ramp=edge_ramp,
+        filter=filter,
+        silhouette=silhouette,
+        edge_width=edge_width,
+        edge_color=edge_color,
+        jobs=jobs,
+    )
+    return shade_prepared(prepared, light, ramp=ramp, filter=filter, ndl=ndl, jobs=jobs)
+
+
+def detect_silhouette(pixels: np.ndarray, attributes: dict | None = None) -> bool:
+    """Whether a normal map's alpha is a silhouette (billboard) rather than
+    chart coverage (atlas).
+
+    The ``toonbake:kind`` header attribute decides (``billboard`` or
+    ``atlas``). Without it: a map with alpha-0 texels is a billboard when
+    those texels all hold one RGB value (a cleared background), an atlas
+    otherwise (padded gutters vary); a map with no alpha-0 texel has no
+    silhouette to outline.
+    """
+    kind = str((attributes or {}).get(KIND_ATTRIBUTE, "")).strip().lower()
+    if kind in ("billboard", "atlas"):
+        return kind == "billboard"
+    pixels = np.asarray(pixels)
+    if pixels.ndim != 3 or pixels.shape[2] < 4:
+        return False
+    background = pixels[:, :, 3] == 0
+    if not background.any() or background.all():
+        return False
+    rgb = pixels[:, :, :3][background]
+    first = rgb[0]
+    return bool(np.all((rgb == first) | (np.isnan(rgb) & np.isnan(first))))
+
+
+OUTPUT_FORMATS = {".png": (8, 16), ".exr": (16, 32)}
+
+
+def output_bits(path: str, bits: int | None, *, option: str = "-o") -> int:
+    """Check ``path``'s extension and the bit depth for it (``None``: the
+    default, 8 for PNG, 16 for EXR). OptionError names the fault."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in OUTPUT_FORMATS:
+        raise OptionError(option, f"{path}: unknown output extension {ext or '(none)'!r}; use .png or .exr")
+    allowed = OUTPUT_FORMATS[ext]
+    if bits is None:
+        return allowed[0]
+    if bits not in allowed:
+        raise OptionError("--bits", f"{ext} output holds {' or '.join(map(str, allowed))} bits, not {bits}")
+    return bits
+
+
+def for_storage(rgba: np.ndarray, path: str) -> tuple[np.ndarray, str]:
+    """Shaded pixels as they are stored at ``path``: (pixels, colorspace).
+    PNG keeps the display values (tagged sRGB); EXR is linear."""
+    if os.path.splitext(os.fspath(path))[1].lower() == ".exr":
+        from toonbake.imageio import srgb_to_linear
+
+        out = rgba.copy()
+        out[:, :, :3] = srgb_to_linear(rgba[:, :, :3])
+        return out, "linear"
+    return rgba, "srgb"
+
+
+_DTYPES = {(".png", 8): "uint8", (".png", 16): "uint16", (".exr", 16): "half", (".exr", 32): "float"}
+
+
+def save(path: str, rgba: np.ndarray, *, bits: int) -> None:
+    """Write shaded pixels to ``path``, PNG or EXR by its extension (an
+    :class:`~toonbake.outputs.OutputSet` temporary keeps the final one)."""
+    from toonbake.imageio import write_image
+
+    ext = os.path.splitext(path)[1].lower()
+    pixels, colorspace = for_storage(rgba, path)
+    write_image(path, pixels, dtype=_DTYPES[(ext, bits)], colorspace=colorspace)
+
+
+def load_normals(path: str | os.PathLike):
+    """Read a normal map file: ``(pixels (H, W, C) float32, attributes)``.
+    InputError if it is not an RGB(A) image."""
+    from toonbake.imageio import read_image
+
+    path = os.fspath(path)
+    image = read_image(path)
+    split_normal_map(image.pixels, source=path)  # validates the channels
+    return image.pixels, image.attributes

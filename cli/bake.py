@@ -1,0 +1,174 @@
+"""``toonbake bake HIGH``: object-space normal map of HIGH on a low mesh."""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+
+import click
+
+from toonbake_cli.options import BYTE_SIZE, Progress, common_options
+
+
+class DistanceType(click.ParamType):
+    """A length in mesh units, or ``N%`` of the high mesh's bounding-box diagonal."""
+
+    name = "D|N%"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        text = str(value).strip()
+        match = re.fullmatch(r"([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)(%?)", text)
+        if not match or float(match.group(1)) <= 0:
+            self.fail(f"{value!r} is not a positive distance (e.g. 0.05) or percentage of the diagonal (e.g. 4%)", param, ctx)
+        return (float(match.group(1)) / (100.0 if match.group(2) else 1.0), bool(match.group(2)))
+
+
+class FractionType(click.ParamType):
+    """``0.01`` or ``1%`` -> 0.01, within [0, 1]."""
+
+    name = "F|N%"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float):
+            return value
+        text = str(value).strip()
+        try:
+            f = float(text[:-1]) / 100.0 if text.endswith("%") else float(text)
+        except ValueError:
+            self.fail(f"{value!r} is not a fraction (0.01) or percentage (1%)", param, ctx)
+        if not 0.0 <= f <= 1.0:
+            self.fail(f"{value!r} is not between 0 and 1 (0% and 100%)", param, ctx)
+        return f
+
+
+OUTPUT_SUFFIXES = ("normals.exr", "normals.png", "low.obj", "bake.json")
+
+
+def output_paths(high: str, out_dir: str, name: str | None) -> dict[str, str]:
+    """The files a bake writes, by suffix (cli.md's naming rule, in one place)."""
+    stem = name or os.path.splitext(os.path.basename(high))[0]
+    return {suffix: os.path.join(out_dir, f"{stem}.{suffix}") for suffix in OUTPUT_SUFFIXES}
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("high", type=click.Path(dir_okay=False))
+@click.option("--low", "low_path", type=click.Path(dir_okay=False), help="Bake onto this low mesh (its UVs are kept; unwrapped if it has none).")
+@click.option("--cage", "cage_path", type=click.Path(dir_okay=False), help="Cast rays from this cage (the low mesh with moved vertices) towards the low surface.")
+@click.option("--faces", type=click.IntRange(min=1), help="Decimate HIGH to this many faces [default: 5% of HIGH, within 500..8000].")
+@click.option("--ratio", type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Decimate HIGH to this fraction of its faces.")
+@click.option("--size", type=click.IntRange(min=1, max=65536), default=1024, show_default=True, help="Map width and height in texels.")
+@click.option("--samples", type=click.IntRange(min=1, max=256), default=1, show_default=True, help="Stratified samples per texel (anti-aliasing).")
+@click.option("--padding", type=click.IntRange(min=0, max=1024), default=8, show_default=True, help="Texels of gutter padding around the charts.")
+@click.option("--max-distance", type=DistanceType(), default="4%", show_default=True, help="Ray search distance each side of the low surface: mesh units, or N% of HIGH's bounding-box diagonal.")
+@click.option("--max-miss", type=FractionType(), default="1%", show_default=True, help="Fail if more texel samples than this find no surface.")
+@click.option("--allow-misses", is_flag=True, help="Write the map even past --max-miss (missed texels are filled from neighbours).")
+@click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
+@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")
+@click.option("--out-dir", type=click.Path(file_okay=False), default=".", show_default=True, help="Folder for the outputs (created if missing).")
+@click.option("--name", help="Output name stem [default: HIGH's file stem].")
+@click.option("--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available].")
+@click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a bake estimated to need more memory than this.")
+@click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
+@click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
+@common_options
+def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_distance, max_miss, allow_misses, miss_mask, crease_angle, out_dir, name, threads, max_memory, depfile, print_outputs, quiet):
+    """Bake an object-space normal map of HIGH onto a low-poly mesh.
+
+    Without --low, HIGH is simplified by quadric decimation and unwrapped with
+    xatlas. Writes NAME.normals.exr, NAME.normals.png (16-bit), NAME.low.obj
+    and NAME.bake.json into --out-dir. RGB = (N+1)/2 in HIGH's own axes;
+    alpha = coverage.
+    """
+    if low_path and (faces is not None or ratio is not None):
+        raise click.BadParameter("--faces and --ratio decimate HIGH; they do not apply with --low", param_hint="--faces/--ratio")
+    if faces is not None and ratio is not None:
+        raise click.BadParameter("give --faces or --ratio, not both", param_hint="--faces/--ratio")
+    if name is not None and (not name or os.sep in name or name in (".", "..")):
+        raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
+    paths = output_paths(high, out_dir, name)
+    extra = [p for p in (miss_mask, depfile) if p]
+    if print_outputs:
+        for path in list(paths.values()) + extra:
+            click.echo(path)
+        return
+
+    from toonbake import __version__
+    from toonbake.bake import BakeSettings, bake as run_bake, settings_dict
+    from toonbake.imageio import write_image
+    from toonbake.meshio import load_mesh, write_obj
+    from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
+
+    progress = Progress(quiet)
+    t_total = time.perf_counter()
+    seconds = {}
+    t0 = time.perf_counter()
+    progress("loading meshes")
+    high_mesh = load_mesh(high)
+    seconds["load_high"] = time.perf_counter() - t0
+    low_mesh = cage_mesh = None
+    if low_path:
+        t0 = time.perf_counter()
+        low_mesh = load_mesh(low_path)
+        seconds["load_low"] = time.perf_counter() - t0
+    if cage_path:
+        cage_mesh = load_mesh(cage_path)
+    diag_fraction = max_distance[1]
+    settings = BakeSettings(
+        size=size,
+        samples=samples,
+        padding=padding,
+        max_distance=None if diag_fraction else max_distance[0],
+        max_miss=max_miss,
+        allow_misses=allow_misses,
+        faces=faces,
+        ratio=ratio,
+        crease_angle=crease_angle,
+        threads=threads,
+        max_memory=max_memory,
+    )
+    if diag_fraction:
+        import numpy as np
+
+        diagonal = float(np.linalg.norm(high_mesh.vertices.max(0) - high_mesh.vertices.min(0)))
+        settings = BakeSettings(**{**settings.__dict__, "max_distance": max_distance[0] * diagonal})
+    try:
+        result = run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
+    finally:
+        progress.close()
+    seconds.update(result.seconds)
+
+    t0 = time.perf_counter()
+    attrs = {"toonbake:kind": "atlas", "toonbake:encoding": "object-space normal, RGB=(N+1)/2, A=coverage", "Software": f"toonbake {__version__}"}
+    inputs = {"high": {"path": high, "sha256": file_sha256(high)}}
+    if low_path:
+        inputs["low"] = {"path": low_path, "sha256": file_sha256(low_path)}
+    if cage_path:
+        inputs["cage"] = {"path": cage_path, "sha256": file_sha256(cage_path)}
+    options = settings_dict(settings)
+    options["max_distance_option"] = f"{max_distance[0] * 100:g}%" if diag_fraction else max_distance[0]
+    report = {"toonbake": __version__, "inputs": inputs, "options": options, "outputs": {k: os.path.basename(v) for k, v in paths.items()}}
+    report.update(result.stats)
+    with OutputSet() as out:
+        write_image(out.reserve(paths["normals.exr"]), result.normals, dtype="float", colorspace="linear", attributes=attrs)
+        write_image(out.reserve(paths["normals.png"]), result.normals, dtype="uint16", colorspace="linear", attributes=attrs)
+        write_obj(out.reserve(paths["low.obj"]), result.low.mesh, header=f"toonbake {__version__}: low mesh baked from {os.path.basename(high)}")
+        if miss_mask:
+            write_image(out.reserve(miss_mask), result.miss_fraction, dtype="uint8", colorspace="linear", format="png")
+        if depfile:
+            with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
+                fh.write(depfile_text(list(paths.values()) + ([miss_mask] if miss_mask else []), [p for p in (high, low_path, cage_path) if p]))
+        seconds["write"] = time.perf_counter() - t0
+        seconds["total"] = time.perf_counter() - t_total
+        report["seconds"] = {k: round(v, 4) for k, v in seconds.items()}
+        write_json(out.reserve(paths["bake.json"]), report)
+    if not quiet:
+        s = result.stats
+        click.echo(
+            f"toonbake: baked {paths['normals.exr']} ({size}x{size}, {s['faces']['low']} low faces, "
+            f"{100 * s['atlas']['coverage']:.1f}% covered, {s['samples']['missed']} of {s['samples']['total']} samples missed) "
+            f"in {seconds['total']:.1f} s",
+            err=True,
+        )

@@ -1,0 +1,43 @@
+import numpy as np
+import pytest
+
+from toonbake.errors import ImageError
+from toonbake.imageio import linear_to_srgb, read_image, srgb_to_linear, write_image
+
+
+@pytest.mark.parametrize("ext,dtype,tol", [("png", "uint16", 0.5 / 65535), ("png", "uint8", 0.5 / 255), ("exr", "float", 0), ("exr", "half", 1e-3)])
+def test_round_trip_keeps_straight_alpha(tmp_path, ext, dtype, tol):
+    rng = np.random.default_rng(0)
+    px = rng.uniform(size=(5, 7, 4)).astype(np.float32)
+    px[0, :, 3] = 0.0  # alpha 0 texels keep their RGB (no premultiplication)
+    p = tmp_path / f"a.{ext}"
+    write_image(p, px, dtype=dtype, attributes={"toonbake:kind": "atlas"})
+    back = read_image(p)
+    assert back.pixels.shape == px.shape
+    assert np.abs(back.pixels - px).max() <= tol + 1e-7
+    assert back.attributes["toonbake:kind"] == "atlas"
+
+
+def test_writes_are_byte_identical(tmp_path):
+    px = np.linspace(0, 1, 64 * 64 * 4, dtype=np.float32).reshape(64, 64, 4)
+    for ext, dtype in (("exr", "float"), ("png", "uint16")):
+        write_image(tmp_path / f"a.{ext}", px, dtype=dtype)
+        write_image(tmp_path / f"b.{ext}", px, dtype=dtype)
+        assert (tmp_path / f"a.{ext}").read_bytes() == (tmp_path / f"b.{ext}").read_bytes()
+    assert "DateTime" not in read_image(tmp_path / "a.exr").attributes
+
+
+def test_errors(tmp_path):
+    with pytest.raises(ImageError, match="no such file"):
+        read_image(tmp_path / "none.png")
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    with pytest.raises(ImageError, match="cannot read image"):
+        read_image(tmp_path / "bad.png")
+    with pytest.raises(ImageError, match="unknown image extension"):
+        write_image(tmp_path / "x.bmpx", np.zeros((2, 2, 3), np.float32), dtype="uint8")
+
+
+def test_srgb_transfer_round_trip():
+    x = np.linspace(0, 1, 1001, dtype=np.float32)
+    assert np.abs(srgb_to_linear(linear_to_srgb(x)) - x).max() < 1e-6
+    assert abs(float(linear_to_srgb(np.float32(0.5))) - 0.7353569) < 1e-6

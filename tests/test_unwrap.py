@@ -1,0 +1,53 @@
+import numpy as np
+
+from toonbake import procedural
+from toonbake.raster import rasterize
+from toonbake.simplify import decimate
+from toonbake.unwrap import unwrap
+
+
+def test_decimated_sphere_unwraps_into_the_map_without_overlap():
+    s = procedural.icosphere(4)
+    v, f = decimate(s.vertices, s.faces, 600)
+    assert len(f) == 600
+    size = 256
+    uw = unwrap(v, f, resolution=size, padding=2)
+    assert uw.faces.shape == f.shape
+    assert np.array_equal(v[uw.source][uw.faces], v[f])  # same triangles, same order
+    assert uw.uvs.min() >= 0 and uw.uvs.max() <= 1
+    r = rasterize(uw.uvs[uw.faces], size, size)
+    # Texel centres strictly inside two triangles: where charts overlap.
+    # xatlas's charts can fold or touch by a hair (4 of 256^2 centres seen at
+    # padding 2 here), so allow a trace, not a real overlap.
+    count = np.zeros((size, size), int)
+    for tri in uw.uvs[uw.faces] * size:
+        x0, y0 = np.floor(tri.min(axis=0)).astype(int)
+        x1, y1 = np.ceil(tri.max(axis=0)).astype(int)
+        gx, gy = np.meshgrid(np.arange(x0, x1) + 0.5, np.arange(y0, y1) + 0.5)
+        a, b, c = tri
+        det = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        w1 = ((gx - a[0]) * (c[1] - a[1]) - (gy - a[1]) * (c[0] - a[0])) / det
+        w2 = ((b[0] - a[0]) * (gy - a[1]) - (b[1] - a[1]) * (gx - a[0])) / det
+        inside = (w1 > 1e-9) & (w2 > 1e-9) & (1 - w1 - w2 > 1e-9)
+        count[gy[inside].astype(int), gx[inside].astype(int)] += 1
+    assert (count > 1).sum() <= 1e-3 * (count > 0).sum()
+    assert r.covered.mean() > 0.5
+    # Texels are square: chart area in texels ~ 3D area * texels_per_unit^2.
+    area3d = 0.5 * np.linalg.norm(np.cross(v[f][:, 1] - v[f][:, 0], v[f][:, 2] - v[f][:, 0]), axis=1)
+    uvp = uw.uvs[uw.faces] * size
+    area_uv = 0.5 * np.abs(np.cross(uvp[:, 1] - uvp[:, 0], uvp[:, 2] - uvp[:, 0]))
+    assert abs(area_uv.sum() / (area3d.sum() * uw.texels_per_unit**2) - 1) < 0.05
+
+
+def test_creases_become_seams():
+    import trimesh
+
+    b = trimesh.creation.box()
+    uw = unwrap(np.asarray(b.vertices, float), np.asarray(b.faces, np.int64), resolution=128, padding=2)
+    # A UV vertex never joins faces of two different cube sides.
+    fn = np.round(np.cross(*(b.vertices[b.faces][:, 1:] - b.vertices[b.faces][:, :1]).transpose(1, 0, 2)), 6)
+    side = {}
+    for face, corners in enumerate(uw.faces):
+        for c in corners:
+            side.setdefault(c, set()).add(tuple(fn[face] / np.abs(fn[face]).max()))
+    assert max(len(s) for s in side.values()) == 1

@@ -1,0 +1,429 @@
+"""The bake: an object-space normal map of a high mesh on a low mesh's UVs.
+
+Stages (each a function over arrays; :func:`bake` runs them in order):
+
+1. :func:`prepare_low` - the low mesh: given (its UVs kept exactly, or
+   unwrapped), or the high mesh decimated and unwrapped. Its vertex normals
+   (from its file, else smooth area-weighted on the welded surface) are the
+   ray directions, and are what ``NAME.low.obj`` stores, so re-baking with
+   that file as ``--low`` reproduces the map.
+2. :func:`toonbake.raster.rasterize` - texel samples (triangle, barycentrics).
+3. :func:`search_rays` - from each sample's low-surface point, the nearest
+   high surface along the interpolated low normal on *both* sides within the
+   search distance (two rays, outwards and inwards), or from a cage's point
+   towards the low surface.
+4. :func:`hit_normals` - the high mesh's normals interpolated at the hits.
+5. :func:`accumulate` - sample normals averaged per texel and renormalised.
+6. :func:`toonbake.dilate.fill_nearest` - missed texels from the nearest hit,
+   then gutters padded from the nearest chart texel. Alpha stays coverage.
+
+For large high meshes the low-mesh preparation and rasterisation run in a
+forked process while this one uploads the high mesh to Embree (the upload
+holds the GIL, so a thread would not overlap it).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import sys
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from toonbake import geometry
+from toonbake.conventions import encode_normals
+from toonbake.dilate import fill_nearest
+from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
+from toonbake.meshio import Mesh
+from toonbake.raster import Raster, rasterize
+
+#: Default search distance, as a fraction of the high mesh's bounding-box diagonal.
+DEFAULT_DISTANCE_FRACTION = 0.04
+#: Default decimation: this fraction of the high mesh's faces, within the bounds.
+DEFAULT_FACE_FRACTION = 0.05
+DEFAULT_FACE_BOUNDS = (500, 8000)
+#: Offset of the ray origins behind the low surface, as a fraction of the
+#: diagonal, so that high geometry lying exactly on it is found from both sides.
+_ORIGIN_OFFSET = 1e-6
+_BLOCK_SAMPLES = 1 << 20  # samples per ray block (bounds temporary memory)
+_OVERLAP_MIN_FACES = 150_000  # below this, forking costs more than it hides
+
+
+@dataclass(frozen=True)
+class BakeSettings:
+    """Every option of a bake. Distances are in mesh units."""
+
+    size: int = 1024
+    samples: int = 1
+    padding: int = 8
+    max_distance: float | None = None  # None: DEFAULT_DISTANCE_FRACTION of the diagonal
+    max_miss: float = 0.01
+    allow_misses: bool = False
+    faces: int | None = None
+    ratio: float | None = None
+    crease_angle: float = 60.0
+    threads: int | None = None
+    max_memory: int = 8 << 30
+    overlap: bool | None = None  # None: when the high mesh is large
+
+
+@dataclass(frozen=True)
+class LowMesh:
+    """The low mesh as baked: ``mesh`` has UVs and (ray-direction) normals."""
+
+    mesh: Mesh
+    unwrapped: bool
+    charts: int | None = None
+    texels_per_unit: float | None = None
+
+
+@dataclass(frozen=True)
+class BakeResult:
+    """normals : (H, W, 4) float32, RGB = (N + 1) / 2, A = coverage
+    miss_fraction : (H, W) float32, fraction of each texel's samples that found no surface
+    """
+
+    normals: np.ndarray
+    low: LowMesh
+    miss_fraction: np.ndarray
+    stats: dict
+    seconds: dict = field(default_factory=dict)
+
+
+def default_face_count(high_faces: int) -> int:
+    lo, hi = DEFAULT_FACE_BOUNDS
+    return int(min(max(round(high_faces * DEFAULT_FACE_FRACTION), lo), hi))
+
+
+def target_faces(high_faces: int, settings: BakeSettings) -> int:
+    """The decimation target from --faces / --ratio / the default."""
+    if settings.faces is not None:
+        n, option = settings.faces, "--faces"
+    elif settings.ratio is not None:
+        n, option = int(round(high_faces * settings.ratio)), "--ratio"
+    else:
+        n, option = default_face_count(high_faces), None
+        if n >= high_faces:
+            n = high_faces // 4
+    if option and n >= high_faces:
+        raise OptionError(option, f"asks for {n} faces, but the high mesh has only {high_faces}; pass --low to bake onto a mesh of your own")
+    if n < 4:
+        raise OptionError(option or "--faces", f"a low mesh of {n} faces is too small (the high mesh has {high_faces})")
+    return n
+
+
+def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int) -> int:
+    """An upper estimate of the bake's peak memory, before allocating any of it."""
+    texels = size * size
+    per_sample = 24 + 40  # raster sample + rasteriser temporaries
+    per_texel = 4 * 4 * 4 + 4 * 3 + 8 * 2 + 16  # RGBA buffers, sums, EDT indices, masks
+    block = _BLOCK_SAMPLES * 2 * 120  # two rays per sample in flight
+    high = high_faces * (72 + 24 + 48) + high_vertices * (24 + 16 + 24)
+    return int(texels * samples * per_sample + texels * per_texel + block + high)
+
+
+def check_budget(size: int, samples: int, high: Mesh, max_memory: int) -> int:
+    need = estimate_bytes(size, samples, len(high.faces), len(high.vertices))
+    if need > max_memory:
+        raise BudgetError(
+            f"--size {size} with --samples {samples} needs about {need / 2**30:.1f} GiB, "
+            f"more than --max-memory {max_memory / 2**30:.1f} GiB"
+        )
+    return need
+
+
+def ray_normals(mesh: Mesh) -> np.ndarray:
+    """(V, 3) the low mesh's normals: its file's, else smooth on the welded surface."""
+    if mesh.normals is not None:
+        return mesh.normals
+    return geometry.vertex_normals(mesh.vertices, mesh.faces)
+
+
+def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh:
+    """Stage 1: the low mesh, with UVs and ray-direction normals."""
+    from toonbake.simplify import decimate
+    from toonbake.unwrap import unwrap
+
+    if low is not None and low.uvs is not None:
+        return LowMesh(mesh=low.replace(normals=ray_normals(low)), unwrapped=False)
+    if low is not None:
+        # Unwrap the given mesh as it is: copies of a vertex (hard edges in
+        # its file) are seams for xatlas, and keep their own normals.
+        vertices, faces, normals = low.vertices, low.faces, ray_normals(low)
+    else:
+        vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings))
+        normals = geometry.vertex_normals(vertices, faces)
+    # A gutter of padding/4 texels between charts (at least 1): the dilation
+    # fills gutters from both sides, and wider gutters would cost coverage.
+    uw = unwrap(vertices, faces, resolution=settings.size, padding=max(1, settings.padding // 4), crease_angle=settings.crease_angle)
+    mesh = Mesh(vertices=vertices[uw.source], faces=uw.faces, normals=normals[uw.source], uvs=uw.uvs)
+    return LowMesh(mesh=mesh, unwrapped=True, charts=uw.charts, texels_per_unit=uw.texels_per_unit)
+
+
+def check_cage(low: Mesh, cage: Mesh) -> None:
+    """A cage must have the low mesh's faces, vertex for vertex."""
+    if len(cage.faces) != len(low.faces):
+        raise MeshError(f"--cage: has {len(cage.faces)} faces, the low mesh {len(low.faces)}; it must be a copy of the low mesh with moved vertices")
+    wl = geometry.weld(low.vertices)[1][low.faces].reshape(-1)
+    wc = geometry.weld(cage.vertices)[1][cage.faces].reshape(-1)
+    pairs = np.unique(np.stack([wl, wc], axis=1), axis=0)
+    if len(pairs) != len(np.unique(wl)) or len(pairs) != len(np.unique(wc)):
+        raise MeshError("--cage: its faces do not connect the same vertices as the low mesh's")
+
+
+def _prepare_and_rasterize(high, low, settings):
+    t0 = time.perf_counter()
+    prepared = prepare_low(high, low, settings)
+    t1 = time.perf_counter()
+    mesh = prepared.mesh
+    raster = rasterize(mesh.uvs[mesh.faces], settings.size, settings.size, samples=settings.samples)
+    t2 = time.perf_counter()
+    return prepared, raster, {"low": t1 - t0, "raster": t2 - t1}
+
+
+def _child_main(conn, fn, args):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent ends us on Ctrl-C
+    try:
+        conn.send(("ok", fn(*args)))
+    except BaseException as exc:  # report everything, the parent re-raises
+        try:
+            conn.send(("error", exc))
+        except Exception:
+            conn.send(("error", RuntimeError("".join(traceback.format_exception(exc)))))
+    finally:
+        conn.close()
+        os._exit(0)
+
+
+class _Beside:
+    """Run ``fn(*args)`` in a forked child while the caller works on."""
+
+    def __init__(self, fn, args):
+        ctx = multiprocessing.get_context("fork")
+        self._recv, send = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_child_main, args=(send, fn, args), daemon=True)
+        self._proc.start()
+        send.close()
+
+    def result(self):
+        try:
+            status, value = self._recv.recv()
+        except EOFError:
+            raise BakeError("the low-mesh worker process died (out of memory?)") from None
+        finally:
+            self._proc.join()
+        if status == "error":
+            raise value
+        return value
+
+    def cancel(self):
+        if self._proc.is_alive():
+            self._proc.kill()
+        self._proc.join()
+
+
+def _interpolate(corner_values: np.ndarray, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """Sum over corners of bary * value: corner_values (F, 3, 3), tri (N,), bary (N, 3)."""
+    c = corner_values[tri]
+    return np.einsum("nk,nkj->nj", bary, c)
+
+
+def search_rays(scene, low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.ndarray, *, max_distance: float, diagonal: float, cage: Mesh | None = None):
+    """Stage 3 for one block of samples: the nearest high hit of each.
+
+    Returns ``(prim (N,), u (N,), v (N,), distance (N,), rays cast)``, prim -1
+    where nothing was found. Without a cage, ``distance`` is signed: positive
+    along the low normal (outside), negative inside.
+    """
+    faces = low.faces[tri]
+    b = bary.astype(np.float64)
+    point = np.einsum("nk,nkj->nj", b, low.vertices[faces])
+    normal = np.einsum("nk,nkj->nj", b, low_normals[faces])
+    length = np.linalg.norm(normal, axis=1)
+    bad = length < 1e-12
+    if bad.any():  # normals cancelling out: fall back to the face normal
+        fn = geometry.face_normals(low.vertices, faces[bad])
+        normal[bad] = fn
+        length[bad] = np.linalg.norm(fn, axis=1)
+    normal /= np.maximum(length, 1e-300)[:, None]
+    if cage is not None:
+        start = np.einsum("nk,nkj->nj", b, cage.vertices[cage.faces[tri]])
+        span = point - start
+        reach = np.linalg.norm(span, axis=1)
+        direction = np.where((reach > 1e-12 * diagonal)[:, None], span / np.maximum(reach, 1e-300)[:, None], -normal)
+        hits = scene.intersect(start, direction, reach + max_distance)
+        return hits.prim, hits.u, hits.v, hits.t, len(start)
+
+    eps = _ORIGIN_OFFSET * diagonal
+    n = len(point)
+    origins = np.concatenate([point - eps * normal, point + eps * normal])
+    directions = np.concatenate([normal, -normal])
+    hits = scene.intersect(origins, directions, max_distance + eps)
+    d_out, d_in = hits.t[:n] - eps, hits.t[n:] - eps
+    outward = d_out <= d_in  # nearest to the low surface; ties go outside
+    prim = np.where(outward, hits.prim[:n], hits.prim[n:])
+    u = np.where(outward, hits.u[:n], hits.u[n:])
+    v = np.where(outward, hits.v[:n], hits.v[n:])
+    distance = np.where(outward, d_out, -d_in)
+    return prim, u, v, distance, 2 * n
+
+
+def hit_normals(high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Stage 4: (N, 3) unit normals of the high mesh at hits (prim >= 0)."""
+    bary = np.stack([1.0 - u - v, u, v], axis=1)
+    n = _interpolate(high_corner_normals, prim, bary)
+    return n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+
+
+def accumulate(texel: np.ndarray, normals: np.ndarray, n_texels: int) -> np.ndarray:
+    """Stage 5: (n_texels, 3) sums of sample normals per texel."""
+    return np.stack([np.bincount(texel, weights=normals[:, k], minlength=n_texels) for k in range(3)], axis=1)
+
+
+def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
+    """(F, 3, 3) the high mesh's normals per corner: its file's, else computed."""
+    if high.normals is not None:
+        return high.normals[high.faces]
+    return geometry.corner_normals(high.vertices, high.faces, crease_angle)
+
+
+def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None) -> BakeResult:
+    """Bake the object-space normal map of ``high`` onto ``low`` (or onto
+    ``high`` decimated and unwrapped). See the module docstring."""
+    from toonbake.rays import RayScene
+
+    say = progress or (lambda stage: None)
+    seconds: dict[str, float] = {}
+    size = settings.size
+    check_budget(size, settings.samples, high, settings.max_memory)
+    diagonal = float(np.linalg.norm(high.vertices.max(axis=0) - high.vertices.min(axis=0)))
+    max_distance = settings.max_distance if settings.max_distance is not None else DEFAULT_DISTANCE_FRACTION * diagonal
+
+    overlap = settings.overlap
+    if overlap is None:
+        overlap = len(high.faces) >= _OVERLAP_MIN_FACES and sys.platform.startswith("linux")
+    t_start = time.perf_counter()
+    beside = _Beside(_prepare_and_rasterize, (high, low, settings)) if overlap else None
+    try:
+        say("uploading the high mesh to Embree")
+        scene = RayScene(high.vertices, high.faces, threads=settings.threads)
+        seconds["scene"] = scene.upload_seconds + scene.commit_seconds
+        t0 = time.perf_counter()
+        corner_n = high_corner_normals(high, settings.crease_angle)
+        seconds["high_normals"] = time.perf_counter() - t0
+        if beside is not None:
+            say("simplifying, unwrapping and rasterising the low mesh")
+            t0 = time.perf_counter()
+            prepared, raster, child_seconds = beside.result()
+            beside = None
+            seconds["wait_low"] = time.perf_counter() - t0
+        else:
+            say("preparing and rasterising the low mesh")
+            prepared, raster, child_seconds = _prepare_and_rasterize(high, low, settings)
+    finally:
+        if beside is not None:
+            beside.cancel()
+    seconds.update(child_seconds)
+    lowmesh = prepared.mesh
+    if cage is not None:
+        check_cage(lowmesh, cage)
+    low_normals = ray_normals(lowmesh)
+
+    say("casting rays")
+    n_texels = size * size
+    sums = np.zeros((n_texels, 3))
+    hit_count = np.zeros(n_texels, dtype=np.int64)
+    rays_cast = 0
+    missed = 0
+    t_rays = t_norm = 0.0
+    hit_distance = []
+    for s in range(0, len(raster.texel), _BLOCK_SAMPLES):
+        block = slice(s, s + _BLOCK_SAMPLES)
+        t0 = time.perf_counter()
+        prim, u, v, dist, cast = search_rays(scene, lowmesh, low_normals, raster.triangle[block], raster.bary[block], max_distance=max_distance, diagonal=diagonal, cage=cage)
+        t1 = time.perf_counter()
+        hit = prim >= 0
+        rays_cast += cast
+        missed += int((~hit).sum())
+        normals = hit_normals(corner_n, prim[hit], u[hit], v[hit])
+        texel = raster.texel[block][hit]
+        sums += accumulate(texel, normals, n_texels)
+        hit_count += np.bincount(texel, minlength=n_texels)
+        hit_distance.append(np.abs(dist[hit]))
+        t_norm += time.perf_counter() - t1
+        t_rays += t1 - t0
+    seconds["rays"] = t_rays
+    seconds["normals"] = t_norm
+
+    samples_total = len(raster.texel)
+    if samples_total == 0:
+        raise BakeError("the low mesh's UVs cover no texel of the map (UVs outside [0, 1]?)")
+    miss_rate = missed / samples_total
+    if miss_rate > settings.max_miss and not settings.allow_misses:
+        raise BakeError(
+            f"{missed} of {samples_total} texel samples ({100 * miss_rate:.2f}%) found no high surface within "
+            f"{max_distance:.6g} of the low mesh, more than --max-miss {100 * settings.max_miss:g}%; "
+            "raise --max-distance, give a --cage, or pass --allow-misses"
+        )
+
+    t0 = time.perf_counter()
+    say("padding")
+    covered = raster.covered.reshape(-1)
+    hit_texel = hit_count > 0
+    length = np.linalg.norm(sums, axis=1)
+    unit = np.where(hit_texel[:, None], sums / np.maximum(length, 1e-300)[:, None], 0.0)
+    image = unit.reshape(size, size, 3)
+    texel_missed = covered & ~hit_texel
+    if texel_missed.any():
+        image, _ = fill_nearest(image, hit_texel.reshape(size, size), where=texel_missed.reshape(size, size))
+    image, padded = fill_nearest(image, raster.covered, max_distance=settings.padding)
+    rgba = np.empty((size, size, 4), dtype=np.float32)
+    rgba[..., :3] = encode_normals(image)
+    rgba[..., 3] = raster.covered
+    sample_count = raster.samples_per_texel
+    miss_fraction = np.where(
+        sample_count > 0, 1.0 - hit_count.reshape(size, size) / np.maximum(sample_count, 1), 0.0
+    ).astype(np.float32)
+    seconds["padding"] = time.perf_counter() - t0
+    seconds["bake"] = time.perf_counter() - t_start
+
+    distances = np.concatenate(hit_distance) if hit_distance else np.zeros(0)
+    stats = {
+        "faces": {"high": int(len(high.faces)), "low": int(len(lowmesh.faces))},
+        "vertices": {"high": int(len(high.vertices)), "low": int(len(lowmesh.vertices))},
+        "texels": {
+            "total": int(n_texels),
+            "covered": int(covered.sum()),
+            "centre_covered": int(raster.centre_covered),
+            "missed": int(texel_missed.sum()),
+            "padded": int(padded.sum()),
+        },
+        "samples": {"per_texel": int(settings.samples), "total": int(samples_total), "missed": int(missed)},
+        "rays": {"cast": int(rays_cast), "missed": int(missed), "per_sample": 1 if cage is not None else 2},
+        "distance": {
+            "max": float(max_distance),
+            "hit_mean": float(distances.mean()) if len(distances) else 0.0,
+            "hit_max": float(distances.max()) if len(distances) else 0.0,
+        },
+        "atlas": {
+            "source": "xatlas" if prepared.unwrapped else "input",
+            "charts": prepared.charts,
+            "texels_per_unit": prepared.texels_per_unit,
+            "coverage": float(covered.mean()),
+        },
+        "normals": {"high": "file" if high.normals is not None else f"computed (crease angle {settings.crease_angle:g} deg)"},
+    }
+    return BakeResult(normals=rgba, low=prepared, miss_fraction=miss_fraction, stats=stats, seconds=seconds)
+
+
+def settings_dict(settings: BakeSettings) -> dict:
+    """The settings as recorded in the report (threads and overlap do not
+    change the result, so they are left out)."""
+    d = asdict(settings)
+    d.pop("threads")
+    d.pop("overlap")
+    return d

@@ -1,0 +1,66 @@
+"""Conventions every stage shares, written once.
+
+Images
+    Arrays are ``(H, W, C)``, row 0 is the **top** row. Texel (column ``i``,
+    row ``j``) of a ``W x H`` image has its centre at
+    ``u = (i + 0.5) / W``, ``v = 1 - (j + 0.5) / H`` (OBJ convention: ``v``
+    points up). In continuous *pixel coordinates* ``(x, y)`` texel ``(i, j)``
+    covers ``[i, i+1] x [j, j+1]``, so ``x = u W`` and ``y = (1 - v) H``.
+    glTF's ``v`` points down: flip on glTF import/export only.
+
+Normals
+    Object-space normals are stored ``RGB = (N + 1) / 2`` in exactly the mesh
+    file's axes (no swizzle, no handedness flip), as linear data (never sRGB).
+    A zero vector (no normal) encodes as 0.5 grey; decoding it gives zero.
+
+dtypes
+    Geometry is float64; texel buffers are float32. Quantisation to
+    uint8/uint16 happens only in :mod:`toonbake.imageio`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def uv_to_pixel(uv: np.ndarray, width: int, height: int) -> np.ndarray:
+    """``(..., 2)`` UVs to continuous pixel coordinates ``(..., 2)`` (x, y)."""
+    uv = np.asarray(uv, dtype=np.float64)
+    return np.stack([uv[..., 0] * width, (1.0 - uv[..., 1]) * height], axis=-1)
+
+
+def pixel_to_uv(xy: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Inverse of :func:`uv_to_pixel`."""
+    xy = np.asarray(xy, dtype=np.float64)
+    return np.stack([xy[..., 0] / width, 1.0 - xy[..., 1] / height], axis=-1)
+
+
+def texel_centers_uv(width: int, height: int) -> np.ndarray:
+    """``(H, W, 2)`` float64: the UV of every texel centre."""
+    i = (np.arange(width) + 0.5) / width
+    v = 1.0 - (np.arange(height) + 0.5) / height
+    return np.stack(np.broadcast_arrays(i[None, :], v[:, None]), axis=-1)
+
+
+def encode_normals(normals: np.ndarray) -> np.ndarray:
+    """Unit normals ``(..., 3)`` to encoded values in [0, 1], float32."""
+    return ((np.asarray(normals, dtype=np.float64) + 1.0) * 0.5).astype(np.float32)
+
+
+def decode_normals(rgb: np.ndarray) -> np.ndarray:
+    """Encoded ``(..., 3)`` values to unit normals, float32.
+
+    Zero-length and non-finite texels decode to the zero vector, never NaN.
+    """
+    n = np.asarray(rgb, dtype=np.float32) * 2.0 - 1.0
+    n = np.where(np.isfinite(n), n, 0.0)
+    length = np.sqrt(np.sum(n * n, axis=-1, keepdims=True))
+    ok = length > 1e-6
+    return np.where(ok, n / np.where(ok, length, 1.0), 0.0).astype(np.float32)
+
+
+def normalize(v: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Unit vectors along ``axis``; zero vectors stay zero (no NaN)."""
+    v = np.asarray(v)
+    length = np.sqrt(np.sum(v * v, axis=axis, keepdims=True))
+    return np.where(length > 0, v / np.where(length > 0, length, 1), 0)

@@ -1,0 +1,170 @@
+"""Image files through OpenImageIO: the only module that imports it.
+
+OpenImageIO does not raise: ``create`` returns None, ``open``/``write_image``
+return False and the reason waits in ``geterror()``. Those become
+:class:`~toonbake.errors.ImageError` here. Two more quirks are handled here:
+
+* PNG alpha is *associated* by default (pixels are premultiplied on read and
+  un-premultiplied on write), which destroys the RGB of alpha-0 gutter texels
+  of a normal map. Every read and write sets ``oiio:UnassociatedAlpha``.
+* The OpenEXR writer stamps the current ``DateTime`` into the header; outputs
+  must be byte-identical between runs, so it is set empty (not written).
+
+Pixels cross this module's boundary as float32 ``(H, W, C)`` arrays, row 0
+at the top (see :mod:`toonbake.conventions`). Quantisation to 8/16 bits and
+the sRGB transfer function live here and nowhere else.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+import OpenImageIO as oiio
+
+from toonbake.errors import ImageError
+
+#: Pixel types by name, for :func:`write_image`.
+PIXEL_TYPES = {
+    "uint8": oiio.UINT8,
+    "uint16": oiio.UINT16,
+    "half": oiio.HALF,
+    "float": oiio.FLOAT,
+}
+_MAXVAL = {"uint8": 255.0, "uint16": 65535.0}
+
+#: Extensions toonbake writes, by what they hold.
+FORMATS = {".png": "png", ".exr": "openexr", ".tif": "tiff", ".tiff": "tiff"}
+
+#: ``oiio:ColorSpace`` names for the two encodings toonbake writes.
+COLORSPACES = {"srgb": "srgb_rec709_scene", "linear": "lin_rec709_scene"}
+
+
+@dataclass(frozen=True)
+class Image:
+    """A decoded image: ``pixels`` float32 ``(H, W, C)`` as stored (no colour
+    conversion, straight alpha) and the header attributes as strings."""
+
+    pixels: np.ndarray
+    attributes: dict = field(default_factory=dict)
+    bits: int = 32
+
+    @property
+    def height(self) -> int:
+        return self.pixels.shape[0]
+
+    @property
+    def width(self) -> int:
+        return self.pixels.shape[1]
+
+
+def _config() -> "oiio.ImageSpec":
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    return config
+
+
+def read_image(path: str | os.PathLike) -> Image:
+    """Read an image file; raise ImageError naming the file if it cannot."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ImageError(f"{path}: no such file")
+    buf = oiio.ImageBuf(path, 0, 0, _config())
+    if buf.has_error or not buf.read(force=True) or buf.has_error:
+        reason = buf.geterror().splitlines()
+        raise ImageError(f"{path}: cannot read image ({reason[-1] if reason else 'unknown format'})")
+    spec = buf.spec()
+    if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
+        raise ImageError(f"{path}: image is empty")
+    pixels = buf.get_pixels(oiio.FLOAT)
+    if pixels is None or buf.has_error:
+        raise ImageError(f"{path}: cannot decode pixels ({buf.geterror()})")
+    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    attributes = {a.name: a.value for a in spec.extra_attribs}
+    bits = {oiio.UINT8: 8, oiio.UINT16: 16, oiio.HALF: 16}.get(spec.format.basetype, 32)
+    return Image(pixels=pixels, attributes=attributes, bits=bits)
+
+
+def format_for(path: str | os.PathLike) -> str:
+    """OpenImageIO format name for an output path, by its extension."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    try:
+        return FORMATS[ext]
+    except KeyError:
+        raise ImageError(
+            f"{os.fspath(path)}: unknown image extension {ext or '(none)'!r}; "
+            f"use one of {', '.join(sorted(FORMATS))}"
+        ) from None
+
+
+def quantize(pixels: np.ndarray, dtype: str) -> np.ndarray:
+    """float [0, 1] to the stored integer type (round to nearest), or float
+    types unchanged. NaN becomes 0."""
+    pixels = np.nan_to_num(np.asarray(pixels, dtype=np.float32), nan=0.0)
+    if dtype in _MAXVAL:
+        scaled = np.rint(np.clip(pixels, 0.0, 1.0) * _MAXVAL[dtype])
+        return scaled.astype(np.uint8 if dtype == "uint8" else np.uint16)
+    return pixels
+
+
+def write_image(
+    path: str | os.PathLike,
+    pixels: np.ndarray,
+    *,
+    dtype: str,
+    colorspace: str = "linear",
+    attributes: dict | None = None,
+    format: str | None = None,
+) -> None:
+    """Write ``pixels`` (float32 ``(H, W, C)``, values as they are to be
+    stored) to ``path``. ``dtype`` is one of :data:`PIXEL_TYPES`;
+    ``colorspace`` (``"srgb"`` or ``"linear"``) only tags the file: encode
+    with :func:`linear_to_srgb` first where needed. ``format`` defaults to the
+    one implied by the path's extension. Alpha is stored straight."""
+    path = os.fspath(path)
+    pixels = np.asarray(pixels)
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    height, width, channels = pixels.shape
+    if dtype not in PIXEL_TYPES:
+        raise ValueError(f"dtype must be one of {sorted(PIXEL_TYPES)}, not {dtype!r}")
+    fmt = format or format_for(path)
+    if fmt == "png" and dtype not in _MAXVAL:
+        raise ValueError("PNG holds uint8 or uint16 pixels only")
+    spec = oiio.ImageSpec(width, height, channels, PIXEL_TYPES[dtype])
+    spec.attribute("oiio:UnassociatedAlpha", 1)
+    spec.attribute("oiio:ColorSpace", COLORSPACES[colorspace])
+    if channels == 4:
+        spec.channelnames = ("R", "G", "B", "A")
+        spec.alpha_channel = 3
+    if fmt == "openexr":
+        spec.attribute("compression", "zip")
+        spec.attribute("DateTime", "")
+    for key, value in sorted((attributes or {}).items()):
+        spec.attribute(key, str(value))
+    out = oiio.ImageOutput.create(fmt)
+    if out is None:
+        raise ImageError(f"{path}: cannot create a {fmt} writer ({oiio.geterror()})")
+    data = np.ascontiguousarray(quantize(pixels, dtype))
+    try:
+        if not out.open(path, spec):
+            raise ImageError(f"{path}: cannot open for writing ({out.geterror()})")
+        if not out.write_image(data):
+            raise ImageError(f"{path}: cannot write image ({out.geterror()})")
+    finally:
+        closed = out.close()
+    if not closed:
+        raise ImageError(f"{path}: cannot finish writing ({out.geterror()})")
+
+
+def linear_to_srgb(x: np.ndarray) -> np.ndarray:
+    """The sRGB transfer function (IEC 61966-2-1), float32 in, float32 out."""
+    x = np.clip(np.asarray(x, dtype=np.float32), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055).astype(np.float32)
+
+
+def srgb_to_linear(x: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`linear_to_srgb`."""
+    x = np.clip(np.asarray(x, dtype=np.float32), 0.0, 1.0)
+    return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4)).astype(np.float32)

@@ -1,0 +1,152 @@
+"""Procedural meshes: analytic test surfaces and the project's sample assets.
+
+Everything here is deterministic (fixed formulas or a seeded generator given
+explicitly), so generated files are byte-identical between runs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from toonbake.meshio import Mesh
+
+
+def grid_faces(nx: int, ny: int) -> np.ndarray:
+    """(2 nx ny, 3) faces of an (ny+1) x (nx+1) vertex grid, row-major, each
+    cell split along its (i, j)-(i+1, j+1) diagonal, counter-clockwise seen
+    from +z when rows go up in y."""
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
+    a = (j * (nx + 1) + i).ravel()
+    b, c, d = a + 1, a + nx + 2, a + nx + 1
+    return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)]).astype(np.int64)
+
+
+def heightfield(height, gradient, cells: int, *, extent: float = 1.0) -> Mesh:
+    """A relief z = height(x, y) over [0, extent]^2 on a ``cells`` x ``cells``
+    grid, with the analytic normals normalize(-dh/dx, -dh/dy, 1) stored at
+    its vertices and UVs u = x / extent, v = y / extent.
+
+    ``height(x, y)`` and ``gradient(x, y) -> (dh/dx, dh/dy)`` take arrays.
+    """
+    g = np.linspace(0.0, extent, cells + 1)
+    x, y = np.meshgrid(g, g)
+    x, y = x.ravel(), y.ravel()
+    z = np.asarray(height(x, y), dtype=np.float64)
+    hx, hy = gradient(x, y)
+    n = np.stack([-np.asarray(hx, float), -np.asarray(hy, float), np.ones_like(z)], axis=1)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    return Mesh(
+        vertices=np.stack([x, y, z], axis=1),
+        faces=grid_faces(cells, cells),
+        normals=n,
+        uvs=np.stack([x / extent, y / extent], axis=1),
+    )
+
+
+def quad(extent: float = 1.0, z: float = 0.0) -> Mesh:
+    """Two triangles covering [0, extent]^2 at height z, UVs = (x, y) / extent, normal +z."""
+    v = np.array([[0, 0, z], [extent, 0, z], [extent, extent, z], [0, extent, z]], dtype=np.float64)
+    return Mesh(
+        vertices=v,
+        faces=np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int64),
+        normals=np.tile([0.0, 0.0, 1.0], (4, 1)),
+        uvs=v[:, :2] / extent,
+    )
+
+
+def icosphere(subdivisions: int, radius: float = 1.0) -> Mesh:
+    """A unit icosphere with exact radial normals (no UVs)."""
+    phi = (1 + 5**0.5) / 2
+    v = np.array([[-1, phi, 0], [1, phi, 0], [-1, -phi, 0], [1, -phi, 0], [0, -1, phi], [0, 1, phi],
+                  [0, -1, -phi], [0, 1, -phi], [phi, 0, -1], [phi, 0, 1], [-phi, 0, -1], [-phi, 0, 1]], dtype=np.float64)
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
+                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]], dtype=np.int64)
+    v /= np.linalg.norm(v, axis=1)[:, None]
+    for _ in range(subdivisions):
+        edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+        unique, inverse = np.unique(edges, axis=0, return_inverse=True)
+        mid = v[unique].mean(axis=1)
+        mid /= np.linalg.norm(mid, axis=1)[:, None]
+        m = inverse.reshape(3, -1).T + len(v)  # midpoints of edges 01, 12, 20
+        v = np.concatenate([v, mid])
+        a, b, c = f[:, 0], f[:, 1], f[:, 2]
+        f = np.concatenate([np.stack([a, m[:, 0], m[:, 2]], 1), np.stack([b, m[:, 1], m[:, 0]], 1),
+                            np.stack([c, m[:, 2], m[:, 1]], 1), m])
+    return Mesh(vertices=v * radius, faces=f, normals=v.copy())
+
+
+def _smoothstep(e0, e1, x):
+    t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
+    return t * t * (3 - 2 * t)
+
+
+def brick_height(x, y, *, rows: int = 8, bricks: int = 4, mortar: float = 0.012, bevel: float = 0.02, depth: float = 0.03):
+    """Height of a carved brick wall over the unit square: bricks of
+    1/bricks x 1/rows in a running bond, mortar grooves ``depth`` deep with
+    bevelled edges, and a faint deterministic chisel texture on each brick."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    bh, bw = 1.0 / rows, 1.0 / bricks
+    row = np.floor(y / bh)
+    xs = x + 0.5 * bw * (row % 2)
+    col = np.floor(xs / bw)
+    dx = np.minimum(xs - col * bw, (col + 1) * bw - xs)
+    dy = np.minimum(y - row * bh, (row + 1) * bh - y)
+    d = np.minimum(dx, dy)  # distance to the nearest mortar line
+    face = _smoothstep(mortar, mortar + bevel, d)
+    seed = np.sin(row * 12.9898 + col * 78.233) * 43758.5453
+    phase = seed - np.floor(seed)
+    chisel = 0.002 * np.sin(2 * np.pi * (9 * x + 5 * y + phase)) * np.sin(2 * np.pi * (7 * y - 3 * x + 2 * phase))
+    tilt = 0.004 * (phase - 0.5) * (x - (col * bw - 0.5 * bw * (row % 2)) - 0.5 * bw) / bw
+    return depth * face + face * (chisel + tilt)
+
+
+def brick_wall(cells: int = 512) -> Mesh:
+    """The paper's canonical bump-mapped surface: a carved brick relief on
+    the unit square (z up), ``2 cells^2`` faces, UVs = (x, y). Normals are
+    left to the baker (computed from the faces)."""
+    g = np.linspace(0.0, 1.0, cells + 1)
+    x, y = np.meshgrid(g, g)
+    x, y = x.ravel(), y.ravel()
+    return Mesh(
+        vertices=np.stack([x, y, brick_height(x, y)], axis=1),
+        faces=grid_faces(cells, cells),
+        uvs=np.stack([x, y], axis=1),
+    )
+
+
+def cube_sphere(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions and faces of a sphere made of the six n x n gridded
+    faces of a cube (12 n^2 triangles), seams welded."""
+    g = np.linspace(-1.0, 1.0, n + 1)
+    a, b = np.meshgrid(g, g)
+    a, b = a.ravel(), b.ravel()
+    one = np.ones_like(a)
+    sides = [(one, a, b), (-one, b, a), (a, one, b), (b, -one, a), (a, b, one), (b, a, -one)]
+    pts = np.concatenate([np.stack(s, axis=1) for s in sides])
+    faces = np.concatenate([grid_faces(n, n) + k * (n + 1) ** 2 for k in range(6)])
+    # Mirror-image sides are wound the other way: make every face point out.
+    c = pts[faces]
+    flip = np.einsum("ij,ij->i", np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), c.mean(axis=1)) < 0
+    faces[flip] = faces[flip][:, ::-1]
+    key = np.round(pts, 12)
+    unique, inverse = np.unique(key, axis=0, return_inverse=True)
+    dirs = unique / np.linalg.norm(unique, axis=1)[:, None]
+    return dirs, inverse.reshape(-1)[faces]
+
+
+def noisy_rock(n: int = 204, *, seed: int = 7) -> Mesh:
+    """A lumpy rock: a cube sphere (12 n^2 faces; n=204 gives ~500k) displaced
+    by a sum of random-phase spherical waves from a seeded generator."""
+    dirs, faces = cube_sphere(n)
+    rng = np.random.default_rng(seed)
+    r = np.ones(len(dirs))
+    for octave in range(6):
+        freq = 2.0 * 2**octave
+        amp = 0.12 / 1.8**octave
+        for _ in range(4):
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            r += amp * np.sin(freq * (dirs @ axis) + rng.uniform(0, 2 * np.pi)) / 4
+    r *= 1.0 - 0.25 * np.clip(dirs[:, 1], 0, None) ** 3  # a flatter top
+    return Mesh(vertices=dirs * r[:, None] * [1.0, 0.7, 0.85], faces=faces)

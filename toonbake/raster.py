@@ -1,0 +1,288 @@
+"""UV rasterisation: which low triangle covers each texel sample, and where.
+
+Pixel coordinates are those of :mod:`toonbake.conventions` (texel (i, j)
+covers ``[i, i+1] x [j, j+1]``, centre ``(i + 0.5, j + 0.5)``).
+
+Coverage is *conservative*: a texel that a triangle overlaps at all gets a
+real sample, not only the texels whose sample points fall inside. Texels at
+chart borders, where bilinear filtering and mip-mapping read, therefore hold
+the true surface value rather than a dilated neighbour's:
+
+* every sub-texel sample point inside a triangle is a sample (barycentrics of
+  that point; a point on a shared edge goes to one triangle only);
+* a texel overlapped by triangles but with none of its sample points inside
+  any of them gets one sample at the point of the overlapping triangles
+  nearest its centre.
+
+Candidates come from scanlines: for each triangle and texel row the exact
+x-extent of the triangle within the row, so slivers cost what they cover,
+not their bounding box. Everything is vectorised in chunks of triangles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from toonbake.conventions import uv_to_pixel
+
+_CHUNK = 1 << 21  # candidate sample points per chunk (bounds temporary memory)
+
+
+@dataclass(frozen=True)
+class Raster:
+    """Texel samples of a UV layout on a ``width x height`` map.
+
+    texel : (S,) int64 flat texel index ``row * width + column``
+    triangle : (S,) int32 index of the low triangle sampled
+    bary : (S, 3) float32 barycentrics of the sample in that triangle
+    covered : (H, W) bool, texels holding at least one sample
+    centre_covered : number of texels whose centre lies inside a triangle
+    """
+
+    width: int
+    height: int
+    texel: np.ndarray
+    triangle: np.ndarray
+    bary: np.ndarray
+    covered: np.ndarray
+    centre_covered: int
+
+    @property
+    def samples_per_texel(self) -> np.ndarray:
+        """(H, W) int count of samples in each texel."""
+        return np.bincount(self.texel, minlength=self.width * self.height).reshape(self.height, self.width)
+
+
+def sample_offsets(samples: int) -> np.ndarray:
+    """(K, 2) float64 sub-texel sample positions in [0, 1)^2 (x right, y down).
+
+    One sample is the texel centre. A square count is a regular stratified
+    grid; any other count is a Hammersley set (stratified in x, low
+    discrepancy in y). Deterministic: no random numbers.
+    """
+    if samples < 1:
+        raise ValueError("samples must be >= 1")
+    root = int(round(np.sqrt(samples)))
+    if root * root == samples:
+        g = (np.arange(root) + 0.5) / root
+        gx, gy = np.meshgrid(g, g)
+        return np.stack([gx.ravel(), gy.ravel()], axis=1)
+    k = np.arange(samples)
+    bits = np.zeros(samples)
+    base, value = 0.5, k.copy()
+    while value.any():
+        bits += base * (value & 1)
+        value >>= 1
+        base *= 0.5
+    return np.stack([(k + 0.5) / samples, (bits + 0.5 / samples) % 1.0], axis=1)
+
+
+def _row_spans(p: np.ndarray, height: int, width: int):
+    """For triangles ``p`` (T, 3, 2) in pixel coordinates: every (triangle,
+    row) pair and the first/last texel column the triangle touches in it."""
+    ymin = p[:, :, 1].min(axis=1)
+    ymax = p[:, :, 1].max(axis=1)
+    r0 = np.clip(np.floor(ymin), 0, height - 1).astype(np.int64)
+    r1 = np.clip(np.ceil(ymax) - 1, 0, height - 1).astype(np.int64)
+    r1 = np.maximum(r1, r0)
+    nrows = r1 - r0 + 1
+    tri = np.repeat(np.arange(len(p)), nrows)
+    row = np.repeat(r0, nrows) + (np.arange(len(tri)) - np.repeat(np.cumsum(nrows) - nrows, nrows))
+    q = p[tri]  # (R, 3, 2)
+    lo_y, hi_y = row.astype(np.float64), row + 1.0
+    xs = [q[:, :, 0]]
+    inside = [(q[:, :, 1] >= lo_y[:, None]) & (q[:, :, 1] <= hi_y[:, None])]
+    a, b = q, np.roll(q, -1, axis=1)  # the three edges a -> b
+    dy = b[:, :, 1] - a[:, :, 1]
+    safe = np.where(dy == 0, 1.0, dy)
+    for c in (lo_y, hi_y):
+        t = (c[:, None] - a[:, :, 1]) / safe
+        xs.append(a[:, :, 0] + t * (b[:, :, 0] - a[:, :, 0]))
+        inside.append((dy != 0) & (t >= 0) & (t <= 1))
+    xs = np.concatenate(xs, axis=1)
+    ok = np.concatenate(inside, axis=1)
+    xmin = np.where(ok, xs, np.inf).min(axis=1)
+    xmax = np.where(ok, xs, -np.inf).max(axis=1)
+    has = np.isfinite(xmin)
+    c0 = np.floor(xmin[has])
+    c1 = np.maximum(np.ceil(xmax[has]) - 1, c0)
+    keep = (c1 >= 0) & (c0 <= width - 1)
+    tri, row = tri[has][keep], row[has][keep]
+    c0 = np.clip(c0[keep], 0, width - 1).astype(np.int64)
+    c1 = np.clip(c1[keep], 0, width - 1).astype(np.int64)
+    return tri, row, c0, c1
+
+
+def _expand(tri, row, c0, c1):
+    n = c1 - c0 + 1
+    t = np.repeat(tri, n)
+    r = np.repeat(row, n)
+    c = np.repeat(c0, n) + (np.arange(len(t)) - np.repeat(np.cumsum(n) - n, n))
+    return t, r, c
+
+
+def _barycentric(p: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """Barycentrics (N, 3) of ``point`` (N, 2) in triangles ``p`` (N, 3, 2)."""
+    e0, e1 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    d = point - p[:, 0]
+    det = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
+    b1 = (d[:, 0] * e1[:, 1] - d[:, 1] * e1[:, 0]) / det
+    b2 = (e0[:, 0] * d[:, 1] - e0[:, 1] * d[:, 0]) / det
+    return np.stack([1.0 - b1 - b2, b1, b2], axis=1)
+
+
+def _plane_coefficients(p: np.ndarray) -> np.ndarray:
+    """(T, 2, 3) coefficients with ``b1 = c[0] . (x, y, 1)`` and
+    ``b2 = c[1] . (x, y, 1)`` for triangles ``p`` (T, 3, 2); ``b0 = 1 - b1 - b2``."""
+    e0, e1 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    det = e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]
+    x0, y0 = p[:, 0, 0], p[:, 0, 1]
+    c1 = np.stack([e1[:, 1], -e1[:, 0], e1[:, 0] * y0 - e1[:, 1] * x0], axis=1) / det[:, None]
+    c2 = np.stack([-e0[:, 1], e0[:, 0], e0[:, 1] * x0 - e0[:, 0] * y0], axis=1) / det[:, None]
+    return np.stack([c1, c2], axis=1)
+
+
+def _closest_barycentric(p: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Barycentrics of the point of each triangle nearest ``point``, and the
+    squared distance to it."""
+    bary = _barycentric(p, point)
+    best_b = bary.copy()
+    best_d = np.where(np.all(bary >= 0, axis=1), 0.0, np.inf)
+    for k in range(3):
+        a, b = p[:, k], p[:, (k + 1) % 3]
+        ab = b - a
+        t = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+        d = np.sum((a + t[:, None] * ab - point) ** 2, axis=1)
+        better = d < best_d
+        cand = np.zeros_like(bary)
+        cand[:, k] = 1.0 - t
+        cand[:, (k + 1) % 3] = t
+        best_b[better] = cand[better]
+        best_d = np.where(better, d, best_d)
+    return best_b, best_d
+
+
+def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int = 1) -> Raster:
+    """Rasterise triangles given by their corner UVs ``(F, 3, 2)``.
+
+    Degenerate (zero UV area) triangles are skipped. Where UV triangles
+    overlap, a sample goes to the triangle it lies deepest inside (ties: the
+    lower index), so the result does not depend on chunking.
+    """
+    uv_corners = np.asarray(uv_corners, dtype=np.float64)
+    p_all = uv_to_pixel(uv_corners, width, height)
+    e0 = p_all[:, 1] - p_all[:, 0]
+    e1 = p_all[:, 2] - p_all[:, 0]
+    area2 = np.abs(e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0])
+    valid = np.flatnonzero((area2 > 1e-12) & np.all(np.isfinite(p_all), axis=(1, 2)))
+    offsets = sample_offsets(samples)
+    k = len(offsets)
+
+    tri, row, c0, c1 = _row_spans(p_all[valid], height, width)
+    tri = valid[tri]
+    per_span = (c1 - c0 + 1) * k
+    bounds = np.searchsorted(np.cumsum(per_span), np.arange(_CHUNK, per_span.sum() + _CHUNK, _CHUNK))
+    starts = np.r_[0, bounds[:-1] + 1] if len(bounds) else np.array([0])
+    coef = np.zeros((len(p_all), 2, 3))
+    coef[valid] = _plane_coefficients(p_all[valid])
+    keys, tris, b1s, b2s, touch = [], [], [], [], []
+    for s0, s1 in zip(starts, np.r_[bounds[:-1] + 1, len(tri)] if len(bounds) else [len(tri)]):
+        if s1 <= s0:
+            continue
+        t, r, c = _expand(tri[s0:s1], row[s0:s1], c0[s0:s1], c1[s0:s1])
+        texel = r * width + c
+        touch.append((texel, t))
+        cf = coef[t]  # (N, 2, 3)
+        for sid in range(k):
+            x = c + offsets[sid, 0]
+            y = r + offsets[sid, 1]
+            b1 = cf[:, 0, 0] * x + cf[:, 0, 1] * y + cf[:, 0, 2]
+            b2 = cf[:, 1, 0] * x + cf[:, 1, 1] * y + cf[:, 1, 2]
+            inside = np.flatnonzero((b1 >= -1e-12) & (b2 >= -1e-12) & (b1 + b2 <= 1.0 + 1e-12))
+            keys.append(texel[inside] * k + sid)
+            tris.append(t[inside])
+            b1s.append(b1[inside])
+            b2s.append(b2[inside])
+
+    key = np.concatenate(keys) if keys else np.zeros(0, np.int64)
+    t_in = np.concatenate(tris) if tris else np.zeros(0, np.int64)
+    b1 = np.concatenate(b1s) if b1s else np.zeros(0)
+    b2 = np.concatenate(b2s) if b2s else np.zeros(0)
+    keep = _unique_owner(key, t_in, np.minimum(np.minimum(1.0 - b1 - b2, b1), b2), width * height * k)
+    key, t_in = key[keep], t_in[keep]
+    b_in = np.stack([1.0 - b1[keep] - b2[keep], b1[keep], b2[keep]], axis=1)
+    texel_in = key // k
+
+    n_texels = width * height
+    has_sample = np.zeros(n_texels, dtype=bool)
+    has_sample[texel_in] = True
+    centre_covered = int(has_sample.sum()) if k == 1 else _count_centres(p_all, valid, width, height)
+
+    # Texels overlapped by a triangle but with no sample point inside any.
+    touch_texel = np.concatenate([x[0] for x in touch]) if touch else np.zeros(0, np.int64)
+    touch_tri = np.concatenate([x[1] for x in touch]) if touch else np.zeros(0, np.int64)
+    edge = ~has_sample[touch_texel]
+    touch_texel, touch_tri = touch_texel[edge], touch_tri[edge]
+    if len(touch_texel):
+        centre = np.stack([touch_texel % width + 0.5, touch_texel // width + 0.5], axis=1).astype(np.float64)
+        b_edge, dist = _closest_barycentric(p_all[touch_tri], centre)
+        order = np.lexsort((touch_tri, dist, touch_texel))
+        touch_texel, touch_tri, b_edge = touch_texel[order], touch_tri[order], b_edge[order]
+        first = np.r_[True, touch_texel[1:] != touch_texel[:-1]]
+        touch_texel, touch_tri, b_edge = touch_texel[first], touch_tri[first], b_edge[first]
+
+    texel = np.concatenate([texel_in, touch_texel])
+    triangle = np.concatenate([t_in, touch_tri]).astype(np.int32)
+    bary = np.concatenate([b_in, b_edge if len(touch_texel) else np.zeros((0, 3))]).astype(np.float32)
+    covered = np.zeros(n_texels, dtype=bool)
+    covered[texel] = True
+    return Raster(
+        width=width,
+        height=height,
+        texel=texel,
+        triangle=triangle,
+        bary=bary,
+        covered=covered.reshape(height, width),
+        centre_covered=centre_covered,
+    )
+
+
+def _unique_owner(key, tri, depth, n_keys):
+    """Indices keeping one entry per sample key: where several triangles claim
+    a sample (a shared edge, overlapping UVs) the one it lies deepest in, then
+    the lowest triangle index. Only the rare claimed-twice keys are sorted."""
+    if n_keys <= 1 << 26:
+        counts = np.bincount(key, minlength=n_keys)
+        shared = counts[key] > 1
+    else:
+        order = np.argsort(key, kind="stable")
+        sk = key[order]
+        dup = np.r_[False, sk[1:] == sk[:-1]] | np.r_[sk[1:] == sk[:-1], False]
+        shared = np.zeros(len(key), dtype=bool)
+        shared[order[dup]] = True
+    involved = np.flatnonzero(shared)
+    keep = ~shared
+    if len(involved):
+        sub = involved[np.lexsort((tri[involved], -depth[involved], key[involved]))]
+        first = np.r_[True, key[sub][1:] != key[sub][:-1]]
+        keep[sub[first]] = True
+    return np.flatnonzero(keep)
+
+
+def _count_centres(p_all, valid, width, height) -> int:
+    """Number of texels whose centre is inside some triangle (for reports)."""
+    return int(rasterize_centres(p_all[valid], width, height).sum())
+
+
+def rasterize_centres(p: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(H, W) bool: texel centres inside any of the pixel-space triangles ``p``."""
+    tri, row, c0, c1 = _row_spans(p, height, width)
+    mask = np.zeros(width * height, dtype=bool)
+    for s in range(0, len(tri), 1 << 18):
+        t, r, c = _expand(tri[s : s + (1 << 18)], row[s : s + (1 << 18)], c0[s : s + (1 << 18)], c1[s : s + (1 << 18)])
+        bary = _barycentric(p[t], np.stack([c + 0.5, r + 0.5], axis=1).astype(np.float64))
+        inside = bary.min(axis=1) >= -1e-12
+        mask[(r * width + c)[inside]] = True
+    return mask.reshape(height, width)

@@ -1,0 +1,144 @@
+"""UV unwrapping with xatlas (imported here only).
+
+Charts are cut along creases: xatlas is given per-corner normals split at
+``crease_angle`` (colocated copies of a vertex with different normals form a
+*normal seam*, which xatlas respects), so a hard edge of the low mesh never
+runs through the middle of a chart. Packing is set from the map: the target
+resolution, the padding in texels, and the largest texels-per-unit scale at
+which every chart still fits on one square map (a bisection), so the charts
+use the map well instead of xatlas's own estimate, which leaves a non-square
+atlas that a square map then wastes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from toonbake.errors import MeshError
+from toonbake.geometry import corner_normals, face_normals
+
+
+@dataclass(frozen=True)
+class Unwrapped:
+    """The unwrapped mesh.
+
+    source : (V',) int64 index of each output vertex's input vertex
+    faces : (F, 3) int64 output faces (same order as the input faces)
+    uvs : (V', 2) float64 in [0, 1], OBJ convention (v up)
+    charts : number of charts
+    texels_per_unit : the packing scale (texels per mesh unit)
+    utilization : xatlas's fraction of the map covered by charts
+    """
+
+    source: np.ndarray
+    faces: np.ndarray
+    uvs: np.ndarray
+    charts: int
+    texels_per_unit: float
+    utilization: float
+
+
+def _split_at_creases(vertices, faces, crease_angle):
+    """Copies of vertices wherever corner normals differ; returns positions,
+    normals, faces and the input vertex of each copy."""
+    cn = corner_normals(vertices, faces, crease_angle).reshape(-1, 3)
+    key = np.concatenate([faces.reshape(-1, 1).astype(np.float64), np.round(cn, 6)], axis=1)
+    uniq, inverse = np.unique(key, axis=0, return_inverse=True)
+    source = uniq[:, 0].astype(np.int64)
+    return vertices[source], uniq[:, 1:], inverse.reshape(-1, 3), source
+
+
+def unwrap(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    *,
+    resolution: int,
+    padding: int,
+    crease_angle: float = 60.0,
+    search_steps: int = 10,
+) -> Unwrapped:
+    """UV-unwrap a (low) mesh for a ``resolution``-square map with ``padding``
+    texels between charts."""
+    import xatlas
+
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    area = 0.5 * np.linalg.norm(face_normals(vertices, faces), axis=1)
+    if not area.sum() > 0:
+        raise MeshError("cannot unwrap a mesh of zero area")
+    positions, normals, split_faces, source = _split_at_creases(vertices, faces, crease_angle)
+    positions32 = np.ascontiguousarray(positions, dtype=np.float32)
+    normals32 = np.ascontiguousarray(normals, dtype=np.float32)
+    indices = np.ascontiguousarray(split_faces, dtype=np.uint32)
+
+    # 1. Charts, once: segmentation and parameterisation are the expensive
+    # part (seconds at 20k faces) and do not depend on the packing scale.
+    atlas = xatlas.Atlas()
+    atlas.add_mesh(positions32, indices, normals32)
+    free = xatlas.PackOptions()
+    free.resolution = 0
+    free.padding = 0
+    free.texels_per_unit = 0.0
+    atlas.generate(xatlas.ChartOptions(), free)
+    charts = int(atlas.chart_count)
+    vmap1, faces1, uv1 = atlas.get_mesh(0)
+    faces1 = np.asarray(faces1, dtype=np.int64).reshape(-1, 3)
+    # Chart UVs in mesh units (xatlas normalised them by its atlas size).
+    chart_uv = np.asarray(uv1, dtype=np.float64) * [atlas.width, atlas.height] / atlas.texels_per_unit
+    chart_uv32 = np.ascontiguousarray(chart_uv, dtype=np.float32)
+    chart_idx = np.ascontiguousarray(faces1, dtype=np.uint32)
+
+    def pack(tpu: float):
+        packed = xatlas.Atlas()
+        packed.add_uv_mesh(chart_uv32, chart_idx)
+        options = xatlas.PackOptions()
+        options.resolution = int(resolution)
+        options.padding = int(padding)
+        options.texels_per_unit = float(tpu)
+        options.bilinear = True
+        options.rotate_charts = True
+        packed.generate(xatlas.ChartOptions(), options)
+        return packed
+
+    # 2. Packing, repeatedly (cheap): at scale s the charts cover about
+    # area * s^2 texels, so s_max would fill the map and never fits. Whether
+    # a scale fits is not monotonic (the packer is heuristic): bisect and
+    # keep the largest fit seen.
+    s_max = float(np.sqrt(resolution * resolution / area.sum()))
+    lo, hi = 0.5 * s_max, s_max
+    best = None
+    for _ in range(search_steps):
+        mid = 0.5 * (lo + hi)
+        packed = pack(mid)
+        if packed.atlas_count == 1:
+            lo = mid
+            if best is None or mid > best[0]:
+                best = (mid, packed)
+        else:
+            hi = mid
+    if best is None:
+        raise MeshError(f"xatlas could not pack {charts} charts into a {resolution}x{resolution} map")
+    tpu, packed = best
+    vmap2, out_faces, uvs = packed.get_mesh(0)
+    vmapping = np.asarray(vmap1, dtype=np.int64)[np.asarray(vmap2, dtype=np.int64)]
+    # xatlas normalises UVs by the atlas's width and height, and its packer
+    # leaves a margin on one side; one uniform scale makes the charts reach
+    # the map's far edges (texels stay square).
+    uvs = np.asarray(uvs, dtype=np.float64)
+    uvs[:, 0] *= packed.width / resolution
+    uvs[:, 1] *= packed.height / resolution
+    margin = 0.5 * int(padding) / resolution
+    fill = (1.0 - margin) / max(uvs[:, 0].max(), uvs[:, 1].max())
+    if fill > 1.0:
+        uvs *= fill
+        tpu *= fill
+    return Unwrapped(
+        source=source[vmapping],
+        faces=np.asarray(out_faces, dtype=np.int64).reshape(-1, 3),
+        uvs=uvs,
+        charts=charts,
+        texels_per_unit=float(tpu),
+        utilization=float(packed.utilization),
+    )

@@ -175,7 +175,7 @@ def test_choose_precedence(tmp_path):
     write_image(edge_file, np.full((1, 5, 3), 0.5, np.float32), dtype="uint8")
 
     builtin = ramps.choose("three-tone")
-    assert builtin.shade.name == "three-tone" and builtin.edge.name == "step(0.05)" and builtin.files == ()
+    assert builtin.shade.name == "three-tone" and builtin.edge.name == "step(0.03)" and builtin.files == ()
     from_packed = ramps.choose(packed)
     assert from_packed.edge.name == "packed.png (row 1)" and from_packed.files == (packed,)
     assert ramps.choose(packed, edge_threshold=0.2).edge.name == "step(0.2)"

@@ -20,8 +20,8 @@ def encode(normals):
 
 
 def quantize8(encoded):
-    """As an 8-bit PNG stores it (and OpenImageIO reads it back): k / 255."""
-    return (np.rint(np.asarray(encoded) * 255) / 255).astype(np.float32)
+    """As an 8-bit PNG stores it and OpenImageIO reads it back: k * (1/255) in float32."""
+    return np.rint(np.asarray(encoded) * 255).astype(np.float32) * np.float32(1 / 255)
 
 
 def crease_map(height=14, width=17, alpha=None):
@@ -310,8 +310,8 @@ def test_edge_threshold_moves_where_lines_start():
 
 
 def test_default_threshold_outlines_creases_and_leaves_smooth_bumps():
-    # A 30-degree crease is outlined; a smooth bump of +-0.35 tilt over 24 texels is not.
-    crease = shade.prepare(_vertical_crease(angle=30.0), edge_ramp=ramps.step_edge()).factor[..., 0]
+    # A 15-degree crease is outlined; a smooth bump of +-0.35 tilt over 24 texels is not.
+    crease = shade.prepare(_vertical_crease(angle=15.0), edge_ramp=ramps.step_edge()).factor[..., 0]
     assert (crease == 0).any()
     y, x = np.mgrid[0:48, 0:48]
     n = np.stack([0.35 * np.sin(x * 2 * np.pi / 24), 0.35 * np.sin(y * 2 * np.pi / 24), np.ones_like(x, float)], -1)

@@ -63,10 +63,13 @@ BUILTIN_SIZE = 1024
 EDGE_SIZE = 1000
 
 #: Where the built-in edge ramp turns from dark to 1, in units of M
-#: (equation 2). Chosen so that creases of about 25 degrees and more
-#: across a texel are outlined, while the Laplacian of smooth bumps (and of
-#: 8-bit quantisation) stays well below it.
-DEFAULT_EDGE_THRESHOLD = 0.05
+#: (equation 2). A crease of angle a across a texel row gives M up to about
+#: sin(a/2)/3 (so 12 degrees and sharper are outlined, also when a bake's
+#: supersampling splits a 25-degree crease over two texels), while smooth
+#: relief stays well below: baked test maps (a sine relief, an icosphere,
+#: billboards of spot and homer) have 99.9% of their texels under 0.012,
+#: and 8-bit quantisation adds at most 0.004.
+DEFAULT_EDGE_THRESHOLD = 0.03
 
 #: Gooch et al. 1998's constants.
 GOOCH = {"b": 0.4, "y": 0.4, "alpha": 0.2, "beta": 0.6}

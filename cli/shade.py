@@ -51,7 +51,7 @@ def shading_options(f):
             type=float,
             default=None,
             metavar="T",
-            help="Built-in edge ramp: outline where M > T (M of eq. 2) [default: 0.05].",
+            help="Built-in edge ramp: outline where M > T (M of eq. 2) [default: 0.03].",
         ),
         click.option(
             "--edge-width",

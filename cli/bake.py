@@ -115,12 +115,13 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
         seconds["load_low"] = time.perf_counter() - t0
     if cage_path:
         cage_mesh = load_mesh(cage_path)
-    diag_fraction = max_distance[1]
+    distance, relative = max_distance
     settings = BakeSettings(
         size=size,
         samples=samples,
         padding=padding,
-        max_distance=None if diag_fraction else max_distance[0],
+        max_distance=None if relative else distance,
+        max_distance_fraction=distance if relative else 0.0,
         max_miss=max_miss,
         allow_misses=allow_misses,
         faces=faces,
@@ -129,11 +130,6 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
         threads=threads,
         max_memory=max_memory,
     )
-    if diag_fraction:
-        import numpy as np
-
-        diagonal = float(np.linalg.norm(high_mesh.vertices.max(0) - high_mesh.vertices.min(0)))
-        settings = BakeSettings(**{**settings.__dict__, "max_distance": max_distance[0] * diagonal})
     try:
         result = run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
     finally:
@@ -148,7 +144,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
     if cage_path:
         inputs["cage"] = {"path": cage_path, "sha256": file_sha256(cage_path)}
     options = settings_dict(settings)
-    options["max_distance_option"] = f"{max_distance[0] * 100:g}%" if diag_fraction else max_distance[0]
+    options["max_distance"] = result.stats["distance"]["max"]
     report = {"toonbake": __version__, "inputs": inputs, "options": options, "outputs": {k: os.path.basename(v) for k, v in paths.items()}}
     report.update(result.stats)
     with OutputSet() as out:

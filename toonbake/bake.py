@@ -8,7 +8,7 @@ Stages (each a function over arrays; :func:`bake` runs them in order):
    ray directions, and are what ``NAME.low.obj`` stores, so re-baking with
    that file as ``--low`` reproduces the map.
 2. :func:`toonbake.raster.rasterize` - texel samples (triangle, barycentrics).
-3. :func:`search_rays` - from each sample's low-surface point, the nearest
+3. :func:`sample_rays`, :func:`nearest_hits` - from each sample's low-surface point, the nearest
    high surface along the interpolated low normal on *both* sides within the
    search distance (two rays, outwards and inwards), or from a cage's point
    towards the low surface.
@@ -60,7 +60,8 @@ class BakeSettings:
     size: int = 1024
     samples: int = 1
     padding: int = 8
-    max_distance: float | None = None  # None: DEFAULT_DISTANCE_FRACTION of the diagonal
+    max_distance: float | None = None  # mesh units; None: max_distance_fraction of the diagonal
+    max_distance_fraction: float = DEFAULT_DISTANCE_FRACTION
     max_miss: float = 0.01
     allow_misses: bool = False
     faces: int | None = None
@@ -226,69 +227,111 @@ class _Beside:
         self._proc.join()
 
 
-def _interpolate(corner_values: np.ndarray, tri: np.ndarray, bary: np.ndarray) -> np.ndarray:
-    """Sum over corners of bary * value: corner_values (F, 3, 3), tri (N,), bary (N, 3)."""
-    c = corner_values[tri]
-    return np.einsum("nk,nkj->nj", bary, c)
+@dataclass(frozen=True)
+class SampleRays:
+    """The rays of one block of samples: ``origins``, ``directions`` (R, 3),
+    ``tfar`` (R,) float64. Without a cage R = 2N: first the N rays outwards
+    (along the low normal), then the N inwards, each starting ``offset``
+    behind the low surface; with a cage R = N, from the cage inwards."""
+
+    origins: np.ndarray
+    directions: np.ndarray
+    tfar: np.ndarray
+    two_sided: bool
+    offset: float
 
 
-def search_rays(scene, low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.ndarray, *, max_distance: float, diagonal: float, cage: Mesh | None = None):
-    """Stage 3 for one block of samples: the nearest high hit of each.
+def _corner_sum(values: np.ndarray, faces: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sum_k b[:, k] * values[faces[:, k]]: (N, 3) from per-vertex ``values``."""
+    out = b[:, 0:1] * values[faces[:, 0]]
+    out += b[:, 1:2] * values[faces[:, 1]]
+    out += b[:, 2:3] * values[faces[:, 2]]
+    return out
 
-    Returns ``(prim (N,), u (N,), v (N,), distance (N,), rays cast)``, prim -1
-    where nothing was found. Without a cage, ``distance`` is signed: positive
-    along the low normal (outside), negative inside.
+
+def sample_rays(low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.ndarray, *, max_distance: float, diagonal: float, cage: Mesh | None = None) -> SampleRays:
+    """Stage 3a: the search rays of samples (triangle ``tri`` (N,), ``bary`` (N, 3)).
+
+    Computed in float32, the precision Embree works in (positions to ~1e-7 of
+    the mesh's size), so nothing is converted again on the way to the rays.
     """
     faces = low.faces[tri]
-    b = bary.astype(np.float64)
-    point = np.einsum("nk,nkj->nj", b, low.vertices[faces])
-    normal = np.einsum("nk,nkj->nj", b, low_normals[faces])
-    length = np.linalg.norm(normal, axis=1)
+    b = np.asarray(bary, dtype=np.float32)
+    point = _corner_sum(low.vertices.astype(np.float32), faces, b)
+    normal = _corner_sum(low_normals.astype(np.float32), faces, b)
+    length = np.sqrt(np.einsum("ij,ij->i", normal, normal))
     bad = length < 1e-12
     if bad.any():  # normals cancelling out: fall back to the face normal
-        fn = geometry.face_normals(low.vertices, faces[bad])
+        fn = geometry.face_normals(low.vertices, faces[bad]).astype(np.float32)
         normal[bad] = fn
         length[bad] = np.linalg.norm(fn, axis=1)
-    normal /= np.maximum(length, 1e-300)[:, None]
+    normal /= np.maximum(length, 1e-30)[:, None]
     if cage is not None:
-        start = np.einsum("nk,nkj->nj", b, cage.vertices[cage.faces[tri]])
+        start = _corner_sum(cage.vertices.astype(np.float32), cage.faces[tri], b)
         span = point - start
         reach = np.linalg.norm(span, axis=1)
-        direction = np.where((reach > 1e-12 * diagonal)[:, None], span / np.maximum(reach, 1e-300)[:, None], -normal)
-        hits = scene.intersect(start, direction, reach + max_distance)
-        return hits.prim, hits.u, hits.v, hits.t, len(start)
-
-    eps = _ORIGIN_OFFSET * diagonal
+        direction = np.where((reach > 1e-12 * diagonal)[:, None], span / np.maximum(reach, 1e-30)[:, None], -normal)
+        return SampleRays(start, direction, (reach + max_distance).astype(np.float32), two_sided=False, offset=0.0)
+    eps = np.float32(_ORIGIN_OFFSET * diagonal)
     n = len(point)
-    origins = np.concatenate([point - eps * normal, point + eps * normal])
-    directions = np.concatenate([normal, -normal])
-    hits = scene.intersect(origins, directions, max_distance + eps)
-    d_out, d_in = hits.t[:n] - eps, hits.t[n:] - eps
+    origins = np.empty((2 * n, 3), dtype=np.float32)
+    directions = np.empty((2 * n, 3), dtype=np.float32)
+    offset = eps * normal
+    np.subtract(point, offset, out=origins[:n])
+    np.add(point, offset, out=origins[n:])
+    directions[:n] = normal
+    np.negative(normal, out=directions[n:])
+    return SampleRays(origins, directions, np.full(2 * n, max_distance + eps, dtype=np.float32), two_sided=True, offset=float(eps))
+
+
+def nearest_hits(rays: SampleRays, hits):
+    """Stage 3b: per sample, the hit nearest the low surface.
+
+    Returns ``(prim, u, v, distance)`` (N,), prim -1 where nothing was found;
+    ``distance`` is signed for two-sided search (positive outside, along the
+    low normal), the distance from the cage otherwise.
+    """
+    if not rays.two_sided:
+        return hits.prim, hits.u, hits.v, hits.t
+    n = len(rays.origins) // 2
+    d_out, d_in = hits.t[:n] - rays.offset, hits.t[n:] - rays.offset
     outward = d_out <= d_in  # nearest to the low surface; ties go outside
     prim = np.where(outward, hits.prim[:n], hits.prim[n:])
     u = np.where(outward, hits.u[:n], hits.u[n:])
     v = np.where(outward, hits.v[:n], hits.v[n:])
-    distance = np.where(outward, d_out, -d_in)
-    return prim, u, v, distance, 2 * n
+    return prim, u, v, np.where(outward, d_out, -d_in)
 
 
 def hit_normals(high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Stage 4: (N, 3) unit normals of the high mesh at hits (prim >= 0)."""
-    bary = np.stack([1.0 - u - v, u, v], axis=1)
-    n = _interpolate(high_corner_normals, prim, bary)
-    return n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    """Stage 4: (N, 3) float32 unit normals of the high mesh at hits
+    (``prim >= 0``; ``u``, ``v`` Embree's barycentrics)."""
+    c = high_corner_normals[prim]  # (N, 3, 3)
+    u = np.asarray(u, dtype=c.dtype)[:, None]
+    v = np.asarray(v, dtype=c.dtype)[:, None]
+    n = c[:, 0] + u * (c[:, 1] - c[:, 0]) + v * (c[:, 2] - c[:, 0])
+    return n / np.maximum(np.sqrt(np.einsum("ij,ij->i", n, n)), 1e-30)[:, None]
 
 
-def accumulate(texel: np.ndarray, normals: np.ndarray, n_texels: int) -> np.ndarray:
-    """Stage 5: (n_texels, 3) sums of sample normals per texel."""
-    return np.stack([np.bincount(texel, weights=normals[:, k], minlength=n_texels) for k in range(3)], axis=1)
+def accumulate(sums: np.ndarray, counts: np.ndarray, texel: np.ndarray, normals: np.ndarray) -> None:
+    """Stage 5: add sample normals (N, 3) into per-texel ``sums`` (T, 3) and
+    ``counts`` (T,), in place. Only the block's texel range is touched (the
+    rasteriser emits samples in texel order), so blocks cost what they hold."""
+    if len(texel) == 0:
+        return
+    lo, hi = int(texel.min()), int(texel.max()) + 1
+    local = texel - lo
+    for k in range(3):
+        sums[lo:hi, k] += np.bincount(local, weights=normals[:, k], minlength=hi - lo)
+    counts[lo:hi] += np.bincount(local, minlength=hi - lo)
 
 
 def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
-    """(F, 3, 3) the high mesh's normals per corner: its file's, else computed."""
+    """(F, 3, 3) float32 the high mesh's normals per corner: its file's, else
+    computed. float32 halves the memory traffic of the per-hit lookup and is
+    as precise as the hits themselves."""
     if high.normals is not None:
-        return high.normals[high.faces]
-    return geometry.corner_normals(high.vertices, high.faces, crease_angle)
+        return high.normals.astype(np.float32)[high.faces]
+    return geometry.corner_normals(high.vertices, high.faces, crease_angle).astype(np.float32)
 
 
 def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None) -> BakeResult:
@@ -301,7 +344,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     size = settings.size
     check_budget(size, settings.samples, high, settings.max_memory)
     diagonal = float(np.linalg.norm(high.vertices.max(axis=0) - high.vertices.min(axis=0)))
-    max_distance = settings.max_distance if settings.max_distance is not None else DEFAULT_DISTANCE_FRACTION * diagonal
+    max_distance = settings.max_distance if settings.max_distance is not None else settings.max_distance_fraction * diagonal
 
     overlap = settings.overlap
     if overlap is None:
@@ -339,23 +382,28 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     hit_count = np.zeros(n_texels, dtype=np.int64)
     rays_cast = 0
     missed = 0
-    t_rays = t_norm = 0.0
+    t_setup = t_rays = t_norm = 0.0
     hit_distance = []
     for s in range(0, len(raster.texel), _BLOCK_SAMPLES):
         block = slice(s, s + _BLOCK_SAMPLES)
         t0 = time.perf_counter()
-        prim, u, v, dist, cast = search_rays(scene, lowmesh, low_normals, raster.triangle[block], raster.bary[block], max_distance=max_distance, diagonal=diagonal, cage=cage)
+        rays = sample_rays(lowmesh, low_normals, raster.triangle[block], raster.bary[block], max_distance=max_distance, diagonal=diagonal, cage=cage)
         t1 = time.perf_counter()
+        hits = scene.intersect(rays.origins, rays.directions, rays.tfar)
+        t2 = time.perf_counter()
+        prim, u, v, dist = nearest_hits(rays, hits)
+        cast = len(rays.origins)
         hit = prim >= 0
         rays_cast += cast
         missed += int((~hit).sum())
         normals = hit_normals(corner_n, prim[hit], u[hit], v[hit])
         texel = raster.texel[block][hit]
-        sums += accumulate(texel, normals, n_texels)
-        hit_count += np.bincount(texel, minlength=n_texels)
+        accumulate(sums, hit_count, texel, normals)
         hit_distance.append(np.abs(dist[hit]))
-        t_norm += time.perf_counter() - t1
-        t_rays += t1 - t0
+        t_setup += t1 - t0
+        t_rays += t2 - t1
+        t_norm += time.perf_counter() - t2
+    seconds["ray_setup"] = t_setup
     seconds["rays"] = t_rays
     seconds["normals"] = t_norm
 

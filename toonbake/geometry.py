@@ -12,31 +12,68 @@ def weld(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Returns ``(unique (U, 3), index (V,))`` with ``unique[index] == vertices``.
     Files split a vertex wherever its UV or normal changes; everything that is
     about the *surface* (normals, decimation) must see it welded.
+
+    Rows are grouped by a 64-bit hash of their bits (one sort of integers,
+    several times faster than ``np.unique(axis=0)``), then checked exactly; a
+    hash collision, never seen in practice, falls back to a full row sort.
     """
-    unique, index = np.unique(np.asarray(vertices, dtype=np.float64), axis=0, return_inverse=True)
-    return unique, index.reshape(-1)
+    v = np.ascontiguousarray(vertices, dtype=np.float64) + 0.0  # -0.0 == 0.0
+    if len(v) == 0:
+        return v.reshape(0, 3), np.zeros(0, dtype=np.int64)
+    bits = v.view(np.uint64).reshape(-1, 3)
+    h = bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)
+    h ^= (bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)) >> np.uint64(7)
+    h ^= bits[:, 2] * np.uint64(0x165667B19E3779F9)
+    order = np.argsort(h, kind="stable")
+    hs, vs = h[order], v[order]
+    same = hs[1:] == hs[:-1]
+    if not np.array_equal(vs[1:][same], vs[:-1][same]):
+        order = np.lexsort(v.T[::-1])
+        vs = v[order]
+        same = np.all(vs[1:] == vs[:-1], axis=1)
+    group = np.concatenate([[0], np.cumsum(~same)])
+    index = np.empty(len(v), dtype=np.int64)
+    index[order] = group
+    return vs[np.concatenate([[True], ~same])], index
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) arrays (np.cross is several times
+    slower on long arrays)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F, 3) float64 unnormalised face normals: length = twice the face area."""
-    c = vertices[faces]
-    return np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+    p0 = vertices[faces[:, 0]]
+    return cross(vertices[faces[:, 1]] - p0, vertices[faces[:, 2]] - p0)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(v, axis=-1, keepdims=True)
+    length = np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
     return np.divide(v, length, out=np.zeros_like(v), where=length > 0)
+
+
+def _scatter_add(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """(n, 3) sums of ``values`` (M, 3) rows by ``index`` (M,) (bincount:
+    much faster than np.add.at)."""
+    return np.stack([np.bincount(index, weights=values[:, k], minlength=n) for k in range(3)], axis=1)
+
+
+def _vertex_sums(n_vertices: int, wf: np.ndarray, fn: np.ndarray) -> np.ndarray:
+    return sum(_scatter_add(wf[:, k], fn, n_vertices) for k in range(3))
 
 
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(V, 3) unit area-weighted vertex normals, computed on the welded surface
     so split copies of one position get the same normal."""
     unique, index = weld(vertices)
-    fn = face_normals(unique, index[faces])
-    acc = np.zeros_like(unique)
-    for k in range(3):
-        np.add.at(acc, index[faces[:, k]], fn)
-    return _unit(acc)[index]
+    wf = index[faces]
+    return _unit(_vertex_sums(len(unique), wf, face_normals(unique, wf)))[index]
 
 
 def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float) -> np.ndarray:
@@ -53,24 +90,22 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     fn = face_normals(unique, wf)
     fu = _unit(fn)
     n_faces = len(faces)
-    corner_v = wf.reshape(-1)
-    corner_f = np.repeat(np.arange(n_faces), 3)
-    smooth = np.zeros_like(unique)
-    np.add.at(smooth, corner_v, fn[corner_f])
-    smooth = _unit(smooth)
-    result = smooth[corner_v]  # (3F, 3)
+    smooth = _unit(_vertex_sums(len(unique), wf, fn))
+    result = smooth[wf]  # (F, 3, 3)
     if crease_angle >= 180.0:
-        return result.reshape(n_faces, 3, 3)
+        return result
 
     # A vertex all of whose faces lie within crease/2 of its smooth normal has
     # all pairwise angles within crease: no split possible there.
     half = np.cos(np.radians(crease_angle) / 2.0)
-    off = np.einsum("ij,ij->i", fu[corner_f], smooth[corner_v]) < half
+    off = np.einsum("fj,fkj->fk", fu, result) < half
     sharp_vertex = np.zeros(len(unique), dtype=bool)
-    sharp_vertex[corner_v[off]] = True
+    sharp_vertex[wf[off]] = True
+    corner_v = wf.reshape(-1)
     sel = np.flatnonzero(sharp_vertex[corner_v])
     if len(sel) == 0:
-        return result.reshape(n_faces, 3, 3)
+        return result
+    result = result.reshape(-1, 3)
 
     order = sel[np.argsort(corner_v[sel], kind="stable")]
     verts = corner_v[order]
@@ -82,9 +117,7 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     a = np.repeat(np.arange(len(order)), pair_count)
     first = np.repeat(starts[group], pair_count)
     b = first + (np.arange(len(a)) - np.repeat(np.cumsum(pair_count) - pair_count, pair_count))
-    fa, fb = corner_f[order[a]], corner_f[order[b]]
+    fa, fb = order[a] // 3, order[b] // 3
     keep = np.einsum("ij,ij->i", fu[fa], fu[fb]) >= np.cos(np.radians(crease_angle))
-    acc = np.zeros((len(order), 3))
-    np.add.at(acc, a[keep], fn[fb[keep]])
-    result[order] = _unit(acc)
+    result[order] = _unit(_scatter_add(a[keep], fn[fb[keep]], len(order)))
     return result.reshape(n_faces, 3, 3)

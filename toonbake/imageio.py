@@ -141,6 +141,12 @@ def write_image(
     if fmt == "openexr":
         spec.attribute("compression", "zip")
         spec.attribute("DateTime", "")
+    if fmt == "png":
+        # libpng's adaptive filtering at zlib level 6 spends ~3 s on a 2048^2
+        # 16-bit map; the "up" filter at level 1 takes ~0.8 s and, on smooth
+        # maps, compresses as well or better.
+        spec.attribute("png:filter", 32)
+        spec.attribute("png:compressionLevel", 1)
     for key, value in sorted((attributes or {}).items()):
         spec.attribute(key, str(value))
     out = oiio.ImageOutput.create(fmt)

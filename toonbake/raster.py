@@ -193,18 +193,23 @@ def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int =
             continue
         t, r, c = _expand(tri[s0:s1], row[s0:s1], c0[s0:s1], c1[s0:s1])
         texel = r * width + c
-        touch.append((texel, t))
         cf = coef[t]  # (N, 2, 3)
+        claimed = np.zeros(len(t), dtype=bool)
         for sid in range(k):
             x = c + offsets[sid, 0]
             y = r + offsets[sid, 1]
             b1 = cf[:, 0, 0] * x + cf[:, 0, 1] * y + cf[:, 0, 2]
             b2 = cf[:, 1, 0] * x + cf[:, 1, 1] * y + cf[:, 1, 2]
-            inside = np.flatnonzero((b1 >= -1e-12) & (b2 >= -1e-12) & (b1 + b2 <= 1.0 + 1e-12))
+            ok = (b1 >= -1e-12) & (b2 >= -1e-12) & (b1 + b2 <= 1.0 + 1e-12)
+            claimed |= ok
+            inside = np.flatnonzero(ok)
             keys.append(texel[inside] * k + sid)
             tris.append(t[inside])
             b1s.append(b1[inside])
             b2s.append(b2[inside])
+        # Candidates none of whose sample points fell inside: their texel may
+        # still need an edge sample (decided once every chunk is done).
+        touch.append((texel[~claimed], t[~claimed]))
 
     key = np.concatenate(keys) if keys else np.zeros(0, np.int64)
     t_in = np.concatenate(tris) if tris else np.zeros(0, np.int64)
@@ -212,7 +217,10 @@ def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int =
     b2 = np.concatenate(b2s) if b2s else np.zeros(0)
     keep = _unique_owner(key, t_in, np.minimum(np.minimum(1.0 - b1 - b2, b1), b2), width * height * k)
     key, t_in = key[keep], t_in[keep]
-    b_in = np.stack([1.0 - b1[keep] - b2[keep], b1[keep], b2[keep]], axis=1)
+    b_in = np.empty((len(keep), 3), dtype=np.float32)
+    b_in[:, 1] = b1[keep]
+    b_in[:, 2] = b2[keep]
+    b_in[:, 0] = 1.0 - b1[keep] - b2[keep]
     texel_in = key // k
 
     n_texels = width * height
@@ -235,7 +243,7 @@ def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int =
 
     texel = np.concatenate([texel_in, touch_texel])
     triangle = np.concatenate([t_in, touch_tri]).astype(np.int32)
-    bary = np.concatenate([b_in, b_edge if len(touch_texel) else np.zeros((0, 3))]).astype(np.float32)
+    bary = np.concatenate([b_in, b_edge.astype(np.float32) if len(touch_texel) else np.zeros((0, 3), np.float32)])
     covered = np.zeros(n_texels, dtype=bool)
     covered[texel] = True
     return Raster(

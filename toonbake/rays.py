@@ -37,7 +37,7 @@ class Hits:
     """Result of a batch of rays.
 
     prim : (N,) int64 triangle index, -1 where the ray missed
-    u, v : (N,) float64 barycentrics of the hit (point = (1-u-v) p0 + u p1 + v p2)
+    u, v : (N,) float32 barycentrics of the hit (point = (1-u-v) p0 + u p1 + v p2), 0 on a miss
     t : (N,) float64 distance along the (unit) direction, inf on a miss
     """
 
@@ -111,9 +111,9 @@ class RayScene:
         prim = np.concatenate([r["primID"] for r in results]).astype(np.int64)
         hit = prim >= 0
         t = np.where(hit, np.concatenate([r["tfar"] for r in results]).astype(np.float64), np.inf)
-        u = np.concatenate([r["u"] for r in results]).astype(np.float64)
-        v = np.concatenate([r["v"] for r in results]).astype(np.float64)
-        return Hits(prim=prim, u=np.where(hit, u, 0.0), v=np.where(hit, v, 0.0), t=t)
+        u = np.concatenate([r["u"] for r in results])
+        v = np.concatenate([r["v"] for r in results])
+        return Hits(prim=prim, u=np.where(hit, u, np.float32(0)), v=np.where(hit, v, np.float32(0)), t=t)
 
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar) -> np.ndarray:
         """(N,) bool: whether anything lies along each ray within ``[0, tfar]``."""

@@ -20,6 +20,10 @@ from toonbake.errors import MeshError
 from toonbake.geometry import corner_normals, face_normals
 
 
+#: Largest resolution the packer works at (see :func:`unwrap`).
+PACK_RESOLUTION = 1024
+
+
 @dataclass(frozen=True)
 class Unwrapped:
     """The unwrapped mesh.
@@ -90,12 +94,18 @@ def unwrap(
     chart_uv32 = np.ascontiguousarray(chart_uv, dtype=np.float32)
     chart_idx = np.ascontiguousarray(faces1, dtype=np.uint32)
 
+    # Packing cost grows with the resolution (0.2 s a try at 2048^2); the
+    # layout does not need texel precision beyond 1024, so larger maps are
+    # packed at 1024 with the gutter scaled down to match.
+    pack_res = min(int(resolution), PACK_RESOLUTION)
+    pack_pad = max(1, int(round(padding * pack_res / resolution)))
+
     def pack(tpu: float):
         packed = xatlas.Atlas()
         packed.add_uv_mesh(chart_uv32, chart_idx)
         options = xatlas.PackOptions()
-        options.resolution = int(resolution)
-        options.padding = int(padding)
+        options.resolution = pack_res
+        options.padding = pack_pad
         options.texels_per_unit = float(tpu)
         options.bilinear = True
         options.rotate_charts = True
@@ -106,7 +116,7 @@ def unwrap(
     # area * s^2 texels, so s_max would fill the map and never fits. Whether
     # a scale fits is not monotonic (the packer is heuristic): bisect and
     # keep the largest fit seen.
-    s_max = float(np.sqrt(resolution * resolution / area.sum()))
+    s_max = float(np.sqrt(pack_res * pack_res / area.sum()))
     lo, hi = 0.5 * s_max, s_max
     best = None
     for _ in range(search_steps):
@@ -119,7 +129,7 @@ def unwrap(
         else:
             hi = mid
     if best is None:
-        raise MeshError(f"xatlas could not pack {charts} charts into a {resolution}x{resolution} map")
+        raise MeshError(f"xatlas could not pack {charts} charts into a {pack_res}x{pack_res} map")
     tpu, packed = best
     vmap2, out_faces, uvs = packed.get_mesh(0)
     vmapping = np.asarray(vmap1, dtype=np.int64)[np.asarray(vmap2, dtype=np.int64)]
@@ -127,13 +137,14 @@ def unwrap(
     # leaves a margin on one side; one uniform scale makes the charts reach
     # the map's far edges (texels stay square).
     uvs = np.asarray(uvs, dtype=np.float64)
-    uvs[:, 0] *= packed.width / resolution
-    uvs[:, 1] *= packed.height / resolution
-    margin = 0.5 * int(padding) / resolution
+    uvs[:, 0] *= packed.width / pack_res
+    uvs[:, 1] *= packed.height / pack_res
+    margin = 0.5 * pack_pad / pack_res
     fill = (1.0 - margin) / max(uvs[:, 0].max(), uvs[:, 1].max())
     if fill > 1.0:
         uvs *= fill
         tpu *= fill
+    tpu *= resolution / pack_res
     return Unwrapped(
         source=source[vmapping],
         faces=np.asarray(out_faces, dtype=np.int64).reshape(-1, 3),

@@ -155,6 +155,16 @@ class Shading:
         return f"ramp {choice.shade.name}, {edges}, silhouette {'on' if silhouette else 'off'}"
 
 
+def check_outputs(normals: str, outputs: list[str]) -> None:
+    """Refuse an output named twice or naming the input (it would be lost)."""
+    seen = {os.path.abspath(normals)}
+    for path in outputs:
+        if os.path.abspath(path) in seen:
+            what = "the input NORMALS" if os.path.abspath(path) == os.path.abspath(normals) else "named twice as an output"
+            raise click.BadParameter(f"{path} is {what}", param_hint="-o")
+        seen.add(os.path.abspath(path))
+
+
 def write_depfile(out, path: str | None, targets: list[str], prerequisites: list[str]) -> None:
     """Write a Make depfile through the OutputSet ``out`` (if asked for)."""
     if path is None:
@@ -187,8 +197,7 @@ def shade(normals: str, output: str, light: tuple, quiet: bool, bits, depfile, p
 
     setup = Shading.from_options(options)
     bits = shading.output_bits(output, None if bits is None else int(bits))
-    if depfile is not None and os.path.abspath(depfile) == os.path.abspath(output):
-        raise click.BadParameter("is the same file as -o", param_hint="--depfile")
+    check_outputs(normals, [output] + ([depfile] if depfile else []))
     if print_outputs:
         for path in [output] + ([depfile] if depfile else []):
             click.echo(path)

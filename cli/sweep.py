@@ -7,7 +7,7 @@ import os
 import click
 
 from toonbake_cli.options import Progress
-from toonbake_cli.shade import Shading, shading_options, write_depfile
+from toonbake_cli.shade import Shading, check_outputs, shading_options, write_depfile
 
 _PREVIEW_EXTENSIONS = {"--sheet": (".png",), "--apng": (".png", ".apng"), "--gif": (".gif",)}
 
@@ -79,11 +79,7 @@ def sweep(
     json_path = json_path or sweeping.sidecar_path(pattern)
     extras = [p for p in (sheet, apng, gif) if p]
     outputs = paths + [json_path] + extras
-    seen: dict[str, str] = {}
-    for path in outputs + ([depfile] if depfile else []):
-        if os.path.abspath(path) in seen:
-            raise click.BadParameter(f"{path} is named twice as an output", param_hint="-o")
-        seen[os.path.abspath(path)] = path
+    check_outputs(normals, outputs + ([depfile] if depfile else []))
     if print_outputs:
         for path in outputs + ([depfile] if depfile else []):
             click.echo(path)
@@ -110,14 +106,17 @@ def sweep(
                 preview=preview,
                 jobs=setup.jobs,
             )
-            progress("writing previews")
-            if sheet:
-                sheet_bits = bits if os.path.splitext(pattern)[1].lower() == ".png" else 8
-                shading.save(out.reserve(sheet), animation.contact_sheet(small, columns), bits=sheet_bits)
-            if apng:
-                animation.write_apng(out.reserve(apng), small, fps=fps)
-            if gif:
-                animation.write_gif(out.reserve(gif), small, fps=fps)
+            if extras:
+                progress("writing previews")
+                animation.write_previews(
+                    small,
+                    sheet=sheet and out.reserve(sheet),
+                    columns=columns,
+                    sheet_bits=bits if os.path.splitext(pattern)[1].lower() == ".png" else 8,
+                    apng=apng and out.reserve(apng),
+                    gif=gif and out.reserve(gif),
+                    fps=fps,
+                )
             folder = os.path.dirname(os.path.abspath(json_path))
 
             def relative(path):

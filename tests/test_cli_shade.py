@@ -210,6 +210,7 @@ def bad(tmp_path):
     write_image(tmp_path / "tall.png", np.zeros((3, 8, 3), np.float32), dtype="uint8")
     write_image(tmp_path / "two.png", np.zeros((2, 8, 3), np.float32), dtype="uint8")
     write_image(tmp_path / "grey.png", np.zeros((4, 4, 2), np.float32), dtype="uint8")
+    write_image(tmp_path / "in.png", crease_map(), dtype="uint8")
     (tmp_path / "text.png").write_text("not an image\n")
     return tmp_path
 
@@ -232,7 +233,8 @@ def bad(tmp_path):
         (["--no-edges", "--edge-width", "2"], 2, "--edge-width"),
         (["--edge-width", "-1"], 2, "--edge-width"),
         (["--filter", "cubic"], 2, "--filter"),
-        (["--depfile", "{d}/out.png"], 2, "--depfile"),
+        (["--depfile", "{d}/out.png"], 2, "-o: {d}/out.png is named twice as an output"),
+        (["NORMALS={d}/in.png", "-o", "{d}/in.png"], 2, "-o: {d}/in.png is the input NORMALS"),
         (["NORMALS={d}/missing.png"], 1, "missing.png: no such file"),
         (["NORMALS={d}/text.png"], 1, "text.png: cannot read image"),
         (["NORMALS={d}/grey.png"], 1, "grey.png: a normal map needs RGB or RGBA channels, not 2"),

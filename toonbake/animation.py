@@ -31,16 +31,35 @@ def downsample(rgba: np.ndarray, factor: int) -> np.ndarray:
     averaging colour weighted by alpha (so transparent texels do not bleed
     into the silhouette). The border is padded by repeating the last
     row/column. Returns ``(ceil(H/f), ceil(W/f), 4)`` float32."""
+    rgba = np.asarray(rgba, dtype=np.float32)
     if factor == 1:
-        return np.asarray(rgba, dtype=np.float32)
+        return rgba
     h, w = rgba.shape[:2]
     hp, wp = -(-h // factor) * factor, -(-w // factor) * factor
-    padded = np.pad(rgba, ((0, hp - h), (0, wp - w), (0, 0)), mode="edge").astype(np.float32)
-    padded[:, :, :3] *= padded[:, :, 3:]
-    blocks = padded.reshape(hp // factor, factor, wp // factor, factor, 4).mean(axis=(1, 3), dtype=np.float64)
+    if (hp, wp) != (h, w):
+        rgba = np.pad(rgba, ((0, hp - h), (0, wp - w), (0, 0)), mode="edge")
+    # Premultiply all four channels at once (channel 3 becomes alpha^2 and is
+    # replaced below): a strided multiply of three channels is twice as slow.
+    blocks = _block_sums(rgba * rgba[:, :, 3:], factor)
+    blocks[:, :, 3] = _block_sums(rgba[:, :, 3], factor)
+    blocks *= np.float32(1.0 / (factor * factor))
     alpha = blocks[:, :, 3:]
-    rgb = np.divide(blocks[:, :, :3], alpha, out=np.zeros_like(blocks[:, :, :3]), where=alpha > 0)
-    return np.concatenate([rgb, alpha], axis=2).astype(np.float32)
+    np.divide(blocks[:, :, :3], alpha, out=blocks[:, :, :3], where=alpha > 0)
+    blocks[:, :, :3][np.broadcast_to(alpha == 0, blocks[:, :, :3].shape)] = 0.0
+    return blocks
+
+
+def _block_sums(a: np.ndarray, factor: int) -> np.ndarray:
+    """Sums over ``factor x factor`` blocks of the first two axes: rows of
+    each block, then its columns, as strided slices (each texel read once;
+    a reshaped sum over two axes is several times slower)."""
+    rows = a[0::factor].copy()
+    for i in range(1, factor):
+        rows += a[i::factor]
+    blocks = rows[:, 0::factor].copy()
+    for j in range(1, factor):
+        blocks += rows[:, j::factor]
+    return blocks
 
 
 def sheet_layout(count: int, columns: int | None) -> tuple[int, int]:
@@ -150,3 +169,31 @@ def write_gif(path: str, frames: list[np.ndarray], *, fps: float) -> None:
         transparency=255,
         optimize=False,
     )
+
+
+def write_previews(
+    frames: list[np.ndarray],
+    *,
+    sheet: str | None = None,
+    columns: int | None = None,
+    sheet_bits: int = 8,
+    apng: str | None = None,
+    gif: str | None = None,
+    fps: float = 12.0,
+) -> None:
+    """Write whichever of the contact sheet (PNG), APNG and GIF are asked
+    for, concurrently (their encoders release the GIL)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from toonbake.shade import save
+
+    jobs = []
+    if sheet:
+        jobs.append(lambda: save(sheet, contact_sheet(frames, columns), bits=sheet_bits))
+    if apng:
+        jobs.append(lambda: write_apng(apng, frames, fps=fps))
+    if gif:
+        jobs.append(lambda: write_gif(gif, frames, fps=fps))
+    with ThreadPoolExecutor(max_workers=max(1, len(jobs))) as pool:
+        for future in [pool.submit(job) for job in jobs]:
+            future.result()

@@ -116,24 +116,25 @@ def check_filter(filter: str) -> str:
     return filter
 
 
-def texel_coordinates(t: np.ndarray, n: int, filter: str):
-    """Where ``t`` (any shape, float32) falls on an ``n``-texel row.
+def texel_position(x: np.ndarray, n: int, filter: str):
+    """Where the texel position ``x = t n`` (float32, finite, any value:
+    clamping t to [0, 1] is clamping x to [0, n]) falls on an ``n``-texel
+    row. ``x`` is overwritten.
 
-    ``nearest`` -> ``index`` (intp); ``linear`` -> ``(index, fraction)`` such
-    that the sample is ``v[index] + fraction * (v[index + 1] - v[index])``
-    (``fraction`` is 0 wherever ``index + 1`` would fall off the row, so the
-    clamp to the end texels needs no second index). Values of ``t`` outside
-    [0, 1] are clamped first.
+    ``nearest`` -> ``index`` (intp), ``min(floor(x), n - 1)`` clamped at 0;
+    ``linear`` -> ``(index, fraction)`` such that the sample is
+    ``v[index] + fraction * (v[index + 1] - v[index])`` (``fraction`` is 0
+    wherever ``index + 1`` would fall off the row, so the clamp to the end
+    texels needs no second index).
     """
-    check_filter(filter)
-    x = np.clip(np.asarray(t, dtype=np.float32), 0.0, 1.0)
-    x *= np.float32(n)
     if filter == "nearest":
+        # Truncation is floor for x >= 0; x < 0 ends at 0 either way.
         index = x.astype(np.intp)
-        np.minimum(index, n - 1, out=index)
+        np.clip(index, 0, n - 1, out=index)
         return index
-    # Texel centres at (k + 0.5)/n: x is the position in texel-centre units;
-    # clamping it to [0, n-1] is the GPU's clamp-to-edge.
+    check_filter(filter)
+    # Texel centres at (k + 0.5)/n: x - 0.5 is the position in texel-centre
+    # units; clamping it to [0, n-1] is the GPU's clamp-to-edge.
     x -= np.float32(0.5)
     np.clip(x, 0.0, n - 1, out=x)
     index = x.astype(np.intp)
@@ -156,10 +157,11 @@ def gather(table: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.take(table, index, axis=0)
 
 
-def sample_table(table: np.ndarray, t: np.ndarray, filter: str, deltas: np.ndarray | None = None) -> np.ndarray:
-    """Sample an ``(n, C)`` table at ``t``; ``deltas`` (``table`` differences,
-    as :func:`table_deltas` makes) may be passed in to save recomputing it."""
-    coords = texel_coordinates(t, table.shape[0], filter)
+def sample_position(table: np.ndarray, x: np.ndarray, filter: str, deltas: np.ndarray | None = None) -> np.ndarray:
+    """Sample an ``(n, C)`` table at texel positions ``x = t n`` (consumed:
+    see :func:`texel_position`); ``deltas`` (as :func:`table_deltas` makes
+    them) may be passed in to save recomputing them."""
+    coords = texel_position(x, table.shape[0], filter)
     if filter == "nearest":
         return gather(table, coords)
     index, fraction = coords
@@ -169,6 +171,14 @@ def sample_table(table: np.ndarray, t: np.ndarray, filter: str, deltas: np.ndarr
     out *= fraction[..., None]
     out += gather(table, index)
     return out
+
+
+def sample_table(table: np.ndarray, t: np.ndarray, filter: str) -> np.ndarray:
+    """Sample an ``(n, C)`` table at ``t`` (any shape; clamped to [0, 1])."""
+    check_filter(filter)
+    x = np.clip(np.asarray(t, dtype=np.float32), 0.0, 1.0)
+    x *= np.float32(table.shape[0])
+    return sample_position(table, x, filter)
 
 
 def table_deltas(table: np.ndarray) -> np.ndarray:

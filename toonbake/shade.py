@@ -27,10 +27,11 @@ Which texels the stencil sees
       silhouette is outlined, as in the paper. Degenerate covered texels
       count as copies of X.
 
-    Degenerate texels themselves get M = 0 and N = 0, so N.L = 0: they take
-    the ramp's colour at t(0) (the shadow of the clamp mapping), never NaN.
-    On a map that is fully covered with no degenerate texel both rules are
-    the literal equations.
+    Texels that are themselves degenerate (or, for an atlas, outside the
+    charts) get M = 0. Degenerate texels get N = 0, so N.L = 0: they take the
+    ramp's colour at t(0) (the shadow of the clamp mapping), never NaN.
+    Alpha is clamped to [0, 1], NaN alpha is 0. On a map that is fully
+    covered with no degenerate texel both rules are the literal equations.
 
 Edge width (the paper's Fig. 5)
     ``edge_width=K > 0`` grows the edge set (texels with W < 0.5) by K texels
@@ -64,13 +65,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from toonbake.errors import InputError, OptionError
-from toonbake.ramps import (
-    NDL_MAPPINGS,
-    Ramp,
-    check_filter,
-    sample_table,
-    table_deltas,
-)
+from toonbake.ramps import NDL_MAPPINGS, Ramp, check_filter, sample_position, table_deltas
 
 #: Header attribute the bake (``atlas``) and billboard (``billboard``)
 #: commands write into their normal maps.
@@ -103,18 +98,14 @@ class Prepared:
         return self.normals.shape[1:]
 
 
-def split_normal_map(pixels: np.ndarray, *, source: str = "normal map") -> tuple[np.ndarray, np.ndarray]:
-    """``(H, W, C>=3)`` pixels -> encoded RGB ``(H, W, 3)`` and alpha ``(H, W)``
-    (1 without an alpha channel; non-finite alpha becomes 0; clamped to [0, 1])."""
+def check_normal_map(pixels: np.ndarray, *, source: str = "normal map") -> np.ndarray:
+    """``pixels`` as float32 ``(H, W, C)``, or InputError naming ``source``
+    unless it has RGB or RGBA channels."""
     pixels = np.asarray(pixels, dtype=np.float32)
     if pixels.ndim != 3 or pixels.shape[2] < 3:
         channels = pixels.shape[2] if pixels.ndim == 3 else 1
         raise InputError(f"{source}: a normal map needs RGB or RGBA channels, not {channels}")
-    if pixels.shape[2] >= 4:
-        alpha = np.clip(np.nan_to_num(pixels[:, :, 3], nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
-    else:
-        alpha = np.ones(pixels.shape[:2], dtype=np.float32)
-    return pixels[:, :, :3], alpha
+    return pixels
 
 
 def _bands(height: int, jobs: int | None) -> list[tuple[int, int]]:
@@ -140,45 +131,62 @@ def _run_bands(work, height: int, jobs: int | None) -> None:
             future.result()
 
 
-def _decode_band(encoded: np.ndarray, planes: np.ndarray, normals: np.ndarray, bad: np.ndarray) -> None:
-    """Encoded ``(h, W, 3)`` -> its planes ``(3, h, W)``, the unit normal
-    planes ``(3, h, W)`` and the degenerate mask ``(h, W)``, written into
-    ``planes``, ``normals`` and ``bad``.
+class _Decoded:
+    """Pass 1 over a normal map, band by band: the encoded planes (zeroed
+    where the stencil must not see them), unit normal planes, alpha and the
+    masks of the module notes."""
 
-    :func:`toonbake.conventions.decode_normals`, laid out as planes (every
-    later pass, and the per-frame dot product, then runs over contiguous
-    memory), with the stricter degenerate test of this module (a quantised
-    0.5 grey is no normal either).
-    """
-    for c in range(3):
-        planes[c] = encoded[:, :, c]
-    np.multiply(planes, np.float32(2.0), out=normals)
-    normals -= np.float32(1.0)
-    length2 = normals[0] * normals[0]
-    length2 += normals[1] * normals[1]
-    length2 += normals[2] * normals[2]
-    with np.errstate(invalid="ignore"):
-        np.less(length2, np.float32(MIN_NORMAL_LENGTH**2), out=bad)
-        bad |= ~np.isfinite(length2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.sqrt(length2, out=length2)
-        np.divide(np.float32(1.0), scale, out=scale)
-    if bad.any():
-        scale[bad] = 0.0
-        normals[:, bad] = 0.0  # NaN and inf times 0 are not 0
-    normals *= scale
+    def __init__(self, pixels: np.ndarray, jobs: int | None):
+        pixels = check_normal_map(pixels)
+        height, width = pixels.shape[:2]
+        self.planes = np.empty((3, height, width), np.float32)
+        self.normals = np.empty((3, height, width), np.float32)
+        self.bad = np.empty((height, width), bool)
+        self.alpha = np.empty((height, width), np.float32)
+        self.valid = np.empty((height, width), bool)
+        _run_bands(lambda r0, r1: self._band(pixels[r0:r1], r0, r1), height, jobs)
 
+    def _band(self, pixels: np.ndarray, r0: int, r1: int) -> None:
+        """:func:`toonbake.conventions.decode_normals`, laid out as planes
+        (every later pass, and the per-frame dot product, runs over
+        contiguous memory), with this module's stricter degenerate test
+        (a quantised 0.5 grey is no normal either)."""
+        planes, normals, bad = self.planes[:, r0:r1], self.normals[:, r0:r1], self.bad[r0:r1]
+        alpha, valid = self.alpha[r0:r1], self.valid[r0:r1]
+        for c in range(3):
+            planes[c] = pixels[:, :, c]
+        if pixels.shape[2] >= 4:
+            np.clip(pixels[:, :, 3], 0.0, 1.0, out=alpha)
+            alpha[np.isnan(alpha)] = 0.0
+        else:
+            alpha[...] = 1.0
+        np.multiply(planes, np.float32(2.0), out=normals)
+        normals -= np.float32(1.0)
+        length2 = normals[0] * normals[0]
+        length2 += normals[1] * normals[1]
+        length2 += normals[2] * normals[2]
+        with np.errstate(invalid="ignore"):
+            np.less(length2, np.float32(MIN_NORMAL_LENGTH**2), out=bad)
+            bad |= ~np.isfinite(length2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.sqrt(length2, out=length2)
+            np.divide(np.float32(1.0), scale, out=scale)
+        if bad.any():
+            scale[bad] = 0.0
+            normals[:, bad] = 0.0  # NaN and inf times 0 are not 0
+        normals *= scale
+        np.greater(alpha, 0.0, out=valid)
+        valid &= ~bad
+        if not valid.all():
+            np.copyto(planes, np.float32(0.0), where=~valid)
 
-def _decode(encoded: np.ndarray, jobs: int | None = 1):
-    """(encoded planes, normal planes, degenerate mask) of ``(H, W, 3)``."""
-    height, width = encoded.shape[:2]
-    planes = np.empty((3, height, width), np.float32)
-    normals = np.empty((3, height, width), np.float32)
-    bad = np.empty((height, width), bool)
-    _run_bands(
-        lambda r0, r1: _decode_band(encoded[r0:r1], planes[:, r0:r1], normals[:, r0:r1], bad[r0:r1]), height, jobs
-    )
-    return planes, normals, bad
+    def stencil(self, silhouette: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(valid, count) for :func:`_response_band`: (None, None) when every
+        texel is valid (the literal equations)."""
+        if self.valid.all():
+            return None, None
+        participates = (self.valid | (self.alpha == 0)) if silhouette else self.valid
+        return self.valid, participates.astype(np.float32)
 
 
 def _rows(plane: np.ndarray, start: int, stop: int) -> np.ndarray:
@@ -227,37 +235,27 @@ def _response_band(planes, valid, count, r0, r1, out) -> None:
         out[~valid[r0:r1]] = 0.0
 
 
-def _mask_invalid(planes: np.ndarray, bad: np.ndarray, covered: np.ndarray, silhouette: bool):
-    """Zero the encoded ``planes`` where the stencil must not see the value;
-    return (valid, count) for :func:`_response_band`, (None, None) when
-    every texel is valid (the literal equations)."""
-    valid = covered & ~bad
-    if valid.all():
-        return None, None
-    np.copyto(planes, np.float32(0.0), where=~valid)
-    participates = (valid | ~covered) if silhouette else valid
-    return valid, participates.astype(np.float32)
-
-
 def edge_response(encoded: np.ndarray, alpha: np.ndarray | None = None, *, silhouette: bool = False) -> np.ndarray:
     """M of equations 1-2: ``(H, W)`` float32, 0 wherever X itself is
-    degenerate or (atlas) outside the charts.
+    degenerate or outside the charts (alpha 0).
 
     ``encoded`` : ``(H, W, 3)`` float32 encoded normals (may hold NaN);
     ``alpha`` : ``(H, W)`` or None (all covered). See the module notes for
     which neighbours the stencil sees.
     """
-    planes, _, bad = _decode(np.asarray(encoded, dtype=np.float32)[:, :, :3])
-    covered = np.ones(bad.shape, bool) if alpha is None else np.asarray(alpha) > 0
-    valid, count = _mask_invalid(planes, bad, covered, silhouette)
-    out = np.empty(bad.shape, np.float32)
-    _response_band(planes, valid, count, 0, bad.shape[0], out)
+    pixels = check_normal_map(encoded)[:, :, :3]
+    if alpha is not None:
+        pixels = np.concatenate([pixels, np.asarray(alpha, np.float32)[:, :, None]], axis=2)
+    decoded = _Decoded(pixels, 1)
+    valid, count = decoded.stencil(silhouette)
+    out = np.empty(decoded.bad.shape, np.float32)
+    _response_band(decoded.planes, valid, count, 0, out.shape[0], out)
     return out
 
 
 def degenerate_mask(encoded: np.ndarray) -> np.ndarray:
     """``(H, W)`` bool: texels with no usable normal (see the module notes)."""
-    return _decode(np.asarray(encoded, dtype=np.float32)[:, :, :3])[2]
+    return _Decoded(check_normal_map(encoded)[:, :, :3], 1).bad
 
 
 def _components(covered: np.ndarray) -> np.ndarray | None:
@@ -279,8 +277,7 @@ def grow_edges(weight: np.ndarray, width: float, covered: np.ndarray | None = No
         return weight.copy()
     from scipy import ndimage
 
-    strength = weight.mean(axis=2)
-    edge = strength < 0.5
+    edge = weight.mean(axis=2) < 0.5
     if covered is not None:
         edge &= covered
     if not edge.any():
@@ -316,34 +313,36 @@ def prepare(
     if edge_width < 0 or not np.isfinite(edge_width):
         raise OptionError("--edge-width", f"must be 0 or more texels, not {edge_width:g}")
     color = np.asarray(edge_color, dtype=np.float32).reshape(3)
-    encoded, alpha = split_normal_map(pixels)
-    height, width = alpha.shape
-    planes, normals, bad = _decode(encoded, jobs)
+    decoded = _Decoded(pixels, jobs)
+    height, width = decoded.alpha.shape
     factor = np.empty((height, width, 4), np.float32)
-    factor[:, :, 3] = alpha
+    factor[:, :, 3] = decoded.alpha
     if edge_ramp is None:
         factor[:, :, :3] = 1.0
-        return Prepared(normals=normals, factor=factor, offset=None, response=None)
+        return Prepared(normals=decoded.normals, factor=factor, offset=None, response=None)
 
-    covered = alpha > 0
-    valid, count = _mask_invalid(planes, bad, covered, silhouette)
+    valid, count = decoded.stencil(silhouette)
     response = np.empty((height, width), np.float32)
     grow = edge_width > 0
     weight = np.empty((height, width, edge_ramp.channels), np.float32) if grow else factor[:, :, :3]
+    n = np.float32(edge_ramp.size)
 
     def band(r0: int, r1: int) -> None:
-        _response_band(planes, valid, count, r0, r1, response[r0:r1])
-        weight[r0:r1] = sample_table(edge_ramp.values, np.float32(1.0) - response[r0:r1], filter)
+        _response_band(decoded.planes, valid, count, r0, r1, response[r0:r1])
+        # Eq. 4 at t = 1 - M, as a texel position: t n = n - M n.
+        x = response[r0:r1] * -n
+        x += n
+        weight[r0:r1] = sample_position(edge_ramp.values, x, filter)
 
     _run_bands(band, height, jobs)
     if grow:
-        weight = grow_edges(weight, edge_width, covered)
+        weight = grow_edges(weight, edge_width, decoded.alpha > 0)
         factor[:, :, :3] = weight
     offset = None
     if np.any(color != 0):
         offset = np.zeros_like(factor)
         offset[:, :, :3] = color * (1.0 - factor[:, :, :3])
-    return Prepared(normals=normals, factor=factor, offset=offset, response=response)
+    return Prepared(normals=decoded.normals, factor=factor, offset=offset, response=response)
 
 
 def light_vector(light, *, option: str = "--light") -> np.ndarray:
@@ -355,30 +354,6 @@ def light_vector(light, *, option: str = "--light") -> np.ndarray:
     if length < 1e-12:
         raise OptionError(option, "is a zero vector; it has no direction")
     return v / length
-
-
-def _ndl_to_t(d: np.ndarray, ndl: str) -> np.ndarray:
-    """N.L -> ramp coordinate t, in place (sampling clamps t to [0, 1])."""
-    if ndl == "half":
-        d += np.float32(1.0)
-        d *= np.float32(0.5)
-    return d
-
-
-class _ShadeTable:
-    """A shade ramp laid out for the per-frame lookup: rows of (R, G, B, 1),
-    so one gather and one multiply by ``factor`` give (C W, alpha)."""
-
-    def __init__(self, ramp: Ramp, filter: str):
-        if ramp.channels != 3:
-            raise ValueError("a shade ramp has three channels")
-        self.table = np.ones((ramp.size, 4), dtype=np.float32)
-        self.table[:, :3] = ramp.values
-        self.filter = check_filter(filter)
-        self.deltas = table_deltas(self.table) if filter == "linear" else None
-
-    def sample(self, t: np.ndarray) -> np.ndarray:
-        return sample_table(self.table, t, self.filter, self.deltas)
 
 
 def shade_prepared(
@@ -393,19 +368,32 @@ def shade_prepared(
     """Equations 3 and 5 for one light: ``(H, W, 4)`` float32 display RGB and
     straight alpha. ``ndl`` None uses the ramp's own mapping; ``jobs``:
     threads (default: one per core)."""
-    table = _ShadeTable(ramp, filter)
+    check_filter(filter)
     ndl = ramp.ndl if ndl is None else ndl
     if ndl not in NDL_MAPPINGS:
         raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
-    lx, ly, lz = light_vector(light).astype(np.float32)
-    n, factor, offset = prepared.normals, prepared.factor, prepared.offset
+    if ramp.channels != 3:
+        raise ValueError("a shade ramp has three channels")
+    # Rows of (R, G, B, 1): one gather and one multiply by factor give (C W, alpha).
+    table = np.ones((ramp.size, 4), np.float32)
+    table[:, :3] = ramp.values
+    deltas = table_deltas(table) if filter == "linear" else None
+    # The ramp coordinate as a texel position x = t n, folded into the dot
+    # product: clamp: t = N.L (clamped by the lookup); half: t = (1 + N.L)/2.
+    n = ramp.size
+    scale, shift = (n, 0.0) if ndl == "clamp" else (n / 2, n / 2)
+    lx, ly, lz = (light_vector(light) * scale).astype(np.float32)
+    shift = np.float32(shift)
+    normals, factor, offset = prepared.normals, prepared.factor, prepared.offset
     out = np.empty(factor.shape, np.float32)
 
     def band(r0: int, r1: int) -> None:
-        d = n[0, r0:r1] * lx
-        d += n[1, r0:r1] * ly
-        d += n[2, r0:r1] * lz
-        np.multiply(table.sample(_ndl_to_t(d, ndl)), factor[r0:r1], out=out[r0:r1])
+        x = normals[0, r0:r1] * lx
+        x += normals[1, r0:r1] * ly
+        x += normals[2, r0:r1] * lz
+        if shift:
+            x += shift
+        np.multiply(sample_position(table, x, filter, deltas), factor[r0:r1], out=out[r0:r1])
         if offset is not None:
             out[r0:r1] += offset[r0:r1]
 
@@ -514,5 +502,4 @@ def load_normals(path: str | os.PathLike):
 
     path = os.fspath(path)
     image = read_image(path)
-    split_normal_map(image.pixels, source=path)  # validates the channels
-    return image.pixels, image.attributes
+    return check_normal_map(image.pixels, source=path), image.attributes

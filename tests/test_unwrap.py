@@ -35,7 +35,8 @@ def test_decimated_sphere_unwraps_into_the_map_without_overlap():
     # Texels are square: chart area in texels ~ 3D area * texels_per_unit^2.
     area3d = 0.5 * np.linalg.norm(np.cross(v[f][:, 1] - v[f][:, 0], v[f][:, 2] - v[f][:, 0]), axis=1)
     uvp = uw.uvs[uw.faces] * size
-    area_uv = 0.5 * np.abs(np.cross(uvp[:, 1] - uvp[:, 0], uvp[:, 2] - uvp[:, 0]))
+    e1, e2 = uvp[:, 1] - uvp[:, 0], uvp[:, 2] - uvp[:, 0]
+    area_uv = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     assert abs(area_uv.sum() / (area3d.sum() * uw.texels_per_unit**2) - 1) < 0.05
 
 

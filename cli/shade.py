@@ -197,10 +197,10 @@ def shade(normals: str, output: str, light: tuple, quiet: bool, bits, depfile, p
 
     setup = Shading.from_options(options)
     bits = shading.output_bits(output, None if bits is None else int(bits))
-    check_outputs(normals, [output] + ([depfile] if depfile else []))
+    written = [output] + ([depfile] if depfile else [])
+    check_outputs(normals, written)
     if print_outputs:
-        for path in [output] + ([depfile] if depfile else []):
-            click.echo(path)
+        click.echo("\n".join(written))
         return
     progress = Progress(quiet)
     try:

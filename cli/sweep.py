@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 
 import click
@@ -81,8 +82,7 @@ def sweep(
     outputs = paths + [json_path] + extras
     check_outputs(normals, outputs + ([depfile] if depfile else []))
     if print_outputs:
-        for path in outputs + ([depfile] if depfile else []):
-            click.echo(path)
+        click.echo("\n".join(outputs + ([depfile] if depfile else [])))
         return
 
     progress = Progress(quiet)
@@ -118,10 +118,7 @@ def sweep(
                     fps=fps,
                 )
             folder = os.path.dirname(os.path.abspath(json_path))
-
-            def relative(path):
-                return None if path is None else os.path.relpath(path, folder).replace(os.sep, "/")
-
+            relative = functools.partial(sweeping.relative_path, folder=folder)
             write_json(
                 out.reserve(json_path),
                 {

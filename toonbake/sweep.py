@@ -143,13 +143,18 @@ def render_frames(
     return results
 
 
+def relative_path(path: str | None, folder: str) -> str | None:
+    """``path`` relative to ``folder``, with forward slashes (None stays None)."""
+    return None if path is None else os.path.relpath(path, folder).replace(os.sep, "/")
+
+
 def sidecar(lights: list[SweepLight], paths: list[str], *, relative_to: str) -> list[dict]:
     """The frames part of the JSON sidecar: file (relative to the sidecar's
     folder), azimuth, elevation and light direction of each frame."""
     return [
         {
             "index": light.index,
-            "file": os.path.relpath(path, relative_to).replace(os.sep, "/"),
+            "file": relative_path(path, relative_to),
             "azimuth": light.azimuth,
             "elevation": light.elevation,
             "light": list(light.light),

@@ -149,7 +149,7 @@ def main() -> None:
         # The sweep first: after the 2048^2 case the allocator's state makes
         # an in-process run slower than a fresh process.
         w = sweep_case(tmp, small, frames, repeat)
-        s = shade_case(tmp, big, repeat + 2)
+        s = shade_case(tmp, big, 3 * repeat)
     f = s["floor"]
     print(f"shade, {big}^2 atlas (brick relief, gutters); floor = read {f['read']:.3f} s + 8-bit PNG write {f['write_png']:.3f} s = {f['total']:.3f} s")
     print(f"  {'filter':8} {'prepare':>9} {'frame':>9} {'shade':>9}   shade/floor  frame/floor")

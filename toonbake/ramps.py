@@ -278,12 +278,13 @@ def from_pixels(pixels: np.ndarray, *, source: str, packed_ok: bool = True) -> t
         raise InputError(f"{source}: the ramp holds NaN or infinite values")
     rgb = pixels[:, :, :3] if channels >= 3 else np.repeat(pixels[:, :, :1], 3, axis=2)
     name = os.path.basename(source)
-    shade = Ramp(rgb[0], name=name)
-    edge = None
-    if height == 2:
-        row = rgb[1]
-        edge = Ramp(row[:, :1] if np.all(row == row[:, :1]) else row, name=f"{name} (row 1)")
-    return shade, edge
+    edge = _weights(rgb[1], f"{name} (row 1)") if height == 2 else None
+    return Ramp(rgb[0], name=name), edge
+
+
+def _weights(row: np.ndarray, name: str) -> Ramp:
+    """An edge ramp from an ``(n, 3)`` row: one channel where R = G = B."""
+    return Ramp(row[:, :1] if np.all(row == row[:, :1]) else row, name=name)
 
 
 def load(path: str | os.PathLike, *, packed_ok: bool = True) -> tuple[Ramp, Ramp | None]:
@@ -296,10 +297,8 @@ def load(path: str | os.PathLike, *, packed_ok: bool = True) -> tuple[Ramp, Ramp
 
 def load_edge(path: str | os.PathLike) -> Ramp:
     """Read an ``n x 1`` edge ramp image file."""
-    path = os.fspath(path)
     shade, _ = load(path, packed_ok=False)
-    values = shade.values
-    return Ramp(values[:, :1] if np.all(values == values[:, :1]) else values, name=shade.name)
+    return _weights(shade.values, shade.name)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,40 +1,103 @@
-# toonbake's sample build: generated meshes -> bakes (-> toon shading, sweeps).
+# toonbake's sample build: generated meshes -> bakes -> toon atlases, light
+# sweeps and billboards. It is also the working example of driving toonbake
+# from Make:
 #
-#   make -C samples            # everything, full size
-#   make -C samples -j2        # the same, two jobs at a time
-#   make -C samples SIZE=256 SCALE=small   # a quick small build (the tests use this)
+#   make -C samples                          # everything, full size
+#   make -C samples -j2                      # two jobs at a time
+#   make -C samples SIZE=128 SCALE=small     # a quick small build (the tests use it)
 #   make -C samples clean
 #
-# Every command writes its outputs atomically and exits non-zero on failure,
-# so an interrupted or failed rule never leaves a target Make would trust.
+# Every toonbake command writes its outputs atomically and exits non-zero on
+# failure, so a failed or interrupted rule never leaves a target behind.
+# Commands with several outputs use grouped targets (&:); commands that read
+# more than their first argument write a depfile (--depfile) that is
+# included below, so Make knows about every input.
 
 TOONBAKE ?= toonbake
 PYTHON ?= python3
 SIZE ?= 1024
 SCALE ?= full
+FRAMES ?= 24
 BUILD ?= build
 Q ?= --quiet
 
-MESHES := $(BUILD)/bricks.obj $(BUILD)/bricks-quad.obj $(BUILD)/rock.obj
-bake_outputs = $(addprefix $(BUILD)/$(1).,normals.exr normals.png low.obj bake.json)
+B := $(BUILD)
+MESHES := $(B)/bricks.obj $(B)/bricks-quad.obj $(B)/rock.obj $(B)/part.obj
+RAMPS := $(B)/ramp-sunset.png $(B)/ramp-packed.png
+SAMPLES := bricks rock part
+TOONS := two-tone three-tone cool-warm sunset packed
 
-.PHONY: all meshes bakes clean
+# A ramp argument: a built-in name, or one of the generated images.
+ramp_arg = $(if $(filter sunset packed,$(1)),$(B)/ramp-$(1).png,$(1))
+ramp_dep = $(if $(filter sunset packed,$(1)),$(B)/ramp-$(1).png)
+
+# Each command's arguments are written once; its targets come from the
+# command itself (--print-outputs), so the naming rules live in toonbake only.
+outputs = $(shell $(TOONBAKE) $(1) --print-outputs)
+bake_args = $(B)/$(1).obj --out-dir $(B) --size $(SIZE) $(2)
+sweep_args = $(B)/$(1).normals.png -o $(B)/$(1)-sweep/$(1).%04d.png --frames $(FRAMES) --elevation 35 --ramp three-tone --sheet $(B)/$(1).sweep.png --columns 6 --apng $(B)/$(1).sweep.apng
+BRICKS_BAKE := $(call bake_args,bricks,--low $(B)/bricks-quad.obj --samples 4 --depfile $(B)/bricks.bake.d)
+ROCK_BAKE := $(call bake_args,rock)
+PART_BAKE := $(call bake_args,part,--faces 1500 --samples 4)
+PART_BILLBOARD := $(B)/part.obj -o $(B)/part.front.png --view 20,25 --size $(SIZE) --samples 4
+ROCK_VIEWS := $(B)/rock.obj -o $(B)/rock.views.png --views front,right,back,left --size $(SIZE)
+ROCK_IMPOSTOR := $(B)/rock.obj -o $(B)/rock.impostor.png --octahedral 6 --size $(shell echo $$(($(SIZE) / 4)))
+
+.PHONY: all meshes bakes toons sweeps billboards clean
 .DELETE_ON_ERROR:
 
-all: bakes
+all: bakes toons sweeps billboards
 
-meshes: $(MESHES)
+meshes: $(MESHES) $(RAMPS)
+bakes: $(call outputs,bake $(BRICKS_BAKE)) $(call outputs,bake $(ROCK_BAKE)) $(call outputs,bake $(PART_BAKE))
+toons: $(foreach s,$(SAMPLES),$(foreach t,$(TOONS),$(B)/$(s).$(t).png))
+sweeps: $(foreach s,$(SAMPLES),$(B)/$(s).sweep.png)
+billboards: $(B)/part.front.two-tone.png $(B)/part.front.two-tone-b.png $(B)/rock.views.png $(B)/rock.impostor.png
 
-bakes: $(call bake_outputs,bricks) $(call bake_outputs,rock)
+$(MESHES) $(RAMPS) &: generate.py
+	$(PYTHON) generate.py $(B) --scale $(SCALE)
 
-$(MESHES) &: generate.py
-	$(PYTHON) generate.py $(BUILD) --scale $(SCALE)
+# --- bakes ------------------------------------------------------------------
+$(call outputs,bake $(BRICKS_BAKE)) &: $(B)/bricks.obj $(B)/bricks-quad.obj
+	$(TOONBAKE) bake $(BRICKS_BAKE) $(Q)
 
-$(call bake_outputs,bricks) &: $(BUILD)/bricks.obj $(BUILD)/bricks-quad.obj
-	$(TOONBAKE) bake $< --low $(BUILD)/bricks-quad.obj --size $(SIZE) --samples 4 --out-dir $(BUILD) $(Q)
+$(call outputs,bake $(ROCK_BAKE)) &: $(B)/rock.obj
+	$(TOONBAKE) bake $(ROCK_BAKE) $(Q)
 
-$(call bake_outputs,rock) &: $(BUILD)/rock.obj
-	$(TOONBAKE) bake $< --size $(SIZE) --out-dir $(BUILD) $(Q)
+$(call outputs,bake $(PART_BAKE)) &: $(B)/part.obj
+	$(TOONBAKE) bake $(PART_BAKE) $(Q)
+
+# --- toon atlases: every sample with every ramp ----------------------------
+define toon_rule
+$(B)/$(1).$(2).png: $(B)/$(1).normals.png $(call ramp_dep,$(2))
+	$(TOONBAKE) shade $$< -o $$@ --ramp $(call ramp_arg,$(2)) --depfile $(B)/$(1).$(2).d $(Q)
+endef
+$(foreach s,$(SAMPLES),$(foreach t,$(TOONS),$(eval $(call toon_rule,$(s),$(t)))))
+
+# --- light sweeps: FRAMES frames, a contact sheet and a looping APNG --------
+define sweep_rule
+$(call outputs,sweep $(call sweep_args,$(1))) &: $(B)/$(1).normals.png
+	$(TOONBAKE) sweep $(call sweep_args,$(1)) $(Q)
+endef
+$(foreach s,$(SAMPLES),$(eval $(call sweep_rule,$(s))))
+
+# --- billboards (the paper's Fig. 7): sprites, shaded; an impostor atlas ---
+$(call outputs,billboard $(PART_BILLBOARD)) &: $(B)/part.obj
+	$(TOONBAKE) billboard $(PART_BILLBOARD) $(Q)
+
+$(B)/part.front.two-tone.png: $(B)/part.front.png
+	$(TOONBAKE) shade $< -o $@ --ramp two-tone --light 0.4,0.7,0.6 $(Q)
+
+$(B)/part.front.two-tone-b.png: $(B)/part.front.png
+	$(TOONBAKE) shade $< -o $@ --ramp two-tone --light -0.7,0.3,0.5 $(Q)
+
+$(call outputs,billboard $(ROCK_VIEWS)) &: $(B)/rock.obj
+	$(TOONBAKE) billboard $(ROCK_VIEWS) $(Q)
+
+$(call outputs,billboard $(ROCK_IMPOSTOR)) &: $(B)/rock.obj
+	$(TOONBAKE) billboard $(ROCK_IMPOSTOR) $(Q)
+
+-include $(wildcard $(B)/*.d)
 
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(B)

@@ -1,10 +1,14 @@
-"""Generate toonbake's sample meshes with the project's own code.
+"""Generate toonbake's sample inputs with the project's own code.
 
     python samples/generate.py OUT_DIR [--scale small|full]
 
-Writes bricks.obj (a carved brick-wall relief), bricks-quad.obj (the flat
-quad it is baked onto) and rock.obj (a noisy rock). Deterministic: the same
-files every run, no downloads.
+Meshes: bricks.obj (a carved brick-wall relief, the paper's canonical
+bump-mapped surface) and bricks-quad.obj (the flat quad it is baked onto),
+rock.obj (a noisy rock, ~500k faces at full scale), part.obj (a bar with
+three through-holes and sharp creases). Ramps: ramp-sunset.png (n x 1 shade
+ramp) and ramp-packed.png (the paper's packed n x 2 form: row 0 shade, row 1
+edge weights). Deterministic: byte-identical files every run, no downloads.
+Each file is written atomically, so Make never sees a half-written one.
 """
 
 from __future__ import annotations
@@ -13,9 +17,13 @@ import argparse
 import os
 
 from toonbake import procedural
+from toonbake.imageio import write_image
 from toonbake.meshio import write_obj
 
-SCALES = {"full": {"bricks": 512, "rock": 204}, "small": {"bricks": 96, "rock": 40}}
+SCALES = {
+    "full": {"bricks": 512, "rock": 204, "part": 64},
+    "small": {"bricks": 96, "rock": 40, "part": 16},
+}
 
 
 def main() -> None:
@@ -29,11 +37,17 @@ def main() -> None:
         "bricks.obj": procedural.brick_wall(scale["bricks"]),
         "bricks-quad.obj": procedural.quad(),
         "rock.obj": procedural.noisy_rock(scale["rock"]),
+        "part.obj": procedural.holed_plate(3, side=scale["part"], rings=scale["part"] // 3, layers=scale["part"] // 5),
     }
     for name, mesh in meshes.items():
         path = os.path.join(args.out_dir, name)
-        tmp = path + ".tmp"
+        tmp = os.path.join(args.out_dir, f".{name}.tmp.obj")
         write_obj(tmp, mesh, header=f"toonbake sample: {name}")
+        os.replace(tmp, path)
+    for name, pixels in procedural.ramp_images().items():
+        path = os.path.join(args.out_dir, f"ramp-{name}.png")
+        tmp = os.path.join(args.out_dir, f".ramp-{name}.tmp.png")
+        write_image(tmp, pixels, dtype="uint8", colorspace="srgb")
         os.replace(tmp, path)
 
 

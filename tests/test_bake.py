@@ -7,6 +7,7 @@ from toonbake.bake import BakeSettings, bake, target_faces, estimate_bytes
 from toonbake.conventions import texel_centers_uv
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.meshio import Mesh
+from toonbake.geometry import boundary_edges
 from toonbake.raster import rasterize
 
 
@@ -64,7 +65,7 @@ def test_sphere_through_simplify_unwrap_and_bake_is_radial():
     result = bake(high, settings=BakeSettings(size=256, faces=1500))
     low = result.low.mesh
     assert len(low.faces) == 1500 and result.low.unwrapped
-    r = rasterize(low.uvs[low.faces], 256, 256)
+    r = rasterize(low.uvs[low.faces], 256, 256, border=boundary_edges(low.faces))
     point = np.einsum("nk,nkj->nj", r.bary.astype(float), low.vertices[low.faces[r.triangle]])
     err = angle_deg(decoded(result).reshape(-1, 3)[r.texel], point)
     # The ray runs along the low mesh's (nearly radial) normal, not exactly

@@ -106,3 +106,26 @@ def test_degenerate_and_outside_triangles_are_skipped():
     tris = np.array([[[0.2, 0.2], [0.4, 0.4], [0.6, 0.6]], [[1.5, 1.5], [1.7, 1.5], [1.6, 1.8]]])
     r = rasterize(tris, 16, 16)
     assert len(r.texel) == 0 and not r.covered.any()
+
+
+def test_samples_on_a_chart_border_move_just_inside_it():
+    from toonbake.geometry import boundary_edges
+    from toonbake.raster import BORDER_INSET
+
+    n = 8
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    # Chart edges on texel-centre lines: every border texel centre lies on the border.
+    lo, hi = 0.5 / n, 1 - 0.5 / n
+    uv = np.array([[lo, lo], [hi, lo], [hi, hi], [lo, hi]])
+    border = boundary_edges(faces)
+    assert border.tolist() == [[True, True, False], [False, True, True]]
+    plain = rasterize(uv[faces], n, n)
+    moved = rasterize(uv[faces], n, n, border=border)
+    assert np.array_equal(plain.texel, moved.texel) and np.array_equal(plain.triangle, moved.triangle)
+    p0, p1 = uv_of(plain, uv[faces]) * n, uv_of(moved, uv[faces]) * n
+    shift = np.linalg.norm(p1 - p0, axis=1)
+    on_border = (np.abs(p0 - 0.5) < 1e-6) | (np.abs(p0 - (n - 0.5)) < 1e-6)
+    assert np.allclose(shift[on_border.any(axis=1)], BORDER_INSET, atol=1e-4) or shift.max() <= BORDER_INSET * 1.5
+    assert shift[~on_border.any(axis=1)].max() < 1e-6  # the shared diagonal is not a border
+    inside = (p1 > 0.5 + BORDER_INSET - 1e-4) & (p1 < n - 0.5 - BORDER_INSET + 1e-4)
+    assert inside.all()

@@ -15,6 +15,7 @@ from conftest import angle_deg, shared_mesh
 from toonbake.bake import high_corner_normals, ray_normals
 from toonbake.imageio import read_image
 from toonbake.meshio import load_mesh
+from toonbake.geometry import boundary_edges
 from toonbake.raster import rasterize
 
 
@@ -51,7 +52,7 @@ def check_against_brute_force(out, name, high, count=150):
     report = json.loads((out / f"{name}.bake.json").read_text())
     low = load_mesh(out / f"{name}.low.obj")
     size = report["options"]["size"]
-    r = rasterize(low.uvs[low.faces], size, size)
+    r = rasterize(low.uvs[low.faces], size, size, border=boundary_edges(low.faces))
     rng = np.random.default_rng(0)
     pick = rng.choice(len(r.texel), size=count, replace=False)
     b = r.bary[pick].astype(np.float64)
@@ -117,7 +118,7 @@ def test_spot_keeps_its_uvs_and_bakes_its_own_normals(run, tmp_path):
     assert np.array_equal(low.faces, spot.faces)
     # High == low: every ray hits at distance ~0, so the map holds spot's own
     # interpolated normals at each texel's surface point.
-    rs = rasterize(spot.uvs[spot.faces], 256, 256)
+    rs = rasterize(spot.uvs[spot.faces], 256, 256, border=boundary_edges(spot.faces))
     truth = np.einsum("nk,nkj->nj", rs.bary.astype(float), high_corner_normals(spot, 60.0)[rs.triangle])
     baked = read_image(tmp_path / "spot.normals.exr").pixels.reshape(-1, 4)[rs.texel, :3] * 2 - 1
     # Where UV charts touch, a texel's samples may come from either side.

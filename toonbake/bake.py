@@ -181,7 +181,7 @@ def _prepare_and_rasterize(high, low, settings):
     prepared = prepare_low(high, low, settings)
     t1 = time.perf_counter()
     mesh = prepared.mesh
-    raster = rasterize(mesh.uvs[mesh.faces], settings.size, settings.size, samples=settings.samples)
+    raster = rasterize(mesh.uvs[mesh.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(mesh.faces))
     t2 = time.perf_counter()
     return prepared, raster, {"low": t1 - t0, "raster": t2 - t1}
 

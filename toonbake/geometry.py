@@ -121,3 +121,15 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     keep = np.einsum("ij,ij->i", fu[fa], fu[fb]) >= np.cos(np.radians(crease_angle))
     result[order] = _unit(_scatter_add(a[keep], fn[fb[keep]], len(order)))
     return result.reshape(n_faces, 3, 3)
+
+
+def boundary_edges(faces: np.ndarray) -> np.ndarray:
+    """(F, 3) bool: whether edge k of each face (corner k to corner k+1) is
+    used by that face only. On a UV-split mesh these are the chart borders."""
+    faces = np.asarray(faces, dtype=np.int64)
+    a = faces.reshape(-1)
+    b = np.roll(faces, -1, axis=1).reshape(-1)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    key = lo * (int(faces.max()) + 1) + hi
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return (counts[inverse] == 1).reshape(-1, 3)

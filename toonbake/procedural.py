@@ -150,3 +150,93 @@ def noisy_rock(n: int = 204, *, seed: int = 7) -> Mesh:
             r += amp * np.sin(freq * (dirs @ axis) + rng.uniform(0, 2 * np.pi)) / 4
     r *= 1.0 - 0.25 * np.clip(dirs[:, 1], 0, None) ** 3  # a flatter top
     return Mesh(vertices=dirs * r[:, None] * [1.0, 0.7, 0.85], faces=faces)
+
+
+def holed_plate(holes: int = 3, *, side: int = 64, rings: int = 24, layers: int = 12, radius: float = 0.5, thickness: float = 0.4) -> Mesh:
+    """A mechanical part: a flat bar of ``holes`` square tiles, each pierced
+    by a round through-hole (genus = holes), all edges sharp 90-degree
+    creases. Tile i spans x in [2i-1, 2i+1], y in [-1, 1]; z in
+    [-thickness/2, thickness/2]. Each tile face is ``4 side`` points around by
+    ``rings`` rings (circle to square); walls have ``layers`` rows. Closed and
+    watertight (positions welded)."""
+    k = np.arange(side) / side
+    one = np.ones(side)
+    # The square's boundary, counter-clockwise from (1, -1); sides sampled
+    # alike so neighbouring tiles share their points exactly.
+    square = np.concatenate([
+        np.stack([one, -1 + 2 * k], 1), np.stack([1 - 2 * k, one], 1),
+        np.stack([-one, 1 - 2 * k], 1), np.stack([-1 + 2 * k, -one], 1)])
+    n = len(square)
+    circle = radius * square / np.linalg.norm(square, axis=1)[:, None]
+    t = np.linspace(0.0, 1.0, rings + 1)
+    ring = circle[None, :, :] * (1 - t)[:, None, None] + square[None, :, :] * t[:, None, None]  # (R+1, n, 2)
+    h = thickness / 2
+    verts, faces = [], []
+
+    def add(points3, tris):
+        faces.append(tris + sum(len(v) for v in verts))
+        verts.append(points3)
+
+    def grid(rows, cols, closed):
+        """Faces of a rows x cols vertex grid, wrapping around the columns if closed."""
+        c1 = cols if closed else cols - 1
+        r, c = np.meshgrid(np.arange(rows - 1), np.arange(c1), indexing="ij")
+        a = r * cols + c
+        b = r * cols + (c + 1) % cols
+        return np.concatenate([np.stack([a, b, b + cols], -1).reshape(-1, 3), np.stack([a, b + cols, a + cols], -1).reshape(-1, 3)])
+
+    face_tris = grid(rings + 1, n, True)
+    wall_z = np.linspace(-h, h, layers + 1)
+    for i in range(holes):
+        xy = ring.reshape(-1, 2) + [2.0 * i, 0.0]
+        for z in (h, -h):
+            add(np.column_stack([xy, np.full(len(xy), z)]), face_tris)
+        hole = circle + [2.0 * i, 0.0]
+        add(np.concatenate([np.column_stack([hole, np.full(n, z)]) for z in wall_z]), grid(layers + 1, n, True))
+    # The bar's outer boundary, counter-clockwise, through the tiles' own points.
+    bottom = np.concatenate([square[3 * side : 4 * side] + [2.0 * i, 0] for i in range(holes)])
+    right = square[0:side] + [2.0 * (holes - 1), 0]
+    top = np.concatenate([square[side : 2 * side] + [2.0 * i, 0] for i in reversed(range(holes))])
+    left = square[2 * side : 3 * side]
+    outline = np.concatenate([bottom, right, top, left])
+    m = len(outline)
+    add(np.concatenate([np.column_stack([outline, np.full(m, z)]) for z in wall_z]), grid(layers + 1, m, True))
+
+    from toonbake.geometry import face_normals, weld
+
+    vertices = np.concatenate(verts)
+    f = np.concatenate(faces)
+    unique, index = weld(vertices)
+    f = index[f]
+    # Orient every face outwards: z faces by their side, walls away from the
+    # hole's axis or out of the bar.
+    fn = face_normals(unique, f)
+    c = unique[f].mean(axis=1)
+    expected = np.zeros_like(c)
+    on_top = np.abs(np.abs(c[:, 2]) - h) < 1e-12
+    expected[on_top, 2] = np.sign(c[on_top, 2])
+    tile = np.clip(np.round(c[:, 0] / 2.0), 0, holes - 1)
+    local = c[:, :2] - np.column_stack([2.0 * tile, np.zeros(len(c))])
+    in_hole = ~on_top & (np.linalg.norm(local, axis=1) < radius + 1e-9)
+    expected[in_hole, :2] = -local[in_hole]
+    outer = ~on_top & ~in_hole
+    expected[outer, :2] = np.where(np.abs(local[outer]) >= 1 - 1e-9, np.sign(local[outer]), 0.0)
+    flip = np.einsum("ij,ij->i", fn, expected) < 0
+    f[flip] = f[flip][:, ::-1]
+    keep = np.linalg.norm(face_normals(unique, f), axis=1) > 0
+    return Mesh(vertices=unique, faces=f[keep])
+
+
+def ramp_images() -> dict:
+    """The sample ramp images, as float RGB(A) arrays of display (sRGB) values:
+    ``sunset`` n x 1 (a four-tone shade ramp) and ``packed`` n x 2 (the
+    paper's packed form: row 0 a three-tone shade ramp, row 1 edge weights,
+    0 where 1 - M < 62/64, i.e. outlines where M > 1/32)."""
+    sunset = np.array([[0.20, 0.12, 0.32], [0.62, 0.24, 0.36], [0.95, 0.55, 0.30], [1.00, 0.90, 0.62]])
+    sunset = np.repeat(sunset, 16, axis=0)[None, :, :]  # 1 x 64
+    tones = np.array([[0.18, 0.26, 0.42], [0.45, 0.62, 0.74], [0.90, 0.95, 0.92]])
+    shade_row = np.repeat(tones, [22, 21, 21], axis=0)
+    edge_row = np.zeros((64, 3))
+    edge_row[62:] = 1.0
+    packed = np.stack([shade_row, edge_row])  # 2 x 64
+    return {"sunset": sunset.astype(np.float32), "packed": packed.astype(np.float32)}

@@ -12,7 +12,13 @@ the true surface value rather than a dilated neighbour's:
   that point; a point on a shared edge goes to one triangle only);
 * a texel overlapped by triangles but with none of its sample points inside
   any of them gets one sample at the point of the overlapping triangles
-  nearest its centre.
+  nearest its centre;
+* with ``border`` given, a sample within :data:`BORDER_INSET` texels of a
+  chart's border edge moves to that distance inside. A chart border runs
+  along a crease or a seam, where surfaces on both sides are equally near a
+  point *on* it and a ray would pick either at random (dashed outlines
+  along every chart after shading); a fiftieth of a texel inside, the
+  chart's own side is the nearer one. Edges inside a chart are left alone.
 
 Candidates come from scanlines: for each triangle and texel row the exact
 x-extent of the triangle within the row, so slivers cost what they cover,
@@ -28,6 +34,9 @@ import numpy as np
 from toonbake.conventions import uv_to_pixel
 
 _CHUNK = 1 << 21  # candidate sample points per chunk (bounds temporary memory)
+#: Samples closer than this (in texels) to a chart's border edge are moved to
+#: this distance inside it (see :func:`rasterize`).
+BORDER_INSET = 0.02
 
 
 @dataclass(frozen=True)
@@ -164,8 +173,35 @@ def _closest_barycentric(p: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, 
     return best_b, best_d
 
 
-def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int = 1) -> Raster:
+def _inset_from_border(p: np.ndarray, bary: np.ndarray, border: np.ndarray, inset: float) -> np.ndarray:
+    """Move barycentrics ``bary`` (N, 3) of points in pixel-space triangles
+    ``p`` (N, 3, 2) at least ``inset`` pixels away from the edges flagged in
+    ``border`` (N, 3) (edge k joins corners k and k+1)."""
+    out = bary.astype(np.float64).copy()
+    for k in range(3):
+        m = (k + 2) % 3  # the corner opposite edge k; its coordinate measures the distance
+        a, b = p[:, k], p[:, (k + 1) % 3]
+        length = np.hypot(*(b - a).T)
+        e0, e1 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        altitude = np.abs(e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0]) / np.maximum(length, 1e-300)
+        floor = np.minimum(inset / np.maximum(altitude, 1e-300), 1.0 / 3.0)
+        move = border[:, k] & (out[:, m] < floor)
+        if move.any():
+            rest = 1.0 - out[move, m]
+            scale = np.where(rest > 1e-12, (1.0 - floor[move]) / np.maximum(rest, 1e-300), 0.0)
+            others = [j for j in range(3) if j != m]
+            for j in others:
+                out[move, j] = np.where(rest > 1e-12, out[move, j] * scale, (1.0 - floor[move]) / 2)
+            out[move, m] = floor[move]
+    return out
+
+
+def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int = 1, border: np.ndarray | None = None) -> Raster:
     """Rasterise triangles given by their corner UVs ``(F, 3, 2)``.
+
+    ``border`` (F, 3) bool marks chart-border edges (see
+    :func:`toonbake.geometry.boundary_edges`); samples near them are moved
+    inside (module notes).
 
     Degenerate (zero UV area) triangles are skipped. Where UV triangles
     overlap, a sample goes to the triangle it lies deepest inside (ties: the
@@ -244,6 +280,11 @@ def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int =
     texel = np.concatenate([texel_in, touch_texel])
     triangle = np.concatenate([t_in, touch_tri]).astype(np.int32)
     bary = np.concatenate([b_in, b_edge.astype(np.float32) if len(touch_texel) else np.zeros((0, 3), np.float32)])
+    if border is not None:
+        border = np.asarray(border, dtype=bool)
+        near = np.flatnonzero(border[triangle].any(axis=1))
+        if len(near):
+            bary[near] = _inset_from_border(p_all[triangle[near]], bary[near], border[triangle[near]], BORDER_INSET)
     covered = np.zeros(n_texels, dtype=bool)
     covered[texel] = True
     return Raster(

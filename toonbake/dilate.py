@@ -26,19 +26,39 @@ def fill_nearest(values: np.ndarray, known: np.ndarray, *, max_distance: float |
     out = np.array(values, copy=True)
     if not known.any() or not target.any():
         return out, np.zeros_like(known)
-    rows, cols = np.nonzero(known)
-    # Work on the known texels' bounding box grown by max_distance: the
-    # distance transform is the cost here, and charts rarely fill the map.
-    grow = int(np.ceil(max_distance)) + 1 if max_distance is not None else max(known.shape)
-    r0, r1 = max(rows.min() - grow, 0), min(rows.max() + grow + 1, known.shape[0])
-    c0, c1 = max(cols.min() - grow, 0), min(cols.max() + grow + 1, known.shape[1])
-    sub_known = known[r0:r1, c0:c1]
-    distance, (ir, ic) = ndimage.distance_transform_edt(~sub_known, return_indices=True)
-    fill = target[r0:r1, c0:c1]
-    if max_distance is not None:
-        fill &= distance <= max_distance
-    fr, fc = np.nonzero(fill)
-    out[r0 + fr, c0 + fc] = values[r0 + ir[fr, fc], c0 + ic[fr, fc]]
+    # The distance transform is the cost here (~0.4 s on 2048^2), so it runs
+    # on a window: around the targets when they are few (missed texels come
+    # in small clusters), else around the known texels grown by max_distance.
+    # A target's nearest known texel found in a window grown by g around the
+    # targets (or around the known texels, for max_distance) is its true
+    # nearest whenever it is at most g away; the rest go to the full map.
+    if where is not None:
+        grow = max(known.shape) // 16 if max_distance is None else int(np.ceil(max_distance)) + 1
+        window = _window(target, grow)
+    else:
+        grow = int(np.ceil(max_distance)) + 1 if max_distance is not None else max(known.shape)
+        window = _window(known, grow)
     mask = np.zeros_like(known)
-    mask[r0 + fr, c0 + fc] = True
+    for r0, r1, c0, c1 in (window, (0, known.shape[0], 0, known.shape[1])):
+        sub_known = known[r0:r1, c0:c1]
+        fill = target[r0:r1, c0:c1] & ~mask[r0:r1, c0:c1]
+        if not sub_known.any() or not fill.any():
+            continue
+        distance, (ir, ic) = ndimage.distance_transform_edt(~sub_known, return_indices=True)
+        fill &= distance <= (max_distance if max_distance is not None else grow)
+        grow = max(known.shape) * 2  # the full-map pass accepts any distance
+        fr, fc = np.nonzero(fill)
+        out[r0 + fr, c0 + fc] = values[r0 + ir[fr, fc], c0 + ic[fr, fc]]
+        mask[r0 + fr, c0 + fc] = True
+        if where is None or max_distance is not None or (target <= mask).all():
+            break
+        # Some targets had no known texel in the window: the full map next.
     return out, mask
+
+
+def _window(mask: np.ndarray, grow: int) -> tuple[int, int, int, int]:
+    """Rows and columns of ``mask``'s bounding box grown by ``grow``, clipped."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    return (max(rows[0] - grow, 0), min(rows[-1] + grow + 1, mask.shape[0]),
+            max(cols[0] - grow, 0), min(cols[-1] + grow + 1, mask.shape[1]))

@@ -27,13 +27,14 @@ not their bounding box. Everything is vectorised in chunks of triangles.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 from toonbake.conventions import uv_to_pixel
 
-_CHUNK = 1 << 21  # candidate sample points per chunk (bounds temporary memory)
+_CHUNK = 1 << 19  # candidate sample points per chunk (bounds memory, balances threads)
 #: Samples closer than this (in texels) to a chart's border edge are moved to
 #: this distance inside it (see :func:`rasterize`).
 BORDER_INSET = 0.02
@@ -196,7 +197,7 @@ def _inset_from_border(p: np.ndarray, bary: np.ndarray, border: np.ndarray, inse
     return out
 
 
-def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int = 1, border: np.ndarray | None = None) -> Raster:
+def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int = 1, border: np.ndarray | None = None, threads: int = 2) -> Raster:
     """Rasterise triangles given by their corner UVs ``(F, 3, 2)``.
 
     ``border`` (F, 3) bool marks chart-border edges (see
@@ -223,14 +224,13 @@ def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int =
     starts = np.r_[0, bounds[:-1] + 1] if len(bounds) else np.array([0])
     coef = np.zeros((len(p_all), 2, 3))
     coef[valid] = _plane_coefficients(p_all[valid])
-    keys, tris, b1s, b2s, touch = [], [], [], [], []
-    for s0, s1 in zip(starts, np.r_[bounds[:-1] + 1, len(tri)] if len(bounds) else [len(tri)]):
-        if s1 <= s0:
-            continue
+    def chunk(span):
+        s0, s1 = span
         t, r, c = _expand(tri[s0:s1], row[s0:s1], c0[s0:s1], c1[s0:s1])
         texel = r * width + c
         cf = coef[t]  # (N, 2, 3)
         claimed = np.zeros(len(t), dtype=bool)
+        found = []
         for sid in range(k):
             x = c + offsets[sid, 0]
             y = r + offsets[sid, 1]
@@ -239,13 +239,24 @@ def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int =
             ok = (b1 >= -1e-12) & (b2 >= -1e-12) & (b1 + b2 <= 1.0 + 1e-12)
             claimed |= ok
             inside = np.flatnonzero(ok)
-            keys.append(texel[inside] * k + sid)
-            tris.append(t[inside])
-            b1s.append(b1[inside])
-            b2s.append(b2[inside])
+            found.append((texel[inside] * k + sid, t[inside], b1[inside], b2[inside]))
         # Candidates none of whose sample points fell inside: their texel may
         # still need an edge sample (decided once every chunk is done).
-        touch.append((texel[~claimed], t[~claimed]))
+        return found, (texel[~claimed], t[~claimed])
+
+    spans = [(a, b) for a, b in zip(starts, np.r_[bounds[:-1] + 1, len(tri)] if len(bounds) else [len(tri)]) if b > a]
+    # numpy releases the GIL in these array operations: chunks run on threads
+    # (results in chunk order, so the output does not depend on scheduling).
+    if threads > 1 and len(spans) > 1:
+        with ThreadPoolExecutor(threads) as pool:
+            results = list(pool.map(chunk, spans))
+    else:
+        results = [chunk(sp) for sp in spans]
+    keys = [f[0] for found, _ in results for f in found]
+    tris = [f[1] for found, _ in results for f in found]
+    b1s = [f[2] for found, _ in results for f in found]
+    b2s = [f[3] for found, _ in results for f in found]
+    touch = [t for _, t in results]
 
     key = np.concatenate(keys) if keys else np.zeros(0, np.int64)
     t_in = np.concatenate(tris) if tris else np.zeros(0, np.int64)

@@ -67,7 +67,7 @@ def test_a_second_make_does_nothing(built):
 def test_touching_a_ramp_rebuilds_only_the_toons_that_use_it(built):
     b = built / "build"
     ramp = b / "ramp-sunset.png"
-    t = ramp.stat().st_mtime + 5
+    t = max(p.stat().st_mtime for p in b.rglob("*")) + 10  # newer than every output
     os.utime(ramp, (t, t))
     before = snapshot(b)
     r = make(built)

@@ -228,8 +228,8 @@ def test_sphere_normals_match_the_sphere_at_every_pixel(sphere, view, up):
     image = bb.render(sphere, view, size=size, up=up, margin=margin)
     assert image.shape == (size, size, 4) and image.dtype == np.float32
     v = bb.parse_view(view)
-    d, r, u = (np.asarray(formula(v.azimuth, v.elevation, up)), None, None)
-    _, r, u = bb.view_basis(v.azimuth, v.elevation, up)
+    d = formula(v.azimuth, v.elevation, up)  # the camera's direction, from cli.md
+    _, r, u = bb.view_basis(v.azimuth, v.elevation, up)  # its image axes (checked above)
     x, y = plane_grid(size, 1 + 2 * margin)
     rho = np.hypot(x, y)
     covered = image[..., 3] > 0

@@ -106,7 +106,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from toonbake.conventions import encode_normals, pixel_to_uv
+from toonbake.conventions import encode_normals
 from toonbake.errors import BudgetError, OptionError
 from toonbake.meshio import Mesh
 
@@ -127,7 +127,7 @@ BACKGROUND = (0.5, 0.5, 0.5, 0.0)
 BACK_FACES = ("flip", "keep")
 _BLOCK_RAYS = 1 << 18  # rays per block: bounds the temporaries (~300 B a ray)
 _BYTES_PER_RAY = 320
-_BYTES_PER_PIXEL = 48  # float32 RGBA sheet, its uint16 copy, the writer's buffer
+_BYTES_PER_PIXEL = 80  # float32 RGBA sheet + the PNG quantisation temporaries (measured ~64 B)
 
 
 @dataclass(frozen=True)
@@ -279,18 +279,20 @@ class Camera:
     right: np.ndarray
     up: np.ndarray
 
-    def plane_coordinates(self, xy: np.ndarray, size: int) -> np.ndarray:
-        """Continuous pixel coordinates ``(..., 2)`` of a ``size x size``
-        cell to image-plane coordinates (along right, up), mesh units."""
-        uv = pixel_to_uv(xy, size, size)
-        return (2.0 * uv - 1.0) * self.half_extent
+    def plane_coordinates(self, px: np.ndarray, py: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous pixel coordinates (x right, y down; broadcastable
+        arrays) of a ``size x size`` cell to image-plane coordinates (a, b)
+        along right and up, mesh units: u = x / size, v = 1 - y / size
+        (:mod:`toonbake.conventions`), a = (2u - 1) h, b = (2v - 1) h."""
+        h = self.half_extent
+        return (2.0 * np.asarray(px) / size - 1.0) * h, (1.0 - 2.0 * np.asarray(py) / size) * h
 
-    def ray_origins(self, plane: np.ndarray) -> np.ndarray:
+    def ray_origins(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """``(..., 3)`` origins, ``2 radius`` in front of the centre, of the
-        rays through image-plane points ``(..., 2)``; they run along
-        ``-direction`` for :attr:`ray_length`."""
+        rays through image-plane points (a, b) (broadcastable); they run
+        along ``-direction`` for :attr:`ray_length`."""
         base = self.centre + 2.0 * self.radius * self.direction
-        return base + plane[..., :1] * self.right + plane[..., 1:2] * self.up
+        return base + np.asarray(a)[..., None] * self.right + np.asarray(b)[..., None] * self.up
 
     @property
     def ray_length(self) -> float:
@@ -377,16 +379,18 @@ def octahedral_views(n: int, up: str = "y") -> list[OctahedralCell]:
     return cells
 
 
-def estimate_bytes(pixels: int, samples: int, faces: int, vertices: int) -> int:
-    """Upper estimate of a render's peak memory, before allocating any of it."""
-    block = min(pixels * samples, _BLOCK_RAYS + pixels) * _BYTES_PER_RAY
+def estimate_bytes(pixels: int, samples: int, faces: int, vertices: int, *, row: int | None = None) -> int:
+    """Upper estimate of a render's peak memory, before allocating any of it.
+    ``row``: pixels in a row of a cell (a block holds at least one row)."""
+    row = pixels if row is None else row
+    block = min(pixels * samples, max(_BLOCK_RAYS, row * samples)) * _BYTES_PER_RAY
     mesh = faces * (72 + 24 + 12 + 96) + vertices * (24 + 12 + 24)
     return int(pixels * _BYTES_PER_PIXEL + block + mesh)
 
 
 def check_budget(width: int, height: int, samples: int, *, faces: int, vertices: int, max_memory: int) -> int:
     """BudgetError unless a ``width x height`` render fits ``max_memory`` bytes."""
-    need = estimate_bytes(width * height, samples, faces, vertices)
+    need = estimate_bytes(width * height, samples, faces, vertices, row=width)
     if need > max_memory:
         raise BudgetError(
             f"--size: a {width} x {height} billboard with --samples {samples} needs about "
@@ -437,10 +441,9 @@ def _render_cell(out: np.ndarray, camera: Camera, scene, corner_normals: np.ndar
     for r0 in range(0, size, rows_per_block):
         r1 = min(size, r0 + rows_per_block)
         rows = np.arange(r0, r1, dtype=np.float64)
-        xy = np.empty((r1 - r0, size, k, 2))
-        xy[..., 0] = columns[None, :, None] + offsets[None, None, :, 0]
-        xy[..., 1] = rows[:, None, None] + offsets[None, None, :, 1]
-        origins = camera.ray_origins(camera.plane_coordinates(xy, size)).reshape(-1, 3)
+        # Separable: x varies along columns, y along rows; samples last.
+        a, b = camera.plane_coordinates(columns[None, :, None] + offsets[:, 0], rows[:, None, None] + offsets[:, 1], size)
+        origins = camera.ray_origins(a, b).reshape(-1, 3)
         hits = scene.intersect(origins, np.broadcast_to(direction, origins.shape), camera.ray_length)
         hit = hits.prim >= 0
         prim = hits.prim[hit]

@@ -41,3 +41,17 @@ def test_srgb_transfer_round_trip():
     x = np.linspace(0, 1, 1001, dtype=np.float32)
     assert np.abs(srgb_to_linear(linear_to_srgb(x)) - x).max() < 1e-6
     assert abs(float(linear_to_srgb(np.float32(0.5))) - 0.7353569) < 1e-6
+
+
+def test_no_normal_grey_survives_quantisation_as_zero(tmp_path):
+    from toonbake.conventions import decode_normals, encode_normals
+
+    px = np.zeros((1, 3, 3), np.float32)
+    px[0, 0] = encode_normals(np.array([0.0, 0.0, 0.0]))
+    px[0, 1] = encode_normals(np.array([0.6, 0.0, 0.8]))
+    px[0, 2] = encode_normals(np.array([-1.0, 0.0, 0.0]))
+    for dtype, ext in (("uint8", "png"), ("uint16", "png"), ("float", "exr")):
+        write_image(tmp_path / f"n.{ext}", px, dtype=dtype)
+        n = decode_normals(read_image(tmp_path / f"n.{ext}").pixels)
+        assert np.array_equal(n[0, 0], [0, 0, 0])
+        assert np.allclose(n[0, 1], [0.6, 0, 0.8], atol=5e-3) and np.allclose(n[0, 2], [-1, 0, 0], atol=5e-3)

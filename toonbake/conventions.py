@@ -50,12 +50,16 @@ def encode_normals(normals: np.ndarray) -> np.ndarray:
 def decode_normals(rgb: np.ndarray) -> np.ndarray:
     """Encoded ``(..., 3)`` values to unit normals, float32.
 
-    Zero-length and non-finite texels decode to the zero vector, never NaN.
+    Texels that are no normal decode to the zero vector, never NaN: non-finite
+    ones, and those shorter than 0.5 before normalising (a real unit normal
+    survives 8-bit quantisation with length > 0.99, while the "no normal"
+    grey 0.5 comes back from 8/16-bit files as 128/255 or 32768/65535, a
+    tiny but non-zero vector).
     """
     n = np.asarray(rgb, dtype=np.float32) * 2.0 - 1.0
     n = np.where(np.isfinite(n), n, 0.0)
     length = np.sqrt(np.sum(n * n, axis=-1, keepdims=True))
-    ok = length > 1e-6
+    ok = length > 0.5
     return np.where(ok, n / np.where(ok, length, 1.0), 0.0).astype(np.float32)
 
 

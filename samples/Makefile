@@ -43,14 +43,14 @@ PART_BILLBOARD := $(B)/part.obj -o $(B)/part.front.png --view 20,25 --size $(SIZ
 ROCK_VIEWS := $(B)/rock.obj -o $(B)/rock.views.png --views front,right,back,left --size $(SIZE)
 ROCK_IMPOSTOR := $(B)/rock.obj -o $(B)/rock.impostor.png --octahedral 6 --size $(shell echo $$(($(SIZE) / 4)))
 
-.PHONY: all meshes bakes toons sweeps billboards clean
+.PHONY: all meshes bakes toons sweeps billboards readme-images clean
 .DELETE_ON_ERROR:
 
 all: bakes toons sweeps billboards
 
 meshes: $(MESHES) $(RAMPS)
 bakes: $(call outputs,bake $(BRICKS_BAKE)) $(call outputs,bake $(ROCK_BAKE)) $(call outputs,bake $(PART_BAKE))
-toons: $(foreach s,$(SAMPLES),$(foreach t,$(TOONS),$(B)/$(s).$(t).png))
+toons: $(foreach s,$(SAMPLES),$(foreach t,$(TOONS),$(B)/$(s).$(t).png)) $(B)/bricks.thick.png
 sweeps: $(foreach s,$(SAMPLES),$(B)/$(s).sweep.png)
 billboards: $(B)/part.front.two-tone.png $(B)/part.front.two-tone-b.png $(B)/rock.views.png $(B)/rock.impostor.png
 
@@ -74,6 +74,10 @@ $(B)/$(1).$(2).png: $(B)/$(1).normals.png $(call ramp_dep,$(2))
 endef
 $(foreach s,$(SAMPLES),$(foreach t,$(TOONS),$(eval $(call toon_rule,$(s),$(t)))))
 
+# Thick outlines (the paper's Fig. 5): the same map, lines grown by 3 texels.
+$(B)/bricks.thick.png: $(B)/bricks.normals.png
+	$(TOONBAKE) shade $< -o $@ --ramp three-tone --edge-width 3 $(Q)
+
 # --- light sweeps: FRAMES frames, a contact sheet and a looping APNG --------
 define sweep_rule
 $(call outputs,sweep $(call sweep_args,$(1))) &: $(B)/$(1).normals.png
@@ -96,6 +100,29 @@ $(call outputs,billboard $(ROCK_VIEWS)) &: $(B)/rock.obj
 
 $(call outputs,billboard $(ROCK_IMPOSTOR)) &: $(B)/rock.obj
 	$(TOONBAKE) billboard $(ROCK_IMPOSTOR) $(Q)
+
+# --- the README's pictures (docs/images), from this build -----------------
+# With the public scans beside the checkout (../shared/meshes), the billboard
+# of a real scan too.
+DOCS ?= ../docs/images
+BUNNY ?= ../../shared/meshes/stanford-bunny.obj
+README_IMAGES := bricks.normals.png bricks.two-tone.png bricks.three-tone.png bricks.cool-warm.png \
+	bricks.packed.png bricks.thick.png bricks.sweep.png rock.normals.png rock.sunset.png rock.sweep.png \
+	part.normals.png part.three-tone.png part.front.two-tone.png part.front.two-tone-b.png \
+	rock.views.png rock.impostor.png
+BUNNY_IMAGES := $(if $(wildcard $(BUNNY)),bunny.side.png bunny.side.key.png bunny.side.rim.png bunny.impostor.png)
+
+$(B)/bunny.side.png $(B)/bunny.side.json &: $(BUNNY)
+	$(TOONBAKE) billboard $< -o $(B)/bunny.side.png --view 60,15 --size $(SIZE) --samples 4 $(Q)
+$(B)/bunny.side.key.png: $(B)/bunny.side.png
+	$(TOONBAKE) shade $< -o $@ --ramp two-tone --light 0.3,0.6,1 $(Q)
+$(B)/bunny.side.rim.png: $(B)/bunny.side.png
+	$(TOONBAKE) shade $< -o $@ --ramp two-tone --light -0.9,0.4,-0.2 $(Q)
+$(B)/bunny.impostor.png $(B)/bunny.impostor.json &: $(BUNNY)
+	$(TOONBAKE) billboard $< -o $(B)/bunny.impostor.png --octahedral 6 --size $(shell echo $$(($(SIZE) / 4))) $(Q)
+
+readme-images: $(addprefix $(B)/,$(README_IMAGES) $(BUNNY_IMAGES))
+	$(PYTHON) docs_images.py $(B) $(DOCS) $(README_IMAGES) $(BUNNY_IMAGES)
 
 -include $(wildcard $(B)/*.d)
 

@@ -67,16 +67,22 @@ def raw_floor(high: Mesh, rays_list, threads: int):
     return {"upload": upload, "commit": commit, "rays": cast, "count": n}
 
 
-def run_case(name, high, size, faces, threads, tmp):
+def run_case(name, high, size, faces, threads, tmp, repeat=1):
     settings = BakeSettings(size=size, faces=faces, threads=threads)
     obj = os.path.join(tmp, f"{name}.obj")
     write_obj(obj, high)
     t0 = time.perf_counter()
     loaded = load_mesh(obj)
     load_seconds = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    result = bake(loaded, settings=settings)
-    bake_seconds = time.perf_counter() - t0
+    # Best of `repeat` runs for the bake and for the floor alike: on a shared
+    # machine the minimum is the figure least disturbed by other work.
+    bake_seconds, result = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        r = bake(loaded, settings=settings)
+        seconds = time.perf_counter() - t0
+        if seconds < bake_seconds:
+            bake_seconds, result = seconds, r
     from toonbake.imageio import write_image
 
     t0 = time.perf_counter()
@@ -92,7 +98,7 @@ def run_case(name, high, size, faces, threads, tmp):
         sample_rays(low, normals, raster.triangle[s : s + _BLOCK_SAMPLES], raster.bary[s : s + _BLOCK_SAMPLES], max_distance=result.stats["distance"]["max"], diagonal=diagonal)
         for s in range(0, len(raster.texel), _BLOCK_SAMPLES)
     ]
-    floor = raw_floor(loaded, rays_list, threads)
+    floor = min((raw_floor(loaded, rays_list, threads) for _ in range(repeat)), key=lambda f: f["upload"] + f["commit"] + f["rays"])
     assert floor["count"] == result.stats["rays"]["cast"]
     sec = result.seconds
     floor_total = floor["upload"] + floor["commit"] + floor["rays"]
@@ -122,6 +128,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smaller meshes and maps (a smoke run)")
     parser.add_argument("--threads", type=int, default=min(2, default_threads()))
     parser.add_argument("--json", help="also write the figures to this file")
+    parser.add_argument("--repeat", type=int, default=2, help="runs per case; the best is reported")
     args = parser.parse_args()
     if args.quick:
         cases = [("sphere-s5", 5, 512, 2000)]
@@ -133,7 +140,7 @@ def main() -> None:
         for name, sub, size, faces in cases:
             if sub not in meshes:
                 meshes[sub] = bumpy_sphere(sub)
-            r = run_case(name, meshes[sub], size, faces, args.threads, tmp)
+            r = run_case(name, meshes[sub], size, faces, args.threads, tmp, args.repeat)
             results.append(r)
             print(json.dumps(r), flush=True)
     print()

@@ -67,8 +67,8 @@ def raw_floor(high: Mesh, rays_list, threads: int):
     return {"upload": upload, "commit": commit, "rays": cast, "count": n}
 
 
-def run_case(name, high, size, faces, threads, tmp, repeat=1):
-    settings = BakeSettings(size=size, faces=faces, threads=threads)
+def run_case(name, high, size, faces, threads, tmp, repeat=1, low=None):
+    settings = BakeSettings(size=size, faces=None if low is not None else faces, threads=threads)
     obj = os.path.join(tmp, f"{name}.obj")
     write_obj(obj, high)
     t0 = time.perf_counter()
@@ -79,7 +79,7 @@ def run_case(name, high, size, faces, threads, tmp, repeat=1):
     bake_seconds, result = float("inf"), None
     for _ in range(repeat):
         t0 = time.perf_counter()
-        r = bake(loaded, settings=settings)
+        r = bake(loaded, low=low, settings=settings)
         seconds = time.perf_counter() - t0
         if seconds < bake_seconds:
             bake_seconds, result = seconds, r
@@ -120,7 +120,7 @@ def run_case(name, high, size, faces, threads, tmp, repeat=1):
         "ray_phase_vs_raw": round(floor["rays"] / sec["rays"], 3),
         "bake_vs_floor": round(bake_seconds / floor_total, 3),
         "bake_and_write_vs_floor": round((bake_seconds + write_seconds) / floor_total, 3),
-    }
+    }, result
 
 
 def main() -> None:
@@ -131,16 +131,20 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=2, help="runs per case; the best is reported")
     args = parser.parse_args()
     if args.quick:
-        cases = [("sphere-s5", 5, 512, 2000)]
+        cases = [("sphere-s5", 5, 512, 2000), ("s5 --low", 5, 512, None)]
     else:
-        cases = [("sphere-s8-2048", 8, 2048, 8000), ("sphere-s7-1024", 7, 1024, 5000), ("sphere-s7-2048", 7, 2048, 5000)]
+        cases = [("sphere-s8-2048", 8, 2048, 8000), ("sphere-s7-1024", 7, 1024, 5000), ("sphere-s7-2048", 7, 2048, 5000), ("s7-2048 --low", 7, 2048, None)]
     results = []
     meshes = {}
+    previous = None
     with tempfile.TemporaryDirectory() as tmp:
         for name, sub, size, faces in cases:
             if sub not in meshes:
                 meshes[sub] = bumpy_sphere(sub)
-            r = run_case(name, meshes[sub], size, faces, args.threads, tmp, args.repeat)
+            # The last case bakes onto the previous case's low mesh, as
+            # `--low` does: the baker without simplification and unwrapping.
+            low = previous.low.mesh if faces is None else None
+            r, previous = run_case(name, meshes[sub], size, faces, args.threads, tmp, args.repeat, low)
             results.append(r)
             print(json.dumps(r), flush=True)
     print()

@@ -14,7 +14,7 @@ import traceback
 import click
 
 from toonbake import __version__
-from toonbake_cli import bake, billboard, shade, sweep
+from toonbake_cli import bake, billboard, export, preview, shade, sweep
 
 
 class _Interrupted(BaseException):
@@ -39,6 +39,8 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
 cli.add_command(bake.bake)
 cli.add_command(billboard.billboard)
+cli.add_command(export.export)
+cli.add_command(preview.preview)
 cli.add_command(shade.shade)
 cli.add_command(sweep.sweep)
 

@@ -120,18 +120,24 @@ class Shading:
             jobs=options["jobs"],
         )
 
-    def load(self, normals_path: str, progress):
-        """Read the ramps and the normal map; returns (ramps, pixels, silhouette)."""
-        from toonbake import ramps, shade
+    def choose_ramps(self, progress):
+        """Resolve (and read) the shade and edge ramps: a RampChoice."""
+        from toonbake import ramps
 
         progress("reading ramps")
-        choice = ramps.choose(
+        return ramps.choose(
             self.ramp,
             base_color=self.base_color,
             edge_ramp=self.edge_ramp,
             edge_threshold=self.edge_threshold,
             no_edges=self.no_edges,
         )
+
+    def load(self, normals_path: str, progress):
+        """Read the ramps and the normal map; returns (ramps, pixels, silhouette)."""
+        from toonbake import shade
+
+        choice = self.choose_ramps(progress)
         progress(f"reading {normals_path}")
         pixels, attributes = shade.load_normals(normals_path)
         silhouette = self.silhouette if self.silhouette is not None else shade.detect_silhouette(pixels, attributes)

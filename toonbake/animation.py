@@ -1,4 +1,4 @@
-"""Previews of a light sweep: contact sheet, APNG and GIF.
+"""Previews of a light sweep: contact sheet, APNG and GIF; labelled sheets.
 
 Frames arrive as float32 ``(H, W, 4)`` display RGB with straight alpha
 (:func:`toonbake.shade.shade_prepared`). Pillow writes the animations and is
@@ -83,6 +83,59 @@ def contact_sheet(frames: list[np.ndarray], columns: int | None = None) -> np.nd
         r, q = divmod(k, cols)
         sheet[r * h : (r + 1) * h, q * w : (q + 1) * w] = frame
     return sheet
+
+
+#: Height in pixels of a labelled sheet's strip (Pillow's default bitmap
+#: font is 11 pixels high).
+LABEL_HEIGHT = 15
+
+
+def _label_font():
+    """Pillow's built-in bitmap font: no font file, same pixels everywhere
+    (``load_default`` returns a FreeType font on Pillow >= 10.1)."""
+    from PIL import ImageFont
+
+    load = getattr(ImageFont, "load_default_imagefont", None)
+    return load() if load is not None else ImageFont.load_default()
+
+
+def label_strip(text: str, width: int, *, height: int = LABEL_HEIGHT, color=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """An opaque ``(height, width, 4)`` float32 strip of ``color`` with
+    ``text`` in black (white on a dark ``color``), left-aligned, cut with
+    "..." where it does not fit."""
+    from PIL import Image, ImageDraw
+
+    font = _label_font()
+    color = np.clip(np.asarray(color, dtype=np.float32).reshape(3), 0.0, 1.0)
+    ink = 0 if float(color @ np.array([0.2126, 0.7152, 0.0722], np.float32)) >= 0.5 else 255
+    room = max(0, width - 6)
+    text = str(text)
+    if font.getlength(text) > room:
+        while text and font.getlength(text + "...") > room:
+            text = text[:-1]
+        text = text + "..." if text else ""
+    mask = Image.new("L", (width, height), 0)
+    top = max(0, (height - 11) // 2)
+    ImageDraw.Draw(mask).text((3, top), text, fill=255, font=font)
+    coverage = np.asarray(mask, dtype=np.float32)[:, :, None] / 255.0
+    strip = np.empty((height, width, 4), np.float32)
+    strip[:, :, :3] = color * (1.0 - coverage) + np.float32(ink / 255.0) * coverage
+    strip[:, :, 3] = 1.0
+    return strip
+
+
+def labelled_sheet(frames: list[np.ndarray], labels: list[str], columns: int | None = None, *, color=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """A contact sheet whose cells carry a label strip above each frame:
+    cells of ``(H + LABEL_HEIGHT) x W``, laid out as :func:`contact_sheet`.
+    Frames all have one shape ``(H, W, 4)``."""
+    if len(labels) != len(frames):
+        raise ValueError("one label per frame")
+    shapes = {f.shape for f in frames}
+    if len(shapes) != 1:
+        raise ValueError(f"frames of different shapes: {sorted(shapes)}")
+    width = frames[0].shape[1]
+    cells = [np.concatenate([label_strip(t, width, color=color), np.asarray(f, np.float32)], axis=0) for f, t in zip(frames, labels)]
+    return contact_sheet(cells, columns)
 
 
 def _bytes(rgba: np.ndarray) -> np.ndarray:

@@ -1,0 +1,335 @@
+"""``toonbake preview LOW -o OUT``: the low mesh rendered with its toon atlas
+or its normal map shaded live, from an orbit camera; turntables, a
+comparison with the high mesh and a labelled contact sheet."""
+
+from __future__ import annotations
+
+import os
+import re
+
+import click
+
+from toonbake_cli.billboard import ViewType
+from toonbake_cli.options import BYTE_SIZE, COLOR, VECTOR, Progress
+from toonbake_cli.shade import DEFAULT_LIGHT, Shading, shading_options
+
+_IMAGE_EXTENSIONS = {
+    "--sheet": (".png",),
+    "--apng": (".png", ".apng"),
+    "--gif": (".gif",),
+    "--contact-sheet": (".png",),
+    "--difference": (".png",),
+}
+_FRAME_FIELD = re.compile(r"%(?!%)0?\d*d")
+
+
+class SizeType(click.ParamType):
+    """``WxH`` (or ``N``, a square) -> (width, height) in pixels."""
+
+    name = "WxH"
+
+    def convert(self, value, param, ctx):
+        from toonbake.errors import OptionError
+        from toonbake.preview import parse_size
+
+        if isinstance(value, tuple):
+            return value
+        try:
+            return parse_size(value)
+        except OptionError as exc:
+            self.fail(str(exc).split(": ", 1)[1], param, ctx)
+
+
+def sidecar_path(output: str, turntable: int | None) -> str:
+    """The default JSON sidecar: OUT with ``.json`` for its extension, or for
+    a turntable the pattern's stem (as sweep names its sidecar) + ``.preview.json``."""
+    if turntable:
+        from toonbake.sweep import sidecar_path as sweep_sidecar
+
+        return sweep_sidecar(output)[: -len(".sweep.json")] + ".preview.json"
+    return os.path.splitext(output)[0] + ".json"
+
+
+def _check_extension(option: str, path: str | None) -> None:
+    if path is not None and os.path.splitext(path)[1].lower() not in _IMAGE_EXTENSIONS[option]:
+        raise click.BadParameter(f"{path}: must end in {' or '.join(_IMAGE_EXTENSIONS[option])}", param_hint=option)
+
+
+def _check_names(inputs: list[str], outputs: list[str]) -> None:
+    """Refuse an output named twice or naming an input (it would be lost)."""
+    read = {os.path.abspath(p) for p in inputs}
+    seen: set[str] = set()
+    for path in outputs:
+        full = os.path.abspath(path)
+        if full in read:
+            raise click.BadParameter(f"{path} is one of the inputs", param_hint="-o")
+        if full in seen:
+            raise click.BadParameter(f"{path} is named twice as an output", param_hint="-o")
+        seen.add(full)
+
+
+def _label(path: str) -> str:
+    return os.path.basename(path)
+
+
+@click.command("preview", context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("low", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, metavar="OUT", help="Image: .png (sRGB) or .exr (linear); with --turntable a frame PATTERN like out/rock.%04d.png.")
+@click.option("--texture", "textures", multiple=True, metavar="TOON.png", help="Texture the mesh with this toon atlas (as `shade` writes it). Repeat for more variants in the contact sheet; OUT shows the first.")
+@click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map: shaded live exactly as `shade` would (without --texture), and the normals --compare measures.")
+@click.option("--light", type=VECTOR, default=",".join(map(str, DEFAULT_LIGHT)), show_default=True, help="Light direction for live shading, as `shade --light`.")
+@click.option("--light-space", type=click.Choice(["object", "view"]), default="object", show_default=True, help="--light in object space (as `shade`), or in the camera's frame (x right, y up, z towards the camera: it turns with a turntable).")
+@click.option("--view", type=ViewType(), default="30,20", show_default=True, help="Camera direction: front, right, back, left, top, bottom, or AZ,EL in degrees (as billboard and sweep).")
+@click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The mesh's up axis.")
+@click.option("--size", type=SizeType(), default="512x512", show_default=True, help="Image width and height in pixels (per panel).")
+@click.option("--projection", type=click.Choice(["orthographic", "perspective"]), default="orthographic", show_default=True, help="Orthographic (framing as billboard) or perspective.")
+@click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=35.0, show_default=True, help="Perspective: full field of view across the shorter image side, degrees.")
+@click.option("--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True, help="Space around the bounding sphere each side, as a fraction of its diameter.")
+@click.option("--background", type=COLOR, default=None, help="Opaque background colour [default: transparent].")
+@click.option("--samples", type=click.IntRange(min=1, max=64), default=1, show_default=True, help="Rays per pixel (anti-aliasing).")
+@click.option("--compare", "high", type=click.Path(dir_okay=False), default=None, metavar="HIGH", help="Render HIGH beside it, shaded alike from its own normals, and report the mean angle between the two renders' normals.")
+@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where a mesh file has no normals they are computed, not smoothed across sharper edges.")
+@click.option("--difference", metavar="FILE.png", default=None, help="With --compare: also write the per-pixel angle as a heat map (white 0 to red at --difference-max).")
+@click.option("--difference-max", type=click.FloatRange(0, min_open=True), default=10.0, show_default=True, help="Degrees shown full red in --difference.")
+@click.option("--turntable", type=click.IntRange(min=1), default=None, metavar="N", help="N frames around the up axis (azimuth AZ + 360 k / N), files named by the -o PATTERN.")
+@click.option("--sheet", metavar="FILE.png", default=None, help="With --turntable: all frames in one grid.")
+@click.option("--columns", type=click.IntRange(min=1), default=None, help="Columns of --sheet and --contact-sheet [default: ceil(sqrt(count))].")
+@click.option("--apng", metavar="FILE", default=None, help="With --turntable: a looping animated PNG.")
+@click.option("--gif", metavar="FILE", default=None, help="With --turntable: a looping GIF.")
+@click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=12.0, show_default=True, help="Frame rate of --apng and --gif.")
+@click.option("--preview-size", type=click.IntRange(min=0), default=256, show_default=True, help="Longest side of a frame in --sheet, --apng and --gif (integer box filter); 0: full size.")
+@click.option("--contact-sheet", metavar="FILE.png", default=None, help="High, low with the normal map, and each --texture in one labelled image (the --view).")
+@click.option("--json", "json_path", metavar="FILE", default=None, help="Sidecar [default: OUT with .json, or PATTERN's stem + .preview.json].")
+@click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a render estimated to need more memory than this.")
+@shading_options
+def preview(low, output, textures, normal_map, light, light_space, view, up, size, projection, fov, margin, background, samples, high, crease_angle, difference, difference_max, turntable, sheet, columns, apng, gif, fps, preview_size, contact_sheet, json_path, max_memory, quiet, bits, depfile, print_outputs, **options):
+    """Render the low mesh LOW (NAME.low.obj) textured with a toon atlas, or
+    with its normal map shaded live, from an orbit camera.
+
+    Live shading shades the normal map in memory exactly as `toonbake shade`
+    does (same ramps, light and edge options) and textures the mesh with the
+    result. Primary rays through Embree; bilinear texture lookups. Without
+    --texture and --normal-map the mesh's own normals are shaded (what the
+    bake adds is then missing). A JSON sidecar records the camera, the
+    inputs and, with --compare, the similarity figure (also printed on
+    stderr unless --quiet).
+    """
+    from toonbake import animation, shade as shading
+    from toonbake import sweep as sweeping
+
+    setup = Shading.from_options(options)
+    width, height = size
+    if turntable:
+        sweeping.check_pattern(output)
+    elif _FRAME_FIELD.search(output.replace("%%", "")):
+        raise click.BadParameter(f"{output!r} has a frame field; give --turntable N for frames", param_hint="-o")
+    bits = shading.output_bits(output, None if bits is None else int(bits))
+    for option, path in (("--sheet", sheet), ("--apng", apng), ("--gif", gif), ("--contact-sheet", contact_sheet), ("--difference", difference)):
+        _check_extension(option, path)
+    if not turntable:
+        for option, path in (("--sheet", sheet), ("--apng", apng), ("--gif", gif)):
+            if path:
+                raise click.BadParameter("needs --turntable N", param_hint=option)
+    if difference and not high:
+        raise click.BadParameter("needs --compare HIGH", param_hint="--difference")
+
+    frames = turntable or 1
+    frame_paths = [sweeping.frame_path(output, k) for k in range(frames)] if turntable else [output]
+    json_path = json_path or sidecar_path(output, turntable)
+    extras = [p for p in (sheet, apng, gif, contact_sheet, difference) if p]
+    outputs = frame_paths + [json_path] + extras
+    inputs = [low, *textures] + [p for p in (normal_map, high) if p]
+    _check_names(inputs, outputs + ([depfile] if depfile else []))
+    if print_outputs:
+        click.echo("\n".join(outputs + ([depfile] if depfile else [])))
+        return
+
+    from toonbake import __version__
+    from toonbake import preview as pv
+    from toonbake.meshio import load_mesh
+    from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
+
+    panels = 2 if high else 1
+    pv.check_budget(width * panels, height, samples, panels=1 + len(textures), max_memory=max_memory)
+    progress = Progress(quiet)
+    try:
+        progress(f"loading {low}")
+        low_mesh = load_mesh(low)
+        if textures or normal_map:
+            pv.require_uvs(low_mesh, low)
+        high_mesh = None
+        if high:
+            progress(f"loading {high}")
+            high_mesh = load_mesh(high)
+        atlases = []
+        for path in textures:
+            progress(f"reading {path}")
+            atlases.append(pv.load_texture(path))
+        if normal_map:
+            choice, map_pixels, silhouette = setup.load(normal_map, progress)
+        else:
+            choice, map_pixels, silhouette = setup.choose_ramps(progress), None, False
+        style = pv.Style(
+            choice.shade,
+            choice.edge,
+            filter=setup.filter,
+            ndl=setup.ndl,
+            edge_width=setup.edge_width,
+            edge_color=setup.edge_color or (0.0, 0.0, 0.0),
+            jobs=setup.jobs,
+        )
+        prepared = style.prepare(map_pixels, silhouette=silhouette) if map_pixels is not None else None
+
+        progress("uploading meshes to Embree")
+        low_scene = pv.MeshScene(low_mesh, crease_angle=crease_angle, threads=setup.jobs)
+        high_scene = pv.MeshScene(high_mesh, crease_angle=crease_angle, threads=setup.jobs) if high_mesh is not None else None
+        sphere = pv.framing_sphere(*[m for m in (low_mesh, high_mesh) if m is not None])
+        views = pv.turntable_views(view, frames, up=up)
+        factor = animation.preview_factor((height, width * panels), preview_size)
+        want_previews = bool(sheet or apng or gif)
+        primary = "texture" if textures else ("normal map" if normal_map else "mesh normals")
+        small, records, comparisons = [], [], []
+        sheet_panels = None
+        difference_pixels = None
+        with OutputSet() as out:
+            tmp_frames = [out.reserve(p) for p in frame_paths]
+            for k, frame_view in enumerate(views):
+                progress(f"rendering frame {k + 1} of {frames}" if turntable else "rendering")
+                camera = pv.make_camera(frame_view, sphere, width=width, height=height, up=up, projection=projection, fov=fov, margin=margin)
+                frame_light = tuple(camera.to_object(light)) if light_space == "view" else tuple(light)
+                surface = low_scene.trace(camera, samples=samples)
+                live = None
+                if prepared is not None and (not textures or (contact_sheet and k == 0)):
+                    atlas = style.shade(prepared, frame_light)
+                    live = pv.render_texture(low_scene, camera, atlas, normal_map=map_pixels, surface=surface)
+                if textures:
+                    low_render = pv.render_texture(low_scene, camera, atlases[0], normal_map=map_pixels, surface=surface)
+                elif live is not None:
+                    low_render = live
+                else:
+                    low_render = pv.render_normals(low_scene, camera, style, frame_light, surface=surface)
+                images = [low_render.rgba]
+                record = {"index": k, "file": sweeping.relative_path(frame_paths[k], os.path.dirname(os.path.abspath(json_path))), "light": [float(x) for x in frame_light], "camera": camera.as_dict()}
+                high_render = None
+                if high_scene is not None:
+                    high_render = pv.render_normals(high_scene, camera, style, frame_light, samples=samples)
+                    images.append(high_render.rgba)
+                    comparison = pv.compare(low_render, high_render)
+                    comparisons.append(comparison)
+                    record["compare"] = comparison.summary()
+                    if k == 0 and difference:
+                        difference_pixels = pv.difference_image(comparison.angles, difference_max)
+                frame = pv.composite(pv.side_by_side(images), background)
+                shading.save(tmp_frames[k], frame, bits=bits)
+                if want_previews:
+                    small.append(animation.downsample(frame, factor))
+                records.append(record)
+                if k == 0 and contact_sheet:
+                    sheet_panels = []
+                    if high_render is not None:
+                        sheet_panels.append((f"high: {_label(high)}", high_render.rgba))
+                    if live is not None:
+                        sheet_panels.append((f"low + normal map ({choice.shade.name})", live.rgba))
+                    for path, atlas_pixels in zip(textures, atlases):
+                        render = low_render if path == textures[0] else pv.render_texture(low_scene, camera, atlas_pixels, surface=surface)
+                        sheet_panels.append((_label(path), render.rgba))
+                    if live is None and not textures:
+                        sheet_panels.append((f"low: mesh normals ({choice.shade.name})", low_render.rgba))
+
+            if want_previews:
+                progress("writing previews")
+                animation.write_previews(
+                    small,
+                    sheet=sheet and out.reserve(sheet),
+                    columns=columns,
+                    sheet_bits=bits if os.path.splitext(output)[1].lower() == ".png" else 8,
+                    apng=apng and out.reserve(apng),
+                    gif=gif and out.reserve(gif),
+                    fps=fps,
+                )
+            if contact_sheet:
+                labels = [label for label, _ in sheet_panels]
+                cells = [pv.composite(rgba, background) for _, rgba in sheet_panels]
+                strip = background if background is not None else (1.0, 1.0, 1.0)
+                shading.save(out.reserve(contact_sheet), animation.labelled_sheet(cells, labels, columns, color=strip), bits=8)
+            if difference:
+                shading.save(out.reserve(difference), difference_pixels, bits=8)
+
+            folder = os.path.dirname(os.path.abspath(json_path))
+            report = {
+                "toonbake": __version__,
+                "kind": "preview",
+                "inputs": {
+                    "low": {"path": low, "sha256": file_sha256(low)},
+                    "textures": [{"path": p, "sha256": file_sha256(p)} for p in textures],
+                    "normal_map": {"path": normal_map, "sha256": file_sha256(normal_map)} if normal_map else None,
+                    "high": {"path": high, "sha256": file_sha256(high)} if high else None,
+                    "ramps": list(choice.files),
+                },
+                "image": {
+                    "width": width * panels,
+                    "height": height,
+                    "panels": ["low", "high"] if high else ["low"],
+                    "low": primary,
+                    "background": list(background) if background is not None else None,
+                    "samples": samples,
+                },
+                "camera": {
+                    "projection": projection,
+                    "fov": fov if projection == "perspective" else None,
+                    "up": up,
+                    "margin": margin,
+                    "centre": [float(c) + 0.0 for c in sphere[0]],
+                    "radius": float(sphere[1]),
+                    "bounding_sphere": "bounding-box centre, farthest vertex" + (" (low and high)" if high else ""),
+                },
+                "shading": {
+                    "ramp": choice.shade.name,
+                    "ndl": setup.ndl or choice.shade.ndl,
+                    "filter": setup.filter,
+                    "edges": None if choice.edge is None else choice.edge.name,
+                    "edge_width": setup.edge_width,
+                    "silhouette": silhouette,
+                    "light_space": light_space,
+                    "live": "the normal map shaded in memory as `toonbake shade`, then looked up" if normal_map else None,
+                },
+                "frames": records,
+                "turntable": {"count": frames, "azimuth": views[0].azimuth, "elevation": views[0].elevation} if turntable else None,
+                "previews": {
+                    "sheet": sweeping.relative_path(sheet, folder),
+                    "apng": sweeping.relative_path(apng, folder),
+                    "gif": sweeping.relative_path(gif, folder),
+                    "contact_sheet": sweeping.relative_path(contact_sheet, folder),
+                    "contact_sheet_panels": [label for label, _ in sheet_panels] if sheet_panels else None,
+                    "difference": sweeping.relative_path(difference, folder),
+                },
+            }
+            if high:
+                summary = pv.merge_summaries(comparisons)
+                summary.update(
+                    {
+                        "low_normals": "normal map" if normal_map else "low mesh normals (no normal map)",
+                        "high_normals": high_scene.normals_source,
+                        "metric": "angle between the low and high renders' normals per pixel, over pixels both cover fully",
+                    }
+                )
+                report["compare"] = summary
+            write_json(out.reserve(json_path), report)
+            if depfile:
+                with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
+                    fh.write(depfile_text(outputs, inputs + list(choice.files)))
+    finally:
+        progress.close()
+    if not quiet:
+        what = f"{frames} frames {output}" if turntable else output
+        click.echo(f"toonbake: wrote {what} ({width * panels} x {height}, low: {primary})", err=True)
+        if high:
+            s = report["compare"]
+            if s["pixels"]:
+                click.echo(
+                    f"toonbake: normals differ from {high} by {s['mean_deg']:.3f} deg on average "
+                    f"(median {s['median_deg']:.3f}, 95% {s['p95_deg']:.3f}) over {s['pixels']} pixels ({s['low_normals']})",
+                    err=True,
+                )
+            else:
+                click.echo(f"toonbake: no pixel shows both {low} and {high}; no similarity figure", err=True)

@@ -1,0 +1,602 @@
+"""Previews: the low mesh rendered with its toon atlas or its normal map, from
+an orbit camera, beside the high mesh, with a similarity figure.
+
+Primary rays only, through :class:`toonbake.rays.RayScene` (the one Embree
+module): each pixel sample's nearest hit gives a triangle and barycentrics,
+those give the hit's UV, and the UV a bilinear texture lookup. No second
+renderer, no lighting beyond the paper's shading.
+
+Camera
+    The views and framing are the billboard's (:mod:`toonbake.billboard`):
+    ``--view AZ,EL`` puts the camera in direction ``L(AZ, EL)`` of the sweep
+    formula from the centre of the bounding sphere, image right and up as
+    there. ``orthographic`` frames the sphere (radius times ``1 + 2 margin``)
+    exactly as a billboard does, across the *shorter* side of a ``W x H``
+    image; pixels are square. ``perspective`` puts the eye at distance
+    ``D = R / sin(fov / 2)`` (R the framed radius) so that the sphere's
+    silhouette touches the shorter sides too; ``fov`` is the full angle
+    across the shorter side. Pixel (column i, row j) is sampled at
+    ``(i + 0.5, j + 0.5)`` (:mod:`toonbake.conventions`), or at the
+    :func:`toonbake.raster.sample_offsets` of the pixel with ``samples > 1``.
+
+Texture lookup
+    ``UV = (1 - u - v) uv0 + u uv1 + v uv2`` of the hit triangle, then
+    bilinear filtering with texel centres at ``u = (i + 0.5) / w``,
+    ``v = 1 - (j + 0.5) / h`` and clamp to edge (as a GPU's
+    ``CLAMP_TO_EDGE`` sampler, which is what the glTF export asks for).
+    The four texels are weighted by their alpha as well (an atlas's alpha is
+    chart coverage): a lookup on a chart border reads the chart, never an
+    unpadded gutter. Where all four have alpha 0 the plain bilinear value is
+    used. The render's own alpha is geometric coverage (the fraction of a
+    pixel's samples that hit the mesh), never the texture's alpha.
+
+Live shading ("exactly as ``toonbake shade`` would")
+    The paper's edges are a Laplacian over the *normal map's texels*
+    (eqs. 1-2), so a pixel cannot be shaded from its looked-up normal alone.
+    Live shading therefore shades the whole atlas in memory with
+    :func:`toonbake.shade.prepare` and :func:`toonbake.shade.shade_prepared`
+    (the same ramps, light, filter, edge ramp, width and colour as
+    ``shade``) and textures the mesh with that atlas: a live preview equals
+    a preview textured with ``shade``'s output, up to that file's
+    quantisation.
+
+Mesh normals (the high mesh, and the low mesh without a map)
+    The mesh's normals are interpolated at each hit as the bake does
+    (:func:`toonbake.bake.hit_normals`), averaged over a pixel's samples and
+    renormalised, into an object-space normal image with alpha = coverage.
+    That image is shaded by the same two functions, so the ramp and light
+    are the same; its edges are eqs. 1-2 on the rendered normal image
+    (screen space: one pixel, not one texel, per stencil step), with the
+    atlas stencil (``silhouette=False``: pixels off the mesh are not
+    seen), so the high render gets no silhouette outline, as the atlas has
+    none.
+
+Similarity
+    :func:`compare` gives the angle between two renders' normals per pixel
+    over the pixels both cover fully (alpha 1): for the low render the
+    normal map's normals (decoded from the bilinear lookup of the encoded
+    map, renormalised), or its interpolated mesh normals without a map; for
+    the high render its interpolated normals. The figure reported is the
+    mean, in degrees, with the median, 95th percentile and maximum.
+
+Everything is vectorised numpy over float32 images ``(H, W, C)``, row 0 at
+the top; geometry float64.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from toonbake import billboard
+from toonbake.conventions import decode_normals, encode_normals
+from toonbake.errors import BudgetError, ImageError, MeshError, OptionError
+from toonbake.meshio import Mesh
+
+PROJECTIONS = ("orthographic", "perspective")
+#: Full field of view across the shorter image side, degrees.
+DEFAULT_FOV = 35.0
+#: A three-quarter view from above: shows the form better than the front.
+DEFAULT_VIEW = "30,20"
+LIGHT_SPACES = ("object", "view")
+_BLOCK_RAYS = 1 << 18  # rays per block (bounds the ray temporaries)
+_BYTES_PER_SAMPLE = 16 + 48  # the kept hit (prim, u, v) + per-block temporaries
+_BYTES_PER_PIXEL = 4 * 4 * 8  # a handful of float32 RGBA / normal images per panel
+
+
+def parse_size(text: str, *, option: str = "--size") -> tuple[int, int]:
+    """``WxH`` (or ``N`` for a square) to ``(width, height)``; OptionError
+    naming ``option`` otherwise."""
+    word = str(text).strip().lower()
+    parts = word.split("x")
+    try:
+        if len(parts) not in (1, 2) or not all(p.strip().isdigit() for p in parts):
+            raise ValueError
+        width, height = (int(parts[0]), int(parts[-1]))
+    except ValueError:
+        raise OptionError(option, f"{text!r} is not a size WxH in pixels (e.g. 640x480, or 512 for a square)") from None
+    if width < 1 or height < 1 or width > 32768 or height > 32768:
+        raise OptionError(option, f"{text!r}: width and height must be 1 to 32768 pixels")
+    return width, height
+
+
+@dataclass(frozen=True)
+class Camera:
+    """An orbit camera looking at the bounding sphere's centre.
+
+    ``frame`` is the billboard camera of the view (centre, radius, basis,
+    ``half_extent`` = the framed radius); ``fov`` in degrees (perspective
+    only). ``eye`` (3,) is the perspective eye (None for orthographic).
+    """
+
+    frame: billboard.Camera
+    width: int
+    height: int
+    projection: str = "orthographic"
+    fov: float = DEFAULT_FOV
+
+    @property
+    def view(self) -> billboard.View:
+        return self.frame.view
+
+    @property
+    def distance(self) -> float:
+        """Eye distance from the centre (perspective)."""
+        return self.frame.half_extent / math.sin(math.radians(self.fov) / 2.0)
+
+    @property
+    def eye(self) -> np.ndarray | None:
+        if self.projection != "perspective":
+            return None
+        return self.frame.centre + self.distance * self.frame.direction
+
+    def plane(self, xy: np.ndarray) -> np.ndarray:
+        """Continuous pixel coordinates ``(..., 2)`` (x right, y down) to
+        image-plane coordinates ``(..., 2)`` along (right, up): mesh units
+        for orthographic, tangents of the angle off axis for perspective.
+        The shorter image side spans ``[-1, 1]`` times the half extent."""
+        xy = np.asarray(xy, dtype=np.float64)
+        half = 0.5 * min(self.width, self.height)
+        scale = self.frame.half_extent if self.projection == "orthographic" else math.tan(math.radians(self.fov) / 2.0)
+        out = np.empty(xy.shape, dtype=np.float64)
+        out[..., 0] = (xy[..., 0] - 0.5 * self.width) * (scale / half)
+        out[..., 1] = (0.5 * self.height - xy[..., 1]) * (scale / half)
+        return out
+
+    def rays(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(origins (N, 3), unit directions (N, 3), tfar)`` of the rays
+        through pixel coordinates ``xy`` ``(..., 2)``; the nearest hit within
+        ``tfar`` of the origin is what the pixel sees."""
+        plane = self.plane(xy).reshape(-1, 2)
+        frame = self.frame
+        if self.projection == "orthographic":
+            origins = frame.ray_origins(plane[:, 0], plane[:, 1])
+            directions = np.broadcast_to(-frame.direction, origins.shape)
+            return origins, directions, frame.ray_length
+        d = -frame.direction + plane[:, :1] * frame.right + plane[:, 1:2] * frame.up
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        origins = np.broadcast_to(self.eye, d.shape)
+        return origins, d, self.distance + frame.radius
+
+    def to_object(self, vector) -> np.ndarray:
+        """A vector given in the camera's frame (x right, y up, z towards
+        the camera) in object space."""
+        x, y, z = np.asarray(vector, dtype=np.float64).reshape(3)
+        return x * self.frame.right + y * self.frame.up + z * self.frame.direction
+
+    def as_dict(self) -> dict:
+        d = self.frame.as_dict()
+        d.update({"projection": self.projection, "width": self.width, "height": self.height})
+        if self.projection == "perspective":
+            d["fov"] = self.fov
+            d["eye"] = billboard._clean(self.eye)
+            d["distance"] = self.distance
+        else:
+            d["half_extent"] = self.frame.half_extent
+        return d
+
+
+def check_projection(projection: str, fov: float) -> None:
+    if projection not in PROJECTIONS:
+        raise OptionError("--projection", f"{projection!r} is not one of {', '.join(PROJECTIONS)}")
+    if not (math.isfinite(fov) and 0.0 < fov < 180.0):
+        raise OptionError("--fov", f"must be between 0 and 180 degrees, not {fov:g}")
+
+
+def framing_sphere(*meshes: Mesh) -> tuple[np.ndarray, float]:
+    """The bounding sphere (:func:`toonbake.billboard.bounding_sphere`) of
+    every vertex the meshes' faces use: one frame for a low mesh and the
+    high mesh it is compared with."""
+    used = []
+    for mesh in meshes:
+        mask = np.zeros(len(mesh.vertices), dtype=bool)
+        mask[mesh.faces.reshape(-1)] = True
+        used.append(mesh.vertices[mask])
+    return billboard.bounding_sphere(np.concatenate(used))
+
+
+def make_camera(
+    view,
+    sphere: tuple[np.ndarray, float],
+    *,
+    width: int,
+    height: int,
+    up: str = "y",
+    projection: str = "orthographic",
+    fov: float = DEFAULT_FOV,
+    margin: float = billboard.DEFAULT_MARGIN,
+) -> Camera:
+    """The camera of ``view`` (anything :func:`toonbake.billboard.as_view`
+    takes) framing ``sphere`` = (centre, radius) in a ``width x height`` image."""
+    check_projection(projection, fov)
+    if width < 1 or height < 1:
+        raise OptionError("--size", f"must be 1 or more pixels each way, not {width}x{height}")
+    billboard.axes(up)
+    centre, radius = sphere
+    frame = billboard.make_camera(billboard.as_view(view, up), centre, radius, up=up, margin=margin)
+    return Camera(frame, int(width), int(height), projection, float(fov))
+
+
+def turntable_views(view, frames: int, *, up: str = "y") -> list[billboard.View]:
+    """``frames`` views around the up axis: frame k at azimuth
+    ``AZ + 360 k / frames``, the elevation of ``view`` (frame 0 is ``view``)."""
+    if not isinstance(frames, (int, np.integer)) or frames < 1:
+        raise OptionError("--turntable", f"must be 1 or more frames, not {frames}")
+    first = billboard.as_view(view, up)
+    return [first] + [billboard.View(first.azimuth + 360.0 * k / frames, first.elevation) for k in range(1, frames)]
+
+
+def estimate_bytes(width: int, height: int, samples: int, *, panels: int = 1) -> int:
+    """Upper estimate of a render's peak memory (one view), before any of it
+    is allocated."""
+    pixels = width * height
+    block = min(pixels * samples, max(_BLOCK_RAYS, width * samples)) * 120
+    return int(pixels * samples * _BYTES_PER_SAMPLE * panels + pixels * _BYTES_PER_PIXEL * (panels + 2) + block)
+
+
+def check_budget(width: int, height: int, samples: int, *, panels: int, max_memory: int) -> int:
+    need = estimate_bytes(width, height, samples, panels=panels)
+    if need > max_memory:
+        raise BudgetError(
+            f"--size: a {width} x {height} preview with --samples {samples} needs about "
+            f"{need / 2**30:.1f} GiB, more than --max-memory {max_memory / 2**30:.1f} GiB"
+        )
+    return need
+
+
+@dataclass(frozen=True, eq=False)
+class Surface:
+    """What the primary rays of one view hit: per pixel sample.
+
+    prim : (H, W, K) int64 triangle, -1 where the ray missed
+    u, v : (H, W, K) float32 barycentrics (point = (1-u-v) p0 + u p1 + v p2), 0 on a miss
+    t : (H, W, K) float32 distance along the ray, inf on a miss
+    """
+
+    prim: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    t: np.ndarray
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.prim >= 0
+
+    @property
+    def samples(self) -> int:
+        return self.prim.shape[2]
+
+    @property
+    def coverage(self) -> np.ndarray:
+        """(H, W) float32 fraction of each pixel's samples that hit."""
+        return (self.hit.sum(axis=2) / np.float32(self.samples)).astype(np.float32)
+
+    def interpolate(self, corner_values: np.ndarray) -> np.ndarray:
+        """Per-corner values ``(F, 3, C)`` interpolated at every hit:
+        ``(H, W, K, C)`` float64, zero where the ray missed."""
+        corner_values = np.asarray(corner_values)
+        out = np.zeros(self.prim.shape + corner_values.shape[2:], dtype=np.float64)
+        hit = self.hit
+        c = corner_values[self.prim[hit]].astype(np.float64)
+        u = self.u[hit].astype(np.float64)[:, None]
+        v = self.v[hit].astype(np.float64)[:, None]
+        out[hit] = c[:, 0] + u * (c[:, 1] - c[:, 0]) + v * (c[:, 2] - c[:, 0])
+        return out
+
+
+class MeshScene:
+    """A mesh uploaded to Embree once, rendered from many cameras.
+
+    ``corner_normals`` (F, 3, 3) float32 are its normals per corner: the
+    file's, else computed with ``crease_angle`` (as the bake does)."""
+
+    def __init__(self, mesh: Mesh, *, crease_angle: float = 60.0, threads: int | None = None):
+        from toonbake.bake import high_corner_normals
+        from toonbake.rays import RayScene
+
+        self.mesh = mesh
+        self.rays = RayScene(mesh.vertices, mesh.faces, threads=threads)
+        self.corner_normals = high_corner_normals(mesh, crease_angle)
+        self.normals_source = "file" if mesh.normals is not None else f"computed (crease angle {crease_angle:g} deg)"
+
+    def trace(self, camera: Camera, *, samples: int = 1) -> Surface:
+        """The nearest hit of every pixel sample of ``camera``."""
+        from toonbake.raster import sample_offsets
+
+        if not isinstance(samples, (int, np.integer)) or samples < 1:
+            raise OptionError("--samples", f"must be 1 or more, not {samples}")
+        offsets = sample_offsets(int(samples))
+        k = len(offsets)
+        width, height = camera.width, camera.height
+        prim = np.empty((height, width, k), np.int64)
+        u = np.empty((height, width, k), np.float32)
+        v = np.empty((height, width, k), np.float32)
+        t = np.empty((height, width, k), np.float32)
+        columns = np.arange(width, dtype=np.float64)
+        rows_per_block = max(1, _BLOCK_RAYS // (width * k))
+        for r0 in range(0, height, rows_per_block):
+            r1 = min(height, r0 + rows_per_block)
+            xy = np.empty((r1 - r0, width, k, 2))
+            xy[..., 0] = columns[None, :, None] + offsets[None, None, :, 0]
+            xy[..., 1] = np.arange(r0, r1, dtype=np.float64)[:, None, None] + offsets[None, None, :, 1]
+            origins, directions, tfar = camera.rays(xy)
+            hits = self.rays.intersect(origins, directions, tfar)
+            shape = (r1 - r0, width, k)
+            prim[r0:r1] = hits.prim.reshape(shape)
+            u[r0:r1] = hits.u.reshape(shape)
+            v[r0:r1] = hits.v.reshape(shape)
+            t[r0:r1] = hits.t.reshape(shape)
+        return Surface(prim, u, v, t)
+
+    def points(self, surface: Surface) -> np.ndarray:
+        """(H, W, K, 3) float64 hit points (zero on a miss)."""
+        return surface.interpolate(self.mesh.corners)
+
+    def normals(self, surface: Surface) -> tuple[np.ndarray, np.ndarray]:
+        """The mesh's normals interpolated at the hits, averaged over each
+        pixel's samples: ``(normals (H, W, 3) float32 unit, zero where
+        nothing was hit; coverage (H, W) float32)``."""
+        n = surface.interpolate(self.corner_normals)
+        n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-30)
+        return _unit(n.sum(axis=2)), surface.coverage
+
+    def uvs(self, surface: Surface) -> np.ndarray:
+        """(H, W, K, 2) float64 texture coordinates at the hits."""
+        if self.mesh.uvs is None:
+            raise MeshError("the mesh has no texture coordinates (vt): render the low mesh the bake wrote (NAME.low.obj)")
+        return surface.interpolate(self.mesh.uvs[self.mesh.faces])
+
+
+def _unit(n: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0).astype(np.float32)
+
+
+def sample_bilinear(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Bilinear lookup of ``texture`` ``(h, w, C)`` at ``uv`` ``(..., 2)``
+    (module notes: texel centres, clamp to edge, alpha-weighted when C is
+    4): ``(..., C)`` float32."""
+    texture = np.asarray(texture, dtype=np.float32)
+    h, w, channels = texture.shape
+    uv = np.asarray(uv, dtype=np.float64)
+    shape = uv.shape[:-1]
+    uv = uv.reshape(-1, 2)
+    x = np.clip(uv[:, 0] * w - 0.5, 0.0, w - 1)
+    y = np.clip((1.0 - uv[:, 1]) * h - 0.5, 0.0, h - 1)
+    x0 = np.minimum(x.astype(np.intp), w - 1)
+    y0 = np.minimum(y.astype(np.intp), h - 1)
+    fx = (x - x0).astype(np.float32)[:, None]
+    fy = (y - y0).astype(np.float32)[:, None]
+    x1 = np.minimum(x0 + 1, w - 1)
+    y1 = np.minimum(y0 + 1, h - 1)
+    flat = texture.reshape(-1, channels)
+    corners = [flat[y0 * w + x0], flat[y0 * w + x1], flat[y1 * w + x0], flat[y1 * w + x1]]
+    weights = [(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy]
+    plain = sum(c * wt for c, wt in zip(corners, weights))
+    if channels == 4:
+        alpha = [np.clip(np.nan_to_num(c[:, 3:4]), 0.0, 1.0) for c in corners]
+        aw = [wt * a for wt, a in zip(weights, alpha)]
+        total = sum(aw)
+        weighted = sum(c[:, :3] * wt for c, wt in zip(corners, aw))
+        covered = total[:, 0] > 0
+        plain[covered, :3] = weighted[covered] / total[covered]
+    return plain.reshape(shape + (channels,)).astype(np.float32)
+
+
+@dataclass(frozen=True, eq=False)
+class Render:
+    """One rendered panel.
+
+    rgba : (H, W, 4) float32 display RGB, straight alpha = coverage (no background)
+    normals : (H, W, 3) float32 unit object-space normals the panel stands
+        for (the normal map's, or the mesh's), zero off the mesh
+    coverage : (H, W) float32
+    """
+
+    rgba: np.ndarray
+    normals: np.ndarray
+    coverage: np.ndarray
+    surface: Surface
+
+
+def _average_samples(values: np.ndarray, hit: np.ndarray) -> np.ndarray:
+    """Mean over a pixel's hit samples: ``values`` (H, W, K, C) -> (H, W, C)."""
+    count = hit.sum(axis=2)[..., None]
+    total = np.where(hit[..., None], values, 0.0).sum(axis=2)
+    return np.divide(total, count, out=np.zeros(total.shape, np.float64), where=count > 0).astype(np.float32)
+
+
+def render_texture(scene: MeshScene, camera: Camera, texture: np.ndarray, *, normal_map: np.ndarray | None = None, samples: int = 1, surface: Surface | None = None) -> Render:
+    """The mesh (with UVs) textured with ``texture`` ``(h, w, 3|4)``
+    display values: a toon atlas, or a normal map shaded by
+    :func:`shade_atlas` (live shading). ``normal_map`` (encoded, as read)
+    supplies :attr:`Render.normals`; without it they are the mesh's."""
+    surface = surface or scene.trace(camera, samples=samples)
+    uv = scene.uvs(surface)
+    hit = surface.hit
+    texture = np.asarray(texture, dtype=np.float32)
+    colour = np.zeros(hit.shape + (3,), np.float32)
+    colour[hit] = sample_bilinear(texture, uv[hit])[:, :3]
+    coverage = surface.coverage
+    rgba = np.empty((camera.height, camera.width, 4), np.float32)
+    rgba[..., :3] = _average_samples(colour, hit)
+    rgba[..., 3] = coverage
+    if normal_map is None:
+        normals, _ = scene.normals(surface)
+    else:
+        normals = mapped_normals(surface, uv, normal_map)
+    return Render(rgba, normals, coverage, surface)
+
+
+def mapped_normals(surface: Surface, uv: np.ndarray, normal_map: np.ndarray) -> np.ndarray:
+    """The normal map's normals at the hits (bilinear lookup of the encoded
+    map, decoded), averaged over each pixel's samples: (H, W, 3) float32."""
+    hit = surface.hit
+    pixels = np.asarray(normal_map, dtype=np.float32)
+    n = np.zeros(hit.shape + (3,), np.float32)
+    n[hit] = decode_normals(sample_bilinear(pixels[:, :, : 4 if pixels.shape[2] >= 4 else 3], uv[hit])[:, :3])
+    return _unit(n.sum(axis=2))
+
+
+@dataclass(frozen=True)
+class Style:
+    """The shading options of ``toonbake shade`` (:func:`toonbake.shade.prepare`
+    and :func:`toonbake.shade.shade_prepared` take them)."""
+
+    ramp: object
+    edge_ramp: object | None
+    filter: str = "nearest"
+    ndl: str | None = None
+    edge_width: float = 0.0
+    edge_color: tuple = (0.0, 0.0, 0.0)
+    jobs: int | None = None
+
+    def prepare(self, pixels: np.ndarray, *, silhouette: bool):
+        from toonbake import shade
+
+        return shade.prepare(
+            pixels,
+            edge_ramp=self.edge_ramp,
+            filter=self.filter,
+            silhouette=silhouette,
+            edge_width=self.edge_width,
+            edge_color=self.edge_color,
+            jobs=self.jobs,
+        )
+
+    def shade(self, prepared, light) -> np.ndarray:
+        from toonbake import shade
+
+        return shade.shade_prepared(prepared, light, ramp=self.ramp, filter=self.filter, ndl=self.ndl, jobs=self.jobs)
+
+
+def shade_atlas(normal_map: np.ndarray, style: Style, light, *, silhouette: bool = False) -> np.ndarray:
+    """``toonbake shade`` of a normal map, in memory: ``(h, w, 4)`` display
+    RGB, straight alpha."""
+    return style.shade(style.prepare(normal_map, silhouette=silhouette), light)
+
+
+def normal_image(normals: np.ndarray, coverage: np.ndarray) -> np.ndarray:
+    """A rendered normal image as a normal map: ``(H, W, 4)`` float32,
+    RGB = (N + 1) / 2, A = coverage, background 0.5 grey with alpha 0."""
+    image = np.empty(normals.shape[:2] + (4,), np.float32)
+    image[..., :3] = encode_normals(normals)
+    image[..., 3] = coverage
+    image[coverage <= 0] = billboard.BACKGROUND
+    return image
+
+
+def render_normals(scene: MeshScene, camera: Camera, style: Style, light, *, samples: int = 1, surface: Surface | None = None) -> Render:
+    """The mesh shaded from its own interpolated normals (module notes)."""
+    surface = surface or scene.trace(camera, samples=samples)
+    normals, coverage = scene.normals(surface)
+    rgba = shade_atlas(normal_image(normals, coverage), style, light, silhouette=False)
+    return Render(rgba, normals, coverage, surface)
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """Angles between two renders' normals.
+
+    angles : (H, W) float32 degrees, NaN where not both fully covered
+    """
+
+    angles: np.ndarray
+
+    @property
+    def pixels(self) -> int:
+        return int(np.isfinite(self.angles).sum())
+
+    def summary(self) -> dict:
+        a = self.angles[np.isfinite(self.angles)].astype(np.float64)
+        if len(a) == 0:
+            return {"pixels": 0, "mean_deg": None, "median_deg": None, "p95_deg": None, "max_deg": None}
+        return {
+            "pixels": int(len(a)),
+            "mean_deg": float(a.mean()),
+            "median_deg": float(np.median(a)),
+            "p95_deg": float(np.percentile(a, 95)),
+            "max_deg": float(a.max()),
+        }
+
+
+def compare(a: Render, b: Render) -> Comparison:
+    """Per-pixel angle between ``a.normals`` and ``b.normals`` over the
+    pixels both cover fully."""
+    both = (a.coverage >= 1) & (b.coverage >= 1)
+    dot = np.clip(np.einsum("ijk,ijk->ij", a.normals.astype(np.float64), b.normals.astype(np.float64)), -1.0, 1.0)
+    angles = np.where(both, np.degrees(np.arccos(dot)), np.nan).astype(np.float32)
+    return Comparison(angles)
+
+
+def merge_summaries(comparisons: list[Comparison]) -> dict:
+    """One summary over the pixels of several views."""
+    return Comparison(np.concatenate([c.angles.reshape(-1) for c in comparisons])[None, :]).summary()
+
+
+def difference_image(angles: np.ndarray, max_deg: float = 10.0) -> np.ndarray:
+    """Angles (H, W) as a heat map: white at 0 to red at ``max_deg`` and
+    beyond, alpha 0 where undefined (NaN). (H, W, 4) float32 display values."""
+    if not (math.isfinite(max_deg) and max_deg > 0):
+        raise OptionError("--difference-max", f"must be a positive number of degrees, not {max_deg:g}")
+    defined = np.isfinite(angles)
+    t = np.clip(np.where(defined, angles, 0.0) / max_deg, 0.0, 1.0).astype(np.float32)
+    out = np.empty(angles.shape + (4,), np.float32)
+    out[..., 0] = 1.0
+    out[..., 1] = 1.0 - t
+    out[..., 2] = 1.0 - t
+    out[..., 3] = defined
+    out[~defined, :3] = 0.0
+    return out
+
+
+def side_by_side(images: list[np.ndarray]) -> np.ndarray:
+    """Panels ``(H, W_i, 4)`` left to right."""
+    return np.concatenate([np.asarray(i, dtype=np.float32) for i in images], axis=1)
+
+
+def composite(rgba: np.ndarray, background=None) -> np.ndarray:
+    """``rgba`` over an opaque ``background`` RGB (display values, as the
+    frame is), or unchanged (transparent background) if None."""
+    if background is None:
+        return rgba
+    bg = np.asarray(background, dtype=np.float32).reshape(3)
+    out = np.empty_like(rgba)
+    a = rgba[..., 3:4]
+    out[..., :3] = rgba[..., :3] * a + bg * (1.0 - a)
+    out[..., 3] = 1.0
+    return out
+
+
+def load_texture(path: str | os.PathLike) -> np.ndarray:
+    """A colour texture as ``(h, w, 4)`` float32 display values and straight
+    alpha: grey is expanded to RGB, a missing alpha is 1, an EXR (linear,
+    as ``shade`` writes it) is converted to display values."""
+    from toonbake.imageio import linear_to_srgb, read_image
+
+    path = os.fspath(path)
+    pixels = read_image(path).pixels
+    channels = pixels.shape[2]
+    if channels > 4:
+        raise ImageError(f"{path}: a texture has 1 to 4 channels, not {channels}")
+    out = np.ones(pixels.shape[:2] + (4,), np.float32)
+    if channels in (1, 2):
+        out[..., :3] = pixels[..., :1]
+    else:
+        out[..., :3] = pixels[..., :3]
+    if channels in (2, 4):
+        out[..., 3] = pixels[..., -1]
+    if not np.all(np.isfinite(out)):
+        raise ImageError(f"{path}: the texture holds NaN or infinite values")
+    if os.path.splitext(path)[1].lower() == ".exr":
+        out[..., :3] = linear_to_srgb(out[..., :3])
+    return out
+
+
+def require_uvs(mesh: Mesh, source: str) -> None:
+    """MeshError naming ``source`` unless ``mesh`` has texture coordinates."""
+    if mesh.uvs is None:
+        raise MeshError(f"{source}: has no texture coordinates (vt); use the low mesh the bake wrote (NAME.low.obj)")

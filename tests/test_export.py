@@ -1,0 +1,163 @@
+"""The GLB writer: structure, exact data, read back by trimesh, errors."""
+
+import math
+
+import numpy as np
+import pytest
+
+from toonbake import gltf, procedural
+from toonbake.errors import ImageError, MeshError, OptionError
+from toonbake.imageio import write_image
+from toonbake.meshio import Mesh
+
+
+def uv_sphere_mesh(subdivisions=2):
+    """An icosphere with simple planar UVs (any UVs do for the writer)."""
+    m = procedural.icosphere(subdivisions)
+    uvs = (m.vertices[:, :2] + 1.0) / 2.0
+    return m.replace(uvs=uvs)
+
+
+@pytest.fixture(scope="module")
+def png(tmp_path_factory):
+    path = tmp_path_factory.mktemp("export") / "toon.png"
+    pixels = np.zeros((8, 16, 4), np.float32)
+    pixels[..., 0] = np.linspace(0, 1, 16)
+    pixels[..., 3] = 1
+    pixels[:, 8:, 3] = 0  # a gutter
+    write_image(path, pixels, dtype="uint8", colorspace="srgb")
+    return path
+
+
+@pytest.fixture(scope="module")
+def normals_png(tmp_path_factory):
+    path = tmp_path_factory.mktemp("export") / "map.normals.png"
+    pixels = np.full((4, 4, 4), 0.5, np.float32)
+    pixels[..., 2:] = 1.0
+    write_image(path, pixels, dtype="uint16", colorspace="linear")
+    return path
+
+
+def test_glb_layout_and_exact_data(png):
+    mesh = uv_sphere_mesh()
+    texture = png.read_bytes()
+    data = gltf.glb_bytes(mesh, texture, name="ball", generator="toonbake test")
+    assert data[:4] == b"glTF" and int.from_bytes(data[8:12], "little") == len(data) and len(data) % 4 == 0
+    doc, binary = gltf.read_glb(data)
+    assert doc["asset"] == {"version": "2.0", "generator": "toonbake test"}
+    assert doc["extensionsUsed"] == ["KHR_materials_unlit"] and "extensionsRequired" not in doc
+    (prim,) = doc["meshes"][0]["primitives"]
+    assert prim["mode"] == 4 and set(prim["attributes"]) == {"POSITION", "NORMAL", "TEXCOORD_0"}
+    positions = gltf.accessor_array(doc, binary, prim["attributes"]["POSITION"])
+    np.testing.assert_array_equal(positions, mesh.vertices.astype(np.float32))
+    acc = doc["accessors"][prim["attributes"]["POSITION"]]
+    assert acc["min"] == positions.min(axis=0).tolist() and acc["max"] == positions.max(axis=0).tolist()
+    normals = gltf.accessor_array(doc, binary, prim["attributes"]["NORMAL"])
+    np.testing.assert_allclose(normals, mesh.normals, atol=1e-7)
+    uv = gltf.accessor_array(doc, binary, prim["attributes"]["TEXCOORD_0"])
+    np.testing.assert_array_equal(uv[:, 0], mesh.uvs[:, 0].astype(np.float32))
+    np.testing.assert_array_equal(uv[:, 1], (1.0 - mesh.uvs[:, 1]).astype(np.float32))  # glTF's v points down
+    indices = gltf.accessor_array(doc, binary, prim["indices"])
+    assert doc["accessors"][prim["indices"]]["componentType"] == 5123  # uint16: 162 vertices
+    np.testing.assert_array_equal(indices.reshape(-1, 3), mesh.faces)
+    (material,) = doc["materials"]
+    assert material["extensions"] == {"KHR_materials_unlit": {}}
+    assert material["alphaMode"] == "OPAQUE" and "alphaCutoff" not in material and "normalTexture" not in material
+    pbr = material["pbrMetallicRoughness"]
+    assert pbr["baseColorTexture"] == {"index": 0, "texCoord": 0} and pbr["metallicFactor"] == 0.0
+    texture_source = doc["textures"][0]["source"]
+    image = doc["images"][texture_source]
+    assert image["mimeType"] == "image/png"
+    assert gltf.view_bytes(doc, binary, image["bufferView"]) == texture
+    assert doc["samplers"][doc["textures"][0]["sampler"]]["wrapS"] == 33071
+    for view in doc["bufferViews"]:
+        assert view["byteOffset"] % 4 == 0
+    assert doc["nodes"] == [{"mesh": 0, "name": "ball"}]
+
+
+def test_bytes_are_deterministic(png):
+    mesh = uv_sphere_mesh()
+    assert gltf.glb_bytes(mesh, png.read_bytes()) == gltf.glb_bytes(mesh, png.read_bytes())
+
+
+def test_trimesh_reads_it_back(png, tmp_path):
+    import trimesh
+
+    mesh = uv_sphere_mesh()
+    path = tmp_path / "ball.glb"
+    path.write_bytes(gltf.glb_bytes(mesh, png.read_bytes(), name="ball"))
+    scene = trimesh.load(path, process=False)
+    (geometry,) = scene.geometry.values()
+    np.testing.assert_allclose(geometry.vertices, mesh.vertices, atol=1e-7)
+    np.testing.assert_array_equal(geometry.faces, mesh.faces)
+    # trimesh flips v back to the OBJ convention on import.
+    np.testing.assert_allclose(geometry.visual.uv, mesh.uvs, atol=1e-7)
+    material = geometry.visual.material
+    assert material.baseColorTexture.size == (16, 8)
+    assert material.alphaMode == "OPAQUE"
+
+
+def test_normal_map_goes_into_extras_not_normal_texture(png, normals_png):
+    data = gltf.glb_bytes(uv_sphere_mesh(), png.read_bytes(), normal_map=normals_png.read_bytes())
+    doc, binary = gltf.read_glb(data)
+    (material,) = doc["materials"]
+    assert "normalTexture" not in material
+    entry = material["extras"]["toonbake"]
+    assert entry["objectSpaceNormalTexture"] == {"index": 1, "texCoord": 0}
+    assert "object-space" in entry["objectSpaceNormalEncoding"] and "not a glTF tangent-space" in entry["objectSpaceNormalEncoding"]
+    image = doc["images"][doc["textures"][1]["source"]]
+    assert gltf.view_bytes(doc, binary, image["bufferView"]) == normals_png.read_bytes()
+
+
+def test_options_alpha_up_double_sided(png):
+    doc, _ = gltf.read_glb(gltf.glb_bytes(uv_sphere_mesh(), png.read_bytes(), alpha_mode="mask", alpha_cutoff=0.25, up="z", double_sided=True))
+    material = doc["materials"][0]
+    assert material["alphaMode"] == "MASK" and material["alphaCutoff"] == 0.25 and material["doubleSided"] is True
+    x, y, z, w = doc["nodes"][0]["rotation"]
+    # The rotation takes +z (the mesh's up) to +y (glTF's up).
+    v = np.array([0.0, 0.0, 1.0])
+    q = np.array([x, y, z])
+    rotated = v + 2 * w * np.cross(q, v) + 2 * np.cross(q, np.cross(q, v))
+    np.testing.assert_allclose(rotated, [0, 1, 0], atol=1e-15)
+
+
+def test_large_meshes_use_32_bit_indices(png):
+    n = 70000
+    vertices = np.random.default_rng(0).random((n, 3))
+    faces = np.arange(n - n % 3).reshape(-1, 3)
+    mesh = Mesh(vertices=vertices, faces=faces, uvs=vertices[:, :2])
+    doc, binary = gltf.read_glb(gltf.glb_bytes(mesh, png.read_bytes()))
+    prim = doc["meshes"][0]["primitives"][0]
+    assert doc["accessors"][prim["indices"]]["componentType"] == 5125
+    np.testing.assert_array_equal(gltf.accessor_array(doc, binary, prim["indices"]).reshape(-1, 3), faces)
+    normals = gltf.accessor_array(doc, binary, prim["attributes"]["NORMAL"])
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)  # computed; unit everywhere
+
+
+def test_errors(png, tmp_path):
+    with pytest.raises(MeshError, match="texture coordinates"):
+        gltf.glb_bytes(procedural.icosphere(1), png.read_bytes())
+    with pytest.raises(ImageError, match="--texture: not a PNG or JPEG"):
+        gltf.glb_bytes(uv_sphere_mesh(1), b"GIF89a....")
+    with pytest.raises(OptionError, match="--alpha-mode"):
+        gltf.glb_bytes(uv_sphere_mesh(1), png.read_bytes(), alpha_mode="additive")
+    with pytest.raises(OptionError, match="--alpha-cutoff"):
+        gltf.glb_bytes(uv_sphere_mesh(1), png.read_bytes(), alpha_cutoff=math.nan)
+    truncated = tmp_path / "cut.png"
+    truncated.write_bytes(png.read_bytes()[:40])
+    with pytest.raises(ImageError, match="--texture .*cut.png"):
+        gltf.read_embeddable(truncated)
+    text = tmp_path / "notes.png"
+    text.write_text("not an image")
+    with pytest.raises(ImageError, match="not a PNG or JPEG"):
+        gltf.read_embeddable(text)
+    with pytest.raises(ImageError, match="no such file"):
+        gltf.read_embeddable(tmp_path / "missing.png")
+    grey = tmp_path / "grey.png"
+    write_image(grey, np.zeros((2, 2, 1), np.float32), dtype="uint8")
+    with pytest.raises(ImageError, match="needs RGB or RGBA"):
+        gltf.read_embeddable(grey, option="--normal-map", min_channels=3)
+    image = gltf.read_embeddable(png)
+    assert (image.width, image.height, image.channels, image.mime) == (16, 8, 4, "image/png")
+    with pytest.raises(ValueError, match="not a glTF"):
+        gltf.read_glb(b"x" * 40)

@@ -1,0 +1,323 @@
+"""The preview library: cameras, texture lookups, live shading against the
+analytic sphere, the similarity figure, labelled sheets."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import shared_mesh
+from toonbake import animation, billboard, preview as pv, procedural, ramps
+from toonbake.bake import BakeSettings, bake
+from toonbake.conventions import decode_normals
+from toonbake.errors import BudgetError, MeshError, OptionError
+from toonbake.meshio import load_mesh
+
+LIGHT = np.array([0.3, 0.6, 1.0]) / np.linalg.norm([0.3, 0.6, 1.0])
+
+
+@pytest.fixture(scope="module")
+def sphere_bake():
+    """The unit icosphere (exact radial normals) baked onto 500 faces."""
+    high = procedural.icosphere(4)
+    result = bake(high, settings=BakeSettings(size=256, faces=500))
+    return high, result.low.mesh, result.normals
+
+
+def style_for(name, *, filter="nearest", edges=True):
+    choice = ramps.choose(name, no_edges=not edges)
+    return pv.Style(choice.shade, choice.edge, filter=filter)
+
+
+def expected_colour(style, ndl):
+    t = np.clip(ndl, 0.0, 1.0) if style.ramp.ndl == "clamp" else (1.0 + ndl) / 2.0
+    return ramps.sample(style.ramp, t, filter=style.filter)
+
+
+# --- sizes and cameras -------------------------------------------------------
+
+
+@pytest.mark.parametrize("text, size", [("640x480", (640, 480)), ("512", (512, 512)), (" 3X2 ", (3, 2))])
+def test_parse_size(text, size):
+    assert pv.parse_size(text) == size
+
+
+@pytest.mark.parametrize("text", ["", "0x5", "axb", "10x", "1x2x3", "-5x5", "5.5x4", "40000x2"])
+def test_parse_size_refuses(text):
+    with pytest.raises(OptionError, match="--size"):
+        pv.parse_size(text)
+
+
+def test_orthographic_camera_is_the_billboards():
+    """A square orthographic preview sees what the billboard sees, pixel for pixel."""
+    mesh = procedural.icosphere(3)
+    mesh = mesh.replace(vertices=mesh.vertices * [1.0, 0.7, 0.5] + [0.3, -1.0, 2.0], normals=None)
+    sprite = billboard.render(mesh, "30,20", size=40)
+    scene = pv.MeshScene(mesh)
+    camera = pv.make_camera("30,20", billboard.bounding_sphere(mesh.vertices, mesh.faces), width=40, height=40)
+    normals, coverage = scene.normals(scene.trace(camera))
+    assert np.sum(coverage != sprite[..., 3]) <= 2  # rounding of the pixel positions at the silhouette
+    both = (coverage > 0) & (sprite[..., 3] > 0)
+    assert np.abs(normals[both] - decode_normals(sprite[..., :3])[both]).max() < 1e-5
+
+
+def test_a_wide_image_frames_the_sphere_across_its_height():
+    sphere = (np.zeros(3), 1.0)
+    camera = pv.make_camera("front", sphere, width=60, height=20, margin=0.0)
+    plane = camera.plane(np.array([[0.0, 0.0], [60.0, 20.0], [30.0, 10.0]]))
+    np.testing.assert_allclose(plane, [[-3.0, 1.0], [3.0, -1.0], [0.0, 0.0]], atol=1e-12)
+
+
+@pytest.mark.parametrize("fov", [20.0, 35.0, 90.0])
+def test_perspective_frames_the_bounding_sphere(fov):
+    """The eye sits at R / sin(fov/2): rays along the frame's shorter edges
+    graze the sphere."""
+    centre, radius = np.array([1.0, 2.0, 3.0]), 2.0
+    camera = pv.make_camera("right", (centre, radius), width=30, height=20, projection="perspective", fov=fov, margin=0.0)
+    assert camera.distance == pytest.approx(radius / math.sin(math.radians(fov) / 2))
+    np.testing.assert_allclose(camera.eye, centre + camera.distance * np.array([1.0, 0.0, 0.0]))
+    origins, directions, tfar = camera.rays(np.array([[15.0, 0.0], [15.0, 20.0], [0.0, 10.0]]))
+    np.testing.assert_allclose(np.linalg.norm(directions, axis=1), 1.0)
+    to_centre = centre - origins
+    along = np.einsum("ij,ij->i", to_centre, directions)
+    miss = np.linalg.norm(to_centre - along[:, None] * directions, axis=1)
+    np.testing.assert_allclose(miss[:2], radius, rtol=1e-12)  # top and bottom edges graze it
+    assert miss[2] > radius  # the left edge of a wide frame passes outside
+    assert tfar >= camera.distance + radius
+
+
+def test_camera_errors():
+    sphere = (np.zeros(3), 1.0)
+    with pytest.raises(OptionError, match="--projection"):
+        pv.make_camera("front", sphere, width=4, height=4, projection="fisheye")
+    with pytest.raises(OptionError, match="--fov"):
+        pv.make_camera("front", sphere, width=4, height=4, projection="perspective", fov=180)
+    with pytest.raises(OptionError, match="--view"):
+        pv.make_camera("sideways", sphere, width=4, height=4)
+    with pytest.raises(OptionError, match="--up"):
+        pv.make_camera("front", sphere, width=4, height=4, up="x")
+
+
+def test_view_space_light_turns_with_the_camera():
+    camera = pv.make_camera("90,0", (np.zeros(3), 1.0), width=4, height=4)
+    np.testing.assert_allclose(camera.to_object([0, 0, 1]), [1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(camera.to_object([0, 1, 0]), [0, 1, 0], atol=1e-15)
+
+
+def test_turntable_views():
+    views = pv.turntable_views("30,20", 8)
+    assert [v.azimuth for v in views] == [30.0 + 45.0 * k for k in range(8)]
+    assert {v.elevation for v in views} == {20.0}
+    assert pv.turntable_views("top", 1)[0].name == "top"
+    with pytest.raises(OptionError, match="--turntable"):
+        pv.turntable_views("front", 0)
+
+
+def test_budget():
+    with pytest.raises(BudgetError, match="--max-memory"):
+        pv.check_budget(8192, 8192, 16, panels=2, max_memory=1 << 30)
+    assert pv.check_budget(64, 64, 1, panels=1, max_memory=1 << 30) > 0
+
+
+# --- texture lookups ---------------------------------------------------------
+
+
+def test_bilinear_texel_centres_midpoints_and_clamp():
+    tex = np.arange(2 * 3 * 3, dtype=np.float32).reshape(2, 3, 3)  # 3 wide, 2 high
+    centres = np.array([[(i + 0.5) / 3, 1 - (j + 0.5) / 2] for j in range(2) for i in range(3)])
+    np.testing.assert_allclose(pv.sample_bilinear(tex, centres), tex.reshape(-1, 3), atol=1e-5)
+    mid = pv.sample_bilinear(tex, np.array([[1 / 3, 0.75]]))  # between texels (0,0) and (1,0)
+    np.testing.assert_allclose(mid[0], (tex[0, 0] + tex[0, 1]) / 2, atol=1e-5)
+    outside = pv.sample_bilinear(tex, np.array([[-3.0, 5.0], [0.0, 1.0], [1.0, 0.0]]))
+    np.testing.assert_allclose(outside, [tex[0, 0], tex[0, 0], tex[1, 2]], atol=1e-5)
+
+
+def test_bilinear_ignores_uncovered_texels():
+    tex = np.zeros((1, 2, 4), np.float32)
+    tex[0, 0] = (1.0, 0.5, 0.25, 1.0)
+    tex[0, 1] = (0.0, 0.0, 0.0, 0.0)  # an unpadded gutter
+    got = pv.sample_bilinear(tex, np.array([[0.5, 0.5]]))
+    np.testing.assert_allclose(got[0, :3], tex[0, 0, :3], atol=1e-6)
+    tex[0, 0, 3] = 0.0  # nothing covered: plain bilinear
+    got = pv.sample_bilinear(tex, np.array([[0.5, 0.5]]))
+    np.testing.assert_allclose(got[0, :3], tex[0, 0, :3] / 2, atol=1e-6)
+
+
+def test_texture_on_a_quad_lands_where_its_uvs_say():
+    """A 2x2 checker on the unit quad seen from the front: each image
+    quadrant shows its texel (UV origin bottom-left, row 0 at the top)."""
+    quad = procedural.quad()
+    tex = np.ones((2, 2, 4), np.float32)
+    tex[0, 0, :3], tex[0, 1, :3], tex[1, 0, :3], tex[1, 1, :3] = (1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0)
+    scene = pv.MeshScene(quad)
+    camera = pv.make_camera("front", ((0.5, 0.5, 0.0), math.sqrt(0.5)), width=32, height=32, margin=0.0)
+    render = pv.render_texture(scene, camera, tex)
+    rgba = render.rgba
+    # The quad spans pixels 5.4 .. 26.6; look well inside each quadrant.
+    np.testing.assert_allclose(rgba[8, 8], (1, 0, 0, 1), atol=1e-6)
+    np.testing.assert_allclose(rgba[8, 23], (0, 1, 0, 1), atol=1e-6)
+    np.testing.assert_allclose(rgba[23, 8], (0, 0, 1, 1), atol=1e-6)
+    np.testing.assert_allclose(rgba[23, 23], (1, 1, 0, 1), atol=1e-6)
+    assert np.all(rgba[0, 0] == 0) and render.coverage[0, 0] == 0
+    np.testing.assert_allclose(render.normals[16, 16], (0, 0, 1), atol=1e-6)
+
+
+def test_a_mesh_without_uvs_cannot_be_textured():
+    scene = pv.MeshScene(procedural.icosphere(1))
+    camera = pv.make_camera("front", (np.zeros(3), 1.0), width=8, height=8)
+    with pytest.raises(MeshError, match="texture coordinates"):
+        pv.render_texture(scene, camera, np.ones((2, 2, 4), np.float32))
+    with pytest.raises(MeshError, match="sphere.obj: has no texture coordinates"):
+        pv.require_uvs(procedural.icosphere(1), "sphere.obj")
+
+
+# --- the sphere against analytic shading --------------------------------------
+
+
+def analytic_sphere(camera):
+    """Each pixel centre's ray against the exact unit sphere: (normal (H, W, 3), hit, facing)."""
+    ys, xs = np.mgrid[0 : camera.height, 0 : camera.width]
+    origins, directions, _ = camera.rays(np.stack([xs + 0.5, ys + 0.5], axis=-1))
+    b = np.einsum("ij,ij->i", origins, directions)
+    disc = b * b - (np.einsum("ij,ij->i", origins, origins) - 1.0)
+    t = -b - np.sqrt(np.maximum(disc, 0.0))
+    normal = (origins + t[:, None] * directions).reshape(camera.height, camera.width, 3)
+    facing = -np.einsum("ijk,ijk->ij", directions.reshape(normal.shape), normal)
+    return normal, (disc > 0).reshape(facing.shape), facing
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_live_shading_of_the_baked_sphere_matches_analytic_shading(sphere_bake, projection):
+    high, low, normal_map = sphere_bake
+    style = style_for("cool-warm", filter="linear", edges=False)  # smooth: every error shows
+    scene = pv.MeshScene(low)
+    camera = pv.make_camera("30,20", pv.framing_sphere(low, high), width=80, height=64, projection=projection)
+    render = pv.render_texture(scene, camera, pv.shade_atlas(normal_map, style, LIGHT), normal_map=normal_map)
+    full = render.coverage >= 1
+
+    # Against the truth at the low surface's own hit: the radial direction
+    # there is what a perfect bake stores (Blender gets within 0.002 deg).
+    points = scene.points(render.surface)[:, :, 0]
+    radial = points / np.maximum(np.linalg.norm(points, axis=-1, keepdims=True), 1e-30)
+    angle = np.degrees(np.arccos(np.clip(np.sum(radial * render.normals, axis=-1), -1, 1)))[full]
+    assert angle.mean() < 0.02 and angle.max() < 0.6  # measured 0.006 mean, 0.35 max (chart seams)
+    colour = np.abs(render.rgba[..., :3] - expected_colour(style, radial @ LIGHT)).max(axis=-1)[full]
+    assert colour.mean() < 2e-4 and colour.max() < 4e-3  # measured 3e-5, 1.3e-3
+
+    # Against the exact sphere hit by the same ray, away from the rim (where
+    # the 500-face low surface's silhouette differs from the sphere's).
+    normal, hit, facing = analytic_sphere(camera)
+    inner = hit & (facing > 0.5) & full
+    assert inner.sum() > 2000
+    angle = np.degrees(np.arccos(np.clip(np.sum(normal * render.normals, axis=-1), -1, 1)))[inner]
+    assert angle.mean() < 0.3 and angle.max() < 1.5  # measured 0.19 mean, 1.13 max
+    colour = np.abs(render.rgba[..., :3] - expected_colour(style, normal @ LIGHT)).max(axis=-1)[inner]
+    assert colour.mean() < 2e-3 and colour.max() < 1e-2  # measured 8e-4, 6e-3
+    assert np.all(render.rgba[..., 3][full] == 1) and np.all(render.rgba[~hit & (render.coverage == 0)] == 0)
+
+
+def test_two_tone_with_edges_on_the_sphere_is_the_analytic_two_tone(sphere_bake):
+    """The shade defaults (two-tone, nearest, built-in edges): a smooth
+    sphere draws no outline, and the bands are where N.L puts them."""
+    high, low, normal_map = sphere_bake
+    style = style_for("two-tone")
+    scene = pv.MeshScene(low)
+    camera = pv.make_camera("30,20", pv.framing_sphere(low, high), width=80, height=64)
+    render = pv.render_texture(scene, camera, pv.shade_atlas(normal_map, style, LIGHT))
+    normal, hit, facing = analytic_sphere(camera)
+    inner = hit & (facing > 0.5) & (render.coverage >= 1)
+    wrong = np.abs(render.rgba[..., :3] - expected_colour(style, normal @ LIGHT)).max(axis=-1)[inner] > 1e-5
+    assert wrong.mean() < 0.01  # pixels on the terminator may fall either side
+
+
+def test_live_shading_is_the_shade_modules_output(sphere_bake):
+    """shade_atlas is shade.shade with the same options, texel for texel."""
+    from toonbake import shade
+
+    _, _, normal_map = sphere_bake
+    style = pv.Style(ramps.builtin("three-tone"), ramps.step_edge(0.02), filter="linear", edge_width=1.5, edge_color=(0.2, 0.1, 0.0))
+    got = pv.shade_atlas(normal_map, style, LIGHT)
+    expected = shade.shade(normal_map, LIGHT, ramp=style.ramp, edge_ramp=style.edge_ramp, filter="linear", edge_width=1.5, edge_color=(0.2, 0.1, 0.0))
+    np.testing.assert_array_equal(got, expected)
+
+
+# --- the similarity figure ---------------------------------------------------
+
+
+def compare_figures(high, low, normal_map, view="30,20", size=96):
+    style = style_for("two-tone")
+    low_scene, high_scene = pv.MeshScene(low), pv.MeshScene(high)
+    camera = pv.make_camera(view, pv.framing_sphere(low, high), width=size, height=size)
+    high_render = pv.render_normals(high_scene, camera, style, LIGHT)
+    with_map = pv.render_texture(low_scene, camera, pv.shade_atlas(normal_map, style, LIGHT), normal_map=normal_map)
+    without = pv.render_normals(low_scene, camera, style, LIGHT)
+    return pv.compare(with_map, high_render).summary(), pv.compare(without, high_render).summary()
+
+
+def test_compare_on_the_sphere_is_near_zero(sphere_bake):
+    high, low, normal_map = sphere_bake
+    with_map, without = compare_figures(high, low, normal_map)
+    assert with_map["pixels"] > 4000
+    assert with_map["mean_deg"] < 0.5 and with_map["median_deg"] < 0.25  # measured 0.29, 0.16
+    assert without["mean_deg"] > 1.2  # the low mesh's own normals: measured 1.5
+
+
+@pytest.fixture(scope="module")
+def bunny_bake():
+    high = load_mesh(shared_mesh("stanford-bunny.obj"))
+    result = bake(high, settings=BakeSettings(size=512, faces=3000, allow_misses=True))
+    return high, result.low.mesh, result.normals
+
+
+def test_compare_on_the_bunny_small_with_its_bake_large_without(bunny_bake):
+    high, low, normal_map = bunny_bake
+    with_map, without = compare_figures(high, low, normal_map, view="front", size=128)
+    assert with_map["pixels"] > 4000
+    assert with_map["mean_deg"] < 2.5  # measured 1.6 (parallax between the surfaces, grazing pixels)
+    assert without["mean_deg"] > 7.0  # measured 10.4
+    assert without["mean_deg"] > 4 * with_map["mean_deg"]
+
+
+def test_compare_counts_only_pixels_both_cover():
+    ones = np.zeros((2, 3, 3), np.float32)
+    ones[..., 2] = 1
+    tilted = ones.copy()
+    tilted[..., :] = (0, math.sin(math.radians(10)), math.cos(math.radians(10)))
+    a = pv.Render(np.zeros((2, 3, 4)), ones, np.array([[1, 1, 0], [1, 1, 1]], np.float32), None)
+    b = pv.Render(np.zeros((2, 3, 4)), tilted, np.array([[1, 0.5, 1], [1, 1, 1]], np.float32), None)
+    comparison = pv.compare(a, b)
+    assert comparison.pixels == 4
+    assert np.isnan(comparison.angles[0, 1]) and np.isnan(comparison.angles[0, 2])
+    summary = comparison.summary()
+    assert summary["mean_deg"] == pytest.approx(10.0, abs=1e-4) and summary["max_deg"] == pytest.approx(10.0, abs=1e-4)
+    assert pv.merge_summaries([comparison, comparison])["pixels"] == 8
+
+
+def test_difference_image_composite_side_by_side():
+    angles = np.array([[0.0, 5.0, 20.0, np.nan]], np.float32)
+    heat = pv.difference_image(angles, 10.0)
+    np.testing.assert_allclose(heat[0, :, 1], [1.0, 0.5, 0.0, 0.0])
+    np.testing.assert_array_equal(heat[0, :, 3], [1, 1, 1, 0])
+    rgba = np.array([[[1.0, 0.0, 0.0, 0.25]]], np.float32)
+    np.testing.assert_allclose(pv.composite(rgba, (0.0, 0.0, 1.0)), [[[0.25, 0.0, 0.75, 1.0]]])
+    assert pv.composite(rgba, None) is rgba
+    assert pv.side_by_side([np.zeros((3, 2, 4)), np.ones((3, 5, 4))]).shape == (3, 7, 4)
+
+
+# --- labelled sheets ---------------------------------------------------------
+
+
+def test_labelled_sheet_dimensions_and_labels():
+    frames = [np.full((20, 40, 4), k / 5, np.float32) for k in range(5)]
+    sheet = animation.labelled_sheet(frames, [f"panel {k}" for k in range(5)])
+    h = 20 + animation.LABEL_HEIGHT
+    assert sheet.shape == (2 * h, 3 * 40, 4)
+    strip = sheet[:animation.LABEL_HEIGHT, :40]
+    assert np.all(strip[..., 3] == 1) and (strip[..., 0] < 0.5).sum() > 20  # black text on white
+    np.testing.assert_array_equal(sheet[h - 20 : h, 40:80], frames[1])
+    assert np.all(sheet[h:, 80:] == 0)  # the empty cell
+    np.testing.assert_array_equal(sheet, animation.labelled_sheet(frames, [f"panel {k}" for k in range(5)]))
+    dark = animation.label_strip("x", 30, color=(0.0, 0.0, 0.1))
+    assert dark[..., 0].max() > 0.9  # white text on a dark strip
+    long = animation.label_strip("a very long label that cannot fit", 30)
+    assert long.shape == (animation.LABEL_HEIGHT, 30, 4)

@@ -225,3 +225,25 @@ def test_a_low_mesh_without_uvs_or_a_broken_mesh_fails_cleanly(run, baked, tmp_p
     assert files_in(tmp_path) == ["broken.obj"]
     # Without a map or texture the mesh's own normals are shaded: no UVs needed.
     assert run("preview", baked / "ball.obj", "-o", tmp_path / "plain.png", "--size", "16", "-q").code == 0
+
+
+@pytest.mark.parametrize("error", [KeyboardInterrupt, OSError])
+def test_a_failed_or_interrupted_turntable_leaves_nothing_behind(run, baked, tmp_path, monkeypatch, error):
+    from toonbake import shade
+
+    real, calls = shade.save, []
+
+    def failing(path, rgba, *, bits):
+        calls.append(path)
+        if len(calls) == 3:
+            raise error("disk full" if error is OSError else None)
+        real(path, rgba, bits=bits)
+
+    monkeypatch.setattr(shade, "save", failing)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "f.1.png").write_bytes(b"old frame")
+    r = run("preview", baked / "ball.low.obj", "--texture", baked / "ball.three-tone.png", "-o", out / "f.%d.png", "--turntable", 5, "--size", "16", "--sheet", out / "s.png")
+    assert r.code == (130 if error is KeyboardInterrupt else 1), r
+    assert r.err.strip().count("\n") == 0 and "toonbake: error: " in r.err
+    assert len(calls) == 3 and files_in(out) == ["f.1.png"] and (out / "f.1.png").read_bytes() == b"old frame"

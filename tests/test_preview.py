@@ -171,6 +171,22 @@ def test_a_mesh_without_uvs_cannot_be_textured():
         pv.require_uvs(procedural.icosphere(1), "sphere.obj")
 
 
+def test_load_texture_expands_grey_and_converts_exr(tmp_path):
+    from toonbake.imageio import srgb_to_linear, write_image
+
+    grey = np.linspace(0, 1, 6, dtype=np.float32).reshape(2, 3, 1)
+    write_image(tmp_path / "grey.png", grey, dtype="uint8", colorspace="srgb")
+    texture = pv.load_texture(tmp_path / "grey.png")
+    assert texture.shape == (2, 3, 4) and np.all(texture[..., 3] == 1)
+    np.testing.assert_allclose(texture[..., 0], grey[..., 0], atol=0.5 / 255)
+    np.testing.assert_array_equal(texture[..., 0], texture[..., 2])
+    display = np.random.default_rng(1).random((4, 4, 4)).astype(np.float32)
+    linear = display.copy()
+    linear[..., :3] = srgb_to_linear(display[..., :3])
+    write_image(tmp_path / "toon.exr", linear, dtype="float")
+    np.testing.assert_allclose(pv.load_texture(tmp_path / "toon.exr"), display, atol=1e-5)
+
+
 # --- the sphere against analytic shading --------------------------------------
 
 

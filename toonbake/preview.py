@@ -75,6 +75,7 @@ from toonbake import billboard
 from toonbake.conventions import decode_normals, encode_normals
 from toonbake.errors import BudgetError, ImageError, MeshError, OptionError
 from toonbake.meshio import Mesh
+from toonbake.ramps import Ramp
 
 PROJECTIONS = ("orthographic", "perspective")
 #: Full field of view across the shorter image side, degrees.
@@ -172,7 +173,7 @@ class Camera:
         d.update({"projection": self.projection, "width": self.width, "height": self.height})
         if self.projection == "perspective":
             d["fov"] = self.fov
-            d["eye"] = billboard._clean(self.eye)
+            d["eye"] = [float(round(float(x), 15)) + 0.0 for x in self.eye]
             d["distance"] = self.distance
         else:
             d["half_extent"] = self.frame.half_extent
@@ -446,8 +447,8 @@ class Style:
     """The shading options of ``toonbake shade`` (:func:`toonbake.shade.prepare`
     and :func:`toonbake.shade.shade_prepared` take them)."""
 
-    ramp: object
-    edge_ramp: object | None
+    ramp: Ramp
+    edge_ramp: Ramp | None
     filter: str = "nearest"
     ndl: str | None = None
     edge_width: float = 0.0

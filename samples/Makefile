@@ -22,6 +22,7 @@ BUILD ?= build
 Q ?= --quiet
 
 B := $(BUILD)
+comma := ,
 MESHES := $(B)/bricks.obj $(B)/bricks-quad.obj $(B)/rock.obj $(B)/part.obj
 RAMPS := $(B)/ramp-sunset.png $(B)/ramp-packed.png
 SAMPLES := bricks rock part
@@ -43,15 +44,17 @@ PART_BILLBOARD := $(B)/part.obj -o $(B)/part.front.png --view 20,25 --size $(SIZ
 ROCK_VIEWS := $(B)/rock.obj -o $(B)/rock.views.png --views front,right,back,left --size $(SIZE)
 ROCK_IMPOSTOR := $(B)/rock.obj -o $(B)/rock.impostor.png --octahedral 6 --size $(shell echo $$(($(SIZE) / 4)))
 
-.PHONY: all meshes bakes toons sweeps billboards readme-images clean
+.PHONY: all meshes bakes toons sweeps billboards previews exports readme-images clean
 .DELETE_ON_ERROR:
 
-all: bakes toons sweeps billboards
+all: bakes toons sweeps billboards previews exports
 
 meshes: $(MESHES) $(RAMPS)
 bakes: $(call outputs,bake $(BRICKS_BAKE)) $(call outputs,bake $(ROCK_BAKE)) $(call outputs,bake $(PART_BAKE))
 toons: $(foreach s,$(SAMPLES),$(foreach t,$(TOONS),$(B)/$(s).$(t).png)) $(B)/bricks.thick.png
 sweeps: $(foreach s,$(SAMPLES),$(B)/$(s).sweep.png)
+previews: $(B)/rock.preview.png $(B)/part.preview.png $(B)/bricks.preview.png $(B)/rock.turntable.png
+exports: $(B)/rock.glb $(B)/part.glb $(B)/bricks.glb
 billboards: $(B)/part.front.two-tone.png $(B)/part.front.two-tone-b.png $(B)/rock.views.png $(B)/rock.impostor.png
 
 $(MESHES) $(RAMPS) &: generate.py
@@ -101,6 +104,32 @@ $(call outputs,billboard $(ROCK_VIEWS)) &: $(B)/rock.obj
 $(call outputs,billboard $(ROCK_IMPOSTOR)) &: $(B)/rock.obj
 	$(TOONBAKE) billboard $(ROCK_IMPOSTOR) $(Q)
 
+# --- previews on the mesh, turntables, glTF exports -------------------------
+# A preview renders the low mesh with its normal map shaded live (as shade
+# would), beside the high mesh (--compare, with a similarity figure), and a
+# labelled contact sheet of the toon atlases on the mesh.
+preview_args = $(B)/$(1).low.obj -o $(B)/$(1).preview.png --normal-map $(B)/$(1).normals.png --ramp three-tone \
+	--compare $(B)/$(1).obj --texture $(B)/$(1).two-tone.png --texture $(B)/$(1).cool-warm.png --texture $(B)/$(1).sunset.png \
+	--contact-sheet $(B)/$(1).contact.png --view $(2) --size $(SIZE)x$(shell echo $$(($(SIZE) * 3 / 4))) --samples 4 \
+	--background '\#eeeeee' --depfile $(B)/$(1).preview.d
+TURNTABLE := $(B)/rock.low.obj -o $(B)/rock-turntable/rock.%04d.png --texture $(B)/rock.three-tone.png --turntable 12 \
+	--sheet $(B)/rock.turntable.png --columns 6 --size $(shell echo $$(($(SIZE) / 2))) --samples 2 --depfile $(B)/rock.turntable.d
+
+define preview_rule
+$(call outputs,preview $(call preview_args,$(1),$(2))) &: $(call bake_for,$(1)) $(B)/$(1).two-tone.png $(B)/$(1).cool-warm.png $(B)/$(1).sunset.png
+	$(TOONBAKE) preview $(call preview_args,$(1),$(2)) $(Q)
+endef
+bake_for = $(B)/$(1).low.obj $(B)/$(1).normals.png $(B)/$(1).obj
+$(eval $(call preview_rule,rock,30$(comma)20))
+$(eval $(call preview_rule,part,35$(comma)40))
+$(eval $(call preview_rule,bricks,0$(comma)0))
+
+$(call outputs,preview $(TURNTABLE)) &: $(B)/rock.low.obj $(B)/rock.three-tone.png
+	$(TOONBAKE) preview $(TURNTABLE) $(Q)
+
+$(B)/%.glb: $(B)/%.low.obj $(B)/%.three-tone.png
+	$(TOONBAKE) export $< --texture $(B)/$*.three-tone.png -o $@ $(Q)
+
 # --- the README's pictures (docs/images), from this build -----------------
 # With the public scans beside the checkout (../shared/meshes), the billboard
 # of a real scan too.
@@ -109,7 +138,8 @@ BUNNY ?= ../../shared/meshes/stanford-bunny.obj
 README_IMAGES := bricks.normals.png bricks.two-tone.png bricks.three-tone.png bricks.cool-warm.png \
 	bricks.packed.png bricks.thick.png bricks.sweep.png rock.normals.png rock.sunset.png rock.sweep.png \
 	part.normals.png part.three-tone.png part.front.two-tone.png part.front.two-tone-b.png \
-	rock.views.png rock.impostor.png
+	rock.views.png rock.impostor.png rock.preview.png rock.contact.png rock.turntable.png part.preview.png \
+	part.contact.png bricks.contact.png
 BUNNY_IMAGES := $(if $(wildcard $(BUNNY)),bunny.side.png bunny.side.key.png bunny.side.rim.png bunny.impostor.png)
 
 $(B)/bunny.side.png $(B)/bunny.side.json &: $(BUNNY)

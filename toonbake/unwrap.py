@@ -22,6 +22,12 @@ from toonbake.geometry import corner_normals, face_normals
 
 #: Largest resolution the packer works at (see :func:`unwrap`).
 PACK_RESOLUTION = 1024
+#: xatlas pack options tried in turn (the best layout is kept).
+PACK_VARIANTS = (
+    {"rotate_charts_to_axis": True, "bilinear": True},
+    {"rotate_charts_to_axis": False, "bilinear": True},
+    {"rotate_charts_to_axis": True, "bilinear": False, "blockAlign": True},
+)
 
 
 @dataclass(frozen=True)
@@ -32,7 +38,8 @@ class Unwrapped:
     faces : (F, 3) int64 output faces (same order as the input faces)
     uvs : (V', 2) float64 in [0, 1], OBJ convention (v up)
     charts : number of charts
-    texels_per_unit : the packing scale (texels per mesh unit)
+    texels_per_unit : the packing scale (texels per mesh unit; the geometric
+        mean of u and v where one axis was stretched)
     utilization : xatlas's fraction of the map covered by charts
     """
 
@@ -61,7 +68,9 @@ def unwrap(
     resolution: int,
     padding: int,
     crease_angle: float = 60.0,
-    search_steps: int = 10,
+    max_stretch: float = 1.2,
+    pack_tries: int = 3,
+    search_steps: int = 8,
 ) -> Unwrapped:
     """UV-unwrap a (low) mesh for a ``resolution``-square map with ``padding``
     texels between charts."""
@@ -100,50 +109,62 @@ def unwrap(
     pack_res = min(int(resolution), PACK_RESOLUTION)
     pack_pad = max(1, int(round(padding * pack_res / resolution)))
 
-    def pack(tpu: float):
+    def pack(tpu: float, variant: dict):
         packed = xatlas.Atlas()
         packed.add_uv_mesh(chart_uv32, chart_idx)
         options = xatlas.PackOptions()
         options.resolution = pack_res
         options.padding = pack_pad
         options.texels_per_unit = float(tpu)
-        options.bilinear = True
         options.rotate_charts = True
+        for key, value in variant.items():
+            setattr(options, key, value)
         packed.generate(xatlas.ChartOptions(), options)
         return packed
 
-    # 2. Packing, repeatedly (cheap): at scale s the charts cover about
-    # area * s^2 texels, so s_max would fill the map and never fits. Whether
-    # a scale fits is not monotonic (the packer is heuristic): bisect and
-    # keep the largest fit seen.
+    def layout(packed):
+        """The packed UVs scaled to reach the map's edges (uniformly, then
+        the slack axis stretched by at most max_stretch), and that scale."""
+        _, _, uvs = packed.get_mesh(0)
+        uvs = np.asarray(uvs, dtype=np.float64) * [packed.width / pack_res, packed.height / pack_res]
+        extent = uvs.max(axis=0)
+        fill = max((1.0 - margin) / extent.max(), 1.0)
+        stretch = np.clip((1.0 - margin) / (extent * fill), 1.0, max_stretch)
+        return uvs * (fill * stretch), fill * float(np.sqrt(stretch.prod()))
+
+    # 2. Packing, repeatedly (cheap next to the charts): at scale s the charts
+    # cover about area * s^2 texels, so s_max would fill the map and never
+    # fits. Whether a scale fits is not monotonic (the packer is heuristic):
+    # bisect, keep the largest fit seen, and do so for a few packer variants,
+    # keeping the layout that covers most of the map (+2-4% measured).
     s_max = float(np.sqrt(pack_res * pack_res / area.sum()))
-    lo, hi = 0.5 * s_max, s_max
+    margin = 0.5 * pack_pad / pack_res
     best = None
-    for _ in range(search_steps):
-        mid = 0.5 * (lo + hi)
-        packed = pack(mid)
-        if packed.atlas_count == 1:
-            lo = mid
-            if best is None or mid > best[0]:
-                best = (mid, packed)
-        else:
-            hi = mid
+    for variant in PACK_VARIANTS[: max(1, pack_tries)]:
+        lo, hi = 0.5 * s_max, s_max
+        found = None
+        for _ in range(search_steps):
+            mid = 0.5 * (lo + hi)
+            packed = pack(mid, variant)
+            if packed.atlas_count == 1:
+                lo = mid
+                if found is None or mid > found[0]:
+                    found = (mid, packed)
+            else:
+                hi = mid
+        if found is None:
+            continue
+        uvs, scale = layout(found[1])
+        # Chart area in map units: the covered fraction of the map.
+        c = uvs[np.asarray(found[1].get_mesh(0)[1], dtype=np.int64).reshape(-1, 3)]
+        covered = 0.5 * np.abs((c[:, 1, 0] - c[:, 0, 0]) * (c[:, 2, 1] - c[:, 0, 1]) - (c[:, 1, 1] - c[:, 0, 1]) * (c[:, 2, 0] - c[:, 0, 0])).sum()
+        if best is None or covered > best[0]:
+            best = (covered, found[0] * scale, found[1], uvs)
     if best is None:
         raise MeshError(f"xatlas could not pack {charts} charts into a {pack_res}x{pack_res} map")
-    tpu, packed = best
-    vmap2, out_faces, uvs = packed.get_mesh(0)
+    _, tpu, packed, uvs = best
+    vmap2, out_faces, _ = packed.get_mesh(0)
     vmapping = np.asarray(vmap1, dtype=np.int64)[np.asarray(vmap2, dtype=np.int64)]
-    # xatlas normalises UVs by the atlas's width and height, and its packer
-    # leaves a margin on one side; one uniform scale makes the charts reach
-    # the map's far edges (texels stay square).
-    uvs = np.asarray(uvs, dtype=np.float64)
-    uvs[:, 0] *= packed.width / pack_res
-    uvs[:, 1] *= packed.height / pack_res
-    margin = 0.5 * pack_pad / pack_res
-    fill = (1.0 - margin) / max(uvs[:, 0].max(), uvs[:, 1].max())
-    if fill > 1.0:
-        uvs *= fill
-        tpu *= fill
     tpu *= resolution / pack_res
     return Unwrapped(
         source=source[vmapping],

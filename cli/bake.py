@@ -44,13 +44,48 @@ class FractionType(click.ParamType):
         return f
 
 
+class RadiusType(DistanceType):
+    """``auto``, a length in mesh units, or ``N%`` of the diagonal."""
+
+    name = "auto|R|N%"
+
+    def convert(self, value, param, ctx):
+        if value is None or (isinstance(value, str) and value.strip().lower() == "auto"):
+            return None
+        return super().convert(value, param, ctx)
+
+
+class MapsType(click.ParamType):
+    """``normals,tangent,ao`` -> the maps, in toonbake.maps.MAP_NAMES order."""
+
+    name = "LIST"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        from toonbake.errors import OptionError
+        from toonbake.maps import parse_maps
+
+        try:
+            return parse_maps(str(value))
+        except OptionError as exc:
+            self.fail(str(exc).split(": ", 1)[1], param, ctx)
+
+
 OUTPUT_SUFFIXES = ("normals.exr", "normals.png", "low.obj", "bake.json")
+#: The options that only mean something for one map.
+MAP_OPTIONS = {"green": "tangent", "ao_rays": "ao", "ao_distance": "ao", "curvature_radius": "curvature"}
 
 
-def output_paths(high: str, out_dir: str, name: str | None) -> dict[str, str]:
-    """The files a bake writes, by suffix (cli.md's naming rule, in one place)."""
+def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -> dict[str, str]:
+    """The files a bake writes, by suffix (cli.md's naming rule, in one
+    place): each map's EXR and PNG, the low mesh (and its tangents, with the
+    tangent map), the report."""
+    from toonbake.maps import file_suffixes
+
     stem = name or os.path.splitext(os.path.basename(high))[0]
-    return {suffix: os.path.join(out_dir, f"{stem}.{suffix}") for suffix in OUTPUT_SUFFIXES}
+    suffixes = file_suffixes(maps) + ["low.obj"] + (["low.tangents.txt"] if "tangent" in maps else []) + ["bake.json"]
+    return {suffix: os.path.join(out_dir, f"{stem}.{suffix}") for suffix in suffixes}
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
@@ -71,24 +106,39 @@ def output_paths(high: str, out_dir: str, name: str | None) -> dict[str, str]:
 @click.option("--name", help="Output name stem [default: HIGH's file stem].")
 @click.option("--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available].")
 @click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a bake estimated to need more memory than this.")
+@click.option("--maps", "maps", type=MapsType(), default="normals", show_default=True, help="Maps to bake, comma-separated: normals, tangent, ao, curvature, height, position, misses, distance.")
+@click.option("--green", type=click.Choice(["up", "down"]), default="up", show_default=True, help="Tangent map: green channel up (OpenGL, Blender, Unity, glTF) or down (DirectX, Unreal).")
+@click.option("--ao-rays", type=click.IntRange(min=1, max=4096), default=64, show_default=True, help="AO map: occlusion rays per sample (cosine-weighted, stratified).")
+@click.option("--ao-distance", type=DistanceType(), default="10%", show_default=True, help="AO map: how far occluders count: mesh units, or N% of HIGH's bounding-box diagonal.")
+@click.option("--curvature-radius", type=RadiusType(), default="auto", show_default=True, help="Curvature map: radius of curvature (mesh units or N%) that maps to 0 and 1; auto: the 99th percentile of |H|.")
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_distance, max_miss, allow_misses, miss_mask, crease_angle, out_dir, name, threads, max_memory, depfile, print_outputs, quiet):
+def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_distance, max_miss, allow_misses, miss_mask, crease_angle, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
     xatlas. Writes NAME.normals.exr, NAME.normals.png (16-bit), NAME.low.obj
     and NAME.bake.json into --out-dir. RGB = (N+1)/2 in HIGH's own axes;
     alpha = coverage.
+
+    --maps adds maps from the same samples and hits, each as NAME.MAP.exr
+    (linear float) and NAME.MAP.png (16-bit): tangent (MikkTSpace; also
+    writes NAME.low.tangents.txt), ao, curvature, height, position (EXR
+    only), and the diagnostics misses and distance.
     """
+    ctx = click.get_current_context()
+    for option, needs in MAP_OPTIONS.items():
+        if ctx.get_parameter_source(option) is not click.core.ParameterSource.DEFAULT and needs not in maps:
+            flag = "--" + option.replace("_", "-")
+            raise click.BadParameter(f"applies to the {needs} map, which --maps does not ask for", param_hint=flag)
     if low_path and (faces is not None or ratio is not None):
         raise click.BadParameter("--faces and --ratio decimate HIGH; they do not apply with --low", param_hint="--faces/--ratio")
     if faces is not None and ratio is not None:
         raise click.BadParameter("give --faces or --ratio, not both", param_hint="--faces/--ratio")
     if name is not None and (not name or os.sep in name or name in (".", "..")):
         raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
-    paths = output_paths(high, out_dir, name)
+    paths = output_paths(high, out_dir, name, maps)
     extra = [p for p in (miss_mask, depfile) if p]
     if print_outputs:
         for path in list(paths.values()) + extra:
@@ -96,10 +146,12 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
         return
 
     from toonbake import __version__
+    from toonbake import maps as map_formats
     from toonbake.bake import BakeSettings, bake as run_bake, settings_dict
     from toonbake.imageio import write_image
     from toonbake.meshio import load_mesh, write_obj
     from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
+    from toonbake.tangent import write_tangents
 
     progress = Progress(quiet)
     t_total = time.perf_counter()
@@ -116,6 +168,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
     if cage_path:
         cage_mesh = load_mesh(cage_path)
     distance, relative = max_distance
+    ao_length, ao_relative = ao_distance
     settings = BakeSettings(
         size=size,
         samples=samples,
@@ -129,6 +182,13 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
         crease_angle=crease_angle,
         threads=threads,
         max_memory=max_memory,
+        maps=maps,
+        green=green,
+        ao_rays=ao_rays,
+        ao_distance=None if ao_relative else ao_length,
+        ao_distance_fraction=ao_length if ao_relative else 0.0,
+        curvature_radius=curvature_radius[0] if curvature_radius and not curvature_radius[1] else None,
+        curvature_radius_fraction=curvature_radius[0] if curvature_radius and curvature_radius[1] else None,
     )
     try:
         result = run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
@@ -145,12 +205,27 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
         inputs["cage"] = {"path": cage_path, "sha256": file_sha256(cage_path)}
     options = settings_dict(settings)
     options["max_distance"] = result.stats["distance"]["max"]
+    options["maps"] = list(maps)
     report = {"toonbake": __version__, "inputs": inputs, "options": options, "outputs": {k: os.path.basename(v) for k, v in paths.items()}}
     report.update(result.stats)
+    covered = result.normals[..., 3] > 0
+    missed = covered & (result.miss_fraction >= 1)
     with OutputSet() as out:
-        write_image(out.reserve(paths["normals.exr"]), result.normals, dtype="float", colorspace="linear", attributes=attrs)
-        write_image(out.reserve(paths["normals.png"]), result.normals, dtype="uint16", colorspace="linear", attributes=attrs)
-        write_obj(out.reserve(paths["low.obj"]), result.low.mesh, header=f"toonbake {__version__}: low mesh baked from {os.path.basename(high)}")
+        for map_name, pixels in result.maps.items():
+            info = result.map_info[map_name]
+            map_attrs = attrs if map_name == "normals" else {**attrs, **map_formats.attributes(map_name, info)}
+            write_image(out.reserve(paths[f"{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
+            if f"{map_name}.png" in paths:
+                png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
+                write_image(out.reserve(paths[f"{map_name}.png"]), png, dtype="uint16", colorspace="linear", attributes=map_attrs)
+        low_header = f"toonbake {__version__}: low mesh baked from {os.path.basename(high)}"
+        write_obj(out.reserve(paths["low.obj"]), result.low.mesh, header=low_header)
+        if result.tangents is not None:
+            write_tangents(
+                out.reserve(paths["low.tangents.txt"]),
+                result.tangents,
+                comment=f"MikkTSpace tangents of {os.path.basename(paths['low.obj'])}: one line per v, tx ty tz sign (B = sign * cross(N, T))",
+            )
         if miss_mask:
             write_image(out.reserve(miss_mask), result.miss_fraction, dtype="uint8", colorspace="linear", format="png")
         if depfile:
@@ -162,9 +237,13 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
         write_json(out.reserve(paths["bake.json"]), report)
     if not quiet:
         s = result.stats
+        first = paths[f"{maps[0]}.exr"]
+        more = f", maps {','.join(maps)}" if maps != ("normals",) else ""
+        if "ao" in maps and seconds.get("map_ao"):
+            more += f", AO {s['ao']['rays_cast'] / seconds['map_ao'] / 1e6:.2f} Mrays/s"
         click.echo(
-            f"toonbake: baked {paths['normals.exr']} ({size}x{size}, {s['faces']['low']} low faces, "
-            f"{100 * s['atlas']['coverage']:.1f}% covered, {s['samples']['missed']} of {s['samples']['total']} samples missed) "
+            f"toonbake: baked {first} ({size}x{size}, {s['faces']['low']} low faces, "
+            f"{100 * s['atlas']['coverage']:.1f}% covered, {s['samples']['missed']} of {s['samples']['total']} samples missed{more}) "
             f"in {seconds['total']:.1f} s",
             err=True,
         )

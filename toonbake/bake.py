@@ -17,7 +17,21 @@ Stages (each a function over arrays; :func:`bake` runs them in order):
 6. :func:`toonbake.dilate.fill_nearest` - missed texels from the nearest hit,
    then gutters padded from the nearest chart texel. Alpha stays coverage.
 
-For large high meshes the low-mesh preparation and rasterisation run in a
+More maps come from the same samples and hits (``BakeSettings.maps``, see
+:mod:`toonbake.maps`): each adds its per-sample values to the texel sums
+of stage 5, and all are padded by one dilation in stage 6.
+
+* ``tangent``: the hit normal in the low mesh's MikkTSpace basis
+  (:mod:`toonbake.tangent`); the tangents are computed once per low mesh.
+* ``ao``: ambient occlusion of the high mesh at the hit (:mod:`toonbake.ao`).
+* ``curvature``: the high mesh's vertex mean curvature
+  (:mod:`toonbake.curvature`) interpolated at the hit.
+* ``height``: the signed distance from the low surface to the hit along
+  the ray (positive outside, along the low normal).
+* ``position``: the hit point. ``misses``, ``distance``: diagnostics.
+
+For large high meshes the low-mesh preparation and rasterisation (and the
+low mesh's tangents and the high mesh's curvature, when asked for) run in a
 forked process while this one uploads the high mesh to Embree (the upload
 holds the GIL, so a thread would not overlap it).
 """
@@ -38,6 +52,7 @@ from toonbake import geometry
 from toonbake.conventions import encode_normals
 from toonbake.dilate import fill_nearest
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
+from toonbake.maps import parse_maps
 from toonbake.meshio import Mesh
 from toonbake.raster import Raster, rasterize
 
@@ -51,6 +66,14 @@ DEFAULT_FACE_BOUNDS = (500, 8000)
 _ORIGIN_OFFSET = 1e-6
 _BLOCK_SAMPLES = 1 << 20  # samples per ray block (bounds temporary memory)
 _OVERLAP_MIN_FACES = 150_000  # below this, forking costs more than it hides
+#: Default AO search distance, as a fraction of the high mesh's diagonal.
+DEFAULT_AO_FRACTION = 0.1
+DEFAULT_AO_RAYS = 64
+#: AO rays start this far (fraction of the diagonal) above the hit, along
+#: the geometric normal, so the surface does not occlude itself in float32.
+_AO_OFFSET = 1e-5
+#: Per-sample channels each map adds to the texel sums.
+_CHANNELS = {"tangent": 3, "ao": 1, "curvature": 1, "height": 1, "position": 3}
 
 
 @dataclass(frozen=True)
@@ -70,6 +93,13 @@ class BakeSettings:
     threads: int | None = None
     max_memory: int = 8 << 30
     overlap: bool | None = None  # None: when the high mesh is large
+    maps: tuple = ("normals",)  # see toonbake.maps.MAP_NAMES
+    green: str = "up"  # tangent map: "up" (OpenGL) or "down" (DirectX)
+    ao_rays: int = DEFAULT_AO_RAYS
+    ao_distance: float | None = None  # mesh units; None: ao_distance_fraction of the diagonal
+    ao_distance_fraction: float = DEFAULT_AO_FRACTION
+    curvature_radius: float | None = None  # mesh units; None: curvature_radius_fraction, else automatic
+    curvature_radius_fraction: float | None = None  # of the diagonal; None (and no radius): automatic
 
 
 @dataclass(frozen=True)
@@ -86,6 +116,12 @@ class LowMesh:
 class BakeResult:
     """normals : (H, W, 4) float32, RGB = (N + 1) / 2, A = coverage
     miss_fraction : (H, W) float32, fraction of each texel's samples that found no surface
+    maps : name -> (H, W, C) float32, each map asked for, as its EXR holds it
+        (:mod:`toonbake.maps`); ``maps["normals"] is normals`` when asked for
+    map_info : name -> dict of what the map's values mean (ranges, scales),
+        for the report and the image headers; deterministic (no timings)
+    tangents : (V, 4) float64 MikkTSpace tangents (xyz, sign) of ``low.mesh``'s
+        vertices when the tangent map was baked, else None
     """
 
     normals: np.ndarray
@@ -93,6 +129,9 @@ class BakeResult:
     miss_fraction: np.ndarray
     stats: dict
     seconds: dict = field(default_factory=dict)
+    maps: dict = field(default_factory=dict)
+    map_info: dict = field(default_factory=dict)
+    tangents: np.ndarray | None = None
 
 
 def default_face_count(high_faces: int) -> int:
@@ -117,18 +156,41 @@ def target_faces(high_faces: int, settings: BakeSettings) -> int:
     return n
 
 
-def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int) -> int:
+def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int, maps=("normals",)) -> int:
     """An upper estimate of the bake's peak memory, before allocating any of it."""
     texels = size * size
     per_sample = 24 + 40  # raster sample + rasteriser temporaries
     per_texel = 4 * 4 * 4 + 4 * 3 + 8 * 2 + 16  # RGBA buffers, sums, EDT indices, masks
     block = _BLOCK_SAMPLES * 2 * 120  # two rays per sample in flight
     high = high_faces * (72 + 24 + 48) + high_vertices * (24 + 16 + 24)
+    extra = sum(_CHANNELS.get(m, 0) for m in maps)
+    if extra:
+        # Per channel: texel sums, the padded image and its copy (float64),
+        # the float32 map; per sample in a block: its values in flight.
+        per_texel += extra * (8 + 8 + 8 + 4) + 16
+        block += _BLOCK_SAMPLES * extra * 16
+    if "position" in maps or "ao" in maps:
+        high += high_faces * 36  # float32 corner positions
+    if "curvature" in maps:
+        high += high_faces * (12 + 72 + 8 * 3 * 7) + high_vertices * 120  # corner values, curvature temporaries
     return int(texels * samples * per_sample + texels * per_texel + block + high)
 
 
-def check_budget(size: int, samples: int, high: Mesh, max_memory: int) -> int:
-    need = estimate_bytes(size, samples, len(high.faces), len(high.vertices))
+def check_settings(settings: BakeSettings) -> tuple[str, ...]:
+    """The maps to bake; OptionError for a bad map list or map option."""
+    maps = parse_maps(settings.maps)
+    if settings.green not in ("up", "down"):
+        raise OptionError("--green", f"must be up (OpenGL) or down (DirectX), not {settings.green!r}")
+    if not isinstance(settings.ao_rays, (int, np.integer)) or settings.ao_rays < 1:
+        raise OptionError("--ao-rays", f"must be a whole number of rays, 1 or more, not {settings.ao_rays!r}")
+    for option, value in (("--ao-distance", settings.ao_distance), ("--curvature-radius", settings.curvature_radius), ("--curvature-radius", settings.curvature_radius_fraction)):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise OptionError(option, f"must be a positive length, not {value!r}")
+    return maps
+
+
+def check_budget(size: int, samples: int, high: Mesh, max_memory: int, maps=("normals",)) -> int:
+    need = estimate_bytes(size, samples, len(high.faces), len(high.vertices), maps)
     if need > max_memory:
         raise BudgetError(
             f"--size {size} with --samples {samples} needs about {need / 2**30:.1f} GiB, "
@@ -177,13 +239,38 @@ def check_cage(low: Mesh, cage: Mesh) -> None:
 
 
 def _prepare_and_rasterize(high, low, settings):
+    """Stages 1-2, and what the maps need of the meshes alone: the low
+    mesh's tangents (``tangent``), the high mesh's curvature (``curvature``).
+    Returns ``(prepared, raster, extras, seconds)``."""
+    maps = parse_maps(settings.maps)
     t0 = time.perf_counter()
     prepared = prepare_low(high, low, settings)
     t1 = time.perf_counter()
     mesh = prepared.mesh
     raster = rasterize(mesh.uvs[mesh.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(mesh.faces))
     t2 = time.perf_counter()
-    return prepared, raster, {"low": t1 - t0, "raster": t2 - t1}
+    seconds = {"low": t1 - t0, "raster": t2 - t1}
+    extras = {}
+    if "tangent" in maps:
+        from toonbake.tangent import corner_tangents, split_tangent_seams
+
+        corners = corner_tangents(mesh.vertices, mesh.faces, mesh.normals, mesh.uvs)
+        # Where a vertex's corners got different tangents (a UV fold), copies
+        # of it let the tangents be stored per vertex; faces keep their order,
+        # so the raster stays valid.
+        split, tangents = split_tangent_seams(mesh, corners)
+        if split is not mesh:
+            prepared = LowMesh(mesh=split, unwrapped=prepared.unwrapped, charts=prepared.charts, texels_per_unit=prepared.texels_per_unit)
+        extras["tangent_corners"] = corners.astype(np.float32)
+        extras["tangents"] = tangents
+        seconds["tangents"] = time.perf_counter() - t2
+    if "curvature" in maps:
+        from toonbake.curvature import mean_curvature
+
+        t3 = time.perf_counter()
+        extras["curvature"] = mean_curvature(high.vertices, high.faces).astype(np.float32)[high.faces]
+        seconds["curvature"] = time.perf_counter() - t3
+    return prepared, raster, extras, seconds
 
 
 def _child_main(conn, fn, args):
@@ -239,6 +326,7 @@ class SampleRays:
     tfar: np.ndarray
     two_sided: bool
     offset: float
+    reach: np.ndarray | None = None  # with a cage: (N,) distance from the cage to the low surface
 
 
 def _corner_sum(values: np.ndarray, faces: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -271,7 +359,7 @@ def sample_rays(low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.nd
         span = point - start
         reach = np.linalg.norm(span, axis=1)
         direction = np.where((reach > 1e-12 * diagonal)[:, None], span / np.maximum(reach, 1e-30)[:, None], -normal)
-        return SampleRays(start, direction, (reach + max_distance).astype(np.float32), two_sided=False, offset=0.0)
+        return SampleRays(start, direction, (reach + max_distance).astype(np.float32), two_sided=False, offset=0.0, reach=reach)
     eps = np.float32(_ORIGIN_OFFSET * diagonal)
     n = len(point)
     origins = np.empty((2 * n, 3), dtype=np.float32)
@@ -313,16 +401,45 @@ def hit_normals(high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray
 
 
 def accumulate(sums: np.ndarray, counts: np.ndarray, texel: np.ndarray, normals: np.ndarray) -> None:
-    """Stage 5: add sample normals (N, 3) into per-texel ``sums`` (T, 3) and
-    ``counts`` (T,), in place. Only the block's texel range is touched (the
-    rasteriser emits samples in texel order), so blocks cost what they hold."""
+    """Stage 5: add sample values (N, C) (normals, and the maps' channels)
+    into per-texel ``sums`` (T, C) and ``counts`` (T,), in place. Only the
+    block's texel range is touched (the rasteriser emits samples in texel
+    order), so blocks cost what they hold."""
     if len(texel) == 0:
         return
     lo, hi = int(texel.min()), int(texel.max()) + 1
     local = texel - lo
-    for k in range(3):
+    for k in range(normals.shape[1]):
         sums[lo:hi, k] += np.bincount(local, weights=normals[:, k], minlength=hi - lo)
     counts[lo:hi] += np.bincount(local, minlength=hi - lo)
+
+
+def signed_distance(rays: SampleRays, hits, prim: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """(N,) the signed distance from each sample's low-surface point to its
+    hit along the ray: positive outside (towards the normal, or the cage)."""
+    if rays.two_sided:
+        return dist
+    return rays.reach - dist
+
+
+def hit_points(high_corner_points: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hit points (N, 3) float32 on the high mesh, and the unit geometric
+    normals (N, 3) float32 of the triangles hit (their winding's side)."""
+    c = high_corner_points[prim]  # (N, 3, 3)
+    e1 = c[:, 1] - c[:, 0]
+    e2 = c[:, 2] - c[:, 0]
+    point = c[:, 0] + np.asarray(u, np.float32)[:, None] * e1 + np.asarray(v, np.float32)[:, None] * e2
+    g = geometry.cross(e1, e2)
+    g /= np.maximum(np.sqrt(np.einsum("ij,ij->i", g, g)), 1e-30)[:, None]
+    return point, g
+
+
+def hit_scalars(corner_values: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(N,) per-corner values (F, 3) interpolated at hits."""
+    c = corner_values[prim]
+    u = np.asarray(u, dtype=c.dtype)
+    v = np.asarray(v, dtype=c.dtype)
+    return c[:, 0] + u * (c[:, 1] - c[:, 0]) + v * (c[:, 2] - c[:, 0])
 
 
 def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
@@ -336,13 +453,15 @@ def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
 
 def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None) -> BakeResult:
     """Bake the object-space normal map of ``high`` onto ``low`` (or onto
-    ``high`` decimated and unwrapped). See the module docstring."""
+    ``high`` decimated and unwrapped), and the other maps of
+    ``settings.maps``. See the module docstring."""
     from toonbake.rays import RayScene
 
+    maps = check_settings(settings)
     say = progress or (lambda stage: None)
     seconds: dict[str, float] = {}
     size = settings.size
-    check_budget(size, settings.samples, high, settings.max_memory)
+    check_budget(size, settings.samples, high, settings.max_memory, maps)
     diagonal = float(np.linalg.norm(high.vertices.max(axis=0) - high.vertices.min(axis=0)))
     max_distance = settings.max_distance if settings.max_distance is not None else settings.max_distance_fraction * diagonal
 
@@ -361,12 +480,12 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         if beside is not None:
             say("simplifying, unwrapping and rasterising the low mesh")
             t0 = time.perf_counter()
-            prepared, raster, child_seconds = beside.result()
+            prepared, raster, extras, child_seconds = beside.result()
             beside = None
             seconds["wait_low"] = time.perf_counter() - t0
         else:
             say("preparing and rasterising the low mesh")
-            prepared, raster, child_seconds = _prepare_and_rasterize(high, low, settings)
+            prepared, raster, extras, child_seconds = _prepare_and_rasterize(high, low, settings)
     finally:
         if beside is not None:
             beside.cancel()
@@ -375,10 +494,11 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     if cage is not None:
         check_cage(lowmesh, cage)
     low_normals = ray_normals(lowmesh)
+    sampler = _MapSampler(maps, settings, high, lowmesh, extras, scene, diagonal)
 
     say("casting rays")
     n_texels = size * size
-    sums = np.zeros((n_texels, 3))
+    sums = np.zeros((n_texels, 3 + sampler.channels))
     hit_count = np.zeros(n_texels, dtype=np.int64)
     rays_cast = 0
     missed = 0
@@ -398,14 +518,19 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         missed += int((~hit).sum())
         normals = hit_normals(corner_n, prim[hit], u[hit], v[hit])
         texel = raster.texel[block][hit]
-        accumulate(sums, hit_count, texel, normals)
+        t3 = time.perf_counter()
+        values = sampler.sample(normals, rays, hits, prim, u, v, dist, hit, raster, block, s) if sampler.channels else normals
+        t4 = time.perf_counter()
+        accumulate(sums, hit_count, texel, values)
         hit_distance.append(np.abs(dist[hit]))
         t_setup += t1 - t0
         t_rays += t2 - t1
-        t_norm += time.perf_counter() - t2
+        t_norm += time.perf_counter() - t2 - (t4 - t3)
     seconds["ray_setup"] = t_setup
     seconds["rays"] = t_rays
     seconds["normals"] = t_norm
+    for name, value in sampler.seconds.items():
+        seconds[f"map_{name}"] = value
 
     samples_total = len(raster.texel)
     if samples_total == 0:
@@ -422,21 +547,36 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     say("padding")
     covered = raster.covered.reshape(-1)
     hit_texel = hit_count > 0
-    length = np.linalg.norm(sums, axis=1)
-    unit = np.where(hit_texel[:, None], sums / np.maximum(length, 1e-300)[:, None], 0.0)
-    image = unit.reshape(size, size, 3)
+    length = np.linalg.norm(sums[:, :3], axis=1)
+    unit = np.where(hit_texel[:, None], sums[:, :3] / np.maximum(length, 1e-300)[:, None], 0.0)
+    if sampler.channels:
+        # The maps' texel values beside the normals, padded by the same fills.
+        extra = sampler.texel_values(sums[:, 3:], hit_count, hit_texel)
+        unit = np.concatenate([unit, extra], axis=1)
+    image = unit.reshape(size, size, unit.shape[1])
     texel_missed = covered & ~hit_texel
     if texel_missed.any():
         image, _ = fill_nearest(image, hit_texel.reshape(size, size), where=texel_missed.reshape(size, size))
     image, padded = fill_nearest(image, raster.covered, max_distance=settings.padding)
     rgba = np.empty((size, size, 4), dtype=np.float32)
-    rgba[..., :3] = encode_normals(image)
+    rgba[..., :3] = encode_normals(image[..., :3])
     rgba[..., 3] = raster.covered
     sample_count = raster.samples_per_texel
     miss_fraction = np.where(
         sample_count > 0, 1.0 - hit_count.reshape(size, size) / np.maximum(sample_count, 1), 0.0
     ).astype(np.float32)
     seconds["padding"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    reached = raster.covered | padded
+    baked, map_info = sampler.finish(image[..., 3:], reached, raster.covered, rgba, miss_fraction, sums[:, 3:], hit_count, max_distance)
+    if "normals" in maps:
+        baked = {"normals": rgba, **baked}
+        map_info = {"normals": {}, **map_info}
+    baked = {name: baked[name] for name in maps}
+    map_info = {name: map_info[name] for name in maps}
+    if sampler.channels or len(maps) > 1 or "normals" not in maps:
+        seconds["maps"] = time.perf_counter() - t0
     seconds["bake"] = time.perf_counter() - t_start
 
     distances = np.concatenate(hit_distance) if hit_distance else np.zeros(0)
@@ -464,8 +604,161 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
             "coverage": float(covered.mean()),
         },
         "normals": {"high": "file" if high.normals is not None else f"computed (crease angle {settings.crease_angle:g} deg)"},
+        "maps": list(maps),
+        "map_info": map_info,
     }
-    return BakeResult(normals=rgba, low=prepared, miss_fraction=miss_fraction, stats=stats, seconds=seconds)
+    if "ao" in maps:
+        stats["ao"] = {"rays_per_sample": int(settings.ao_rays), "distance": float(sampler.ao_distance), "rays_cast": int(sampler.ao_rays_cast)}
+    return BakeResult(
+        normals=rgba,
+        low=prepared,
+        miss_fraction=miss_fraction,
+        stats=stats,
+        seconds=seconds,
+        maps=baked,
+        map_info=map_info,
+        tangents=extras.get("tangents"),
+    )
+
+
+class _MapSampler:
+    """The per-sample values of the maps beyond the normal map, and their
+    texel images (stage 5 and 6 for the extra maps). Channels, in order:
+    tangent (3), ao (1), curvature (1), height (1), position (3), each only
+    when a map needs it (height also serves the distance map)."""
+
+    def __init__(self, maps, settings: BakeSettings, high: Mesh, low: Mesh, extras: dict, scene, diagonal: float):
+        self.maps = maps
+        self.settings = settings
+        self.scene = scene
+        self.diagonal = diagonal
+        self.seconds: dict[str, float] = {}
+        wanted = set(maps) | ({"height"} if "distance" in maps else set())
+        self.layout: dict[str, slice] = {}
+        k = 0
+        for name, width in _CHANNELS.items():
+            if name in wanted:
+                self.layout[name] = slice(k, k + width)
+                k += width
+        self.channels = k
+        if "tangent" in maps:
+            from toonbake.tangent import TangentFrame
+
+            self.frame = TangentFrame(corners=extras["tangent_corners"], normals=low.normals.astype(np.float32), faces=low.faces)
+        self.corner_points = high.vertices.astype(np.float32)[high.faces] if ("ao" in maps or "position" in maps) else None
+        self.curvature = extras.get("curvature")
+        self.ao_distance = settings.ao_distance if settings.ao_distance is not None else settings.ao_distance_fraction * diagonal
+        self.ao_rays_cast = 0
+
+    def _time(self, name: str, t0: float) -> float:
+        t1 = time.perf_counter()
+        self.seconds[name] = self.seconds.get(name, 0.0) + t1 - t0
+        return t1
+
+    def sample(self, normals, rays, hits, prim, u, v, dist, hit, raster, block, start) -> np.ndarray:
+        """(N_hit, 3 + channels) float64: the hit normals and the maps' values."""
+        from toonbake import ao as ao_module
+        from toonbake.tangent import tangent_space_normals
+
+        out = np.empty((len(normals), 3 + self.channels))
+        out[:, :3] = normals
+        ph, uh, vh = prim[hit], u[hit], v[hit]
+        lay = {name: slice(sl.start + 3, sl.stop + 3) for name, sl in self.layout.items()}
+        t = time.perf_counter()
+        points = geometric = None
+        if self.corner_points is not None:
+            points, geometric = hit_points(self.corner_points, ph, uh, vh)
+        if "tangent" in lay:
+            tri = raster.triangle[block][hit]
+            bary = raster.bary[block][hit]
+            out[:, lay["tangent"]] = tangent_space_normals(self.frame, tri, bary, normals, green=self.settings.green)
+            t = self._time("tangent", t)
+        if "ao" in lay:
+            ids = start + np.flatnonzero(hit)
+            out[:, lay["ao"].start] = ao_module.occlusion(
+                self.scene, points, normals, geometric, ids, rays=self.settings.ao_rays, distance=self.ao_distance, offset=_AO_OFFSET * self.diagonal
+            )
+            self.ao_rays_cast += len(ids) * self.settings.ao_rays
+            t = self._time("ao", t)
+        if "curvature" in lay:
+            out[:, lay["curvature"].start] = hit_scalars(self.curvature, ph, uh, vh)
+            t = self._time("curvature", t)
+        if "height" in lay:
+            out[:, lay["height"].start] = signed_distance(rays, hits, prim, dist)[hit]
+            t = self._time("height", t)
+        if "position" in lay:
+            out[:, lay["position"]] = points
+            t = self._time("position", t)
+        return out
+
+    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray) -> np.ndarray:
+        """(T, channels) the texels' values from their sums (means; the
+        tangent-space normal renormalised), 0 where nothing hit."""
+        values = np.divide(sums, np.maximum(counts, 1)[:, None]) * hit_texel[:, None]
+        if "tangent" in self.layout:
+            sl = self.layout["tangent"]
+            t = sums[:, sl]
+            length = np.sqrt(np.einsum("ij,ij->i", t, t))
+            values[:, sl] = np.where(hit_texel[:, None], t / np.maximum(length, 1e-300)[:, None], 0.0)
+        return values
+
+    def finish(self, image, reached, covered, rgba, miss_fraction, sums, counts, max_distance):
+        """The maps' float32 images (what the EXRs hold) and their info."""
+        from toonbake.conventions import encode_normals
+        from toonbake import curvature as curvature_module
+
+        size = covered.shape[0]
+        out, info = {}, {}
+        alpha = covered.astype(np.float32)
+        if "tangent" in self.layout:
+            n = image[..., self.layout["tangent"]].copy()
+            n[~reached] = (0.0, 0.0, 1.0)  # flat, as tangent-space maps are cleared
+            t = np.empty((size, size, 4), np.float32)
+            t[..., :3] = encode_normals(n)
+            t[..., 3] = alpha
+            out["tangent"] = t
+            info["tangent"] = {"basis": "MikkTSpace", "green": self.settings.green}
+        if "ao" in self.layout:
+            a = image[..., self.layout["ao"]].astype(np.float32)
+            a[~reached] = 1.0
+            out["ao"] = a
+            info["ao"] = {"rays": int(self.settings.ao_rays), "distance": float(self.ao_distance)}
+        if "curvature" in self.layout:
+            h = image[..., self.layout["curvature"].start]
+            radius = self.settings.curvature_radius
+            if radius is None and self.settings.curvature_radius_fraction is not None:
+                radius = self.settings.curvature_radius_fraction * self.diagonal
+            automatic = radius is None
+            if automatic:
+                radius = curvature_module.auto_radius(h[covered], fallback=self.diagonal)
+            c = curvature_module.encode(np.where(reached, h, 0.0), radius)[..., None]
+            out["curvature"] = c
+            info["curvature"] = {"radius": float(radius), "radius_source": "auto (99th percentile of |H|)" if automatic else "option", "method": "cotangent Laplace-Beltrami, mixed Voronoi areas"}
+        if "height" in self.layout:
+            h = np.where(reached, image[..., self.layout["height"].start], 0.0)
+            lo = float(h[covered].min()) if covered.any() else 0.0
+            hi = float(h[covered].max()) if covered.any() else 0.0
+            scale = max(abs(lo), abs(hi)) or float(max_distance)
+            if "height" in self.maps:
+                out["height"] = h.astype(np.float32)[..., None]
+                info["height"] = {"min": lo, "max": hi, "scale": scale, "units": "mesh"}
+        if "position" in self.layout:
+            p = np.zeros((size, size, 4), np.float32)
+            p[..., :3] = np.where(reached[..., None], image[..., self.layout["position"]], 0.0)
+            p[..., 3] = alpha
+            out["position"] = p
+            info["position"] = {}
+        if "misses" in self.maps:
+            out["misses"] = np.where(covered, miss_fraction, 0.0).astype(np.float32)[..., None]
+            info["misses"] = {"texels_missed": int((covered & (miss_fraction >= 1)).sum())}
+        if "distance" in self.maps:
+            sl = self.layout["height"].start
+            hit_texel = (counts > 0).reshape(size, size)
+            mean = (sums[:, sl] / np.maximum(counts, 1)).reshape(size, size)
+            d = np.where(hit_texel, mean / max_distance, 0.0)
+            out["distance"] = d.astype(np.float32)[..., None]
+            info["distance"] = {"search_distance": float(max_distance), "max_abs": float(np.abs(d[hit_texel]).max()) if hit_texel.any() else 0.0}
+        return out, info
 
 
 def settings_dict(settings: BakeSettings) -> dict:

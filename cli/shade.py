@@ -143,9 +143,10 @@ class Shading:
         silhouette = self.silhouette if self.silhouette is not None else shade.detect_silhouette(pixels, attributes)
         return choice, pixels, silhouette
 
-    def prepare(self, pixels, choice, silhouette: bool):
+    def prepare(self, pixels, choice, silhouette: bool, *, curvature=None, curvature_threshold: float | None = None):
         from toonbake import shade
 
+        extra = {} if curvature is None else {"curvature": curvature, "curvature_threshold": curvature_threshold}
         return shade.prepare(
             pixels,
             edge_ramp=choice.edge,
@@ -154,6 +155,7 @@ class Shading:
             edge_width=self.edge_width,
             edge_color=self.edge_color or (0.0, 0.0, 0.0),
             jobs=self.jobs,
+            **extra,
         )
 
     def describe(self, choice, silhouette: bool) -> str:
@@ -191,8 +193,23 @@ def write_depfile(out, path: str | None, targets: list[str], prerequisites: list
     show_default=True,
     help="Light direction in the normal map's (object) space; normalised.",
 )
+@click.option(
+    "--curvature",
+    "curvature_path",
+    metavar="MAP",
+    default=None,
+    help="Also draw crease lines from a curvature map (toonbake bake --maps curvature) where |2c - 1| > --curvature-threshold; with --no-edges, the only lines.",
+)
+@click.option(
+    "--curvature-threshold",
+    type=click.FloatRange(0, 1, max_open=True),
+    default=0.5,
+    show_default=True,
+    metavar="T",
+    help="Curvature map value |2c - 1| above which a texel is a crease line.",
+)
 @shading_options
-def shade(normals: str, output: str, light: tuple, quiet: bool, bits, depfile, print_outputs, **options) -> None:
+def shade(normals: str, output: str, light: tuple, curvature_path, curvature_threshold, quiet: bool, bits, depfile, print_outputs, **options) -> None:
     """Cartoon-shade a normal map NORMALS (PNG or EXR) into OUT.
 
     The paper's equations 1-5: Laplacian edges of the encoded normals,
@@ -201,23 +218,29 @@ def shade(normals: str, output: str, light: tuple, quiet: bool, bits, depfile, p
     from toonbake import shade as shading
     from toonbake.outputs import OutputSet
 
+    ctx = click.get_current_context()
+    if curvature_path is None and ctx.get_parameter_source("curvature_threshold") is not click.core.ParameterSource.DEFAULT:
+        raise click.BadParameter("applies to --curvature, which is not given", param_hint="--curvature-threshold")
     setup = Shading.from_options(options)
     bits = shading.output_bits(output, None if bits is None else int(bits))
     written = [output] + ([depfile] if depfile else [])
     check_outputs(normals, written)
+    if curvature_path is not None and os.path.abspath(curvature_path) in {os.path.abspath(p) for p in written}:
+        raise click.BadParameter(f"{curvature_path} is the --curvature map", param_hint="-o")
     if print_outputs:
         click.echo("\n".join(written))
         return
     progress = Progress(quiet)
     try:
         choice, pixels, silhouette = setup.load(normals, progress)
+        curvature = None if curvature_path is None else shading.load_curvature(curvature_path)
         progress("shading")
-        prepared = setup.prepare(pixels, choice, silhouette)
+        prepared = setup.prepare(pixels, choice, silhouette, curvature=curvature, curvature_threshold=curvature_threshold)
         rgba = shading.shade_prepared(prepared, light, ramp=choice.shade, filter=setup.filter, ndl=setup.ndl, jobs=setup.jobs)
         progress(f"writing {output}")
         with OutputSet() as out:
             shading.save(out.reserve(output), rgba, bits=bits)
-            write_depfile(out, depfile, [output], [normals, *choice.files])
+            write_depfile(out, depfile, [output], [normals, *choice.files, *([curvature_path] if curvature_path else [])])
     finally:
         progress.close()
     if not quiet:

@@ -10,8 +10,8 @@ occlusion rays per sample (Embree occlusion queries through
 :mod:`toonbake.rays`, threaded):
 
 * **Directions.** A stratified set of ``rays`` points ``(u1, u2)`` in the
-  unit square (:func:`toonbake.raster.sample_offsets`: a regular grid for a
-  square count, Hammersley otherwise) mapped to the cosine-weighted
+  unit square (:func:`base_points`: multi-jittered for a square count,
+  Hammersley otherwise) mapped to the cosine-weighted
   hemisphere (Malley's method: ``r = sqrt(u1)``, ``phi = 2 pi u2``,
   ``z = sqrt(1 - u1)``), so each ray carries the same weight.
 * **Decorrelation.** Every sample shifts that set toroidally by its own
@@ -41,10 +41,22 @@ _TASK_RAYS = 1 << 16
 
 
 def base_points(rays: int) -> np.ndarray:
-    """(K, 2) float64 stratified points in [0, 1)^2 (u1 radial, u2 turn)."""
+    """(K, 2) float64 stratified points in [0, 1)^2 (u1 radial, u2 turn).
+
+    A square count K = m^2 is the canonical multi-jittered arrangement
+    (Chiu, Shirley and Wang 1994, without the jitter): one point in each of
+    the m x m cells *and* K distinct, evenly spaced values along each axis,
+    so an occluder's elevation is resolved to 1/K, not 1/m. Other counts
+    are a Hammersley set (also K values per axis)."""
     if rays < 1:
         raise ValueError("rays must be >= 1")
-    return sample_offsets(rays)
+    m = int(round(np.sqrt(rays)))
+    if m * m != rays:
+        return sample_offsets(rays)
+    i, j = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+    x = (i + (j + 0.5) / m) / m
+    y = (j + (i + 0.5) / m) / m
+    return np.stack([x.ravel(), y.ravel()], axis=1)
 
 
 def cosine_directions(u: np.ndarray) -> np.ndarray:

@@ -75,6 +75,9 @@ KIND_ATTRIBUTE = "toonbake:kind"
 #: quantised to 8 bits is still longer than 0.99).
 MIN_NORMAL_LENGTH = 0.5
 
+#: Curvature lines where the map's |2 c - 1| exceeds this (see :func:`curvature_lines`).
+CURVATURE_THRESHOLD = 0.5
+
 
 @dataclass(frozen=True, eq=False)
 class Prepared:
@@ -302,12 +305,16 @@ def prepare(
     edge_width: float = 0.0,
     edge_color=(0.0, 0.0, 0.0),
     jobs: int | None = None,
+    curvature: np.ndarray | None = None,
+    curvature_threshold: float = CURVATURE_THRESHOLD,
 ) -> Prepared:
     """Everything of eqs. 1-5 that does not depend on the light.
 
     ``pixels`` : ``(H, W, 3|4)`` float32 encoded normal map (as read; alpha
     optional). ``edge_ramp`` None turns edges off (W = 1). ``jobs``: threads
-    (default: one per core).
+    (default: one per core). ``curvature`` : ``(H, W[, C])`` a curvature map
+    as ``toonbake bake --maps curvature`` writes it, an extra edge source
+    (:func:`curvature_lines`), also with ``edge_ramp`` None.
     """
     check_filter(filter)
     if edge_width < 0 or not np.isfinite(edge_width):
@@ -317,24 +324,32 @@ def prepare(
     height, width = decoded.alpha.shape
     factor = np.empty((height, width, 4), np.float32)
     factor[:, :, 3] = decoded.alpha
-    if edge_ramp is None:
+    lines = None if curvature is None else curvature_lines(curvature, decoded.alpha > 0, curvature_threshold)
+    if edge_ramp is None and lines is None:
         factor[:, :, :3] = 1.0
         return Prepared(normals=decoded.normals, factor=factor, offset=None, response=None)
 
-    valid, count = decoded.stencil(silhouette)
-    response = np.empty((height, width), np.float32)
     grow = edge_width > 0
-    weight = np.empty((height, width, edge_ramp.channels), np.float32) if grow else factor[:, :, :3]
-    n = np.float32(edge_ramp.size)
+    response = None
+    if edge_ramp is None:  # crease lines only
+        weight = np.ones((height, width, 3), np.float32) if grow else factor[:, :, :3]
+        weight[...] = 1.0
+    else:
+        valid, count = decoded.stencil(silhouette)
+        response = np.empty((height, width), np.float32)
+        weight = np.empty((height, width, edge_ramp.channels), np.float32) if grow else factor[:, :, :3]
+        n = np.float32(edge_ramp.size)
 
-    def band(r0: int, r1: int) -> None:
-        _response_band(decoded.planes, valid, count, r0, r1, response[r0:r1])
-        # Eq. 4 at t = 1 - M, as a texel position: t n = n - M n.
-        x = response[r0:r1] * -n
-        x += n
-        weight[r0:r1] = sample_position(edge_ramp.values, x, filter)
+        def band(r0: int, r1: int) -> None:
+            _response_band(decoded.planes, valid, count, r0, r1, response[r0:r1])
+            # Eq. 4 at t = 1 - M, as a texel position: t n = n - M n.
+            x = response[r0:r1] * -n
+            x += n
+            weight[r0:r1] = sample_position(edge_ramp.values, x, filter)
 
-    _run_bands(band, height, jobs)
+        _run_bands(band, height, jobs)
+    if lines is not None:
+        weight[lines] = 0.0
     if grow:
         weight = grow_edges(weight, edge_width, decoded.alpha > 0)
         factor[:, :, :3] = weight
@@ -343,6 +358,29 @@ def prepare(
         offset = np.zeros_like(factor)
         offset[:, :, :3] = color * (1.0 - factor[:, :, :3])
     return Prepared(normals=decoded.normals, factor=factor, offset=offset, response=response)
+
+
+def curvature_lines(curvature: np.ndarray, covered: np.ndarray, threshold: float = CURVATURE_THRESHOLD) -> np.ndarray:
+    """``(H, W)`` bool: crease lines from a curvature map (``c`` in [0, 1],
+    0.5 flat, channel 0 used): covered texels with ``|2 c - 1| > threshold``,
+    ridges and valleys alike. They join the edge set with weight 0, so
+    ``edge_width`` and ``edge_color`` apply to them too."""
+    if not (0.0 <= threshold < 1.0):
+        raise OptionError("--curvature-threshold", f"must be in [0, 1), not {threshold:g}")
+    c = np.asarray(curvature, dtype=np.float32)
+    if c.ndim == 3:
+        c = c[:, :, 0]
+    if c.shape != covered.shape:
+        raise InputError(f"curvature map is {c.shape[1]} x {c.shape[0]}, the normal map {covered.shape[1]} x {covered.shape[0]}")
+    with np.errstate(invalid="ignore"):
+        return covered & (np.abs(2.0 * c - 1.0) > threshold)
+
+
+def load_curvature(path: str | os.PathLike) -> np.ndarray:
+    """Read a curvature map file: ``(H, W)`` float32, channel 0."""
+    from toonbake.imageio import read_image
+
+    return read_image(os.fspath(path)).pixels[:, :, 0]
 
 
 def light_vector(light, *, option: str = "--light") -> np.ndarray:

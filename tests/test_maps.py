@@ -1,0 +1,367 @@
+"""The maps beyond the normal map (toonbake.bake with ``maps``), each against
+an analytic truth."""
+
+import numpy as np
+import pytest
+
+from conftest import RELIEF_CELLS, angle_deg, relief_gradient
+from toonbake import procedural
+from toonbake.bake import BakeSettings, bake
+from toonbake.conventions import texel_centers_uv
+from toonbake.errors import InputError, OptionError
+from toonbake.meshio import Mesh
+from toonbake.shade import curvature_lines, prepare
+
+ALL = ("normals", "tangent", "ao", "curvature", "height", "position", "misses", "distance")
+
+
+def grid_interpolate(values: np.ndarray, uv: np.ndarray, cells: int = RELIEF_CELLS) -> np.ndarray:
+    """Per-vertex ``values`` (V, C) of a procedural.heightfield grid,
+    linearly interpolated in its triangles under each (u, v)."""
+    g = cells
+    x, y = uv[:, 0] * g, uv[:, 1] * g
+    i = np.clip(np.floor(x).astype(int), 0, g - 1)
+    j = np.clip(np.floor(y).astype(int), 0, g - 1)
+    fx, fy = x - i, y - j
+    a = j * (g + 1) + i
+    b, c, d = a + 1, a + g + 2, a + g + 1
+    lower = (fx >= fy)[:, None]
+    first = (1 - fx)[:, None] * values[a] + (fx - fy)[:, None] * values[b] + fy[:, None] * values[c]
+    second = (1 - fy)[:, None] * values[a] + fx[:, None] * values[c] + (fy - fx)[:, None] * values[d]
+    return np.where(lower, first, second)
+
+
+def decoded(rgba):
+    return rgba[..., :3].astype(np.float64) * 2 - 1
+
+
+def join(*meshes: Mesh) -> Mesh:
+    v, f, n = [], [], []
+    offset = 0
+    for m in meshes:
+        v.append(m.vertices)
+        f.append(m.faces + offset)
+        n.append(m.normals)
+        offset += len(m.vertices)
+    return Mesh(vertices=np.concatenate(v), faces=np.concatenate(f), normals=np.concatenate(n))
+
+
+def plane(x0, x1, y0, y1, z, up=True) -> Mesh:
+    v = np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3]]) if up else np.array([[0, 2, 1], [0, 3, 2]])
+    return Mesh(vertices=v, faces=f, normals=np.tile([0.0, 0.0, 1.0 if up else -1.0], (4, 1)))
+
+
+@pytest.fixture(scope="module")
+def relief_maps(relief):
+    return bake(relief, low=procedural.quad(), settings=BakeSettings(size=48, max_distance=0.2, maps=ALL, ao_rays=16, curvature_radius=0.1))
+
+
+# --- tangent ------------------------------------------------------------------------
+
+
+def test_tangent_map_of_a_flat_quad_is_the_object_map(relief_maps):
+    """On the unit quad MikkTSpace's basis is (x, y, z) itself."""
+    r = relief_maps
+    assert np.abs(decoded(r.maps["tangent"]) - decoded(r.maps["normals"])).max() < 1e-6
+    assert np.array_equal(r.maps["tangent"][..., 3], r.maps["normals"][..., 3])
+    assert r.tangents is not None and np.array_equal(r.tangents, np.tile([1.0, 0, 0, 1], (4, 1)))
+
+
+def test_tangent_map_in_a_turned_basis(relief):
+    """UVs turned a quarter: T = +y, B = cross(N, T) = -x."""
+    q = procedural.quad()
+    turned = q.replace(uvs=np.stack([q.uvs[:, 1], 1 - q.uvs[:, 0]], axis=1))
+    r = bake(relief, low=turned, settings=BakeSettings(size=32, max_distance=0.2, maps=("normals", "tangent")))
+    n, t = decoded(r.maps["normals"]), decoded(r.maps["tangent"])
+    assert np.abs(t - np.stack([n[..., 1], -n[..., 0], n[..., 2]], axis=-1)).max() < 1e-6
+    down = bake(relief, low=turned, settings=BakeSettings(size=32, max_distance=0.2, maps=("tangent",), green="down"))
+    assert np.abs(decoded(down.maps["tangent"]) - t * [1, -1, 1]).max() < 1e-6
+
+
+def rotation():
+    a, b = 0.9, -0.4
+    rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    rx = np.array([[1, 0, 0], [0, np.cos(b), -np.sin(b)], [0, np.sin(b), np.cos(b)]])
+    return rx @ rz
+
+
+def test_a_rotated_copy_gives_the_same_tangent_map(relief):
+    r = rotation()
+    turn = lambda m: m.replace(vertices=m.vertices @ r.T, normals=m.normals @ r.T)  # noqa: E731
+    s = BakeSettings(size=32, max_distance=0.2, maps=("normals", "tangent"))
+    a = bake(relief, low=procedural.quad(), settings=s)
+    b = bake(turn(relief), low=turn(procedural.quad()), settings=s)
+    # float32 rays and hits in other coordinates: agreement to ~1e-6.
+    assert np.abs(a.maps["tangent"] - b.maps["tangent"]).max() < 2e-5
+    assert np.abs(a.maps["normals"] - b.maps["normals"]).max() > 0.1  # object space turns
+    assert np.allclose(b.tangents[:, :3], a.tangents[:, :3] @ r.T) and np.array_equal(a.tangents[:, 3], b.tangents[:, 3])
+
+
+def test_tangent_map_on_an_unwrapped_sphere_decodes_to_the_object_map():
+    """Decoding the tangent map with the low mesh's tangents, as a shader
+    does, gives back the object-space map (xatlas charts, seams, padding)."""
+    high = procedural.icosphere(4)
+    r = bake(high, settings=BakeSettings(size=128, faces=800, maps=("normals", "tangent")))
+    low = r.low.mesh
+    from toonbake.geometry import boundary_edges
+    from toonbake.raster import rasterize
+
+    ras = rasterize(low.uvs[low.faces], 128, 128, border=boundary_edges(low.faces))
+    b = ras.bary.astype(np.float64)
+    corners = r.tangents[low.faces[ras.triangle]]  # (S, 3, 4) per-vertex tangents at the corners
+    t = np.einsum("nk,nkj->nj", b, corners[:, :, :3])
+    sign = np.sign(np.einsum("nk,nk->n", b, corners[:, :, 3]))
+    nn = np.einsum("nk,nkj->nj", b, low.normals[low.faces[ras.triangle]])
+    x = decoded(r.maps["tangent"]).reshape(-1, 3)[ras.texel]
+    shaded = x[:, 0:1] * t + x[:, 1:2] * sign[:, None] * np.cross(nn, t) + x[:, 2:3] * nn
+    err = angle_deg(shaded, decoded(r.maps["normals"]).reshape(-1, 3)[ras.texel])
+    assert np.median(err) < 0.01 and np.percentile(err, 99) < 0.1
+
+
+# --- ambient occlusion ----------------------------------------------------------------
+
+
+def test_ao_of_an_open_plane_is_one():
+    high = plane(-2, 3, -2, 3, 0.0)
+    r = bake(high, low=procedural.quad(), settings=BakeSettings(size=16, max_distance=0.1, maps=("ao",), ao_rays=64, ao_distance=5.0))
+    assert r.maps["ao"].shape == (16, 16, 1)
+    assert np.all(r.maps["ao"] == 1.0)
+    assert r.stats["ao"]["rays_cast"] == 16 * 16 * 64
+
+
+def test_ao_between_parallel_plates_is_the_analytic_value():
+    """A ceiling h above the floor, occluders counted within D: rays with
+    cos(theta) > h/D are blocked, a cosine-weighted fraction 1 - (h/D)^2."""
+    h, d, k = 0.3, 0.6, 64
+    high = join(plane(-3, 4, -3, 4, 0.0), plane(-3, 4, -3, 4, h, up=False))
+    r = bake(high, low=procedural.quad(), settings=BakeSettings(size=32, max_distance=0.1, maps=("ao",), ao_rays=k, ao_distance=d))
+    ao = r.maps["ao"][..., 0].astype(np.float64)
+    truth = (h / d) ** 2
+    # The k directions have k distinct elevations: each texel's estimate is
+    # within 1/k (measured: exactly 1/64); the per-texel shifts make the
+    # mean unbiased (measured: 2e-4).
+    assert np.abs(ao - truth).max() <= 1 / k + 1e-6
+    assert abs(ao.mean() - truth) < 0.002
+
+
+def polygon_view_factor(p: np.ndarray, n: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Lambert's exact view factor from surface points ``p`` (N, 3) with normal
+    ``n`` to a polygon ``poly`` (K, 3) above their plane: the cosine-weighted
+    fraction of the hemisphere it covers."""
+    total = np.zeros(len(p))
+    for i in range(len(poly)):
+        a, b = poly[i] - p, poly[(i + 1) % len(poly)] - p
+        cross = np.cross(a, b)
+        gamma = np.arctan2(np.linalg.norm(cross, axis=1), np.einsum("ij,ij->i", a, b))
+        total += gamma * (cross @ n) / np.linalg.norm(cross, axis=1)
+    return np.abs(total) / (2 * np.pi)
+
+
+def test_ao_inside_an_open_box_matches_the_view_factors():
+    """Floor [0,1]^2 with four walls 0.6 high: at each floor point AO is 1
+    minus the walls' view factors (they never overlap from inside a convex
+    box), down to about 0.2 in the corners."""
+    wall = 0.6
+    walls = [
+        np.array([[0, 0, 0], [1, 0, 0], [1, 0, wall], [0, 0, wall]], float),
+        np.array([[1, 0, 0], [1, 1, 0], [1, 1, wall], [1, 0, wall]], float),
+        np.array([[1, 1, 0], [0, 1, 0], [0, 1, wall], [1, 1, wall]], float),
+        np.array([[0, 1, 0], [0, 0, 0], [0, 0, wall], [0, 1, wall]], float),
+    ]
+    parts = [plane(0, 1, 0, 1, 0.0)]
+    for w in walls:
+        from toonbake.geometry import vertex_normals
+
+        f = np.array([[0, 1, 2], [0, 2, 3]])
+        parts.append(Mesh(vertices=w, faces=f, normals=vertex_normals(w, f)))
+    high = join(*parts)
+    size, k = 24, 256
+    r = bake(high, low=procedural.quad(), settings=BakeSettings(size=size, max_distance=0.05, maps=("ao",), ao_rays=k, ao_distance=10.0))
+    uv = texel_centers_uv(size, size).reshape(-1, 2)
+    p = np.column_stack([uv, np.zeros(len(uv))])
+    truth = 1 - sum(polygon_view_factor(p, np.array([0, 0, 1.0]), w) for w in walls)
+    ao = r.maps["ao"].reshape(-1).astype(np.float64)
+    err = ao - truth
+    assert truth.min() < 0.21  # the corners
+    # Measured with 256 rays: mean 2e-4, rms 0.007, max 0.025.
+    assert abs(err.mean()) < 0.003
+    assert np.sqrt((err**2).mean()) < 0.012
+    assert np.abs(err).max() < 0.04
+    corner = 0  # texel (0, 0): nearest the corner (0, 1), AO 0.208
+    assert abs(ao[corner] - truth[corner]) < 0.02
+
+
+def test_ao_is_deterministic_and_independent_of_threads():
+    high = join(plane(-1, 2, -1, 2, 0.0), plane(0.3, 0.7, 0.3, 0.7, 0.2, up=False))
+    s = BakeSettings(size=24, max_distance=0.1, maps=("ao",), ao_rays=32, ao_distance=1.0)
+    a = bake(high, low=procedural.quad(), settings=s)
+    b = bake(high, low=procedural.quad(), settings=BakeSettings(**{**s.__dict__, "threads": 1}))
+    assert np.array_equal(a.maps["ao"], b.maps["ao"])
+    assert a.maps["ao"].min() < 0.9  # the little roof occludes
+
+
+# --- curvature --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("inside", [False, True])
+def test_curvature_of_a_sphere(inside):
+    """H = 1/r, convex positive: outside faces map 1/r * R to 0.5 + 0.5 R/r;
+    seen from inside (faces and normals turned) the sphere is concave."""
+    high = procedural.icosphere(5, radius=2.0)
+    if inside:
+        high = high.replace(faces=high.faces[:, ::-1], normals=-high.normals)
+    r = bake(high, settings=BakeSettings(size=64, faces=1200, maps=("curvature",), curvature_radius=1.0))
+    c = r.maps["curvature"][..., 0][r.normals[..., 3] > 0]
+    expected = 0.25 if inside else 0.75
+    assert np.abs(c - expected).max() < 1e-4  # measured 5e-7
+    assert r.map_info["curvature"]["radius"] == 1.0
+
+
+def relief_mean_curvature(u, v):
+    """Exact mean curvature of the conftest relief z = h(x, y), normal up:
+    H = -((1 + hy^2) hxx - 2 hx hy hxy + (1 + hx^2) hyy) / (2 (1 + hx^2 + hy^2)^1.5)."""
+    a, kx, ky = 0.04, 2 * np.pi * 2, 2 * np.pi * 1.5
+    hx, hy = relief_gradient(u, v)
+    hxx = -a * kx * kx * np.sin(kx * u) * np.cos(ky * v)
+    hyy = -a * ky * ky * np.sin(kx * u) * np.cos(ky * v)
+    hxy = -a * kx * ky * np.cos(kx * u) * np.sin(ky * v)
+    return -((1 + hy**2) * hxx - 2 * hx * hy * hxy + (1 + hx**2) * hyy) / (2 * (1 + hx**2 + hy**2) ** 1.5)
+
+
+def test_curvature_of_the_relief_matches_the_analytic_mean_curvature(relief_maps):
+    size = 48
+    uv = texel_centers_uv(size, size).reshape(-1, 2)
+    truth = 0.5 + 0.5 * np.clip(relief_mean_curvature(uv[:, 0], uv[:, 1]) * 0.1, -1, 1)
+    c = relief_maps.maps["curvature"].reshape(-1)
+    interior = np.all((uv > 0.05) & (uv < 0.95), axis=1)  # the grid's boundary ring is extrapolated
+    # The discrete operator on a 96-cell grid (measured: 6e-4 of the map's
+    # range everywhere, the boundary ring included).
+    assert np.abs(c - truth)[interior].max() < 0.002
+    assert np.abs(c - truth).max() < 0.005
+    # Bumps (h > 0, hxx < 0) are convex: above 0.5.
+    assert c[np.argmax(truth)] > 0.7 and c[np.argmin(truth)] < 0.3
+
+
+def test_curvature_radius_automatic_spans_the_map(relief):
+    r = bake(relief, low=procedural.quad(), settings=BakeSettings(size=32, max_distance=0.2, maps=("curvature",)))
+    info = r.map_info["curvature"]
+    assert info["radius_source"].startswith("auto")
+    c = r.maps["curvature"]
+    assert c.min() == 0.0 and c.max() == 1.0  # the 99th percentile of |H| saturates
+    assert np.isclose(np.median(np.abs(c - 0.5)), 0.5 * np.median(np.abs(relief_mean_curvature(*texel_centers_uv(32, 32).reshape(-1, 2).T))) * info["radius"], rtol=0.05)
+
+
+# --- height, position, diagnostics --------------------------------------------------------
+
+
+def test_height_and_position_are_the_relief(relief, relief_maps):
+    size = 48
+    uv = texel_centers_uv(size, size).reshape(-1, 2)
+    z = grid_interpolate(relief.vertices[:, 2:3], uv)[:, 0]
+    h = relief_maps.maps["height"].reshape(-1)
+    assert np.abs(h - z).max() < 1e-6  # float32 hits
+    info = relief_maps.map_info["height"]
+    assert np.isclose(info["min"], h.min()) and np.isclose(info["max"], h.max())
+    assert info["scale"] == max(-info["min"], info["max"])
+    pos = relief_maps.maps["position"]
+    assert pos.shape == (48, 48, 4) and np.all(pos[..., 3] == 1)
+    assert np.abs(pos[..., :3].reshape(-1, 3) - np.column_stack([uv, z])).max() < 1e-6
+
+
+def test_height_is_signed_from_the_low_surface_and_alike_with_a_cage(relief):
+    above = procedural.quad(z=0.1)
+    r = bake(relief, low=above, settings=BakeSettings(size=16, max_distance=0.2, maps=("height", "distance")))
+    uv = texel_centers_uv(16, 16).reshape(-1, 2)
+    z = grid_interpolate(relief.vertices[:, 2:3], uv)[:, 0]
+    assert np.abs(r.maps["height"].reshape(-1) - (z - 0.1)).max() < 1e-6  # below the low surface: negative
+    assert np.abs(r.maps["distance"].reshape(-1) - (z - 0.1) / 0.2).max() < 1e-5
+    low = procedural.quad()
+    cage = low.replace(vertices=low.vertices + [0, 0, 0.1])
+    c = bake(relief, low=low, cage=cage, settings=BakeSettings(size=16, max_distance=0.1, maps=("height",)))
+    assert np.abs(c.maps["height"].reshape(-1) - z).max() < 1e-6
+
+
+def test_misses_and_distance_show_what_the_search_found(relief):
+    low = procedural.quad().replace(vertices=procedural.quad().vertices * [2, 1, 1])  # half beyond the relief
+    r = bake(relief, low=low, settings=BakeSettings(size=32, max_distance=0.2, allow_misses=True, maps=("normals", "misses", "distance", "height")))
+    m = r.maps["misses"][..., 0]
+    assert np.all(m[:, 16:] == 1) and np.all(m[:, :16] == 0)
+    d = r.maps["distance"][..., 0]
+    assert np.all(d[:, 16:] == 0)  # nothing found: the misses map tells
+    assert np.abs(d[:, :16]).max() <= 0.04 / 0.2 + 1e-6
+    # The filled maps take the nearest hit's value where everything missed.
+    assert np.array_equal(r.maps["height"][:, 20], r.maps["height"][:, 15])
+    assert r.map_info["misses"]["texels_missed"] == 32 * 16
+
+
+# --- all together -----------------------------------------------------------------------
+
+
+def test_maps_are_deterministic_and_alike_when_forked(relief):
+    s = BakeSettings(size=32, faces=600, allow_misses=True, maps=ALL, ao_rays=9)
+    a = bake(relief, settings=s)
+    b = bake(relief, settings=s)
+    c = bake(relief, settings=BakeSettings(**{**s.__dict__, "overlap": True}))
+    for name in ALL:
+        assert np.array_equal(a.maps[name], b.maps[name]), name
+        assert np.array_equal(a.maps[name], c.maps[name]), name
+    assert np.array_equal(a.tangents, c.tangents)
+    assert list(a.maps) == list(ALL) and a.stats["maps"] == list(ALL)
+
+
+def test_normals_only_bake_is_unchanged_by_the_other_maps(relief):
+    a = bake(relief, low=procedural.quad(), settings=BakeSettings(size=32, max_distance=0.2))
+    b = bake(relief, low=procedural.quad(), settings=BakeSettings(size=32, max_distance=0.2, maps=ALL, ao_rays=4))
+    assert np.array_equal(a.normals, b.normals) and np.array_equal(b.maps["normals"], b.normals)
+    assert list(a.maps) == ["normals"]
+    c = bake(relief, low=procedural.quad(), settings=BakeSettings(size=32, max_distance=0.2, maps=("ao",), ao_rays=4))
+    assert list(c.maps) == ["ao"]
+
+
+@pytest.mark.parametrize(
+    "changes,option",
+    [
+        ({"maps": ("normals", "bump")}, "--maps"),
+        ({"maps": ()}, "--maps"),
+        ({"ao_rays": 0}, "--ao-rays"),
+        ({"ao_rays": -3}, "--ao-rays"),
+        ({"green": "sideways"}, "--green"),
+        ({"ao_distance": -1.0}, "--ao-distance"),
+        ({"curvature_radius": 0.0}, "--curvature-radius"),
+    ],
+)
+def test_bad_map_settings_name_the_option(relief, changes, option):
+    with pytest.raises(OptionError, match=option):
+        bake(relief, low=procedural.quad(), settings=BakeSettings(size=8, max_distance=0.2, **changes))
+
+
+# --- shading with curvature lines ---------------------------------------------------------
+
+
+def test_curvature_lines_join_the_edges():
+    normals = np.zeros((8, 8, 4), np.float32)
+    normals[..., 2] = 1.0
+    normals[..., 3] = 1.0
+    normals[..., :3] = (normals[..., :3] + 1) / 2  # a flat map: no Laplacian edge
+    curvature = np.full((8, 8), 0.5, np.float32)
+    curvature[2, :] = 0.9  # a ridge
+    curvature[5, :] = 0.1  # a valley
+    curvature[6, :] = 0.7  # below the threshold
+    lines = curvature_lines(curvature, np.ones((8, 8), bool))
+    assert lines.sum(axis=1).tolist() == [0, 0, 8, 0, 0, 8, 0, 0]
+    from toonbake.ramps import choose
+
+    ramp = choose("two-tone")
+    plain = prepare(normals, edge_ramp=ramp.edge)
+    assert np.all(plain.factor[..., :3] == 1)
+    with_lines = prepare(normals, edge_ramp=ramp.edge, curvature=curvature)
+    assert np.array_equal(with_lines.factor[..., 0] == 0, lines)
+    only = prepare(normals, edge_ramp=None, curvature=curvature[..., None], curvature_threshold=0.3)
+    assert (only.factor[..., 0] == 0).sum(axis=1).tolist() == [0, 0, 8, 0, 0, 8, 8, 0]
+    wide = prepare(normals, edge_ramp=None, curvature=curvature, edge_width=1.0)
+    assert (wide.factor[..., 0] < 0.5).sum() > lines.sum()
+    with pytest.raises(InputError, match="curvature map is 4 x 4"):
+        prepare(normals, edge_ramp=None, curvature=np.zeros((4, 4), np.float32))
+    with pytest.raises(OptionError, match="--curvature-threshold"):
+        curvature_lines(curvature, np.ones((8, 8), bool), 1.5)

@@ -442,6 +442,22 @@ def hit_scalars(corner_values: np.ndarray, prim: np.ndarray, u: np.ndarray, v: n
     return c[:, 0] + u * (c[:, 1] - c[:, 0]) + v * (c[:, 2] - c[:, 0])
 
 
+def fill_sources(hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, padding: int) -> tuple[np.ndarray, np.ndarray]:
+    """Stage 6 as an index: for each texel (flat, (T,) int64) the texel whose
+    value it takes: texels whose samples all missed the nearest texel that
+    hit, then gutter texels within ``padding`` the nearest chart texel, the
+    rest themselves. Returns it and the (H, W) mask of padded texels.
+
+    Filling one index image and gathering every channel once costs what one
+    fill of one channel costs, however many maps there are."""
+    size = hit.shape
+    index = np.arange(hit.size, dtype=np.int32).reshape(*size, 1)
+    if missed.any():
+        index, _ = fill_nearest(index, hit, where=missed)
+    index, padded = fill_nearest(index, covered, max_distance=padding)
+    return index.reshape(-1).astype(np.int64), padded
+
+
 def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     """(F, 3, 3) float32 the high mesh's normals per corner: its file's, else
     computed. float32 halves the memory traffic of the per-hit lookup and is
@@ -553,11 +569,9 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         # The maps' texel values beside the normals, padded by the same fills.
         extra = sampler.texel_values(sums[:, 3:], hit_count, hit_texel)
         unit = np.concatenate([unit, extra], axis=1)
-    image = unit.reshape(size, size, unit.shape[1])
     texel_missed = covered & ~hit_texel
-    if texel_missed.any():
-        image, _ = fill_nearest(image, hit_texel.reshape(size, size), where=texel_missed.reshape(size, size))
-    image, padded = fill_nearest(image, raster.covered, max_distance=settings.padding)
+    source, padded = fill_sources(hit_texel.reshape(size, size), raster.covered, texel_missed.reshape(size, size), settings.padding)
+    image = unit[source].reshape(size, size, unit.shape[1])
     rgba = np.empty((size, size, 4), dtype=np.float32)
     rgba[..., :3] = encode_normals(image[..., :3])
     rgba[..., 3] = raster.covered

@@ -361,6 +361,18 @@ class TangentFrame:
     normals: np.ndarray
     faces: np.ndarray
 
+    @property
+    def packed(self) -> np.ndarray:
+        """(F, 3, 8) float32 per corner: tangent, sign, normal, 0 (one
+        gather per sample instead of three)."""
+        cached = self.__dict__.get("_packed")
+        if cached is None:
+            cached = np.zeros((len(self.faces), 3, 8), np.float32)
+            cached[:, :, :4] = self.corners
+            cached[:, :, 4:7] = self.normals[self.faces]
+            object.__setattr__(self, "_packed", cached)
+        return cached
+
 
 def tangent_frame(mesh: Mesh, corners: np.ndarray) -> TangentFrame:
     return TangentFrame(
@@ -383,24 +395,28 @@ def tangent_space_normals(frame: TangentFrame, tri: np.ndarray, bary: np.ndarray
     if green not in ("up", "down"):
         raise ValueError(f"green must be 'up' or 'down', not {green!r}")
     b = np.asarray(bary, dtype=np.float32)
-    c = frame.corners[tri]  # (N, 3, 4)
-    t = b[:, 0:1] * c[:, 0, :3] + b[:, 1:2] * c[:, 1, :3] + b[:, 2:3] * c[:, 2, :3]
-    s = b[:, 0] * c[:, 0, 3] + b[:, 1] * c[:, 1, 3] + b[:, 2] * c[:, 2, 3]
-    f = frame.faces[tri]
-    nv = frame.normals
-    nn = b[:, 0:1] * nv[f[:, 0]] + b[:, 1:2] * nv[f[:, 1]] + b[:, 2:3] * nv[f[:, 2]]
-    bt = geometry.cross(nn, t)
-    bt *= np.where(s < 0, np.float32(-1.0), np.float32(1.0))[:, None]
+    corner = frame.packed[tri]  # (N, 3, 8)
+    mixed = b[:, 0:1] * corner[:, 0]
+    mixed += b[:, 1:2] * corner[:, 1]
+    mixed += b[:, 2:3] * corner[:, 2]
+    t, s, nn = mixed[:, 0:3], mixed[:, 3], mixed[:, 4:7]
     n = np.asarray(normals, dtype=np.float32)
-    # Rows of the inverse of [T B N] (columns), times det: the cofactors.
+    # With B = s (N x T) the inverse of [T B N] has a closed form: its rows
+    # times det are B x N = s (|N|^2 T - (N.T) N), N x T, and
+    # T x B = s (|T|^2 N - (N.T) T), and det = s (|T|^2 |N|^2 - (N.T)^2), whose
+    # sign is s. So x ~ (|N|^2 (T.n) - (N.T)(N.n), s (N x T).n, |T|^2 (N.n) - (N.T)(T.n)).
+    tt = np.einsum("ij,ij->i", t, t)
+    nn2 = np.einsum("ij,ij->i", nn, nn)
+    nt = np.einsum("ij,ij->i", nn, t)
+    a = np.einsum("ij,ij->i", t, n)
+    c = np.einsum("ij,ij->i", nn, n)
     x = np.empty_like(n)
-    x[:, 0] = np.einsum("ij,ij->i", geometry.cross(bt, nn), n)
-    x[:, 1] = np.einsum("ij,ij->i", geometry.cross(nn, t), n)
-    x[:, 2] = np.einsum("ij,ij->i", geometry.cross(t, bt), n)
-    det = np.einsum("ij,ij->i", t, geometry.cross(bt, nn))
-    x *= np.sign(det)[:, None]
+    x[:, 0] = nn2 * a - nt * c
+    x[:, 1] = np.einsum("ij,ij->i", geometry.cross(nn, t), n) * np.where(s < 0, np.float32(-1.0), np.float32(1.0))
+    x[:, 2] = tt * c - nt * a
+    det = tt * nn2 - nt * nt
     length = np.sqrt(np.einsum("ij,ij->i", x, x))
-    singular = (np.abs(det) < 1e-12) | ~(length > 0)
+    singular = ~(det > 1e-12 * np.maximum(tt * nn2, 1e-30)) | ~(length > 0)
     x /= np.where(singular, 1.0, length)[:, None]
     x[singular] = (0.0, 0.0, 1.0)
     if green == "down":

@@ -85,7 +85,7 @@ def ao_floor(high, result, settings, samples, threads):
 
     g = geometric * np.where(np.einsum("ij,ij->i", geometric, normals) < 0, -1.0, 1.0).astype(np.float32)[:, None]
     origins = np.repeat((points + np.float32(offset) * g).astype(np.float32), k, axis=0)
-    dirs = ao_module.directions(normals, ids, ao_module.base_points(k)).reshape(-1, 3)
+    dirs = ao_module.directions(normals, ids, ao_module.base_points(k)).reshape(-1, 3)  # the same function, outside the timing
     bare = rtcore_scene.EmbreeScene()
     TriangleMesh(bare, np.ascontiguousarray(high.vertices, np.float32), np.ascontiguousarray(high.faces, np.int32))
     bare.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32), dists=np.zeros(1, np.float32))

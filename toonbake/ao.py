@@ -14,12 +14,16 @@ occlusion rays per sample (Embree occlusion queries through
   Hammersley otherwise) mapped to the cosine-weighted
   hemisphere (Malley's method: ``r = sqrt(u1)``, ``phi = 2 pi u2``,
   ``z = sqrt(1 - u1)``), so each ray carries the same weight.
-* **Decorrelation.** Every sample shifts that set toroidally by its own
-  offset (a Cranley-Patterson rotation; in ``u2`` it is a turn about the
-  normal), taken from a 64-bit integer hash of the sample's index: the
-  pattern still is stratified, neighbouring texels no longer share one
-  (banding becomes fine noise), and there is no random generator, global
-  or seeded. Same inputs, same bits.
+* **Decorrelation.** Every sample shifts that set toroidally (a
+  Cranley-Patterson rotation): in ``u1`` by one of :data:`ELEVATION_SHIFTS`
+  fractions of the set's elevation spacing, in ``u2`` by any amount, which
+  is a turn about the normal. Both
+  come from a 64-bit integer hash of the sample's index. The pattern stays
+  stratified, neighbouring texels no longer share one (banding becomes fine
+  noise), over many samples the set covers 64 K elevations (bias below
+  1/(64 K)), and there is no random generator, global or seeded: same
+  inputs, same bits. The shifted sets are a table made once, so a ray costs
+  one small matrix product (its direction in the sample's turned frame).
 * **Frame and origin.** The hemisphere is around the high mesh's shading
   normal at the hit (the normal the normal map holds), the frame from it by
   Duff et al.'s branchless construction. Rays start ``offset`` above the
@@ -92,27 +96,44 @@ def orthonormal_frames(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t, bb
 
 
-def directions(normals: np.ndarray, ids: np.ndarray, base: np.ndarray) -> np.ndarray:
+#: Elevation shifts of the direction set (see the module notes).
+ELEVATION_SHIFTS = 64
+
+
+def direction_table(base: np.ndarray) -> np.ndarray:
+    """(ELEVATION_SHIFTS, K, 3) float32: the set ``base`` (K, 2), whose
+    ``u1`` values are (q + 0.5) / K, with ``u1`` moved to (q + (i + 0.5) / S) / K
+    for shift i of S = ELEVATION_SHIFTS (a shift by whole steps of 1/K would
+    only permute the set), as directions about +z. Over all shifts the
+    elevations are S K evenly spaced values."""
+    k = len(base)
+    shifts = ((np.arange(ELEVATION_SHIFTS) + 0.5) / ELEVATION_SHIFTS - 0.5) / k
+    u = np.empty((ELEVATION_SHIFTS, k, 2))
+    u[..., 0] = np.mod(base[None, :, 0] + shifts[:, None], 1.0)
+    u[..., 1] = base[None, :, 1]
+    return cosine_directions(u).astype(np.float32)
+
+
+def directions(normals: np.ndarray, ids: np.ndarray, base: np.ndarray, table: np.ndarray | None = None) -> np.ndarray:
     """(N, K, 3) float32 cosine-weighted directions around unit ``normals``
-    (N, 3), the set ``base`` (K, 2) shifted per sample by :func:`sample_shifts`."""
+    (N, 3): the set ``base`` (K, 2) shifted per sample by :func:`sample_shifts`
+    (``table``: :func:`direction_table` of ``base``, if already made)."""
+    if table is None:
+        table = direction_table(base)
     shift = sample_shifts(ids)
-    u1 = np.mod(base[None, :, 0] + shift[:, 0:1], 1.0)  # (N, K)
-    # The shift in u2 is a turn about the normal by delta = 2 pi shift:
-    # cos/sin of the base angles once, of delta once per sample.
-    phi = 2.0 * np.pi * base[:, 1]
+    row = np.minimum((shift[:, 0] * ELEVATION_SHIFTS).astype(np.int64), ELEVATION_SHIFTS - 1)
     delta = 2.0 * np.pi * shift[:, 1]
-    cp, sp = np.cos(phi)[None, :], np.sin(phi)[None, :]
-    cd, sd = np.cos(delta)[:, None], np.sin(delta)[:, None]
-    r = np.sqrt(u1)
-    x = (r * (cp * cd - sp * sd)).astype(np.float32)
-    y = (r * (sp * cd + cp * sd)).astype(np.float32)
-    z = np.sqrt(np.maximum(1.0 - u1, 0.0)).astype(np.float32)
+    cd = np.cos(delta).astype(np.float32)[:, None]
+    sd = np.sin(delta).astype(np.float32)[:, None]
     n = np.asarray(normals, dtype=np.float32)
     t, b = orthonormal_frames(n)
-    out = x[:, :, None] * t[:, None, :]
-    out += y[:, :, None] * b[:, None, :]
-    out += z[:, :, None] * n[:, None, :]
-    return out
+    # The sample's frame turned by delta about n, rows (t', b', n): a
+    # direction (x, y, z) about +z is x t' + y b' + z n.
+    frame = np.empty((len(n), 3, 3), np.float32)
+    frame[:, 0] = cd * t + sd * b
+    frame[:, 1] = cd * b - sd * t
+    frame[:, 2] = n
+    return np.matmul(table[row], frame)
 
 
 def occlusion(scene, points: np.ndarray, normals: np.ndarray, geometric: np.ndarray, ids: np.ndarray, *, rays: int, distance: float, offset: float) -> np.ndarray:
@@ -133,12 +154,13 @@ def occlusion(scene, points: np.ndarray, normals: np.ndarray, geometric: np.ndar
     # The geometric normal on the shading normal's side.
     g = g * np.where(np.einsum("ij,ij->i", g, s) < 0, np.float32(-1.0), np.float32(1.0))[:, None]
     origins = (np.asarray(points, dtype=np.float32) + np.float32(offset) * g).astype(np.float32)
+    table = direction_table(base)
     per_task = max(1, _TASK_RAYS // rays)
     ids = np.asarray(ids, dtype=np.int64)
 
     def task(a: int) -> None:
         b = min(a + per_task, n)
-        d = directions(s[a:b], ids[a:b], base).reshape(-1, 3)
+        d = directions(s[a:b], ids[a:b], base, table).reshape(-1, 3)
         o = np.repeat(origins[a:b], rays, axis=0)
         blocked = scene.occluded(o, d, distance)
         ao[a:b] = 1.0 - blocked.reshape(b - a, rays).mean(axis=1, dtype=np.float64)

@@ -563,15 +563,14 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     say("padding")
     covered = raster.covered.reshape(-1)
     hit_texel = hit_count > 0
-    length = np.linalg.norm(sums[:, :3], axis=1)
-    unit = np.where(hit_texel[:, None], sums[:, :3] / np.maximum(length, 1e-300)[:, None], 0.0)
-    if sampler.channels:
-        # The maps' texel values beside the normals, padded by the same fills.
-        extra = sampler.texel_values(sums[:, 3:], hit_count, hit_texel)
-        unit = np.concatenate([unit, extra], axis=1)
+    normal_sums = sums[:, :3] if sampler.channels else sums
+    length = np.linalg.norm(normal_sums, axis=1)
+    unit = np.where(hit_texel[:, None], normal_sums / np.maximum(length, 1e-300)[:, None], 0.0)
     texel_missed = covered & ~hit_texel
     source, padded = fill_sources(hit_texel.reshape(size, size), raster.covered, texel_missed.reshape(size, size), settings.padding)
-    image = unit[source].reshape(size, size, unit.shape[1])
+    image = unit[source].reshape(size, size, 3)
+    # The maps' texel values, padded by the same fills.
+    extra_image = sampler.texel_values(sums, hit_count, hit_texel, source).reshape(size, size, -1) if sampler.channels else None
     rgba = np.empty((size, size, 4), dtype=np.float32)
     rgba[..., :3] = encode_normals(image[..., :3])
     rgba[..., 3] = raster.covered
@@ -583,7 +582,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
 
     t0 = time.perf_counter()
     reached = raster.covered | padded
-    baked, map_info = sampler.finish(image[..., 3:], reached, raster.covered, rgba, miss_fraction, sums[:, 3:], hit_count, max_distance)
+    baked, map_info = sampler.finish(extra_image, reached, raster.covered, rgba, miss_fraction, sums, hit_count, max_distance)
     if "normals" in maps:
         baked = {"normals": rgba, **baked}
         map_info = {"normals": {}, **map_info}
@@ -705,15 +704,21 @@ class _MapSampler:
             t = self._time("position", t)
         return out
 
-    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray) -> np.ndarray:
-        """(T, channels) the texels' values from their sums (means; the
-        tangent-space normal renormalised), 0 where nothing hit."""
-        values = np.divide(sums, np.maximum(counts, 1)[:, None]) * hit_texel[:, None]
-        if "tangent" in self.layout:
-            sl = self.layout["tangent"]
-            t = sums[:, sl]
-            length = np.sqrt(np.einsum("ij,ij->i", t, t))
-            values[:, sl] = np.where(hit_texel[:, None], t / np.maximum(length, 1e-300)[:, None], 0.0)
+    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray) -> np.ndarray:
+        """(T, channels) float32 each texel's values, taken from texel
+        ``source`` (stage 6): from the sums (T, 3 + channels), means, the
+        tangent-space normal renormalised; 0 where nothing hit."""
+        extra = sums[source, 3:]
+        hit = hit_texel[source]
+        scale = np.where(hit, 1.0 / np.maximum(counts[source], 1), 0.0)
+        values = np.empty(extra.shape, np.float32)
+        for name, sl in self.layout.items():
+            part = extra[:, sl]
+            if name == "tangent":
+                length = np.sqrt(np.einsum("ij,ij->i", part, part))
+                values[:, sl] = part * np.where(hit, 1.0 / np.maximum(length, 1e-300), 0.0)[:, None]
+            else:
+                values[:, sl] = part * scale[:, None]
         return values
 
     def finish(self, image, reached, covered, rgba, miss_fraction, sums, counts, max_distance):
@@ -766,7 +771,7 @@ class _MapSampler:
             out["misses"] = np.where(covered, miss_fraction, 0.0).astype(np.float32)[..., None]
             info["misses"] = {"texels_missed": int((covered & (miss_fraction >= 1)).sum())}
         if "distance" in self.maps:
-            sl = self.layout["height"].start
+            sl = 3 + self.layout["height"].start
             hit_texel = (counts > 0).reshape(size, size)
             mean = (sums[:, sl] / np.maximum(counts, 1)).reshape(size, size)
             d = np.where(hit_texel, mean / max_distance, 0.0)

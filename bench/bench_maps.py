@@ -3,10 +3,13 @@ the AO pass's throughput beside raw embreex occlusion in the same run.
 
     python bench/bench_maps.py [--quick] [--ao-rays K] [--repeat N]
 
-For each case (bumpy icospheres as in bench/bench_bake.py) a normals-only
-bake, then a bake per extra map (``normals,M``), each the best of
-``--repeat`` runs, and the extra time and ratio; the target is < 20% for
-every map but ao. For ao, a fixed subset of the bake's own samples is
+For each case (bumpy icospheres as in bench/bench_bake.py) rounds of a
+normals-only bake and a bake per extra map (``normals,M``), interleaved,
+the best of ``--repeat`` rounds each: the extra time of the whole bake,
+and of the map's own stages (its ``map_*`` seconds, the low mesh's
+tangents or the high mesh's curvature, the maps' finishing, and the
+growth of the padding stage), which is steadier when the machine is
+shared. The target is < 20% for every map but ao. For ao, a fixed subset of the bake's own samples is
 occluded twice on the same scene, threads and rays: through
 :func:`toonbake.ao.occlusion` (direction generation included), and as bare
 embreex ``run(query='OCCLUDED')`` calls on rays generated beforehand, on a
@@ -47,14 +50,15 @@ from toonbake.rays import RayScene, default_threads  # noqa: E402
 EXTRA = ("tangent", "curvature", "height", "position", "misses", "distance", "ao")
 
 
-def timed_bake(high, settings, repeat):
-    best, result = None, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        result = bake(high, settings=settings)
-        dt = time.perf_counter() - t0
-        best = dt if best is None else min(best, dt)
-    return best, result
+def timed(high, settings):
+    t0 = time.perf_counter()
+    result = bake(high, settings=settings)
+    return time.perf_counter() - t0, result
+
+
+#: Stages that only a map's own work fills (the rest is shared with the
+#: normal map: the difference of whole bakes measures that part).
+OWN_STAGES = ("tangents", "curvature", "maps")
 
 
 def ao_floor(high, result, settings, samples, threads):
@@ -101,22 +105,38 @@ def ao_floor(high, result, settings, samples, threads):
 
 
 def run_case(name, high, size, faces, threads, repeat, ao_rays, ao_samples):
+    """Rounds of: a normals-only bake and one bake per extra map, interleaved
+    (so a change in the machine's load hits all alike); the best of each."""
     base = BakeSettings(size=size, faces=faces, threads=threads, ao_rays=ao_rays)
-    t_normals, r0 = timed_bake(high, base, repeat)
+    configs = {"normals": base}
+    configs.update({m: BakeSettings(**{**base.__dict__, "maps": ("normals", m)}) for m in EXTRA})
+    best: dict[str, tuple] = {}
+    for round_ in range(repeat):
+        for key, settings in configs.items():
+            if key == "ao" and round_ > 0:
+                continue  # seconds of rays; once is enough
+            t, r = timed(high, settings)
+            if key not in best or t < best[key][0]:
+                best[key] = (t, r)
+    t_normals, r0 = best["normals"]
     row = {"case": name, "high_faces": len(high.faces), "size": size, "normals_s": round(t_normals, 3), "maps": {}}
     for m in EXTRA:
-        settings = BakeSettings(**{**base.__dict__, "maps": ("normals", m)})
-        t, r = timed_bake(high, settings, 1 if m == "ao" else repeat)
-        extra = t - t_normals
-        entry = {"bake_s": round(t, 3), "extra_s": round(extra, 3), "extra_pct": round(100 * extra / t_normals, 1)}
-        stage = {k: round(v, 3) for k, v in r.seconds.items() if k.startswith("map_") or k in ("tangents", "curvature", "maps")}
-        entry["stages_s"] = stage
+        t, r = best[m]
+        own = sum(v for k, v in r.seconds.items() if k.startswith("map_") or k in OWN_STAGES)
+        shared = r.seconds.get("padding", 0.0) - r0.seconds.get("padding", 0.0)
+        entry = {
+            "bake_s": round(t, 3),
+            "extra_s": round(t - t_normals, 3),
+            "extra_pct": round(100 * (t - t_normals) / t_normals, 1),
+            "own_s": round(own + shared, 3),
+            "own_pct": round(100 * (own + shared) / t_normals, 1),
+            "stages_s": {k: round(v, 3) for k, v in r.seconds.items() if k.startswith("map_") or k in OWN_STAGES + ("padding",)},
+        }
         if m == "ao":
             entry["ao_rays"] = r.stats["ao"]["rays_cast"]
             entry["ao_mrays_per_s"] = round(r.stats["ao"]["rays_cast"] / r.seconds["map_ao"] / 1e6, 3)
         row["maps"][m] = entry
-    everything = BakeSettings(**{**base.__dict__, "maps": ("normals",) + EXTRA})
-    t_all, _ = timed_bake(high, everything, 1)
+    t_all, _ = timed(high, BakeSettings(**{**base.__dict__, "maps": ("normals",) + EXTRA}))
     row["all_maps_s"] = round(t_all, 3)
     pipeline, raw, n = ao_floor(high, r0, base, ao_samples, threads)
     row["ao_floor"] = {
@@ -132,7 +152,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one small case (a smoke run)")
     parser.add_argument("--threads", type=int, default=min(2, default_threads()))
-    parser.add_argument("--repeat", type=int, default=3, help="runs per bake; the best counts")
+    parser.add_argument("--repeat", type=int, default=3, help="rounds; the best run of each bake counts")
     parser.add_argument("--ao-rays", type=int, default=64)
     parser.add_argument("--ao-samples", type=int, default=60_000, help="samples occluded for the AO floor")
     parser.add_argument("--json", help="also write the figures to this file")
@@ -148,9 +168,10 @@ def main() -> None:
     print()
     for r in results:
         print(f"{r['case']}: {r['high_faces']} faces, {r['size']}^2, normals only {r['normals_s']:.2f} s, all maps {r['all_maps_s']:.2f} s")
+        print(f"  {'map':11} {'whole bake':>18} {'its own stages':>20}")
         for m, e in r["maps"].items():
             note = f"  AO {e['ao_mrays_per_s']:.2f} Mrays/s over {e['ao_rays']} rays" if m == "ao" else ""
-            print(f"  +{m:10} {e['extra_s']:+7.3f} s  {e['extra_pct']:+6.1f}%{note}")
+            print(f"  +{m:10} {e['extra_s']:+8.3f} s {e['extra_pct']:+6.1f}%  {e['own_s']:+8.3f} s {e['own_pct']:+6.1f}%{note}")
         f = r["ao_floor"]
         print(f"  AO pass vs raw embreex occlusion ({f['rays']} rays): {f['pipeline_mrays_per_s']:.2f} vs {f['raw_mrays_per_s']:.2f} Mrays/s = {f['pipeline_vs_raw']:.2f}")
     print("targets: every map but ao < +20%; AO pass >= 0.85 of raw occlusion")

@@ -414,9 +414,10 @@ def accumulate(sums: np.ndarray, counts: np.ndarray, texel: np.ndarray, normals:
     counts[lo:hi] += np.bincount(local, minlength=hi - lo)
 
 
-def signed_distance(rays: SampleRays, hits, prim: np.ndarray, dist: np.ndarray) -> np.ndarray:
+def signed_distance(rays: SampleRays, dist: np.ndarray) -> np.ndarray:
     """(N,) the signed distance from each sample's low-surface point to its
-    hit along the ray: positive outside (towards the normal, or the cage)."""
+    hit along the ray, from :func:`nearest_hits`' ``dist``: positive outside
+    (towards the normal, or the cage)."""
     if rays.two_sided:
         return dist
     return rays.reach - dist
@@ -535,7 +536,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         normals = hit_normals(corner_n, prim[hit], u[hit], v[hit])
         texel = raster.texel[block][hit]
         t3 = time.perf_counter()
-        values = sampler.sample(normals, rays, hits, prim, u, v, dist, hit, raster, block, s) if sampler.channels else normals
+        values = sampler.sample(normals, rays, prim, u, v, dist, hit, raster, block, s) if sampler.channels else normals
         t4 = time.perf_counter()
         accumulate(sums, hit_count, texel, values)
         hit_distance.append(np.abs(dist[hit]))
@@ -572,7 +573,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     # The maps' texel values, padded by the same fills.
     extra_image = sampler.texel_values(sums, hit_count, hit_texel, source).reshape(size, size, -1) if sampler.channels else None
     rgba = np.empty((size, size, 4), dtype=np.float32)
-    rgba[..., :3] = encode_normals(image[..., :3])
+    rgba[..., :3] = encode_normals(image)
     rgba[..., 3] = raster.covered
     sample_count = raster.samples_per_texel
     miss_fraction = np.where(
@@ -582,13 +583,13 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
 
     t0 = time.perf_counter()
     reached = raster.covered | padded
-    baked, map_info = sampler.finish(extra_image, reached, raster.covered, rgba, miss_fraction, sums, hit_count, max_distance)
+    baked, map_info = sampler.finish(extra_image, reached, raster.covered, miss_fraction, sums, hit_count, max_distance)
     if "normals" in maps:
         baked = {"normals": rgba, **baked}
         map_info = {"normals": {}, **map_info}
     baked = {name: baked[name] for name in maps}
     map_info = {name: map_info[name] for name in maps}
-    if sampler.channels or len(maps) > 1 or "normals" not in maps:
+    if maps != ("normals",):
         seconds["maps"] = time.perf_counter() - t0
     seconds["bake"] = time.perf_counter() - t_start
 
@@ -668,8 +669,9 @@ class _MapSampler:
         self.seconds[name] = self.seconds.get(name, 0.0) + t1 - t0
         return t1
 
-    def sample(self, normals, rays, hits, prim, u, v, dist, hit, raster, block, start) -> np.ndarray:
-        """(N_hit, 3 + channels) float64: the hit normals and the maps' values."""
+    def sample(self, normals, rays, prim, u, v, dist, hit, raster, block, start) -> np.ndarray:
+        """(N_hit, 3 + channels) float64: the hit normals and the maps' values
+        for the block of samples ``block`` (a slice starting at ``start``)."""
         from toonbake import ao as ao_module
         from toonbake.tangent import tangent_space_normals
 
@@ -697,7 +699,7 @@ class _MapSampler:
             out[:, lay["curvature"].start] = hit_scalars(self.curvature, ph, uh, vh)
             t = self._time("curvature", t)
         if "height" in lay:
-            out[:, lay["height"].start] = signed_distance(rays, hits, prim, dist)[hit]
+            out[:, lay["height"].start] = signed_distance(rays, dist)[hit]
             t = self._time("height", t)
         if "position" in lay:
             out[:, lay["position"]] = points
@@ -721,8 +723,10 @@ class _MapSampler:
                 values[:, sl] = part * scale[:, None]
         return values
 
-    def finish(self, image, reached, covered, rgba, miss_fraction, sums, counts, max_distance):
-        """The maps' float32 images (what the EXRs hold) and their info."""
+    def finish(self, image, reached, covered, miss_fraction, sums, counts, max_distance):
+        """The maps' float32 images (what the EXRs hold) and their info:
+        ``image`` (H, W, channels) the padded texel values, ``reached`` and
+        ``covered`` (H, W) texels padded or in a chart, and in charts."""
         from toonbake.conventions import encode_normals
         from toonbake import curvature as curvature_module
 

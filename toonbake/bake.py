@@ -31,9 +31,10 @@ of stage 5, and all are padded by one dilation in stage 6.
 * ``position``: the hit point. ``misses``, ``distance``: diagnostics.
 
 For large high meshes the low-mesh preparation and rasterisation (and the
-low mesh's tangents and the high mesh's curvature, when asked for) run in a
-forked process while this one uploads the high mesh to Embree (the upload
-holds the GIL, so a thread would not overlap it).
+low mesh's tangents, when asked for) run in a forked process while this one
+uploads the high mesh to Embree (the upload holds the GIL, so a thread
+would not overlap it) and computes what it needs of the high mesh alone
+(its normals, and its curvature when asked for).
 """
 
 from __future__ import annotations
@@ -72,6 +73,8 @@ DEFAULT_AO_RAYS = 64
 #: AO rays start this far (fraction of the diagonal) above the hit, along
 #: the geometric normal, so the surface does not occlude itself in float32.
 _AO_OFFSET = 1e-5
+#: Samples per pass of the maps' per-sample work (temporaries stay in cache).
+_SAMPLE_CHUNK = 1 << 16
 #: Per-sample channels each map adds to the texel sums.
 _CHANNELS = {"tangent": 3, "ao": 1, "curvature": 1, "height": 1, "position": 3}
 
@@ -239,9 +242,8 @@ def check_cage(low: Mesh, cage: Mesh) -> None:
 
 
 def _prepare_and_rasterize(high, low, settings):
-    """Stages 1-2, and what the maps need of the meshes alone: the low
-    mesh's tangents (``tangent``), the high mesh's curvature (``curvature``).
-    Returns ``(prepared, raster, extras, seconds)``."""
+    """Stages 1-2, and the low mesh's tangents when the tangent map is
+    asked for. Returns ``(prepared, raster, extras, seconds)``."""
     maps = parse_maps(settings.maps)
     t0 = time.perf_counter()
     prepared = prepare_low(high, low, settings)
@@ -264,12 +266,6 @@ def _prepare_and_rasterize(high, low, settings):
         extras["tangent_corners"] = corners.astype(np.float32)
         extras["tangents"] = tangents
         seconds["tangents"] = time.perf_counter() - t2
-    if "curvature" in maps:
-        from toonbake.curvature import mean_curvature
-
-        t3 = time.perf_counter()
-        extras["curvature"] = mean_curvature(high.vertices, high.faces).astype(np.float32)[high.faces]
-        seconds["curvature"] = time.perf_counter() - t3
     return prepared, raster, extras, seconds
 
 
@@ -494,6 +490,16 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         t0 = time.perf_counter()
         corner_n = high_corner_normals(high, settings.crease_angle)
         seconds["high_normals"] = time.perf_counter() - t0
+        high_curvature = None
+        if "curvature" in maps:
+            # Here, while the low mesh is made beside (it takes longer than
+            # the upload on large meshes), not in that process.
+            from toonbake.curvature import mean_curvature
+
+            say("computing the high mesh's curvature")
+            t0 = time.perf_counter()
+            high_curvature = mean_curvature(high.vertices, high.faces).astype(np.float32)[high.faces]
+            seconds["curvature"] = time.perf_counter() - t0
         if beside is not None:
             say("simplifying, unwrapping and rasterising the low mesh")
             t0 = time.perf_counter()
@@ -507,13 +513,15 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         if beside is not None:
             beside.cancel()
     seconds.update(child_seconds)
+    if high_curvature is not None:
+        extras["curvature"] = high_curvature
     lowmesh = prepared.mesh
     if cage is not None:
         check_cage(lowmesh, cage)
     low_normals = ray_normals(lowmesh)
     sampler = _MapSampler(maps, settings, high, lowmesh, extras, scene, diagonal)
 
-    say("casting rays")
+    say("casting rays and ambient occlusion rays" if "ao" in maps else "casting rays")
     n_texels = size * size
     sums = np.zeros((n_texels, 3 + sampler.channels))
     hit_count = np.zeros(n_texels, dtype=np.int64)
@@ -570,8 +578,9 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     texel_missed = covered & ~hit_texel
     source, padded = fill_sources(hit_texel.reshape(size, size), raster.covered, texel_missed.reshape(size, size), settings.padding)
     image = unit[source].reshape(size, size, 3)
+    reached = raster.covered | padded
     # The maps' texel values, padded by the same fills.
-    extra_image = sampler.texel_values(sums, hit_count, hit_texel, source).reshape(size, size, -1) if sampler.channels else None
+    extra_image = sampler.texel_values(sums, hit_count, hit_texel, source, reached.reshape(-1)).reshape(size, size, -1) if sampler.channels else None
     rgba = np.empty((size, size, 4), dtype=np.float32)
     rgba[..., :3] = encode_normals(image)
     rgba[..., 3] = raster.covered
@@ -582,7 +591,6 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     seconds["padding"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    reached = raster.covered | padded
     baked, map_info = sampler.finish(extra_image, reached, raster.covered, miss_fraction, sums, hit_count, max_distance)
     if "normals" in maps:
         baked = {"normals": rgba, **baked}
@@ -671,56 +679,66 @@ class _MapSampler:
 
     def sample(self, normals, rays, prim, u, v, dist, hit, raster, block, start) -> np.ndarray:
         """(N_hit, 3 + channels) float64: the hit normals and the maps' values
-        for the block of samples ``block`` (a slice starting at ``start``)."""
+        for the block of samples ``block`` (a slice starting at ``start``),
+        in chunks whose temporaries stay in cache."""
+        out = np.empty((len(normals), 3 + self.channels))
+        out[:, :3] = normals
+        hit_index = np.flatnonzero(hit)
+        ph, uh, vh = prim[hit], u[hit], v[hit]
+        height = signed_distance(rays, dist)[hit] if "height" in self.layout else None
+        tri = raster.triangle[block][hit] if "tangent" in self.layout else None
+        bary = raster.bary[block][hit] if "tangent" in self.layout else None
+        for a in range(0, len(normals), _SAMPLE_CHUNK):
+            self._sample_chunk(out, slice(a, a + _SAMPLE_CHUNK), normals, ph, uh, vh, height, tri, bary, start + hit_index)
+        return out
+
+    def _sample_chunk(self, out, c, normals, prim, u, v, height, tri, bary, ids) -> None:
         from toonbake import ao as ao_module
         from toonbake.tangent import tangent_space_normals
 
-        out = np.empty((len(normals), 3 + self.channels))
-        out[:, :3] = normals
-        ph, uh, vh = prim[hit], u[hit], v[hit]
         lay = {name: slice(sl.start + 3, sl.stop + 3) for name, sl in self.layout.items()}
         t = time.perf_counter()
         points = geometric = None
         if self.corner_points is not None:
-            points, geometric = hit_points(self.corner_points, ph, uh, vh)
+            points, geometric = hit_points(self.corner_points, prim[c], u[c], v[c])
         if "tangent" in lay:
-            tri = raster.triangle[block][hit]
-            bary = raster.bary[block][hit]
-            out[:, lay["tangent"]] = tangent_space_normals(self.frame, tri, bary, normals, green=self.settings.green)
+            out[c, lay["tangent"]] = tangent_space_normals(self.frame, tri[c], bary[c], normals[c], green=self.settings.green)
             t = self._time("tangent", t)
         if "ao" in lay:
-            ids = start + np.flatnonzero(hit)
-            out[:, lay["ao"].start] = ao_module.occlusion(
-                self.scene, points, normals, geometric, ids, rays=self.settings.ao_rays, distance=self.ao_distance, offset=_AO_OFFSET * self.diagonal
+            out[c, lay["ao"].start] = ao_module.occlusion(
+                self.scene, points, normals[c], geometric, ids[c], rays=self.settings.ao_rays, distance=self.ao_distance, offset=_AO_OFFSET * self.diagonal
             )
-            self.ao_rays_cast += len(ids) * self.settings.ao_rays
+            self.ao_rays_cast += len(ids[c]) * self.settings.ao_rays
             t = self._time("ao", t)
         if "curvature" in lay:
-            out[:, lay["curvature"].start] = hit_scalars(self.curvature, ph, uh, vh)
+            out[c, lay["curvature"].start] = hit_scalars(self.curvature, prim[c], u[c], v[c])
             t = self._time("curvature", t)
         if "height" in lay:
-            out[:, lay["height"].start] = signed_distance(rays, dist)[hit]
+            out[c, lay["height"].start] = height[c]
             t = self._time("height", t)
         if "position" in lay:
-            out[:, lay["position"]] = points
+            out[c, lay["position"]] = points
             t = self._time("position", t)
-        return out
 
-    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray) -> np.ndarray:
+    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray, reached: np.ndarray) -> np.ndarray:
         """(T, channels) float32 each texel's values, taken from texel
         ``source`` (stage 6): from the sums (T, 3 + channels), means, the
-        tangent-space normal renormalised; 0 where nothing hit."""
-        extra = sums[source, 3:]
-        hit = hit_texel[source]
-        scale = np.where(hit, 1.0 / np.maximum(counts[source], 1), 0.0)
-        values = np.empty(extra.shape, np.float32)
+        tangent-space normal renormalised; 0 where nothing hit and outside
+        the ``reached`` (T,) texels (charts and their padding)."""
+        values = np.zeros((len(source), self.channels), np.float32)
+        where = np.flatnonzero(reached)
+        src = source[where]
+        extra = sums[src, 3:].astype(np.float32)
+        hit = hit_texel[src]
+        scale = np.where(hit, 1.0 / np.maximum(counts[src], 1), 0.0).astype(np.float32)
         for name, sl in self.layout.items():
             part = extra[:, sl]
             if name == "tangent":
                 length = np.sqrt(np.einsum("ij,ij->i", part, part))
-                values[:, sl] = part * np.where(hit, 1.0 / np.maximum(length, 1e-300), 0.0)[:, None]
+                part = part * np.where(hit, 1.0 / np.maximum(length, 1e-30), 0.0).astype(np.float32)[:, None]
             else:
-                values[:, sl] = part * scale[:, None]
+                part = part * scale[:, None]
+            values[where, sl] = part
         return values
 
     def finish(self, image, reached, covered, miss_fraction, sums, counts, max_distance):

@@ -64,6 +64,7 @@ from toonbake.errors import MeshError
 from toonbake.meshio import Mesh
 
 _FLT_MIN = float(np.finfo(np.float32).tiny)
+_CHUNK = 1 << 16  # samples per pass of tangent_space_normals
 
 
 def _bits(values: np.ndarray) -> np.ndarray:
@@ -394,6 +395,12 @@ def tangent_space_normals(frame: TangentFrame, tri: np.ndarray, bary: np.ndarray
     """
     if green not in ("up", "down"):
         raise ValueError(f"green must be 'up' or 'down', not {green!r}")
+    n = len(tri)
+    if n > _CHUNK:  # chunks whose temporaries stay in cache: twice as fast
+        out = np.empty((n, 3), np.float32)
+        for a in range(0, n, _CHUNK):
+            out[a : a + _CHUNK] = tangent_space_normals(frame, tri[a : a + _CHUNK], bary[a : a + _CHUNK], normals[a : a + _CHUNK], green=green)
+        return out
     b = np.asarray(bary, dtype=np.float32)
     corner = frame.packed[tri]  # (N, 3, 8)
     mixed = b[:, 0:1] * corner[:, 0]

@@ -34,7 +34,9 @@ ramp_dep = $(if $(filter sunset packed,$(1)),$(B)/ramp-$(1).png)
 
 # Each command's arguments are written once; its targets come from the
 # command itself (--print-outputs), so the naming rules live in toonbake only.
-outputs = $(shell $(TOONBAKE) $(1) --print-outputs)
+# Depfiles are left out: they are included below, and a file Make includes
+# must not also be a target, or Make restarts itself to remake it.
+outputs = $(filter-out %.d,$(shell $(TOONBAKE) $(1) --print-outputs))
 bake_args = $(B)/$(1).obj --out-dir $(B) --size $(SIZE) $(2)
 sweep_args = $(B)/$(1).normals.png -o $(B)/$(1)-sweep/$(1).%04d.png --frames $(FRAMES) --elevation 35 --ramp three-tone --sheet $(B)/$(1).sweep.png --columns 6 --apng $(B)/$(1).sweep.apng
 BRICKS_BAKE := $(call bake_args,bricks,--low $(B)/bricks-quad.obj --samples 4 --depfile $(B)/bricks.bake.d)

@@ -64,18 +64,27 @@ def test_a_second_make_does_nothing(built):
     assert snapshot(built / "build") == before
 
 
-def test_touching_a_ramp_rebuilds_only_the_toons_that_use_it(built):
+def test_touching_a_ramp_rebuilds_only_what_depends_on_it(built):
     b = built / "build"
     ramp = b / "ramp-sunset.png"
     t = max(p.stat().st_mtime for p in b.rglob("*")) + 10  # newer than every output
     os.utime(ramp, (t, t))
+    # A dry run says the same and stops (no restart loop on included depfiles).
+    dry = subprocess.run(["make", "-n", "-C", str(built), f"TOONBAKE={sys.executable} -m toonbake_cli.main", f"PYTHON={sys.executable}", *SMALL], capture_output=True, text=True, timeout=60)
     before = snapshot(b)
     r = make(built)
     ran = commands(r.stdout)
-    assert len(ran) == 3 and all("ramp-sunset.png" in c and " shade " in c for c in ran), ran
+    assert commands(dry.stdout) == ran
+    shades = [c for c in ran if " shade " in c]
+    previews = [c for c in ran if " preview " in c]
+    # The three toons painted with that ramp, and the previews that show them.
+    assert len(shades) == 3 and all("--ramp build/ramp-sunset.png" in c for c in shades), ran
+    assert len(previews) == 3 and all(".sunset.png" in c for c in previews), ran
+    assert len(ran) == 6
     after = snapshot(b)
     changed = sorted(k for k in after if after[k] != before.get(k))
-    assert changed == ["bricks.sunset.d", "bricks.sunset.png", "part.sunset.d", "part.sunset.png", "rock.sunset.d", "rock.sunset.png"]
+    assert all(("sunset" in k) or ("preview" in k) or ("contact" in k) for k in changed), changed
+    assert {f"{s}.sunset.png" for s in ("bricks", "part", "rock")} <= set(changed)
 
 
 def test_depfiles_name_the_ramps(built):

@@ -397,10 +397,10 @@ def hit_normals(high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray
 
 
 def accumulate(sums: np.ndarray, counts: np.ndarray, texel: np.ndarray, normals: np.ndarray) -> None:
-    """Stage 5: add sample values (N, C) (normals, and the maps' channels)
-    into per-texel ``sums`` (T, C) and ``counts`` (T,), in place. Only the
-    block's texel range is touched (the rasteriser emits samples in texel
-    order), so blocks cost what they hold."""
+    """Stage 5: add sample normals (N, 3) (or any (N, C) values) into
+    per-texel ``sums`` (T, C) and ``counts`` (T,), in place. Only the block's
+    texel range is touched (the rasteriser emits samples in texel order), so
+    blocks cost what they hold."""
     if len(texel) == 0:
         return
     lo, hi = int(texel.min()), int(texel.max()) + 1
@@ -408,6 +408,17 @@ def accumulate(sums: np.ndarray, counts: np.ndarray, texel: np.ndarray, normals:
     for k in range(normals.shape[1]):
         sums[lo:hi, k] += np.bincount(local, weights=normals[:, k], minlength=hi - lo)
     counts[lo:hi] += np.bincount(local, minlength=hi - lo)
+
+
+def accumulate_channels(sums: np.ndarray, texel: np.ndarray, values: np.ndarray) -> None:
+    """Stage 5 for the maps' channels: add sample values (N, C) into
+    channel-major texel sums (C, T), in place, over the block's texel range."""
+    if len(texel) == 0:
+        return
+    lo, hi = int(texel.min()), int(texel.max()) + 1
+    local = texel - lo
+    for k in range(values.shape[1]):
+        sums[k, lo:hi] += np.bincount(local, weights=values[:, k], minlength=hi - lo)
 
 
 def signed_distance(rays: SampleRays, dist: np.ndarray) -> np.ndarray:
@@ -523,7 +534,8 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
 
     say("casting rays and ambient occlusion rays" if "ao" in maps else "casting rays")
     n_texels = size * size
-    sums = np.zeros((n_texels, 3 + sampler.channels))
+    sums = np.zeros((n_texels, 3))
+    extra_sums = np.zeros((sampler.channels, n_texels))  # channel-major: each channel's adds are contiguous
     hit_count = np.zeros(n_texels, dtype=np.int64)
     rays_cast = 0
     missed = 0
@@ -543,10 +555,11 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         missed += int((~hit).sum())
         normals = hit_normals(corner_n, prim[hit], u[hit], v[hit])
         texel = raster.texel[block][hit]
+        accumulate(sums, hit_count, texel, normals)
         t3 = time.perf_counter()
-        values = sampler.sample(normals, rays, prim, u, v, dist, hit, raster, block, s) if sampler.channels else normals
+        if sampler.channels:
+            accumulate_channels(extra_sums, texel, sampler.sample(normals, rays, prim, u, v, dist, hit, raster, block, s))
         t4 = time.perf_counter()
-        accumulate(sums, hit_count, texel, values)
         hit_distance.append(np.abs(dist[hit]))
         t_setup += t1 - t0
         t_rays += t2 - t1
@@ -572,15 +585,15 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     say("padding")
     covered = raster.covered.reshape(-1)
     hit_texel = hit_count > 0
-    normal_sums = sums[:, :3] if sampler.channels else sums
-    length = np.linalg.norm(normal_sums, axis=1)
-    unit = np.where(hit_texel[:, None], normal_sums / np.maximum(length, 1e-300)[:, None], 0.0)
+    length = np.linalg.norm(sums, axis=1)
+    unit = np.where(hit_texel[:, None], sums / np.maximum(length, 1e-300)[:, None], 0.0)
     texel_missed = covered & ~hit_texel
     source, padded = fill_sources(hit_texel.reshape(size, size), raster.covered, texel_missed.reshape(size, size), settings.padding)
     image = unit[source].reshape(size, size, 3)
     reached = raster.covered | padded
-    # The maps' texel values, padded by the same fills.
-    extra_image = sampler.texel_values(sums, hit_count, hit_texel, source, reached.reshape(-1)).reshape(size, size, -1) if sampler.channels else None
+    # The maps' texel values where charts and padding are, padded by the same fills.
+    where = np.flatnonzero(reached.reshape(-1))
+    extra_values = sampler.texel_values(extra_sums, hit_count, hit_texel, source[where]) if sampler.channels else {}
     rgba = np.empty((size, size, 4), dtype=np.float32)
     rgba[..., :3] = encode_normals(image)
     rgba[..., 3] = raster.covered
@@ -591,7 +604,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     seconds["padding"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    baked, map_info = sampler.finish(extra_image, reached, raster.covered, miss_fraction, sums, hit_count, max_distance)
+    baked, map_info = sampler.finish(extra_values, where, raster.covered, miss_fraction, extra_sums, hit_count, max_distance)
     if "normals" in maps:
         baked = {"normals": rgba, **baked}
         map_info = {"normals": {}, **map_info}
@@ -678,11 +691,10 @@ class _MapSampler:
         return t1
 
     def sample(self, normals, rays, prim, u, v, dist, hit, raster, block, start) -> np.ndarray:
-        """(N_hit, 3 + channels) float64: the hit normals and the maps' values
-        for the block of samples ``block`` (a slice starting at ``start``),
-        in chunks whose temporaries stay in cache."""
-        out = np.empty((len(normals), 3 + self.channels))
-        out[:, :3] = normals
+        """(N_hit, channels) float64: the maps' values at the hits (normals
+        (N_hit, 3)) of the block of samples ``block`` (a slice starting at
+        ``start``), in chunks whose temporaries stay in cache."""
+        out = np.empty((len(normals), self.channels))
         hit_index = np.flatnonzero(hit)
         ph, uh, vh = prim[hit], u[hit], v[hit]
         height = signed_distance(rays, dist)[hit] if "height" in self.layout else None
@@ -696,7 +708,7 @@ class _MapSampler:
         from toonbake import ao as ao_module
         from toonbake.tangent import tangent_space_normals
 
-        lay = {name: slice(sl.start + 3, sl.stop + 3) for name, sl in self.layout.items()}
+        lay = self.layout
         t = time.perf_counter()
         points = geometric = None
         if self.corner_points is not None:
@@ -720,82 +732,81 @@ class _MapSampler:
             out[c, lay["position"]] = points
             t = self._time("position", t)
 
-    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray, reached: np.ndarray) -> np.ndarray:
-        """(T, channels) float32 each texel's values, taken from texel
-        ``source`` (stage 6): from the sums (T, 3 + channels), means, the
-        tangent-space normal renormalised; 0 where nothing hit and outside
-        the ``reached`` (T,) texels (charts and their padding)."""
-        values = np.zeros((len(source), self.channels), np.float32)
-        where = np.flatnonzero(reached)
-        src = source[where]
-        extra = sums[src, 3:].astype(np.float32)
-        hit = hit_texel[src]
-        scale = np.where(hit, 1.0 / np.maximum(counts[src], 1), 0.0).astype(np.float32)
+    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray) -> dict:
+        """Each map's float32 values (n, width) at n texels that take their
+        value from the texels ``source`` (n,) (stage 6): means of the
+        channel-major sums (channels, T), the tangent-space normal
+        renormalised, 0 where nothing hit."""
+        hit = hit_texel[source]
+        scale = np.where(hit, 1.0 / np.maximum(counts[source], 1), 0.0).astype(np.float32)
+        values = {}
         for name, sl in self.layout.items():
-            part = extra[:, sl]
+            part = np.empty((len(source), sl.stop - sl.start), np.float32)
+            for j, k in enumerate(range(sl.start, sl.stop)):
+                part[:, j] = sums[k][source]
             if name == "tangent":
                 length = np.sqrt(np.einsum("ij,ij->i", part, part))
-                part = part * np.where(hit, 1.0 / np.maximum(length, 1e-30), 0.0).astype(np.float32)[:, None]
+                part *= np.where(hit, 1.0 / np.maximum(length, 1e-30), 0.0).astype(np.float32)[:, None]
             else:
-                part = part * scale[:, None]
-            values[where, sl] = part
+                part *= scale[:, None]
+            values[name] = part
         return values
 
-    def finish(self, image, reached, covered, miss_fraction, sums, counts, max_distance):
-        """The maps' float32 images (what the EXRs hold) and their info:
-        ``image`` (H, W, channels) the padded texel values, ``reached`` and
-        ``covered`` (H, W) texels padded or in a chart, and in charts."""
-        from toonbake.conventions import encode_normals
+    def finish(self, values: dict, where: np.ndarray, covered: np.ndarray, miss_fraction, sums, counts, max_distance):
+        """The maps' float32 images (what the EXRs hold) and their info, from
+        :meth:`texel_values` at the texels ``where`` (flat indices of the
+        charts and their padding); ``covered`` (H, W) the charts."""
         from toonbake import curvature as curvature_module
 
         size = covered.shape[0]
+        texels = size * size
         out, info = {}, {}
-        alpha = covered.astype(np.float32)
-        if "tangent" in self.layout:
-            n = image[..., self.layout["tangent"]].copy()
-            n[~reached] = (0.0, 0.0, 1.0)  # flat, as tangent-space maps are cleared
-            t = np.empty((size, size, 4), np.float32)
-            t[..., :3] = encode_normals(n)
-            t[..., 3] = alpha
-            out["tangent"] = t
+        alpha = covered.reshape(-1).astype(np.float32)
+        flat_covered = covered.reshape(-1)
+        if "tangent" in values:
+            t = np.empty((texels, 4), np.float32)
+            t[:, :3] = (0.5, 0.5, 1.0)  # flat beyond the padding, as tangent-space maps are cleared
+            t[where, :3] = values["tangent"] * np.float32(0.5) + np.float32(0.5)
+            t[:, 3] = alpha
+            out["tangent"] = t.reshape(size, size, 4)
             info["tangent"] = {"basis": "MikkTSpace", "green": self.settings.green}
-        if "ao" in self.layout:
-            a = image[..., self.layout["ao"]].astype(np.float32)
-            a[~reached] = 1.0
-            out["ao"] = a
+        if "ao" in values:
+            a = np.ones(texels, np.float32)
+            a[where] = values["ao"][:, 0]
+            out["ao"] = a.reshape(size, size, 1)
             info["ao"] = {"rays": int(self.settings.ao_rays), "distance": float(self.ao_distance)}
-        if "curvature" in self.layout:
-            h = image[..., self.layout["curvature"].start]
+        if "curvature" in values:
+            h = np.zeros(texels, np.float32)
+            h[where] = values["curvature"][:, 0]
             radius = self.settings.curvature_radius
             if radius is None and self.settings.curvature_radius_fraction is not None:
                 radius = self.settings.curvature_radius_fraction * self.diagonal
             automatic = radius is None
             if automatic:
-                radius = curvature_module.auto_radius(h[covered], fallback=self.diagonal)
-            c = curvature_module.encode(np.where(reached, h, 0.0), radius)[..., None]
-            out["curvature"] = c
+                radius = curvature_module.auto_radius(h[flat_covered], fallback=self.diagonal)
+            out["curvature"] = curvature_module.encode(h, radius).reshape(size, size, 1)
             info["curvature"] = {"radius": float(radius), "radius_source": "auto (99th percentile of |H|)" if automatic else "option", "method": "cotangent Laplace-Beltrami, mixed Voronoi areas"}
-        if "height" in self.layout:
-            h = np.where(reached, image[..., self.layout["height"].start], 0.0)
-            lo = float(h[covered].min()) if covered.any() else 0.0
-            hi = float(h[covered].max()) if covered.any() else 0.0
+        if "height" in values and "height" in self.maps:
+            h = np.zeros(texels, np.float32)
+            h[where] = values["height"][:, 0]
+            inside = h[flat_covered]
+            lo = float(inside.min()) if len(inside) else 0.0
+            hi = float(inside.max()) if len(inside) else 0.0
             scale = max(abs(lo), abs(hi)) or float(max_distance)
-            if "height" in self.maps:
-                out["height"] = h.astype(np.float32)[..., None]
-                info["height"] = {"min": lo, "max": hi, "scale": scale, "units": "mesh"}
-        if "position" in self.layout:
-            p = np.zeros((size, size, 4), np.float32)
-            p[..., :3] = np.where(reached[..., None], image[..., self.layout["position"]], 0.0)
-            p[..., 3] = alpha
-            out["position"] = p
+            out["height"] = h.reshape(size, size, 1)
+            info["height"] = {"min": lo, "max": hi, "scale": scale, "units": "mesh"}
+        if "position" in values:
+            p = np.zeros((texels, 4), np.float32)
+            p[where, :3] = values["position"]
+            p[:, 3] = alpha
+            out["position"] = p.reshape(size, size, 4)
             info["position"] = {}
         if "misses" in self.maps:
             out["misses"] = np.where(covered, miss_fraction, 0.0).astype(np.float32)[..., None]
             info["misses"] = {"texels_missed": int((covered & (miss_fraction >= 1)).sum())}
         if "distance" in self.maps:
-            sl = 3 + self.layout["height"].start
             hit_texel = (counts > 0).reshape(size, size)
-            mean = (sums[:, sl] / np.maximum(counts, 1)).reshape(size, size)
+            mean = (sums[self.layout["height"].start] / np.maximum(counts, 1)).reshape(size, size)
             d = np.where(hit_texel, mean / max_distance, 0.0)
             out["distance"] = d.astype(np.float32)[..., None]
             info["distance"] = {"search_distance": float(max_distance), "max_abs": float(np.abs(d[hit_texel]).max()) if hit_texel.any() else 0.0}

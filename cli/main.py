@@ -10,6 +10,7 @@ from __future__ import annotations
 import signal
 import sys
 import traceback
+from typing import NoReturn
 
 import click
 
@@ -45,7 +46,7 @@ cli.add_command(shade.shade)
 cli.add_command(sweep.sweep)
 
 
-def _fail(message: str, code: int) -> "NoReturn":  # noqa: F821
+def _fail(message: str, code: int) -> NoReturn:
     click.echo(f"toonbake: error: {message}", err=True)
     sys.exit(code)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +74,49 @@ def run(capsys):
         return CliResult(code, captured.out, captured.err)
 
     return _run
+
+
+def cli(*args):
+    """Run toonbake outside the per-test capture (for module fixtures);
+    fail the test unless it succeeds."""
+    from toonbake_cli.main import main
+
+    try:
+        main([str(a) for a in args])
+    except SystemExit as exc:
+        assert exc.code in (0, None), f"toonbake {' '.join(map(str, args))} failed"
+
+
+def assert_same_outputs(a, b, names):
+    """The files ``names`` in folders a and b are byte-identical; a bake
+    report may differ in its timings (``seconds``) only."""
+    import json
+
+    for name in names:
+        x, y = Path(a) / name, Path(b) / name
+        if str(name).endswith(".bake.json"):
+            jx, jy = json.loads(x.read_text()), json.loads(y.read_text())
+            jx.pop("seconds"), jy.pop("seconds")
+            assert jx == jy, name
+        else:
+            assert x.read_bytes() == y.read_bytes(), name
+
+
+def grid_interpolate(values: np.ndarray, uv: np.ndarray, cells: int = RELIEF_CELLS) -> np.ndarray:
+    """Per-vertex ``values`` (V, C) of a procedural.heightfield grid,
+    linearly interpolated in its triangles under each (u, v): computed from
+    the grid's own structure, independent of the rasteriser and Embree."""
+    g = cells
+    x, y = uv[:, 0] * g, uv[:, 1] * g
+    i = np.clip(np.floor(x).astype(int), 0, g - 1)
+    j = np.clip(np.floor(y).astype(int), 0, g - 1)
+    fx, fy = x - i, y - j
+    a = j * (g + 1) + i
+    b, c, d = a + 1, a + g + 2, a + g + 1
+    lower = (fx >= fy)[:, None]
+    first = (1 - fx)[:, None] * values[a] + (fx - fy)[:, None] * values[b] + fy[:, None] * values[c]
+    second = (1 - fy)[:, None] * values[a] + fx[:, None] * values[c] + (fy - fx)[:, None] * values[d]
+    return np.where(lower, first, second)
 
 
 def files_in(folder) -> list[str]:

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from conftest import RELIEF_CELLS, angle_deg
+from conftest import angle_deg, grid_interpolate
 from toonbake import procedural
 from toonbake.bake import BakeSettings, bake, target_faces, estimate_bytes
 from toonbake.conventions import texel_centers_uv
@@ -14,18 +14,7 @@ from toonbake.raster import rasterize
 def expected_relief_normals(relief: Mesh, uv: np.ndarray) -> np.ndarray:
     """The relief's interpolated vertex normal under each (u, v), computed from
     the grid's own structure (independent of the rasteriser and Embree)."""
-    g = RELIEF_CELLS
-    x, y = uv[:, 0] * g, uv[:, 1] * g
-    i = np.clip(np.floor(x).astype(int), 0, g - 1)
-    j = np.clip(np.floor(y).astype(int), 0, g - 1)
-    fx, fy = x - i, y - j
-    a = j * (g + 1) + i
-    b, c, d = a + 1, a + g + 2, a + g + 1
-    n = relief.normals
-    lower = (fx >= fy)[:, None]  # triangle (a, b, c) below the diagonal
-    first = (1 - fx)[:, None] * n[a] + (fx - fy)[:, None] * n[b] + fy[:, None] * n[c]
-    second = (1 - fy)[:, None] * n[a] + fx[:, None] * n[c] + (fy - fx)[:, None] * n[d]
-    out = np.where(lower, first, second)
+    out = grid_interpolate(relief.normals, uv)
     return out / np.linalg.norm(out, axis=1)[:, None]
 
 

@@ -1,10 +1,9 @@
 import json
-import os
 
 import numpy as np
 import pytest
 
-from conftest import files_in
+from conftest import assert_same_outputs, files_in
 from toonbake.imageio import read_image
 from toonbake.meshio import load_mesh
 from toonbake.outputs import file_sha256
@@ -62,14 +61,7 @@ def test_two_runs_give_byte_identical_outputs(run, mesh_dir, tmp_path):
     for d in ("a", "b"):
         r = run("bake", mesh_dir / "relief.obj", "--faces", 300, "--size", 32, "--samples", 4, "--out-dir", tmp_path / d, "-q", "--allow-misses")
         assert r.code == 0, r.err
-    for name in OUTPUTS:
-        a, b = (tmp_path / d / name for d in ("a", "b"))
-        if name.endswith(".json"):
-            ja, jb = (json.loads(p.read_text()) for p in (a, b))
-            ja.pop("seconds"), jb.pop("seconds")
-            assert ja == jb
-        else:
-            assert a.read_bytes() == b.read_bytes(), name
+    assert_same_outputs(tmp_path / "a", tmp_path / "b", OUTPUTS)
 
 
 def test_print_outputs_and_depfile(run, mesh_dir, tmp_path):

@@ -4,19 +4,10 @@ read back by trimesh and by our own chunk parser; bad input."""
 import numpy as np
 import pytest
 
-from conftest import files_in
+from conftest import cli, files_in
 from toonbake import gltf, procedural
 from toonbake.imageio import write_image
 from toonbake.meshio import load_mesh, write_obj
-
-
-def cli(*args):
-    from toonbake_cli.main import main
-
-    try:
-        main([str(a) for a in args])
-    except SystemExit as exc:
-        assert exc.code in (0, None), f"toonbake {' '.join(map(str, args))} failed"
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import files_in
+from conftest import assert_same_outputs, files_in
 from toonbake.imageio import read_image
 from toonbake.meshio import load_mesh
 from toonbake.tangent import read_tangents, vertex_tangents
@@ -82,14 +82,7 @@ def test_outputs_are_byte_identical_between_runs(run, mesh_dir, tmp_path):
     for d in ("a", "b"):
         r = bake_maps(run, mesh_dir, tmp_path / d)
         assert r.code == 0, r.err
-    for name in FILES:
-        a, b = (tmp_path / d / name for d in ("a", "b"))
-        if name.endswith(".json"):
-            ja, jb = (json.loads(p.read_text()) for p in (a, b))
-            ja.pop("seconds"), jb.pop("seconds")
-            assert ja == jb
-        else:
-            assert a.read_bytes() == b.read_bytes(), name
+    assert_same_outputs(tmp_path / "a", tmp_path / "b", FILES)
 
 
 def test_print_outputs_lists_the_maps_and_the_depfile_names_them(run, mesh_dir, tmp_path):

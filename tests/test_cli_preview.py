@@ -6,21 +6,11 @@ import json
 import numpy as np
 import pytest
 
-from conftest import files_in
+from conftest import cli, files_in
 from toonbake import animation
 from toonbake.imageio import read_image
 from toonbake.meshio import write_obj
 from toonbake import procedural
-
-
-def cli(*args):
-    """Run toonbake outside the per-test capture (module fixtures)."""
-    from toonbake_cli.main import main
-
-    try:
-        main([str(a) for a in args])
-    except SystemExit as exc:
-        assert exc.code in (0, None), f"toonbake {' '.join(map(str, args))} failed"
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ an analytic truth."""
 import numpy as np
 import pytest
 
-from conftest import RELIEF_CELLS, angle_deg, relief_gradient
+from conftest import angle_deg, grid_interpolate, relief_gradient
 from toonbake import procedural
 from toonbake.bake import BakeSettings, bake
 from toonbake.conventions import texel_centers_uv
@@ -13,22 +13,6 @@ from toonbake.meshio import Mesh
 from toonbake.shade import curvature_lines, prepare
 
 ALL = ("normals", "tangent", "ao", "curvature", "height", "position", "misses", "distance")
-
-
-def grid_interpolate(values: np.ndarray, uv: np.ndarray, cells: int = RELIEF_CELLS) -> np.ndarray:
-    """Per-vertex ``values`` (V, C) of a procedural.heightfield grid,
-    linearly interpolated in its triangles under each (u, v)."""
-    g = cells
-    x, y = uv[:, 0] * g, uv[:, 1] * g
-    i = np.clip(np.floor(x).astype(int), 0, g - 1)
-    j = np.clip(np.floor(y).astype(int), 0, g - 1)
-    fx, fy = x - i, y - j
-    a = j * (g + 1) + i
-    b, c, d = a + 1, a + g + 2, a + g + 1
-    lower = (fx >= fy)[:, None]
-    first = (1 - fx)[:, None] * values[a] + (fx - fy)[:, None] * values[b] + fy[:, None] * values[c]
-    second = (1 - fy)[:, None] * values[a] + fx[:, None] * values[c] + (fy - fx)[:, None] * values[d]
-    return np.where(lower, first, second)
 
 
 def decoded(rgba):

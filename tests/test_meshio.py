@@ -4,7 +4,7 @@ import pytest
 from conftest import shared_mesh
 from toonbake import procedural
 from toonbake.errors import MeshError
-from toonbake.meshio import Mesh, load_mesh, write_obj
+from toonbake.meshio import load_mesh, write_obj
 
 
 def test_obj_round_trip_is_exact(tmp_path):

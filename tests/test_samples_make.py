@@ -1,6 +1,5 @@
 """The sample Makefile as a user's asset build would run it (small sizes)."""
 
-import json
 import os
 import shutil
 import subprocess
@@ -8,6 +7,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from conftest import assert_same_outputs
 
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 SMALL = ["SIZE=64", "SCALE=small", "FRAMES=4"]
@@ -115,11 +116,4 @@ def test_two_clean_builds_are_byte_identical(built, tmp_path):
     a_files = sorted(p.relative_to(built / "build") for p in (built / "build").rglob("*") if p.is_file())
     b_files = sorted(p.relative_to(other / "build") for p in (other / "build").rglob("*") if p.is_file())
     assert a_files == b_files
-    for rel in a_files:
-        x, y = (built / "build" / rel).read_bytes(), (other / "build" / rel).read_bytes()
-        if rel.name.endswith(".bake.json"):
-            jx, jy = json.loads(x), json.loads(y)
-            jx.pop("seconds"), jy.pop("seconds")
-            assert jx == jy, rel
-        else:
-            assert x == y, rel
+    assert_same_outputs(built / "build", other / "build", a_files)

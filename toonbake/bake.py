@@ -55,7 +55,7 @@ from toonbake.dilate import fill_nearest
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.maps import parse_maps
 from toonbake.meshio import Mesh
-from toonbake.raster import Raster, rasterize
+from toonbake.raster import rasterize
 
 #: Default search distance, as a fraction of the high mesh's bounding-box diagonal.
 DEFAULT_DISTANCE_FRACTION = 0.04

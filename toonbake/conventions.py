@@ -68,3 +68,32 @@ def normalize(v: np.ndarray, axis: int = -1) -> np.ndarray:
     v = np.asarray(v)
     length = np.sqrt(np.sum(v * v, axis=axis, keepdims=True))
     return np.where(length > 0, v / np.where(length > 0, length, 1), 0)
+
+
+# Lines on an atlas at any map size (../docs/method.md, "On an atlas and at
+# any map size"). The bake and the shading stages both read these, so they
+# are written here once.
+
+#: Normal-map header attribute: how many rings of gutter texels around each
+#: chart hold the surface's continuation across the chart's border (the
+#: seam-aware gutter). Absent or 0: the gutter is plain nearest-texel padding.
+SEAM_RINGS_ATTRIBUTE = "toonbake:seam_rings"
+
+#: The map size at which the edge stencil's step is one texel (the paper's
+#: equation literally at this size or smaller).
+EDGE_STEP_REFERENCE = 1024
+
+
+def auto_edge_step(width: int, height: int) -> float:
+    """The ``auto`` edge step of eq. 1 on a ``width x height`` map, in
+    texels: ``max(1, N / 1024)`` with ``N`` the larger side, so the stencil
+    spans the same fraction of the map (and of the surface) at every size."""
+    return max(1.0, max(int(width), int(height)) / EDGE_STEP_REFERENCE)
+
+
+def seam_rings(size: int) -> int:
+    """Rings of seam-aware gutter a ``size``-square bake writes by default:
+    enough for the ``auto`` step's taps (``ceil(step)``) and at least two,
+    so a one-texel step still reads true values with one ring to spare for
+    bilinear filtering."""
+    return max(2, int(np.ceil(auto_edge_step(size, size))))

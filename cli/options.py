@@ -36,6 +36,26 @@ class VectorType(click.ParamType):
         return tuple(c / length for c in xyz)
 
 
+class EdgeStepType(click.ParamType):
+    """``auto`` or a positive number of texels (the edge stencil's step)."""
+
+    name = "auto|S"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float) or value == "auto":
+            return value
+        text = str(value).strip().lower()
+        if text == "auto":
+            return "auto"
+        try:
+            step = float(text)
+        except ValueError:
+            self.fail(f"{value!r} is neither auto nor a number of texels", param, ctx)
+        if not (math.isfinite(step) and step > 0):
+            self.fail(f"{value!r} is not a positive number of texels", param, ctx)
+        return step
+
+
 class ColorType(click.ParamType):
     """``#rrggbb``, ``rrggbb`` or ``R,G,B`` (0-1 floats) -> an RGB 3-tuple in [0, 1]."""
 
@@ -75,6 +95,7 @@ class ByteSizeType(click.ParamType):
 
 VECTOR = VectorType()
 COLOR = ColorType()
+EDGE_STEP = EdgeStepType()
 BYTE_SIZE = ByteSizeType()
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import click
 
-from toonbake_cli.options import COLOR, VECTOR, Progress, common_options
+from toonbake_cli.options import COLOR, EDGE_STEP, VECTOR, Progress, common_options
 
 #: cli.md's example light: from the upper right, in front.
 DEFAULT_LIGHT = (0.3, 0.6, 1.0)
@@ -61,6 +61,15 @@ def shading_options(f):
             metavar="K",
             help="Grow the outlines by K texels (anti-aliased); 0 is the 3x3 stencil.",
         ),
+        click.option(
+            "--edge-step",
+            type=EDGE_STEP,
+            default="auto",
+            show_default=True,
+            metavar="auto|S",
+            help="Eq. 1's neighbours sit S texels away (bilinear when fractional); auto = max(1, N/1024) for an N-texel map, "
+            "so every map size gets the same lines. 1 is the paper's equation literally.",
+        ),
         click.option("--edge-color", type=COLOR, default=None, help="Outline colour [default: black, C' = C x W]."),
         click.option("--no-edges", is_flag=True, help="No outlines (W = 1)."),
         click.option(
@@ -95,6 +104,7 @@ class Shading:
     edge_ramp: str | None
     edge_threshold: float | None
     edge_width: float
+    edge_step: str | float
     edge_color: tuple | None
     no_edges: bool
     silhouette: bool | None
@@ -114,6 +124,7 @@ class Shading:
             edge_ramp=options["edge_ramp"],
             edge_threshold=options["edge_threshold"],
             edge_width=options["edge_width"],
+            edge_step=options["edge_step"],
             edge_color=options["edge_color"],
             no_edges=options["no_edges"],
             silhouette=options["silhouette"],
@@ -153,6 +164,7 @@ class Shading:
             filter=self.filter,
             silhouette=silhouette,
             edge_width=self.edge_width,
+            edge_step=self.edge_step,
             edge_color=self.edge_color or (0.0, 0.0, 0.0),
             jobs=self.jobs,
             **extra,

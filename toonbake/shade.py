@@ -64,6 +64,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from toonbake.conventions import auto_edge_step
 from toonbake.errors import InputError, OptionError
 from toonbake.ramps import NDL_MAPPINGS, Ramp, check_filter, sample_position, table_deltas
 
@@ -303,6 +304,7 @@ def prepare(
     filter: str = "nearest",
     silhouette: bool = False,
     edge_width: float = 0.0,
+    edge_step: float | str = 1.0,
     edge_color=(0.0, 0.0, 0.0),
     jobs: int | None = None,
     curvature: np.ndarray | None = None,
@@ -317,6 +319,9 @@ def prepare(
     (:func:`curvature_lines`), also with ``edge_ramp`` None.
     """
     check_filter(filter)
+    step = resolve_edge_step(edge_step, np.shape(pixels)[:2])
+    if step != 1.0:
+        raise NotImplementedError("edge steps other than 1 (in progress)")
     if edge_width < 0 or not np.isfinite(edge_width):
         raise OptionError("--edge-width", f"must be 0 or more texels, not {edge_width:g}")
     color = np.asarray(edge_color, dtype=np.float32).reshape(3)
@@ -358,6 +363,20 @@ def prepare(
         offset = np.zeros_like(factor)
         offset[:, :, :3] = color * (1.0 - factor[:, :, :3])
     return Prepared(normals=decoded.normals, factor=factor, offset=offset, response=response)
+
+
+def resolve_edge_step(edge_step: float | str, shape: tuple[int, int]) -> float:
+    """The edge stencil's step in texels for a map of ``shape`` (H, W):
+    ``"auto"`` is :func:`toonbake.conventions.auto_edge_step`; a number is
+    itself (ValueError unless positive and finite)."""
+    if isinstance(edge_step, str):
+        if edge_step.strip().lower() != "auto":
+            raise OptionError("--edge-step", f"must be auto or a number of texels, not {edge_step!r}")
+        return auto_edge_step(shape[1], shape[0])
+    step = float(edge_step)
+    if not (np.isfinite(step) and step > 0):
+        raise OptionError("--edge-step", f"must be a positive number of texels, not {edge_step!r}")
+    return step
 
 
 def curvature_lines(curvature: np.ndarray, covered: np.ndarray, threshold: float = CURVATURE_THRESHOLD) -> np.ndarray:

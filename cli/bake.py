@@ -97,6 +97,14 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option("--size", type=click.IntRange(min=1, max=65536), default=1024, show_default=True, help="Map width and height in texels.")
 @click.option("--samples", type=click.IntRange(min=1, max=256), default=1, show_default=True, help="Stratified samples per texel (anti-aliasing).")
 @click.option("--padding", type=click.IntRange(min=0, max=1024), default=8, show_default=True, help="Texels of gutter padding around the charts.")
+@click.option(
+    "--seam-rings",
+    type=click.IntRange(min=0, max=64),
+    default=None,
+    metavar="N",
+    help="Rings of gutter holding the surface continued across each chart's border, so lines see the seam "
+    "(at most --padding; 0: plain padding) [default: max(2, ceil(size/1024))].",
+)
 @click.option("--max-distance", type=DistanceType(), default="4%", show_default=True, help="Ray search distance each side of the low surface: mesh units, or N% of HIGH's bounding-box diagonal.")
 @click.option("--max-miss", type=FractionType(), default="1%", show_default=True, help="Fail if more texel samples than this find no surface.")
 @click.option("--allow-misses", is_flag=True, help="Write the map even past --max-miss (missed texels are filled from neighbours).")
@@ -114,7 +122,7 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_distance, max_miss, allow_misses, miss_mask, crease_angle, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, miss_mask, crease_angle, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -148,6 +156,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
     from toonbake import __version__
     from toonbake import maps as map_formats
     from toonbake.bake import BakeSettings, bake as run_bake, settings_dict
+    from toonbake.conventions import SEAM_RINGS_ATTRIBUTE
     from toonbake.imageio import write_image
     from toonbake.meshio import load_mesh, write_obj
     from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
@@ -173,6 +182,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
         size=size,
         samples=samples,
         padding=padding,
+        seam_rings=seam_rings,
         max_distance=None if relative else distance,
         max_distance_fraction=distance if relative else 0.0,
         max_miss=max_miss,
@@ -197,7 +207,12 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
     seconds.update(result.seconds)
 
     t0 = time.perf_counter()
-    attrs = {"toonbake:kind": "atlas", "toonbake:encoding": "object-space normal, RGB=(N+1)/2, A=coverage", "Software": f"toonbake {__version__}"}
+    attrs = {
+        "toonbake:kind": "atlas",
+        "toonbake:encoding": "object-space normal, RGB=(N+1)/2, A=coverage",
+        SEAM_RINGS_ATTRIBUTE: str(result.stats["seam_rings"]),
+        "Software": f"toonbake {__version__}",
+    }
     inputs = {"high": {"path": high, "sha256": file_sha256(high)}}
     if low_path:
         inputs["low"] = {"path": low_path, "sha256": file_sha256(low_path)}

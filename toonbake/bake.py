@@ -55,7 +55,8 @@ from toonbake.dilate import fill_nearest
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.maps import parse_maps
 from toonbake.meshio import Mesh
-from toonbake.raster import rasterize
+from toonbake.conventions import seam_rings
+from toonbake.raster import rasterize, rasterize_seams, with_seams
 
 #: Default search distance, as a fraction of the high mesh's bounding-box diagonal.
 DEFAULT_DISTANCE_FRACTION = 0.04
@@ -103,6 +104,7 @@ class BakeSettings:
     ao_distance_fraction: float = DEFAULT_AO_FRACTION
     curvature_radius: float | None = None  # mesh units; None: curvature_radius_fraction, else automatic
     curvature_radius_fraction: float | None = None  # of the diagonal; None (and no radius): automatic
+    seam_rings: int | None = None  # seam-aware gutter rings; None: conventions.seam_rings(size), at most padding
 
 
 @dataclass(frozen=True)
@@ -135,6 +137,12 @@ class BakeResult:
     maps: dict = field(default_factory=dict)
     map_info: dict = field(default_factory=dict)
     tangents: np.ndarray | None = None
+
+
+def ring_count(settings: BakeSettings) -> int:
+    """Rings of seam-aware gutter the bake writes (never more than the padding)."""
+    rings = seam_rings(settings.size) if settings.seam_rings is None else int(settings.seam_rings)
+    return max(0, min(rings, settings.padding))
 
 
 def default_face_count(high_faces: int) -> int:
@@ -224,8 +232,10 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
         vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings))
         normals = geometry.vertex_normals(vertices, faces)
     # A gutter of padding/4 texels between charts (at least 1): the dilation
-    # fills gutters from both sides, and wider gutters would cost coverage.
-    uw = unwrap(vertices, faces, resolution=settings.size, padding=max(1, settings.padding // 4), crease_angle=settings.crease_angle)
+    # fills gutters from both sides, and wider gutters would cost coverage;
+    # but wide enough for both charts' seam rings, which the edge stencil reads.
+    gutter = max(1, settings.padding // 4, 2 * ring_count(settings))
+    uw = unwrap(vertices, faces, resolution=settings.size, padding=gutter, crease_angle=settings.crease_angle)
     mesh = Mesh(vertices=vertices[uw.source], faces=uw.faces, normals=normals[uw.source], uvs=uw.uvs)
     return LowMesh(mesh=mesh, unwrapped=True, charts=uw.charts, texels_per_unit=uw.texels_per_unit)
 
@@ -252,6 +262,13 @@ def _prepare_and_rasterize(high, low, settings):
     raster = rasterize(mesh.uvs[mesh.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(mesh.faces))
     t2 = time.perf_counter()
     seconds = {"low": t1 - t0, "raster": t2 - t1}
+    rings = ring_count(settings)
+    if rings:
+        seams = rasterize_seams(mesh.vertices, mesh.faces, mesh.uvs, raster, rings=rings, samples=settings.samples)
+        raster = with_seams(raster, seams)
+        t3 = time.perf_counter()
+        seconds["seams"] = t3 - t2
+        t2 = t3
     extras = {}
     if "tangent" in maps:
         from toonbake.tangent import corner_tangents, split_tangent_seams
@@ -538,7 +555,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     extra_sums = np.zeros((sampler.channels, n_texels))  # channel-major: each channel's adds are contiguous
     hit_count = np.zeros(n_texels, dtype=np.int64)
     rays_cast = 0
-    missed = 0
+    missed = seam_missed = 0
     t_setup = t_rays = t_norm = 0.0
     hit_distance = []
     for s in range(0, len(raster.texel), _BLOCK_SAMPLES):
@@ -552,7 +569,9 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         cast = len(rays.origins)
         hit = prim >= 0
         rays_cast += cast
-        missed += int((~hit).sum())
+        chart = max(0, min(raster.chart_samples - s, len(hit)))  # seam samples may miss: they are not the chart's
+        missed += int((~hit[:chart]).sum())
+        seam_missed += int((~hit[chart:]).sum())
         normals = hit_normals(corner_n, prim[hit], u[hit], v[hit])
         texel = raster.texel[block][hit]
         accumulate(sums, hit_count, texel, normals)
@@ -570,7 +589,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     for name, value in sampler.seconds.items():
         seconds[f"map_{name}"] = value
 
-    samples_total = len(raster.texel)
+    samples_total = raster.chart_samples
     if samples_total == 0:
         raise BakeError("the low mesh's UVs cover no texel of the map (UVs outside [0, 1]?)")
     miss_rate = missed / samples_total
@@ -588,12 +607,22 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     length = np.linalg.norm(sums, axis=1)
     unit = np.where(hit_texel[:, None], sums / np.maximum(length, 1e-300)[:, None], 0.0)
     texel_missed = covered & ~hit_texel
-    source, padded = fill_sources(hit_texel.reshape(size, size), raster.covered, texel_missed.reshape(size, size), settings.padding)
+    # Seam texels that hit hold the surface across the seam; they pad the
+    # rest of the gutter as chart texels do.
+    seam = np.zeros_like(raster.covered) if raster.seam is None else raster.seam & hit_texel.reshape(size, size)
+    known = raster.covered | seam
+    source, padded = fill_sources(hit_texel.reshape(size, size), known, texel_missed.reshape(size, size), settings.padding)
     image = unit[source].reshape(size, size, 3)
-    reached = raster.covered | padded
+    reached = known | padded
     # The maps' texel values where charts and padding are, padded by the same fills.
     where = np.flatnonzero(reached.reshape(-1))
     extra_values = sampler.texel_values(extra_sums, hit_count, hit_texel, source[where]) if sampler.channels else {}
+    if "tangent" in extra_values and seam.any():
+        # A tangent-space value is only meaningful in its own chart's basis:
+        # across a seam the neighbour's basis is another chart's, so the
+        # tangent map's gutter stays padded from its own chart.
+        chart_source, _ = fill_sources(hit_texel.reshape(size, size), raster.covered, texel_missed.reshape(size, size), settings.padding)
+        extra_values["tangent"] = sampler.texel_values(extra_sums, hit_count, hit_texel, chart_source[where], names=("tangent",))["tangent"]
     rgba = np.empty((size, size, 4), dtype=np.float32)
     rgba[..., :3] = encode_normals(image)
     rgba[..., 3] = raster.covered
@@ -624,8 +653,10 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
             "centre_covered": int(raster.centre_covered),
             "missed": int(texel_missed.sum()),
             "padded": int(padded.sum()),
+            "seam": int(seam.sum()),
         },
-        "samples": {"per_texel": int(settings.samples), "total": int(samples_total), "missed": int(missed)},
+        "seam_rings": ring_count(settings),
+        "samples": {"per_texel": int(settings.samples), "total": int(samples_total), "missed": int(missed), "seam": int(len(raster.texel) - samples_total), "seam_missed": int(seam_missed)},
         "rays": {"cast": int(rays_cast), "missed": int(missed), "per_sample": 1 if cage is not None else 2},
         "distance": {
             "max": float(max_distance),
@@ -732,7 +763,7 @@ class _MapSampler:
             out[c, lay["position"]] = points
             t = self._time("position", t)
 
-    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray) -> dict:
+    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray, names=None) -> dict:
         """Each map's float32 values (n, width) at n texels that take their
         value from the texels ``source`` (n,) (stage 6): means of the
         channel-major sums (channels, T), the tangent-space normal
@@ -741,6 +772,8 @@ class _MapSampler:
         scale = np.where(hit, 1.0 / np.maximum(counts[source], 1), 0.0).astype(np.float32)
         values = {}
         for name, sl in self.layout.items():
+            if names is not None and name not in names:
+                continue
             part = np.empty((len(source), sl.stop - sl.start), np.float32)
             for j, k in enumerate(range(sl.start, sl.stop)):
                 part[:, j] = sums[k][source]

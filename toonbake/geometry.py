@@ -133,3 +133,81 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     key = lo * (int(faces.max()) + 1) + hi
     _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     return (counts[inverse] == 1).reshape(-1, 3)
+
+
+def edge_neighbours(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F, 3) int64: for edge k of each face (corner k to corner k+1), the
+    face across it on the *welded* surface, -1 on an open boundary.
+
+    A UV-split mesh has copies of a vertex on either side of a chart seam;
+    welding them finds the face a seam separates. Where more than two faces
+    share an edge (non-manifold) the other one with the lowest index is
+    taken, so the result is deterministic.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    _, index = weld(vertices)
+    w = index[faces]
+    a = w.reshape(-1)
+    b = np.roll(w, -1, axis=1).reshape(-1)
+    key = np.minimum(a, b) * (int(w.max()) + 1) + np.maximum(a, b)
+    order = np.lexsort((np.arange(len(key)) // 3, key))
+    ks = key[order]
+    face = order // 3
+    out = np.full(len(key), -1, dtype=np.int64)
+    # In each run of equal keys (sorted by face), every member takes the run's
+    # first face, and the first takes the second: the other face, lowest index.
+    start = np.r_[True, ks[1:] != ks[:-1]]
+    run = np.cumsum(start) - 1
+    first = np.flatnonzero(start)
+    size = np.diff(np.r_[first, len(ks)])
+    shared = size[run] > 1
+    second = np.minimum(first + 1, len(ks) - 1)
+    head = np.arange(len(ks)) == first[run]
+    other = np.where(head, face[second[run]], face[first[run]])
+    out[order[shared]] = other[shared]
+    out[out == np.arange(len(key)) // 3] = -1  # a face folded onto itself
+    return out.reshape(-1, 3)
+
+
+def unfold_across(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, face: np.ndarray, edge: np.ndarray, other: np.ndarray):
+    """The triangle ``other`` across edge ``edge`` of ``face`` (all (M,)),
+    rotated about the shared edge into ``face``'s plane and mapped into its
+    UV chart by ``face``'s own affine 3D -> UV map (the chart's scale and
+    stretch there).
+
+    Returns ``(uv (M, 3, 2) float64, corners (M, 3) int64, ok (M,) bool)``:
+    the unfolded triangle's UVs for ``other``'s corners ``corners`` (the
+    shared edge's two, in ``face``'s order, then the far one), so a point
+    with barycentrics ``b`` in ``uv`` is the point of ``other`` with
+    barycentrics ``b`` on ``corners``. ``ok`` is False where either
+    triangle is degenerate.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    f, g = faces[face], faces[other]
+    k = np.asarray(edge, dtype=np.int64)
+    rows = np.arange(len(f))
+    ia, ib, ic = f[rows, k], f[rows, (k + 1) % 3], f[rows, (k + 2) % 3]
+    _, welded = weld(vertices)
+    wg = welded[g]
+    ca = np.argmax(wg == welded[ia][:, None], axis=1)
+    cb = np.argmax(wg == welded[ib][:, None], axis=1)
+    cw = 3 - ca - cb
+    pa, pb, pc = vertices[ia], vertices[ib], vertices[ic]
+    pw = vertices[g[rows, cw]]
+    e = pb - pa
+    ee = np.einsum("ij,ij->i", e, e)
+    safe = np.maximum(ee, 1e-300)
+    s = np.einsum("ij,ij->i", pw - pa, e) / safe
+    h = np.linalg.norm(pw - pa - s[:, None] * e, axis=1)
+    tc = np.einsum("ij,ij->i", pc - pa, e) / safe
+    perp = np.linalg.norm(pc - pa - tc[:, None] * e, axis=1)
+    ok = (ee > 0) & (perp > 1e-12 * np.sqrt(safe)) & (cw >= 0) & (cw <= 2) & (ca != cb)
+    # The far corner rotated into face's plane, on the side away from face's
+    # third corner, in face's affine frame A + beta (B - A) + gamma (C - A).
+    q = h / np.where(ok, perp, 1.0)
+    beta, gamma = s + q * tc, -q
+    ua, ub, uc = uvs[ia], uvs[ib], uvs[ic]
+    uw = ua + beta[:, None] * (ub - ua) + gamma[:, None] * (uc - ua)
+    uv = np.stack([ua, ub, uw], axis=1)
+    corners = np.stack([ca, cb, cw], axis=1)
+    return uv, corners, ok

@@ -47,8 +47,12 @@ class Raster:
     texel : (S,) int64 flat texel index ``row * width + column``
     triangle : (S,) int32 index of the low triangle sampled
     bary : (S, 3) float32 barycentrics of the sample in that triangle
-    covered : (H, W) bool, texels holding at least one sample
+    covered : (H, W) bool, chart texels (holding at least one sample of
+        their own triangles)
     centre_covered : number of texels whose centre lies inside a triangle
+    seam : (H, W) bool or None, gutter texels holding seam-aware samples
+        (:func:`with_seams`); those samples follow the chart samples
+    chart_samples : how many of the samples are chart samples (the first ones)
     """
 
     width: int
@@ -58,6 +62,12 @@ class Raster:
     bary: np.ndarray
     covered: np.ndarray
     centre_covered: int
+    seam: np.ndarray | None = None
+    chart_samples: int | None = None
+
+    def __post_init__(self):
+        if self.chart_samples is None:
+            object.__setattr__(self, "chart_samples", len(self.texel))
 
     @property
     def samples_per_texel(self) -> np.ndarray:
@@ -197,12 +207,23 @@ def _inset_from_border(p: np.ndarray, bary: np.ndarray, border: np.ndarray, inse
     return out
 
 
-def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int = 1, border: np.ndarray | None = None, threads: int = 2) -> Raster:
+def rasterize(
+    uv_corners: np.ndarray,
+    width: int,
+    height: int,
+    *,
+    samples: int = 1,
+    border: np.ndarray | None = None,
+    threads: int = 2,
+    owners: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Raster:
     """Rasterise triangles given by their corner UVs ``(F, 3, 2)``.
 
     ``border`` (F, 3) bool marks chart-border edges (see
     :func:`toonbake.geometry.boundary_edges`); samples near them are moved
-    inside (module notes).
+    inside (module notes). ``owners`` = ``(label (F,), texel_label (H, W))``
+    int: a triangle samples only the texels whose label is its own (-1
+    allows none); :func:`rasterize_seams` uses it.
 
     Degenerate (zero UV area) triangles are skipped. Where UV triangles
     overlap, a sample goes to the triangle it lies deepest inside (ties: the
@@ -224,10 +245,17 @@ def rasterize(uv_corners: np.ndarray, width: int, height: int, *, samples: int =
     starts = np.r_[0, bounds[:-1] + 1] if len(bounds) else np.array([0])
     coef = np.zeros((len(p_all), 2, 3))
     coef[valid] = _plane_coefficients(p_all[valid])
+    if owners is not None:
+        own_label = np.asarray(owners[0], dtype=np.int64)
+        texel_label = np.asarray(owners[1], dtype=np.int64).reshape(-1)
+
     def chunk(span):
         s0, s1 = span
         t, r, c = _expand(tri[s0:s1], row[s0:s1], c0[s0:s1], c1[s0:s1])
         texel = r * width + c
+        if owners is not None:
+            mine = texel_label[texel] == own_label[t]
+            t, r, c, texel = t[mine], r[mine], c[mine], texel[mine]
         cf = coef[t]  # (N, 2, 3)
         claimed = np.zeros(len(t), dtype=bool)
         found = []
@@ -346,3 +374,106 @@ def rasterize_centres(p: np.ndarray, width: int, height: int) -> np.ndarray:
         inside = bary.min(axis=1) >= -1e-12
         mask[(r * width + c)[inside]] = True
     return mask.reshape(height, width)
+
+
+@dataclass(frozen=True)
+class SeamSamples:
+    """Samples of the seam-aware gutter (:func:`rasterize_seams`).
+
+    texel : (S,) int64, triangle : (S,) int32 (the low triangle across the
+    seam, whose surface the sample lies on), bary : (S, 3) float32 in that
+    triangle; ring : (H, W) bool, the gutter texels within ``rings`` of a
+    chart (whether or not a sample reached them).
+    """
+
+    texel: np.ndarray
+    triangle: np.ndarray
+    bary: np.ndarray
+    ring: np.ndarray
+
+
+def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
+    """``raster`` with the seam samples appended after its chart samples."""
+    seam = np.zeros(raster.width * raster.height, dtype=bool)
+    seam[seams.texel] = True
+    return Raster(
+        width=raster.width,
+        height=raster.height,
+        texel=np.concatenate([raster.texel, seams.texel]),
+        triangle=np.concatenate([raster.triangle, seams.triangle]),
+        bary=np.concatenate([raster.bary, seams.bary]),
+        covered=raster.covered,
+        centre_covered=raster.centre_covered,
+        seam=seam.reshape(raster.height, raster.width),
+        chart_samples=len(raster.texel),
+    )
+
+
+def chart_labels(faces: np.ndarray) -> np.ndarray:
+    """(F,) int64 chart of each face: faces sharing a vertex index (a UV-split
+    mesh splits vertices at chart borders) are one chart."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    faces = np.asarray(faces, dtype=np.int64)
+    n_faces, n_vertices = len(faces), int(faces.max()) + 1
+    rows = np.repeat(np.arange(n_faces), 3)
+    graph = coo_matrix((np.ones(len(rows), np.int8), (rows, faces.reshape(-1) + n_faces)), shape=(n_faces + n_vertices,) * 2)
+    _, labels = connected_components(graph, directed=False)
+    return labels[:n_faces].astype(np.int64)
+
+
+def rasterize_seams(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, raster: Raster, *, rings: int, samples: int = 1, threads: int = 2) -> SeamSamples:
+    """The seam-aware gutter (../docs/method.md): samples for the gutter
+    texels within ``rings`` texels (Chebyshev: the ``2 rings + 1`` window) of
+    a chart, on the surface's continuation across the chart's border.
+
+    For each chart-border edge of a face, the face across it on the welded
+    surface is unfolded into the chart's UV plane about the shared edge
+    (:func:`toonbake.geometry.unfold_across`) and rasterised like a chart
+    triangle, into the ring texels whose nearest chart texel belongs to that
+    chart only (a gutter between two charts is split between them). Its
+    samples lie on the real neighbour triangle, with barycentrics there, so
+    rays are cast from it as from any sample. Ring texels no unfolded
+    triangle reaches (open boundaries, neighbours smaller than the ring)
+    get no sample and are padded as before.
+    """
+    from scipy import ndimage
+
+    from toonbake import geometry
+    from toonbake.dilate import fill_nearest
+
+    height, width = raster.height, raster.width
+    empty = SeamSamples(np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros((0, 3), np.float32), np.zeros((height, width), bool))
+    if rings < 1 or not raster.covered.any():
+        return empty
+    faces = np.asarray(faces, dtype=np.int64)
+    border = geometry.boundary_edges(faces)
+    across = geometry.edge_neighbours(vertices, faces)
+    face, edge = np.nonzero(border & (across >= 0))
+    if not len(face):
+        return empty
+    other = across[face, edge]
+    uv, corners, ok = geometry.unfold_across(vertices, faces, uvs, face, edge, other)
+    face, other, uv, corners = face[ok], other[ok], uv[ok], corners[ok]
+
+    covered = raster.covered
+    window = 2 * rings + 1
+    ring = ndimage.maximum_filter(covered, size=window, mode="constant") & ~covered
+    chart = chart_labels(faces)
+    label = np.full(covered.size, -1, dtype=np.int64)
+    label[raster.texel] = chart[raster.triangle]
+    # Each ring texel belongs to the chart of its nearest chart texel.
+    owner, _ = fill_nearest(label.reshape(height, width, 1), covered, max_distance=rings * np.sqrt(2.0), where=ring)
+    owner = np.where(ring, owner[:, :, 0], -1)
+    # The shared edge is a chart border of the unfolded triangle too: its
+    # samples move inside it (onto the neighbour's side), as border samples do.
+    rim = np.zeros((len(face), 3), dtype=bool)
+    rim[:, 0] = True
+    seams = rasterize(uv, width, height, samples=samples, border=rim, threads=threads, owners=(chart[face], owner))
+    bary = np.empty_like(seams.bary)
+    # Barycentrics over the unfolded corners -> over the neighbour's own corners.
+    rows = np.arange(len(seams.triangle))
+    for j in range(3):
+        bary[rows, corners[seams.triangle, j]] = seams.bary[:, j]
+    return SeamSamples(seams.texel, other[seams.triangle].astype(np.int32), bary, ring)

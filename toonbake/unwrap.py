@@ -141,17 +141,21 @@ def unwrap(
     margin = 0.5 * pack_pad / pack_res
     best = None
     for variant in PACK_VARIANTS[: max(1, pack_tries)]:
-        lo, hi = 0.5 * s_max, s_max
         found = None
-        for _ in range(search_steps):
-            mid = 0.5 * (lo + hi)
-            packed = pack(mid, variant)
-            if packed.atlas_count == 1:
-                lo = mid
-                if found is None or mid > found[0]:
-                    found = (mid, packed)
-            else:
-                hi = mid
+        # Gutters are a large part of a small map: below half of s_max, look
+        # again lower down.
+        for lo, hi in ((0.5 * s_max, s_max), (0.05 * s_max, 0.5 * s_max)):
+            for _ in range(search_steps):
+                mid = 0.5 * (lo + hi)
+                packed = pack(mid, variant)
+                if packed.atlas_count == 1:
+                    lo = mid
+                    if found is None or mid > found[0]:
+                        found = (mid, packed)
+                else:
+                    hi = mid
+            if found is not None:
+                break
         if found is None:
             continue
         uvs, scale = layout(found[1])

@@ -3,7 +3,7 @@ import pytest
 
 from conftest import angle_deg, grid_interpolate
 from toonbake import procedural
-from toonbake.bake import BakeSettings, bake, target_faces, estimate_bytes
+from toonbake.bake import BakeSettings, bake, target_faces, estimate_bytes, texel_samples
 from toonbake.conventions import texel_centers_uv
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.meshio import Mesh
@@ -54,9 +54,13 @@ def test_sphere_through_simplify_unwrap_and_bake_is_radial():
     result = bake(high, settings=BakeSettings(size=256, faces=1500))
     low = result.low.mesh
     assert len(low.faces) == 1500 and result.low.unwrapped
-    r = rasterize(low.uvs[low.faces], 256, 256, border=boundary_edges(low.faces))
-    point = np.einsum("nk,nkj->nj", r.bary.astype(float), low.vertices[low.faces[r.triangle]])
-    err = angle_deg(decoded(result).reshape(-1, 3)[r.texel], point)
+    # The samples the bake cast from: each chart texel's, at its sub-sample
+    # points (on the surface continued across a smooth seam where a chart
+    # covers a texel only partly).
+    r = texel_samples(low, BakeSettings(size=256))
+    chart = slice(0, r.chart_samples)
+    point = np.einsum("nk,nkj->nj", r.bary[chart].astype(float), low.vertices[low.faces[r.triangle[chart]]])
+    err = angle_deg(decoded(result).reshape(-1, 3)[r.texel[chart]], point)
     # The ray runs along the low mesh's (nearly radial) normal, not exactly
     # radially: the hit sits up to ~1e-3 rad away from the low point's radial.
     assert err.mean() < 0.01

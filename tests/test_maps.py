@@ -88,18 +88,22 @@ def test_tangent_map_on_an_unwrapped_sphere_decodes_to_the_object_map():
     high = procedural.icosphere(4)
     r = bake(high, settings=BakeSettings(size=128, faces=800, maps=("normals", "tangent")))
     low = r.low.mesh
-    from toonbake.geometry import boundary_edges
-    from toonbake.raster import rasterize
+    from toonbake.bake import basis_samples, texel_samples
 
-    ras = rasterize(low.uvs[low.faces], 128, 128, border=boundary_edges(low.faces))
-    b = ras.bary.astype(np.float64)
-    corners = r.tangents[low.faces[ras.triangle]]  # (S, 3, 4) per-vertex tangents at the corners
+    ras = texel_samples(low, BakeSettings(size=128))
+    chart = slice(0, ras.chart_samples)
+    # The frame a shader builds at each sample: its chart face's vertex
+    # tangents, interpolated (continued, for a sample across a smooth seam).
+    tri, b = basis_samples(ras, chart)
+    b = b.astype(np.float64)
+    corners = r.tangents[low.faces[tri]]  # (S, 3, 4) per-vertex tangents at the corners
     t = np.einsum("nk,nkj->nj", b, corners[:, :, :3])
     sign = np.sign(np.einsum("nk,nk->n", b, corners[:, :, 3]))
-    nn = np.einsum("nk,nkj->nj", b, low.normals[low.faces[ras.triangle]])
-    x = decoded(r.maps["tangent"]).reshape(-1, 3)[ras.texel]
+    nn = np.einsum("nk,nkj->nj", b, low.normals[low.faces[tri]])
+    ras_texel = ras.texel[chart]
+    x = decoded(r.maps["tangent"]).reshape(-1, 3)[ras_texel]
     shaded = x[:, 0:1] * t + x[:, 1:2] * sign[:, None] * np.cross(nn, t) + x[:, 2:3] * nn
-    err = angle_deg(shaded, decoded(r.maps["normals"]).reshape(-1, 3)[ras.texel])
+    err = angle_deg(shaded, decoded(r.maps["normals"]).reshape(-1, 3)[ras_texel])
     assert np.median(err) < 0.01 and np.percentile(err, 99) < 0.1
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from conftest import angle_deg, shared_mesh
-from toonbake.bake import high_corner_normals, ray_normals
+from toonbake.bake import BakeSettings, high_corner_normals, ray_normals, texel_samples
 from toonbake.imageio import read_image
 from toonbake.meshio import load_mesh
 from toonbake.geometry import boundary_edges
@@ -118,9 +118,10 @@ def test_spot_keeps_its_uvs_and_bakes_its_own_normals(run, tmp_path):
     assert np.array_equal(low.faces, spot.faces)
     # High == low: every ray hits at distance ~0, so the map holds spot's own
     # interpolated normals at each texel's surface point.
-    rs = rasterize(spot.uvs[spot.faces], 256, 256, border=boundary_edges(spot.faces))
-    truth = np.einsum("nk,nkj->nj", rs.bary.astype(float), high_corner_normals(spot, 60.0)[rs.triangle])
-    baked = read_image(tmp_path / "spot.normals.exr").pixels.reshape(-1, 4)[rs.texel, :3] * 2 - 1
+    rs = texel_samples(spot, BakeSettings(size=256))
+    chart = slice(0, rs.chart_samples)
+    truth = np.einsum("nk,nkj->nj", rs.bary[chart].astype(float), high_corner_normals(spot, 60.0)[rs.triangle[chart]])
+    baked = read_image(tmp_path / "spot.normals.exr").pixels.reshape(-1, 4)[rs.texel[chart], :3] * 2 - 1
     # Where UV charts touch, a texel's samples may come from either side.
     err = angle_deg(baked, truth)
     assert np.median(err) < 0.01 and np.percentile(err, 99) < 1.0

@@ -251,6 +251,44 @@ def check_cage(low: Mesh, cage: Mesh) -> None:
         raise MeshError("--cage: its faces do not connect the same vertices as the low mesh's")
 
 
+def texel_samples(low: Mesh, settings: BakeSettings, seconds: dict | None = None):
+    """Stage 2: the texel samples of the low mesh (with UVs) that the bake
+    casts rays from: the charts' (:func:`toonbake.raster.rasterize`) and
+    the seam-aware gutter's (:func:`toonbake.raster.rasterize_seams`).
+    Records ``raster`` and ``seams`` seconds in ``seconds``."""
+    t0 = time.perf_counter()
+    raster = rasterize(low.uvs[low.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(low.faces))
+    t1 = time.perf_counter()
+    rings = ring_count(settings)
+    if rings:
+        seams = rasterize_seams(low.vertices, low.faces, low.uvs, raster, rings=rings, samples=settings.samples, crease_angle=settings.crease_angle)
+        raster = with_seams(raster, seams)
+    if seconds is not None:
+        seconds["raster"] = t1 - t0
+        if rings:
+            seconds["seams"] = time.perf_counter() - t1
+    return raster
+
+
+def basis_samples(raster, block: slice) -> tuple[np.ndarray, np.ndarray]:
+    """``(triangle, bary)`` of the samples ``block`` for a tangent basis:
+    their own, except across a seam, where a tangent-space value must be in
+    its chart's basis (the neighbour's is another chart's): the chart face's,
+    continued (:attr:`toonbake.raster.Raster.basis`)."""
+    tri, bary = raster.triangle[block], raster.bary[block]
+    if raster.basis is None:
+        return tri, bary
+    start, btri, bbary = raster.basis
+    first, stop, _ = block.indices(len(raster.texel))
+    if stop <= start:
+        return tri, bary
+    tri, bary = tri.copy(), bary.copy()
+    lo = max(first, start)
+    tri[lo - first :] = btri[lo - start : stop - start]
+    bary[lo - first :] = bbary[lo - start : stop - start]
+    return tri, bary
+
+
 def _prepare_and_rasterize(high, low, settings):
     """Stages 1-2, and the low mesh's tangents when the tangent map is
     asked for. Returns ``(prepared, raster, extras, seconds)``."""
@@ -259,16 +297,8 @@ def _prepare_and_rasterize(high, low, settings):
     prepared = prepare_low(high, low, settings)
     t1 = time.perf_counter()
     mesh = prepared.mesh
-    raster = rasterize(mesh.uvs[mesh.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(mesh.faces))
+    raster = texel_samples(mesh, settings, seconds := {"low": t1 - t0})
     t2 = time.perf_counter()
-    seconds = {"low": t1 - t0, "raster": t2 - t1}
-    rings = ring_count(settings)
-    if rings:
-        seams = rasterize_seams(mesh.vertices, mesh.faces, mesh.uvs, raster, rings=rings, samples=settings.samples)
-        raster = with_seams(raster, seams)
-        t3 = time.perf_counter()
-        seconds["seams"] = t3 - t2
-        t2 = t3
     extras = {}
     if "tangent" in maps:
         from toonbake.tangent import corner_tangents, split_tangent_seams
@@ -483,6 +513,25 @@ def fill_sources(hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, paddi
     return index.reshape(-1).astype(np.int64), padded
 
 
+def crease_line_map(low: Mesh, size: int, crease_angle: float) -> tuple[np.ndarray, dict]:
+    """The ``lines`` map: the low mesh's hard edges (over ``crease_angle``)
+    drawn along their UV images, on both sides of each seam, one ``auto``
+    edge step wide (:func:`toonbake.conventions.auto_edge_step`), so they
+    match the normal map's own lines at every map size. ``(H, W, 1)`` float32
+    and its info. For assets whose creases are in the low geometry itself
+    (``toonbake shade --line-mask``)."""
+    from toonbake.conventions import auto_edge_step
+    from toonbake.raster import line_mask
+
+    crease = geometry.crease_edges(low.vertices, low.faces, crease_angle)
+    face, edge = np.nonzero(crease)
+    corners = low.uvs[low.faces]
+    segments = np.stack([corners[face, edge], corners[face, (edge + 1) % 3]], axis=1)
+    width = auto_edge_step(size, size)
+    mask = line_mask(segments, size, size, line_width=width) if len(segments) else np.zeros((size, size), np.float32)
+    return mask[..., None], {"crease_angle": float(crease_angle), "width": float(width), "edges": int(len(segments) // 2)}
+
+
 def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     """(F, 3, 3) float32 the high mesh's normals per corner: its file's, else
     computed. float32 halves the memory traffic of the per-hit lookup and is
@@ -617,12 +666,6 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     # The maps' texel values where charts and padding are, padded by the same fills.
     where = np.flatnonzero(reached.reshape(-1))
     extra_values = sampler.texel_values(extra_sums, hit_count, hit_texel, source[where]) if sampler.channels else {}
-    if "tangent" in extra_values and seam.any():
-        # A tangent-space value is only meaningful in its own chart's basis:
-        # across a seam the neighbour's basis is another chart's, so the
-        # tangent map's gutter stays padded from its own chart.
-        chart_source, _ = fill_sources(hit_texel.reshape(size, size), raster.covered, texel_missed.reshape(size, size), settings.padding)
-        extra_values["tangent"] = sampler.texel_values(extra_sums, hit_count, hit_texel, chart_source[where], names=("tangent",))["tangent"]
     rgba = np.empty((size, size, 4), dtype=np.float32)
     rgba[..., :3] = encode_normals(image)
     rgba[..., 3] = raster.covered
@@ -637,6 +680,8 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     if "normals" in maps:
         baked = {"normals": rgba, **baked}
         map_info = {"normals": {}, **map_info}
+    if "lines" in maps:
+        baked["lines"], map_info["lines"] = crease_line_map(lowmesh, size, settings.crease_angle)
     baked = {name: baked[name] for name in maps}
     map_info = {name: map_info[name] for name in maps}
     if maps != ("normals",):
@@ -729,8 +774,10 @@ class _MapSampler:
         hit_index = np.flatnonzero(hit)
         ph, uh, vh = prim[hit], u[hit], v[hit]
         height = signed_distance(rays, dist)[hit] if "height" in self.layout else None
-        tri = raster.triangle[block][hit] if "tangent" in self.layout else None
-        bary = raster.bary[block][hit] if "tangent" in self.layout else None
+        tri = bary = None
+        if "tangent" in self.layout:
+            tri, bary = basis_samples(raster, block)
+            tri, bary = tri[hit], bary[hit]
         for a in range(0, len(normals), _SAMPLE_CHUNK):
             self._sample_chunk(out, slice(a, a + _SAMPLE_CHUNK), normals, ph, uh, vh, height, tri, bary, start + hit_index)
         return out
@@ -763,7 +810,7 @@ class _MapSampler:
             out[c, lay["position"]] = points
             t = self._time("position", t)
 
-    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray, names=None) -> dict:
+    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray) -> dict:
         """Each map's float32 values (n, width) at n texels that take their
         value from the texels ``source`` (n,) (stage 6): means of the
         channel-major sums (channels, T), the tangent-space normal
@@ -772,8 +819,6 @@ class _MapSampler:
         scale = np.where(hit, 1.0 / np.maximum(counts[source], 1), 0.0).astype(np.float32)
         values = {}
         for name, sl in self.layout.items():
-            if names is not None and name not in names:
-                continue
             part = np.empty((len(source), sl.stop - sl.start), np.float32)
             for j, k in enumerate(range(sl.start, sl.stop)):
                 part[:, j] = sums[k][source]

@@ -169,11 +169,12 @@ def edge_neighbours(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out.reshape(-1, 3)
 
 
-def unfold_across(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, face: np.ndarray, edge: np.ndarray, other: np.ndarray):
+def unfold_across(vertices: np.ndarray, faces: np.ndarray, corner_uv: np.ndarray, face: np.ndarray, edge: np.ndarray, other: np.ndarray):
     """The triangle ``other`` across edge ``edge`` of ``face`` (all (M,)),
     rotated about the shared edge into ``face``'s plane and mapped into its
     UV chart by ``face``'s own affine 3D -> UV map (the chart's scale and
-    stretch there).
+    stretch there). ``corner_uv`` (M, 3, 2) are ``face``'s corner UVs (its
+    own, or those of an earlier unfolding).
 
     Returns ``(uv (M, 3, 2) float64, corners (M, 3) int64, ok (M,) bool)``:
     the unfolded triangle's UVs for ``other``'s corners ``corners`` (the
@@ -193,7 +194,7 @@ def unfold_across(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, face
     cb = np.argmax(wg == welded[ib][:, None], axis=1)
     cw = 3 - ca - cb
     pa, pb, pc = vertices[ia], vertices[ib], vertices[ic]
-    pw = vertices[g[rows, cw]]
+    pw = vertices[g[rows, np.clip(cw, 0, 2)]]
     e = pb - pa
     ee = np.einsum("ij,ij->i", e, e)
     safe = np.maximum(ee, 1e-300)
@@ -206,8 +207,20 @@ def unfold_across(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, face
     # third corner, in face's affine frame A + beta (B - A) + gamma (C - A).
     q = h / np.where(ok, perp, 1.0)
     beta, gamma = s + q * tc, -q
-    ua, ub, uc = uvs[ia], uvs[ib], uvs[ic]
+    cuv = np.asarray(corner_uv, dtype=np.float64)
+    ua, ub, uc = cuv[rows, k], cuv[rows, (k + 1) % 3], cuv[rows, (k + 2) % 3]
     uw = ua + beta[:, None] * (ub - ua) + gamma[:, None] * (uc - ua)
     uv = np.stack([ua, ub, uw], axis=1)
     corners = np.stack([ca, cb, cw], axis=1)
     return uv, corners, ok
+
+
+def crease_edges(vertices: np.ndarray, faces: np.ndarray, crease_angle: float) -> np.ndarray:
+    """(F, 3) bool: edge k of each face is a hard edge of the welded surface,
+    where the faces on either side meet at more than ``crease_angle``
+    degrees (open boundaries are not creases)."""
+    across = edge_neighbours(vertices, faces)
+    fn = _unit(face_normals(vertices, faces))
+    has = across >= 0
+    cosine = np.einsum("fkj,fj->fk", fn[np.where(has, across, 0)], fn)
+    return has & (cosine < np.cos(np.radians(crease_angle)))

@@ -30,7 +30,7 @@ import numpy as np
 from toonbake.errors import OptionError
 
 #: Every map, in the order outputs are listed.
-MAP_NAMES = ("normals", "tangent", "ao", "curvature", "height", "position", "misses", "distance")
+MAP_NAMES = ("normals", "tangent", "ao", "curvature", "height", "position", "lines", "misses", "distance")
 #: Maps written as EXR only.
 EXR_ONLY = frozenset({"position"})
 #: Diagnostics: not padded, colour-coded in PNG.
@@ -43,6 +43,7 @@ DESCRIPTIONS = {
     "curvature": "signed mean curvature, 0.5+0.5*clamp(H*R,-1,1), convex > 0.5",
     "height": "signed distance from the low surface to the high one along the ray (+ outside)",
     "position": "object-space hit position, RGB=XYZ, A=coverage",
+    "lines": "the low mesh's hard edges as anti-aliased lines, 1=line (shade --line-mask)",
     "misses": "fraction of the texel's samples that found no surface",
     "distance": "signed hit distance / search distance (+ outside)",
 }

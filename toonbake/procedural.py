@@ -76,6 +76,31 @@ def icosphere(subdivisions: int, radius: float = 1.0) -> Mesh:
     return Mesh(vertices=v * radius, faces=f, normals=v.copy())
 
 
+def relief_box(cells: int = 48, *, bumps: int = 3, amplitude: float = 0.03) -> Mesh:
+    """A closed cube [-1, 1]^3 with sharp edges and a relief on its faces:
+    each face a ``cells`` x ``cells`` grid pushed out along its normal by
+    ``amplitude sin(pi bumps s) sin(pi bumps t)`` (s, t in [0, 1] across the
+    face), zero on the cube's edges, so they stay straight and sharp.
+    Adjacent faces' edge vertices coincide exactly (one welded surface).
+    No normals: they are computed, sharp across the 90-degree edges."""
+    g = np.linspace(-1.0, 1.0, cells + 1)
+    a, b = np.meshgrid(g, g)
+    a, b = a.ravel(), b.ravel()
+    h = amplitude * np.sin(np.pi * bumps * (a + 1) / 2) * np.sin(np.pi * bumps * (b + 1) / 2)
+    f = grid_faces(cells, cells)
+    vertices, faces = [], []
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            p = np.empty((len(a), 3))
+            u, w = (axis + 1) % 3, (axis + 2) % 3
+            p[:, axis] = sign * (1.0 + h)
+            p[:, u], p[:, w] = a, b
+            # The grid winds counter-clockwise about +axis (u x w = axis): flip for -axis.
+            faces.append((f if sign > 0 else f[:, ::-1]) + sum(len(v) for v in vertices))
+            vertices.append(p)
+    return Mesh(vertices=np.concatenate(vertices), faces=np.concatenate(faces))
+
+
 def _smoothstep(e0, e1, x):
     t = np.clip((x - e0) / (e1 - e0), 0.0, 1.0)
     return t * t * (3 - 2 * t)

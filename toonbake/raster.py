@@ -38,6 +38,9 @@ _CHUNK = 1 << 19  # candidate sample points per chunk (bounds memory, balances t
 #: Samples closer than this (in texels) to a chart's border edge are moved to
 #: this distance inside it (see :func:`rasterize`).
 BORDER_INSET = 0.02
+#: Faces unfolded around each end of a chart's border edge (a vertex has
+#: about six; the chart itself holds one or more of them).
+_FAN_STEPS = 6
 
 
 @dataclass(frozen=True)
@@ -52,7 +55,14 @@ class Raster:
     centre_covered : number of texels whose centre lies inside a triangle
     seam : (H, W) bool or None, gutter texels holding seam-aware samples
         (:func:`with_seams`); those samples follow the chart samples
-    chart_samples : how many of the samples are chart samples (the first ones)
+    chart_samples : how many of the samples are chart texels' (the first ones)
+    sample_id : (S,) int16 or None, which of the texel's sub-sample points
+        (:func:`sample_offsets`) each sample is; -1 for the one sample at the
+        nearest point of a texel none of whose points is inside
+    basis : None, or ``(start, triangle (B,) int32, bary (B, 3) float32)``:
+        samples ``start`` on lie across a seam; a tangent basis for them is
+        their chart's, continued: ``triangle`` is the chart's face they were
+        unfolded from, ``bary`` their (extrapolated) barycentrics in it
     """
 
     width: int
@@ -64,6 +74,8 @@ class Raster:
     centre_covered: int
     seam: np.ndarray | None = None
     chart_samples: int | None = None
+    sample_id: np.ndarray | None = None
+    basis: tuple | None = None
 
     def __post_init__(self):
         if self.chart_samples is None:
@@ -317,6 +329,7 @@ def rasterize(
         touch_texel, touch_tri, b_edge = touch_texel[first], touch_tri[first], b_edge[first]
 
     texel = np.concatenate([texel_in, touch_texel])
+    sample_id = np.concatenate([key % k, np.full(len(touch_texel), -1)]).astype(np.int16)
     triangle = np.concatenate([t_in, touch_tri]).astype(np.int32)
     bary = np.concatenate([b_in, b_edge.astype(np.float32) if len(touch_texel) else np.zeros((0, 3), np.float32)])
     if border is not None:
@@ -334,6 +347,7 @@ def rasterize(
         bary=bary,
         covered=covered.reshape(height, width),
         centre_covered=centre_covered,
+        sample_id=sample_id,
     )
 
 
@@ -383,29 +397,61 @@ class SeamSamples:
     texel : (S,) int64, triangle : (S,) int32 (the low triangle across the
     seam, whose surface the sample lies on), bary : (S, 3) float32 in that
     triangle; ring : (H, W) bool, the gutter texels within ``rings`` of a
-    chart (whether or not a sample reached them).
+    chart (whether or not a sample reached them); sample_id : (S,) int16
+    as :attr:`Raster.sample_id`; crease : (S,) bool, the sample lies
+    across a crease (over ``crease_angle``) from its chart; root : (S,)
+    int32 the chart's face it was unfolded from, root_bary : (S, 3)
+    float32 its barycentrics in that face's UV triangle (outside it). Chart texels
+    the chart covers only partly get samples here too, at their points
+    outside the chart.
     """
 
     texel: np.ndarray
     triangle: np.ndarray
     bary: np.ndarray
     ring: np.ndarray
+    sample_id: np.ndarray
+    crease: np.ndarray
+    root: np.ndarray
+    root_bary: np.ndarray
 
 
 def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
-    """``raster`` with the seam samples appended after its chart samples."""
-    seam = np.zeros(raster.width * raster.height, dtype=bool)
-    seam[seams.texel] = True
+    """``raster`` with the seam samples: gutter samples appended after the
+    chart texels' samples; in chart texels the chart covers only partly,
+    where the surface runs on smoothly, the continuation's samples at the
+    sub-sample points the chart leaves out (the chart's one nearest-point
+    sample gives way to them), so the texel is sampled where the stencil
+    and a bilinear lookup assume. Across a crease a chart texel keeps its
+    own side's samples: it must render as its own face."""
+    n = raster.width * raster.height
+    covered = raster.covered.reshape(-1)
+    inside = covered[seams.texel]
+    # In chart texels: only true sub-sample points the chart did not claim.
+    key = raster.texel.astype(np.int64) * 512 + raster.sample_id
+    seam_key = seams.texel.astype(np.int64) * 512 + seams.sample_id
+    extra = inside & ~seams.crease & (seams.sample_id >= 0) & ~np.isin(seam_key, key[raster.sample_id >= 0])
+    resampled = np.zeros(n, dtype=bool)
+    resampled[seams.texel[extra]] = True
+    keep_chart = ~((raster.sample_id < 0) & resampled[raster.texel])
+    gutter = ~inside
+    seam = np.zeros(n, dtype=bool)
+    seam[seams.texel[gutter]] = True
+    order = [raster.texel[keep_chart], seams.texel[extra], seams.texel[gutter]]
+    pick = lambda a, b: np.concatenate([a[keep_chart], b[extra], b[gutter]])
+    basis = (int(keep_chart.sum()), np.concatenate([seams.root[extra], seams.root[gutter]]), np.concatenate([seams.root_bary[extra], seams.root_bary[gutter]]))
     return Raster(
         width=raster.width,
         height=raster.height,
-        texel=np.concatenate([raster.texel, seams.texel]),
-        triangle=np.concatenate([raster.triangle, seams.triangle]),
-        bary=np.concatenate([raster.bary, seams.bary]),
+        texel=np.concatenate(order),
+        triangle=pick(raster.triangle, seams.triangle),
+        bary=pick(raster.bary, seams.bary),
         covered=raster.covered,
         centre_covered=raster.centre_covered,
         seam=seam.reshape(raster.height, raster.width),
-        chart_samples=len(raster.texel),
+        chart_samples=int(keep_chart.sum() + extra.sum()),
+        sample_id=pick(raster.sample_id, seams.sample_id),
+        basis=basis,
     )
 
 
@@ -423,7 +469,9 @@ def chart_labels(faces: np.ndarray) -> np.ndarray:
     return labels[:n_faces].astype(np.int64)
 
 
-def rasterize_seams(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, raster: Raster, *, rings: int, samples: int = 1, threads: int = 2) -> SeamSamples:
+def rasterize_seams(
+    vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, raster: Raster, *, rings: int, samples: int = 1, crease_angle: float = 60.0, threads: int = 2
+) -> SeamSamples:
     """The seam-aware gutter (../docs/method.md): samples for the gutter
     texels within ``rings`` texels (Chebyshev: the ``2 rings + 1`` window) of
     a chart, on the surface's continuation across the chart's border.
@@ -444,36 +492,122 @@ def rasterize_seams(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, ra
     from toonbake.dilate import fill_nearest
 
     height, width = raster.height, raster.width
-    empty = SeamSamples(np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros((0, 3), np.float32), np.zeros((height, width), bool))
+    empty = SeamSamples(np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros((0, 3), np.float32), np.zeros((height, width), bool), np.zeros(0, np.int16), np.zeros(0, bool), np.zeros(0, np.int32), np.zeros((0, 3), np.float32))
     if rings < 1 or not raster.covered.any():
         return empty
     faces = np.asarray(faces, dtype=np.int64)
     border = geometry.boundary_edges(faces)
     across = geometry.edge_neighbours(vertices, faces)
+    chart = chart_labels(faces)
     face, edge = np.nonzero(border & (across >= 0))
     if not len(face):
         return empty
-    other = across[face, edge]
-    uv, corners, ok = geometry.unfold_across(vertices, faces, uvs, face, edge, other)
-    face, other, uv, corners = face[ok], other[ok], uv[ok], corners[ok]
+    # First the faces across the charts' borders; then, around each end of
+    # a border edge, the fan of faces about that vertex, unfolded on one by
+    # one, which fills the wedge outside a chart's corner (up to the angle
+    # the surface's curvature leaves open there). A face is unfolded for a
+    # chart once (the first way it is reached).
+    _, welded = geometry.weld(vertices)
+    wf = welded[faces]
+    uv_list, tri_list, corner_list, owner_list, root_list = [], [], [], [], []
+    corner_uv = uvs[faces[face]]
+    owner_chart = chart[face]
+    root = face  # the chart's face each unfolding started from
+    pivot = None  # the welded vertex a fan turns about (none for the first step)
+    seen = set()
+    for _ in range(_FAN_STEPS + 1):
+        other = across[face, edge]
+        uv, corners, ok = geometry.unfold_across(vertices, faces, corner_uv, face, edge, other)
+        ok &= (other >= 0) & (chart[np.maximum(other, 0)] != owner_chart)  # the chart's own faces are there already
+        key = owner_chart * len(faces) + other
+        first = np.zeros(len(key), dtype=bool)
+        first[np.unique(key, return_index=True)[1]] = True
+        ok &= first & ~np.isin(key, np.fromiter(seen, np.int64, len(seen)))
+        seen.update(key[ok].tolist())
+        uv, corners, other, owner_chart, root = uv[ok], corners[ok], other[ok], owner_chart[ok], root[ok]
+        if not len(other):
+            break
+        uv_list.append(uv), corner_list.append(corners), tri_list.append(other), owner_list.append(owner_chart), root_list.append(root)
+        rows = np.arange(len(other))
+        own_uv = np.empty((len(other), 3, 2))
+        for j in range(3):
+            own_uv[rows, corners[:, j]] = uv[:, j]
+        far = corners[:, 2]
+        if pivot is None:  # both ends of the border edge start a fan
+            pivot_corner = np.concatenate([corners[:, 0], corners[:, 1]])
+            other, far, own_uv, owner_chart, root = (np.concatenate([a, a]) for a in (other, far, own_uv, owner_chart, root))
+        else:
+            pivot_corner = np.argmax(wf[other] == pivot[ok][:, None], axis=1)
+        pivot = wf[other, pivot_corner]
+        # The face's edge joining the pivot and the far corner.
+        edge = np.where((pivot_corner + 1) % 3 == far, pivot_corner, far)
+        face, corner_uv = other, own_uv
+    uv = np.concatenate(uv_list)
+    corners = np.concatenate(corner_list)
+    other = np.concatenate(tri_list)
+    owner_chart = np.concatenate(owner_list)
+    fn = geometry.face_normals(vertices, faces)
+    fn /= np.maximum(np.linalg.norm(fn, axis=1), 1e-300)[:, None]
+    root = np.concatenate(root_list)
+    crease = np.einsum("ij,ij->i", fn[root], fn[other]) < np.cos(np.radians(crease_angle))
 
     covered = raster.covered
     window = 2 * rings + 1
     ring = ndimage.maximum_filter(covered, size=window, mode="constant") & ~covered
-    chart = chart_labels(faces)
     label = np.full(covered.size, -1, dtype=np.int64)
     label[raster.texel] = chart[raster.triangle]
     # Each ring texel belongs to the chart of its nearest chart texel.
     owner, _ = fill_nearest(label.reshape(height, width, 1), covered, max_distance=rings * np.sqrt(2.0), where=ring)
-    owner = np.where(ring, owner[:, :, 0], -1)
+    # Chart texels the chart only partly covers take the points outside it
+    # from the continuation too, so every texel is sampled where the stencil
+    # assumes it is (its sub-sample points), not pulled to the chart's side.
+    points = np.bincount(raster.texel[raster.sample_id >= 0], minlength=covered.size).reshape(height, width)
+    partial = covered & (points < len(sample_offsets(samples)))
+    owner = np.where(ring, owner[:, :, 0], np.where(partial, label.reshape(height, width), -1))
     # The shared edge is a chart border of the unfolded triangle too: its
     # samples move inside it (onto the neighbour's side), as border samples do.
-    rim = np.zeros((len(face), 3), dtype=bool)
+    rim = np.zeros((len(uv), 3), dtype=bool)
     rim[:, 0] = True
-    seams = rasterize(uv, width, height, samples=samples, border=rim, threads=threads, owners=(chart[face], owner))
+    seams = rasterize(uv, width, height, samples=samples, border=rim, threads=threads, owners=(owner_chart, owner))
     bary = np.empty_like(seams.bary)
     # Barycentrics over the unfolded corners -> over the neighbour's own corners.
     rows = np.arange(len(seams.triangle))
     for j in range(3):
         bary[rows, corners[seams.triangle, j]] = seams.bary[:, j]
-    return SeamSamples(seams.texel, other[seams.triangle].astype(np.int32), bary, ring)
+    # Where each sample sits in the chart's UV plane, in its root face's frame.
+    inst = seams.triangle
+    point = np.einsum("nk,nkj->nj", seams.bary.astype(np.float64), uv[inst])
+    root_bary = _barycentric(uvs[faces[root[inst]]], point).astype(np.float32)
+    return SeamSamples(seams.texel, other[inst].astype(np.int32), bary, ring, seams.sample_id, crease[inst], root[inst].astype(np.int32), root_bary)
+
+
+def line_mask(segments: np.ndarray, width: int, height: int, *, line_width: float, chunk: int = 1 << 20) -> np.ndarray:
+    """(H, W) float32 anti-aliased lines along UV segments ``segments``
+    (N, 2, 2): a texel at distance d (texels, from its centre) to the
+    nearest segment gets ``clamp(line_width / 2 + 0.5 - d, 0, 1)``."""
+    p = uv_to_pixel(np.asarray(segments, dtype=np.float64), width, height)
+    out = np.zeros(width * height, np.float32)
+    reach = line_width / 2 + 0.5
+    lo = np.floor(p.min(axis=1) - reach).astype(np.int64)
+    hi = np.ceil(p.max(axis=1) + reach).astype(np.int64)
+    lo = np.clip(lo, 0, [width - 1, height - 1])
+    hi = np.clip(hi, 0, [width, height])
+    nx, ny = np.maximum(hi - lo, 0).T
+    count = nx * ny
+    start = 0
+    # Every texel of each segment's grown bounding box, in chunks of texels.
+    while start < len(p):
+        stop = start + max(1, int(np.searchsorted(np.cumsum(count[start:]), chunk)))
+        s = np.repeat(np.arange(start, stop), count[start:stop])
+        k = np.arange(len(s)) - np.repeat(np.cumsum(count[start:stop]) - count[start:stop], count[start:stop])
+        x = lo[s, 0] + k % nx[s]
+        y = lo[s, 1] + k // nx[s]
+        a, b = p[s, 0], p[s, 1]
+        ab = b - a
+        q = np.stack([x + 0.5, y + 0.5], axis=1) - a
+        t = np.clip(np.einsum("ij,ij->i", q, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
+        d = np.hypot(*(q - t[:, None] * ab).T)
+        value = np.clip(reach - d, 0.0, 1.0).astype(np.float32)
+        np.maximum.at(out, y * width + x, value)
+        start = stop
+    return out.reshape(height, width)

@@ -147,6 +147,20 @@ def _row_spans(p: np.ndarray, height: int, width: int):
     return tri, row, c0, c1
 
 
+def _narrow_spans(tri, row, c0, c1, allowed):
+    """Spans cut to the first and last ``allowed`` (H, W) texel in them,
+    those with none dropped: the seam rings are narrow bands, the unfolded
+    triangles that reach them mostly lie beyond."""
+    width = allowed.shape[1]
+    pos = np.flatnonzero(allowed)
+    base = row * width
+    lo = np.searchsorted(pos, base + c0)
+    hi = np.searchsorted(pos, base + c1, side="right")
+    keep = hi > lo
+    lo, hi, base = lo[keep], hi[keep], base[keep]
+    return tri[keep], row[keep], pos[lo] - base, pos[hi - 1] - base
+
+
 def _expand(tri, row, c0, c1):
     n = c1 - c0 + 1
     t = np.repeat(tri, n)
@@ -252,6 +266,8 @@ def rasterize(
 
     tri, row, c0, c1 = _row_spans(p_all[valid], height, width)
     tri = valid[tri]
+    if owners is not None:
+        tri, row, c0, c1 = _narrow_spans(tri, row, c0, c1, np.asarray(owners[1]).reshape(height, width) >= 0)
     per_span = (c1 - c0 + 1) * k
     bounds = np.searchsorted(np.cumsum(per_span), np.arange(_CHUNK, per_span.sum() + _CHUNK, _CHUNK))
     starts = np.r_[0, bounds[:-1] + 1] if len(bounds) else np.array([0])

@@ -88,7 +88,7 @@ def _label(path: str) -> str:
 @click.option("--background", type=COLOR, default=None, help="Opaque background colour [default: transparent].")
 @click.option("--samples", type=click.IntRange(min=1, max=64), default=1, show_default=True, help="Rays per pixel (anti-aliasing).")
 @click.option("--compare", "high", type=click.Path(dir_okay=False), default=None, metavar="HIGH", help="Render HIGH beside it, shaded alike from its own normals, and report the mean angle between the two renders' normals.")
-@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where a mesh file has no normals they are computed, not smoothed across sharper edges.")
+@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where a mesh file has no normals they are computed, not smoothed across sharper edges; --crease-lines draws the edges sharper than this.")
 @click.option("--difference", metavar="FILE.png", default=None, help="With --compare: also write the per-pixel angle as a heat map (white 0 to red at --difference-max).")
 @click.option("--difference-max", type=click.FloatRange(0, min_open=True), default=10.0, show_default=True, help="Degrees shown full red in --difference.")
 @click.option("--turntable", type=click.IntRange(min=1), default=None, metavar="N", help="N frames around the up axis (azimuth AZ + 360 k / N), files named by the -o PATTERN.")
@@ -100,15 +100,22 @@ def _label(path: str) -> str:
 @click.option("--preview-size", type=click.IntRange(min=0), default=256, show_default=True, help="Longest side of a frame in --sheet, --apng and --gif (integer box filter); 0: full size.")
 @click.option("--contact-sheet", metavar="FILE.png", default=None, help="High, low with the normal map, and each --texture in one labelled image (the --view).")
 @click.option("--json", "json_path", metavar="FILE", default=None, help="Sidecar [default: OUT with .json, or PATTERN's stem + .preview.json].")
+@click.option("--shading", "shading_mode", type=click.Choice(["fragment", "atlas"]), default="fragment", show_default=True, help="fragment: the paper's eqs. 1-5 per screen sample (band edges smooth at any magnification); atlas: shade the whole map as `shade` does, then texture the mesh with it.")
+@click.option("--outline-width", type=click.FloatRange(0, 64, min_open=True), default=1.5, show_default=True, metavar="PX", help="Width of the outlines and crease lines, screen pixels (anti-aliased).")
+@click.option("--outline-color", type=COLOR, default=None, help="Colour of the outlines and crease lines [default: black].")
+@click.option("--no-outline", is_flag=True, help="No screen-space outlines (silhouettes, depth and normal discontinuities).")
+@click.option("--crease-lines", is_flag=True, help="Also draw the mesh's edges sharper than --crease-angle as lines (the visible parts).")
 @click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a render estimated to need more memory than this.")
 @shading_options
-def preview(low, output, textures, normal_map, light, light_space, view, up, size, projection, fov, margin, background, samples, high, crease_angle, difference, difference_max, turntable, sheet, columns, apng, gif, fps, preview_size, contact_sheet, json_path, max_memory, quiet, bits, depfile, print_outputs, **options):
+def preview(low, output, textures, normal_map, light, light_space, view, up, size, projection, fov, margin, background, samples, high, crease_angle, difference, difference_max, turntable, sheet, columns, apng, gif, fps, preview_size, contact_sheet, json_path, shading_mode, outline_width, outline_color, no_outline, crease_lines, max_memory, quiet, bits, depfile, print_outputs, **options):
     """Render the low mesh LOW (NAME.low.obj) textured with a toon atlas, or
     with its normal map shaded live, from an orbit camera.
 
-    Live shading shades the normal map in memory exactly as `toonbake shade`
-    does (same ramps, light and edge options) and textures the mesh with the
-    result. Primary rays through Embree; bilinear texture lookups. Without
+    Live shading runs the paper's equations per screen sample (--shading
+    fragment), or shades the normal map in memory exactly as `toonbake
+    shade` does and textures the mesh with the result (--shading atlas);
+    the same ramps, light and edge options either way. Outlines come from
+    the rendered depth, normal and coverage buffers. Primary rays through Embree; bilinear texture lookups. Without
     --texture and --normal-map the mesh's own normals are shaded (what the
     bake adds is then missing). A JSON sidecar records the camera, the
     inputs and, with --compare, the similarity figure (also printed on
@@ -176,9 +183,22 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
             ndl=setup.ndl,
             edge_width=setup.edge_width,
             edge_color=setup.edge_color or (0.0, 0.0, 0.0),
+            edge_step=setup.edge_step,
             jobs=setup.jobs,
         )
-        prepared = style.prepare(map_pixels, silhouette=silhouette) if map_pixels is not None else None
+        lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline, creases=crease_lines, crease_angle=crease_angle)
+        fragment = shading_mode == "fragment"
+        prepared = grown = None
+        if map_pixels is not None:
+            if fragment:
+                grown = pv.grown_weight(map_pixels, style, silhouette=silhouette)
+            else:
+                prepared = style.prepare(map_pixels, silhouette=silhouette)
+
+        def shade_mesh(scene, camera, frame_light, surface):
+            if fragment:
+                return pv.render_fragment(scene, camera, style, frame_light, surface=surface, lines=lines)
+            return pv.render_normals(scene, camera, style, frame_light, surface=surface, lines=lines)
 
         progress("uploading meshes to Embree")
         low_scene = pv.MeshScene(low_mesh, crease_angle=crease_angle, threads=setup.jobs)
@@ -199,20 +219,22 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                 frame_light = tuple(camera.to_object(light)) if light_space == "view" else tuple(light)
                 surface = low_scene.trace(camera, samples=samples)
                 live = None
-                if prepared is not None and (not textures or (contact_sheet and k == 0)):
-                    atlas = style.shade(prepared, frame_light)
-                    live = pv.render_texture(low_scene, camera, atlas, normal_map=map_pixels, surface=surface)
+                if map_pixels is not None and (not textures or (contact_sheet and k == 0)):
+                    if fragment:
+                        live = pv.render_fragment(low_scene, camera, style, frame_light, normal_map=map_pixels, silhouette=silhouette, surface=surface, lines=lines, grown=grown)
+                    else:
+                        live = pv.render_texture(low_scene, camera, style.shade(prepared, frame_light), normal_map=map_pixels, surface=surface, lines=lines)
                 if textures:
-                    low_render = pv.render_texture(low_scene, camera, atlases[0], normal_map=map_pixels, surface=surface)
+                    low_render = pv.render_texture(low_scene, camera, atlases[0], normal_map=map_pixels, surface=surface, lines=lines)
                 elif live is not None:
                     low_render = live
                 else:
-                    low_render = pv.render_normals(low_scene, camera, style, frame_light, surface=surface)
+                    low_render = shade_mesh(low_scene, camera, frame_light, surface)
                 images = [low_render.rgba]
                 record = {"index": k, "file": sweeping.relative_path(frame_paths[k], os.path.dirname(os.path.abspath(json_path))), "light": [float(x) for x in frame_light], "camera": camera.as_dict()}
                 high_render = None
                 if high_scene is not None:
-                    high_render = pv.render_normals(high_scene, camera, style, frame_light, samples=samples)
+                    high_render = shade_mesh(high_scene, camera, frame_light, high_scene.trace(camera, samples=samples))
                     images.append(high_render.rgba)
                     comparison = pv.compare(low_render, high_render)
                     comparisons.append(comparison)
@@ -231,7 +253,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                     if live is not None:
                         sheet_panels.append((f"low + normal map ({choice.shade.name})", live.rgba))
                     for path, atlas_pixels in zip(textures, atlases):
-                        render = low_render if path == textures[0] else pv.render_texture(low_scene, camera, atlas_pixels, surface=surface)
+                        render = low_render if path == textures[0] else pv.render_texture(low_scene, camera, atlas_pixels, surface=surface, lines=lines)
                         sheet_panels.append((_label(path), render.rgba))
                     if live is None and not textures:
                         sheet_panels.append((f"low: mesh normals ({choice.shade.name})", low_render.rgba))
@@ -291,7 +313,20 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                     "edge_width": setup.edge_width,
                     "silhouette": silhouette,
                     "light_space": light_space,
-                    "live": "the normal map shaded in memory as `toonbake shade`, then looked up" if normal_map else None,
+                    "mode": shading_mode,
+                    "edge_step": setup.edge_step,
+                    "live": (
+                        ("eqs. 1-5 per screen sample, bilinear taps of the normal map" if fragment else "the normal map shaded in memory as `toonbake shade`, then looked up")
+                        if normal_map
+                        else None
+                    ),
+                },
+                "lines": {
+                    "outline": lines.outline,
+                    "creases": lines.creases,
+                    "crease_angle": crease_angle if lines.creases else None,
+                    "width": lines.width,
+                    "color": list(lines.color),
                 },
                 "frames": records,
                 "turntable": {"count": frames, "azimuth": views[0].azimuth, "elevation": views[0].elevation} if turntable else None,

@@ -48,7 +48,7 @@ def test_live_shading_equals_a_preview_of_shades_output(run, baked, tmp_path):
     with the same options (up to that 8-bit file's rounding)."""
     options = ["--ramp", "three-tone", "--edge-threshold", "0.01", "--edge-width", "1", "--light", "-0.5,0.4,1"]
     assert run("shade", baked / "ball.normals.png", "-o", tmp_path / "toon.png", *options).code == 0
-    common = [baked / "ball.low.obj", "--size", "64x48", "--view", "200,-10", "--projection", "perspective", "-q"]
+    common = [baked / "ball.low.obj", "--size", "64x48", "--view", "200,-10", "--projection", "perspective", "--shading", "atlas", "-q"]
     assert run("preview", *common, "--normal-map", baked / "ball.normals.png", *options, "-o", tmp_path / "live.png").code == 0
     assert run("preview", *common, "--texture", tmp_path / "toon.png", "-o", tmp_path / "file.png").code == 0
     live = read_image(tmp_path / "live.png").pixels

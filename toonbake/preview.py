@@ -71,13 +71,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toonbake import billboard
+from toonbake import billboard, ramps
 from toonbake.conventions import decode_normals, encode_normals
 from toonbake.errors import BudgetError, ImageError, MeshError, OptionError
 from toonbake.meshio import Mesh
+from toonbake.outline import Lines
 from toonbake.ramps import Ramp
 
 PROJECTIONS = ("orthographic", "perspective")
+SHADINGS = ("fragment", "atlas")
 #: Full field of view across the shorter image side, degrees.
 DEFAULT_FOV = 35.0
 #: A three-quarter view from above: shows the form better than the front.
@@ -161,6 +163,34 @@ class Camera:
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         origins = np.broadcast_to(self.eye, d.shape)
         return origins, d, self.distance + frame.radius
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Object-space points ``(N, 3)`` to continuous pixel coordinates
+        ``(N, 2)`` (x right, y down): the inverse of :meth:`plane`."""
+        frame = self.frame
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if self.projection == "orthographic":
+            rel = points - frame.centre
+            plane, scale = np.stack([rel @ frame.right, rel @ frame.up], axis=1), frame.half_extent
+        else:
+            rel = points - self.eye
+            plane = np.stack([rel @ frame.right, rel @ frame.up], axis=1) / -(rel @ frame.direction)[:, None]
+            scale = math.tan(math.radians(self.fov) / 2.0)
+        half = 0.5 * min(self.width, self.height)
+        return np.stack([plane[:, 0] * (half / scale) + 0.5 * self.width, 0.5 * self.height - plane[:, 1] * (half / scale)], axis=1)
+
+    def rays_to(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(origins (N, 3), unit directions (N, 3), distances (N,))`` of the
+        camera's rays that reach object-space ``points`` (N, 3)."""
+        frame = self.frame
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if self.projection == "orthographic":
+            rel = points - frame.centre
+            origins = frame.ray_origins(rel @ frame.right, rel @ frame.up)
+            return origins, np.broadcast_to(-frame.direction, origins.shape), (origins - points) @ frame.direction
+        d = points - self.eye
+        t = np.linalg.norm(d, axis=1)
+        return np.broadcast_to(self.eye, d.shape), d / t[:, None], t
 
     def to_object(self, vector) -> np.ndarray:
         """A vector given in the camera's frame (x right, y up, z towards
@@ -275,6 +305,10 @@ class Surface:
         """(H, W) float32 fraction of each pixel's samples that hit."""
         return (self.hit.sum(axis=2) / np.float32(self.samples)).astype(np.float32)
 
+    def sample(self, k: int) -> "Surface":
+        """Sample k of every pixel: a one-sample surface (a sample image)."""
+        return Surface(*(a[:, :, k : k + 1] for a in (self.prim, self.u, self.v, self.t)))
+
     def interpolate(self, corner_values: np.ndarray) -> np.ndarray:
         """Per-corner values ``(F, 3, C)`` interpolated at every hit:
         ``(H, W, K, C)`` float64, zero where the ray missed."""
@@ -302,6 +336,20 @@ class MeshScene:
         self.rays = RayScene(mesh.vertices, mesh.faces, threads=threads)
         self.corner_normals = high_corner_normals(mesh, crease_angle)
         self.normals_source = "file" if mesh.normals is not None else f"computed (crease angle {crease_angle:g} deg)"
+        self._welded = None
+
+    @property
+    def welded(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(faces (F, 3) int64 welded vertex indices, unit face normals
+        (F, 3) float64)``: what the outline's depth test compares."""
+        if self._welded is None:
+            from toonbake.geometry import face_normals, weld
+
+            unique, index = weld(self.mesh.vertices)
+            faces = index[self.mesh.faces]
+            fn = face_normals(unique, faces)
+            self._welded = (faces, fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300))
+        return self._welded
 
     def trace(self, camera: Camera, *, samples: int = 1) -> Surface:
         """The nearest hit of every pixel sample of ``camera``."""
@@ -410,26 +458,96 @@ def _average_samples(values: np.ndarray, hit: np.ndarray) -> np.ndarray:
     return np.divide(total, count, out=np.zeros(total.shape, np.float64), where=count > 0).astype(np.float32)
 
 
-def render_texture(scene: MeshScene, camera: Camera, texture: np.ndarray, *, normal_map: np.ndarray | None = None, samples: int = 1, surface: Surface | None = None) -> Render:
+def render_texture(scene: MeshScene, camera: Camera, texture: np.ndarray, *, normal_map: np.ndarray | None = None, samples: int = 1, surface: Surface | None = None, lines: Lines | None = None) -> Render:
     """The mesh (with UVs) textured with ``texture`` ``(h, w, 3|4)``
     display values: a toon atlas, or a normal map shaded by
-    :func:`shade_atlas` (live shading). ``normal_map`` (encoded, as read)
-    supplies :attr:`Render.normals`; without it they are the mesh's."""
+    :func:`shade_atlas` (``--shading atlas``). ``normal_map`` (encoded, as
+    read) supplies :attr:`Render.normals`; without it they are the mesh's.
+    ``lines`` are drawn over it (:func:`line_coverage`)."""
     surface = surface or scene.trace(camera, samples=samples)
     uv = scene.uvs(surface)
     hit = surface.hit
     texture = np.asarray(texture, dtype=np.float32)
     colour = np.zeros(hit.shape + (3,), np.float32)
     colour[hit] = sample_bilinear(texture, uv[hit])[:, :3]
-    coverage = surface.coverage
-    rgba = np.empty((camera.height, camera.width, 4), np.float32)
-    rgba[..., :3] = _average_samples(colour, hit)
-    rgba[..., 3] = coverage
     if normal_map is None:
         normals, _ = scene.normals(surface)
     else:
         normals = mapped_normals(surface, uv, normal_map)
-    return Render(rgba, normals, coverage, surface)
+    return Render(_resolve(scene, camera, surface, colour, lines), normals, surface.coverage, surface)
+
+
+def _resolve(scene: MeshScene, camera: Camera, surface: Surface, colour: np.ndarray, lines: Lines | None) -> np.ndarray:
+    """Per-sample colours ``(H, W, K, 3)`` (display values) with ``lines``
+    drawn over them, averaged over each pixel's samples: ``(H, W, 4)``
+    straight alpha. Without lines alpha is the coverage; with them a
+    sample's line coverage c gives it ``(1 - c) shading + c line`` and alpha
+    ``(1 - c) hit + c``, so lines just outside the silhouette show."""
+    hit = surface.hit
+    rgba = np.empty(hit.shape[:2] + (4,), np.float32)
+    if lines is None or not lines.any:
+        rgba[..., :3] = _average_samples(colour, hit)
+        rgba[..., 3] = surface.coverage
+        return rgba
+    ink = line_coverage(scene, camera, surface, lines)[..., None]
+    alpha = np.where(hit[..., None], 1.0 - ink, 0.0)
+    premultiplied = (colour * alpha + ink * np.asarray(lines.color, np.float32)).mean(axis=2)
+    alpha = (alpha + ink).mean(axis=2)
+    rgba[..., :3] = np.divide(premultiplied, alpha, out=np.zeros_like(premultiplied), where=alpha > 0)
+    rgba[..., 3] = alpha[..., 0]
+    return rgba
+
+
+def line_coverage(scene: MeshScene, camera: Camera, surface: Surface, lines: Lines) -> np.ndarray:
+    """Coverage of the outlines and crease lines (:mod:`toonbake.outline`)
+    at every pixel sample: ``(H, W, K)`` float32 in [0, 1], each pass run
+    per sample image."""
+    from toonbake import outline
+    from toonbake.raster import sample_offsets
+
+    offsets = sample_offsets(surface.samples)
+    out = np.zeros(surface.prim.shape, np.float32)
+    height, width = out.shape[:2]
+    welded, face_normals = scene.welded
+    pieces = _visible_creases(scene, camera, lines.crease_angle) if lines.creases else None
+    for k, offset in enumerate(offsets):
+        if lines.outline:
+            one = surface.sample(k)
+            hit, prim = one.hit[:, :, 0], np.maximum(one.prim[:, :, 0], 0)
+            xy = np.stack(np.meshgrid(np.arange(width) + offset[0], np.arange(height) + offset[1]), axis=-1)
+            _, directions, _ = camera.rays(xy)
+            normals = one.interpolate(scene.corner_normals)[:, :, 0]
+            normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
+            marked = outline.outline_pixels(
+                scene.points(one)[:, :, 0], face_normals[prim], normals, directions.reshape(height, width, 3), hit, welded[prim], radius=camera.frame.radius
+            )
+            out[:, :, k] = outline.falloff(marked, lines.width)
+        if pieces is not None:
+            np.maximum(out[:, :, k], outline.segment_coverage(*pieces, (height, width), offset, lines.width), out=out[:, :, k])
+    return out
+
+
+def _visible_creases(scene: MeshScene, camera: Camera, angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """The visible parts of the mesh's crease edges in pixel coordinates:
+    ``(p0 (S, 2), p1 (S, 2))``, pieces at most a pixel long, each kept where
+    the camera's ray to its midpoint reaches it."""
+    from toonbake import outline
+
+    edges = outline.crease_edges(scene.mesh.vertices, scene.mesh.faces, angle)
+    if len(edges) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    ends = camera.project(edges.reshape(-1, 3)).reshape(-1, 2, 2)
+    pieces = np.maximum(1, np.ceil(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)).astype(np.int64))
+    edge = np.repeat(np.arange(len(edges)), pieces)
+    start = np.repeat(np.cumsum(pieces) - pieces, pieces)
+    f0 = ((np.arange(len(edge)) - start) / pieces[edge])[:, None]
+    f1 = f0 + 1.0 / pieces[edge][:, None]
+    a, b = edges[edge, 0], edges[edge, 1] - edges[edge, 0]
+    origins, directions, distance = camera.rays_to(a + 0.5 * (f0 + f1) * b)
+    slack = 1e-3 * camera.frame.radius  # Embree's float32 hits on the edge's own faces
+    hits = scene.rays.intersect(origins, directions, distance + slack)
+    keep = ~hits.hit | (hits.t >= distance - slack)
+    return camera.project(a[keep] + f0[keep] * b[keep]), camera.project(a[keep] + f1[keep] * b[keep])
 
 
 def mapped_normals(surface: Surface, uv: np.ndarray, normal_map: np.ndarray) -> np.ndarray:
@@ -453,6 +571,7 @@ class Style:
     ndl: str | None = None
     edge_width: float = 0.0
     edge_color: tuple = (0.0, 0.0, 0.0)
+    edge_step: float | str = "auto"
     jobs: int | None = None
 
     def prepare(self, pixels: np.ndarray, *, silhouette: bool):
@@ -464,6 +583,7 @@ class Style:
             filter=self.filter,
             silhouette=silhouette,
             edge_width=self.edge_width,
+            edge_step=self.edge_step,
             edge_color=self.edge_color,
             jobs=self.jobs,
         )
@@ -490,12 +610,135 @@ def normal_image(normals: np.ndarray, coverage: np.ndarray) -> np.ndarray:
     return image
 
 
-def render_normals(scene: MeshScene, camera: Camera, style: Style, light, *, samples: int = 1, surface: Surface | None = None) -> Render:
-    """The mesh shaded from its own interpolated normals (module notes)."""
+def render_normals(scene: MeshScene, camera: Camera, style: Style, light, *, samples: int = 1, surface: Surface | None = None, lines: Lines | None = None) -> Render:
+    """The mesh shaded from its own interpolated normals, ``--shading
+    atlas`` (module notes); ``lines`` drawn over it."""
     surface = surface or scene.trace(camera, samples=samples)
     normals, coverage = scene.normals(surface)
     rgba = shade_atlas(normal_image(normals, coverage), style, light, silhouette=False)
+    if lines is not None and lines.any:
+        rgba = _resolve(scene, camera, surface, np.broadcast_to(rgba[:, :, None, :3], surface.prim.shape + (3,)), lines)
     return Render(rgba, normals, coverage, surface)
+
+
+def shade_normals(normals: np.ndarray, style: Style, light) -> np.ndarray:
+    """Eq. 3 per sample: unit normals ``(N, 3)`` to ramp colours ``(N, 3)``
+    float32 (a zero normal takes the colour at N.L = 0)."""
+    from toonbake.shade import light_vector
+
+    ndl = np.asarray(normals, dtype=np.float32) @ light_vector(light).astype(np.float32)
+    mapping = style.ndl or style.ramp.ndl
+    check_ndl(mapping)
+    t = np.clip(ndl, 0.0, 1.0) if mapping == "clamp" else (1.0 + ndl) * 0.5
+    return ramps.sample(style.ramp, t, filter=style.filter)
+
+
+def check_ndl(ndl: str) -> None:
+    if ndl not in ramps.NDL_MAPPINGS:
+        raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(ramps.NDL_MAPPINGS)}")
+
+
+def check_shading(shading: str) -> None:
+    if shading not in SHADINGS:
+        raise OptionError("--shading", f"{shading!r} is not one of {', '.join(SHADINGS)}")
+
+
+def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, *, silhouette: bool = False, grown: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Eqs. 1-5 at each fragment (module notes, "Fragment shading").
+
+    normal_map : (h, w, 3|4) encoded, as read; uv : (N, 2) float64 the
+    fragments' texture coordinates; grown : (h, w, 4) the grown edge weight
+    of ``--edge-width`` (:attr:`toonbake.shade.Prepared.factor`) or None.
+    Returns ``(colour (N, 3) float32 display values, normals (N, 3) float32
+    unit, zero where the map has none)``.
+    """
+    from toonbake.shade import MIN_NORMAL_LENGTH, resolve_edge_step
+
+    pixels = np.asarray(normal_map, dtype=np.float32)
+    if pixels.shape[2] == 3:
+        pixels = np.concatenate([pixels, np.ones(pixels.shape[:2] + (1,), np.float32)], axis=2)
+    pixels = pixels[:, :, :4]
+    h, w = pixels.shape[:2]
+    step = resolve_edge_step(style.edge_step, (h, w))
+    colour = np.empty((len(uv), 3), np.float32)
+    normals = np.empty((len(uv), 3), np.float32)
+    edge_color = np.asarray(style.edge_color, np.float32)
+
+    def usable(tap):
+        with np.errstate(invalid="ignore"):
+            n = 2.0 * tap[:, :3] - 1.0
+            length = np.sqrt(np.einsum("ij,ij->i", n, n))
+            return n, length, (tap[:, 3] > 0) & (length >= MIN_NORMAL_LENGTH)
+
+    for b0 in range(0, len(uv), _BLOCK_RAYS):
+        block = uv[b0 : b0 + _BLOCK_RAYS]
+        centre = sample_bilinear(pixels, block)
+        n, length, valid = usable(centre)
+        unit = np.where(valid[:, None], n / np.where(valid, length, 1.0)[:, None], 0.0).astype(np.float32)
+        normals[b0 : b0 + len(block)] = unit
+        shaded = shade_normals(unit, style, light)
+        if style.edge_ramp is not None:
+            x = np.where(valid[:, None], centre[:, :3], 0.0)
+            total = np.zeros_like(x)
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    if dx or dy:
+                        tap = sample_bilinear(pixels, block + (dx * step / w, dy * step / h))
+                        _, _, ok = usable(tap)
+                        # An unusable tap is a copy of X (an atlas's gutter), or
+                        # encoded 0 (a billboard's cleared background), as in shade.
+                        missing = np.where(tap[:, 3:] <= 0, 0.0, x) if silhouette else x
+                        total += np.where(ok[:, None], tap[:, :3], missing)
+            m = np.where(valid, (8.0 * x - total).max(axis=1) / 9.0, 0.0)
+            weight = ramps.sample(style.edge_ramp, np.clip(1.0 - m, 0.0, 1.0), filter=style.filter)
+            weight = np.broadcast_to(weight, shaded.shape)
+            if grown is not None:
+                weight = np.minimum(weight, sample_bilinear(grown, block)[:, :3])
+            shaded = shaded * weight + edge_color * (1.0 - weight)
+        colour[b0 : b0 + len(block)] = shaded
+    return colour, normals
+
+
+def grown_weight(normal_map: np.ndarray, style: Style, *, silhouette: bool = False) -> np.ndarray | None:
+    """The atlas's edge weight grown by ``style.edge_width`` texels
+    (:func:`toonbake.shade.prepare`): ``(h, w, 4)`` float32 (W_R, W_G, W_B,
+    alpha), or None when there is no width to grow."""
+    if style.edge_ramp is None or style.edge_width <= 0:
+        return None
+    return style.prepare(normal_map, silhouette=silhouette).factor
+
+
+def render_fragment(
+    scene: MeshScene,
+    camera: Camera,
+    style: Style,
+    light,
+    *,
+    normal_map: np.ndarray | None = None,
+    silhouette: bool = False,
+    samples: int = 1,
+    surface: Surface | None = None,
+    lines: Lines | None = None,
+    grown: np.ndarray | None = None,
+) -> Render:
+    """``--shading fragment``: eqs. 1-5 of ``normal_map`` per pixel sample
+    (:func:`fragment_shade`), or without a map the interpolated mesh
+    normals per sample (no map edges: ``lines`` give the lines). ``grown``:
+    :func:`grown_weight` of the map, computed here when None (pass it in to
+    reuse it across frames)."""
+    surface = surface or scene.trace(camera, samples=samples)
+    hit = surface.hit
+    colour = np.zeros(hit.shape + (3,), np.float32)
+    if normal_map is None:
+        n = surface.interpolate(scene.corner_normals)[hit]
+        colour[hit] = shade_normals(_unit(n), style, light)
+        normals, _ = scene.normals(surface)
+    else:
+        grown = grown if grown is not None else grown_weight(normal_map, style, silhouette=silhouette)
+        per_sample = np.zeros(hit.shape + (3,), np.float32)
+        colour[hit], per_sample[hit] = fragment_shade(normal_map, scene.uvs(surface)[hit], style, light, silhouette=silhouette, grown=grown)
+        normals = _unit(per_sample.sum(axis=2))
+    return Render(_resolve(scene, camera, surface, colour, lines), normals, surface.coverage, surface)
 
 
 @dataclass(frozen=True, eq=False)

@@ -337,3 +337,248 @@ def test_labelled_sheet_dimensions_and_labels():
     assert dark[..., 0].max() > 0.9  # white text on a dark strip
     long = animation.label_strip("a very long label that cannot fit", 30)
     assert long.shape == (animation.LABEL_HEIGHT, 30, 4)
+
+
+# --- fragment shading --------------------------------------------------------
+
+
+def sphere_normal_map(size, extent=0.7):
+    """A quad's normal map of a sphere cap: at u, v the normal
+    (x, y, sqrt(1 - x^2 - y^2)) with x, y = (2u - 1, 2v - 1) * extent,
+    encoded, (size, size, 4) with alpha 1; and that function."""
+
+    def normal(u, v):
+        x, y = (2 * u - 1) * extent, (2 * v - 1) * extent
+        return np.stack([x, y, np.sqrt(1 - x * x - y * y)], axis=-1)
+
+    c = (np.arange(size) + 0.5) / size
+    u, v = np.meshgrid(c, 1 - c)  # row 0 at the top: v = 1 - (j + 0.5) / size
+    pixels = np.ones((size, size, 4), np.float32)
+    pixels[..., :3] = (normal(u, v) + 1) / 2
+    return pixels, normal
+
+
+def quad_camera(pixels_per_unit, margin=0.0):
+    """The unit quad seen from the front, orthographic, ``pixels_per_unit``
+    pixels across it (the quad's bounding sphere spans the image)."""
+    size = int(round(pixels_per_unit * math.sqrt(2)))
+    return pv.make_camera("front", ((0.5, 0.5, 0.0), math.sqrt(0.5)), width=size, height=size, margin=margin)
+
+
+def terminator_errors(render, camera, light, normal, shadow, lit, rows):
+    """Per image row: the measured terminator (the lit fraction of the
+    row's pixels summed over a window, lit to the right) minus the analytic
+    N.L = 0 crossing, in pixels."""
+    half = 0.5 * camera.width
+    scale = half / camera.frame.half_extent  # pixels per mesh unit
+    errors = []
+    for j in rows:
+        v = 0.5 + (half - (j + 0.5)) / scale  # the quad's y at the row centre = its v
+        us = np.linspace(0, 1, 20001)
+        ndl = normal(us, np.full_like(us, v)) @ light
+        u0 = us[np.argmax(ndl > 0)]
+        x0 = half + (u0 - 0.5) * scale
+        lo, hi = int(x0) - 8, int(x0) + 9
+        channel = np.argmax(np.abs(lit - shadow))
+        f = (render.rgba[j, lo:hi, channel] - shadow[channel]) / (lit[channel] - shadow[channel])
+        errors.append((hi - f.sum()) - x0)
+    return np.array(errors)
+
+
+def test_fragment_terminator_is_smooth_at_four_pixels_per_texel():
+    """A 32^2 sphere-cap map on a quad, 4 screen pixels per texel: the
+    two-tone terminator follows the analytic N.L = 0 line within 0.5 px on
+    every row (no texel steps); the atlas path shows its texels."""
+    pixels, normal = sphere_normal_map(32)
+    light = np.array([1.0, 0.5, -0.4]) / np.linalg.norm([1.0, 0.5, -0.4])
+    style = style_for("two-tone", edges=False)
+    scene = pv.MeshScene(procedural.quad())
+    camera = quad_camera(4 * 32)
+    surface = scene.trace(camera, samples=16)
+    fragment = pv.render_fragment(scene, camera, style, light, normal_map=pixels, surface=surface)
+    atlas = pv.render_texture(scene, camera, pv.shade_atlas(pixels, style, light), surface=surface)
+    shadow, lit = style.ramp.values[0], style.ramp.values[-1]
+    rows = range(camera.height // 2 - 50, camera.height // 2 + 50)
+    errors = terminator_errors(fragment, camera, light, normal, shadow, lit, rows)
+    assert np.abs(errors).max() < 0.5  # measured 0.13 (mean 0.07)
+    steps = terminator_errors(atlas, camera, light, normal, shadow, lit, rows)
+    assert np.abs(steps).max() > 3 * np.abs(errors).max()  # measured 1.85 (mean 0.67): the texel staircase
+
+
+def test_fragment_equals_shade_at_texel_centres_and_near_it_between():
+    """On a flat quad: at texel centres the fragment program is `shade`
+    exactly (edges included); between them it is shade's atlas looked up
+    bilinearly, up to interpolation where the map is smooth."""
+    from conftest import relief_gradient
+    from toonbake import shade
+
+    size = 48
+    c = (np.arange(size) + 0.5) / size
+    u, v = np.meshgrid(c, 1 - c)
+    hx, hy = relief_gradient(u, v)
+    n = np.stack([-hx, -hy, np.ones_like(hx)], axis=-1)
+    n[:, size // 2 :] = (0.5, 0.0, 0.8)  # a crease down the middle: a line
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    pixels = np.ones((size, size, 4), np.float32)
+    pixels[..., :3] = (n + 1) / 2
+    style = pv.Style(ramps.builtin("three-tone"), ramps.step_edge(0.03), filter="nearest", edge_color=(0.2, 0.0, 0.4))
+    expected = shade.shade(pixels, LIGHT, ramp=style.ramp, edge_ramp=style.edge_ramp, filter="nearest", edge_color=(0.2, 0.0, 0.4))
+    colour, normals = pv.fragment_shade(pixels, np.stack([u, v], axis=-1).reshape(-1, 2), style, LIGHT)
+    np.testing.assert_allclose(colour, expected[..., :3].reshape(-1, 3), atol=1e-5)
+    assert np.isclose(expected[..., 0], 0.2).sum() > size // 2  # the crease draws a line
+    np.testing.assert_allclose(normals, n.reshape(-1, 3), atol=1e-6)
+
+    smooth = pv.Style(ramps.builtin("cool-warm"), ramps.step_edge(0.03), filter="linear")
+    scene = pv.MeshScene(procedural.quad())
+    camera = quad_camera(100)
+    render = pv.render_fragment(scene, camera, smooth, LIGHT, normal_map=pixels)
+    uv = scene.uvs(render.surface)[:, :, 0]
+    looked_up = pv.sample_bilinear(shade.shade(pixels, LIGHT, ramp=smooth.ramp, edge_ramp=smooth.edge_ramp, filter="linear"), uv)
+    inside = (render.coverage >= 1) & (uv[..., 0] < 0.45)  # the relief half, away from the crease
+    difference = np.abs(render.rgba[..., :3] - looked_up[..., :3]).max(axis=-1)[inside]
+    assert inside.sum() > 3000 and difference.mean() < 2e-3 and difference.max() < 1e-2  # measured 4e-4, 2e-3
+
+
+def test_fragment_mesh_normals_are_shaded_per_sample():
+    """No map: the interpolated normal per sample, the ramp at its N.L."""
+    mesh = procedural.icosphere(4)
+    style = style_for("cool-warm", filter="linear", edges=False)
+    scene = pv.MeshScene(mesh)
+    camera = pv.make_camera("30,20", pv.framing_sphere(mesh), width=64, height=64)
+    render = pv.render_fragment(scene, camera, style, LIGHT)
+    normal, hit, facing = analytic_sphere(camera)
+    inner = hit & (facing > 0.3) & (render.coverage >= 1)
+    colour = np.abs(render.rgba[..., :3] - expected_colour(style, normal @ LIGHT)).max(axis=-1)[inner]
+    assert colour.max() < 5e-3
+
+
+# --- outlines and crease lines -----------------------------------------------
+
+
+def ring_pixels(camera, radius=1.0):
+    """Pixels whose centres lie within half a pixel of the projected circle
+    of the unit sphere at the origin (orthographic)."""
+    ys, xs = np.mgrid[0 : camera.height, 0 : camera.width]
+    scale = 0.5 * min(camera.width, camera.height) / camera.frame.half_extent
+    r = np.hypot(xs + 0.5 - camera.width / 2, ys + 0.5 - camera.height / 2) / scale
+    return np.abs(r - radius) * scale < 0.5
+
+
+@pytest.mark.parametrize("samples", [1, 4])
+def test_the_silhouette_ring_is_dark(samples):
+    mesh = procedural.icosphere(4)
+    scene = pv.MeshScene(mesh)
+    camera = pv.make_camera("30,20", pv.framing_sphere(mesh), width=96, height=96)
+    render = pv.render_fragment(scene, camera, style_for("two-tone", edges=False), LIGHT, samples=samples, lines=pv.Lines(width=2.0))
+    ring = ring_pixels(camera)
+    over_white = pv.composite(render.rgba, (1.0, 1.0, 1.0))[..., :3].max(axis=-1)
+    assert ring.sum() > 0.9 * 2 * math.pi * 46 and (over_white[ring] < 0.3).mean() >= 0.98
+    assert render.rgba[..., 3][ring].min() > 0.9  # outside the silhouette too: alpha is the line's
+    plain = pv.render_fragment(scene, camera, style_for("two-tone", edges=False), LIGHT, samples=samples)
+    assert (pv.composite(plain.rgba, (1.0, 1.0, 1.0))[..., :3].max(axis=-1)[ring] < 0.3).mean() < 0.02
+
+
+@pytest.mark.parametrize("samples, width", [(1, 1.5), (16, 1.5), (16, 3.0)])
+def test_outline_ink_across_an_edge_is_the_width(samples, width):
+    """Each column across the quad's straight top edge holds ``width``
+    pixels of ink, anti-aliased with supersampling."""
+    scene = pv.MeshScene(procedural.quad())
+    camera = pv.make_camera("front", ((0.5, 0.5, 0.0), 0.83), width=64, height=64)
+    ink = pv.line_coverage(scene, camera, scene.trace(camera, samples=samples), pv.Lines(width=width)).mean(axis=2)
+    columns = ink[:20, 24:40].sum(axis=0)  # the top edge only, away from the corners
+    np.testing.assert_allclose(columns, width, atol=0.15 if samples > 1 else 0.3)
+    assert ink[28:36, 28:36].max() == 0  # the flat inside draws nothing
+    if samples > 1:
+        assert ((ink > 0.05) & (ink < 0.95)).any()  # anti-aliased
+
+
+def cube(centre=(0.0, 0.0, 0.0), half=1.0):
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float64)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = np.array([f for a, b, c, d in quads for f in ((a, b, c), (a, c, d))], np.int64)
+    return Mesh_(corners * half + centre, faces)
+
+
+def Mesh_(vertices, faces):
+    from toonbake.meshio import Mesh
+
+    return Mesh(vertices=vertices, faces=faces)
+
+
+def edge_ink(ink, camera, a, b, *, away_from=()):
+    """Ink at the pixels under points 10% to 90% along the segment a-b
+    (those more than 3 pixels from the segments ``away_from``, where given)."""
+    points = np.asarray(a, float) + np.linspace(0.1, 0.9, 25)[:, None] * (np.asarray(b, float) - a)
+    xy = camera.project(points)
+    keep = np.ones(len(xy), bool)
+    for p, q in away_from:
+        p, q = camera.project(np.array([p, q], float))
+        t = np.clip((xy - p) @ (q - p) / ((q - p) @ (q - p)), 0, 1)
+        keep &= np.linalg.norm(xy - p - t[:, None] * (q - p), axis=1) > 3
+    xy = np.floor(xy[keep]).astype(int)
+    return ink[xy[:, 1], xy[:, 0]]
+
+
+CUBE_VISIBLE = [((1, 1, 1), (-1, 1, 1)), ((1, 1, 1), (1, -1, 1)), ((1, 1, 1), (1, 1, -1))]  # between the visible faces
+CUBE_HIDDEN = [((-1, -1, -1), (1, -1, -1)), ((-1, -1, -1), (-1, 1, -1)), ((-1, -1, -1), (-1, -1, 1))]
+
+
+@pytest.mark.parametrize("kind", ["creases", "outline"])
+def test_a_cubes_visible_edges_are_drawn_and_its_hidden_ones_not(kind):
+    """From 30,20 the faces +x, +y, +z show. --crease-lines draws the
+    edges between them (and the silhouette's); the outline's normal test
+    finds the same interior edges; the back corner's edges stay clean."""
+    mesh = cube()
+    scene = pv.MeshScene(mesh)
+    camera = pv.make_camera("30,20", pv.framing_sphere(mesh), width=96, height=96)
+    lines = pv.Lines(outline=False, creases=True) if kind == "creases" else pv.Lines()
+    ink = pv.line_coverage(scene, camera, scene.trace(camera, samples=4), lines).mean(axis=2)
+    for a, b in CUBE_VISIBLE:
+        assert edge_ink(ink, camera, a, b).min() > 0.5, (a, b)
+    for a, b in CUBE_HIDDEN:  # where no visible edge crosses them
+        hidden = edge_ink(ink, camera, a, b, away_from=CUBE_VISIBLE)
+        assert len(hidden) > 10 and hidden.max() == 0, (a, b)
+    if kind == "creases":  # the six silhouette edges too
+        for a, b in [((-1, 1, 1), (-1, -1, 1)), ((1, -1, 1), (1, -1, -1)), ((1, 1, -1), (-1, 1, -1))]:
+            assert edge_ink(ink, camera, a, b).min() > 0.3, (a, b)
+
+
+def test_a_sphere_has_no_crease_lines():
+    mesh = procedural.icosphere(3)
+    scene = pv.MeshScene(mesh)
+    camera = pv.make_camera("30,20", pv.framing_sphere(mesh), width=64, height=64)
+    assert pv.line_coverage(scene, camera, scene.trace(camera), pv.Lines(outline=False, creases=True)).max() == 0
+    inside = pv.line_coverage(scene, camera, scene.trace(camera), pv.Lines())
+    assert inside[20:44, 20:44].max() == 0  # nor outlines inside a smooth silhouette
+
+
+def test_depth_outline_of_a_box_in_front_of_a_wall():
+    """A box in front of a wall seen from the front: the box's outline
+    over the wall is a depth discontinuity only (the front face and the
+    wall share their normal); a slanted wall draws nothing inside."""
+    from toonbake.meshio import Mesh
+
+    wall = cube((0.0, 0.0, -2.0), 1.0)
+    box = cube((0.0, 0.0, 0.0), 0.3)
+    wall_slant = wall.vertices @ np.array([[1, 0, 0], [0, math.cos(1.2), -math.sin(1.2)], [0, math.sin(1.2), math.cos(1.2)]]).T
+    for walls in (wall.vertices, wall_slant):
+        mesh = Mesh(np.concatenate([walls, box.vertices]), np.concatenate([wall.faces, box.faces + 8]))
+        scene = pv.MeshScene(mesh)
+        camera = pv.make_camera("front", ((0, 0, 0), 1.1), width=88, height=88, margin=0.0)
+        ink = pv.line_coverage(scene, camera, scene.trace(camera), pv.Lines(width=2.0))[..., 0]
+        corner = camera.project(np.array([[-0.3, -0.3, 0.3], [0.3, 0.3, 0.3]]))
+        (x0, y1), (x1, y0) = corner
+        mid = int((x0 + x1) / 2)
+        assert ink[int(y0) - 1 : int(y0) + 1, mid].max() == 1 and ink[int(y1) - 1 : int(y1) + 1, mid].max() == 1
+        assert ink[int(y0) + 3 : int(y1) - 3, int(x0) + 3 : int(x1) - 3].max() == 0  # the box's front face
+        beside = ink[int(y0) : int(y1), int(x1) + 3 : int(x1) + 12]
+        assert beside.max() == 0  # the wall beside the box
+
+
+def test_lines_refuse_bad_values():
+    with pytest.raises(OptionError, match="--outline-width"):
+        pv.Lines(width=-1)
+    with pytest.raises(OptionError, match="--outline-width"):
+        pv.Lines(width=float("nan"))
+    with pytest.raises(OptionError, match="--shading"):
+        pv.check_shading("foo")

@@ -9,7 +9,7 @@ import pytest
 from conftest import cli, files_in
 from toonbake import animation
 from toonbake.imageio import read_image
-from toonbake.meshio import write_obj
+from toonbake.meshio import Mesh, write_obj
 from toonbake import procedural
 
 
@@ -189,6 +189,10 @@ def test_print_outputs_and_depfile(run, baked, tmp_path):
         (["--max-memory", "1M", "--size", "2048"], 1, "--max-memory"),
         (["--texture", "TEX", "-o", "TEX"], 2, "one of the inputs"),
         (["--json", "LOW"], 2, "one of the inputs"),
+        (["--outline-width", "-1"], 2, "--outline-width"),
+        (["--outline-width", "0"], 2, "--outline-width"),
+        (["--shading", "foo"], 2, "--shading"),
+        (["--outline-color", "#12"], 2, "--outline-color"),
     ],
 )
 def test_bad_input_one_line_error_nothing_written(run, baked, tmp_path, args, code, message):
@@ -237,3 +241,59 @@ def test_a_failed_or_interrupted_turntable_leaves_nothing_behind(run, baked, tmp
     assert r.code == (130 if error is KeyboardInterrupt else 1), r
     assert r.err.strip().count("\n") == 0 and "toonbake: error: " in r.err
     assert len(calls) == 3 and files_in(out) == ["f.1.png"] and (out / "f.1.png").read_bytes() == b"old frame"
+
+
+def ring_darkness(path, size):
+    """Over a white background: the fraction of the pixels on the sphere's
+    projected circle (radius 1, framed as a billboard: half extent 1.04)
+    that are dark."""
+    pixels = read_image(path).pixels
+    ys, xs = np.mgrid[0:size, 0:size]
+    scale = 0.5 * size / 1.04
+    ring = np.abs(np.hypot(xs + 0.5 - size / 2, ys + 0.5 - size / 2) - scale) < 0.5
+    return (pixels[..., :3].max(axis=-1)[ring] < 0.3).mean()
+
+
+@pytest.mark.parametrize("shading", ["fragment", "atlas"])
+def test_outlines_on_by_default_and_off_with_no_outline(run, baked, tmp_path, shading):
+    """The sphere, orthographic, --no-edges, outline width 2: its
+    silhouette ring is dark; with --no-outline it is not."""
+    args = [baked / "ball.obj", "--size", "96", "--no-edges", "--shading", shading, "--background", "#ffffff", "--samples", 4, "-q"]
+    assert run("preview", *args, "--outline-width", 2, "-o", tmp_path / "lined.png").code == 0
+    assert run("preview", *args, "--no-outline", "-o", tmp_path / "plain.png").code == 0
+    assert ring_darkness(tmp_path / "lined.png", 96) >= 0.98
+    assert ring_darkness(tmp_path / "plain.png", 96) < 0.02
+    report = json.loads((tmp_path / "lined.json").read_text())
+    assert report["lines"] == {"outline": True, "creases": False, "crease_angle": None, "width": 2.0, "color": [0.0, 0.0, 0.0]}
+    assert report["shading"]["mode"] == shading
+
+
+def test_atlas_without_outlines_is_todays_preview(run, baked, tmp_path):
+    """--shading atlas --no-outline: the atlas shaded as `shade` and looked
+    up, nothing drawn over it."""
+    from toonbake import preview as pv, ramps
+    from toonbake.meshio import load_mesh
+    from toonbake.shade import load_normals
+
+    assert run("preview", baked / "ball.low.obj", "--normal-map", baked / "ball.normals.png", "--size", "48", "--shading", "atlas", "--no-outline", "--bits", "16", "-o", tmp_path / "a.png", "-q").code == 0
+    mesh = load_mesh(baked / "ball.low.obj")
+    pixels, _ = load_normals(baked / "ball.normals.png")
+    choice = ramps.choose("two-tone")
+    style = pv.Style(choice.shade, choice.edge)
+    camera = pv.make_camera("30,20", pv.framing_sphere(mesh), width=48, height=48)
+    render = pv.render_texture(pv.MeshScene(mesh), camera, pv.shade_atlas(pixels, style, (0.3, 0.6, 1.0)))
+    assert np.abs(read_image(tmp_path / "a.png").pixels - render.rgba).max() < 1e-4
+
+
+def test_crease_lines_and_outline_colour(run, tmp_path):
+    """A cube with --crease-lines and a red outline: red on its edges."""
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float64)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = np.array([f for a, b, c, d in quads for f in ((a, b, c), (a, c, d))], np.int64)
+    write_obj(tmp_path / "cube.obj", Mesh(vertices=corners, faces=faces))
+    r = run("preview", tmp_path / "cube.obj", "--size", "64", "--crease-lines", "--no-outline", "--outline-color", "#ff0000", "-o", tmp_path / "c.png", "-q")
+    assert r.code == 0, r.err
+    pixels = read_image(tmp_path / "c.png").pixels
+    red = (pixels[..., 0] > 0.9) & (pixels[..., 1] < 0.2) & (pixels[..., 3] > 0.9)
+    assert red.sum() > 6 * 20  # nine edges, each over 20 pixels long
+    assert json.loads((tmp_path / "c.json").read_text())["lines"]["crease_angle"] == 60.0

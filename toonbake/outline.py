@@ -65,11 +65,15 @@ DEFAULT_WIDTH = 1.5
 #: object's size are not told apart).
 DEPTH_TOLERANCE = 0.02
 #: Normal test: M (eq. 2, unsigned) over one screen pixel above which a
-#: normal discontinuity is outlined. A crease of angle a gives about
-#: sin(a/2)/3, so creases of about 20 degrees and more are drawn, while the
-#: normals of smooth low-poly surfaces (continuous, with small slope jumps
-#: at the edges) stay well below it.
-NORMAL_THRESHOLD = 0.06
+#: normal discontinuity is outlined. A step of angle a between two normals
+#: gives M = max_c |dN_c| / 6 with |dN| = 2 sin(a/2), at least
+#: sin(a/2) / (3 sqrt 3): 0.096 at 60 degrees, the crease angle meshes are
+#: split at by default, so every such split is drawn, while smooth normals
+#: (interpolated across a low-poly mesh) stay below it away from the rim.
+NORMAL_THRESHOLD = 0.08
+#: Normal-test marks in 8-connected groups of fewer pixels than this are
+#: dropped: specks where interpolated normals turn fast, never a line.
+MIN_NORMAL_MARKS = 4
 
 
 @dataclass(frozen=True)
@@ -148,7 +152,7 @@ def outline_pixels(points, face_normals, normals, rays, hit, faces, *, radius: f
     rays : (H, W, 3) unit ray directions; hit : (H, W) bool; faces : (H, W, 3)
     welded vertex indices of the hit faces; radius : the framing radius.
     """
-    marked = normal_response(normals, hit) > NORMAL_THRESHOLD
+    marked = _drop_specks(normal_response(normals, hit) > NORMAL_THRESHOLD)
     tolerance = DEPTH_TOLERANCE * radius
     rows, cols = np.indices(hit.shape)
     for axis in (0, 1):
@@ -164,6 +168,17 @@ def outline_pixels(points, face_normals, normals, rays, hit, faces, *, radius: f
         contour.reshape(-1)[np.flatnonzero(both)[apart][gap > tolerance]] = True
         _mark(contour, axis, marked)
     return marked
+
+
+def _drop_specks(marked: np.ndarray) -> np.ndarray:
+    if not marked.any():
+        return marked
+    from scipy import ndimage
+
+    labels, count = ndimage.label(marked, structure=np.ones((3, 3), bool))
+    sizes = np.bincount(labels.reshape(-1), minlength=count + 1)
+    sizes[0] = 0
+    return sizes[labels] >= MIN_NORMAL_MARKS
 
 
 def falloff(marked: np.ndarray, width: float) -> np.ndarray:

@@ -25,11 +25,15 @@ Outlines
       predicts its own neighbours exactly and adjacent faces never count, so
       only occluding contours pass: an ear in front of a body, a box in
       front of a wall;
-    * normal: eqs. 1-2 of the paper on the encoded interpolated mesh normals
-      (misses are copies of X, as in an atlas), with ``|L_c|`` in place of
-      the signed ``L_c`` so that both sides of a crease are marked and the
-      line is centred on it, as the other two tests centre theirs; outline
-      where ``M > NORMAL_THRESHOLD``.
+    * normal: eqs. 1-2 of the paper on the encoded *geometric* normals of
+      the hit faces (misses are copies of X, as in an atlas), with ``|L_c|``
+      in place of the signed ``L_c`` so that both sides of a crease are
+      marked and the line is centred on it, as the other two tests centre
+      theirs; outline where ``M > NORMAL_THRESHOLD``, in groups of at least
+      ``MIN_NORMAL_MARKS`` pixels. Face normals are constant per face, so
+      only the angle between faces counts: interpolated normals would also
+      answer to their kinks (a Laplacian sees a change of slope), and a
+      decimated mesh's sliver triangles then grow hairs.
 
     The marked pixels sit half a pixel either side of the discontinuity, so
     a sample at distance d (pixels) from the nearest marked one is about
@@ -67,12 +71,12 @@ DEPTH_TOLERANCE = 0.02
 #: Normal test: M (eq. 2, unsigned) over one screen pixel above which a
 #: normal discontinuity is outlined. A step of angle a between two normals
 #: gives M = max_c |dN_c| / 6 with |dN| = 2 sin(a/2), at least
-#: sin(a/2) / (3 sqrt 3): 0.096 at 60 degrees, the crease angle meshes are
-#: split at by default, so every such split is drawn, while smooth normals
-#: (interpolated across a low-poly mesh) stay below it away from the rim.
+#: sin(a/2) / (3 sqrt 3): 0.096 at 60 degrees, the
+#: default crease angle, so every such edge is drawn, while the facets of a
+#: smooth low-poly surface (a few degrees apart) stay far below it.
 NORMAL_THRESHOLD = 0.08
 #: Normal-test marks in 8-connected groups of fewer pixels than this are
-#: dropped: specks where interpolated normals turn fast, never a line.
+#: dropped: specks where tiny faces meet at a pixel, never a line.
 MIN_NORMAL_MARKS = 4
 
 
@@ -144,15 +148,15 @@ def normal_response(normals: np.ndarray, hit: np.ndarray) -> np.ndarray:
     return np.where(hit, np.abs(laplacian).max(axis=-1) / 3.0, 0.0).astype(np.float32)
 
 
-def outline_pixels(points, face_normals, normals, rays, hit, faces, *, radius: float) -> np.ndarray:
+def outline_pixels(points, face_normals, rays, hit, faces, *, radius: float) -> np.ndarray:
     """The outline pixels (module notes) of one sample image: (H, W) bool.
 
     points : (H, W, 3) hit points; face_normals : (H, W, 3) unit geometric
-    normals of the hit faces; normals : (H, W, 3) unit interpolated normals;
-    rays : (H, W, 3) unit ray directions; hit : (H, W) bool; faces : (H, W, 3)
-    welded vertex indices of the hit faces; radius : the framing radius.
+    normals of the hit faces; rays : (H, W, 3) unit ray directions; hit :
+    (H, W) bool; faces : (H, W, 3) welded vertex indices of the hit faces;
+    radius : the framing radius.
     """
-    marked = _drop_specks(normal_response(normals, hit) > NORMAL_THRESHOLD)
+    marked = _drop_specks(normal_response(face_normals, hit) > NORMAL_THRESHOLD)
     tolerance = DEPTH_TOLERANCE * radius
     rows, cols = np.indices(hit.shape)
     for axis in (0, 1):

@@ -25,15 +25,17 @@ Outlines
       predicts its own neighbours exactly and adjacent faces never count, so
       only occluding contours pass: an ear in front of a body, a box in
       front of a wall;
-    * normal: eqs. 1-2 of the paper on the encoded *geometric* normals of
-      the hit faces (misses are copies of X, as in an atlas), with ``|L_c|``
-      in place of the signed ``L_c`` so that both sides of a crease are
-      marked and the line is centred on it, as the other two tests centre
-      theirs; outline where ``M > NORMAL_THRESHOLD``, in groups of at least
-      ``MIN_NORMAL_MARKS`` pixels. Face normals are constant per face, so
-      only the angle between faces counts: interpolated normals would also
-      answer to their kinks (a Laplacian sees a change of slope), and a
-      decimated mesh's sliver triangles then grow hairs.
+    * normal: eqs. 1-2 of the paper, with ``|L_c|`` in place of the signed
+      ``L_c`` so that both sides of a crease are marked and the line is
+      centred on it, as the other two tests centre theirs (misses are
+      copies of X, as in an atlas). A pixel is marked where both the
+      encoded *geometric* normals of the hit faces and (within a pixel) the
+      interpolated shading normals give ``M > NORMAL_THRESHOLD``, in groups
+      of at least ``MIN_NORMAL_MARKS`` pixels: the faces fold *and* the
+      shading jumps. Interpolated normals alone also answer to their kinks
+      (a Laplacian sees a change of slope: a decimated mesh's sliver
+      triangles grow hairs), face normals alone to every facet of a
+      low-poly proxy that its normal map smooths over.
 
     The marked pixels sit half a pixel either side of the discontinuity, so
     a sample at distance d (pixels) from the nearest marked one is about
@@ -148,15 +150,19 @@ def normal_response(normals: np.ndarray, hit: np.ndarray) -> np.ndarray:
     return np.where(hit, np.abs(laplacian).max(axis=-1) / 3.0, 0.0).astype(np.float32)
 
 
-def outline_pixels(points, face_normals, rays, hit, faces, *, radius: float) -> np.ndarray:
+def outline_pixels(points, face_normals, normals, rays, hit, faces, *, radius: float) -> np.ndarray:
     """The outline pixels (module notes) of one sample image: (H, W) bool.
 
     points : (H, W, 3) hit points; face_normals : (H, W, 3) unit geometric
-    normals of the hit faces; rays : (H, W, 3) unit ray directions; hit :
-    (H, W) bool; faces : (H, W, 3) welded vertex indices of the hit faces;
-    radius : the framing radius.
+    normals of the hit faces; normals : (H, W, 3) unit interpolated normals;
+    rays : (H, W, 3) unit ray directions; hit : (H, W) bool; faces :
+    (H, W, 3) welded vertex indices of the hit faces; radius : the framing
+    radius.
     """
-    marked = _drop_specks(normal_response(face_normals, hit) > NORMAL_THRESHOLD)
+    from scipy import ndimage
+
+    shading = ndimage.binary_dilation(normal_response(normals, hit) > NORMAL_THRESHOLD, structure=np.ones((3, 3), bool))
+    marked = _drop_specks((normal_response(face_normals, hit) > NORMAL_THRESHOLD) & shading)
     tolerance = DEPTH_TOLERANCE * radius
     rows, cols = np.indices(hit.shape)
     for axis in (0, 1):

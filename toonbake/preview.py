@@ -516,8 +516,10 @@ def line_coverage(scene: MeshScene, camera: Camera, surface: Surface, lines: Lin
             hit, prim = one.hit[:, :, 0], np.maximum(one.prim[:, :, 0], 0)
             xy = np.stack(np.meshgrid(np.arange(width) + offset[0], np.arange(height) + offset[1]), axis=-1)
             _, directions, _ = camera.rays(xy)
+            normals = one.interpolate(scene.corner_normals)[:, :, 0]
+            normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
             marked = outline.outline_pixels(
-                scene.points(one)[:, :, 0], face_normals[prim], directions.reshape(height, width, 3), hit, welded[prim], radius=camera.frame.radius
+                scene.points(one)[:, :, 0], face_normals[prim], normals, directions.reshape(height, width, 3), hit, welded[prim], radius=camera.frame.radius
             )
             out[:, :, k] = outline.falloff(marked, lines.width)
         if pieces is not None:

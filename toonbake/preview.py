@@ -30,7 +30,24 @@ Texture lookup
     used. The render's own alpha is geometric coverage (the fraction of a
     pixel's samples that hit the mesh), never the texture's alpha.
 
-Live shading ("exactly as ``toonbake shade`` would")
+Fragment shading (``--shading fragment``, the default)
+    Eqs. 1-5 per screen sample, as the paper's fragment program: the
+    sample's UV, 9 taps of the normal map at ``UV + (dx, dy) S / (w, h)``
+    (dx, dy in -1, 0, 1; S the edge step resolved on the map's size), each
+    a :func:`sample_bilinear` lookup *with* its alpha weighting, so a tap on
+    a chart border reads the chart (and its seam ring where the bake marks
+    it covered), never unpadded gutter; a tap with no covered texel or no
+    usable normal counts as a copy of X (a billboard's background as
+    encoded 0), as ``shade``'s stencil does. Then M, W = EdgeRamp(1 - M), N
+    from the centre tap, C = ShadeRamp(N.L) and C' = C W + E (1 - W). The
+    taps at integer offsets commute with bilinear filtering, so M is the
+    atlas's M interpolated: at texel centres this is ``shade`` exactly, and
+    band edges stay smooth at any magnification. ``--edge-width K`` takes
+    the atlas's grown weight (:func:`grown_weight`) looked up bilinearly,
+    ``W = min`` of the two. Without a map the interpolated mesh normal is
+    shaded per sample and :mod:`toonbake.outline` draws the lines.
+
+Atlas shading (``--shading atlas``: "exactly as ``toonbake shade`` would")
     The paper's edges are a Laplacian over the *normal map's texels*
     (eqs. 1-2), so a pixel cannot be shaded from its looked-up normal alone.
     Live shading therefore shades the whole atlas in memory with
@@ -40,7 +57,7 @@ Live shading ("exactly as ``toonbake shade`` would")
     a preview textured with ``shade``'s output, up to that file's
     quantisation.
 
-Mesh normals (the high mesh, and the low mesh without a map)
+Mesh normals in atlas mode (the high mesh, and the low mesh without a map)
     The mesh's normals are interpolated at each hit as the bake does
     (:func:`toonbake.bake.hit_normals`), averaged over a pixel's samples and
     renormalised, into an object-space normal image with alpha = coverage.
@@ -50,6 +67,10 @@ Mesh normals (the high mesh, and the low mesh without a map)
     atlas stencil (``silhouette=False``: pixels off the mesh are not
     seen), so the high render gets no silhouette outline, as the atlas has
     none.
+
+Lines
+    Outlines and crease lines (:mod:`toonbake.outline`) are drawn over every
+    panel, per pixel sample, then averaged with it (:func:`_resolve`).
 
 Similarity
     :func:`compare` gives the angle between two renders' normals per pixel

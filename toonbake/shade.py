@@ -12,6 +12,15 @@ values (in [0, 1], as the fragment program samples them)::
 with N = normalize(2 RGB - 1) and neighbours beyond the image border
 repeating the edge texel. That is the default, literally. On top of it:
 
+Edge step (method.md, "On an atlas and at any map size")
+    ``edge_step=S`` puts the 8 neighbours at +-S texels in x and y (the
+    corners at (+-S, +-S)), sampled bilinearly when S is fractional (texel
+    centres, indices clamped to the image as above), so the stencil spans
+    the same stretch of surface at every map size: ``"auto"`` is
+    ``max(1, N / 1024)``. S = 1 is eq. 1 literally, bit for bit. Bilinear
+    sampling and the 3x3 window are both separable, so the window sum is a
+    3-tap sum down the rows, then along them: the cost does not grow with S.
+
 Which texels the stencil sees
     A texel is *covered* where alpha > 0 and *degenerate* where its normal is
     missing (non-finite, or shorter than 0.5 before normalising: a zero
@@ -21,27 +30,55 @@ Which texels the stencil sees
       padded with alpha 0): the stencil only sees covered, non-degenerate
       neighbours; the others count as copies of X (as the image border
       does), so chart borders draw no outline.
+    * ``seam_rings=R > 0`` (an atlas whose bake wrote seam-aware gutters,
+      header attribute ``toonbake:seam_rings``): the alpha-0 texels within
+      Chebyshev distance R of a covered texel (the *ring*) hold the surface
+      continued across the chart's border, so they count as covered for the
+      stencil: a smooth seam draws no line, a crease draws one on both sides
+      of the border, and the ring texels get lines themselves (an engine's
+      bilinear lookup at a chart border then reads consistent toon colours).
+      Texels beyond the ring are still copies of X and draw no line.
     * ``silhouette=True`` (a billboard: alpha is the object's silhouette):
       a texel with alpha 0 is background and counts as encoded 0 (what a
       fragment program samples from a cleared render target), so the
       silhouette is outlined, as in the paper. Degenerate covered texels
-      count as copies of X.
+      count as copies of X. Seam rings do not apply.
 
+    With bilinear taps (fractional S) each of a tap's texels is replaced
+    on its own (by X, or by 0 for background), with its bilinear weight.
     Texels that are themselves degenerate (or, for an atlas, outside the
-    charts) get M = 0. Degenerate texels get N = 0, so N.L = 0: they take the
-    ramp's colour at t(0) (the shadow of the clamp mapping), never NaN.
-    Alpha is clamped to [0, 1], NaN alpha is 0. On a map that is fully
-    covered with no degenerate texel both rules are the literal equations.
+    charts and their rings) get M = 0. Degenerate texels get N = 0, so
+    N.L = 0: they take the ramp's colour at t(0) (the shadow of the clamp
+    mapping), never NaN. Alpha is clamped to [0, 1], NaN alpha is 0. On a
+    map that is fully covered with no degenerate texel both rules are the
+    literal equations.
+
+Extra lines
+    A curvature map (``curvature``: ``|2 c - 1| > threshold``, weight 0) and
+    a line mask (``line_mask`` in [0, 1], 1 = line: weight ``min(W, 1 -
+    mask)``, so anti-aliased masks stay anti-aliased) join the edge set on
+    the texels that can have lines (covered, plus the ring), before the
+    edge width and colour, so both apply to them.
+
+Despeckle
+    ``despeckle=True`` removes the stencil's line texels (W < 0.5) that have
+    no other line texel among their 8 neighbours at the step (at +-S; both
+    texels of a fractional tap), which is what a one-texel speckle at
+    S = 1 becomes at S. It is off by default: it changes the equations'
+    result, so it is never applied silently. Curvature and mask lines are
+    drawn as given (a thin mask line at S > 1 is no speckle).
 
 Edge width (the paper's Fig. 5)
-    ``edge_width=K > 0`` grows the edge set (texels with W < 0.5) by K texels
-    with a one-texel anti-aliased falloff: a texel at Euclidean distance d
-    from the nearest edge texel (whose weight is W_e) gets
-    ``min(W, W_e + (1 - W_e) clamp(d - K, 0, 1))``. Growth never crosses
-    from one chart (or billboard island: an 8-connected component of the
-    coverage) into another. It grows lines, not the stencil, so smooth
-    bumps stay clean at any width (sampling the stencil at offset K would
-    multiply their response by K^2). ``edge_width=0`` is the 3x3 stencil.
+    ``edge_width=K > 0`` grows the edge set (texels with W < 0.5) by K steps
+    (K S texels) with an anti-aliased falloff one step wide: a texel at
+    Euclidean distance d (texels) from the nearest edge texel (whose weight
+    is W_e) gets ``min(W, W_e + (1 - W_e) clamp((d - K S) / S, 0, 1))``.
+    Growth never crosses from one chart (or billboard island: an
+    8-connected component of the coverage) into another; a ring texel
+    belongs to the chart nearest it, so lines on both sides of a seam grow
+    into their own chart and its ring. It grows lines, not the stencil, so
+    smooth bumps stay clean at any width (sampling the stencil at offset K
+    would multiply their response by K^2). ``edge_width=0`` is the stencil.
 
 Edge colour
     ``C' = C W + E (1 - W)``: with E black (the default) that is eq. 5.
@@ -64,7 +101,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toonbake.conventions import auto_edge_step
+from toonbake.conventions import SEAM_RINGS_ATTRIBUTE, auto_edge_step
 from toonbake.errors import InputError, OptionError
 from toonbake.ramps import NDL_MAPPINGS, Ramp, check_filter, sample_position, table_deltas
 
@@ -138,10 +175,12 @@ def _run_bands(work, height: int, jobs: int | None) -> None:
 class _Decoded:
     """Pass 1 over a normal map, band by band: the encoded planes (zeroed
     where the stencil must not see them), unit normal planes, alpha and the
-    masks of the module notes."""
+    masks of the module notes. ``ring`` ``(H, W)`` bool: alpha-0 texels the
+    stencil sees as covered (seam rings), or None."""
 
-    def __init__(self, pixels: np.ndarray, jobs: int | None):
+    def __init__(self, pixels: np.ndarray, jobs: int | None, ring: np.ndarray | None = None):
         pixels = check_normal_map(pixels)
+        self.ring = ring
         height, width = pixels.shape[:2]
         self.planes = np.empty((3, height, width), np.float32)
         self.normals = np.empty((3, height, width), np.float32)
@@ -180,6 +219,8 @@ class _Decoded:
             normals[:, bad] = 0.0  # NaN and inf times 0 are not 0
         normals *= scale
         np.greater(alpha, 0.0, out=valid)
+        if self.ring is not None:
+            valid |= self.ring[r0:r1]
         valid &= ~bad
         if not valid.all():
             np.copyto(planes, np.float32(0.0), where=~valid)
@@ -201,23 +242,54 @@ def _rows(plane: np.ndarray, start: int, stop: int) -> np.ndarray:
     return plane[np.clip(np.arange(start, stop), 0, plane.shape[0] - 1)]
 
 
-def _box3(plane: np.ndarray, r0: int, r1: int) -> np.ndarray:
-    """Sums over the 3x3 windows of rows ``r0 .. r1 - 1`` of an ``(H, W)``
-    plane, neighbours beyond the border clamped: ``(r1 - r0, W)``."""
-    v = _rows(plane, r0 - 1, r1 - 1) + plane[r0:r1]
-    v += _rows(plane, r0 + 1, r1 + 1)
-    if v.shape[1] == 1:
-        return v * np.float32(3.0)
-    out = np.empty_like(v)
-    np.add(v[:, :-2], v[:, 1:-1], out=out[:, 1:-1])
-    out[:, 1:-1] += v[:, 2:]
-    out[:, 0] = v[:, 0] + v[:, 0] + v[:, 1]
-    out[:, -1] = v[:, -1] + v[:, -1] + v[:, -2]
+def _taps(step: float) -> list[tuple[int, np.float32 | None]]:
+    """One side of the stencil at ``step`` texels, as (offset, weight)
+    pairs: one texel at an integer step (weight None: taken as is), the two
+    texels of a bilinear tap at a fractional one."""
+    k = int(np.floor(step))
+    f = step - k
+    return [(k, None)] if f == 0 else [(k, np.float32(1.0 - f)), (k + 1, np.float32(f))]
+
+
+def _tap(get, taps) -> np.ndarray:
+    """Sum of ``get(offset) * weight`` over ``taps`` (a view for one integer tap)."""
+    (d, w), *rest = taps
+    if w is None:
+        return get(d)
+    out = get(d) * w
+    for d, w in rest:
+        out += get(d) * w
     return out
 
 
-def _response_band(planes, valid, count, r0, r1, out) -> None:
-    """M of eqs. 1-2 for rows ``r0 .. r1 - 1`` into ``out`` ``(h, W)``.
+def _box(plane: np.ndarray, r0: int, r1: int, taps) -> np.ndarray:
+    """Sums over the 3x3 windows at the step of ``taps`` (:func:`_taps`) of
+    rows ``r0 .. r1 - 1`` of an ``(H, W)`` plane, neighbours beyond the
+    border clamped: ``(r1 - r0, W)``. Down the rows, then along them; the
+    row sums get edge-replicated margins so every column tap is a view."""
+    width, pad = plane.shape[1], taps[-1][0]
+    v = np.empty((r1 - r0, width + 2 * pad), np.float32)
+    core = v[:, pad : pad + width]
+    # (up + X) + down, then (left + centre) + right: at step 1 the sums of
+    # the literal eq. 1, in the same order, so the same bits.
+    np.add(_tap(lambda d: _rows(plane, r0 - d, r1 - d), taps), plane[r0:r1], out=core)
+    core += _tap(lambda d: _rows(plane, r0 + d, r1 + d), taps)
+    v[:, :pad] = core[:, :1]
+    v[:, pad + width :] = core[:, -1:]
+    out = _tap(lambda d: v[:, pad - d : pad - d + width], taps) + core
+    out += _tap(lambda d: v[:, pad + d : pad + d + width], taps)
+    if taps[0][1] is None and pad < width:
+        # Where the right tap is clamped the literal sums add (X + right) +
+        # left: in that order step 1 keeps its bits there too.
+        c = width - pad
+        np.add(core[:, c:], core[:, -1:], out=out[:, c:])
+        out[:, c:] += v[:, c:width]
+    return out
+
+
+def _response_band(planes, valid, count, taps, r0, r1, out) -> None:
+    """M of eqs. 1-2 for rows ``r0 .. r1 - 1`` into ``out`` ``(h, W)``, the
+    neighbours at the step of ``taps`` (:func:`_taps`).
 
     ``planes`` : encoded ``(3, H, W)``, zero where not ``valid``;
     ``valid`` : ``(H, W)`` bool or None (everything valid); ``count`` :
@@ -225,13 +297,15 @@ def _response_band(planes, valid, count, r0, r1, out) -> None:
     background) or None. Each neighbour contributes ``(X - value)``: invalid
     ones are copies of X (contribute 0), silhouette background contributes
     ``(X - 0)``. With sums over the 3x3 window (X included: it cancels),
-    ``9 M = max_c (box(count) X_c - box(valid values)_c)``.
+    ``9 M = max_c (box(count) X_c - box(valid values)_c)``; bilinear taps
+    weigh each texel's part (the tap weights of one side sum to 1, so a
+    window of all-valid texels still counts 9).
     """
-    n = np.float32(9.0) if count is None else _box3(count, r0, r1)
+    n = np.float32(9.0) if count is None else _box(count, r0, r1, taps)
     best = None
     for plane in planes:
         r = n * plane[r0:r1]
-        r -= _box3(plane, r0, r1)
+        r -= _box(plane, r0, r1, taps)
         best = r if best is None else np.maximum(best, r, out=best)
     # best = max_c (8X - A - ... - H); eqs. 1 and 2 divide it by 3 twice.
     np.multiply(best, np.float32(1.0 / 9.0), out=out)
@@ -239,21 +313,30 @@ def _response_band(planes, valid, count, r0, r1, out) -> None:
         out[~valid[r0:r1]] = 0.0
 
 
-def edge_response(encoded: np.ndarray, alpha: np.ndarray | None = None, *, silhouette: bool = False) -> np.ndarray:
+def edge_response(
+    encoded: np.ndarray,
+    alpha: np.ndarray | None = None,
+    *,
+    silhouette: bool = False,
+    edge_step: float | str = 1.0,
+    seam_rings: int = 0,
+) -> np.ndarray:
     """M of equations 1-2: ``(H, W)`` float32, 0 wherever X itself is
-    degenerate or outside the charts (alpha 0).
+    degenerate or outside the charts (alpha 0) and their seam rings.
 
     ``encoded`` : ``(H, W, 3)`` float32 encoded normals (may hold NaN);
     ``alpha`` : ``(H, W)`` or None (all covered). See the module notes for
-    which neighbours the stencil sees.
+    the step and for which neighbours the stencil sees.
     """
     pixels = check_normal_map(encoded)[:, :, :3]
     if alpha is not None:
         pixels = np.concatenate([pixels, np.asarray(alpha, np.float32)[:, :, None]], axis=2)
-    decoded = _Decoded(pixels, 1)
+    step = resolve_edge_step(edge_step, pixels.shape[:2])
+    ring = None if silhouette else seam_ring(pixels[:, :, 3] > 0 if alpha is not None else None, seam_rings)
+    decoded = _Decoded(pixels, 1, ring)
     valid, count = decoded.stencil(silhouette)
     out = np.empty(decoded.bad.shape, np.float32)
-    _response_band(decoded.planes, valid, count, 0, out.shape[0], out)
+    _response_band(decoded.planes, valid, count, _taps(step), 0, out.shape[0], out)
     return out
 
 
@@ -262,20 +345,64 @@ def degenerate_mask(encoded: np.ndarray) -> np.ndarray:
     return _Decoded(check_normal_map(encoded)[:, :, :3], 1).bad
 
 
-def _components(covered: np.ndarray) -> np.ndarray | None:
-    """8-connected components of the coverage, or None if all is one."""
+def seam_ring(covered: np.ndarray | None, seam_rings: int) -> np.ndarray | None:
+    """``(H, W)`` bool: the alpha-0 texels within Chebyshev distance
+    ``seam_rings`` of a covered texel (``covered`` ``(H, W)`` bool), or None
+    when there are none (no rings, or nothing uncovered)."""
+    if isinstance(seam_rings, bool) or not float(seam_rings).is_integer() or seam_rings < 0:
+        raise InputError(f"seam rings must be a whole number, 0 or more, not {seam_rings!r}")
+    if seam_rings == 0 or covered is None or covered.all() or not covered.any():
+        return None
+    from scipy import ndimage
+
+    size = 2 * int(seam_rings) + 1
+    ring = ndimage.maximum_filter(covered.view(np.uint8), size=size, mode="constant").view(bool) & ~covered
+    return ring if ring.any() else None
+
+
+def header_seam_rings(attributes: dict | None, *, source: str = "normal map") -> int:
+    """The ``toonbake:seam_rings`` header attribute as an int (0 when
+    absent); InputError naming ``source`` unless it is a whole number >= 0."""
+    value = (attributes or {}).get(SEAM_RINGS_ATTRIBUTE)
+    if value is None:
+        return 0
+    try:
+        rings = float(str(value).strip())
+    except ValueError:
+        rings = -1.0
+    if not (rings >= 0 and rings.is_integer()):
+        raise InputError(f"{source}: header {SEAM_RINGS_ATTRIBUTE} = {value!r} is not a whole number of rings")
+    return int(rings)
+
+
+def _chart_labels(covered: np.ndarray, ring: np.ndarray | None) -> np.ndarray | None:
+    """``(H, W)`` int: 8-connected components of the coverage, each ring
+    texel taking the label of the covered texel nearest it, 0 elsewhere;
+    None if all is one chart."""
     if covered.all():
         return None
     from scipy import ndimage
 
     labels, _ = ndimage.label(covered, structure=np.ones((3, 3), bool))
+    if ring is not None:
+        _, (ci, cj) = ndimage.distance_transform_edt(~covered, return_indices=True)
+        labels[ring] = labels[ci[ring], cj[ring]]
     return labels
 
 
-def grow_edges(weight: np.ndarray, width: float, covered: np.ndarray | None = None) -> np.ndarray:
+def grow_edges(
+    weight: np.ndarray,
+    width: float,
+    covered: np.ndarray | None = None,
+    *,
+    ring: np.ndarray | None = None,
+    falloff: float = 1.0,
+) -> np.ndarray:
     """Thicken the lines of an edge weight ``(H, W, C)`` by ``width`` texels
-    (module notes, "Edge width"). ``covered`` ``(H, W)`` bool keeps growth
-    inside each chart. Returns a new array."""
+    with an anti-aliased falloff ``falloff`` texels wide (module notes,
+    "Edge width"). ``covered`` ``(H, W)`` bool keeps growth inside each
+    chart; ``ring`` ``(H, W)`` bool (:func:`seam_ring`) adds the seam rings,
+    each to the chart nearest it. Returns a new array."""
     weight = np.asarray(weight, dtype=np.float32)
     if width <= 0:
         return weight.copy()
@@ -283,18 +410,42 @@ def grow_edges(weight: np.ndarray, width: float, covered: np.ndarray | None = No
 
     edge = weight.mean(axis=2) < 0.5
     if covered is not None:
-        edge &= covered
+        edge &= covered if ring is None else covered | ring
     if not edge.any():
         return weight.copy()
     distance, (ei, ej) = ndimage.distance_transform_edt(~edge, return_indices=True)
     nearest = weight[ei, ej]
-    falloff = np.clip(distance.astype(np.float32) - np.float32(width), 0.0, 1.0)[:, :, None]
-    grown = nearest + (1.0 - nearest) * falloff
+    ramp = distance.astype(np.float32) - np.float32(width)
+    ramp /= np.float32(falloff)
+    grown = nearest + (1.0 - nearest) * np.clip(ramp, 0.0, 1.0)[:, :, None]
     if covered is not None:
-        labels = _components(covered)
+        labels = _chart_labels(covered, ring)
         if labels is not None:
             grown[labels != labels[ei, ej]] = 1.0
     return np.minimum(weight, grown)
+
+
+def despeckle_lines(weight: np.ndarray, edge_step: float = 1.0, region: np.ndarray | None = None) -> np.ndarray:
+    """Remove the isolated texels of an edge weight's lines (module notes,
+    "Despeckle"): ``weight`` ``(H, W, C)`` float32, a line texel where its
+    mean is below 0.5, ``region`` ``(H, W)`` bool where lines may be (None:
+    everywhere). An isolated texel gets W = 1. Returns a new array."""
+    weight = np.asarray(weight, dtype=np.float32)
+    line = weight.mean(axis=2) < 0.5
+    if region is not None:
+        line &= region
+    offsets = sorted({0} | {sign * d for d, _ in _taps(float(edge_step)) for sign in (-1, 1)})
+    pad = offsets[-1]
+    padded = np.pad(line, pad)  # beyond the image is no line
+    height, width = line.shape
+    company = np.zeros_like(line)
+    for dy in offsets:
+        for dx in offsets:
+            if dy or dx:
+                company |= padded[pad + dy : pad + dy + height, pad + dx : pad + dx + width]
+    out = weight.copy()
+    out[line & ~company] = 1.0
+    return out
 
 
 def prepare(
@@ -306,57 +457,73 @@ def prepare(
     edge_width: float = 0.0,
     edge_step: float | str = 1.0,
     edge_color=(0.0, 0.0, 0.0),
+    seam_rings: int = 0,
+    despeckle: bool = False,
     jobs: int | None = None,
     curvature: np.ndarray | None = None,
     curvature_threshold: float = CURVATURE_THRESHOLD,
+    line_mask: np.ndarray | None = None,
 ) -> Prepared:
     """Everything of eqs. 1-5 that does not depend on the light.
 
     ``pixels`` : ``(H, W, 3|4)`` float32 encoded normal map (as read; alpha
-    optional). ``edge_ramp`` None turns edges off (W = 1). ``jobs``: threads
-    (default: one per core). ``curvature`` : ``(H, W[, C])`` a curvature map
-    as ``toonbake bake --maps curvature`` writes it, an extra edge source
-    (:func:`curvature_lines`), also with ``edge_ramp`` None.
+    optional). ``edge_ramp`` None turns edges off (W = 1). ``edge_step`` :
+    the stencil's step in texels, or ``"auto"``; ``edge_width`` counts
+    steps. ``seam_rings`` : the map's ``toonbake:seam_rings`` (an atlas's
+    gutter rings that hold the surface; ignored with ``silhouette``).
+    ``despeckle`` : drop isolated line texels. ``jobs``: threads (default:
+    one per core). ``curvature`` : ``(H, W[, C])`` a curvature map as
+    ``toonbake bake --maps curvature`` writes it (:func:`curvature_lines`);
+    ``line_mask`` : ``(H, W[, C])`` in [0, 1], 1 = line (channel 0); both
+    are extra edge sources, also with ``edge_ramp`` None.
     """
     check_filter(filter)
-    step = resolve_edge_step(edge_step, np.shape(pixels)[:2])
-    if step != 1.0:
-        raise NotImplementedError("edge steps other than 1 (in progress)")
+    pixels = check_normal_map(pixels)
+    step = resolve_edge_step(edge_step, pixels.shape[:2])
     if edge_width < 0 or not np.isfinite(edge_width):
-        raise OptionError("--edge-width", f"must be 0 or more texels, not {edge_width:g}")
+        raise OptionError("--edge-width", f"must be 0 or more steps, not {edge_width:g}")
     color = np.asarray(edge_color, dtype=np.float32).reshape(3)
-    decoded = _Decoded(pixels, jobs)
+    ring = None if silhouette or pixels.shape[2] < 4 else seam_ring(pixels[:, :, 3] > 0, seam_rings)
+    decoded = _Decoded(pixels, jobs, ring)
     height, width = decoded.alpha.shape
+    covered = decoded.alpha > 0
+    region = covered if ring is None else covered | ring
     factor = np.empty((height, width, 4), np.float32)
     factor[:, :, 3] = decoded.alpha
-    lines = None if curvature is None else curvature_lines(curvature, decoded.alpha > 0, curvature_threshold)
-    if edge_ramp is None and lines is None:
+    lines = None if curvature is None else curvature_lines(curvature, region, curvature_threshold)
+    mask = None if line_mask is None else line_mask_weight(line_mask, region)
+    if edge_ramp is None and lines is None and mask is None:
         factor[:, :, :3] = 1.0
         return Prepared(normals=decoded.normals, factor=factor, offset=None, response=None)
 
     grow = edge_width > 0
     response = None
-    if edge_ramp is None:  # crease lines only
+    if edge_ramp is None:  # crease or mask lines only
         weight = np.ones((height, width, 3), np.float32) if grow else factor[:, :, :3]
         weight[...] = 1.0
     else:
         valid, count = decoded.stencil(silhouette)
+        taps = _taps(step)
         response = np.empty((height, width), np.float32)
         weight = np.empty((height, width, edge_ramp.channels), np.float32) if grow else factor[:, :, :3]
         n = np.float32(edge_ramp.size)
 
         def band(r0: int, r1: int) -> None:
-            _response_band(decoded.planes, valid, count, r0, r1, response[r0:r1])
+            _response_band(decoded.planes, valid, count, taps, r0, r1, response[r0:r1])
             # Eq. 4 at t = 1 - M, as a texel position: t n = n - M n.
             x = response[r0:r1] * -n
             x += n
             weight[r0:r1] = sample_position(edge_ramp.values, x, filter)
 
         _run_bands(band, height, jobs)
+        if despeckle:
+            weight[...] = despeckle_lines(weight, step, region)
     if lines is not None:
         weight[lines] = 0.0
+    if mask is not None:
+        np.minimum(weight, mask[:, :, None], out=weight)
     if grow:
-        weight = grow_edges(weight, edge_width, decoded.alpha > 0)
+        weight = grow_edges(weight, edge_width * step, covered, ring=ring, falloff=step)
         factor[:, :, :3] = weight
     offset = None
     if np.any(color != 0):
@@ -379,6 +546,18 @@ def resolve_edge_step(edge_step: float | str, shape: tuple[int, int]) -> float:
     return step
 
 
+def _plane(image: np.ndarray, shape: tuple[int, int], what: str) -> np.ndarray:
+    """Channel 0 of an ``(H, W[, C])`` image as float32 ``(H, W)``;
+    InputError naming ``what`` unless it is ``shape``."""
+    plane = np.asarray(image, dtype=np.float32)
+    if plane.ndim == 3:
+        plane = plane[:, :, 0]
+    if plane.shape != tuple(shape):
+        size = f"{plane.shape[1]} x {plane.shape[0]}" if plane.ndim == 2 else f"of shape {plane.shape}"
+        raise InputError(f"{what} is {size}, the normal map {shape[1]} x {shape[0]}")
+    return plane
+
+
 def curvature_lines(curvature: np.ndarray, covered: np.ndarray, threshold: float = CURVATURE_THRESHOLD) -> np.ndarray:
     """``(H, W)`` bool: crease lines from a curvature map (``c`` in [0, 1],
     0.5 flat, channel 0 used): covered texels with ``|2 c - 1| > threshold``,
@@ -386,20 +565,35 @@ def curvature_lines(curvature: np.ndarray, covered: np.ndarray, threshold: float
     ``edge_width`` and ``edge_color`` apply to them too."""
     if not (0.0 <= threshold < 1.0):
         raise OptionError("--curvature-threshold", f"must be in [0, 1), not {threshold:g}")
-    c = np.asarray(curvature, dtype=np.float32)
-    if c.ndim == 3:
-        c = c[:, :, 0]
-    if c.shape != covered.shape:
-        raise InputError(f"curvature map is {c.shape[1]} x {c.shape[0]}, the normal map {covered.shape[1]} x {covered.shape[0]}")
+    c = _plane(curvature, covered.shape, "curvature map")
     with np.errstate(invalid="ignore"):
         return covered & (np.abs(2.0 * c - 1.0) > threshold)
 
 
-def load_curvature(path: str | os.PathLike) -> np.ndarray:
-    """Read a curvature map file: ``(H, W)`` float32, channel 0."""
+def line_mask_weight(line_mask: np.ndarray, covered: np.ndarray) -> np.ndarray:
+    """``(H, W)`` float32 edge weight of a line mask (channel 0 of
+    ``(H, W[, C])``, 1 = line, clamped to [0, 1], NaN no line): ``1 - mask``
+    on ``covered`` ``(H, W)`` bool texels, 1 elsewhere."""
+    mask = _plane(line_mask, covered.shape, "line mask")
+    weight = np.ones(covered.shape, np.float32)
+    weight[covered] = 1.0 - np.clip(np.nan_to_num(mask[covered], nan=0.0), 0.0, 1.0)
+    return weight
+
+
+def load_plane(path: str | os.PathLike, shape: tuple[int, int] | None = None, *, what: str = "map") -> np.ndarray:
+    """Read channel 0 of an image file (a curvature map, a line mask):
+    ``(H, W)`` float32. With ``shape`` (H, W), InputError naming the file
+    unless the image has that size."""
     from toonbake.imageio import read_image
 
-    return read_image(os.fspath(path)).pixels[:, :, 0]
+    path = os.fspath(path)
+    plane = read_image(path).pixels[:, :, 0]
+    if shape is not None:
+        try:
+            _plane(plane, shape, what)
+        except InputError as exc:
+            raise InputError(f"{path}: {exc}") from None
+    return plane
 
 
 def light_vector(light, *, option: str = "--light") -> np.ndarray:
@@ -468,11 +662,16 @@ def shade(
     ndl: str | None = None,
     silhouette: bool = False,
     edge_width: float = 0.0,
+    edge_step: float | str = 1.0,
     edge_color=(0.0, 0.0, 0.0),
+    seam_rings: int = 0,
+    despeckle: bool = False,
+    line_mask: np.ndarray | None = None,
     jobs: int | None = None,
 ) -> np.ndarray:
     """Shade a normal map ``(H, W, 3|4)`` lit from ``light`` (object space):
-    ``(H, W, 4)`` float32 display RGB and straight alpha. See the module notes."""
+    ``(H, W, 4)`` float32 display RGB and straight alpha. The options are
+    :func:`prepare`'s; see the module notes."""
     light_vector(light)  # a bad light fails before the work
     prepared = prepare(
         pixels,
@@ -480,7 +679,11 @@ def shade(
         filter=filter,
         silhouette=silhouette,
         edge_width=edge_width,
+        edge_step=edge_step,
         edge_color=edge_color,
+        seam_rings=seam_rings,
+        despeckle=despeckle,
+        line_mask=line_mask,
         jobs=jobs,
     )
     return shade_prepared(prepared, light, ramp=ramp, filter=filter, ndl=ndl, jobs=jobs)

@@ -114,6 +114,18 @@ def common_options(f):
     return quiet_option(debug_option(f))
 
 
+def line_mask_option(f):
+    """--line-mask MAP, for the commands that shade a normal map."""
+    return click.option(
+        "--line-mask",
+        "line_mask_path",
+        metavar="MAP",
+        default=None,
+        help="Also draw the lines of a line-mask image of the normal map's size (channel 0, 1 = line, "
+        "e.g. the bake's NAME.lines.png): W = min(W, 1 - mask), then edge width and colour apply.",
+    )(f)
+
+
 def human_bytes(n: float) -> str:
     for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
         if n < 1024 or unit == "TiB":

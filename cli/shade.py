@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import click
 
-from toonbake_cli.options import COLOR, EDGE_STEP, VECTOR, Progress, common_options
+from toonbake_cli.options import COLOR, EDGE_STEP, VECTOR, Progress, common_options, line_mask_option
 
 #: cli.md's example light: from the upper right, in front.
 DEFAULT_LIGHT = (0.3, 0.6, 1.0)
@@ -59,7 +59,7 @@ def shading_options(f):
             default=0.0,
             show_default=True,
             metavar="K",
-            help="Grow the outlines by K texels (anti-aliased); 0 is the 3x3 stencil.",
+            help="Grow the outlines by K edge steps (K x S texels, anti-aliased); 0 is the 3x3 stencil.",
         ),
         click.option(
             "--edge-step",
@@ -69,6 +69,12 @@ def shading_options(f):
             metavar="auto|S",
             help="Eq. 1's neighbours sit S texels away (bilinear when fractional); auto = max(1, N/1024) for an N-texel map, "
             "so every map size gets the same lines. 1 is the paper's equation literally.",
+        ),
+        click.option(
+            "--despeckle",
+            is_flag=True,
+            help="Remove isolated outline texels (no other outline texel among the 8 neighbours at the edge step). "
+            "Off: the equations' lines as they are.",
         ),
         click.option("--edge-color", type=COLOR, default=None, help="Outline colour [default: black, C' = C x W]."),
         click.option("--no-edges", is_flag=True, help="No outlines (W = 1)."),
@@ -105,6 +111,7 @@ class Shading:
     edge_threshold: float | None
     edge_width: float
     edge_step: str | float
+    despeckle: bool
     edge_color: tuple | None
     no_edges: bool
     silhouette: bool | None
@@ -113,7 +120,7 @@ class Shading:
     @classmethod
     def from_options(cls, options: dict) -> "Shading":
         if options["no_edges"]:
-            for name in ("edge_width", "edge_color"):
+            for name in ("edge_width", "edge_color", "despeckle"):
                 if options[name]:
                     raise click.BadParameter("contradicts --no-edges", param_hint=f"--{name.replace('_', '-')}")
         return cls(
@@ -125,6 +132,7 @@ class Shading:
             edge_threshold=options["edge_threshold"],
             edge_width=options["edge_width"],
             edge_step=options["edge_step"],
+            despeckle=options["despeckle"],
             edge_color=options["edge_color"],
             no_edges=options["no_edges"],
             silhouette=options["silhouette"],
@@ -144,20 +152,27 @@ class Shading:
             no_edges=self.no_edges,
         )
 
-    def load(self, normals_path: str, progress):
-        """Read the ramps and the normal map; returns (ramps, pixels, silhouette)."""
+    def read(self, normals_path: str, progress):
+        """Read the ramps and the normal map; returns (ramps, pixels,
+        silhouette, seam_rings), the last two from the map's header unless
+        given."""
         from toonbake import shade
 
         choice = self.choose_ramps(progress)
         progress(f"reading {normals_path}")
         pixels, attributes = shade.load_normals(normals_path)
         silhouette = self.silhouette if self.silhouette is not None else shade.detect_silhouette(pixels, attributes)
-        return choice, pixels, silhouette
+        return choice, pixels, silhouette, shade.header_seam_rings(attributes, source=normals_path)
 
-    def prepare(self, pixels, choice, silhouette: bool, *, curvature=None, curvature_threshold: float | None = None):
+    def load(self, normals_path: str, progress):
+        """:meth:`read` without the seam rings: (ramps, pixels, silhouette)."""
+        return self.read(normals_path, progress)[:3]
+
+    def prepare(self, pixels, choice, silhouette: bool, *, seam_rings: int = 0, **lines):
+        """:func:`toonbake.shade.prepare` with these options; ``lines``:
+        its ``curvature``, ``curvature_threshold`` and ``line_mask``."""
         from toonbake import shade
 
-        extra = {} if curvature is None else {"curvature": curvature, "curvature_threshold": curvature_threshold}
         return shade.prepare(
             pixels,
             edge_ramp=choice.edge,
@@ -166,23 +181,46 @@ class Shading:
             edge_width=self.edge_width,
             edge_step=self.edge_step,
             edge_color=self.edge_color or (0.0, 0.0, 0.0),
+            seam_rings=seam_rings,
+            despeckle=self.despeckle,
             jobs=self.jobs,
-            **extra,
+            **lines,
         )
 
-    def describe(self, choice, silhouette: bool) -> str:
+    def describe(self, choice, silhouette: bool, shape: tuple[int, int], seam_rings: int = 0) -> str:
+        from toonbake import shade
+
         edges = "no edges" if choice.edge is None else f"edges {choice.edge.name}"
-        return f"ramp {choice.shade.name}, {edges}, silhouette {'on' if silhouette else 'off'}"
+        step = shade.resolve_edge_step(self.edge_step, shape)
+        rings = f", {seam_rings} seam rings" if seam_rings and not silhouette else ""
+        return f"ramp {choice.shade.name}, {edges}, edge step {step:g}, silhouette {'on' if silhouette else 'off'}{rings}"
 
 
-def check_outputs(normals: str, outputs: list[str]) -> None:
-    """Refuse an output named twice or naming the input (it would be lost)."""
-    seen = {os.path.abspath(normals)}
+def check_outputs(normals: str, outputs: list[str], inputs: dict | None = None) -> None:
+    """Refuse an output named twice or naming an input (it would be lost):
+    NORMALS or one of ``inputs`` {option: path or None}."""
+    named = {os.path.abspath(normals): "the input NORMALS"}
+    named.update({os.path.abspath(path): f"the {option} map" for option, path in (inputs or {}).items() if path})
+    seen = set()
     for path in outputs:
-        if os.path.abspath(path) in seen:
-            what = "the input NORMALS" if os.path.abspath(path) == os.path.abspath(normals) else "named twice as an output"
-            raise click.BadParameter(f"{path} is {what}", param_hint="-o")
-        seen.add(os.path.abspath(path))
+        where = os.path.abspath(path)
+        if where in named or where in seen:
+            raise click.BadParameter(f"{path} is {named.get(where, 'named twice as an output')}", param_hint="-o")
+        seen.add(where)
+
+
+def read_line_maps(shape: tuple[int, int], progress, *, curvature=None, line_mask=None) -> dict:
+    """Read the extra line maps given (paths or None) for a normal map of
+    ``shape`` (H, W): {prepare's parameter: (H, W) float32}; InputError
+    naming the file unless it has that size."""
+    from toonbake import shade
+
+    maps = {}
+    for name, path, what in (("curvature", curvature, "curvature map"), ("line_mask", line_mask, "line mask")):
+        if path is not None:
+            progress(f"reading {path}")
+            maps[name] = shade.load_plane(path, shape, what=what)
+    return maps
 
 
 def write_depfile(out, path: str | None, targets: list[str], prerequisites: list[str]) -> None:
@@ -220,8 +258,21 @@ def write_depfile(out, path: str | None, targets: list[str], prerequisites: list
     metavar="T",
     help="Curvature map value |2c - 1| above which a texel is a crease line.",
 )
+@line_mask_option
 @shading_options
-def shade(normals: str, output: str, light: tuple, curvature_path, curvature_threshold, quiet: bool, bits, depfile, print_outputs, **options) -> None:
+def shade(
+    normals: str,
+    output: str,
+    light: tuple,
+    curvature_path,
+    curvature_threshold,
+    line_mask_path,
+    quiet: bool,
+    bits,
+    depfile,
+    print_outputs,
+    **options,
+) -> None:
     """Cartoon-shade a normal map NORMALS (PNG or EXR) into OUT.
 
     The paper's equations 1-5: Laplacian edges of the encoded normals,
@@ -236,25 +287,26 @@ def shade(normals: str, output: str, light: tuple, curvature_path, curvature_thr
     setup = Shading.from_options(options)
     bits = shading.output_bits(output, None if bits is None else int(bits))
     written = [output] + ([depfile] if depfile else [])
-    check_outputs(normals, written)
-    if curvature_path is not None and os.path.abspath(curvature_path) in {os.path.abspath(p) for p in written}:
-        raise click.BadParameter(f"{curvature_path} is the --curvature map", param_hint="-o")
+    extra_maps = {"--curvature": curvature_path, "--line-mask": line_mask_path}
+    check_outputs(normals, written, extra_maps)
     if print_outputs:
         click.echo("\n".join(written))
         return
     progress = Progress(quiet)
     try:
-        choice, pixels, silhouette = setup.load(normals, progress)
-        curvature = None if curvature_path is None else shading.load_curvature(curvature_path)
+        choice, pixels, silhouette, rings = setup.read(normals, progress)
+        lines = read_line_maps(pixels.shape[:2], progress, curvature=curvature_path, line_mask=line_mask_path)
+        if curvature_path is not None:
+            lines["curvature_threshold"] = curvature_threshold
         progress("shading")
-        prepared = setup.prepare(pixels, choice, silhouette, curvature=curvature, curvature_threshold=curvature_threshold)
+        prepared = setup.prepare(pixels, choice, silhouette, seam_rings=rings, **lines)
         rgba = shading.shade_prepared(prepared, light, ramp=choice.shade, filter=setup.filter, ndl=setup.ndl, jobs=setup.jobs)
         progress(f"writing {output}")
         with OutputSet() as out:
             shading.save(out.reserve(output), rgba, bits=bits)
-            write_depfile(out, depfile, [output], [normals, *choice.files, *([curvature_path] if curvature_path else [])])
+            write_depfile(out, depfile, [output], [normals, *choice.files, *[p for p in extra_maps.values() if p]])
     finally:
         progress.close()
     if not quiet:
         height, width = rgba.shape[:2]
-        click.echo(f"toonbake: wrote {output} ({width} x {height}; {setup.describe(choice, silhouette)})", err=True)
+        click.echo(f"toonbake: wrote {output} ({width} x {height}; {setup.describe(choice, silhouette, (height, width), rings)})", err=True)

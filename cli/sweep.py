@@ -7,8 +7,8 @@ import os
 
 import click
 
-from toonbake_cli.options import Progress
-from toonbake_cli.shade import Shading, check_outputs, shading_options, write_depfile
+from toonbake_cli.options import Progress, line_mask_option
+from toonbake_cli.shade import Shading, check_outputs, read_line_maps, shading_options, write_depfile
 
 _PREVIEW_EXTENSIONS = {"--sheet": (".png",), "--apng": (".png", ".apng"), "--gif": (".gif",)}
 
@@ -40,6 +40,7 @@ def _check_preview_path(option: str, path: str | None) -> None:
     help="Longest side of a frame in the sheet and animations (integer box filter); 0: full size.",
 )
 @click.option("--json", "json_path", metavar="FILE", default=None, help="Sidecar [default: PATTERN's stem + .sweep.json].")
+@line_mask_option
 @shading_options
 def sweep(
     normals: str,
@@ -55,6 +56,7 @@ def sweep(
     fps: float,
     preview_size: int,
     json_path,
+    line_mask_path,
     quiet: bool,
     bits,
     depfile,
@@ -80,16 +82,17 @@ def sweep(
     json_path = json_path or sweeping.sidecar_path(pattern)
     extras = [p for p in (sheet, apng, gif) if p]
     outputs = paths + [json_path] + extras
-    check_outputs(normals, outputs + ([depfile] if depfile else []))
+    check_outputs(normals, outputs + ([depfile] if depfile else []), {"--line-mask": line_mask_path})
     if print_outputs:
         click.echo("\n".join(outputs + ([depfile] if depfile else [])))
         return
 
     progress = Progress(quiet)
     try:
-        choice, pixels, silhouette = setup.load(normals, progress)
+        choice, pixels, silhouette, rings = setup.read(normals, progress)
+        lines = read_line_maps(pixels.shape[:2], progress, line_mask=line_mask_path)
         progress("preparing")
-        prepared = setup.prepare(pixels, choice, silhouette)
+        prepared = setup.prepare(pixels, choice, silhouette, seam_rings=rings, **lines)
         factor = animation.preview_factor(prepared.shape, preview_size)
         preview = (lambda rgba: animation.downsample(rgba, factor)) if extras else None
         with OutputSet() as out:
@@ -131,6 +134,10 @@ def sweep(
                         "filter": setup.filter,
                         "edges": None if choice.edge is None else choice.edge.name,
                         "edge_width": setup.edge_width,
+                        "edge_step": shading.resolve_edge_step(setup.edge_step, prepared.shape),
+                        "seam_rings": 0 if silhouette else rings,
+                        "despeckle": setup.despeckle,
+                        "line_mask": line_mask_path,
                         "silhouette": silhouette,
                         "bits": bits,
                     },
@@ -144,12 +151,12 @@ def sweep(
                     },
                 },
             )
-            write_depfile(out, depfile, outputs, [normals, *choice.files])
+            write_depfile(out, depfile, outputs, [normals, *choice.files, *([line_mask_path] if line_mask_path else [])])
     finally:
         progress.close()
     if not quiet:
         height, width = prepared.shape
         click.echo(
-            f"toonbake: wrote {frames} frames {pattern} ({width} x {height}; {setup.describe(choice, silhouette)})",
+            f"toonbake: wrote {frames} frames {pattern} ({width} x {height}; {setup.describe(choice, silhouette, prepared.shape, rings)})",
             err=True,
         )

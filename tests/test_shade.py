@@ -414,3 +414,314 @@ def test_exr_storage_is_linear_png_is_display():
     assert space == "linear"
     np.testing.assert_array_equal(exr[..., :3], srgb_to_linear(rgba[..., :3]))
     np.testing.assert_array_equal(exr[..., 3], rgba[..., 3])
+
+
+# --- edge step ----------------------------------------------------------------------
+
+
+def literal_response(pixels, valid=None):
+    """M at step 1 as the module computed it before the step existed (sums
+    in the same order), frozen: step 1 must keep these bits."""
+    planes = np.moveaxis(np.asarray(pixels, np.float32)[..., :3], 2, 0).copy()
+    count = None
+    if valid is not None:
+        planes[:, ~valid] = 0
+        count = valid.astype(np.float32)
+
+    def box3(p):
+        up, down = np.vstack([p[:1], p[:-1]]), np.vstack([p[1:], p[-1:]])
+        v = up + p
+        v += down
+        out = np.empty_like(v)
+        np.add(v[:, :-2], v[:, 1:-1], out=out[:, 1:-1])
+        out[:, 1:-1] += v[:, 2:]
+        out[:, 0] = v[:, 0] + v[:, 0] + v[:, 1]
+        out[:, -1] = v[:, -1] + v[:, -1] + v[:, -2]
+        return out
+
+    n = np.float32(9) if count is None else box3(count)
+    best = None
+    for p in planes:
+        r = n * p
+        r -= box3(p)
+        best = r if best is None else np.maximum(best, r)
+    out = best * np.float32(1 / 9)
+    if valid is not None:
+        out[~valid] = 0
+    return out
+
+
+def test_step_one_keeps_the_bits_of_the_literal_equation():
+    pixels = np.tile(crease_map(), (3, 2, 1))
+    np.testing.assert_array_equal(shade.edge_response(pixels[..., :3], edge_step=1), literal_response(pixels))
+    alpha = np.ones(pixels.shape[:2], np.float32)
+    alpha[:, 7:9] = 0
+    np.testing.assert_array_equal(shade.edge_response(pixels[..., :3], alpha), literal_response(pixels, alpha > 0))
+
+
+def step_reference(pixels, step, alpha=None):
+    """M at ``step`` from scipy's bilinear sampling (texel centres at integer
+    coordinates, clamped): each texel of a tap that the stencil does not see
+    (alpha 0) is replaced by X, with its bilinear weight."""
+    from scipy import ndimage
+
+    pixels = np.asarray(pixels, np.float64)[..., :3]
+    height, width = pixels.shape[:2]
+    valid = np.ones((height, width)) if alpha is None else (np.asarray(alpha) > 0).astype(np.float64)
+    y, x = np.mgrid[0:height, 0:width].astype(np.float64)
+
+    def sample(plane, dy, dx):
+        return ndimage.map_coordinates(plane, [y + dy, x + dx], order=1, mode="nearest")
+
+    L = np.zeros((3, height, width))
+    for dy in (-step, 0, step):
+        for dx in (-step, 0, step):
+            if dy == 0 and dx == 0:
+                continue
+            seen = sample(valid, dy, dx)
+            for c in range(3):
+                X = pixels[..., c]
+                L[c] += X - (sample(pixels[..., c] * valid, dy, dx) + X * (1 - seen))
+    M = L.max(axis=0) / 9
+    return np.where(valid > 0, M, 0.0)
+
+
+@pytest.mark.parametrize("step", [0.6, 1.5, 2.0, 2.25, 3.0, 7.5])
+@pytest.mark.parametrize("gutter", [False, True])
+def test_fractional_step_is_bilinear_taps(step, gutter):
+    pixels = crease_map(14, 17)
+    alpha = None
+    if gutter:
+        alpha = np.ones((14, 17), np.float32)
+        alpha[:, 7:9] = 0
+        alpha[10:, 12:] = 0
+    got = shade.edge_response(pixels[..., :3], alpha, edge_step=step)
+    np.testing.assert_allclose(got, step_reference(pixels, step, alpha), rtol=0, atol=2e-6)
+
+
+def test_step_s_on_a_replicated_map_is_step_one_on_the_original():
+    # Each texel repeated S x S: the taps at +-S land on the original's
+    # neighbours (and the clamp on its border), so M is the same, bit for bit.
+    pixels = crease_map(14, 17)
+    pixels[:, 7:9, 3] = 0
+    for s in (2, 3):
+        big = np.repeat(np.repeat(pixels, s, axis=0), s, axis=1)
+        for silhouette in (False, True):
+            small = shade.prepare(pixels, edge_ramp=EDGE_RAMP, silhouette=silhouette, despeckle=True).response
+            got = shade.prepare(big, edge_ramp=EDGE_RAMP, silhouette=silhouette, edge_step=s, despeckle=True)
+            np.testing.assert_array_equal(got.response, np.repeat(np.repeat(small, s, axis=0), s, axis=1))
+
+
+def upsample2(pixels):
+    """A normal map resampled to twice its size, bilinear (texel centres
+    aligned) and renormalised, as a bake at twice the size would see it."""
+    from scipy import ndimage
+
+    height, width = pixels.shape[:2]
+    y, x = np.meshgrid((np.arange(2 * height) + 0.5) / 2 - 0.5, (np.arange(2 * width) + 0.5) / 2 - 0.5, indexing="ij")
+    out = np.ones((2 * height, 2 * width, 4), np.float32)
+    n = np.stack([ndimage.map_coordinates(pixels[..., c].astype(np.float64), [y, x], order=1, mode="nearest") for c in range(3)], -1)
+    out[..., :3] = encode(2 * n - 1)
+    return out
+
+
+def test_step_two_on_a_2x_map_draws_the_lines_of_step_one():
+    pixels = tile = np.tile(crease_map(), (3, 3, 1))
+    edge = ramps.step_edge(0.08)
+    small = shade.prepare(pixels, edge_ramp=edge, edge_width=2).factor[..., 0]
+    fine = upsample2(tile)
+
+    def iou(step):
+        w = shade.prepare(fine, edge_ramp=edge, edge_width=2, edge_step=step).factor[..., 0]
+        down = w.reshape(small.shape[0], 2, small.shape[1], 2).mean(axis=(1, 3))  # box-filtered to the original size
+        a, b = small < 0.5, down < 0.5
+        return (a & b).sum() / (a | b).sum()
+
+    # Bilinear upsampling spreads a crease's response to the fine texels
+    # beside it at a quarter of its peak; with the threshold above that, what
+    # differs is the box filter's half-texel phase at the lines' sides
+    # (measured IoU 0.98). The literal step on the 2x map draws other lines.
+    assert iou(2.0) >= 0.9
+    assert iou(1.0) < 0.5
+
+
+def test_edge_width_counts_steps():
+    pixels = np.repeat(_vertical_crease(), 2, axis=1)
+    thin = shade.prepare(pixels, edge_ramp=ramps.step_edge(), edge_step=2).factor[2, :, 0]
+    dark = np.flatnonzero(thin == 0)
+    assert len(dark) >= 2
+    wide = shade.prepare(pixels, edge_ramp=ramps.step_edge(), edge_step=2, edge_width=1.5).factor[2, :, 0]
+    distance = np.array([np.abs(dark - c).min() for c in range(len(thin))], np.float32)
+    # 1.5 steps = 3 texels, then a falloff one step (2 texels) wide.
+    np.testing.assert_allclose(wide, np.clip((distance - 3) / 2, 0, 1), atol=1e-6)
+
+
+@pytest.mark.parametrize("step", [0, -1, np.nan, np.inf, "big"])
+def test_bad_edge_step(step):
+    with pytest.raises(OptionError, match="^--edge-step:"):
+        shade.prepare(crease_map(), edge_ramp=EDGE_RAMP, edge_step=step)
+
+
+def test_auto_step_follows_the_map_size():
+    assert shade.resolve_edge_step("auto", (1024, 1024)) == 1.0
+    assert shade.resolve_edge_step("auto", (3072, 1536)) == 3.0
+    pixels = np.repeat(np.repeat(crease_map(), 2, axis=0), 2, axis=1)
+    pixels = np.pad(pixels, ((0, 1100 - pixels.shape[0]), (0, 0), (0, 0)), mode="edge")
+    np.testing.assert_array_equal(
+        shade.prepare(pixels, edge_ramp=EDGE_RAMP, edge_step="auto").response,
+        shade.prepare(pixels, edge_ramp=EDGE_RAMP, edge_step=1100 / 1024).response,
+    )
+
+
+# --- seam-aware gutters ---------------------------------------------------------------
+
+
+def _seam_atlas(across, rings=2, gap=6):
+    """Two charts of one surface side by side in the atlas: chart A (rows
+    2..9, columns 2..9) and chart B (columns 10 + gap ..), A's right border
+    and B's left border one edge of the mesh, and a third, flat chart C
+    below. ``across(side)`` is the normal on either side of that edge ("a",
+    "b"). Each chart's ring (``rings`` gutter texels around it) holds the
+    surface continued across its borders: the other chart's side across the
+    shared edge, its own side elsewhere; the gutter beyond is random."""
+    rng = np.random.default_rng(5)
+    pixels = np.zeros((24, 20 + gap, 4), np.float32)
+    pixels[..., :3] = rng.random(pixels.shape[:2] + (3,))
+    a0, a1, b0, b1, c0 = 2, 10, 10 + gap, 18 + gap, 10 + 2 * rings + 1
+    rows, ringed = slice(2, 10), slice(2 - rings, 10 + rings)
+    for own, other, cols, seam in (("a", "b", slice(a0, a1), slice(a1, a1 + rings)), ("b", "a", slice(b0, b1), slice(b0 - rings, b0))):
+        pixels[ringed, cols.start - rings : cols.stop + rings, :3] = encode(across(own))
+        pixels[ringed, seam, :3] = encode(across(other))
+        pixels[rows, cols, 3] = 1
+    pixels[c0 - rings :, :, :3] = encode((0.0, 0.0, 1.0))  # C and its ring: flat
+    pixels[c0:-2, 2:-2, 3] = 1
+    return pixels, (rows, a0, a1, b0, b1, c0)
+
+
+TILT = math.sin(math.radians(30)), math.cos(math.radians(30))
+
+
+def test_smooth_seam_draws_no_line_across_the_gutter():
+    pixels, (rows, a0, a1, b0, b1, _) = _seam_atlas(lambda side: (0.0, 0.0, 1.0))
+    # The surface is flat across the edge: with its rings the stencil sees no jump.
+    factor = shade.prepare(pixels, edge_ramp=ramps.step_edge(), seam_rings=2).factor
+    assert (factor[..., :3] == 1).all()
+
+
+def test_crease_at_a_seam_draws_lines_on_both_sides_and_in_the_rings():
+    # A crease along the chart border: A tilts to -x, B to -y (each side's
+    # signed response is positive in some channel, so both sides draw).
+    normal = {"a": (-TILT[0], 0.0, TILT[1]), "b": (0.0, -TILT[0], TILT[1])}
+    pixels, (rows, a0, a1, b0, b1, c0) = _seam_atlas(lambda side: normal[side])
+    edge = ramps.step_edge()
+    factor = shade.prepare(pixels, edge_ramp=edge, seam_rings=2).factor[..., 0]
+    line = factor < 0.5
+    for column in (a1 - 1, a1, b0 - 1, b0):  # both border columns and both ring columns next to them
+        assert line[rows, column].all(), column
+    assert not line[rows, a0 : a1 - 1].any() and not line[rows, b0 + 1 : b1].any()
+    # Beyond the rings (A's third gutter column, B's), whatever they hold: no line.
+    covered = pixels[..., 3] > 0
+    from scipy import ndimage
+
+    beyond = ~ndimage.binary_dilation(covered, np.ones((5, 5), bool))
+    assert beyond.any() and not line[beyond].any()
+    response = shade.prepare(pixels, edge_ramp=edge, seam_rings=2).response
+    assert (response[beyond] == 0).all()
+    # Without rings (a plain padded gutter) the seam is invisible.
+    assert (shade.prepare(pixels, edge_ramp=edge).factor[rows, a0:b1, 0] == 1).all()
+
+
+def test_edge_width_grows_a_seams_lines_into_each_chart_and_its_ring_only():
+    normal = {"a": (-TILT[0], 0.0, TILT[1]), "b": (0.0, -TILT[0], TILT[1])}
+    pixels, (rows, a0, a1, b0, b1, c0) = _seam_atlas(lambda side: normal[side])
+    factor = shade.prepare(pixels, edge_ramp=ramps.step_edge(), seam_rings=2, edge_width=3).factor[..., 0]
+    assert (factor[rows, a1 - 4 : a1 + 2] == 0).all()  # A's border and its ring, 3 texels in
+    assert (factor[rows, b0 - 2 : b0 + 4] == 0).all()
+    assert (factor[rows, a0 : a1 - 5] == 1).all() and (factor[rows, b0 + 5 : b1] == 1).all()
+    assert (factor[rows, a1 + 2 : b0 - 2] == 1).all()  # the gutter beyond the rings
+    assert (factor[c0 - 2 :] == 1).all()  # chart C, 3 texels below, and its ring
+
+
+def test_seam_rings_leave_billboards_and_ringless_maps_alone():
+    normal = {"a": (-TILT[0], 0.0, TILT[1]), "b": (0.0, -TILT[0], TILT[1])}
+    pixels, _ = _seam_atlas(lambda side: normal[side])
+    for silhouette in (False, True):
+        plain = shade.prepare(pixels, edge_ramp=EDGE_RAMP, silhouette=silhouette, edge_width=1)
+        ringed = shade.prepare(pixels, edge_ramp=EDGE_RAMP, silhouette=silhouette, edge_width=1, seam_rings=0 if not silhouette else 3)
+        np.testing.assert_array_equal(plain.factor, ringed.factor)
+    with pytest.raises(InputError, match="seam rings"):
+        shade.prepare(pixels, edge_ramp=EDGE_RAMP, seam_rings=-1)
+
+
+@pytest.mark.parametrize(
+    "attributes, rings", [({}, 0), ({"toonbake:seam_rings": "3"}, 3), ({"toonbake:seam_rings": 2}, 2), ({"toonbake:seam_rings": "0"}, 0)]
+)
+def test_header_seam_rings(attributes, rings):
+    assert shade.header_seam_rings(attributes) == rings
+
+
+@pytest.mark.parametrize("value", ["-1", "two", "1.5"])
+def test_header_seam_rings_rejects(value):
+    with pytest.raises(InputError, match="^m.png: header toonbake:seam_rings"):
+        shade.header_seam_rings({"toonbake:seam_rings": value}, source="m.png")
+
+
+def test_threads_do_not_change_a_bit_at_any_step():
+    pixels = np.tile(crease_map(), (20, 12, 1))
+    pixels[5:40, 30:90, 3] = 0
+    for step in (2.0, 1.5):
+        kwargs = dict(ramp=SHADE_RAMP, edge_ramp=EDGE_RAMP, filter="linear", edge_width=2, edge_step=step, seam_rings=2, despeckle=True)
+        np.testing.assert_array_equal(shade.shade(pixels, LIGHT, jobs=1, **kwargs), shade.shade(pixels, LIGHT, jobs=3, **kwargs))
+
+
+# --- despeckle and line masks ------------------------------------------------------------
+
+
+def test_despeckle_removes_isolated_texels_and_keeps_lines():
+    weight = np.ones((12, 12, 1), np.float32)
+    weight[2, 2] = 0.0  # a speckle
+    weight[8, 1:11] = 0.2  # a line
+    weight[4:7, 6] = [[0.1], [0.6], [0.1]]  # two texels two apart: isolated at step 1
+    got = shade.despeckle_lines(weight)
+    assert got[2, 2, 0] == 1 and (got[8, 1:11] == 0.2).all()
+    assert got[4, 6, 0] == 1 and got[6, 6, 0] == 1 and got[5, 6, 0] == np.float32(0.6)
+    # At step 2 the neighbours sit 2 apart: that pair is a line, an S x S blob a speckle.
+    big = np.ones((12, 12, 1), np.float32)
+    big[2:4, 2:4] = 0.0
+    big[8:10, 1:11] = 0.0
+    big[4:7, 6] = [[0.1], [0.6], [0.1]]
+    got = shade.despeckle_lines(big, 2)
+    assert (got[2:4, 2:4] == 1).all() and (got[8:10, 1:11] == 0).all() and got[4, 6, 0] == np.float32(0.1)
+    # Fractional steps: both texels of a tap are neighbours.
+    assert (shade.despeckle_lines(weight, 1.5)[4:7:2, 6] == 0.1).all()
+
+
+def test_despeckle_in_prepare_drops_a_one_texel_spike():
+    pixels = _vertical_crease(width=21)
+    pixels = np.concatenate([pixels, pixels, pixels], axis=0)  # 15 rows
+    pixels[2, 3, :3] = encode((0.6, 0.0, 0.8))  # one odd texel: its response is an isolated dot
+    edge = ramps.step_edge()
+    kept = shade.prepare(pixels, edge_ramp=edge).factor[..., 0] < 0.5
+    clean = shade.prepare(pixels, edge_ramp=edge, despeckle=True).factor[..., 0] < 0.5
+    assert kept[2, 3] and not kept[1:4, 2:5].sum() - 1
+    assert not clean[1:4, 2:5].any()
+    np.testing.assert_array_equal(clean[:, 6:], kept[:, 6:])  # the crease line stays
+
+
+def test_line_mask_joins_the_edges():
+    pixels = flat_map(6, 12)
+    pixels[:, 10:, 3] = 0  # a gutter: no lines there
+    mask = np.zeros((6, 12), np.float32)
+    mask[:, 3] = 1.0
+    mask[:, 6] = 0.25  # anti-aliased
+    mask[:, 11] = 1.0
+    mask[0, 0] = np.nan
+    factor = shade.prepare(pixels, edge_ramp=ramps.step_edge(), line_mask=mask).factor[..., 0]
+    assert (factor[:, 3] == 0).all() and np.allclose(factor[:, 6], 0.75) and (factor[:, 11] == 1).all()
+    assert (factor[:, [0, 1, 2, 4, 5, 7, 8, 9, 10]] == 1).all()
+    # Also with the stencil's edges off, through the edge width and colour.
+    out = shade.prepare(pixels, edge_ramp=None, line_mask=mask[..., None], edge_width=1, edge_color=(1, 0, 0))
+    assert (out.factor[:, 2:5, 0] == 0).all() and (out.factor[:, 0, 0] == 1).all()
+    np.testing.assert_allclose(out.offset[:, 3, :3], np.broadcast_to((1, 0, 0), (6, 3)))
+    with pytest.raises(InputError, match="line mask is 11 x 6, the normal map 12 x 6"):
+        shade.prepare(pixels, edge_ramp=None, line_mask=mask[:, :11])

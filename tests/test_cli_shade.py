@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import files_in
-from test_shade import crease_map, flat_map, quantize8, reference
+from test_shade import TILT, _seam_atlas, crease_map, flat_map, quantize8, reference
 from toonbake import procedural, ramps, shade
 from toonbake.imageio import read_image, srgb_to_linear, write_image
 from toonbake.meshio import write_obj
@@ -212,6 +212,7 @@ def bad(tmp_path):
     write_image(tmp_path / "grey.png", np.zeros((4, 4, 2), np.float32), dtype="uint8")
     write_image(tmp_path / "in.png", crease_map(), dtype="uint8")
     (tmp_path / "text.png").write_text("not an image\n")
+    write_image(tmp_path / "rings.png", crease_map(), dtype="uint8", attributes={"toonbake:seam_rings": "many"})
     return tmp_path
 
 
@@ -238,6 +239,14 @@ def bad(tmp_path):
         (["NORMALS={d}/missing.png"], 1, "missing.png: no such file"),
         (["NORMALS={d}/text.png"], 1, "text.png: cannot read image"),
         (["NORMALS={d}/grey.png"], 1, "grey.png: a normal map needs RGB or RGBA channels, not 2"),
+        (["--edge-step", "0"], 2, "'--edge-step': '0' is not a positive number of texels"),
+        (["--edge-step", "abc"], 2, "'--edge-step': 'abc' is neither auto nor a number of texels"),
+        (["--no-edges", "--despeckle"], 2, "--despeckle: contradicts --no-edges"),
+        (["--line-mask", "{d}/tall.png"], 1, "{d}/tall.png: line mask is 8 x 3, the normal map 30 x 24"),
+        (["--line-mask", "{d}/missing.png"], 1, "missing.png: no such file"),
+        (["--line-mask", "{d}/out.png"], 2, "-o: {d}/out.png is the --line-mask map"),
+        (["--curvature", "{d}/tall.png"], 1, "{d}/tall.png: curvature map is 8 x 3, the normal map 30 x 24"),
+        (["NORMALS={d}/rings.png"], 1, "rings.png: header toonbake:seam_rings = 'many' is not a whole number"),
     ],
 )
 def test_bad_input_one_line_error_nothing_written(run, bad, atlas, args, code, message):
@@ -277,3 +286,37 @@ def test_quantize8_helper_is_what_an_8_bit_png_holds(tmp_path):
     pixels = crease_map()
     write_image(tmp_path / "n.png", pixels, dtype="uint8")
     np.testing.assert_array_equal(read_image(tmp_path / "n.png").pixels, quantize8(pixels))
+
+
+# --- edge step, seam rings, line masks, despeckle -------------------------------------
+
+
+@pytest.mark.parametrize("ext, dtype", [("png", "uint16"), ("exr", "half")])
+def test_seam_rings_come_from_the_header(run, tmp_path, ext, dtype):
+    normal = {"a": (-TILT[0], 0.0, TILT[1]), "b": (0.0, -TILT[0], TILT[1])}
+    pixels, (rows, _, a1, b0, _, _) = _seam_atlas(lambda side: normal[side])
+    path = tmp_path / f"seam.normals.{ext}"
+    write_image(path, pixels, dtype=dtype, attributes={"toonbake:kind": "atlas", "toonbake:seam_rings": 2})
+    r = run("shade", path, "-o", tmp_path / "out.png")
+    assert r.code == 0, r.err
+    assert "edge step 1, silhouette off, 2 seam rings" in r.err
+    got = np.rint(read_image(tmp_path / "out.png").pixels * 255)
+    read = read_image(path).pixels
+    np.testing.assert_array_equal(got, np.rint(library(path, seam_rings=2) * 255))
+    assert (got[rows, a1, :3] == 0).all() and (got[rows, b0, :3] == 0).all()  # the seam's lines, ring texels included
+    assert not np.array_equal(got, np.rint(shade.shade(read, (0.3, 0.6, 1.0), ramp=ramps.builtin("two-tone"), edge_ramp=ramps.step_edge()) * 255))
+
+
+def test_edge_step_despeckle_and_line_mask(run, atlas, tmp_path):
+    mask = np.zeros((24, 30), np.float32)
+    mask[5, :] = 1.0
+    write_image(tmp_path / "atlas.lines.png", mask[..., None], dtype="uint8")
+    args = ["--edge-step", "1.5", "--despeckle", "--line-mask", tmp_path / "atlas.lines.png", "--edge-width", "1"]
+    r = run("shade", atlas, "-o", tmp_path / "out.png", *args)
+    assert r.code == 0, r.err
+    assert "edge step 1.5" in r.err
+    got = np.rint(read_image(tmp_path / "out.png").pixels * 255)
+    expected = library(atlas, edge_step=1.5, despeckle=True, line_mask=mask, edge_width=1)
+    np.testing.assert_array_equal(got, np.rint(expected * 255))
+    covered = read_image(atlas).pixels[..., 3] > 0
+    assert (got[4:7][covered[4:7], :3] == 0).all()  # the mask's line, grown by one step

@@ -155,12 +155,16 @@ def test_an_interrupted_sweep_leaves_no_frame_behind(run, normals, tmp_path, mon
         (["--ramp", "nope"], 2, "--ramp"),
         (["--light", "1,0,0"], 2, "No such option '--light'"),
         (["NORMALS={d}/missing.png"], 1, "missing.png: no such file"),
+        (["--edge-step", "0"], 2, "'--edge-step': '0' is not a positive number of texels"),
+        (["--edge-step", "abc"], 2, "--edge-step"),
+        (["--line-mask", "{d}/small.png"], 1, "small.png: line mask is 3 x 2, the normal map 24 x 20"),
     ],
 )
 def test_bad_input_one_line_error_nothing_written(run, normals, tmp_path, args, code, message):
     d = tmp_path / "o"
     d.mkdir()
-    args = [a.format(d=d) for a in args]
+    write_image(tmp_path / "small.png", np.zeros((2, 3, 1), np.float32), dtype="uint8")
+    args = [a.format(d=tmp_path if "small" in a else d) for a in args]
     source = str(normals)
     if args and args[0].startswith("NORMALS="):
         source = args.pop(0).split("=", 1)[1]
@@ -175,3 +179,22 @@ def test_bad_input_one_line_error_nothing_written(run, normals, tmp_path, args, 
     assert r.err.startswith("toonbake: error: ") and r.err.count("\n") == 1 and "Traceback" not in r.err
     assert message in r.err
     assert files_in(tmp_path) == before and (d / "f1.png").read_bytes() == b"precious"
+
+
+def test_frames_equal_shade_with_the_step_rings_and_line_mask(run, tmp_path):
+    pixels = crease_map(20, 24)
+    pixels[:, 10:12, 3] = 0
+    normals = tmp_path / "n.normals.png"
+    write_image(normals, pixels, dtype="uint16", attributes={"toonbake:kind": "atlas", "toonbake:seam_rings": "1"})
+    mask = np.zeros((20, 24, 1), np.float32)
+    mask[:, 3] = 1
+    write_image(tmp_path / "n.lines.png", mask, dtype="uint8")
+    options = ["--edge-step", "2", "--despeckle", "--line-mask", tmp_path / "n.lines.png"]
+    r = run("sweep", normals, "-o", tmp_path / "f.%d.png", "--frames", 2, "--elevation", 0, *options)
+    assert r.code == 0, r.err
+    sidecar = json.loads((tmp_path / "f.sweep.json").read_text())
+    shading = sidecar["shading"]
+    assert (shading["edge_step"], shading["seam_rings"], shading["despeckle"]) == (2.0, 1, True)
+    r = run("shade", normals, "-o", tmp_path / "one.png", "--light", "0,0,1", *options, "-q")
+    assert r.code == 0, r.err
+    assert (tmp_path / "one.png").read_bytes() == (tmp_path / "f.0.png").read_bytes()

@@ -353,10 +353,16 @@ def seam_ring(covered: np.ndarray | None, seam_rings: int) -> np.ndarray | None:
         raise InputError(f"seam rings must be a whole number, 0 or more, not {seam_rings!r}")
     if seam_rings == 0 or covered is None or covered.all() or not covered.any():
         return None
-    from scipy import ndimage
-
-    size = 2 * int(seam_rings) + 1
-    ring = ndimage.maximum_filter(covered.view(np.uint8), size=size, mode="constant").view(bool) & ~covered
+    r = int(seam_rings)
+    # The (2R+1)^2 window is separable: R-wide ORs down the columns, then along the rows.
+    padded = np.pad(covered, r)
+    rows = np.zeros((covered.shape[0], padded.shape[1]), bool)
+    for d in range(2 * r + 1):
+        rows |= padded[d : d + covered.shape[0]]
+    ring = np.zeros_like(covered)
+    for d in range(2 * r + 1):
+        ring |= rows[:, d : d + covered.shape[1]]
+    ring &= ~covered
     return ring if ring.any() else None
 
 
@@ -377,17 +383,41 @@ def header_seam_rings(attributes: dict | None, *, source: str = "normal map") ->
 
 def _chart_labels(covered: np.ndarray, ring: np.ndarray | None) -> np.ndarray | None:
     """``(H, W)`` int: 8-connected components of the coverage, each ring
-    texel taking the label of the covered texel nearest it, 0 elsewhere;
-    None if all is one chart."""
+    texel taking the label of a chart nearest it (in the Chebyshev distance
+    that measures the ring; a tie goes to either), 0 elsewhere; None if all
+    is one chart."""
     if covered.all():
         return None
     from scipy import ndimage
 
     labels, _ = ndimage.label(covered, structure=np.ones((3, 3), bool))
-    if ring is not None:
-        _, (ci, cj) = ndimage.distance_transform_edt(~covered, return_indices=True)
-        labels[ring] = labels[ci[ring], cj[ring]]
+    if ring is None:
+        return labels
+    # One ring of texels per pass, outwards, each taking its labelled
+    # neighbours' largest label: the work is in the gutters alone.
+    padded = np.pad(labels, 1)
+    i, j = np.nonzero(ring)
+    i, j = i + 1, j + 1
+    while len(i):
+        grown = np.max([padded[i + dy, j + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)], axis=0)
+        take = grown > 0
+        if not take.any():
+            break
+        padded[i[take], j[take]] = grown[take]
+        i, j = i[~take], j[~take]
+    labels = padded[1:-1, 1:-1]
     return labels
+
+
+def _line_texels(weight: np.ndarray) -> np.ndarray:
+    """``(H, W)`` bool: where an edge weight ``(H, W, C)``'s channel mean is
+    below 0.5 (the mean summed plane by plane: a strided reduction over the
+    channels is several times slower)."""
+    total = weight[:, :, 0].copy()
+    for c in range(1, weight.shape[2]):
+        total += weight[:, :, c]
+    total /= np.float32(weight.shape[2])
+    return total < 0.5
 
 
 def grow_edges(
@@ -408,7 +438,7 @@ def grow_edges(
         return weight.copy()
     from scipy import ndimage
 
-    edge = weight.mean(axis=2) < 0.5
+    edge = _line_texels(weight)
     if covered is not None:
         edge &= covered if ring is None else covered | ring
     if not edge.any():
@@ -430,8 +460,14 @@ def despeckle_lines(weight: np.ndarray, edge_step: float = 1.0, region: np.ndarr
     "Despeckle"): ``weight`` ``(H, W, C)`` float32, a line texel where its
     mean is below 0.5, ``region`` ``(H, W)`` bool where lines may be (None:
     everywhere). An isolated texel gets W = 1. Returns a new array."""
-    weight = np.asarray(weight, dtype=np.float32)
-    line = weight.mean(axis=2) < 0.5
+    out = np.array(weight, dtype=np.float32)
+    out[_isolated(out, edge_step, region)] = 1.0
+    return out
+
+
+def _isolated(weight: np.ndarray, edge_step: float, region: np.ndarray | None) -> np.ndarray:
+    """``(H, W)`` bool: the line texels :func:`despeckle_lines` removes."""
+    line = _line_texels(weight)
     if region is not None:
         line &= region
     offsets = sorted({0} | {sign * d for d, _ in _taps(float(edge_step)) for sign in (-1, 1)})
@@ -443,9 +479,7 @@ def despeckle_lines(weight: np.ndarray, edge_step: float = 1.0, region: np.ndarr
         for dx in offsets:
             if dy or dx:
                 company |= padded[pad + dy : pad + dy + height, pad + dx : pad + dx + width]
-    out = weight.copy()
-    out[line & ~company] = 1.0
-    return out
+    return line & ~company
 
 
 def prepare(
@@ -517,7 +551,7 @@ def prepare(
 
         _run_bands(band, height, jobs)
         if despeckle:
-            weight[...] = despeckle_lines(weight, step, region)
+            weight[_isolated(weight, step, region)] = 1.0
     if lines is not None:
         weight[lines] = 0.0
     if mask is not None:

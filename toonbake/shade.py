@@ -332,7 +332,7 @@ def edge_response(
     if alpha is not None:
         pixels = np.concatenate([pixels, np.asarray(alpha, np.float32)[:, :, None]], axis=2)
     step = resolve_edge_step(edge_step, pixels.shape[:2])
-    ring = None if silhouette else seam_ring(pixels[:, :, 3] > 0 if alpha is not None else None, seam_rings)
+    ring = seam_ring(None if silhouette or alpha is None else pixels[:, :, 3] > 0, seam_rings)
     decoded = _Decoded(pixels, 1, ring)
     valid, count = decoded.stencil(silhouette)
     out = np.empty(decoded.bad.shape, np.float32)
@@ -354,7 +354,7 @@ def seam_ring(covered: np.ndarray | None, seam_rings: int) -> np.ndarray | None:
     if seam_rings == 0 or covered is None or covered.all() or not covered.any():
         return None
     r = int(seam_rings)
-    # The (2R+1)^2 window is separable: R-wide ORs down the columns, then along the rows.
+    # The (2R+1)^2 window is separable: 2R+1 shifted ORs down, then across.
     padded = np.pad(covered, r)
     rows = np.zeros((covered.shape[0], padded.shape[1]), bool)
     for d in range(2 * r + 1):
@@ -405,8 +405,7 @@ def _chart_labels(covered: np.ndarray, ring: np.ndarray | None) -> np.ndarray | 
             break
         padded[i[take], j[take]] = grown[take]
         i, j = i[~take], j[~take]
-    labels = padded[1:-1, 1:-1]
-    return labels
+    return padded[1:-1, 1:-1]
 
 
 def _line_texels(weight: np.ndarray) -> np.ndarray:
@@ -517,7 +516,7 @@ def prepare(
     if edge_width < 0 or not np.isfinite(edge_width):
         raise OptionError("--edge-width", f"must be 0 or more steps, not {edge_width:g}")
     color = np.asarray(edge_color, dtype=np.float32).reshape(3)
-    ring = None if silhouette or pixels.shape[2] < 4 else seam_ring(pixels[:, :, 3] > 0, seam_rings)
+    ring = seam_ring(None if silhouette or pixels.shape[2] < 4 else pixels[:, :, 3] > 0, seam_rings)
     decoded = _Decoded(pixels, jobs, ring)
     height, width = decoded.alpha.shape
     covered = decoded.alpha > 0

@@ -608,6 +608,30 @@ def test_smooth_seam_draws_no_line_across_the_gutter():
     assert (factor[..., :3] == 1).all()
 
 
+@pytest.mark.parametrize("step", [1.0, 2.0])
+def test_chart_borders_with_rings_read_the_surface_across_the_seam(step):
+    # One bending surface, cut at a seam into charts A (its columns 0..7) and
+    # B (8..15), each laid out with 2 rings of the surface around it: the
+    # stencil at every chart texel sees what it sees on the uncut surface.
+    y, x = np.mgrid[-2:12, -2:18].astype(np.float64)
+    surface = np.ones((14, 20, 4), np.float32)
+    surface[..., :3] = encode(np.stack([0.4 * np.sin(x / 3), 0.3 * np.cos(y / 2 + x / 5), np.ones_like(x)], -1))
+    atlas = np.random.default_rng(9).random((14, 26, 4)).astype(np.float32)
+    atlas[..., 3] = 0
+    atlas[:, 0:12] = surface[:, 0:12]  # A and its rings: surface columns -2..9
+    atlas[:, 14:26] = surface[:, 8:20]  # B and its rings: surface columns 6..17
+    atlas[:, :, 3] = 0
+    atlas[2:12, 2:10, 3] = atlas[2:12, 16:24, 3] = 1
+    uncut = shade.edge_response(surface[..., :3], edge_step=step)
+    got = shade.edge_response(atlas[..., :3], atlas[..., 3], edge_step=step, seam_rings=2)
+    np.testing.assert_allclose(got[2:12, 2:10], uncut[2:12, 2:10], atol=1e-6)
+    np.testing.assert_allclose(got[2:12, 16:24], uncut[2:12, 10:18], atol=1e-6)
+    assert (got[:, 12:14] == 0).all()  # beyond the rings
+    # A plain gutter (no rings) reads copies of X at the borders instead.
+    plain = shade.edge_response(atlas[..., :3], atlas[..., 3], edge_step=step)
+    assert np.abs(plain[2:12, 9] - uncut[2:12, 9]).max() > 1e-3
+
+
 def test_crease_at_a_seam_draws_lines_on_both_sides_and_in_the_rings():
     # A crease along the chart border: A tilts to -x, B to -y (each side's
     # signed response is positive in some channel, so both sides draw).

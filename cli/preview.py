@@ -173,9 +173,9 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
             progress(f"reading {path}")
             atlases.append(pv.load_texture(path))
         if normal_map:
-            choice, map_pixels, silhouette = setup.load(normal_map, progress)
+            choice, map_pixels, silhouette, seam_rings = setup.read(normal_map, progress)
         else:
-            choice, map_pixels, silhouette = setup.choose_ramps(progress), None, False
+            choice, map_pixels, silhouette, seam_rings = setup.choose_ramps(progress), None, False, 0
         style = pv.Style(
             choice.shade,
             choice.edge,
@@ -184,6 +184,8 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
             edge_width=setup.edge_width,
             edge_color=setup.edge_color or (0.0, 0.0, 0.0),
             edge_step=setup.edge_step,
+            seam_rings=seam_rings,
+            despeckle=setup.despeckle,
             jobs=setup.jobs,
         )
         lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline, creases=crease_lines, crease_angle=crease_angle)

@@ -164,9 +164,6 @@ class Shading:
         silhouette = self.silhouette if self.silhouette is not None else shade.detect_silhouette(pixels, attributes)
         return choice, pixels, silhouette, shade.header_seam_rings(attributes, source=normals_path)
 
-    def load(self, normals_path: str, progress):
-        """:meth:`read` without the seam rings: (ramps, pixels, silhouette)."""
-        return self.read(normals_path, progress)[:3]
 
     def prepare(self, pixels, choice, silhouette: bool, *, seam_rings: int = 0, **lines):
         """:func:`toonbake.shade.prepare` with these options; ``lines``:

@@ -593,6 +593,8 @@ class Style:
     edge_width: float = 0.0
     edge_color: tuple = (0.0, 0.0, 0.0)
     edge_step: float | str = "auto"
+    seam_rings: int = 0  # the normal map's seam-aware gutter (its header's toonbake:seam_rings)
+    despeckle: bool = False
     jobs: int | None = None
 
     def prepare(self, pixels: np.ndarray, *, silhouette: bool):
@@ -606,6 +608,8 @@ class Style:
             edge_width=self.edge_width,
             edge_step=self.edge_step,
             edge_color=self.edge_color,
+            seam_rings=self.seam_rings,
+            despeckle=self.despeckle,
             jobs=self.jobs,
         )
 
@@ -673,7 +677,7 @@ def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, 
     Returns ``(colour (N, 3) float32 display values, normals (N, 3) float32
     unit, zero where the map has none)``.
     """
-    from toonbake.shade import MIN_NORMAL_LENGTH, resolve_edge_step
+    from toonbake.shade import MIN_NORMAL_LENGTH, resolve_edge_step, seam_ring
 
     pixels = np.asarray(normal_map, dtype=np.float32)
     if pixels.shape[2] == 3:
@@ -681,6 +685,13 @@ def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, 
     pixels = pixels[:, :, :4]
     h, w = pixels.shape[:2]
     step = resolve_edge_step(style.edge_step, (h, w))
+    ring = None if silhouette else seam_ring(pixels[:, :, 3] > 0, style.seam_rings)
+    if ring is not None:
+        # The seam rings hold the surface continued across the chart borders:
+        # taps read them as chart texels (the lookup's alpha weighting would
+        # otherwise skip them), and still never the padding beyond.
+        pixels = pixels.copy()
+        pixels[:, :, 3][ring] = 1.0
     colour = np.empty((len(uv), 3), np.float32)
     normals = np.empty((len(uv), 3), np.float32)
     edge_color = np.asarray(style.edge_color, np.float32)

@@ -66,6 +66,10 @@ DEFAULT_FACE_BOUNDS = (500, 8000)
 #: diagonal, so that high geometry lying exactly on it is found from both sides.
 _ORIGIN_OFFSET = 1e-6
 _BLOCK_SAMPLES = 1 << 20  # samples per ray block (bounds temporary memory)
+#: Rays cast again past wrong-side hits start this far (fraction of the
+#: diagonal) beyond them, clear of the rejected triangle in float32.
+_SIDE_STEP = 1e-5
+_SIDE_ROUNDS = 4  # at most this many wrong-side hits passed over per ray
 _OVERLAP_MIN_FACES = 150_000  # below this, forking costs more than it hides
 #: Default AO search distance, as a fraction of the high mesh's diagonal.
 DEFAULT_AO_FRACTION = 0.1
@@ -172,6 +176,7 @@ def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int,
         # the float32 map; per sample in a block: its values in flight.
         per_texel += extra * (8 + 8 + 8 + 4) + 16
         block += _BLOCK_SAMPLES * extra * 16
+    per_texel += 12  # float32 low-normal sums, for texels.backfacing
     if "position" in maps or "ao" in maps:
         high += high_faces * 36  # float32 corner positions
     if "curvature" in maps:
@@ -312,17 +317,45 @@ class _Beside:
 
 @dataclass(frozen=True)
 class SampleRays:
-    """The rays of one block of samples: ``origins``, ``directions`` (R, 3),
-    ``tfar`` (R,) float64. Without a cage R = 2N: first the N rays outwards
-    (along the low normal), then the N inwards, each starting ``offset``
-    behind the low surface; with a cage R = N, from the cage inwards."""
+    """The rays of one block of samples: ``origins``, ``directions`` (R, 3)
+    float32, ``tfar`` (R,) float32. Without a cage R = 2N: first the N rays
+    outwards (along the low normal), then the N inwards, each starting
+    ``offset`` behind the low surface; with a cage R = N, from the cage
+    inwards. ``normal`` (N, 3) float32 is each sample's unit interpolated low
+    normal (the side a right-side hit faces, see :func:`nearest_hits`)."""
 
     origins: np.ndarray
     directions: np.ndarray
     tfar: np.ndarray
     two_sided: bool
     offset: float
+    normal: np.ndarray
     reach: np.ndarray | None = None  # with a cage: (N,) distance from the cage to the low surface
+
+
+@dataclass(frozen=True)
+class SampleHits:
+    """Per sample of a block, the hit :func:`nearest_hits` chose.
+
+    prim : (N,) int64 high triangle, -1 where nothing was found
+    u, v : (N,) float32 Embree barycentrics; distance : (N,) float64, signed
+        for two-sided search (positive outside, along the low normal), the
+        distance from the cage otherwise
+    normals : (N_hit, 3) float32 the high mesh's unit normals at the hits (``prim >= 0``)
+    cast : rays cast again past rejected hits, in ``seconds``; rejected :
+        wrong-side hits passed over; wrong_side : samples that found only
+        wrong-side hits (their nearest is kept)
+    """
+
+    prim: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    distance: np.ndarray
+    normals: np.ndarray
+    cast: int = 0
+    rejected: int = 0
+    wrong_side: int = 0
+    seconds: float = 0.0
 
 
 def _corner_sum(values: np.ndarray, faces: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -355,7 +388,7 @@ def sample_rays(low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.nd
         span = point - start
         reach = np.linalg.norm(span, axis=1)
         direction = np.where((reach > 1e-12 * diagonal)[:, None], span / np.maximum(reach, 1e-30)[:, None], -normal)
-        return SampleRays(start, direction, (reach + max_distance).astype(np.float32), two_sided=False, offset=0.0, reach=reach)
+        return SampleRays(start, direction, (reach + max_distance).astype(np.float32), two_sided=False, offset=0.0, normal=normal, reach=reach)
     eps = np.float32(_ORIGIN_OFFSET * diagonal)
     n = len(point)
     origins = np.empty((2 * n, 3), dtype=np.float32)
@@ -365,25 +398,91 @@ def sample_rays(low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.nd
     np.add(point, offset, out=origins[n:])
     directions[:n] = normal
     np.negative(normal, out=directions[n:])
-    return SampleRays(origins, directions, np.full(2 * n, max_distance + eps, dtype=np.float32), two_sided=True, offset=float(eps))
+    return SampleRays(origins, directions, np.full(2 * n, max_distance + eps, dtype=np.float32), two_sided=True, offset=float(eps), normal=directions[:n])
 
 
-def nearest_hits(rays: SampleRays, hits):
-    """Stage 3b: per sample, the hit nearest the low surface.
+def nearest_hits(rays: SampleRays, hits, scene, corner_normals: np.ndarray, *, step: float, rounds: int = _SIDE_ROUNDS) -> SampleHits:
+    """Stage 3b: per sample, the right-side hit nearest the low surface.
 
-    Returns ``(prim, u, v, distance)`` (N,), prim -1 where nothing was found;
-    ``distance`` is signed for two-sided search (positive outside, along the
-    low normal), the distance from the cage otherwise.
+    ``hits`` are the rays' first hits (:meth:`toonbake.rays.RayScene.intersect`),
+    ``corner_normals`` (F, 3, 3) the high mesh's (:func:`high_corner_normals`).
+    A hit is on the right side when the high mesh's interpolated normal
+    there faces out of the low surface (dot with the sample's low normal
+    > 0), whichever way the ray runs: seen from outside, a surface shows its
+    front; a hit facing in is the back of a fold, an overhang or the other
+    sheet of a thin shell. The interpolated (shading) normal decides, not
+    the triangle's winding: it is the value baked, so a chosen hit never
+    bakes a normal facing in, and it does not depend on how a scan or a
+    sculpt happens to wind its triangles.
+
+    A wrong-side hit is passed over: its ray is cast again from ``step``
+    past it (the rest of its ``tfar``, and no farther than a right-side hit
+    already found on the sample's other ray), for at most ``rounds`` rounds,
+    all rejected rays of the block together. A sample that finds only
+    wrong-side hits keeps its nearest hit, as before (it neither misses nor
+    takes a farther, unrelated surface) and is counted in ``wrong_side``.
     """
-    if not rays.two_sided:
-        return hits.prim, hits.u, hits.v, hits.t
-    n = len(rays.origins) // 2
-    d_out, d_in = hits.t[:n] - rays.offset, hits.t[n:] - rays.offset
-    outward = d_out <= d_in  # nearest to the low surface; ties go outside
-    prim = np.where(outward, hits.prim[:n], hits.prim[n:])
-    u = np.where(outward, hits.u[:n], hits.u[n:])
-    v = np.where(outward, hits.v[:n], hits.v[n:])
-    return prim, u, v, np.where(outward, d_out, -d_in)
+    k = 2 if rays.two_sided else 1
+    n = len(rays.origins) // k
+    t = hits.t.reshape(k, n)
+    # Nearest first (ties go outside); most samples stop there.
+    ray = (t[1] < t[0]) * n + np.arange(n) if k == 2 else np.arange(n)
+    prim, u, v, dist = hits.prim[ray], hits.u[ray], hits.v[ray], hits.t[ray]
+    hit = prim >= 0
+    normals = hit_normals(corner_normals, prim[hit], u[hit], v[hit])
+    facing = np.einsum("ij,ij->i", normals, rays.normal[hit]) > 0
+    cast = rejected = wrong_side = 0
+    seconds = 0.0
+    if not facing.all():
+        wrong = np.flatnonzero(hit)[~facing]
+        # Candidates (k, m): each ray of the m wrong samples, at its current hit.
+        cr = np.arange(k)[:, None] * n + wrong
+        cp, cu, cv, ct = hits.prim[cr], hits.u[cr], hits.v[cr], hits.t[cr]
+        cn = np.zeros((k, len(wrong), 3), np.float32)
+        side = rays.normal[wrong]
+
+        def judge(mask):
+            cn[mask] = hit_normals(corner_normals, cp[mask], cu[mask], cv[mask])
+            return np.einsum("ij,ij->i", cn[mask], np.broadcast_to(side, cn.shape)[mask]) > 0
+
+        ok = cp >= 0
+        ok[ok] = judge(ok)
+        for _ in range(rounds):
+            best = np.where(ok, ct, np.inf).min(axis=0)
+            again = (cp >= 0) & ~ok & (ct < best)
+            if not again.any():
+                break
+            rejected += int(again.sum())
+            r = cr[again]
+            start = ct[again] + step
+            limit = np.minimum(rays.tfar[r], best[np.nonzero(again)[1]]) - start
+            go = limit > 0
+            cp[again] = -1  # past the rejected hit: nothing yet
+            ct[again] = np.inf
+            if go.any():
+                rg = r[go]
+                t0 = time.perf_counter()
+                more = scene.intersect(rays.origins[rg] + rays.directions[rg] * start[go, None].astype(np.float32), rays.directions[rg], limit[go])
+                seconds += time.perf_counter() - t0
+                cast += len(rg)
+                a = tuple(x[go] for x in np.nonzero(again))
+                cp[a], cu[a], cv[a], ct[a] = more.prim, more.u, more.v, start[go] + more.t
+                found = np.zeros_like(ok)
+                found[a] = more.prim >= 0
+                ok[found] = judge(found)
+        best = np.where(ok, ct, np.inf)
+        j = np.argmin(best, axis=0)  # ties go outside
+        m = np.arange(len(wrong))
+        right = np.isfinite(best[j, m])
+        wrong_side = int((~right).sum())
+        take, jr = wrong[right], j[right]
+        prim[take], u[take], v[take], dist[take] = cp[jr, m[right]], cu[jr, m[right]], cv[jr, m[right]], ct[jr, m[right]]
+        ray[take] = cr[jr, m[right]]
+        where = np.searchsorted(np.flatnonzero(hit), take)
+        normals[where] = cn[jr, m[right]]
+    if k == 2:
+        dist = np.where(ray < n, dist - rays.offset, rays.offset - dist)
+    return SampleHits(prim, u, v, dist, normals, cast=cast, rejected=rejected, wrong_side=wrong_side, seconds=seconds)
 
 
 def hit_normals(high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -537,8 +636,8 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     sums = np.zeros((n_texels, 3))
     extra_sums = np.zeros((sampler.channels, n_texels))  # channel-major: each channel's adds are contiguous
     hit_count = np.zeros(n_texels, dtype=np.int64)
-    rays_cast = 0
-    missed = 0
+    low_sums = np.zeros((3, n_texels), np.float32)  # the low normals of the texels' samples
+    rays_cast = rejected = wrong_side = missed = 0
     t_setup = t_rays = t_norm = 0.0
     hit_distance = []
     for s in range(0, len(raster.texel), _BLOCK_SAMPLES):
@@ -548,22 +647,24 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         t1 = time.perf_counter()
         hits = scene.intersect(rays.origins, rays.directions, rays.tfar)
         t2 = time.perf_counter()
-        prim, u, v, dist = nearest_hits(rays, hits)
-        cast = len(rays.origins)
+        chosen = nearest_hits(rays, hits, scene, corner_n, step=_SIDE_STEP * diagonal)
+        prim, u, v, dist, normals = chosen.prim, chosen.u, chosen.v, chosen.distance, chosen.normals
         hit = prim >= 0
-        rays_cast += cast
+        rays_cast += len(rays.origins) + chosen.cast
+        rejected += chosen.rejected
+        wrong_side += chosen.wrong_side
         missed += int((~hit).sum())
-        normals = hit_normals(corner_n, prim[hit], u[hit], v[hit])
         texel = raster.texel[block][hit]
         accumulate(sums, hit_count, texel, normals)
+        accumulate_channels(low_sums, raster.texel[block], rays.normal)
         t3 = time.perf_counter()
         if sampler.channels:
             accumulate_channels(extra_sums, texel, sampler.sample(normals, rays, prim, u, v, dist, hit, raster, block, s))
         t4 = time.perf_counter()
         hit_distance.append(np.abs(dist[hit]))
         t_setup += t1 - t0
-        t_rays += t2 - t1
-        t_norm += time.perf_counter() - t2 - (t4 - t3)
+        t_rays += t2 - t1 + chosen.seconds
+        t_norm += time.perf_counter() - t2 - (t4 - t3) - chosen.seconds
     seconds["ray_setup"] = t_setup
     seconds["rays"] = t_rays
     seconds["normals"] = t_norm
@@ -615,6 +716,10 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     seconds["bake"] = time.perf_counter() - t_start
 
     distances = np.concatenate(hit_distance) if hit_distance else np.zeros(0)
+    # Covered texels whose final normal (filled ones too) faces into the low
+    # surface, against the mean low normal of their samples.
+    inside = covered.nonzero()[0]
+    backfacing = int((np.einsum("ij,ji->i", image.reshape(-1, 3)[inside], low_sums[:, inside]) < 0).sum())
     stats = {
         "faces": {"high": int(len(high.faces)), "low": int(len(lowmesh.faces))},
         "vertices": {"high": int(len(high.vertices)), "low": int(len(lowmesh.vertices))},
@@ -624,9 +729,10 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
             "centre_covered": int(raster.centre_covered),
             "missed": int(texel_missed.sum()),
             "padded": int(padded.sum()),
+            "backfacing": backfacing,
         },
-        "samples": {"per_texel": int(settings.samples), "total": int(samples_total), "missed": int(missed)},
-        "rays": {"cast": int(rays_cast), "missed": int(missed), "per_sample": 1 if cage is not None else 2},
+        "samples": {"per_texel": int(settings.samples), "total": int(samples_total), "missed": int(missed), "wrong_side": int(wrong_side)},
+        "rays": {"cast": int(rays_cast), "missed": int(missed), "per_sample": 1 if cage is not None else 2, "rejected": int(rejected)},
         "distance": {
             "max": float(max_distance),
             "hit_mean": float(distances.mean()) if len(distances) else 0.0,

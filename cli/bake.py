@@ -73,6 +73,8 @@ class MapsType(click.ParamType):
 
 
 OUTPUT_SUFFIXES = ("normals.exr", "normals.png", "low.obj", "bake.json")
+#: Warn when more than this fraction of the covered texels face into the low surface.
+BACKFACING_WARN = 0.001
 #: The options that only mean something for one map.
 MAP_OPTIONS = {"green": "tangent", "ao_rays": "ao", "ao_distance": "ao", "curvature_radius": "curvature"}
 
@@ -237,6 +239,14 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, max_di
         write_json(out.reserve(paths["bake.json"]), report)
     if not quiet:
         s = result.stats
+        backfacing, covered_texels = s["texels"]["backfacing"], s["texels"]["covered"]
+        if backfacing > BACKFACING_WARN * covered_texels:
+            click.echo(
+                f"toonbake: warning: {backfacing} of {covered_texels} covered texels ({100 * backfacing / covered_texels:.2f}%) "
+                f"have a normal facing into the low surface ({s['samples']['wrong_side']} samples found only the back of the high surface); "
+                "a --cage or a larger --max-distance may reach its front",
+                err=True,
+            )
         first = paths[f"{maps[0]}.exr"]
         more = f", maps {','.join(maps)}" if maps != ("normals",) else ""
         if "ao" in maps and seconds.get("map_ao"):

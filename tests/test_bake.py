@@ -156,3 +156,152 @@ def test_face_targets_and_memory_budget():
     assert estimate_bytes(2048, 1, 10**6, 5 * 10**5) < 2 << 30
     with pytest.raises(BudgetError, match="--max-memory"):
         bake(procedural.icosphere(1), settings=BakeSettings(size=60000, max_memory=1 << 30))
+
+
+def slab(height: float) -> Mesh:
+    """A closed box [0, 1]^2 x [-height/2, height/2], flat-shaded: each face
+    its own four vertices with its outward normal."""
+    out = []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            a, b = (axis + 1) % 3, (axis + 2) % 3
+            corners = np.zeros((4, 3))
+            corners[:, axis] = 1.0 if sign > 0 else 0.0
+            corners[:, a] = [0, 1, 1, 0]
+            corners[:, b] = [0, 0, 1, 1]
+            quad = [[0, 1, 2], [0, 2, 3]] if sign > 0 else [[0, 2, 1], [0, 3, 2]]
+            out.append((corners, quad, np.eye(3)[axis] * sign))
+    v = np.concatenate([c for c, _, _ in out])
+    v[:, 2] = (v[:, 2] - 0.5) * height
+    return Mesh(
+        vertices=v,
+        faces=np.concatenate([np.array(q) + 4 * k for k, (_, q, _) in enumerate(out)]),
+        normals=np.repeat([n for _, _, n in out], 4, axis=0),
+    )
+
+
+def tilted_quad(z0: float, z1: float, *, down: bool = False) -> Mesh:
+    """A unit quad rising from z0 at x = 0 to z1 at x = 1, UVs = (x, y), facing
+    +z (or -z, wound the other way)."""
+    q = procedural.quad()
+    v = q.vertices.copy()
+    v[:, 2] = z0 + (z1 - z0) * v[:, 0]
+    n = np.array([-(z1 - z0), 0.0, 1.0]) / np.hypot(z1 - z0, 1.0)
+    if down:
+        return q.replace(vertices=v, faces=q.faces[:, ::-1], normals=np.tile(-n, (4, 1)))
+    return q.replace(vertices=v, normals=np.tile(n, (4, 1)))
+
+
+@pytest.mark.parametrize("down", [False, True])
+def test_a_thin_shell_bakes_each_sheet_onto_its_own_side(down):
+    # A slab 0.02 thick, well within the search distance; each sheet's low quad
+    # runs through it, nearer the other sheet over half the map: the nearest
+    # hit there is the other sheet's back, which must be passed over.
+    shell = slab(0.02)
+    n = 64
+    result = bake(shell, low=tilted_quad(-0.008, 0.008, down=down), settings=BakeSettings(size=n, max_distance=0.05))
+    own = np.array([0.0, 0.0, -1.0 if down else 1.0])
+    assert np.mean(decoded(result).reshape(-1, 3) @ own > 0.9999) > 0.999
+    s = result.stats
+    assert s["texels"]["backfacing"] == 0 and s["samples"]["missed"] == 0 and s["samples"]["wrong_side"] == 0
+    assert s["rays"]["rejected"] >= n * n // 3
+    assert s["rays"]["cast"] == 2 * n * n + s["rays"]["rejected"]  # each rejected ray cast once more
+
+
+def test_a_cage_ray_passes_over_the_back_of_a_sheet():
+    # From the cage down, the first sheet faces away (its back); the second faces the cage.
+    back = procedural.quad(z=0.03)
+    back = back.replace(faces=back.faces[:, ::-1], normals=-back.normals)
+    front = procedural.quad(z=0.01)
+    high = Mesh(vertices=np.concatenate([back.vertices, front.vertices]), faces=np.concatenate([back.faces, front.faces + 4]), normals=np.concatenate([back.normals, front.normals]))
+    low = procedural.quad()
+    result = bake(high, low=low, cage=low.replace(vertices=low.vertices + [0, 0, 0.05]), settings=BakeSettings(size=8, max_distance=0.05))
+    assert np.allclose(decoded(result), [0, 0, 1], atol=1e-6)
+    assert result.stats["rays"]["rejected"] == 64 and result.stats["rays"]["cast"] == 128
+
+
+def test_only_wrong_side_hits_keep_the_nearest_and_are_counted():
+    # Normals turned inwards: no hit is on the right side; nothing misses,
+    # and every texel is counted as facing into the low surface.
+    sphere = procedural.icosphere(4)
+    inside = sphere.replace(normals=-sphere.normals)
+    result = bake(inside, settings=BakeSettings(size=64, faces=500))
+    s = result.stats
+    assert s["samples"]["missed"] == 0
+    assert s["samples"]["wrong_side"] == s["samples"]["total"]
+    assert s["texels"]["backfacing"] == s["texels"]["covered"]
+
+
+def revolve(profile: np.ndarray, segments: int) -> Mesh:
+    """A closed surface of revolution about z of the (r, z) ``profile`` (P, 2),
+    from pole to pole (r = 0 at both ends), with smooth outward normals."""
+    from toonbake.geometry import vertex_normals
+
+    r, z = profile[1:-1, 0], profile[1:-1, 1]
+    a = 2 * np.pi * np.arange(segments) / segments
+    ring = np.stack([np.outer(r, np.cos(a)), np.outer(r, np.sin(a)), np.repeat(z[:, None], segments, 1)], -1).reshape(-1, 3)
+    v = np.concatenate([[[0, 0, profile[0, 1]]], ring, [[0, 0, profile[-1, 1]]]])
+    j = np.arange(segments)
+    jn = (j + 1) % segments
+    faces = [np.stack([np.zeros(segments, int), 1 + jn, 1 + j], 1)]
+    for i in range(len(r) - 1):
+        a0, a1 = 1 + i * segments, 1 + (i + 1) * segments
+        faces += [np.stack([a0 + j, a0 + jn, a1 + jn], 1), np.stack([a0 + j, a1 + jn, a1 + j], 1)]
+    b = 1 + (len(r) - 1) * segments
+    faces.append(np.stack([np.full(segments, len(v) - 1), b + j, b + jn], 1))
+    f = np.concatenate(faces)
+    return Mesh(vertices=v, faces=f, normals=vertex_normals(v, f))
+
+
+def resample(points, n: int) -> np.ndarray:
+    """(n, 2) points evenly spaced along the polyline ``points``."""
+    p = np.asarray(points, float)
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    t = np.linspace(0, s[-1], n)
+    return np.stack([np.interp(t, s, p[:, 0]), np.interp(t, s, p[:, 1])], 1)
+
+
+def folded_brim(thickness: float = 0.015) -> Mesh:
+    """A unit sphere with a thin brim at the equator folded down over its
+    lower half (an overhang, and a fold whose sheets face each other)."""
+    lo = np.linspace(-np.pi / 2, np.arcsin(-thickness), 150)
+    hi = np.linspace(0.0, np.pi / 2, 150)
+    brim = [(1.25 - thickness, -thickness), (1.25 - thickness, -0.35), (1.25, -0.35), (1.25, 0.0)]
+    p = resample([(np.cos(a), np.sin(a)) for a in lo] + brim + [(np.cos(a), np.sin(a)) for a in hi], 1200)
+    p[[0, -1], 0] = 0
+    return revolve(p, 128)
+
+
+def mushroom() -> Mesh:
+    """A stem under a cap whose thin rim curls down (an overhang)."""
+    bottom = [(0.3 * s, 0.0) for s in np.linspace(0, 1, 10)[:-1]]
+    side = [(0.3, z) for z in np.linspace(0, 0.8, 40)[:-1]]
+    under = [(0.3 + 0.6 * s, 0.8 + 0.1 * np.sin(np.pi / 2 * s)) for s in np.linspace(0, 1, 60)[:-1]]
+    rim = [(0.9 + 0.1 * np.sin(b), 1.05 - 0.15 * np.cos(b)) for b in np.linspace(-np.pi / 2, np.pi / 2, 40)[:-1]]
+    top = [(np.cos(b), 1.05 + 0.5 * np.sin(b)) for b in np.linspace(0, np.pi / 2, 80)]
+    p = np.array(bottom + side + under + rim + top)
+    p[[0, -1], 0] = 0
+    return revolve(p, 128)
+
+
+def backfacing_texels(result) -> int:
+    """Covered texels whose baked normal faces into the low surface, from the
+    map and the low mesh alone (one sample per texel)."""
+    from toonbake.bake import ray_normals
+
+    low = result.low.mesh
+    n = result.normals.shape[0]
+    r = rasterize(low.uvs[low.faces], n, n, border=boundary_edges(low.faces))
+    low_n = np.einsum("nk,nkj->nj", r.bary.astype(float), ray_normals(low)[low.faces[r.triangle]])
+    baked = decoded(result).reshape(-1, 3)[r.texel]
+    return int((np.einsum("ij,ij->i", baked, low_n) < 0).sum())
+
+
+@pytest.mark.parametrize("make", [folded_brim, mushroom])
+def test_folds_and_overhangs_bake_their_outer_side(make):
+    result = bake(make(), settings=BakeSettings(size=256, faces=3000, allow_misses=True))
+    s = result.stats
+    assert s["texels"]["backfacing"] == backfacing_texels(result)
+    # The nearest hit alone (the old rule) faces in on 1.2% (mushroom) and 1.5% (brim) of these texels.
+    assert s["texels"]["backfacing"] < 0.001 * s["texels"]["covered"]
+    assert s["rays"]["rejected"] > 0

@@ -174,3 +174,21 @@ def test_version_and_help(run):
     assert r.code == 0 and r.out.strip() == f"toonbake {__version__}"
     r = run("bake", "--help")
     assert r.code == 0 and "--max-distance" in r.out
+
+
+def test_normals_facing_into_the_low_surface_are_counted_and_warned_about(run, tmp_path):
+    from toonbake import procedural
+    from toonbake.meshio import write_obj
+
+    sphere = procedural.icosphere(3)
+    write_obj(tmp_path / "inside.obj", sphere.replace(normals=-sphere.normals))  # every normal faces in
+    args = ("bake", tmp_path / "inside.obj", "--faces", 300, "--size", 128)
+    r = run(*args, "--out-dir", tmp_path / "a")
+    assert r.code == 0, r.err
+    warnings = [line for line in r.err.splitlines() if line.startswith("toonbake: warning: ")]
+    assert len(warnings) == 1 and "facing into the low surface" in warnings[0], r.err
+    report = json.loads((tmp_path / "a" / "inside.bake.json").read_text())
+    assert report["texels"]["backfacing"] == report["texels"]["covered"] > 0
+    assert report["samples"]["wrong_side"] == report["samples"]["total"]
+    r = run(*args, "--out-dir", tmp_path / "b", "-q")
+    assert r.code == 0 and r.err == ""

@@ -2,8 +2,9 @@
 
 Each bake is checked texel by texel on a subset against an independent
 recomputation: a brute-force numpy ray/triangle test (Moller-Trumbore, float64)
-against every high triangle, both sides of the low surface, nearest hit, the
-high normals interpolated there.
+against every high triangle, both sides of the low surface, the nearest hit
+whose interpolated high normal faces out of the low surface (the nearest of
+all where none does), the high normals interpolated there.
 """
 
 import json
@@ -24,7 +25,7 @@ def brute_force_normals(high, corner_n, origins, dirs, max_distance):
     p0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
     out = np.full((len(origins), 3), np.nan)
     for i, (o, d) in enumerate(zip(origins, dirs)):
-        best = None
+        ts, ns = [], []
         for sign in (1.0, -1.0):
             dd = sign * d
             h = np.cross(dd, e2)
@@ -36,18 +37,18 @@ def brute_force_normals(high, corner_n, origins, dirs, max_distance):
             q = np.cross(s, e1)
             v = f * (q @ dd)
             t = f * np.einsum("ij,ij->i", e2, q)
-            hit = ok & (u >= -1e-9) & (v >= -1e-9) & (u + v <= 1 + 1e-9) & (t >= 0) & (t <= max_distance)
-            if hit.any():
-                k = np.flatnonzero(hit)[np.argmin(t[hit])]
-                if best is None or t[k] < best[0]:
-                    best = (t[k], k, u[k], v[k])
-        if best is not None:
-            _, k, u, v = best
-            n = (1 - u - v) * corner_n[k, 0] + u * corner_n[k, 1] + v * corner_n[k, 2]
-            out[i] = n / np.linalg.norm(n)
+            k = np.flatnonzero(ok & (u >= -1e-9) & (v >= -1e-9) & (u + v <= 1 + 1e-9) & (t >= 0) & (t <= max_distance))
+            n = (1 - u[k] - v[k])[:, None] * corner_n[k, 0] + u[k][:, None] * corner_n[k, 1] + v[k][:, None] * corner_n[k, 2]
+            ts.append(t[k])
+            ns.append(n / np.linalg.norm(n, axis=1)[:, None])
+        t, n = np.concatenate(ts), np.concatenate(ns)
+        if len(t):
+            # The nearest hit whose normal faces out of the low surface; the
+            # nearest of all where none does.
+            right = n @ d > 0
+            pool = np.flatnonzero(right) if right.any() else np.arange(len(t))
+            out[i] = n[pool[np.argmin(t[pool])]]
     return out
-
-
 def check_against_brute_force(out, name, high, count=150):
     report = json.loads((out / f"{name}.bake.json").read_text())
     low = load_mesh(out / f"{name}.low.obj")
@@ -80,6 +81,19 @@ def test_bunny_open_scan(run, tmp_path):
     report = check_against_brute_force(tmp_path, "stanford-bunny", load_mesh(path))
     assert report["samples"]["missed"] / report["samples"]["total"] < 0.01
     assert report["faces"]["low"] == 3000
+    # Texels filled across the holes' rims may face in (54 of 156k).
+    assert report["texels"]["backfacing"] < 0.001 * report["texels"]["covered"]
+
+
+@pytest.mark.slow
+def test_homer_closed_character(run, tmp_path):
+    path = shared_mesh("homer.obj")
+    r = run("bake", path, "--faces", 3000, "--size", 512, "--out-dir", tmp_path)
+    assert r.code == 0, r.err
+    assert "warning" not in r.err
+    report = check_against_brute_force(tmp_path, "homer", load_mesh(path))
+    assert report["samples"]["missed"] == 0
+    assert report["texels"]["backfacing"] < 0.001 * report["texels"]["covered"]
 
 
 @pytest.mark.slow

@@ -99,7 +99,9 @@ def run_case(name, high, size, faces, threads, tmp, repeat=1, low=None):
         for s in range(0, len(raster.texel), _BLOCK_SAMPLES)
     ]
     floor = min((raw_floor(loaded, rays_list, threads) for _ in range(repeat)), key=lambda f: f["upload"] + f["commit"] + f["rays"])
-    assert floor["count"] == result.stats["rays"]["cast"]
+    # The floor casts each sample's first rays; the bake also casts again past wrong-side hits.
+    cast = result.stats["rays"]["cast"]
+    assert floor["count"] == result.stats["rays"]["per_sample"] * result.stats["samples"]["total"] <= cast
     sec = result.seconds
     floor_total = floor["upload"] + floor["commit"] + floor["rays"]
     return {
@@ -109,13 +111,14 @@ def run_case(name, high, size, faces, threads, tmp, repeat=1, low=None):
         "size": size,
         "coverage": round(result.stats["atlas"]["coverage"], 4),
         "rays": floor["count"],
+        "rays_rejected": result.stats["rays"]["rejected"],
         "load_obj_s": round(load_seconds, 3),
         "stages_s": {k: round(v, 3) for k, v in sec.items()},
         "bake_s": round(bake_seconds, 3),
         "write_s": round(write_seconds, 3),
         "raw_upload_s": round(floor["upload"] + floor["commit"], 3),
         "raw_rays_s": round(floor["rays"], 3),
-        "mrays_per_s": round(floor["count"] / sec["rays"] / 1e6, 3),
+        "mrays_per_s": round(cast / sec["rays"] / 1e6, 3),
         "raw_mrays_per_s": round(floor["count"] / floor["rays"] / 1e6, 3),
         "ray_phase_vs_raw": round(floor["rays"] / sec["rays"], 3),
         "bake_vs_floor": round(bake_seconds / floor_total, 3),

@@ -11,7 +11,8 @@ Stages (each a function over arrays; :func:`bake` runs them in order):
 3. :func:`sample_rays`, :func:`nearest_hits` - from each sample's low-surface point, the nearest
    high surface along the interpolated low normal on *both* sides within the
    search distance (two rays, outwards and inwards), or from a cage's point
-   towards the low surface.
+   towards the low surface; hits on the back of the high surface (its
+   normal facing into the low surface) are passed over for the next one.
 4. :func:`hit_normals` - the high mesh's normals interpolated at the hits.
 5. :func:`accumulate` - sample normals averaged per texel and renormalised.
 6. :func:`toonbake.dilate.fill_nearest` - missed texels from the nearest hit,

@@ -414,14 +414,16 @@ def nearest_hits(rays: SampleRays, hits, scene, corner_normals: np.ndarray, *, s
     sheet of a thin shell. The interpolated (shading) normal decides, not
     the triangle's winding: it is the value baked, so a chosen hit never
     bakes a normal facing in, and it does not depend on how a scan or a
-    sculpt happens to wind its triangles.
+    sculpt happens to wind its triangles. The geometric normal is not a
+    fallback either: where the two disagree (smoothing across a sharp
+    fold) the shading normal is still what the map would show.
 
     A wrong-side hit is passed over: its ray is cast again from ``step``
     past it (the rest of its ``tfar``, and no farther than a right-side hit
     already found on the sample's other ray), for at most ``rounds`` rounds,
     all rejected rays of the block together. A sample that finds only
-    wrong-side hits keeps its nearest hit, as before (it neither misses nor
-    takes a farther, unrelated surface) and is counted in ``wrong_side``.
+    wrong-side hits (within reach, or within ``rounds``) keeps its nearest
+    hit, as before: it does not become a miss, and is counted in ``wrong_side``.
     """
     k = 2 if rays.two_sided else 1
     n = len(rays.origins) // k

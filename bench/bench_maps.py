@@ -34,10 +34,10 @@ from bench_bake import bumpy_sphere  # noqa: E402
 from toonbake import ao as ao_module  # noqa: E402
 from toonbake.bake import (  # noqa: E402
     _AO_OFFSET,
+    _SIDE_STEP,
     BakeSettings,
     bake,
     high_corner_normals,
-    hit_normals,
     hit_points,
     nearest_hits,
     ray_normals,
@@ -71,9 +71,9 @@ def ao_floor(high, result, settings, samples, threads):
     scene = RayScene(high.vertices, high.faces, threads=threads)
     rays = sample_rays(low, ray_normals(low), raster.triangle[take], raster.bary[take], max_distance=result.stats["distance"]["max"], diagonal=diagonal)
     hits = scene.intersect(rays.origins, rays.directions, rays.tfar)
-    prim, u, v, _ = nearest_hits(rays, hits)
+    chosen = nearest_hits(rays, hits, scene, high_corner_normals(high, settings.crease_angle), step=_SIDE_STEP * diagonal)
+    prim, u, v, normals = chosen.prim, chosen.u, chosen.v, chosen.normals
     hit = prim >= 0
-    normals = hit_normals(high_corner_normals(high, settings.crease_angle), prim[hit], u[hit], v[hit])
     points, geometric = hit_points(high.vertices.astype(np.float32)[high.faces], prim[hit], u[hit], v[hit])
     ids = np.flatnonzero(hit)
     k = settings.ao_rays

@@ -210,6 +210,20 @@ def _closest_barycentric(p: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, 
     return best_b, best_d
 
 
+def _inset_floors(p: np.ndarray, border: np.ndarray, inset: float) -> np.ndarray:
+    """(F, 3) the barycentric (of the opposite corner) below which a point is
+    within ``inset`` pixels of edge k of triangle ``p`` (F, 3, 2); 0 where the
+    edge is not flagged in ``border`` (F, 3)."""
+    e0, e1 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    area2 = np.abs(e0[:, 0] * e1[:, 1] - e0[:, 1] * e1[:, 0])
+    out = np.zeros(border.shape)
+    for k in range(3):
+        length = np.hypot(*(p[:, (k + 1) % 3] - p[:, k]).T)
+        altitude = area2 / np.maximum(length, 1e-300)
+        out[:, k] = np.where(border[:, k], np.minimum(inset / np.maximum(altitude, 1e-300), 1.0 / 3.0), 0.0)
+    return out
+
+
 def _inset_from_border(p: np.ndarray, bary: np.ndarray, border: np.ndarray, inset: float) -> np.ndarray:
     """Move barycentrics ``bary`` (N, 3) of points in pixel-space triangles
     ``p`` (N, 3, 2) at least ``inset`` pixels away from the edges flagged in
@@ -352,6 +366,14 @@ def rasterize(
         border = np.asarray(border, dtype=bool)
         near = np.flatnonzero(border[triangle].any(axis=1))
         if len(near):
+            # Only samples within the inset of a flagged edge move: find them
+            # from per-triangle floors before gathering their triangles.
+            floor = _inset_floors(p_all, border, BORDER_INSET)
+            tri_near = triangle[near]
+            close = np.zeros(len(near), dtype=bool)
+            for k in range(3):
+                close |= bary[near, (k + 2) % 3] < floor[tri_near, k]
+            near = near[close]
             bary[near] = _inset_from_border(p_all[triangle[near]], bary[near], border[triangle[near]], BORDER_INSET)
     covered = np.zeros(n_texels, dtype=bool)
     covered[texel] = True
@@ -443,10 +465,15 @@ def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
     n = raster.width * raster.height
     covered = raster.covered.reshape(-1)
     inside = covered[seams.texel]
-    # In chart texels: only true sub-sample points the chart did not claim.
-    key = raster.texel.astype(np.int64) * 512 + raster.sample_id
+    # In chart texels: only true sub-sample points the chart did not claim
+    # (compared over the few texels concerned, not every sample).
+    candidate = inside & ~seams.crease & (seams.sample_id >= 0)
+    concerned = np.zeros(n, dtype=bool)
+    concerned[seams.texel[candidate]] = True
+    own = concerned[raster.texel] & (raster.sample_id >= 0)
+    key = raster.texel[own].astype(np.int64) * 512 + raster.sample_id[own]
     seam_key = seams.texel.astype(np.int64) * 512 + seams.sample_id
-    extra = inside & ~seams.crease & (seams.sample_id >= 0) & ~np.isin(seam_key, key[raster.sample_id >= 0])
+    extra = candidate & ~np.isin(seam_key, key)
     resampled = np.zeros(n, dtype=bool)
     resampled[seams.texel[extra]] = True
     keep_chart = ~((raster.sample_id < 0) & resampled[raster.texel])

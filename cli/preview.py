@@ -186,6 +186,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
             edge_step=setup.edge_step,
             seam_rings=seam_rings,
             despeckle=setup.despeckle,
+            merge_lines=setup.merge_lines,
             jobs=setup.jobs,
         )
         lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline, creases=crease_lines, crease_angle=crease_angle)

@@ -76,6 +76,12 @@ def shading_options(f):
             help="Remove isolated outline texels (no other outline texel among the 8 neighbours at the edge step). "
             "Off: the equations' lines as they are.",
         ),
+        click.option(
+            "--merge-lines",
+            is_flag=True,
+            help="Merge lines at most two steps apart (the two walls of a thin groove, a dashed line's gaps) "
+            "into one [default: off].",
+        ),
         click.option("--edge-color", type=COLOR, default=None, help="Outline colour [default: black, C' = C x W]."),
         click.option("--no-edges", is_flag=True, help="No outlines (W = 1)."),
         click.option(
@@ -112,6 +118,7 @@ class Shading:
     edge_width: float
     edge_step: str | float
     despeckle: bool
+    merge_lines: bool
     edge_color: tuple | None
     no_edges: bool
     silhouette: bool | None
@@ -120,7 +127,7 @@ class Shading:
     @classmethod
     def from_options(cls, options: dict) -> "Shading":
         if options["no_edges"]:
-            for name in ("edge_width", "edge_color", "despeckle"):
+            for name in ("edge_width", "edge_color", "despeckle", "merge_lines"):
                 if options[name]:
                     raise click.BadParameter("contradicts --no-edges", param_hint=f"--{name.replace('_', '-')}")
         return cls(
@@ -133,6 +140,7 @@ class Shading:
             edge_width=options["edge_width"],
             edge_step=options["edge_step"],
             despeckle=options["despeckle"],
+            merge_lines=options["merge_lines"],
             edge_color=options["edge_color"],
             no_edges=options["no_edges"],
             silhouette=options["silhouette"],
@@ -180,6 +188,7 @@ class Shading:
             edge_color=self.edge_color or (0.0, 0.0, 0.0),
             seam_rings=seam_rings,
             despeckle=self.despeckle,
+            merge_lines=self.merge_lines,
             jobs=self.jobs,
             **lines,
         )

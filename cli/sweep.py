@@ -137,6 +137,7 @@ def sweep(
                         "edge_step": shading.resolve_edge_step(setup.edge_step, prepared.shape),
                         "seam_rings": 0 if silhouette else rings,
                         "despeckle": setup.despeckle,
+                        "merge_lines": setup.merge_lines,
                         "line_mask": line_mask_path,
                         "silhouette": silhouette,
                         "bits": bits,

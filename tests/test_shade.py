@@ -749,3 +749,51 @@ def test_line_mask_joins_the_edges():
     np.testing.assert_allclose(out.offset[:, 3, :3], np.broadcast_to((1, 0, 0), (6, 3)))
     with pytest.raises(InputError, match="line mask is 11 x 6, the normal map 12 x 6"):
         shade.prepare(pixels, edge_ramp=None, line_mask=mask[:, :11])
+
+
+def test_merged_lines_fill_gaps_of_up_to_two_steps_and_nothing_else():
+    from toonbake.shade import merged_lines
+
+    w = np.ones((32, 32, 3), np.float32)
+    w[5:20, 10] = 0.0
+    w[5:20, 12] = 0.2  # a second line one texel away: a doubled line
+    w[5:20, 25] = 0.0  # a line of its own
+    out = merged_lines(w, 1.0)
+    assert np.allclose(out[5:20, 11], 0.2)  # the lighter of the two sides
+    assert np.array_equal(np.delete(out, 11, axis=1), np.delete(w, 11, axis=1))
+    w[5:20, 12] = 1.0
+    w[5:20, 13] = 0.0  # two texels apart: merged at step 2, not at step 1
+    assert np.array_equal(merged_lines(w, 1.0), w)
+    merged = merged_lines(w, 2.0)
+    assert np.allclose(merged[5:20, 11:13], 0.0)
+    region = np.ones((32, 32), bool)
+    region[:, 11] = False
+    assert np.allclose(merged_lines(w, 2.0, region)[5:20, 11], 1.0)
+
+
+def test_merge_lines_is_off_by_default_and_joins_a_dashed_line():
+    n = np.full((24, 24, 3), 0.5, np.float32)
+    n[..., 2] = 1.0
+    n[:, 12:, 0] = 0.9  # a crease along column 12, broken every fourth row
+    n[::4, 12:, 0] = 0.5
+    n[::4, 12:, 2] = 1.0
+    edge = ramps.choose("two-tone").edge
+    plain = shade.prepare(n, edge_ramp=edge).factor[..., 0]
+    merged = shade.prepare(n, edge_ramp=edge, merge_lines=True).factor[..., 0]
+    column = np.argmin(plain[1])
+    assert (plain[:, column] > 0.5).any()  # dashed
+    assert (merged[1:-1, column] < 0.5).all()  # joined
+
+
+def test_where_two_charts_rings_meet_neither_ring_draws_a_line():
+    # Two flat charts two texels apart, each gutter texel holding its own
+    # chart's continuation: a smooth surface on both sides, so no line, even
+    # though the two rings (+z and +x) touch.
+    n = np.zeros((16, 32, 4), np.float32)
+    n[:, :15, :3] = (0.5, 0.5, 1.0)
+    n[:, 15:, :3] = (1.0, 0.5, 0.5)
+    n[:, :14, 3] = 1.0
+    n[:, 16:, 3] = 1.0
+    edge = ramps.choose("two-tone").edge
+    weight = shade.prepare(n, edge_ramp=edge, seam_rings=2).factor[..., :3]
+    assert weight.min() == 1.0

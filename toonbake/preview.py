@@ -595,6 +595,7 @@ class Style:
     edge_step: float | str = "auto"
     seam_rings: int = 0  # the normal map's seam-aware gutter (its header's toonbake:seam_rings)
     despeckle: bool = False
+    merge_lines: bool = False
     jobs: int | None = None
 
     def prepare(self, pixels: np.ndarray, *, silhouette: bool):
@@ -610,6 +611,7 @@ class Style:
             edge_color=self.edge_color,
             seam_rings=self.seam_rings,
             despeckle=self.despeckle,
+            merge_lines=self.merge_lines,
             jobs=self.jobs,
         )
 

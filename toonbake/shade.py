@@ -68,6 +68,15 @@ Despeckle
     result, so it is never applied silently. Curvature and mask lines are
     drawn as given (a thin mask line at S > 1 is no speckle).
 
+Merged lines
+    ``merge_lines=True`` (:func:`merged_lines`) fills a texel that has a
+    line texel within one step on both of its sides (along a row, a column
+    or a diagonal: within k = 1 .. round(S) texels) with the lighter of the
+    two sides' weights, so the doubled lines a thin groove or rim draws (one
+    on each of its walls) merge into one, and a dashed line's gaps of up to
+    two steps close. Off by default, for the same reason as despeckle;
+    applied after it.
+
 Edge width (the paper's Fig. 5)
     ``edge_width=K > 0`` grows the edge set (texels with W < 0.5) by K steps
     (K S texels) with an anti-aliased falloff one step wide: a texel at
@@ -408,6 +417,18 @@ def _chart_labels(covered: np.ndarray, ring: np.ndarray | None) -> np.ndarray | 
     return padded[1:-1, 1:-1]
 
 
+def _mixed_windows(labels: np.ndarray, taps) -> np.ndarray:
+    """``(H, W)`` bool: texels whose stencil window (the taps' reach) holds
+    texels of more than one chart (``labels`` of :func:`_chart_labels`, 0
+    for none)."""
+    from scipy import ndimage
+
+    size = 2 * max(d for d, _ in taps) + 1
+    highest = ndimage.maximum_filter(labels, size=size, mode="nearest")
+    lowest = ndimage.minimum_filter(np.where(labels > 0, labels, np.iinfo(labels.dtype).max), size=size, mode="nearest")
+    return highest > lowest
+
+
 def _line_texels(weight: np.ndarray) -> np.ndarray:
     """``(H, W)`` bool: where an edge weight ``(H, W, C)``'s channel mean is
     below 0.5 (the mean summed plane by plane: a strided reduction over the
@@ -464,6 +485,39 @@ def despeckle_lines(weight: np.ndarray, edge_step: float = 1.0, region: np.ndarr
     return out
 
 
+def merged_lines(weight: np.ndarray, edge_step: float = 1.0, region: np.ndarray | None = None) -> np.ndarray:
+    """Merge lines at most two steps apart (module notes, "Merged lines"):
+    ``weight`` ``(H, W, C)`` float32, ``region`` ``(H, W)`` bool where lines
+    may be (None: everywhere). Returns a new array."""
+    out = np.array(weight, dtype=np.float32)
+    line = _line_texels(out)
+    reach = max(1, int(round(float(edge_step))))
+    height, width = line.shape
+    padded_line = np.pad(line, reach)
+    padded = np.pad(out, ((reach, reach), (reach, reach), (0, 0)), constant_values=1.0)
+
+    def shifted(a, dy, dx):
+        return a[reach + dy : reach + dy + height, reach + dx : reach + dx + width]
+
+    fill = np.ones_like(out)
+    for uy, ux in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        # The darkest line weight within reach on each side; a gap texel
+        # takes the lighter of the two sides.
+        sides = []
+        for sign in (1, -1):
+            darkest = np.ones_like(out)
+            for k in range(1, reach + 1):
+                dy, dx = sign * k * uy, sign * k * ux
+                np.minimum(darkest, np.where(shifted(padded_line, dy, dx)[:, :, None], shifted(padded, dy, dx), 1.0), out=darkest)
+            sides.append(darkest)
+        lighter = np.maximum(*sides)
+        between = (sides[0].mean(axis=2) < 0.5) & (sides[1].mean(axis=2) < 0.5) & ~line
+        if region is not None:
+            between &= region
+        fill[between] = np.minimum(fill[between], lighter[between])
+    return np.minimum(out, fill, out=out)
+
+
 def _isolated(weight: np.ndarray, edge_step: float, region: np.ndarray | None) -> np.ndarray:
     """``(H, W)`` bool: the line texels :func:`despeckle_lines` removes."""
     line = _line_texels(weight)
@@ -492,6 +546,7 @@ def prepare(
     edge_color=(0.0, 0.0, 0.0),
     seam_rings: int = 0,
     despeckle: bool = False,
+    merge_lines: bool = False,
     jobs: int | None = None,
     curvature: np.ndarray | None = None,
     curvature_threshold: float = CURVATURE_THRESHOLD,
@@ -504,7 +559,8 @@ def prepare(
     the stencil's step in texels, or ``"auto"``; ``edge_width`` counts
     steps. ``seam_rings`` : the map's ``toonbake:seam_rings`` (an atlas's
     gutter rings that hold the surface; ignored with ``silhouette``).
-    ``despeckle`` : drop isolated line texels. ``jobs``: threads (default:
+    ``despeckle`` : drop isolated line texels; ``merge_lines`` : merge
+    lines at most two steps apart. ``jobs``: threads (default:
     one per core). ``curvature`` : ``(H, W[, C])`` a curvature map as
     ``toonbake bake --maps curvature`` writes it (:func:`curvature_lines`);
     ``line_mask`` : ``(H, W[, C])`` in [0, 1], 1 = line (channel 0); both
@@ -549,8 +605,19 @@ def prepare(
             weight[r0:r1] = sample_position(edge_ramp.values, x, filter)
 
         _run_bands(band, height, jobs)
+        if ring is not None:
+            # A ring texel whose window reaches another chart's texels (the
+            # rings of two charts meet in a narrow gutter) would see two
+            # different surfaces side by side: it draws no line.
+            labels = _chart_labels(covered, ring)
+            blind = ring & _mixed_windows(labels, taps) if labels is not None else ring & False
+            if blind.any():
+                response[blind] = 0.0
+                weight[blind] = sample_position(edge_ramp.values, np.full(int(blind.sum()), n), filter)
         if despeckle:
             weight[_isolated(weight, step, region)] = 1.0
+        if merge_lines:
+            weight[...] = merged_lines(weight, step, region)
     if lines is not None:
         weight[lines] = 0.0
     if mask is not None:
@@ -699,6 +766,7 @@ def shade(
     edge_color=(0.0, 0.0, 0.0),
     seam_rings: int = 0,
     despeckle: bool = False,
+    merge_lines: bool = False,
     line_mask: np.ndarray | None = None,
     jobs: int | None = None,
 ) -> np.ndarray:
@@ -716,6 +784,7 @@ def shade(
         edge_color=edge_color,
         seam_rings=seam_rings,
         despeckle=despeckle,
+        merge_lines=merge_lines,
         line_mask=line_mask,
         jobs=jobs,
     )

@@ -97,3 +97,26 @@ def seam_rings(size: int) -> int:
     so a one-texel step still reads true values with one ring to spare for
     bilinear filtering."""
     return max(2, int(np.ceil(auto_edge_step(size, size))))
+
+
+def ring_owners(labels: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """Which chart each seam-ring texel belongs to: ``labels`` ``(H, W)``
+    int (a chart's label on its texels, 0 elsewhere) with every ``ring``
+    ``(H, W)`` bool texel given the label of a chart nearest it in the
+    Chebyshev distance that measures the ring (ties: the larger label),
+    grown one ring per pass so the work is in the gutters alone. Ring
+    texels no chart reaches keep 0. Returns a new array."""
+    padded = np.pad(labels, 1)
+    i, j = np.nonzero(ring)
+    i, j = i + 1, j + 1
+    while len(i):
+        grown = padded[i - 1, j - 1].copy()
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                np.maximum(grown, padded[i + dy, j + dx], out=grown)
+        take = grown > 0
+        if not take.any():
+            break
+        padded[i[take], j[take]] = grown[take]
+        i, j = i[~take], j[~take]
+    return padded[1:-1, 1:-1]

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toonbake.conventions import uv_to_pixel
+from toonbake.conventions import ring_owners, uv_to_pixel
 
 _CHUNK = 1 << 19  # candidate sample points per chunk (bounds memory, balances threads)
 #: Samples closer than this (in texels) to a chart's border edge are moved to
@@ -532,7 +532,6 @@ def rasterize_seams(
     from scipy import ndimage
 
     from toonbake import geometry
-    from toonbake.dilate import fill_nearest
 
     height, width = raster.height, raster.width
     empty = SeamSamples(np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros((0, 3), np.float32), np.zeros((height, width), bool), np.zeros(0, np.int16), np.zeros(0, bool), np.zeros(0, np.int32), np.zeros((0, 3), np.float32))
@@ -597,16 +596,18 @@ def rasterize_seams(
     covered = raster.covered
     window = 2 * rings + 1
     ring = ndimage.maximum_filter(covered, size=window, mode="constant") & ~covered
-    label = np.full(covered.size, -1, dtype=np.int64)
-    label[raster.texel] = chart[raster.triangle]
-    # Each ring texel belongs to the chart of its nearest chart texel.
-    owner, _ = fill_nearest(label.reshape(height, width, 1), covered, max_distance=rings * np.sqrt(2.0), where=ring)
+    label = np.zeros(covered.size, dtype=np.int64)
+    label[raster.texel] = chart[raster.triangle] + 1
+    label = label.reshape(height, width)
+    # Each ring texel belongs to the chart nearest it (the rule shade's
+    # stencil uses too); labels here are chart + 1, 0 for none.
+    owner = ring_owners(label, ring) - 1
     # Chart texels the chart only partly covers take the points outside it
     # from the continuation too, so every texel is sampled where the stencil
     # assumes it is (its sub-sample points), not pulled to the chart's side.
     points = np.bincount(raster.texel[raster.sample_id >= 0], minlength=covered.size).reshape(height, width)
     partial = covered & (points < len(sample_offsets(samples)))
-    owner = np.where(ring, owner[:, :, 0], np.where(partial, label.reshape(height, width), -1))
+    owner = np.where(ring, owner, np.where(partial, label - 1, -1))
     # The shared edge is a chart border of the unfolded triangle too: its
     # samples move inside it (onto the neighbour's side), as border samples do.
     rim = np.zeros((len(uv), 3), dtype=bool)

@@ -110,7 +110,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toonbake.conventions import SEAM_RINGS_ATTRIBUTE, auto_edge_step
+from toonbake.conventions import SEAM_RINGS_ATTRIBUTE, auto_edge_step, ring_owners
 from toonbake.errors import InputError, OptionError
 from toonbake.ramps import NDL_MAPPINGS, Ramp, check_filter, sample_position, table_deltas
 
@@ -400,21 +400,7 @@ def _chart_labels(covered: np.ndarray, ring: np.ndarray | None) -> np.ndarray | 
     from scipy import ndimage
 
     labels, _ = ndimage.label(covered, structure=np.ones((3, 3), bool))
-    if ring is None:
-        return labels
-    # One ring of texels per pass, outwards, each taking its labelled
-    # neighbours' largest label: the work is in the gutters alone.
-    padded = np.pad(labels, 1)
-    i, j = np.nonzero(ring)
-    i, j = i + 1, j + 1
-    while len(i):
-        grown = np.max([padded[i + dy, j + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)], axis=0)
-        take = grown > 0
-        if not take.any():
-            break
-        padded[i[take], j[take]] = grown[take]
-        i, j = i[~take], j[~take]
-    return padded[1:-1, 1:-1]
+    return labels if ring is None else ring_owners(labels, ring)
 
 
 def _mixed_windows(labels: np.ndarray, taps) -> np.ndarray:

@@ -128,3 +128,17 @@ def angle_deg(a, b):
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
     b = b / np.linalg.norm(b, axis=-1, keepdims=True)
     return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """Headless Chromium with WebGL2 (tests/browser.py), or a skip saying why."""
+    import browser as real
+
+    why = real.available()
+    if why:
+        pytest.skip(why)
+    p, b = real.launch()
+    yield b
+    b.close()
+    p.stop()

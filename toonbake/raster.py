@@ -453,6 +453,12 @@ class SeamSamples:
     root: np.ndarray
     root_bary: np.ndarray
 
+    @classmethod
+    def none(cls, height: int, width: int) -> "SeamSamples":
+        """No seam samples on a ``width x height`` map."""
+        s = np.zeros(0, np.int64)
+        return cls(s, s.astype(np.int32), np.zeros((0, 3), np.float32), np.zeros((height, width), bool), s.astype(np.int16), s.astype(bool), s.astype(np.int32), np.zeros((0, 3), np.float32))
+
 
 def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
     """``raster`` with the seam samples: gutter samples appended after the
@@ -521,20 +527,23 @@ def rasterize_seams(
 
     For each chart-border edge of a face, the face across it on the welded
     surface is unfolded into the chart's UV plane about the shared edge
-    (:func:`toonbake.geometry.unfold_across`) and rasterised like a chart
-    triangle, into the ring texels whose nearest chart texel belongs to that
-    chart only (a gutter between two charts is split between them). Its
-    samples lie on the real neighbour triangle, with barycentrics there, so
-    rays are cast from it as from any sample. Ring texels no unfolded
-    triangle reaches (open boundaries, neighbours smaller than the ring)
-    get no sample and are padded as before.
+    (:func:`toonbake.geometry.unfold_across`), then the fan of faces about
+    each end of the edge, and rasterised like chart triangles into the ring
+    texels that belong to that chart (:func:`toonbake.conventions.ring_owners`:
+    a gutter between two charts is split between them), and into the chart's
+    own partly covered texels, at their sub-sample points outside it. The
+    samples lie on the real neighbour triangles, with barycentrics there, so
+    rays are cast from them as from any sample. Ring texels no unfolded
+    triangle reaches (open boundaries, triangles smaller than the ring, the
+    sliver a fan about a curved vertex leaves open) get no sample and are
+    padded as before.
     """
     from scipy import ndimage
 
     from toonbake import geometry
 
     height, width = raster.height, raster.width
-    empty = SeamSamples(np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros((0, 3), np.float32), np.zeros((height, width), bool), np.zeros(0, np.int16), np.zeros(0, bool), np.zeros(0, np.int32), np.zeros((0, 3), np.float32))
+    empty = SeamSamples.none(height, width)
     if rings < 1 or not raster.covered.any():
         return empty
     faces = np.asarray(faces, dtype=np.int64)

@@ -35,6 +35,27 @@ The optional object-space normal map
     and named in ``material.extras.toonbake.objectSpaceNormalTexture``
     (``{"index": texture, "texCoord": 0}``, with the encoding spelled out),
     which viewers ignore and toonbake-aware tools can find.
+
+The tangent-space normal map (``normal_texture`` + ``tangents``)
+    glTF's own ``material.normalTexture``: RGB = (n + 1) / 2 in the
+    MikkTSpace basis of the low mesh, green up (+Y towards the image's top),
+    with the mesh's ``TANGENT`` attribute (float32 VEC4: unit xyz, w = +-1).
+    glTF defines the bitangent as ``cross(normal, tangent.xyz) * w``, and
+    its texture space has +v' down (``v' = 1 - v``). MikkTSpace run on the
+    OBJ's v-up UVs gives a tangent along +u and ``B = sign * cross(N, T)``
+    along +v, i.e. towards the image's *top*, which is what a green-up map
+    and glTF's ``cross(N, T) * w`` mean: so ``w`` is MikkTSpace's sign of the
+    OBJ's UVs, unchanged (an engine recomputing MikkTSpace on the flipped
+    v' would get the opposite sign, and flips green back; see the tests'
+    round trips through our reconstruction and three.js). The map comes from
+    ``bake --maps tangent`` (with ``NAME.low.tangents.txt``) or from the
+    object-space map by :func:`object_to_tangent_map`.
+
+Materials
+    ``unlit`` (default): the atlas is the colour, ``KHR_materials_unlit``.
+    ``pbr``: the same base colour texture lit by the engine (metallic 0,
+    roughness 1), so a normal texture changes the shading; engines' toon
+    shaders take base colour and normal texture from it.
 """
 
 from __future__ import annotations
@@ -51,6 +72,7 @@ from toonbake.errors import ImageError, MeshError, OptionError
 from toonbake.meshio import Mesh
 
 ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
+MATERIALS = ("unlit", "pbr")
 UP_AXES = ("y", "z")
 
 _GLB_MAGIC = 0x46546C67  # "glTF"
@@ -114,6 +136,9 @@ def glb_bytes(
     texture: bytes,
     *,
     normal_map: bytes | None = None,
+    normal_texture: bytes | None = None,
+    tangents: np.ndarray | None = None,
+    material: str = "unlit",
     name: str = "toonbake",
     alpha_mode: str = "OPAQUE",
     alpha_cutoff: float = 0.5,
@@ -122,7 +147,14 @@ def glb_bytes(
     generator: str = "toonbake",
 ) -> bytes:
     """The GLB file of ``mesh`` (with UVs; normals computed where it has
-    none) textured with the image bytes ``texture``. See the module notes."""
+    none) textured with the image bytes ``texture``. See the module notes.
+
+    ``normal_map``: an object-space map's bytes, kept in the material's
+    extras. ``normal_texture`` with ``tangents`` (V, 4) float (xyz unit,
+    w = +-1; MikkTSpace of this mesh, as :func:`toonbake.tangent.vertex_tangents`):
+    a tangent-space map as glTF's ``normalTexture`` and the ``TANGENT``
+    attribute. ``material``: one of :data:`MATERIALS`.
+    """
     from toonbake.geometry import vertex_normals
 
     if mesh.uvs is None:
@@ -134,7 +166,14 @@ def glb_bytes(
         raise OptionError("--alpha-cutoff", f"must be in [0, 1], not {alpha_cutoff:g}")
     if up not in UP_AXES:
         raise OptionError("--up", f"{up!r} is not one of {', '.join(UP_AXES)}")
+    if material not in MATERIALS:
+        raise OptionError("--material", f"{material!r} is not one of {', '.join(MATERIALS)}")
+    if (normal_texture is None) != (tangents is None):
+        raise ValueError("normal_texture and tangents go together")
     texture_mime = image_mime(texture, source="--texture")
+    tangent_mime = image_mime(normal_texture, source="--normals") if normal_texture is not None else None
+    if tangents is not None:
+        tangents = check_tangents(tangents, len(mesh.vertices))
     normal_mime = image_mime(normal_map, source="--normal-map") if normal_map is not None else None
 
     positions = np.ascontiguousarray(mesh.vertices, dtype="<f4")
@@ -168,10 +207,12 @@ def glb_bytes(
         "NORMAL": accessor(normals, "VEC3", _FLOAT, _ARRAY_BUFFER),
         "TEXCOORD_0": accessor(texcoords, "VEC2", _FLOAT, _ARRAY_BUFFER),
     }
+    if tangents is not None:
+        attributes["TANGENT"] = accessor(np.ascontiguousarray(tangents, dtype="<f4"), "VEC4", _FLOAT, _ARRAY_BUFFER)
     index_accessor = accessor(indices, "SCALAR", index_type, _ELEMENT_ARRAY_BUFFER)
     images = [{"bufferView": buf.add(texture), "mimeType": texture_mime, "name": "toon atlas"}]
     textures = [{"sampler": 0, "source": 0, "name": "toon atlas"}]
-    material = {
+    mat = {
         "name": f"{name} toon",
         "pbrMetallicRoughness": {
             "baseColorFactor": [1.0, 1.0, 1.0, 1.0],
@@ -179,18 +220,23 @@ def glb_bytes(
             "metallicFactor": 0.0,
             "roughnessFactor": 1.0,
         },
-        "extensions": {"KHR_materials_unlit": {}},
         "alphaMode": alpha_mode,
         "doubleSided": bool(double_sided),
     }
+    if material == "unlit":
+        mat["extensions"] = {"KHR_materials_unlit": {}}
     if alpha_mode == "MASK":
-        material["alphaCutoff"] = float(alpha_cutoff)
+        mat["alphaCutoff"] = float(alpha_cutoff)
+    if normal_texture is not None:
+        images.append({"bufferView": buf.add(normal_texture), "mimeType": tangent_mime, "name": "tangent-space normal map"})
+        textures.append({"sampler": 0, "source": len(images) - 1, "name": "tangent-space normal map"})
+        mat["normalTexture"] = {"index": len(textures) - 1, "texCoord": 0}
     if normal_map is not None:
         images.append({"bufferView": buf.add(normal_map), "mimeType": normal_mime, "name": "object-space normal map"})
-        textures.append({"sampler": 0, "source": 1, "name": "object-space normal map"})
-        material["extras"] = {
+        textures.append({"sampler": 0, "source": len(images) - 1, "name": "object-space normal map"})
+        mat["extras"] = {
             "toonbake": {
-                "objectSpaceNormalTexture": {"index": 1, "texCoord": 0},
+                "objectSpaceNormalTexture": {"index": len(textures) - 1, "texCoord": 0},
                 "objectSpaceNormalEncoding": OBJECT_SPACE_NOTE,
             }
         }
@@ -199,18 +245,19 @@ def glb_bytes(
         node["rotation"] = _Z_UP_ROTATION
     document = {
         "asset": {"version": "2.0", "generator": generator},
-        "extensionsUsed": ["KHR_materials_unlit"],
+        "extensionsUsed": ["KHR_materials_unlit"] if material == "unlit" else None,
         "scene": 0,
         "scenes": [{"nodes": [0], "name": name}],
         "nodes": [node],
         "meshes": [{"name": name, "primitives": [{"attributes": attributes, "indices": index_accessor, "material": 0, "mode": _TRIANGLES}]}],
-        "materials": [material],
+        "materials": [mat],
         "textures": textures,
         "images": images,
         "samplers": [{"magFilter": _LINEAR, "minFilter": _LINEAR_MIPMAP_LINEAR, "wrapS": _CLAMP_TO_EDGE, "wrapT": _CLAMP_TO_EDGE}],
         "accessors": accessors,
         "bufferViews": buf.views,
     }
+    document = {k: v for k, v in document.items() if v is not None}
     binary = buf.bytes()
     document["buffers"] = [{"byteLength": len(binary)}]
     text = json.dumps(document, sort_keys=True, separators=(",", ":"), allow_nan=False).encode("utf-8")
@@ -299,3 +346,94 @@ def accessor_array(document: dict, binary: bytes, index: int) -> np.ndarray:
     data = view_bytes(document, binary, acc["bufferView"])
     start = acc.get("byteOffset", 0)
     return np.frombuffer(data, dtype=dtype, count=acc["count"] * width, offset=start).reshape(acc["count"], width)
+
+
+def check_tangents(tangents: np.ndarray, count: int, *, source: str = "tangents") -> np.ndarray:
+    """(count, 4) float64 tangents as glTF requires them: xyz renormalised
+    (they must be unit within 1e-3 already), w exactly +1 or -1. MeshError
+    naming ``source`` otherwise."""
+    t = np.asarray(tangents, dtype=np.float64)
+    if t.ndim != 2 or t.shape[1] != 4:
+        raise MeshError(f"{source}: tangents must be rows of 4 values (tx ty tz sign)")
+    if len(t) != count:
+        raise MeshError(f"{source}: {len(t)} tangents for {count} vertices (the tangents of another mesh?)")
+    if not np.isfinite(t).all():
+        raise MeshError(f"{source}: tangents are not all finite")
+    length = np.linalg.norm(t[:, :3], axis=1)
+    if len(t) and np.abs(length - 1.0).max() > 1e-3:
+        raise MeshError(f"{source}: tangents are not unit vectors (length {float(length.min()):g} to {float(length.max()):g})")
+    if not np.isin(t[:, 3], (-1.0, 1.0)).all():
+        raise MeshError(f"{source}: the bitangent sign (4th value) must be +1 or -1")
+    out = t.copy()
+    out[:, :3] /= length[:, None]
+    return out
+
+
+def object_to_tangent_map(mesh: Mesh, pixels: np.ndarray) -> tuple[Mesh, np.ndarray, np.ndarray]:
+    """An object-space normal map of ``mesh`` re-expressed in the mesh's
+    MikkTSpace basis, as ``bake --maps tangent`` encodes it (green up).
+
+    ``mesh`` has UVs (normals are computed where it has none); ``pixels``
+    (H, W, 3 or 4) float32, RGB = (N + 1) / 2 (:func:`toonbake.conventions.encode_normals`),
+    A = coverage. Returns ``(mesh', tangents (V', 4) float64, map (H, W, 4)
+    float32)``: ``mesh'`` is ``mesh`` with copies of the vertices whose
+    corners got different tangents (:func:`toonbake.tangent.split_tangent_seams`;
+    ``mesh`` itself when none did, always with normals), its per-vertex
+    tangents for ``TANGENT``, and the tangent-space map: RGB = (n + 1) / 2
+    at every texel whose centre sample (one per texel, as the bake's
+    ``--samples 1``) lies on a triangle, in the basis interpolated there
+    (:func:`toonbake.tangent.tangent_space_normals`); the map's other covered
+    texels (its padding) take the nearest converted texel's value; flat
+    (0.5, 0.5, 1) elsewhere. A is the input's (1 where it has none).
+    """
+    from toonbake import geometry
+    from toonbake.conventions import decode_normals
+    from toonbake.dilate import fill_nearest
+    from toonbake.raster import rasterize
+    from toonbake.tangent import corner_tangents, split_tangent_seams, tangent_frame, tangent_space_normals
+
+    if mesh.uvs is None:
+        raise MeshError("the mesh has no texture coordinates (vt): convert on the low mesh the bake wrote (NAME.low.obj)")
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.ndim != 3 or pixels.shape[2] < 3:
+        raise ImageError("the object-space normal map needs RGB or RGBA")
+    height, width = pixels.shape[:2]
+    if mesh.normals is None:
+        mesh = mesh.replace(normals=geometry.vertex_normals(mesh.vertices, mesh.faces))
+    corners = corner_tangents(mesh.vertices, mesh.faces, mesh.normals, mesh.uvs)
+    split, tangents = split_tangent_seams(mesh, corners)
+    frame = tangent_frame(split, corners)  # faces keep their order: corners stay valid
+    raster = rasterize(mesh.uvs[mesh.faces], width, height, samples=1, border=geometry.boundary_edges(mesh.faces))
+    n = decode_normals(pixels[..., :3].reshape(-1, 3)[raster.texel])
+    ok = np.einsum("ij,ij->i", n, n) > 0  # texels that hold no normal stay unknown
+    x = tangent_space_normals(frame, raster.triangle[ok], raster.bary[ok], n[ok]).astype(np.float64)
+    texel = raster.texel[ok]
+    sums = np.zeros((height * width, 3))
+    for c in range(3):  # one sample per texel, but sum in case of several
+        sums[:, c] = np.bincount(texel, weights=x[:, c], minlength=height * width)
+    length = np.linalg.norm(sums, axis=1)
+    known = (length > 0).reshape(height, width)
+    values = np.zeros((height * width, 3))
+    values[:] = (0.0, 0.0, 1.0)
+    values[known.reshape(-1)] = sums[known.reshape(-1)] / length[known.reshape(-1), None]
+    values = values.reshape(height, width, 3)
+    alpha = pixels[..., 3] if pixels.shape[2] > 3 else np.ones((height, width), np.float32)
+    values, _ = fill_nearest(values, known, where=alpha > 0)
+    out = np.empty((height, width, 4), np.float32)
+    out[..., :3] = values * 0.5 + 0.5
+    out[..., 3] = alpha
+    return split, tangents, out
+
+
+def png_bytes(pixels: np.ndarray, *, dtype: str = "uint16", attributes: dict | None = None) -> bytes:
+    """PNG file bytes of linear ``pixels`` (H, W, C) float32 in [0, 1] (the
+    writer is :func:`toonbake.imageio.write_image`, through a temporary file)."""
+    import tempfile
+
+    from toonbake.imageio import write_image
+
+    with tempfile.TemporaryDirectory(prefix="toonbake-") as d:
+        path = os.path.join(d, "map.png")
+        write_image(path, pixels, dtype=dtype, colorspace="linear", attributes=attributes or {})
+        with open(path, "rb") as fh:
+            return fh.read()

@@ -10,6 +10,45 @@ import click
 from toonbake_cli.options import common_options
 
 
+#: The --normal-map value that asks for glTF's tangent-space normalTexture.
+TANGENT = "tangent"
+
+
+def default_tangents(low: str) -> str:
+    """The tangents file the bake writes beside LOW (``rock.low.obj`` ->
+    ``rock.low.tangents.txt``)."""
+    return os.path.splitext(low)[0] + ".tangents.txt"
+
+
+def _tangent_normals(mesh, low, normals, tangents):
+    """``(mesh, map PNG bytes, tangents (V, 4), kind, files read)`` for
+    --normal-map tangent: a baked tangent map as it is with the bake's
+    tangents, or an object-space map converted on the mesh."""
+    from toonbake import gltf
+    from toonbake.errors import ImageError, OptionError
+    from toonbake.imageio import read_image
+    from toonbake.tangent import read_tangents
+
+    image = gltf.read_embeddable(normals, option="--normals", min_channels=3)
+    header = read_image(normals)
+    kind = header.attributes.get("toonbake:map", "normals")
+    if kind == "tangent":
+        green = header.attributes.get("toonbake:tangent_green", "up")
+        if green != "up":
+            raise ImageError(f"--normals {normals}: a green-{green} tangent map; glTF's normalTexture is green up (bake --green up)")
+        path = tangents or default_tangents(low)
+        if not os.path.isfile(path):
+            raise OptionError("--tangents", f"{path}: no such file (the bake writes NAME.low.tangents.txt with --maps tangent)")
+        values = gltf.check_tangents(read_tangents(path), len(mesh.vertices), source=path)
+        return mesh, image.data, values, "as baked", [normals, path]
+    if tangents:
+        raise OptionError("--tangents", f"{normals} is an object-space map: its tangents are computed on LOW, not read")
+    if kind != "normals":
+        raise ImageError(f"--normals {normals}: a {kind} map, not a normal map")
+    split, values, pixels = gltf.object_to_tangent_map(mesh, header.pixels)
+    return split, gltf.png_bytes(pixels), values, "converted from object space", [normals]
+
+
 def default_name(low: str) -> str:
     """LOW's file stem without a trailing ``.low`` (``rock.low.obj`` -> ``rock``)."""
     stem = os.path.splitext(os.path.basename(low))[0]
@@ -20,7 +59,10 @@ def default_name(low: str) -> str:
 @click.argument("low", type=click.Path(dir_okay=False))
 @click.option("--texture", required=True, metavar="TOON.png", help="The toon atlas (PNG or JPEG, e.g. from `toonbake shade`), embedded byte for byte as the unlit base colour.")
 @click.option("-o", "--output", required=True, metavar="OUT.glb", help="The glTF 2.0 binary to write.")
-@click.option("--normal-map", metavar="MAP.png", default=None, help="Also embed the object-space normal map (PNG), named in material.extras.toonbake.objectSpaceNormalTexture; never as glTF's tangent-space normalTexture.")
+@click.option("--normal-map", metavar="MAP.png|tangent", default=None, help="MAP.png: also embed this object-space normal map, named in material.extras.toonbake.objectSpaceNormalTexture (never as glTF's tangent-space normalTexture). `tangent`: write --normals as glTF's normalTexture in the low mesh's MikkTSpace basis, with its TANGENT attribute.")
+@click.option("--normals", metavar="MAP.png", default=None, help="With --normal-map tangent: the bake's object-space NAME.normals.png (converted to tangent space on LOW) or its NAME.tangent.png (embedded as it is; the kind is read from the file's toonbake:map header).")
+@click.option("--tangents", metavar="FILE.txt", default=None, help="With a baked tangent map: the tangents the bake wrote [default: LOW's NAME.low.tangents.txt beside it].")
+@click.option("--material", type=click.Choice(["unlit", "pbr"]), default="unlit", show_default=True, help="unlit: the atlas is the colour (KHR_materials_unlit). pbr: the atlas as base colour lit by the engine (metallic 0, roughness 1), where a normal texture shows.")
 @click.option("--alpha-mode", type=click.Choice(["opaque", "mask", "blend"]), default="opaque", show_default=True, help="glTF alphaMode. A toon atlas's alpha is chart coverage, not transparency: keep opaque unless the texture's alpha is meant to cut or blend.")
 @click.option("--alpha-cutoff", type=click.FloatRange(0, 1), default=0.5, show_default=True, help="alphaCutoff with --alpha-mode mask.")
 @click.option("--double-sided", is_flag=True, help="Mark the material double-sided.")
@@ -29,7 +71,7 @@ def default_name(low: str) -> str:
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the output.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def export(low, texture, output, normal_map, alpha_mode, alpha_cutoff, double_sided, up, name, depfile, print_outputs, quiet):
+def export(low, texture, output, normal_map, normals, tangents, material, alpha_mode, alpha_cutoff, double_sided, up, name, depfile, print_outputs, quiet):
     """Write LOW (NAME.low.obj, with UVs) textured with a toon atlas as a
     glTF 2.0 binary (.glb).
 
@@ -40,8 +82,16 @@ def export(low, texture, output, normal_map, alpha_mode, alpha_cutoff, double_si
     """
     if os.path.splitext(output)[1].lower() != ".glb":
         raise click.BadParameter(f"{output}: must end in .glb (a glTF 2.0 binary)", param_hint="-o")
+    tangent_mode = normal_map == TANGENT
+    if tangent_mode and not normals:
+        raise click.BadParameter("--normal-map tangent needs --normals MAP.png (the bake's NAME.normals.png or NAME.tangent.png)", param_hint="--normals")
+    if normals and not tangent_mode:
+        raise click.BadParameter("--normals is the map of --normal-map tangent", param_hint="--normals")
+    if tangents and not tangent_mode:
+        raise click.BadParameter("--tangents goes with --normal-map tangent", param_hint="--tangents")
+    object_map = normal_map if normal_map and not tangent_mode else None
     outputs = [output] + ([depfile] if depfile else [])
-    inputs = [low, texture] + ([normal_map] if normal_map else [])
+    inputs = [low, texture] + ([object_map] if object_map else []) + ([normals] if normals else []) + ([tangents] if tangents else [])
     read = {os.path.abspath(p) for p in inputs}
     if any(os.path.abspath(p) in read for p in outputs):
         raise click.BadParameter("an output names one of the inputs", param_hint="-o/--depfile")
@@ -60,11 +110,19 @@ def export(low, texture, output, normal_map, alpha_mode, alpha_cutoff, double_si
     mesh = load_mesh(low)
     require_uvs(mesh, low)
     atlas = gltf.read_embeddable(texture, option="--texture")
-    normals = gltf.read_embeddable(normal_map, option="--normal-map", min_channels=3) if normal_map else None
+    object_normals = gltf.read_embeddable(object_map, option="--normal-map", min_channels=3) if object_map else None
+    normal_texture = vertex_tangents = None
+    kind = ""
+    if tangent_mode:
+        mesh, normal_texture, vertex_tangents, kind, used = _tangent_normals(mesh, low, normals, tangents)
+        inputs += [p for p in used if p not in inputs]
     data = gltf.glb_bytes(
         mesh,
         atlas.data,
-        normal_map=normals.data if normals else None,
+        normal_map=object_normals.data if object_normals else None,
+        normal_texture=normal_texture,
+        tangents=vertex_tangents,
+        material=material,
         name=name or default_name(low),
         alpha_mode=alpha_mode,
         alpha_cutoff=alpha_cutoff,
@@ -79,9 +137,10 @@ def export(low, texture, output, normal_map, alpha_mode, alpha_cutoff, double_si
             with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
                 fh.write(depfile_text([output], inputs))
     if not quiet:
-        extra = " and its object-space normal map (extras)" if normals else ""
+        extra = " and its object-space normal map (extras)" if object_normals else ""
+        extra += f", tangent-space normalTexture ({kind}) and TANGENT" if tangent_mode else ""
         click.echo(
             f"toonbake: wrote {output} ({len(mesh.faces)} faces, {len(mesh.vertices)} vertices, "
-            f"{atlas.width} x {atlas.height} unlit toon atlas{extra}; {len(data)} bytes)",
+            f"{atlas.width} x {atlas.height} {material} toon atlas{extra}; {len(data)} bytes)",
             err=True,
         )

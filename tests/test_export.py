@@ -1,6 +1,8 @@
 """The GLB writer: structure, exact data, read back by trimesh, errors."""
 
+import json
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -161,3 +163,144 @@ def test_errors(png, tmp_path):
     assert (image.width, image.height, image.channels, image.mime) == (16, 8, 4, "image/png")
     with pytest.raises(ValueError, match="not a glTF"):
         gltf.read_glb(b"x" * 40)
+
+
+# --- glTF-Validator and the tangent-space normal texture -------------------
+
+import io
+
+import gltf_scene
+from gltf_validate import assert_clean, validate
+
+
+def _tangent_glb(material="pbr", **kwargs):
+    mesh = gltf_scene.mirrored_relief()
+    split, tangents, pixels = gltf.object_to_tangent_map(mesh, gltf_scene.object_map(128))
+    return split, tangents, gltf.glb_bytes(split, _white_png(), normal_texture=gltf.png_bytes(pixels), tangents=tangents, material=material, **kwargs)
+
+
+def _white_png():
+    buf = io.BytesIO()
+    from PIL import Image
+
+    Image.new("RGBA", (4, 4), (255, 255, 255, 255)).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def test_every_variant_is_validator_clean(png, normals_png, tmp_path):
+    from PIL import Image
+
+    jpeg = io.BytesIO()
+    Image.new("RGB", (8, 8), (200, 100, 50)).save(jpeg, format="JPEG")
+    mesh = uv_sphere_mesh()
+    texture = png.read_bytes()
+    n = 70000
+    rng = np.random.default_rng(0)
+    big = Mesh(vertices=rng.random((n, 3)), faces=np.arange(n - n % 3).reshape(-1, 3), uvs=rng.random((n, 2)))
+    variants = {
+        "default": gltf.glb_bytes(mesh, texture),
+        "extras": gltf.glb_bytes(mesh, texture, normal_map=normals_png.read_bytes()),
+        "mask-z-double": gltf.glb_bytes(mesh, texture, alpha_mode="mask", alpha_cutoff=0.3, up="z", double_sided=True),
+        "blend": gltf.glb_bytes(mesh, texture, alpha_mode="blend"),
+        "pbr": gltf.glb_bytes(mesh, texture, material="pbr"),
+        "jpeg": gltf.glb_bytes(mesh, jpeg.getvalue()),
+        "uint32": gltf.glb_bytes(big, texture),
+        "tangent-pbr": _tangent_glb()[2],
+        "tangent-unlit-extras": _tangent_glb("unlit", normal_map=normals_png.read_bytes(), up="z")[2],
+    }
+    paths = []
+    for name, data in variants.items():
+        paths.append(tmp_path / f"{name}.glb")
+        paths[-1].write_bytes(data)
+    assert_clean(*paths)
+
+
+def test_the_validator_finds_a_broken_file(png, tmp_path):
+    """The check above can fail: a wrong accessor bound is an error."""
+    doc, binary = gltf.read_glb(gltf.glb_bytes(uv_sphere_mesh(), png.read_bytes()))
+    doc["accessors"][0]["max"] = [9.0, 9.0, 9.0]
+    text = json.dumps(doc).encode()
+    text += b" " * ((-len(text)) % 4)
+    data = struct.pack("<III", 0x46546C67, 2, 28 + len(text) + len(binary)) + struct.pack("<II", len(text), 0x4E4F534A) + text
+    data += struct.pack("<II", len(binary), 0x004E4942) + binary
+    (tmp_path / "broken.glb").write_bytes(data)
+    (report,) = validate(tmp_path / "broken.glb")
+    assert report["numErrors"] > 0
+
+
+def _reconstruct(data: bytes, *, flip_sign: bool = False):
+    """Object-space normals (H*W texel centres, 3) rebuilt from a GLB by
+    glTF's rules alone: image row r, column c at uv' = ((c + .5) / W,
+    (r + .5) / H) (v' down), T and N interpolated, B = cross(N, T) * w,
+    n = normalize(x T + y B + z N). Also returns each texel's uv' and which
+    texels lie on a triangle."""
+    import os
+    import tempfile
+
+    from toonbake.imageio import read_image
+    from toonbake.raster import rasterize
+
+    doc, binary = gltf.read_glb(data)
+    prim = doc["meshes"][0]["primitives"][0]
+    get = lambda name: gltf.accessor_array(doc, binary, prim["attributes"][name]).astype(np.float64)
+    normals, tangents, uvp = get("NORMAL"), get("TANGENT"), get("TEXCOORD_0")
+    faces = gltf.accessor_array(doc, binary, prim["indices"]).reshape(-1, 3).astype(np.int64)
+    material = doc["materials"][prim["material"]]
+    image = doc["images"][doc["textures"][material["normalTexture"]["index"]]["source"]]
+    with tempfile.TemporaryDirectory() as d:  # Pillow reads 16-bit RGB(A) as 8-bit: OpenImageIO
+        path = os.path.join(d, "normal.png")
+        with open(path, "wb") as fh:
+            fh.write(gltf.view_bytes(doc, binary, image["bufferView"]))
+        encoded = read_image(path).pixels[..., :3].astype(np.float64)
+    h, w = encoded.shape[:2]
+    # Pixel rows are v' * H: rasterize's (1 - v) * H with v = 1 - v'.
+    raster = rasterize(np.stack([uvp[:, 0], 1.0 - uvp[:, 1]], 1)[faces], w, h, samples=1)
+    tri, bary, texel = raster.triangle, raster.bary.astype(np.float64), raster.texel
+    corners = faces[tri]
+    t = np.einsum("si,sij->sj", bary, tangents[corners][:, :, :3])
+    n = np.einsum("si,sij->sj", bary, normals[corners])
+    sign = np.where(np.einsum("si,si->s", bary, tangents[corners][:, :, 3]) < 0, -1.0, 1.0) * (-1 if flip_sign else 1)
+    b = sign[:, None] * np.cross(n, t)
+    x = encoded.reshape(-1, 3)[texel] * 2 - 1
+    out = x[:, 0:1] * t + x[:, 1:2] * b + x[:, 2:3] * n
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    rows, cols = np.divmod(texel, w)
+    return out, np.stack([(cols + 0.5) / w, (rows + 0.5) / h], 1)
+
+
+def test_tangent_texture_round_trips_by_gltf_rules():
+    from conftest import angle_deg
+
+    split, tangents, data = _tangent_glb()
+    doc, binary = gltf.read_glb(data)
+    prim = doc["meshes"][0]["primitives"][0]
+    assert doc["materials"][0]["normalTexture"] == {"index": 1, "texCoord": 0} and "extensions" not in doc["materials"][0]
+    assert "extensionsUsed" not in doc
+    written = gltf.accessor_array(doc, binary, prim["attributes"]["TANGENT"])
+    np.testing.assert_allclose(written, tangents, atol=1e-7)
+    assert set(np.unique(written[:, 3])) == {-1.0, 1.0}  # the mirrored half
+    rebuilt, uvp = _reconstruct(data)
+    x, y = gltf_scene.surface_xy(uvp[:, 0], 1.0 - uvp[:, 1])
+    expected = gltf_scene.object_normals(x, y)
+    error = angle_deg(rebuilt, expected)
+    assert error.mean() < 0.05 and np.percentile(error, 99) < 0.2, (error.mean(), error.max())
+    # The check can fail: with glTF's w taken as the sign of the flipped v', the mirrored bumps come back wrong.
+    wrong, _ = _reconstruct(data, flip_sign=True)
+    assert angle_deg(wrong, expected).mean() > 5
+
+
+def test_check_tangents():
+    good = np.tile([0.0, 2.0, 0.0, -1.0], (3, 1)) * [1, 0.5, 1, 1]
+    np.testing.assert_array_equal(gltf.check_tangents(good, 3), good)
+    with pytest.raises(MeshError, match="2 tangents for 3 vertices"):
+        gltf.check_tangents(good[:2], 3, source="t.txt")
+    with pytest.raises(MeshError, match=r"\+1 or -1"):
+        gltf.check_tangents(good * [1, 1, 1, 0.5], 3)
+    with pytest.raises(MeshError, match="not unit"):
+        gltf.check_tangents(good * [2, 2, 2, 1], 3)
+    with pytest.raises(MeshError, match="rows of 4"):
+        gltf.check_tangents(good[:, :3], 3)
+    with pytest.raises(ValueError, match="go together"):
+        gltf.glb_bytes(uv_sphere_mesh(1), _white_png(), normal_texture=_white_png())
+    with pytest.raises(OptionError, match="--material"):
+        gltf.glb_bytes(uv_sphere_mesh(1), _white_png(), material="toon")

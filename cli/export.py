@@ -77,7 +77,10 @@ def export(low, texture, output, normal_map, normals, tangents, material, alpha_
 
     Positions, normals, TEXCOORD_0 (v flipped to glTF's convention) and
     indices; the atlas as pbrMetallicRoughness.baseColorTexture with
-    KHR_materials_unlit, so the painted bands show as painted. The file is
+    KHR_materials_unlit, so the painted bands show as painted (or lit by
+    the engine with --material pbr). --normal-map tangent adds glTF's
+    normalTexture in LOW's MikkTSpace basis (green up) and the TANGENT
+    attribute (w = bitangent sign: B = cross(N, T) * w). The file is
     byte-identical for the same inputs.
     """
     if os.path.splitext(output)[1].lower() != ".glb":

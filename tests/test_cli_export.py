@@ -119,3 +119,95 @@ def test_a_mesh_without_uvs_is_refused(run, baked, tmp_path):
     r = run("export", tmp_path / "nothing.obj", "--texture", baked / "rock.three-tone.png", "-o", tmp_path / "rock.glb")
     assert r.code == 1 and "nothing.obj: no such file" in r.err
     assert files_in(tmp_path) == []
+
+
+# --- --normal-map tangent ----------------------------------------------------
+
+from gltf_validate import assert_clean
+
+
+@pytest.fixture(scope="module")
+def baked_tangent(tmp_path_factory):
+    """The sample rock baked with its tangent map (and NAME.low.tangents.txt)."""
+    d = tmp_path_factory.mktemp("export-tangent")
+    write_obj(d / "rock.obj", procedural.noisy_rock(24))
+    cli("bake", d / "rock.obj", "--faces", 600, "--size", 128, "--maps", "normals,tangent", "--out-dir", d, "-q")
+    cli("shade", d / "rock.normals.png", "-o", d / "rock.toon.png", "-q")
+    return d
+
+
+def _normal_texture(path):
+    from toonbake.imageio import read_image
+
+    doc, binary = gltf.read_glb(path.read_bytes())
+    material = doc["materials"][0]
+    image = doc["images"][doc["textures"][material["normalTexture"]["index"]]["source"]]
+    data = gltf.view_bytes(doc, binary, image["bufferView"])
+    png = path.with_suffix(".normal.png")
+    png.write_bytes(data)
+    prim = doc["meshes"][0]["primitives"][0]
+    return doc, data, read_image(png).pixels, gltf.accessor_array(doc, binary, prim["attributes"]["TANGENT"])
+
+
+def test_tangent_from_the_baked_tangent_map_and_from_the_object_space_map(run, baked_tangent, tmp_path):
+    from conftest import angle_deg
+    from toonbake.conventions import decode_normals
+    from toonbake.tangent import read_tangents
+
+    d = baked_tangent
+    base = ["export", d / "rock.low.obj", "--texture", d / "rock.toon.png", "--normal-map", "tangent"]
+    r = run(*base, "--normals", d / "rock.tangent.png", "-o", tmp_path / "baked.glb")
+    assert r.code == 0, r.err
+    assert "tangent-space normalTexture (as baked) and TANGENT" in r.err and r.err.count("\n") == 1
+    r = run(*base, "--normals", d / "rock.normals.png", "--material", "pbr", "-o", tmp_path / "converted.glb", "--depfile", tmp_path / "c.d", "-q")
+    assert r.code == 0 and r.err == ""
+    assert str(d / "rock.normals.png") in (tmp_path / "c.d").read_text()
+    assert_clean(tmp_path / "baked.glb", tmp_path / "converted.glb")
+
+    doc, data, baked_map, baked_tangents = _normal_texture(tmp_path / "baked.glb")
+    assert data == (d / "rock.tangent.png").read_bytes()  # embedded as it is
+    np.testing.assert_allclose(baked_tangents, read_tangents(d / "rock.low.tangents.txt"), atol=1e-7)
+    assert doc["materials"][0]["extensions"] == {"KHR_materials_unlit": {}}
+    doc, _, converted_map, converted_tangents = _normal_texture(tmp_path / "converted.glb")
+    assert "extensions" not in doc["materials"][0]
+    # The conversion computes the bake's own tangents, and nearly its map.
+    np.testing.assert_allclose(converted_tangents, baked_tangents, atol=1e-7)
+    covered = baked_map[..., 3] > 0
+    error = angle_deg(decode_normals(converted_map[..., :3]), decode_normals(baked_map[..., :3]))[covered]
+    assert error.mean() < 0.25 and np.median(error) < 0.02, (error.mean(), np.median(error))
+
+
+def test_tangent_exports_are_byte_identical(run, baked_tangent, tmp_path):
+    d = baked_tangent
+    args = [d / "rock.low.obj", "--texture", d / "rock.toon.png", "--normal-map", "tangent", "--normals", d / "rock.normals.png", "-q"]
+    assert run("export", *args, "-o", tmp_path / "a.glb").code == 0
+    assert run("export", *args, "-o", tmp_path / "b.glb").code == 0
+    assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--normal-map", "tangent"], "--normal-map tangent needs --normals"),
+        (["--normals", "D/rock.normals.png"], "--normals is the map of --normal-map tangent"),
+        (["--normal-map", "tangent", "--normals", "D/rock.tangent.png", "--tangents", "D/none.txt"], "none.txt: no such file"),
+        (["--normal-map", "tangent", "--normals", "D/rock.normals.png", "--tangents", "D/rock.low.tangents.txt"], "its tangents are computed on LOW"),
+        (["--normal-map", "tangent", "--normals", "D/rock.tangent.png", "--tangents", "D/short.txt"], "tangents for 401 vertices"),
+        (["--normal-map", "tangent", "--normals", "D/down.png"], "green-down tangent map"),
+        (["--material", "mtoon"], "--material"),
+    ],
+)
+def test_tangent_bad_input(run, baked_tangent, tmp_path, args, message):
+    from toonbake.imageio import read_image
+    from toonbake.tangent import read_tangents, write_tangents
+
+    d = baked_tangent
+    if not (d / "short.txt").exists():
+        write_tangents(str(d / "short.txt"), read_tangents(d / "rock.low.tangents.txt")[:5])
+        image = read_image(d / "rock.tangent.png")
+        write_image(d / "down.png", image.pixels, dtype="uint16", colorspace="linear", attributes={"toonbake:map": "tangent", "toonbake:tangent_green": "down"})
+    resolved = [str(a).replace("D/", f"{d}/") for a in args]
+    r = run("export", d / "rock.low.obj", "--texture", d / "rock.toon.png", *resolved, "-o", tmp_path / "x.glb")
+    assert r.code in (1, 2) and r.err.startswith("toonbake: error: ") and r.err.count("\n") == 1, r.err
+    assert message in r.err, r.err
+    assert files_in(tmp_path) == []

@@ -1,0 +1,253 @@
+"""toonbake/glsl/toon.glsl in a real browser (headless Chromium, WebGL2 on
+SwiftShader) against ``toonbake shade`` (numpy) of the same maps: a
+full-screen quad, one fragment per texel, read back at 8 bits."""
+
+from __future__ import annotations
+
+import base64
+import json
+
+import numpy as np
+import pytest
+
+from toonbake import live, procedural, ramps, shade
+from toonbake.preview import Style
+
+#: The fraction of pixels within 1/255 (every channel, straight alpha) required.
+REQUIRED = 0.995
+
+PAGE = """<!doctype html><meta charset=utf-8><canvas width=1 height=1></canvas>
+<script id=vert type=x-shader>__VERT__</script><script id=frag type=x-shader>__FRAG__</script>
+<script>
+try {
+  const cases = __CASES__;
+  const gl = document.querySelector('canvas').getContext('webgl2');
+  function compile(type, text) {
+    const s = gl.createShader(type); gl.shaderSource(s, text); gl.compileShader(s);
+    if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error('compile: ' + gl.getShaderInfoLog(s));
+    return s;
+  }
+  const prog = gl.createProgram();
+  gl.attachShader(prog, compile(gl.VERTEX_SHADER, document.getElementById('vert').textContent));
+  gl.attachShader(prog, compile(gl.FRAGMENT_SHADER, document.getElementById('frag').textContent));
+  gl.linkProgram(prog);
+  if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) throw new Error('link: ' + gl.getProgramInfoLog(prog));
+  gl.useProgram(prog);
+  gl.bindVertexArray(gl.createVertexArray());
+  function floats(b64) {
+    const s = atob(b64), u = new Uint8Array(s.length);
+    for (let i = 0; i < s.length; i++) u[i] = s.charCodeAt(i);
+    return new Float32Array(u.buffer);
+  }
+  function texture(unit, w, h, data) {
+    const t = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE0 + unit); gl.bindTexture(gl.TEXTURE_2D, t);
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+    gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA32F, w, h, 0, gl.RGBA, gl.FLOAT, data);
+    for (const p of [gl.TEXTURE_MIN_FILTER, gl.TEXTURE_MAG_FILTER]) gl.texParameteri(gl.TEXTURE_2D, p, gl.NEAREST);
+    for (const p of [gl.TEXTURE_WRAP_S, gl.TEXTURE_WRAP_T]) gl.texParameteri(gl.TEXTURE_2D, p, gl.CLAMP_TO_EDGE);
+    return t;
+  }
+  const units = __UNITS__;
+  const results = [];
+  for (const c of cases) {
+    for (const [name, unit] of Object.entries(units)) {
+      const t = c.textures[name];
+      texture(unit, t ? t.w : 1, t ? t.h : 1, t ? floats(t.data) : new Float32Array(4));
+      gl.uniform1i(gl.getUniformLocation(prog, name), unit);
+    }
+    for (const [name, [kind, value]] of Object.entries(c.uniforms)) {
+      const loc = gl.getUniformLocation(prog, name);
+      if (loc === null) continue;  // optimised away
+      if (kind.endsWith('v')) gl['uniform' + kind](loc, value);
+      else if (kind === '3f') gl.uniform3f(loc, value[0], value[1], value[2]);
+      else gl['uniform' + kind](loc, value);
+    }
+    const w = c.textures.u_normal_map.w, h = c.textures.u_normal_map.h;
+    const target = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE7); gl.bindTexture(gl.TEXTURE_2D, target);
+    gl.texStorage2D(gl.TEXTURE_2D, 1, gl.RGBA8, w, h);
+    const fb = gl.createFramebuffer(); gl.bindFramebuffer(gl.FRAMEBUFFER, fb);
+    gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, target, 0);
+    gl.viewport(0, 0, w, h);
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+    const px = new Uint8Array(w * h * 4);
+    gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
+    let s = '';
+    for (let i = 0; i < px.length; i += 0x8000) s += String.fromCharCode.apply(null, px.subarray(i, i + 0x8000));
+    results.push(btoa(s));
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+  }
+  const err = gl.getError();
+  if (err) throw new Error('gl error ' + err);
+  window.__results = results;
+  document.documentElement.dataset.ready = '1';
+} catch (e) { window.__toonbakeError = String(e && e.stack || e); }
+</script>"""
+
+
+def _texture(array: np.ndarray) -> dict:
+    a = np.ascontiguousarray(array, dtype="<f4")
+    return {"w": a.shape[1], "h": a.shape[0], "data": base64.b64encode(a.tobytes()).decode()}
+
+
+def render(browser, tmp_path, cases: list[live.Live]) -> list[np.ndarray]:
+    """Each case drawn by quad.vert/quad.frag into an RGBA8 framebuffer of
+    the map's size: ``(H, W, 4)`` uint8, rows top-down (image row 0 is
+    fragment row 0: no flip)."""
+    from browser import open_page
+
+    payload = [{"textures": {k: _texture(v) for k, v in c.textures.items()}, "uniforms": c.uniforms} for c in cases]
+    html = (
+        PAGE.replace("__VERT__", live.source("quad.vert"))
+        .replace("__FRAG__", live.fragment_source())
+        .replace("__UNITS__", json.dumps(live.TEXTURE_UNITS))
+        .replace("__CASES__", json.dumps(payload))
+    )
+    path = tmp_path / "glsl.html"
+    path.write_text(html, encoding="utf-8")
+    page = open_page(browser, path.as_uri(), width=64, height=64, timeout_ms=300000)
+    out = page.evaluate("window.__results")
+    page.close()
+    return [
+        np.frombuffer(base64.b64decode(b), np.uint8).reshape(c.textures["u_normal_map"].shape[0], c.textures["u_normal_map"].shape[1], 4)
+        for b, c in zip(out, cases)
+    ]
+
+
+def quantised(rgba: np.ndarray) -> np.ndarray:
+    """float display values, straight alpha -> uint8 as the GPU stores them."""
+    return np.round(np.clip(rgba, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def agreement(got: np.ndarray, want: np.ndarray) -> float:
+    """The fraction of pixels whose every channel is within 1/255."""
+    return float(np.mean(np.all(np.abs(got.astype(int) - want.astype(int)) <= 1, axis=2)))
+
+
+def to_8bit(pixels: np.ndarray) -> np.ndarray:
+    """A normal map quantised to 8 bits as a PNG stores it (k / 255)."""
+    return (np.round(np.clip(pixels, 0, 1) * 255) / 255).astype(np.float32)
+
+
+# --- maps --------------------------------------------------------------------
+
+
+def bumpy_map(size: int = 96) -> np.ndarray:
+    """A fully covered 8-bit map: smooth bumps, a crease and a step (lines)."""
+    y, x = np.mgrid[0:size, 0:size].astype(np.float64) / size
+    h = 0.05 * np.sin(2 * np.pi * 3 * x) * np.cos(2 * np.pi * 2 * y)
+    gx, gy = np.gradient(h, 1.0 / size)
+    gx[:, size // 2 :] += 0.8  # a crease down the middle
+    n = np.stack([-gx, gy, np.ones_like(gx)], axis=2)
+    n /= np.linalg.norm(n, axis=2, keepdims=True)
+    enc = np.ones((size, size, 4), np.float32)
+    enc[:, :, :3] = (n + 1) / 2
+    enc[size // 4 : size // 3, size // 5 : size // 4, :3] = 0.5  # degenerate texels
+    return to_8bit(enc)
+
+
+def billboard_map(size: int = 96) -> np.ndarray:
+    """A sphere's silhouette on a cleared (0.5 grey, alpha 0) background."""
+    y, x = (np.mgrid[0:size, 0:size] + 0.5) / size * 2 - 1
+    r2 = x * x + y * y
+    inside = r2 < 0.8
+    z = np.sqrt(np.clip(1 - r2, 0, 1))
+    enc = np.full((size, size, 4), 0.5, np.float32)
+    enc[:, :, 3] = 0
+    enc[inside, 0], enc[inside, 1], enc[inside, 2] = (x[inside] + 1) / 2, (-y[inside] + 1) / 2, (z[inside] + 1) / 2
+    enc[inside, 3] = 1
+    return to_8bit(enc)
+
+
+@pytest.fixture(scope="module")
+def atlas_map():
+    """A real small bake: procedural.relief_box at 128^2 (8-bit, as its PNG
+    holds it) and its seam rings."""
+    from toonbake.bake import BakeSettings, bake, ring_count
+
+    settings = BakeSettings(size=128)
+    result = bake(procedural.relief_box(32), settings=settings)
+    return to_8bit(result.normals), ring_count(settings)
+
+
+def packed_ramp() -> tuple[ramps.Ramp, ramps.Ramp]:
+    """A painted n x 2 ramp image: 5 shade bands, row 1 dark below 0.96."""
+    n = 64
+    img = np.zeros((2, n, 3), np.float32)
+    band = np.minimum(np.arange(n) * 5 // n, 4) / 4
+    img[0] = np.stack([0.2 + 0.7 * band, 0.3 + 0.5 * band, 0.6 - 0.4 * band], axis=1)
+    img[1] = (np.arange(n) >= int(0.96 * n))[:, None].astype(np.float32)
+    img = np.round(img * 255) / 255
+    return ramps.from_pixels(img, source="packed.png")
+
+
+def reference(pixels, style: Style, light, *, silhouette: bool) -> np.ndarray:
+    prepared = style.prepare(pixels, silhouette=silhouette)
+    return quantised(style.shade(prepared, light))
+
+
+LIGHT = (0.4, 0.5, 0.77)
+
+SHADE_RAMPS = {
+    "two-tone": lambda: (ramps.two_tone(), ramps.step_edge()),
+    "three-tone": lambda: (ramps.three_tone(), ramps.step_edge()),
+    "cool-warm": lambda: (ramps.cool_warm(), ramps.step_edge(0.02)),
+    "packed": packed_ramp,
+}
+
+
+def test_sources_ship_and_compile_shape():
+    """The package data is there and the wrapper inlines the library once."""
+    frag = live.fragment_source()
+    assert frag.startswith("#version 300 es") and frag.count("vec4 toon_fragment(") == 1
+    assert not any(line.startswith("#version") for line in live.source("toon.glsl").splitlines())
+    assert live.INCLUDE not in frag
+
+
+def test_stencil_texture_marks_the_rings(atlas_map):
+    pixels, rings = atlas_map
+    assert rings > 0
+    stencil = live.stencil_texture(pixels, silhouette=False, seam_rings=rings)
+    covered = pixels[:, :, 3] > 0
+    ring = shade.seam_ring(covered, rings)
+    assert np.all(stencil[covered] == 1) and np.all(stencil[ring] > 0) and np.all(stencil[~(covered | ring)] == 0)
+    assert live.stencil_texture(pixels, silhouette=True, seam_rings=rings) is None
+
+
+def test_shader_equals_shade(browser, tmp_path, atlas_map):
+    """Two-tone, three-tone, cool-warm and a packed ramp image, nearest and
+    linear, on a covered map, an atlas with seam rings and a billboard, at
+    S = 1, 1.5 and 2, with an edge colour: >= 99.5% of the pixels within 1/255."""
+    atlas, rings = atlas_map
+    maps = {"covered": (bumpy_map(), False, 0), "atlas": (atlas, False, rings), "billboard": (billboard_map(), True, 0)}
+    cases, wants, names = [], [], []
+    for i, (ramp_name, make) in enumerate(SHADE_RAMPS.items()):
+        for filter in ("nearest", "linear"):
+            for j, (map_name, (pixels, silhouette, seam)) in enumerate(maps.items()):
+                step = (1.0, 1.5, 2.0)[(i + j) % 3]
+                ramp, edge = make()
+                colour = (0.1, 0.05, 0.3) if (i + j) % 2 else (0.0, 0.0, 0.0)
+                style = Style(ramp=ramp, edge_ramp=edge, filter=filter, edge_step=step, seam_rings=seam, edge_color=colour, jobs=1)
+                cases.append(live.inputs(pixels, style, LIGHT, silhouette=silhouette))
+                wants.append(reference(pixels, style, LIGHT, silhouette=silhouette))
+                names.append(f"{ramp_name}/{filter}/{map_name}/S={step:g}")
+    got = render(browser, tmp_path, cases)
+    scores = {name: agreement(g, w) for name, g, w in zip(names, got, wants)}
+    print("glsl == shade:", {k: round(v, 5) for k, v in scores.items()})
+    # The maps have lines and bands to get wrong (no vacuous agreement).
+    for w in wants:
+        assert len(np.unique(w.reshape(-1, 4), axis=0)) >= 3
+    assert min(scores.values()) >= REQUIRED, {k: v for k, v in scores.items() if v < REQUIRED}
+
+
+def test_no_edges_and_half_mapping(browser, tmp_path):
+    """--no-edges (W = 1) and --ndl half on a two-tone ramp."""
+    pixels = bumpy_map(64)
+    styles = [
+        Style(ramp=ramps.two_tone(), edge_ramp=None, jobs=1),
+        Style(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), ndl="half", filter="linear", edge_step=1.0, jobs=1),
+    ]
+    got = render(browser, tmp_path, [live.inputs(pixels, s, LIGHT) for s in styles])
+    for g, s in zip(got, styles):
+        assert agreement(g, reference(pixels, s, LIGHT, silhouette=False)) >= REQUIRED

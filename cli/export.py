@@ -26,10 +26,11 @@ def default_name(low: str) -> str:
 @click.option("--double-sided", is_flag=True, help="Mark the material double-sided.")
 @click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The mesh's up axis; z adds a node rotation to glTF's y-up (the mesh data stay in the file's axes).")
 @click.option("--name", default=None, help="Node, mesh and scene name [default: LOW's stem without .low].")
+@click.option("--shader", "shader_dir", metavar="DIR", default=None, help="Also write the GLSL ES 3.00 fragment program (toon.glsl, quad.vert, quad.frag) and USAGE.md, a note on using it in a three.js ShaderMaterial, into DIR.")
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the output.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def export(low, texture, output, normal_map, alpha_mode, alpha_cutoff, double_sided, up, name, depfile, print_outputs, quiet):
+def export(low, texture, output, normal_map, alpha_mode, alpha_cutoff, double_sided, up, name, shader_dir, depfile, print_outputs, quiet):
     """Write LOW (NAME.low.obj, with UVs) textured with a toon atlas as a
     glTF 2.0 binary (.glb).
 
@@ -41,6 +42,10 @@ def export(low, texture, output, normal_map, alpha_mode, alpha_cutoff, double_si
     if os.path.splitext(output)[1].lower() != ".glb":
         raise click.BadParameter(f"{output}: must end in .glb (a glTF 2.0 binary)", param_hint="-o")
     outputs = [output] + ([depfile] if depfile else [])
+    if shader_dir:
+        from toonbake.live import SOURCES
+
+        outputs += [os.path.join(shader_dir, n) for n in SOURCES]
     inputs = [low, texture] + ([normal_map] if normal_map else [])
     read = {os.path.abspath(p) for p in inputs}
     if any(os.path.abspath(p) in read for p in outputs):
@@ -75,6 +80,12 @@ def export(low, texture, output, normal_map, alpha_mode, alpha_cutoff, double_si
     with OutputSet() as out:
         with open(out.reserve(output), "wb") as fh:
             fh.write(data)
+        if shader_dir:
+            from toonbake.live import shader_files
+
+            for n, text in shader_files().items():
+                with open(out.reserve(os.path.join(shader_dir, n)), "w", encoding="utf-8") as fh:
+                    fh.write(text)
         if depfile:
             with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
                 fh.write(depfile_text([output], inputs))

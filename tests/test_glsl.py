@@ -251,3 +251,23 @@ def test_no_edges_and_half_mapping(browser, tmp_path):
     got = render(browser, tmp_path, [live.inputs(pixels, s, LIGHT) for s in styles])
     for g, s in zip(got, styles):
         assert agreement(g, reference(pixels, s, LIGHT, silhouette=False)) >= REQUIRED
+
+
+def test_export_shader_writes_the_sources(run, tmp_path):
+    """``toonbake export --shader DIR``: the GLB plus the shipped sources and
+    the usage note, byte for byte."""
+    from toonbake.imageio import write_image
+    from toonbake.meshio import write_obj
+
+    mesh = procedural.quad()
+    write_obj(tmp_path / "q.low.obj", mesh)
+    write_image(str(tmp_path / "t.png"), np.full((8, 8, 3), 0.5, np.float32), dtype="uint8", colorspace="srgb")
+    r = run("export", tmp_path / "q.low.obj", "--texture", tmp_path / "t.png", "-o", tmp_path / "q.glb", "--shader", tmp_path / "glsl")
+    assert r.code == 0, r.err
+    written = sorted(p.name for p in (tmp_path / "glsl").iterdir())
+    assert written == sorted(live.SOURCES)
+    for name, text in live.shader_files().items():
+        assert (tmp_path / "glsl" / name).read_text(encoding="utf-8") == text
+    assert "ShaderMaterial" in (tmp_path / "glsl" / "USAGE.md").read_text()
+    r = run("export", tmp_path / "q.low.obj", "--texture", tmp_path / "t.png", "-o", tmp_path / "q.glb", "--shader", tmp_path / "g2", "--print-outputs")
+    assert r.code == 0 and len(r.out.split()) == 1 + len(live.SOURCES)

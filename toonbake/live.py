@@ -27,7 +27,7 @@ import numpy as np
 from toonbake.errors import InputError, OptionError
 
 #: The shader library's sources (package data, toonbake/glsl).
-SOURCES = ("toon.glsl", "quad.vert", "quad.frag")
+SOURCES = ("toon.glsl", "quad.vert", "quad.frag", "USAGE.md")
 
 #: The lights toon.glsl takes at most (its TOON_MAX_LIGHTS).
 MAX_LIGHTS = 4
@@ -44,6 +44,12 @@ def source(name: str) -> str:
     if name not in SOURCES:
         raise ValueError(f"no shader source {name!r}; there are {', '.join(SOURCES)}")
     return resources.files("toonbake.glsl").joinpath(name).read_text(encoding="utf-8")
+
+
+def shader_files() -> dict[str, str]:
+    """What ``toonbake export --shader DIR`` writes: file name -> text (the
+    GLSL sources and the three.js usage note)."""
+    return {name: source(name) for name in SOURCES}
 
 
 def fragment_source() -> str:

@@ -92,6 +92,46 @@ Edge width (the paper's Fig. 5)
 Edge colour
     ``C' = C W + E (1 - W)``: with E black (the default) that is eq. 5.
 
+Toon controls (issue 12; the same in ``shade``, ``sweep``, ``preview``
+and the GLSL fragment program)
+    All colours are display (sRGB-encoded) values, as the ramps are. With N
+    the decoded unit normal, lights L_i (unit, object space) of intensity
+    I_i > 0 (default 1), V the unit view vector (towards the viewer) and the
+    mapping (``clamp`` or ``half``: the ramp's, or ``ndl``):
+
+    1. ramp coordinate: ``t_i = clamp(N.L_i, 0, 1)`` (clamp) or
+       ``(1 + N.L_i) / 2`` (half); ``t = clamp(sum_i I_i t_i, 0, 1)``. One
+       light of intensity 1 is eq. 3 exactly.
+    2. occlusion (``occlusion``: the bake's ``ao`` map a, channel 0,
+       clamped to [0, 1], NaN counts as 1): ``t = t a``.
+    3. ``C = ShadeRamp(t)`` (nearest or linear as ``filter``), times the
+       albedo (``albedo``: RGB display values) where given.
+    4. shadow colour (``shadow_color`` S): where every light has
+       ``N.L_i <= 0``, ``C = C S``.
+    5. specular band (``specular`` T in (0, 1), ``specular_color`` default
+       white): where ``max_i N.H_i > T``, ``H_i = normalize(L_i + V)``,
+       ``C`` = the specular colour. A light opposite the viewer (L_i = -V:
+       no half vector) has no highlight.
+    6. rim band (``rim`` W in (0, 1], ``rim_color`` default white): where
+       ``N.V < W`` and ``N.V > -1``, ``C`` = the rim colour; after the
+       specular band, so the rim wins where both apply.
+    7. then the edges as before: ``C' = C W_edge + E (1 - W_edge)``, alpha
+       as before.
+
+    Degenerate texels (N = 0) follow the same rules literally: N.L_i = 0
+    (in the shadow colour), N.H_i = 0 (no highlight) and N.V = 0 (in the
+    rim band whenever a rim is asked for).
+
+    For an atlas the view vector is a fixed option (``view``, default
+    ``(0, 0, 1)``, the front view of a y-up map): the highlight and the rim
+    are baked into the texture as seen from that one direction, and stay
+    where they are when an engine turns the object. ``preview`` takes V per
+    fragment from its camera instead. A map the size of the normal map is
+    used texel for texel; another size of the same aspect ratio is sampled
+    bilinearly at the normal map's texel centres (:func:`texel_map`).
+    Without any control (one light of intensity 1) :func:`shade_prepared`
+    takes the literal path of eqs. 3 and 5, bit for bit.
+
 Colour
     Ramp values are display (sRGB-encoded) values and C' is too: a PNG stores
     it as is; :func:`for_storage` converts it to linear for an EXR.
@@ -693,6 +733,188 @@ def light_vector(light, *, option: str = "--light") -> np.ndarray:
     return v / length
 
 
+#: The default colour of the specular and rim bands.
+WHITE = (1.0, 1.0, 1.0)
+
+#: The view vector of an atlas when none is given: the front view of a
+#: y-up map (the direction of view azimuth 0, elevation 0).
+DEFAULT_VIEW = (0.0, 0.0, 1.0)
+
+
+def light_list(light, *, option: str = "--light") -> tuple[np.ndarray, np.ndarray]:
+    """One light or several: ``(directions (k, 3) float64 unit, intensities
+    (k,) float64)``.
+
+    ``light`` is one light (``X,Y,Z`` or ``X,Y,Z,I``, a flat sequence) or a
+    sequence of them (each of 3 or 4 numbers); I > 0, default 1.
+    OptionError naming ``option`` otherwise."""
+    flat = np.asarray(light, dtype=object)
+    items = [light] if flat.ndim == 1 and not any(np.ndim(x) for x in flat) else list(light)
+    if not items:
+        raise OptionError(option, "needs at least one light")
+    directions, intensities = [], []
+    for item in items:
+        try:
+            v = np.asarray(item, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise OptionError(option, f"{item!r} is not X,Y,Z or X,Y,Z,I") from None
+        if v.shape not in ((3,), (4,)) or not np.all(np.isfinite(v)):
+            raise OptionError(option, "must be three finite numbers X,Y,Z, or four X,Y,Z,I")
+        intensity = float(v[3]) if v.shape == (4,) else 1.0
+        if not intensity > 0:
+            raise OptionError(option, f"intensity must be more than 0, not {intensity:g}")
+        directions.append(light_vector(v[:3], option=option))
+        intensities.append(intensity)
+    return np.array(directions), np.array(intensities)
+
+
+def view_vector(view, *, option: str = "--view-vector") -> np.ndarray:
+    """A view vector (towards the viewer) as a unit float64 3-vector."""
+    return light_vector(view, option=option)
+
+
+def check_controls(*, specular=None, rim=None, shadow_color=None, specular_color=WHITE, rim_color=WHITE) -> None:
+    """OptionError unless the band thresholds and colours are in range
+    (module notes, "Toon controls")."""
+    if specular is not None and not (0.0 < float(specular) < 1.0):
+        raise OptionError("--specular", f"must be in (0, 1), not {float(specular):g}")
+    if rim is not None and not (0.0 < float(rim) <= 1.0):
+        raise OptionError("--rim", f"must be in (0, 1], not {float(rim):g}")
+    for option, colour in (("--shadow-color", shadow_color), ("--specular-color", specular_color), ("--rim-color", rim_color)):
+        if colour is None:
+            continue
+        c = np.asarray(colour, dtype=np.float64).reshape(-1)
+        if c.shape != (3,) or not np.all((c >= 0) & (c <= 1)):
+            raise OptionError(option, "must be three values in [0, 1]")
+
+
+def texel_map(image: np.ndarray, shape: tuple[int, int], *, what: str = "map", channels: int = 3) -> np.ndarray:
+    """An albedo or occlusion image for a normal map of ``shape`` (H, W):
+    ``(H, W, channels)`` float32 (a 1-channel image is repeated).
+
+    The normal map's size: as is. Another size of the same aspect ratio
+    (within 1 %): sampled bilinearly at the normal map's texel centres (an
+    image row order shared by both, edges clamped). InputError naming
+    ``what`` for another aspect ratio or too few channels."""
+    image = np.asarray(image, dtype=np.float32)
+    if image.ndim == 2:
+        image = image[:, :, None]
+    if image.ndim != 3 or image.shape[0] < 1 or image.shape[1] < 1:
+        raise InputError(f"{what}: not an image")
+    if image.shape[2] < channels:
+        if image.shape[2] != 1:
+            raise InputError(f"{what}: needs {channels} channels, not {image.shape[2]}")
+        image = np.repeat(image, channels, axis=2)
+    image = image[:, :, :channels]
+    h, w = image.shape[:2]
+    height, width = shape
+    if (h, w) == (height, width):
+        return np.ascontiguousarray(image)
+    if abs(w / h - width / height) > 0.01 * (width / height):
+        raise InputError(f"{what} is {w} x {h}, the normal map {width} x {height}: not the same aspect ratio")
+
+    def axis(n_out: int, n_in: int):
+        x = np.clip((np.arange(n_out) + 0.5) * (n_in / n_out) - 0.5, 0.0, n_in - 1)
+        i0 = np.minimum(x.astype(np.intp), n_in - 1)
+        return i0, np.minimum(i0 + 1, n_in - 1), (x - i0).astype(np.float32)
+
+    y0, y1, fy = axis(height, h)
+    x0, x1, fx = axis(width, w)
+    rows = image[y0] * (1 - fy)[:, None, None] + image[y1] * fy[:, None, None]
+    return (rows[:, x0] * (1 - fx)[None, :, None] + rows[:, x1] * fx[None, :, None]).astype(np.float32)
+
+
+def toon_colour(
+    normals: np.ndarray,
+    directions: np.ndarray,
+    intensities: np.ndarray,
+    *,
+    ramp: Ramp,
+    filter: str = "nearest",
+    ndl: str | None = None,
+    view=DEFAULT_VIEW,
+    albedo: np.ndarray | None = None,
+    occlusion: np.ndarray | None = None,
+    shadow_color=None,
+    specular: float | None = None,
+    specular_color=WHITE,
+    rim: float | None = None,
+    rim_color=WHITE,
+) -> np.ndarray:
+    """Steps 1-6 of the module notes' "Toon controls" (everything but the
+    edges): ``(..., 3)`` float32 display RGB.
+
+    normals : ``(3, ...)`` float32 planes of unit normals (zero where
+    degenerate); directions ``(k, 3)`` unit and intensities ``(k,)``
+    (:func:`light_list`); view : ``(3,)`` one view vector, or ``(3, ...)``
+    planes of unit view vectors (one per fragment); albedo ``(..., 3)``;
+    occlusion ``(...)``."""
+    check_filter(filter)
+    ndl = ramp.ndl if ndl is None else ndl
+    if ndl not in NDL_MAPPINGS:
+        raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
+    check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
+    normals = np.asarray(normals, dtype=np.float32)
+    directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    intensities = np.asarray(intensities, dtype=np.float64).reshape(-1)
+
+    def dot(vector) -> np.ndarray:
+        vx, vy, vz = (np.float32(c) for c in vector) if np.ndim(vector) == 1 else vector
+        out = normals[0] * vx
+        out += normals[1] * vy
+        out += normals[2] * vz
+        return out
+
+    t = np.zeros(normals.shape[1:], np.float32)
+    lit = np.zeros(normals.shape[1:], bool) if shadow_color is not None else None
+    for direction, intensity in zip(directions, intensities):
+        d = dot(direction)
+        if lit is not None:
+            lit |= d > 0
+        ti = np.clip(d, 0.0, 1.0, out=d) if ndl == "clamp" else (d + np.float32(1.0)) * np.float32(0.5)
+        t += ti * np.float32(intensity)
+    np.clip(t, 0.0, 1.0, out=t)
+    if occlusion is not None:
+        a = np.clip(np.nan_to_num(np.asarray(occlusion, np.float32), nan=1.0), 0.0, 1.0)
+        t *= a
+    t *= np.float32(ramp.size)  # the texel position x = t n
+    colour = sample_position(ramp.values, t, filter)
+    if albedo is not None:
+        colour *= np.asarray(albedo, np.float32)
+    if lit is not None:
+        shadow = ~lit
+        colour[shadow] *= np.asarray(shadow_color, np.float32)
+    if specular is not None or rim is not None:
+        view = np.asarray(view, dtype=np.float64 if np.ndim(view) == 1 else np.float32)
+        if view.ndim == 1:
+            view = view_vector(view)
+    if specular is not None:
+        best = np.full(normals.shape[1:], -np.inf, np.float32)
+        for direction in directions:
+            half = direction + view if view.ndim == 1 else direction.astype(np.float32).reshape((3,) + (1,) * (view.ndim - 1)) + view
+            length = np.sqrt(np.sum(half * half, axis=0))
+            if view.ndim == 1:
+                if length < 1e-12:
+                    continue  # L = -V: no half vector, no highlight
+                np.maximum(best, dot(half / length), out=best)
+            else:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    nh = dot(half / length)
+                nh[~(length > 1e-6)] = -np.inf
+                np.maximum(best, nh, out=best)
+        colour[best > np.float32(specular)] = np.asarray(specular_color, np.float32)
+    if rim is not None:
+        nv = dot(view)
+        colour[(nv < np.float32(rim)) & (nv > np.float32(-1.0))] = np.asarray(rim_color, np.float32)
+    return colour
+
+
+def _has_controls(intensities, controls: dict) -> bool:
+    return len(intensities) != 1 or intensities[0] != 1.0 or any(
+        controls[name] is not None for name in ("albedo", "occlusion", "shadow_color", "specular", "rim")
+    )
+
+
 def shade_prepared(
     prepared: Prepared,
     light,
@@ -701,16 +923,66 @@ def shade_prepared(
     filter: str = "nearest",
     ndl: str | None = None,
     jobs: int | None = None,
+    view=DEFAULT_VIEW,
+    albedo: np.ndarray | None = None,
+    occlusion: np.ndarray | None = None,
+    shadow_color=None,
+    specular: float | None = None,
+    specular_color=WHITE,
+    rim: float | None = None,
+    rim_color=WHITE,
 ) -> np.ndarray:
     """Equations 3 and 5 for one light: ``(H, W, 4)`` float32 display RGB and
     straight alpha. ``ndl`` None uses the ramp's own mapping; ``jobs``:
-    threads (default: one per core)."""
+    threads (default: one per core).
+
+    ``light``: one light or several (:func:`light_list`); the toon controls
+    (module notes): ``view`` ``(3,)`` the atlas's view vector, ``albedo``
+    ``(H, W, 3)`` / ``occlusion`` ``(H, W[, C])`` images (another size of
+    the same aspect ratio is resampled, :func:`texel_map`),
+    ``shadow_color``, ``specular`` T, ``specular_color``, ``rim`` W,
+    ``rim_color``."""
     check_filter(filter)
     ndl = ramp.ndl if ndl is None else ndl
     if ndl not in NDL_MAPPINGS:
         raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
     if ramp.channels != 3:
         raise ValueError("a shade ramp has three channels")
+    directions, intensities = light_list(light)
+    controls = dict(albedo=albedo, occlusion=occlusion, shadow_color=shadow_color, specular=specular, rim=rim)
+    normals, factor, offset = prepared.normals, prepared.factor, prepared.offset
+    out = np.empty(factor.shape, np.float32)
+    if _has_controls(intensities, controls):
+        check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
+        view = view_vector(view)
+        shape = prepared.shape
+        albedo = None if albedo is None else texel_map(albedo, shape, what="albedo map")
+        occlusion = None if occlusion is None else texel_map(occlusion, shape, what="occlusion map", channels=1)[:, :, 0]
+
+        def toon_band(r0: int, r1: int) -> None:
+            colour = toon_colour(
+                normals[:, r0:r1],
+                directions,
+                intensities,
+                ramp=ramp,
+                filter=filter,
+                ndl=ndl,
+                view=view,
+                albedo=None if albedo is None else albedo[r0:r1],
+                occlusion=None if occlusion is None else occlusion[r0:r1],
+                shadow_color=shadow_color,
+                specular=specular,
+                specular_color=specular_color,
+                rim=rim,
+                rim_color=rim_color,
+            )
+            np.multiply(colour, factor[r0:r1, :, :3], out=out[r0:r1, :, :3])
+            out[r0:r1, :, 3] = factor[r0:r1, :, 3]
+            if offset is not None:
+                out[r0:r1] += offset[r0:r1]
+
+        _run_bands(toon_band, out.shape[0], jobs)
+        return out
     # Rows of (R, G, B, 1): one gather and one multiply by factor give (C W, alpha).
     table = np.ones((ramp.size, 4), np.float32)
     table[:, :3] = ramp.values
@@ -719,10 +991,8 @@ def shade_prepared(
     # product: clamp: t = N.L (clamped by the lookup); half: t = (1 + N.L)/2.
     n = ramp.size
     scale, shift = (n, 0.0) if ndl == "clamp" else (n / 2, n / 2)
-    lx, ly, lz = (light_vector(light) * scale).astype(np.float32)
+    lx, ly, lz = (directions[0] * scale).astype(np.float32)
     shift = np.float32(shift)
-    normals, factor, offset = prepared.normals, prepared.factor, prepared.offset
-    out = np.empty(factor.shape, np.float32)
 
     def band(r0: int, r1: int) -> None:
         x = normals[0, r0:r1] * lx
@@ -755,11 +1025,22 @@ def shade(
     merge_lines: bool = False,
     line_mask: np.ndarray | None = None,
     jobs: int | None = None,
+    view=DEFAULT_VIEW,
+    albedo: np.ndarray | None = None,
+    occlusion: np.ndarray | None = None,
+    shadow_color=None,
+    specular: float | None = None,
+    specular_color=WHITE,
+    rim: float | None = None,
+    rim_color=WHITE,
 ) -> np.ndarray:
-    """Shade a normal map ``(H, W, 3|4)`` lit from ``light`` (object space):
-    ``(H, W, 4)`` float32 display RGB and straight alpha. The options are
-    :func:`prepare`'s; see the module notes."""
-    light_vector(light)  # a bad light fails before the work
+    """Shade a normal map ``(H, W, 3|4)`` lit from ``light`` (object space;
+    one light or several, :func:`light_list`): ``(H, W, 4)`` float32 display
+    RGB and straight alpha. The options are :func:`prepare`'s and
+    :func:`shade_prepared`'s; see the module notes."""
+    light_list(light)  # a bad light fails before the work
+    view_vector(view)
+    check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
     prepared = prepare(
         pixels,
         edge_ramp=edge_ramp,
@@ -774,7 +1055,22 @@ def shade(
         line_mask=line_mask,
         jobs=jobs,
     )
-    return shade_prepared(prepared, light, ramp=ramp, filter=filter, ndl=ndl, jobs=jobs)
+    return shade_prepared(
+        prepared,
+        light,
+        ramp=ramp,
+        filter=filter,
+        ndl=ndl,
+        jobs=jobs,
+        view=view,
+        albedo=albedo,
+        occlusion=occlusion,
+        shadow_color=shadow_color,
+        specular=specular,
+        specular_color=specular_color,
+        rim=rim,
+        rim_color=rim_color,
+    )
 
 
 def detect_silhouette(pixels: np.ndarray, attributes: dict | None = None) -> bool:

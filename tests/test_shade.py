@@ -797,3 +797,218 @@ def test_where_two_charts_rings_meet_neither_ring_draws_a_line():
     edge = ramps.choose("two-tone").edge
     weight = shade.prepare(n, edge_ramp=edge, seam_rings=2).factor[..., :3]
     assert weight.min() == 1.0
+
+
+# --- toon controls on an analytic sphere (module notes, "Toon controls") ------
+
+SPHERE_N = 129  # odd: the middle row and column pass through the centre
+MAGENTA = (1.0, 0.0, 1.0)  # a band colour no ramp below produces
+CYAN = (0.0, 1.0, 1.0)
+
+
+def sphere_normals(n=SPHERE_N):
+    """An orthographic front view of the unit sphere filling an n x n image:
+    (N (n, n, 3) float64 unit normals, inside (n, n) bool). Pixel (x, y) sits
+    at u = 2 (x + 0.5)/n - 1, v = 1 - 2 (y + 0.5)/n."""
+    y, x = np.mgrid[0:n, 0:n].astype(np.float64)
+    u, v = 2 * (x + 0.5) / n - 1, 1 - 2 * (y + 0.5) / n
+    r2 = u * u + v * v
+    inside = r2 < 0.999
+    normals = np.stack([u, v, np.sqrt(np.clip(1 - r2, 0, 1))], axis=-1)
+    normals[~inside] = (0.0, 0.0, 1.0)
+    return normals, inside
+
+
+def sphere_map(n=SPHERE_N):
+    """The sphere as a float32 (N + 1)/2 billboard normal map (alpha 0
+    outside), and its inside mask."""
+    normals, inside = sphere_normals(n)
+    pixels = np.zeros((n, n, 4), np.float32)
+    pixels[..., :3] = (normals + 1) / 2
+    pixels[..., 3] = inside
+    return pixels, inside
+
+
+def pixel_of(direction, n=SPHERE_N):
+    """Image position (x, y) in pixels of the sphere point with normal ``direction``."""
+    d = np.asarray(direction, np.float64) / np.linalg.norm(direction)
+    return (d[0] + 1) / 2 * n - 0.5, (1 - d[1]) / 2 * n - 0.5
+
+
+def gradient_ramp(ndl="clamp", n=256):
+    """A ramp whose colour is its coordinate in all channels: linear sampling
+    makes C an affine function of t, so t can be read back."""
+    k = (np.arange(n) + 0.5) / n
+    return ramps.Ramp(np.repeat(k[:, None], 3, axis=1), name="gradient", ndl=ndl)
+
+
+def unit(v):
+    v = np.asarray(v, np.float64)
+    return v / np.linalg.norm(v)
+
+
+@pytest.mark.parametrize(
+    "light, view",
+    [((0.5, 0.4, 0.77), (0.0, 0.0, 1.0)), ((-0.6, -0.2, 0.5), (0.0, 0.0, 1.0)), ((0.2, 0.7, 0.6), (0.4, -0.3, 1.0))],
+)
+def test_specular_highlight_centre_is_the_n_equals_h_point(light, view):
+    pixels, inside = sphere_map()
+    out = shade.shade(pixels, light, ramp=ramps.two_tone(), edge_ramp=None, specular=0.995, specular_color=MAGENTA, view=view)
+    band = np.all(out[..., :3] == np.float32(MAGENTA), axis=2) & inside
+    assert 20 < band.sum() < 2000
+    ys, xs = np.nonzero(band)
+    hx, hy = pixel_of(unit(light) + unit(view))
+    assert math.hypot(xs.mean() - hx, ys.mean() - hy) < 1.0
+    # The light's own point (what a band on N.L would give) is far off.
+    lx, ly = pixel_of(light)
+    assert math.hypot(xs.mean() - lx, ys.mean() - ly) > 5.0
+
+
+@pytest.mark.parametrize("width, tilt", [(0.4, 0.0), (0.25, 0.0), (0.5, 20.0)])
+def test_rim_band_inner_edge_is_n_dot_v_equals_w(width, tilt):
+    n = SPHERE_N
+    pixels, inside = sphere_map()
+    a = math.radians(tilt)
+    view = (math.sin(a), 0.0, math.cos(a))
+    out = shade.shade(pixels, (0.3, 0.6, 1.0), ramp=ramps.two_tone(), edge_ramp=None, rim=width, rim_color=CYAN, view=view)
+    rim = np.all(out[..., :3] == np.float32(CYAN), axis=2) & inside
+    row = rim[n // 2]  # v = 0: N = (sin b, 0, cos b), N.V = cos(b - a)
+    centre = n // 2
+    for side in (1, -1):
+        xs = np.arange(centre, n) if side > 0 else np.arange(centre, -1, -1)
+        first = xs[np.argmax(row[xs])]
+        assert row[first] and not row[xs[0]]
+        b = a + side * math.acos(width)
+        expected = (math.sin(b) + 1) / 2 * n - 0.5  # the pixel of N.V = W
+        assert abs(first - expected) <= 1.0, (side, first, expected)
+    # Everywhere: rim exactly where N.V < W on the sphere (up to the pixels
+    # straddling the band's edge).
+    normals, _ = sphere_normals()
+    nv = normals @ np.asarray(view)
+    clear = np.abs(nv - width) > 1e-4
+    assert np.array_equal(rim[clear & inside], (nv < width)[clear & inside])
+
+
+@pytest.mark.parametrize("ndl", ["clamp", "half"])
+def test_two_lights_add_their_ramp_coordinates_with_intensities(ndl):
+    pixels, inside = sphere_map()
+    normals, _ = sphere_normals()
+    lights = [(0.8, 0.1, 0.6, 1.2), (-0.5, 0.5, 0.7, 0.6)]
+    ramp = gradient_ramp(ndl)
+    out = shade.shade(pixels, lights, ramp=ramp, filter="linear", edge_ramp=None)
+    t = np.zeros(normals.shape[:2])
+    for *direction, intensity in lights:
+        d = normals @ unit(direction)
+        t += intensity * (np.clip(d, 0, 1) if ndl == "clamp" else (1 + d) / 2)
+    t = np.clip(t, 0, 1)
+    expected = ramps.sample(ramp, t.astype(np.float32), filter="linear")
+    assert np.allclose(out[..., :3][inside], expected[inside], atol=2e-5)
+    assert (t[inside] == 1).any() and (t[inside] < 1).any()  # both the sum and its clamp are tested
+    # Not the brighter light alone, nor the mean.
+    single = shade.shade(pixels, lights[0][:3], ramp=ramp, filter="linear", edge_ramp=None)
+    assert np.abs(single[..., :3] - out[..., :3])[inside].max() > 0.1
+
+
+def test_one_light_of_intensity_one_is_eq_3_bit_for_bit():
+    pixels, _ = sphere_map()
+    ramp = ramps.three_tone()
+    plain = shade.shade(pixels, (0.3, 0.6, 1.0), ramp=ramp, edge_ramp=ramps.step_edge())
+    assert np.array_equal(shade.shade(pixels, [(0.3, 0.6, 1.0, 1.0)], ramp=ramp, edge_ramp=ramps.step_edge()), plain)
+
+
+def test_shadow_colour_only_where_every_light_faces_away():
+    pixels, inside = sphere_map()
+    normals, _ = sphere_normals()
+    lights = [(1.0, 0.0, 0.3), (-0.2, 1.0, 0.0, 0.5)]
+    ramp = ramps.two_tone()
+    shadow = (0.2, 0.4, 0.9)
+    base = shade.shade(pixels, lights, ramp=ramp, edge_ramp=None)
+    out = shade.shade(pixels, lights, ramp=ramp, edge_ramp=None, shadow_color=shadow)
+    dark = np.ones(inside.shape, bool)
+    for light in lights:
+        dark &= normals @ unit(light[:3]) <= 0
+    clear = inside.copy()
+    for light in lights:
+        clear &= np.abs(normals @ unit(light[:3])) > 1e-4
+    assert dark[clear].any() and (~dark[clear]).any()
+    assert np.array_equal(out[clear & ~dark], base[clear & ~dark])
+    assert np.allclose(out[..., :3][clear & dark], base[..., :3][clear & dark] * np.float32(shadow), atol=1e-7)
+    assert not np.allclose(out[..., :3][clear & dark], base[..., :3][clear & dark])
+
+
+def test_occlusion_scales_the_ramp_coordinate():
+    pixels, inside = sphere_map()
+    normals, _ = sphere_normals()
+    ramp = gradient_ramp()
+    ao = np.ones(inside.shape, np.float32)
+    ao[:, : SPHERE_N // 2] = 0.5
+    light = (0.2, 0.3, 1.0)
+    out = shade.shade(pixels, light, ramp=ramp, filter="linear", edge_ramp=None, occlusion=ao)
+    t = np.clip(normals @ unit(light), 0, 1) * ao
+    expected = ramps.sample(ramp, t.astype(np.float32), filter="linear")
+    assert np.allclose(out[..., :3][inside], expected[inside], atol=2e-5)
+    plain = shade.shade(pixels, light, ramp=ramp, filter="linear", edge_ramp=None)
+    half = inside & (ao == 0.5) & (normals @ unit(light) > 0.2)
+    assert np.abs(out[..., :3] - plain[..., :3])[half].min() > 0.05
+
+
+def test_albedo_multiplies_the_ramp_colour_and_may_be_another_size():
+    pixels, inside = sphere_map()
+    rng = np.random.default_rng(3)
+    albedo = rng.uniform(0.2, 1.0, (SPHERE_N, SPHERE_N, 3)).astype(np.float32)
+    ramp = ramps.three_tone()
+    light = [(0.3, 0.6, 1.0), (-1.0, 0.0, 0.2, 0.4)]
+    base = shade.shade(pixels, light, ramp=ramp, edge_ramp=ramps.step_edge())
+    out = shade.shade(pixels, light, ramp=ramp, edge_ramp=ramps.step_edge(), albedo=albedo)
+    # Edges and alpha as before: C' = (C albedo) W.
+    assert np.allclose(out[..., :3], base[..., :3] * albedo, atol=1e-6)
+    assert np.array_equal(out[..., 3], base[..., 3])
+    # A constant albedo at half the size (same aspect ratio) is that colour.
+    small = np.broadcast_to(np.float32([0.5, 0.25, 1.0]), (65, 65, 3))
+    half = shade.shade(pixels, light, ramp=ramp, edge_ramp=None, albedo=small)
+    plain = shade.shade(pixels, light, ramp=ramp, edge_ramp=None)
+    assert np.allclose(half[..., :3], plain[..., :3] * np.float32([0.5, 0.25, 1.0]), atol=1e-6)
+    with pytest.raises(InputError, match="albedo map is 40 x 65"):
+        shade.shade(pixels, light, ramp=ramp, edge_ramp=None, albedo=np.ones((65, 40, 3)))
+
+
+def test_texel_map_samples_bilinearly_at_texel_centres():
+    image = np.zeros((2, 2, 3), np.float32)
+    image[:, 1] = 1.0  # left column 0, right column 1
+    up = shade.texel_map(image, (4, 4), what="albedo map")
+    # Target centres at x = 0.5..3.5 of 4 -> source 0.25, 0.75, 1.25, 1.75 - 0.5, clamped.
+    assert np.allclose(up[0, :, 0], [0.0, 0.25, 0.75, 1.0])
+
+
+def test_rim_is_applied_after_the_specular_band():
+    pixels, inside = sphere_map()
+    light = (0.9, 0.0, 0.2)  # H near the limb: the highlight reaches the rim band
+    args = dict(ramp=ramps.two_tone(), edge_ramp=None, specular=0.9, specular_color=MAGENTA)
+    spec = np.all(shade.shade(pixels, light, **args)[..., :3] == np.float32(MAGENTA), axis=2) & inside
+    both = shade.shade(pixels, light, rim=0.6, rim_color=CYAN, **args)
+    rim = np.all(both[..., :3] == np.float32(CYAN), axis=2) & inside
+    assert (spec & rim).any()
+    assert not (np.all(both[..., :3] == np.float32(MAGENTA), axis=2) & rim).any()
+
+
+@pytest.mark.parametrize(
+    "kwargs, option",
+    [
+        (dict(specular=1.0), "--specular"),
+        (dict(specular=0.0), "--specular"),
+        (dict(rim=0.0), "--rim"),
+        (dict(rim=1.5), "--rim"),
+        (dict(shadow_color=(2.0, 0.0, 0.0)), "--shadow-color"),
+        (dict(view=(0.0, 0.0, 0.0)), "--view-vector"),
+    ],
+)
+def test_bad_toon_controls_name_their_option(kwargs, option):
+    pixels, _ = sphere_map(9)
+    with pytest.raises(OptionError, match=option):
+        shade.shade(pixels, (0, 0, 1), ramp=ramps.two_tone(), edge_ramp=None, **kwargs)
+
+
+@pytest.mark.parametrize("light", [(0, 0, 1, 0), (0, 0, 1, -1), (0, 0), [(0, 0, 1), (0, 0, 0)], []])
+def test_bad_lights_are_option_errors(light):
+    with pytest.raises(OptionError, match="--light"):
+        shade.light_list(light)

@@ -36,6 +36,31 @@ class VectorType(click.ParamType):
         return tuple(c / length for c in xyz)
 
 
+class LightType(click.ParamType):
+    """``X,Y,Z`` or ``X,Y,Z,I`` -> a unit direction 3-tuple, or that plus the
+    intensity I > 0 as a 4-tuple (``toonbake.shade.light_list`` takes both)."""
+
+    name = "X,Y,Z[,I]"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        parts = str(value).replace(" ", "").split(",")
+        try:
+            numbers = [float(p) for p in parts]
+        except ValueError:
+            self.fail(f"{value!r} is not three numbers X,Y,Z (or four, X,Y,Z,I)", param, ctx)
+        if len(numbers) not in (3, 4) or not all(math.isfinite(c) for c in numbers):
+            self.fail(f"{value!r} is not three finite numbers X,Y,Z (or four, X,Y,Z,I)", param, ctx)
+        xyz = numbers[:3]
+        length = math.sqrt(sum(c * c for c in xyz))
+        if length < 1e-12:
+            self.fail(f"{value!r} is a zero vector; it has no direction", param, ctx)
+        if len(numbers) == 4 and not numbers[3] > 0:
+            self.fail(f"{value!r}: the intensity I must be more than 0", param, ctx)
+        return tuple(c / length for c in xyz) + tuple(numbers[3:])
+
+
 class EdgeStepType(click.ParamType):
     """``auto`` or a positive number of texels (the edge stencil's step)."""
 
@@ -94,6 +119,7 @@ class ByteSizeType(click.ParamType):
 
 
 VECTOR = VectorType()
+LIGHT = LightType()
 COLOR = ColorType()
 EDGE_STEP = EdgeStepType()
 BYTE_SIZE = ByteSizeType()
@@ -124,6 +150,55 @@ def line_mask_option(f):
         help="Also draw the lines of a line-mask image of the normal map's size (channel 0, 1 = line, "
         "e.g. the bake's NAME.lines.png): W = min(W, 1 - mask), then edge width and colour apply.",
     )(f)
+
+
+def toon_options(f):
+    """The toon controls of the second wave (toonbake.shade module notes,
+    "Toon controls"): shadow colour, specular and rim bands, albedo and
+    occlusion maps. ``--light`` and the view are each command's own."""
+    options = [
+        click.option(
+            "--shadow-color",
+            type=COLOR,
+            default=None,
+            help="Multiply C by this colour where every light has N.L <= 0 [default: none].",
+        ),
+        click.option(
+            "--specular",
+            type=click.FloatRange(0, 1, min_open=True, max_open=True),
+            default=None,
+            metavar="T",
+            help="Specular band: C = --specular-color where max over the lights of N.H > T, "
+            "H = normalize(L + V) [default: none].",
+        ),
+        click.option("--specular-color", type=COLOR, default=None, help="Colour of the specular band [default: white]."),
+        click.option(
+            "--rim",
+            type=click.FloatRange(0, 1, min_open=True),
+            default=None,
+            metavar="W",
+            help="Rim band: C = --rim-color where 1 - N.V > 1 - W (N.V < W), after the specular band [default: none].",
+        ),
+        click.option("--rim-color", type=COLOR, default=None, help="Colour of the rim band [default: white]."),
+        click.option(
+            "--albedo",
+            "albedo_path",
+            metavar="MAP",
+            default=None,
+            help="Base colour texture (RGB display values; a linear EXR is encoded), multiplied into C; "
+            "the normal map's size or its aspect ratio (sampled bilinearly at the normal map's texel centres).",
+        ),
+        click.option(
+            "--occlusion",
+            "occlusion_path",
+            metavar="MAP",
+            default=None,
+            help="Ambient occlusion map a in [0, 1] (the bake's ao map, channel 0): the ramp coordinate becomes t a.",
+        ),
+    ]
+    for option in reversed(options):
+        f = option(f)
+    return f
 
 
 def human_bytes(n: float) -> str:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import click
 
-from toonbake_cli.options import COLOR, EDGE_STEP, VECTOR, Progress, common_options, line_mask_option
+from toonbake_cli.options import COLOR, EDGE_STEP, LIGHT, VECTOR, Progress, common_options, line_mask_option, toon_options
 
 #: cli.md's example light: from the upper right, in front.
 DEFAULT_LIGHT = (0.3, 0.6, 1.0)
@@ -102,7 +102,26 @@ def shading_options(f):
     ]
     for option in reversed(options):
         f = option(f)
-    return common_options(f)
+    return common_options(toon_options(f))
+
+
+def lights_option(help: str, *, default_text: str | None = None):
+    """A repeatable ``--light X,Y,Z[,I]`` (intensity I > 0, default 1)."""
+    return click.option(
+        "--light",
+        "lights",
+        type=LIGHT,
+        multiple=True,
+        metavar="X,Y,Z[,I]",
+        help=help + (f" [default: {default_text}]" if default_text else ""),
+    )
+
+
+def given_lights(lights: tuple, default=DEFAULT_LIGHT) -> list[tuple]:
+    """The ``--light`` values, or ``[default]`` when none is given (None: no default)."""
+    if lights:
+        return list(lights)
+    return [] if default is None else [tuple(default)]
 
 
 @dataclass(frozen=True)
@@ -123,6 +142,13 @@ class Shading:
     no_edges: bool
     silhouette: bool | None
     jobs: int | None
+    shadow_color: tuple | None = None
+    specular: float | None = None
+    specular_color: tuple | None = None
+    rim: float | None = None
+    rim_color: tuple | None = None
+    albedo: str | None = None
+    occlusion: str | None = None
 
     @classmethod
     def from_options(cls, options: dict) -> "Shading":
@@ -130,7 +156,17 @@ class Shading:
             for name in ("edge_width", "edge_color", "despeckle", "merge_lines"):
                 if options[name]:
                     raise click.BadParameter("contradicts --no-edges", param_hint=f"--{name.replace('_', '-')}")
+        for colour, band in (("specular_color", "specular"), ("rim_color", "rim")):
+            if options[colour] is not None and options[band] is None:
+                raise click.BadParameter(f"applies to --{band}, which is not given", param_hint=f"--{colour.replace('_', '-')}")
         return cls(
+            shadow_color=options["shadow_color"],
+            specular=options["specular"],
+            specular_color=options["specular_color"],
+            rim=options["rim"],
+            rim_color=options["rim_color"],
+            albedo=options["albedo_path"],
+            occlusion=options["occlusion_path"],
             ramp=options["ramp"],
             base_color=options["base_color"],
             ndl=options["ndl"],
@@ -193,6 +229,71 @@ class Shading:
             **lines,
         )
 
+    @property
+    def maps(self) -> dict:
+        """{option: path or None} of the toon controls' input maps."""
+        return {"--albedo": self.albedo, "--occlusion": self.occlusion}
+
+    @property
+    def map_files(self) -> list[str]:
+        """The toon controls' input files given (for depfiles)."""
+        return [p for p in (self.albedo, self.occlusion) if p]
+
+    def read_toon_maps(self, shape: tuple[int, int], progress) -> dict:
+        """Read --albedo and --occlusion for a normal map of ``shape`` (H, W):
+        {shade_prepared's parameter: array}; InputError naming the file."""
+        from toonbake import shade
+
+        maps = {}
+        if self.albedo is not None:
+            progress(f"reading {self.albedo}")
+            maps["albedo"] = shade.load_albedo(self.albedo, shape)
+        if self.occlusion is not None:
+            progress(f"reading {self.occlusion}")
+            maps["occlusion"] = shade.load_occlusion(self.occlusion, shape)
+        return maps
+
+    def toon(self, maps: dict | None = None, view=None) -> dict:
+        """The keyword arguments of :func:`toonbake.shade.shade_prepared`
+        for the toon controls (``maps`` from :meth:`read_toon_maps`)."""
+        from toonbake.shade import WHITE
+
+        out = dict(
+            shadow_color=self.shadow_color,
+            specular=self.specular,
+            specular_color=self.specular_color or WHITE,
+            rim=self.rim,
+            rim_color=self.rim_color or WHITE,
+            **(maps or {}),
+        )
+        if view is not None:
+            out["view"] = tuple(view)
+        return out
+
+    def toon_record(self, lights, view, *, relative=None, sha256=None) -> dict:
+        """The toon controls for a JSON sidecar: lights (direction, intensity),
+        view vector, bands and the input maps (path and sha256)."""
+        from toonbake.shade import WHITE, light_list
+
+        directions, intensities = light_list(lights)
+
+        def source(path):
+            if path is None:
+                return None
+            return {"path": relative(path) if relative else path, "sha256": sha256(path) if sha256 else None}
+
+        return {
+            "lights": [{"direction": [float(c) for c in d], "intensity": float(i)} for d, i in zip(directions, intensities)],
+            "view_vector": None if view is None else [float(c) for c in view],
+            "shadow_color": None if self.shadow_color is None else list(self.shadow_color),
+            "specular": self.specular,
+            "specular_color": list(self.specular_color or WHITE) if self.specular is not None else None,
+            "rim": self.rim,
+            "rim_color": list(self.rim_color or WHITE) if self.rim is not None else None,
+            "albedo": source(self.albedo),
+            "occlusion": source(self.occlusion),
+        }
+
     def describe(self, choice, silhouette: bool, shape: tuple[int, int], seam_rings: int = 0) -> str:
         from toonbake import shade
 
@@ -242,12 +343,19 @@ def write_depfile(out, path: str | None, targets: list[str], prerequisites: list
 @click.command("shade")
 @click.argument("normals", metavar="NORMALS")
 @click.option("-o", "--output", "output", required=True, metavar="OUT", help="Output image: .png (sRGB) or .exr (linear).")
+@lights_option(
+    "Light direction in the normal map's (object) space, normalised, and its intensity I > 0 (default 1). "
+    "Repeat for several lights: t = clamp(sum of I clamp(N.L)) (or of I (1 + N.L)/2 with --ndl half).",
+    default_text=",".join(map(str, DEFAULT_LIGHT)),
+)
 @click.option(
-    "--light",
+    "--view-vector",
     type=VECTOR,
-    default=",".join(map(str, DEFAULT_LIGHT)),
+    default="0,0,1",
     show_default=True,
-    help="Light direction in the normal map's (object) space; normalised.",
+    metavar="X,Y,Z",
+    help="Towards the viewer, for --specular and --rim: the atlas bakes the bands as seen from this one "
+    "direction (0,0,1 is the front view of a y-up map; 0,-1,0 of a z-up one).",
 )
 @click.option(
     "--curvature",
@@ -269,7 +377,8 @@ def write_depfile(out, path: str | None, targets: list[str], prerequisites: list
 def shade(
     normals: str,
     output: str,
-    light: tuple,
+    lights: tuple,
+    view_vector: tuple,
     curvature_path,
     curvature_threshold,
     line_mask_path,
@@ -293,7 +402,8 @@ def shade(
     setup = Shading.from_options(options)
     bits = shading.output_bits(output, None if bits is None else int(bits))
     written = [output] + ([depfile] if depfile else [])
-    extra_maps = {"--curvature": curvature_path, "--line-mask": line_mask_path}
+    extra_maps = {"--curvature": curvature_path, "--line-mask": line_mask_path, **setup.maps}
+    light = given_lights(lights)
     check_outputs(normals, written, extra_maps)
     if print_outputs:
         click.echo("\n".join(written))
@@ -304,9 +414,10 @@ def shade(
         lines = read_line_maps(pixels.shape[:2], progress, curvature=curvature_path, line_mask=line_mask_path)
         if curvature_path is not None:
             lines["curvature_threshold"] = curvature_threshold
+        toon = setup.toon(setup.read_toon_maps(pixels.shape[:2], progress), view_vector)
         progress("shading")
         prepared = setup.prepare(pixels, choice, silhouette, seam_rings=rings, **lines)
-        rgba = shading.shade_prepared(prepared, light, ramp=choice.shade, filter=setup.filter, ndl=setup.ndl, jobs=setup.jobs)
+        rgba = shading.shade_prepared(prepared, light, ramp=choice.shade, filter=setup.filter, ndl=setup.ndl, jobs=setup.jobs, **toon)
         progress(f"writing {output}")
         with OutputSet() as out:
             shading.save(out.reserve(output), rgba, bits=bits)

@@ -722,6 +722,41 @@ def load_plane(path: str | os.PathLike, shape: tuple[int, int] | None = None, *,
     return plane
 
 
+def load_albedo(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
+    """Read an albedo map for a normal map of ``shape`` (H, W): ``(H, W, 3)``
+    float32 display (sRGB-encoded) values (an image tagged linear, as the
+    bake's ``NAME.albedo.exr``, is encoded first); :func:`texel_map`'s size
+    rule; InputError naming the file."""
+    from toonbake.imageio import linear_to_srgb, read_image
+
+    path = os.fspath(path)
+    image = read_image(path)
+    pixels = image.pixels
+    space = str(image.attributes.get("oiio:ColorSpace", "")).lower()
+    if "lin" in space or (not space and os.path.splitext(path)[1].lower() == ".exr"):
+        pixels = pixels.copy()
+        pixels[:, :, :3] = linear_to_srgb(np.clip(pixels[:, :, :3], 0.0, None))
+    try:
+        return texel_map(pixels, shape, what="albedo map")
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+
+
+def load_occlusion(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
+    """Read an occlusion map (the bake's ``ao``, channel 0) for a normal map
+    of ``shape`` (H, W): ``(H, W)`` float32; :func:`texel_map`'s size rule;
+    InputError naming the file."""
+    from toonbake.imageio import read_image
+
+    path = os.fspath(path)
+    try:
+        return texel_map(read_image(path).pixels[:, :, :1], shape, what="occlusion map", channels=1)[:, :, 0]
+    except InputError as exc:
+        if str(exc).startswith(path):
+            raise
+        raise InputError(f"{path}: {exc}") from None
+
+
 def light_vector(light, *, option: str = "--light") -> np.ndarray:
     """A light direction as a unit float64 3-vector; OptionError if it has none."""
     v = np.asarray(light, dtype=np.float64).reshape(-1)

@@ -271,3 +271,39 @@ def test_export_shader_writes_the_sources(run, tmp_path):
     assert "ShaderMaterial" in (tmp_path / "glsl" / "USAGE.md").read_text()
     r = run("export", tmp_path / "q.low.obj", "--texture", tmp_path / "t.png", "-o", tmp_path / "q.glb", "--shader", tmp_path / "g2", "--print-outputs")
     assert r.code == 0 and len(r.out.split()) == 1 + len(live.SOURCES)
+
+
+def test_toon_controls_equal_shade(browser, tmp_path, atlas_map):
+    """Several lights with intensities, shadow colour, specular and rim
+    bands, albedo and occlusion (the latter at half size: resampled
+    bilinearly at the texel centres): shader == toonbake.shade."""
+    atlas, rings = atlas_map
+    h, w = atlas.shape[:2]
+    y, x = np.mgrid[0:h, 0:w] / max(h, w)
+    albedo = to_8bit(np.stack([0.6 + 0.4 * np.sin(9 * x), 0.7 + 0.3 * np.cos(7 * y), 0.5 + 0.5 * x * y], axis=2))
+    occlusion = to_8bit(0.4 + 0.6 * np.cos(3 * x[::2, ::2]) * np.cos(2 * y[::2, ::2]))
+    cases = [
+        # (map, silhouette, rings, style options, lights, controls)
+        (billboard_map(), True, 0, dict(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), edge_step=1.0),
+         [(0.4, 0.5, 0.77), (-0.6, 0.2, 0.3, 0.6)],
+         dict(shadow_color=(0.5, 0.4, 0.9), specular=0.9, specular_color=(1.0, 0.95, 0.8), rim=0.3, rim_color=(0.9, 0.9, 1.0))),
+        (atlas, False, rings, dict(ramp=ramps.cool_warm(), edge_ramp=ramps.step_edge(), filter="linear", edge_step=1.5),
+         [(0.3, 0.8, 0.5, 0.7), (-0.5, -0.2, 0.8, 0.5), (0.0, -1.0, 0.1, 0.3)],
+         dict(albedo=albedo, occlusion=occlusion, shadow_color=(0.6, 0.5, 0.8), view=(0.2, 0.3, 0.93))),
+        (bumpy_map(), False, 0, dict(ramp=ramps.two_tone(), edge_ramp=ramps.step_edge(), edge_step=2.0, edge_color=(0.2, 0.0, 0.1)),
+         [(0.1, 0.2, 0.97), (0.8, 0.0, 0.6, 1.5)],
+         dict(specular=0.97, rim=0.2, view=(0.3, 0.2, 0.93), occlusion=occlusion[:48, :48], albedo=albedo[:96, :96])),
+    ]
+    inputs, wants = [], []
+    for pixels, silhouette, seam, options, lights, controls in cases:
+        style = Style(seam_rings=seam, jobs=1, **options)
+        inputs.append(live.inputs(pixels, style, lights, silhouette=silhouette, **controls))
+        prepared = style.prepare(pixels, silhouette=silhouette)
+        wants.append(quantised(shade.shade_prepared(prepared, lights, ramp=style.ramp, filter=style.filter, ndl=style.ndl, jobs=1, **controls)))
+    got = render(browser, tmp_path, inputs)
+    scores = [agreement(g, want) for g, want in zip(got, wants)]
+    print("glsl == shade, toon controls:", [round(s, 5) for s in scores])
+    # The controls show: the specular, rim and shadow colours are in the references.
+    assert np.any(np.all(wants[0][:, :, :3] == quantised(np.array([1.0, 0.95, 0.8])), axis=2))
+    assert np.any(np.all(wants[0][:, :, :3] == quantised(np.array([0.9, 0.9, 1.0])), axis=2))
+    assert min(scores) >= REQUIRED, scores

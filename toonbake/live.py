@@ -139,30 +139,13 @@ def _colour(value, option: str) -> tuple:
     return tuple(float(x) for x in c)
 
 
-def parse_lights(lights) -> tuple[np.ndarray, np.ndarray]:
-    """``lights``: one ``(x, y, z[, intensity])`` or a sequence of them ->
-    (unit directions ``(L, 3)`` float64, intensities ``(L,)``)."""
-    from toonbake.shade import light_vector
-
-    items = np.asarray(lights, dtype=np.float64)
-    if items.ndim == 1:
-        items = items[None]
-    if items.ndim != 2 or items.shape[1] not in (3, 4) or not (1 <= len(items) <= MAX_LIGHTS):
-        raise OptionError("--light", f"give 1 to {MAX_LIGHTS} lights, each X,Y,Z or X,Y,Z,I")
-    directions = np.stack([light_vector(v[:3]) for v in items])
-    intensity = items[:, 3] if items.shape[1] == 4 else np.ones(len(items))
-    if not np.all(np.isfinite(intensity)) or np.any(intensity < 0):
-        raise OptionError("--light", "intensities must be 0 or more")
-    return directions, intensity
-
-
 def inputs(
     pixels: np.ndarray,
     style,
     lights,
     *,
     silhouette: bool = False,
-    view=(0.0, 0.0, 1.0),
+    view=None,
     albedo: np.ndarray | None = None,
     occlusion: np.ndarray | None = None,
     shadow_color=None,
@@ -174,8 +157,9 @@ def inputs(
     """Textures and uniforms for ``toon.glsl`` of a normal map ``(H, W, 3|4)``
     float32 (encoded, as read) shaded with ``style``
     (:class:`toonbake.preview.Style`; its ``seam_rings`` is the map's
-    header's) lit by ``lights`` (see :func:`parse_lights`), seen from the
-    unit ``view`` vector. ``albedo`` ``(h, w, 3|4)`` display RGB and
+    header's) lit by ``lights`` (one or several, each ``(x, y, z[, I])``:
+    :func:`toonbake.shade.light_list`; at most :data:`MAX_LIGHTS`), seen
+    from the ``view`` vector (default :data:`toonbake.shade.DEFAULT_VIEW`). ``albedo`` ``(h, w, 3|4)`` display RGB and
     ``occlusion`` ``(h, w[, C])`` (channel 0) are sampled bilinearly at the
     texel centres. ``specular`` in (0, 1) and ``rim`` in (0, 1] turn the bands on.
     """
@@ -190,12 +174,11 @@ def inputs(
     if ndl not in ramps.NDL_MAPPINGS:
         raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(ramps.NDL_MAPPINGS)}")
     step = shade.resolve_edge_step(style.edge_step, pixels.shape[:2])
-    directions, intensity = parse_lights(lights)
-    v = shade.light_vector(view, option="--view-vector")
-    if specular is not None and not (0.0 < specular < 1.0):
-        raise OptionError("--specular", f"must be in (0, 1), not {specular:g}")
-    if rim is not None and not (0.0 < rim <= 1.0):
-        raise OptionError("--rim", f"must be in (0, 1], not {rim:g}")
+    directions, intensity = shade.light_list(lights)
+    if len(directions) > MAX_LIGHTS:
+        raise OptionError("--light", f"the shader takes at most {MAX_LIGHTS} lights, not {len(directions)}")
+    v = shade.view_vector(shade.DEFAULT_VIEW if view is None else view)
+    shade.check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
 
     textures = {"u_normal_map": _rgba(pixels, "normal map") if pixels.shape[2] == 3 else np.ascontiguousarray(pixels[:, :, :4])}
     stencil = stencil_texture(pixels, silhouette=silhouette, seam_rings=style.seam_rings, edge_step=step)

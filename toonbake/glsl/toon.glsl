@@ -193,11 +193,18 @@ highp vec4 toon_texel(ivec2 p, highp vec2 uv, highp vec3 view) {
     highp float ti = u_ndl == 0 ? clamp(ndl, 0.0, 1.0) : (1.0 + ndl) * 0.5;
     t += u_light_intensity[i] * ti;
     lit = lit || ndl > 0.0;
-    spec = max(spec, dot(normal, normalize(l + view)));
+    // A light opposite the viewer (L = -V) has no half vector: no highlight.
+    highp vec3 h = l + view;
+    highp float hl = sqrt(dot(h, h));
+    if (hl > 1e-6) spec = max(spec, dot(normal, h / hl));
   }
   t = clamp(t, 0.0, 1.0);
   // 2. Occlusion darkens the ramp coordinate.
-  if (u_has_occlusion) t *= clamp(toon_bilinear(u_occlusion, uv).r, 0.0, 1.0);
+  // (NaN occlusion counts as 1, as in toonbake.shade.)
+  if (u_has_occlusion) {
+    highp float a = toon_bilinear(u_occlusion, uv).r;
+    t *= isnan(a) ? 1.0 : clamp(a, 0.0, 1.0);
+  }
   // 3. C = ShadeRamp(t) x albedo.
   highp vec3 colour = toon_ramp(0, u_shade_size, t * n);
   if (u_has_albedo) colour *= toon_bilinear(u_albedo, uv).rgb;

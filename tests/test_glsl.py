@@ -234,7 +234,9 @@ def test_shader_equals_shade(browser, tmp_path, atlas_map):
                 names.append(f"{ramp_name}/{filter}/{map_name}/S={step:g}")
     got = render(browser, tmp_path, cases)
     scores = {name: agreement(g, w) for name, g, w in zip(names, got, wants)}
-    print("glsl == shade:", {k: round(v, 5) for k, v in scores.items()})
+    exact = min(float(np.mean(np.all(g == w, axis=2))) for g, w in zip(got, wants))
+    worst = max(int(np.abs(g.astype(int) - w.astype(int)).max()) for g, w in zip(got, wants))
+    print("glsl == shade:", {k: round(v, 5) for k, v in scores.items()}, f"identical bytes >= {exact:.5f}, max diff {worst}/255")
     # The maps have lines and bands to get wrong (no vacuous agreement).
     for w in wants:
         assert len(np.unique(w.reshape(-1, 4), axis=0)) >= 3

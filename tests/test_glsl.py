@@ -309,3 +309,86 @@ def test_toon_controls_equal_shade(browser, tmp_path, atlas_map):
     assert np.any(np.all(wants[0][:, :, :3] == quantised(np.array([1.0, 0.95, 0.8])), axis=2))
     assert np.any(np.all(wants[0][:, :, :3] == quantised(np.array([0.9, 0.9, 1.0])), axis=2))
     assert min(scores) >= REQUIRED, scores
+
+
+def _three_build():
+    """tests/node's three.js build folder (or $TOONBAKE_THREE), or a skip."""
+    import os
+    from pathlib import Path
+
+    folder = Path(os.environ.get("TOONBAKE_THREE") or Path(__file__).parent / "node" / "node_modules" / "three" / "build")
+    if not (folder / "three.module.js").is_file():
+        pytest.skip(f"no three.js at {folder} (npm ci --prefix tests/node)")
+    return folder
+
+
+def test_usage_note_runs_in_three(browser):
+    """USAGE.md's ShaderMaterial, as written, in three.js's WebGLRenderer on a
+    plane filling the canvas one pixel per texel: == toonbake shade."""
+    import re
+
+    build = _three_build()
+    snippet = re.search(r"```js\n(.*?)```", live.source("USAGE.md"), re.S).group(1)
+    snippet = snippet.replace("import * as THREE from 'three';", "")
+    pixels = bumpy_map(64)
+    style = Style(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), edge_step=1.0, jobs=1)
+    lights = [(0.4, 0.5, 0.77)]
+    inputs = live.inputs(pixels, style, lights)
+    want = reference(pixels, style, lights, silhouette=False)
+    tex = {k: _texture(v) for k, v in inputs.textures.items()}
+    page_js = """import * as THREE from './three.module.js';
+try {
+  const T = %s, U = %s, toonGlsl = %s;
+  function floats(b64) { const s = atob(b64), u = new Uint8Array(s.length); for (let i = 0; i < s.length; i++) u[i] = s.charCodeAt(i); return new Float32Array(u.buffer); }
+  function data(t) { const d = new THREE.DataTexture(floats(t.data), t.w, t.h, THREE.RGBAFormat, THREE.FloatType);
+    d.minFilter = d.magFilter = THREE.NearestFilter; d.flipY = false; d.needsUpdate = true; return d; }
+  const normalTexture = data(T.u_normal_map), rampTexture = data(T.u_ramp), stencilTexture = null;
+  %s
+  for (const [name, [kind, value]] of Object.entries(U)) {
+    if (kind === '3f') material.uniforms[name].value = new THREE.Vector3(...value);
+    else if (kind === '3fv') material.uniforms[name].value = [0, 1, 2, 3].map(i => new THREE.Vector3(...value.slice(3 * i, 3 * i + 3)));
+    else material.uniforms[name].value = typeof material.uniforms[name].value === 'boolean' ? !!value : value;
+  }
+  const canvas = document.querySelector('canvas');
+  const renderer = new THREE.WebGLRenderer({ canvas, preserveDrawingBuffer: true });
+  renderer.outputColorSpace = THREE.LinearSRGBColorSpace;
+  renderer.setPixelRatio(1); renderer.setSize(T.u_normal_map.w, T.u_normal_map.h, false);
+  const scene = new THREE.Scene();
+  scene.add(new THREE.Mesh(new THREE.PlaneGeometry(2, 2), material));
+  const camera = new THREE.OrthographicCamera(-1, 1, 1, -1, 0.1, 10); camera.position.z = 1;
+  renderer.render(scene, camera);
+  const gl = renderer.getContext();
+  if (gl.getError()) throw new Error('gl error');
+  document.documentElement.dataset.ready = '1';
+} catch (e) { window.__toonbakeError = String(e && e.stack || e); }
+""" % (json.dumps(tex), json.dumps(inputs.uniforms), json.dumps(live.source("toon.glsl")), snippet)
+    html = f"<!doctype html><canvas width={pixels.shape[1]} height={pixels.shape[0]}></canvas><script type=module src=page.js></script>"
+    files = {"index.html": (html, "text/html"), "page.js": (page_js, "text/javascript")}
+    context = browser.new_context(viewport={"width": 128, "height": 128})
+    errors = []
+
+    def serve(route):
+        name = route.request.url.rsplit("/", 1)[-1]
+        if name in files:
+            route.fulfill(body=files[name][0], content_type=files[name][1])
+        elif (build / name).is_file():
+            route.fulfill(body=(build / name).read_bytes(), content_type="text/javascript")
+        else:
+            route.fulfill(status=404, body="")
+
+    context.route("http://toonbake.test/**", serve)
+    page = context.new_page()
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.goto("http://toonbake.test/index.html")
+    page.wait_for_function("document.documentElement.dataset.ready === '1' || window.__toonbakeError", timeout=120000)
+    failure = page.evaluate("window.__toonbakeError || null")
+    assert not failure and not errors, failure or errors
+    from browser import canvas_pixels
+
+    got = canvas_pixels(page)
+    context.close()
+    # The plane's v runs up the canvas and the note's uv flip takes glTF's
+    # v-down convention: the canvas shows the map upside down.
+    print("three.js ShaderMaterial == shade:", agreement(got[::-1], want), "unflipped:", agreement(got, want))
+    assert agreement(got[::-1], want) >= REQUIRED, agreement(got[::-1], want)

@@ -14,7 +14,7 @@ atlas ``toonbake shade`` writes (within 1/255 at 8 bits; tests/test_glsl.py).
 into :class:`Live`: float32 texture arrays (rows top-down, uploaded as is:
 image row 0 is texture row 0) and the uniforms, named as in ``toon.glsl``.
 Options that are not evaluated per fragment (edge width, despeckle, merged
-lines, curvature lines, line masks) raise OptionError.
+lines) raise OptionError; curvature lines and line masks are not taken.
 """
 
 from __future__ import annotations

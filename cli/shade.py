@@ -270,28 +270,31 @@ class Shading:
             out["view"] = tuple(view)
         return out
 
-    def toon_record(self, lights, view, *, relative=None, sha256=None) -> dict:
-        """The toon controls for a JSON sidecar: lights (direction, intensity),
-        view vector, bands and the input maps (path and sha256)."""
+    def toon_record(self, lights, view) -> dict:
+        """The toon controls for a JSON sidecar: the lights (direction,
+        intensity; omitted when ``lights`` is None), the view vector (None:
+        per fragment) and the bands; the maps are :meth:`map_inputs`."""
         from toonbake.shade import WHITE, light_list
 
-        directions, intensities = light_list(lights)
+        record = {}
+        if lights is not None:
+            directions, intensities = light_list(lights) if len(lights) else ([], [])
+            record["lights"] = [{"direction": [float(c) for c in d], "intensity": float(i)} for d, i in zip(directions, intensities)]
+        record.update(
+            view_vector=None if view is None else [float(c) for c in view],
+            shadow_color=None if self.shadow_color is None else list(self.shadow_color),
+            specular=self.specular,
+            specular_color=list(self.specular_color or WHITE) if self.specular is not None else None,
+            rim=self.rim,
+            rim_color=list(self.rim_color or WHITE) if self.rim is not None else None,
+        )
+        return record
 
-        def source(path):
-            if path is None:
-                return None
-            return {"path": relative(path) if relative else path, "sha256": sha256(path) if sha256 else None}
-
+    def map_inputs(self, sha256) -> dict:
+        """{"albedo": {path, sha256} or None, "occlusion": ...} for a sidecar's inputs."""
         return {
-            "lights": [{"direction": [float(c) for c in d], "intensity": float(i)} for d, i in zip(directions, intensities)],
-            "view_vector": None if view is None else [float(c) for c in view],
-            "shadow_color": None if self.shadow_color is None else list(self.shadow_color),
-            "specular": self.specular,
-            "specular_color": list(self.specular_color or WHITE) if self.specular is not None else None,
-            "rim": self.rim,
-            "rim_color": list(self.rim_color or WHITE) if self.rim is not None else None,
-            "albedo": source(self.albedo),
-            "occlusion": source(self.occlusion),
+            name: None if path is None else {"path": path, "sha256": sha256(path)}
+            for name, path in (("albedo", self.albedo), ("occlusion", self.occlusion))
         }
 
     def describe(self, choice, silhouette: bool, shape: tuple[int, int], seam_rings: int = 0) -> str:

@@ -7,8 +7,8 @@ import os
 
 import click
 
-from toonbake_cli.options import Progress, line_mask_option
-from toonbake_cli.shade import Shading, check_outputs, read_line_maps, shading_options, write_depfile
+from toonbake_cli.options import VECTOR, Progress, line_mask_option
+from toonbake_cli.shade import Shading, check_outputs, given_lights, lights_option, read_line_maps, shading_options, write_depfile
 
 _PREVIEW_EXTENSIONS = {"--sheet": (".png",), "--apng": (".png", ".apng"), "--gif": (".gif",)}
 
@@ -40,6 +40,17 @@ def _check_preview_path(option: str, path: str | None) -> None:
     help="Longest side of a frame in the sheet and animations (integer box filter); 0: full size.",
 )
 @click.option("--json", "json_path", metavar="FILE", default=None, help="Sidecar [default: PATTERN's stem + .sweep.json].")
+@lights_option(
+    "Fixed extra lights (object space, normalised; intensity I > 0, default 1), added to the moving light "
+    "(intensity 1) in every frame. Repeatable [default: none].",
+)
+@click.option(
+    "--view-vector",
+    type=VECTOR,
+    default=None,
+    metavar="X,Y,Z",
+    help="Towards the viewer, for --specular and --rim [default: the front view for --up: 0,0,1 for y, 0,-1,0 for z].",
+)
 @line_mask_option
 @shading_options
 def sweep(
@@ -56,6 +67,8 @@ def sweep(
     fps: float,
     preview_size: int,
     json_path,
+    lights,
+    view_vector,
     line_mask_path,
     quiet: bool,
     bits,
@@ -77,12 +90,14 @@ def sweep(
     bits = shading.output_bits(pattern, None if bits is None else int(bits))
     for option, path in (("--sheet", sheet), ("--apng", apng), ("--gif", gif)):
         _check_preview_path(option, path)
+    fixed = given_lights(lights, default=None)
+    view_vector = tuple(view_vector) if view_vector is not None else sweeping.front_view(up)
     lights = sweeping.sweep_lights(frames, elevation=elevation, start_azimuth=start_azimuth, up=up)
     paths = [sweeping.frame_path(pattern, light.index) for light in lights]
     json_path = json_path or sweeping.sidecar_path(pattern)
     extras = [p for p in (sheet, apng, gif) if p]
     outputs = paths + [json_path] + extras
-    check_outputs(normals, outputs + ([depfile] if depfile else []), {"--line-mask": line_mask_path})
+    check_outputs(normals, outputs + ([depfile] if depfile else []), {"--line-mask": line_mask_path, **setup.maps})
     if print_outputs:
         click.echo("\n".join(outputs + ([depfile] if depfile else [])))
         return
@@ -91,6 +106,7 @@ def sweep(
     try:
         choice, pixels, silhouette, rings = setup.read(normals, progress)
         lines = read_line_maps(pixels.shape[:2], progress, line_mask=line_mask_path)
+        toon = setup.toon(setup.read_toon_maps(pixels.shape[:2], progress), view_vector)
         progress("preparing")
         prepared = setup.prepare(pixels, choice, silhouette, seam_rings=rings, **lines)
         factor = animation.preview_factor(prepared.shape, preview_size)
@@ -108,6 +124,8 @@ def sweep(
                 bits=bits,
                 preview=preview,
                 jobs=setup.jobs,
+                fixed_lights=fixed,
+                **toon,
             )
             if extras:
                 progress("writing previews")
@@ -126,6 +144,7 @@ def sweep(
                 out.reserve(json_path),
                 {
                     "input": {"path": normals, "sha256": file_sha256(normals)},
+                    "inputs": setup.map_inputs(file_sha256),
                     "frames": sweeping.sidecar(lights, paths, relative_to=folder),
                     "sweep": {"count": frames, "elevation": elevation, "start_azimuth": start_azimuth, "up": up},
                     "shading": {
@@ -141,6 +160,7 @@ def sweep(
                         "line_mask": line_mask_path,
                         "silhouette": silhouette,
                         "bits": bits,
+                        "toon": setup.toon_record(fixed, view_vector),
                     },
                     "previews": {
                         "sheet": relative(sheet),
@@ -152,7 +172,7 @@ def sweep(
                     },
                 },
             )
-            write_depfile(out, depfile, outputs, [normals, *choice.files, *([line_mask_path] if line_mask_path else [])])
+            write_depfile(out, depfile, outputs, [normals, *choice.files, *([line_mask_path] if line_mask_path else []), *setup.map_files])
     finally:
         progress.close()
     if not quiet:

@@ -12,6 +12,14 @@ frame is a dot product and a ramp lookup, and frames are shaded and encoded
 on a thread pool (numpy and OpenImageIO's PNG and EXR writers release the
 GIL, so two frames go at once on two cores).
 
+Toon controls (:mod:`toonbake.shade` module notes, "Toon controls"): the
+moving light has intensity 1; ``fixed_lights`` (``sweep --light``, each
+``X,Y,Z`` or ``X,Y,Z,I``) join every frame unchanged, so frame ``k`` is
+``shade`` with the lights ``[L_k] + fixed_lights``. The view vector of the
+specular and rim bands is fixed too (:func:`front_view`: by default the
+direction of azimuth 0, elevation 0 for the up axis), so a sweep shows the
+bands move with the light as a fixed camera would see them.
+
 Frame files are named by a printf-style pattern with one frame field,
 ``%d`` or ``%0Nd`` (``%%`` is a literal ``%``): ``out/rock.%04d.png``.
 """
@@ -50,6 +58,12 @@ def light_direction(azimuth: float, elevation: float, up: str = "y") -> tuple[fl
     if up == "z":
         return (math.cos(e) * math.sin(a), -math.cos(e) * math.cos(a), math.sin(e))
     raise OptionError("--up", f"{up!r} is not one of {', '.join(UP_AXES)}")
+
+
+def front_view(up: str = "y") -> tuple[float, float, float]:
+    """The default view vector of an atlas with up axis ``up``: the
+    direction of azimuth 0, elevation 0 ((0, 0, 1) for y, (0, -1, 0) for z)."""
+    return light_direction(0.0, 0.0, up)
 
 
 def sweep_lights(frames: int, *, elevation: float, start_azimuth: float = 0.0, up: str = "y") -> list[SweepLight]:
@@ -105,6 +119,8 @@ def render_frames(
     preview=None,
     jobs: int | None = None,
     progress=None,
+    fixed_lights=(),
+    **toon,
 ) -> list:
     """Shade and write every frame (``paths[k]`` gets frame ``k``), ``jobs``
     frames at a time (default: one per core).
@@ -112,13 +128,18 @@ def render_frames(
     ``preview`` : optional ``rgba -> small array`` applied to each frame;
     the results come back in frame order (for sheets and animations), else
     a list of None. ``progress(done, total)`` is called as frames finish.
+    ``fixed_lights`` : lights (``X,Y,Z`` or ``X,Y,Z,I``) added to every
+    frame's moving light; ``toon`` : the toon controls of
+    :func:`toonbake.shade.shade_prepared` (view, albedo, occlusion,
+    shadow_color, specular, specular_color, rim, rim_color).
     """
     if len(paths) != len(lights):
         raise ValueError("one path per light")
     jobs = max(1, jobs or os.cpu_count() or 1)
 
     def one(k: int):
-        rgba = shade_prepared(prepared, lights[k].light, ramp=ramp, filter=filter, ndl=ndl, jobs=1)
+        light = [tuple(lights[k].light), *map(tuple, fixed_lights)]
+        rgba = shade_prepared(prepared, light, ramp=ramp, filter=filter, ndl=ndl, jobs=1, **toon)
         save(paths[k], rgba, bits=bits)
         return None if preview is None else preview(rgba)
 

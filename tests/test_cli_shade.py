@@ -247,6 +247,23 @@ def bad(tmp_path):
         (["--line-mask", "{d}/out.png"], 2, "-o: {d}/out.png is the --line-mask map"),
         (["--curvature", "{d}/tall.png"], 1, "{d}/tall.png: curvature map is 8 x 3, the normal map 30 x 24"),
         (["NORMALS={d}/rings.png"], 1, "rings.png: header toonbake:seam_rings = 'many' is not a whole number"),
+        # The toon controls (issue 12).
+        (["--light", "0,0,1,0"], 2, "'--light': '0,0,1,0': the intensity I must be more than 0"),
+        (["--light", "0,0,1,-2"], 2, "the intensity I must be more than 0"),
+        (["--light", "0,0,1", "--light", "1,2,3,4,5"], 2, "'--light': '1,2,3,4,5' is not three finite numbers"),
+        (["--specular", "1"], 2, "'--specular'"),
+        (["--specular", "0"], 2, "'--specular'"),
+        (["--rim", "0"], 2, "'--rim'"),
+        (["--rim", "1.5"], 2, "'--rim'"),
+        (["--specular-color", "#00ff00"], 2, "--specular-color: applies to --specular, which is not given"),
+        (["--shadow-color", "red"], 2, "'--shadow-color'"),
+        (["--view-vector", "0,0,0"], 2, "'--view-vector': '0,0,0' is a zero vector"),
+        (["--albedo", "{d}/missing.png"], 1, "{d}/missing.png: no such file"),
+        (["--albedo", "{d}/text.png"], 1, "{d}/text.png: cannot read image"),
+        (["--albedo", "{d}/tall.png"], 1, "{d}/tall.png: albedo map is 8 x 3, the normal map 30 x 24: not the same aspect ratio"),
+        (["--occlusion", "{d}/tall.png"], 1, "{d}/tall.png: occlusion map is 8 x 3, the normal map 30 x 24: not the same aspect ratio"),
+        (["--occlusion", "{d}/missing.png"], 1, "{d}/missing.png: no such file"),
+        (["--occlusion", "{d}/out.png"], 2, "-o: {d}/out.png is the --occlusion map"),
     ],
 )
 def test_bad_input_one_line_error_nothing_written(run, bad, atlas, args, code, message):
@@ -320,3 +337,55 @@ def test_edge_step_despeckle_and_line_mask(run, atlas, tmp_path):
     np.testing.assert_array_equal(got, np.rint(expected * 255))
     covered = read_image(atlas).pixels[..., 3] > 0
     assert (got[4:7][covered[4:7], :3] == 0).all()  # the mask's line, grown by one step
+
+
+# --- toon controls (issue 12) -------------------------------------------------
+
+
+def test_toon_controls_equal_the_library(run, atlas, tmp_path):
+    """Several lights, the bands, albedo (half size, resampled) and occlusion
+    through the CLI give the library's pixels; the depfile lists the maps."""
+    rng = np.random.default_rng(5)
+    albedo = tmp_path / "albedo.png"
+    write_image(albedo, quantize8(rng.uniform(0.3, 1, (12, 15, 3))), dtype="uint8", colorspace="srgb")
+    ao = tmp_path / "ao.png"
+    ao_pixels = quantize8(rng.uniform(0.2, 1, (24, 30, 1)))
+    write_image(ao, ao_pixels, dtype="uint8")
+    out, dep = tmp_path / "toon.png", tmp_path / "toon.d"
+    r = run(
+        "shade", atlas, "-o", out, "--bits", 16, "--light", "0.3,0.6,1", "--light", "-1,0.2,0.3,0.5",
+        "--view-vector", "0.2,0,1", "--shadow-color", "#3040a0", "--specular", "0.9", "--specular-color", "#ffff00",
+        "--rim", "0.35", "--albedo", albedo, "--occlusion", ao, "--depfile", dep, "-q",
+    )
+    assert r.code == 0, r.err
+    expected = library(
+        atlas,
+        light=[(0.3, 0.6, 1.0), (-1.0, 0.2, 0.3, 0.5)],
+        view=(0.2, 0.0, 1.0),
+        shadow_color=(0x30 / 255, 0x40 / 255, 0xA0 / 255),
+        specular=0.9,
+        specular_color=(1.0, 1.0, 0.0),
+        rim=0.35,
+        albedo=shade.load_albedo(albedo, (24, 30)),
+        occlusion=ao_pixels[:, :, 0],
+    )
+    got = read_image(out).pixels
+    np.testing.assert_array_equal(np.rint(got * 65535), np.rint(expected * 65535))
+    plain = library(atlas)
+    assert np.abs(expected - plain).max() > 0.3  # the controls did something
+    assert dep.read_text() == depfile_text([str(out)], [str(atlas), str(albedo), str(ao)])
+
+
+def test_default_view_vector_is_the_front_of_a_y_up_map(run, atlas, tmp_path):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    assert run("shade", atlas, "-o", a, "--rim", "0.5", "-q").code == 0
+    assert run("shade", atlas, "-o", b, "--rim", "0.5", "--view-vector", "0,0,1", "-q").code == 0
+    assert a.read_bytes() == b.read_bytes()
+    np.testing.assert_array_equal(np.rint(read_image(a).pixels * 255), np.rint(library(atlas, rim=0.5) * 255))
+
+
+def test_one_light_of_intensity_one_is_the_default_output(run, atlas, tmp_path):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    assert run("shade", atlas, "-o", a, "-q").code == 0
+    assert run("shade", atlas, "-o", b, "--light", "0.3,0.6,1.0,1", "-q").code == 0
+    assert a.read_bytes() == b.read_bytes()

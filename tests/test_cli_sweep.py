@@ -206,3 +206,41 @@ def test_frames_equal_shade_with_the_step_rings_and_line_mask(run, tmp_path):
     r = run("shade", normals, "-o", tmp_path / "one.png", "--light", "0,0,1", *options, "-q")
     assert r.code == 0, r.err
     assert (tmp_path / "one.png").read_bytes() == (tmp_path / "f.0.png").read_bytes()
+
+
+@pytest.mark.parametrize("up, front", [("y", (0.0, 0.0, 1.0)), ("z", (0.0, -1.0, 0.0))])
+def test_fixed_lights_and_bands_each_frame_equals_shade(run, normals, tmp_path, up, front):
+    """Frame k = shade with [moving light, --light ...] and the view vector
+    of the front view for --up; the sidecar records the controls and maps."""
+    ao = tmp_path / "ao.png"
+    write_image(ao, np.full((20, 24, 1), 0.6, np.float32), dtype="uint8")
+    out = tmp_path / "out"
+    toon = ["--specular", "0.8", "--rim", "0.3", "--rim-color", "#00ffff", "--shadow-color", "#404080", "--occlusion", str(ao)]
+    r = run(
+        "sweep", normals, "-o", out / "f.%02d.png", "--frames", 3, "--up", up, "--light", "-1,0,1,0.5",
+        "--depfile", out / "f.d", "-q", *toon,
+    )
+    assert r.code == 0, r.err
+    sidecar = json.loads((out / "f.sweep.json").read_text())
+    (fixed,) = sidecar["shading"]["toon"]["lights"]
+    assert fixed["intensity"] == 0.5 and fixed["direction"] == pytest.approx([-(0.5**0.5), 0.0, 0.5**0.5], abs=1e-12)
+    assert sidecar["shading"]["toon"]["view_vector"] == pytest.approx(list(front), abs=1e-15)
+    assert sidecar["shading"]["toon"]["rim"] == 0.3 and sidecar["shading"]["toon"]["specular"] == 0.8
+    assert sidecar["inputs"]["occlusion"]["path"] == str(ao) and len(sidecar["inputs"]["occlusion"]["sha256"]) == 64
+    assert sidecar["inputs"]["albedo"] is None
+    assert str(ao) in (out / "f.d").read_text()
+    for frame in sidecar["frames"]:
+        vector = ",".join(repr(c) for c in frame["light"])
+        one = tmp_path / "one.png"
+        view = ",".join(repr(c) for c in front)
+        r = run("shade", normals, "-o", one, "--light", vector, "--light", "-1,0,1,0.5", "--view-vector", view, "-q", *toon)
+        assert r.code == 0, r.err
+        assert one.read_bytes() == (out / frame["file"]).read_bytes()
+    if up == "z":
+        return  # seen from the z-up front (0,-1,0), this +z-facing map is all rim band
+    # The fixed light matters: without it frame 0 differs.
+    alone = tmp_path / "alone.png"
+    vector = ",".join(repr(c) for c in sidecar["frames"][0]["light"])
+    view = ",".join(repr(c) for c in front)
+    assert run("shade", normals, "-o", alone, "--light", vector, "--view-vector", view, "-q", *toon).code == 0
+    assert alone.read_bytes() != (out / sidecar["frames"][0]["file"]).read_bytes()

@@ -88,7 +88,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -597,6 +597,27 @@ class Style:
     despeckle: bool = False
     merge_lines: bool = False
     jobs: int | None = None
+    # The toon controls (toonbake.shade module notes, "Toon controls"); the
+    # view vector is the camera's, per fragment. albedo (h, w, 3) display
+    # values and occlusion (h, w) float32 are textures sampled at the UVs.
+    shadow_color: tuple | None = None
+    specular: float | None = None
+    specular_color: tuple = (1.0, 1.0, 1.0)
+    rim: float | None = None
+    rim_color: tuple = (1.0, 1.0, 1.0)
+    albedo: np.ndarray | None = field(default=None, compare=False, repr=False)
+    occlusion: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def bands(self) -> dict:
+        """The light-independent toon controls as shade_prepared's keywords."""
+        return dict(
+            shadow_color=self.shadow_color,
+            specular=self.specular,
+            specular_color=self.specular_color,
+            rim=self.rim,
+            rim_color=self.rim_color,
+        )
 
     def prepare(self, pixels: np.ndarray, *, silhouette: bool):
         from toonbake import shade
@@ -615,16 +636,22 @@ class Style:
             jobs=self.jobs,
         )
 
-    def shade(self, prepared, light) -> np.ndarray:
+    def shade(self, prepared, light, *, view=None) -> np.ndarray:
+        """The atlas shaded as ``shade`` does; ``view`` its one view vector
+        (default (0, 0, 1)); the albedo and occlusion textures are the
+        atlas's own (resampled to its size)."""
         from toonbake import shade
 
-        return shade.shade_prepared(prepared, light, ramp=self.ramp, filter=self.filter, ndl=self.ndl, jobs=self.jobs)
+        extra = dict(self.bands, albedo=self.albedo, occlusion=self.occlusion)
+        if view is not None:
+            extra["view"] = tuple(view)
+        return shade.shade_prepared(prepared, light, ramp=self.ramp, filter=self.filter, ndl=self.ndl, jobs=self.jobs, **extra)
 
 
-def shade_atlas(normal_map: np.ndarray, style: Style, light, *, silhouette: bool = False) -> np.ndarray:
+def shade_atlas(normal_map: np.ndarray, style: Style, light, *, silhouette: bool = False, view=None) -> np.ndarray:
     """``toonbake shade`` of a normal map, in memory: ``(h, w, 4)`` display
     RGB, straight alpha."""
-    return style.shade(style.prepare(normal_map, silhouette=silhouette), light)
+    return style.shade(style.prepare(normal_map, silhouette=silhouette), light, view=view)
 
 
 def normal_image(normals: np.ndarray, coverage: np.ndarray) -> np.ndarray:
@@ -642,17 +669,38 @@ def render_normals(scene: MeshScene, camera: Camera, style: Style, light, *, sam
     atlas`` (module notes); ``lines`` drawn over it."""
     surface = surface or scene.trace(camera, samples=samples)
     normals, coverage = scene.normals(surface)
-    rgba = shade_atlas(normal_image(normals, coverage), style, light, silhouette=False)
+    # A rendered normal image: its one view vector is the camera's axis
+    # (exact for orthographic; the centre ray's for perspective). No UVs here:
+    # albedo and occlusion textures do not apply to mesh normals.
+    plain = replace(style, albedo=None, occlusion=None)
+    rgba = shade_atlas(normal_image(normals, coverage), plain, light, silhouette=False, view=tuple(camera.frame.direction))
     if lines is not None and lines.any:
         rgba = _resolve(scene, camera, surface, np.broadcast_to(rgba[:, :, None, :3], surface.prim.shape + (3,)), lines)
     return Render(rgba, normals, coverage, surface)
 
 
-def shade_normals(normals: np.ndarray, style: Style, light) -> np.ndarray:
+def shade_normals(normals: np.ndarray, style: Style, light, *, view: np.ndarray | None = None, albedo: np.ndarray | None = None, occlusion: np.ndarray | None = None) -> np.ndarray:
     """Eq. 3 per sample: unit normals ``(N, 3)`` to ramp colours ``(N, 3)``
-    float32 (a zero normal takes the colour at N.L = 0)."""
-    from toonbake.shade import light_vector
+    float32 (a zero normal takes the colour at N.L = 0).
 
+    With several lights or the toon controls of ``style``
+    (:func:`toonbake.shade.toon_colour`): ``view`` ``(N, 3)`` unit vectors
+    towards the camera (or ``(3,)``; default (0, 0, 1)), ``albedo``
+    ``(N, 3)`` and ``occlusion`` ``(N,)`` sampled at the fragments."""
+    from toonbake.shade import DEFAULT_VIEW, light_list, light_vector, toon_colour
+
+    directions, intensities = light_list(light)
+    bands = style.bands
+    if len(intensities) != 1 or intensities[0] != 1.0 or albedo is not None or occlusion is not None or any(
+        bands[k] is not None for k in ("shadow_color", "specular", "rim")
+    ):
+        normals = np.asarray(normals, dtype=np.float32)
+        view = DEFAULT_VIEW if view is None else np.asarray(view, np.float32)
+        return toon_colour(
+            normals.T, directions, intensities, ramp=style.ramp, filter=style.filter, ndl=style.ndl,
+            view=view if np.ndim(view) == 1 else np.ascontiguousarray(view.T), albedo=albedo, occlusion=occlusion, **bands,
+        )
+    light = directions[0]
     ndl = np.asarray(normals, dtype=np.float32) @ light_vector(light).astype(np.float32)
     mapping = style.ndl or style.ramp.ndl
     check_ndl(mapping)
@@ -670,8 +718,10 @@ def check_shading(shading: str) -> None:
         raise OptionError("--shading", f"{shading!r} is not one of {', '.join(SHADINGS)}")
 
 
-def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, *, silhouette: bool = False, grown: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Eqs. 1-5 at each fragment (module notes, "Fragment shading").
+def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, *, silhouette: bool = False, grown: np.ndarray | None = None, view: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Eqs. 1-5 at each fragment (module notes, "Fragment shading"), with
+    the toon controls of ``style``: ``view`` ``(N, 3)`` unit vectors towards
+    the camera (or ``(3,)``), albedo and occlusion sampled bilinearly at ``uv``.
 
     normal_map : (h, w, 3|4) encoded, as read; uv : (N, 2) float64 the
     fragments' texture coordinates; grown : (h, w, 4) the grown edge weight
@@ -710,7 +760,14 @@ def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, 
         n, length, valid = usable(centre)
         unit = np.where(valid[:, None], n / np.where(valid, length, 1.0)[:, None], 0.0).astype(np.float32)
         normals[b0 : b0 + len(block)] = unit
-        shaded = shade_normals(unit, style, light)
+        shaded = shade_normals(
+            unit,
+            style,
+            light,
+            view=None if view is None else (view if np.ndim(view) == 1 else view[b0 : b0 + len(block)]),
+            albedo=None if style.albedo is None else sample_bilinear(style.albedo[:, :, :3], block),
+            occlusion=None if style.occlusion is None else sample_bilinear(np.asarray(style.occlusion, np.float32)[:, :, None], block)[:, 0],
+        )
         if style.edge_ramp is not None:
             x = np.where(valid[:, None], centre[:, :3], 0.0)
             total = np.zeros_like(x)
@@ -742,6 +799,20 @@ def grown_weight(normal_map: np.ndarray, style: Style, *, silhouette: bool = Fal
     return style.prepare(normal_map, silhouette=silhouette).factor
 
 
+def _needs_view(style: Style) -> bool:
+    return style.specular is not None or style.rim is not None
+
+
+def view_vectors(camera: Camera, points: np.ndarray) -> np.ndarray:
+    """The unit vectors from object-space ``points`` ``(N, 3)`` towards the
+    camera: ``(N, 3)`` float32 (orthographic: the camera's direction;
+    perspective: normalize(eye - point))."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if camera.projection != "perspective":
+        return np.broadcast_to(np.asarray(camera.frame.direction, np.float32), points.shape).copy()
+    return _unit(camera.eye - points)
+
+
 def render_fragment(
     scene: MeshScene,
     camera: Camera,
@@ -763,14 +834,15 @@ def render_fragment(
     surface = surface or scene.trace(camera, samples=samples)
     hit = surface.hit
     colour = np.zeros(hit.shape + (3,), np.float32)
+    view = view_vectors(camera, scene.points(surface)[hit]) if _needs_view(style) else None
     if normal_map is None:
         n = surface.interpolate(scene.corner_normals)[hit]
-        colour[hit] = shade_normals(_unit(n), style, light)
+        colour[hit] = shade_normals(_unit(n), replace(style, albedo=None, occlusion=None), light, view=view)
         normals, _ = scene.normals(surface)
     else:
         grown = grown if grown is not None else grown_weight(normal_map, style, silhouette=silhouette)
         per_sample = np.zeros(hit.shape + (3,), np.float32)
-        colour[hit], per_sample[hit] = fragment_shade(normal_map, scene.uvs(surface)[hit], style, light, silhouette=silhouette, grown=grown)
+        colour[hit], per_sample[hit] = fragment_shade(normal_map, scene.uvs(surface)[hit], style, light, silhouette=silhouette, grown=grown, view=view)
         normals = _unit(per_sample.sum(axis=2))
     return Render(_resolve(scene, camera, surface, colour, lines), normals, surface.coverage, surface)
 

@@ -10,8 +10,8 @@ import re
 import click
 
 from toonbake_cli.billboard import ViewType
-from toonbake_cli.options import BYTE_SIZE, COLOR, VECTOR, Progress
-from toonbake_cli.shade import DEFAULT_LIGHT, Shading, shading_options
+from toonbake_cli.options import BYTE_SIZE, COLOR, LIGHT, Progress
+from toonbake_cli.shade import DEFAULT_LIGHT, Shading, given_lights, shading_options
 
 _IMAGE_EXTENSIONS = {
     "--sheet": (".png",),
@@ -68,6 +68,14 @@ def _check_names(inputs: list[str], outputs: list[str]) -> None:
         seen.add(full)
 
 
+def shading_lights(lights) -> list[dict]:
+    """A frame's lights for the sidecar: direction and intensity each."""
+    from toonbake.shade import light_list
+
+    directions, intensities = light_list(lights)
+    return [{"direction": [float(c) for c in d], "intensity": float(i)} for d, i in zip(directions, intensities)]
+
+
 def _label(path: str) -> str:
     return os.path.basename(path)
 
@@ -77,7 +85,7 @@ def _label(path: str) -> str:
 @click.option("-o", "--output", required=True, metavar="OUT", help="Image: .png (sRGB) or .exr (linear); with --turntable a frame PATTERN like out/rock.%04d.png.")
 @click.option("--texture", "textures", multiple=True, metavar="TOON.png", help="Texture the mesh with this toon atlas (as `shade` writes it). Repeat for more variants in the contact sheet; OUT shows the first.")
 @click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map: shaded live exactly as `shade` would (without --texture), and the normals --compare measures.")
-@click.option("--light", type=VECTOR, default=",".join(map(str, DEFAULT_LIGHT)), show_default=True, help="Light direction for live shading, as `shade --light`.")
+@click.option("--light", "light", type=LIGHT, multiple=True, metavar="X,Y,Z[,I]", help=f"Light direction (and intensity I > 0, default 1) for live shading, as `shade --light`; repeatable [default: {','.join(map(str, DEFAULT_LIGHT))}].")
 @click.option("--light-space", type=click.Choice(["object", "view"]), default="object", show_default=True, help="--light in object space (as `shade`), or in the camera's frame (x right, y up, z towards the camera: it turns with a turntable).")
 @click.option("--view", type=ViewType(), default="30,20", show_default=True, help="Camera direction: front, right, back, left, top, bottom, or AZ,EL in degrees (as billboard and sweep).")
 @click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The mesh's up axis.")
@@ -125,6 +133,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
     from toonbake import sweep as sweeping
 
     setup = Shading.from_options(options)
+    light = given_lights(light)
     width, height = size
     if turntable:
         sweeping.check_pattern(output)
@@ -145,7 +154,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
     json_path = json_path or sidecar_path(output, turntable)
     extras = [p for p in (sheet, apng, gif, contact_sheet, difference) if p]
     outputs = frame_paths + [json_path] + extras
-    inputs = [low, *textures] + [p for p in (normal_map, high) if p]
+    inputs = [low, *textures] + [p for p in (normal_map, high) if p] + setup.map_files
     _check_names(inputs, outputs + ([depfile] if depfile else []))
     if print_outputs:
         click.echo("\n".join(outputs + ([depfile] if depfile else [])))
@@ -188,6 +197,10 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
             despeckle=setup.despeckle,
             merge_lines=setup.merge_lines,
             jobs=setup.jobs,
+            **{k: v for k, v in setup.toon().items()},
+            # Textures in UV space, sampled at each fragment: any size.
+            albedo=None if setup.albedo is None else shading.load_albedo(setup.albedo, None),
+            occlusion=None if setup.occlusion is None else shading.load_occlusion(setup.occlusion, None),
         )
         lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline, creases=crease_lines, crease_angle=crease_angle)
         fragment = shading_mode == "fragment"
@@ -219,14 +232,14 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
             for k, frame_view in enumerate(views):
                 progress(f"rendering frame {k + 1} of {frames}" if turntable else "rendering")
                 camera = pv.make_camera(frame_view, sphere, width=width, height=height, up=up, projection=projection, fov=fov, margin=margin)
-                frame_light = tuple(camera.to_object(light)) if light_space == "view" else tuple(light)
+                frame_light = [tuple(camera.to_object(one[:3])) + tuple(one[3:]) for one in light] if light_space == "view" else list(light)
                 surface = low_scene.trace(camera, samples=samples)
                 live = None
                 if map_pixels is not None and (not textures or (contact_sheet and k == 0)):
                     if fragment:
                         live = pv.render_fragment(low_scene, camera, style, frame_light, normal_map=map_pixels, silhouette=silhouette, surface=surface, lines=lines, grown=grown)
                     else:
-                        live = pv.render_texture(low_scene, camera, style.shade(prepared, frame_light), normal_map=map_pixels, surface=surface, lines=lines)
+                        live = pv.render_texture(low_scene, camera, style.shade(prepared, frame_light, view=tuple(camera.frame.direction)), normal_map=map_pixels, surface=surface, lines=lines)
                 if textures:
                     low_render = pv.render_texture(low_scene, camera, atlases[0], normal_map=map_pixels, surface=surface, lines=lines)
                 elif live is not None:
@@ -234,7 +247,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                 else:
                     low_render = shade_mesh(low_scene, camera, frame_light, surface)
                 images = [low_render.rgba]
-                record = {"index": k, "file": sweeping.relative_path(frame_paths[k], os.path.dirname(os.path.abspath(json_path))), "light": [float(x) for x in frame_light], "camera": camera.as_dict()}
+                record = {"index": k, "file": sweeping.relative_path(frame_paths[k], os.path.dirname(os.path.abspath(json_path))), "light": [float(x) for x in frame_light[0][:3]], "lights": shading_lights(frame_light), "camera": camera.as_dict()}
                 high_render = None
                 if high_scene is not None:
                     high_render = shade_mesh(high_scene, camera, frame_light, high_scene.trace(camera, samples=samples))
@@ -290,6 +303,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                     "normal_map": {"path": normal_map, "sha256": file_sha256(normal_map)} if normal_map else None,
                     "high": {"path": high, "sha256": file_sha256(high)} if high else None,
                     "ramps": list(choice.files),
+                    **setup.map_inputs(file_sha256),
                 },
                 "image": {
                     "width": width * panels,
@@ -316,6 +330,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                     "edge_width": setup.edge_width,
                     "silhouette": silhouette,
                     "light_space": light_space,
+                    "toon": setup.toon_record(None, None),
                     "mode": shading_mode,
                     "edge_step": setup.edge_step,
                     "live": (

@@ -128,7 +128,8 @@ and the GLSL fragment program)
     where they are when an engine turns the object. ``preview`` takes V per
     fragment from its camera instead. A map the size of the normal map is
     used texel for texel; another size of the same aspect ratio is sampled
-    bilinearly at the normal map's texel centres (:func:`texel_map`).
+    bilinearly at the normal map's texel centres (:func:`texel_map`);
+    ``preview`` samples both at each fragment's UV, any size.
     Without any control (one light of intensity 1) :func:`shade_prepared`
     takes the literal path of eqs. 3 and 5, bit for bit.
 
@@ -722,7 +723,7 @@ def load_plane(path: str | os.PathLike, shape: tuple[int, int] | None = None, *,
     return plane
 
 
-def load_albedo(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
+def load_albedo(path: str | os.PathLike, shape: tuple[int, int] | None) -> np.ndarray:
     """Read an albedo map for a normal map of ``shape`` (H, W): ``(H, W, 3)``
     float32 display (sRGB-encoded) values (an image tagged linear, as the
     bake's ``NAME.albedo.exr``, is encoded first); :func:`texel_map`'s size
@@ -737,12 +738,12 @@ def load_albedo(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
         pixels = pixels.copy()
         pixels[:, :, :3] = linear_to_srgb(np.clip(pixels[:, :, :3], 0.0, None))
     try:
-        return texel_map(pixels, shape, what="albedo map")
+        return texel_map(pixels, shape or pixels.shape[:2], what="albedo map")
     except InputError as exc:
         raise InputError(f"{path}: {exc}") from None
 
 
-def load_occlusion(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarray:
+def load_occlusion(path: str | os.PathLike, shape: tuple[int, int] | None) -> np.ndarray:
     """Read an occlusion map (the bake's ``ao``, channel 0) for a normal map
     of ``shape`` (H, W): ``(H, W)`` float32; :func:`texel_map`'s size rule;
     InputError naming the file."""
@@ -750,7 +751,8 @@ def load_occlusion(path: str | os.PathLike, shape: tuple[int, int]) -> np.ndarra
 
     path = os.fspath(path)
     try:
-        return texel_map(read_image(path).pixels[:, :, :1], shape, what="occlusion map", channels=1)[:, :, 0]
+        pixels = read_image(path).pixels[:, :, :1]
+        return texel_map(pixels, shape or pixels.shape[:2], what="occlusion map", channels=1)[:, :, 0]
     except InputError as exc:
         if str(exc).startswith(path):
             raise

@@ -582,3 +582,78 @@ def test_lines_refuse_bad_values():
         pv.Lines(width=float("nan"))
     with pytest.raises(OptionError, match="--shading"):
         pv.check_shading("foo")
+
+
+# --- toon controls per fragment (view vector from the camera) -----------------
+
+MAGENTA = (1.0, 0.0, 1.0)
+
+
+def _view_of(camera, points):
+    if camera.projection == "perspective":
+        v = camera.eye - points
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.broadcast_to(camera.frame.direction, points.shape)
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_fragment_specular_centre_is_the_n_equals_h_point(sphere_bake, projection):
+    high, low, normal_map = sphere_bake
+    light = np.array([0.7, 0.5, 0.6]) / np.linalg.norm([0.7, 0.5, 0.6])
+    style = pv.Style(ramps.builtin("two-tone"), None, specular=0.99, specular_color=MAGENTA)
+    scene = pv.MeshScene(low)
+    camera = pv.make_camera("30,20", pv.framing_sphere(low, high), width=96, height=96, projection=projection)
+    render = pv.render_fragment(scene, camera, style, light, normal_map=normal_map)
+    band = np.all(render.rgba[..., :3] == np.float32(MAGENTA), axis=2) & (render.coverage >= 1)
+    assert band.sum() > 10
+    ys, xs = np.nonzero(band)
+    centre = np.array([xs.mean() + 0.5, ys.mean() + 0.5])
+    # The unit sphere's point p whose normal p equals H = normalize(L + V(p)).
+    p = light.copy()
+    for _ in range(50):
+        h = light + _view_of(camera, p[None])[0]
+        p = h / np.linalg.norm(h)
+    expected = camera.project(p[None])[0]
+    assert np.linalg.norm(centre - expected) < 1.0, (centre, expected)
+    # A band on N.L instead would sit at the light's own point, far away.
+    assert np.linalg.norm(centre - camera.project(light[None])[0]) > 5.0
+
+
+def test_fragment_rim_follows_the_view_vector_per_fragment(sphere_bake):
+    """Perspective: the rim band is N.V(p) < W with V = normalize(eye - p),
+    not with the camera's axis."""
+    high, low, normal_map = sphere_bake
+    style = pv.Style(ramps.builtin("two-tone"), None, rim=0.5, rim_color=MAGENTA)
+    scene = pv.MeshScene(low)
+    camera = pv.make_camera("30,20", pv.framing_sphere(low, high), width=96, height=96, projection="perspective", fov=60)
+    render = pv.render_fragment(scene, camera, style, LIGHT, normal_map=normal_map)
+    rim = np.all(render.rgba[..., :3] == np.float32(MAGENTA), axis=2)
+    normal, hit, _ = analytic_sphere(camera)
+    nv = np.sum(normal * _view_of(camera, normal), axis=-1)
+    axis = normal @ camera.frame.direction
+    clear = hit & (render.coverage >= 1) & (np.abs(nv - 0.5) > 0.03)
+    assert clear.sum() > 3000
+    assert np.mean(rim[clear] == (nv < 0.5)[clear]) > 0.995
+    differ = clear & ((axis < 0.5) != (nv < 0.5))
+    assert differ.sum() > 100  # the camera's axis alone would give another band
+
+
+def test_fragment_lights_albedo_and_occlusion_at_the_uvs(sphere_bake):
+    """Two lights, a constant albedo and occlusion texture: the colour is the
+    ramp at clamp(sum I t) a, times the albedo (mesh normals, no edges)."""
+    high, low, normal_map = sphere_bake
+    ramp = ramps.Ramp(np.repeat(((np.arange(256) + 0.5) / 256)[:, None], 3, axis=1), name="gradient")
+    albedo = np.broadcast_to(np.float32([0.5, 1.0, 0.25]), (8, 8, 3))
+    occlusion = np.full((8, 8), 0.5, np.float32)
+    lights = [(0.8, 0.2, 0.5, 0.7), (-0.6, 0.3, 0.7, 0.6)]
+    style = pv.Style(ramp, None, filter="linear", albedo=albedo, occlusion=occlusion)
+    scene = pv.MeshScene(low)
+    camera = pv.make_camera("30,20", pv.framing_sphere(low, high), width=64, height=64)
+    render = pv.render_fragment(scene, camera, style, lights, normal_map=normal_map)
+    full = render.coverage >= 1
+    n = render.normals[full]
+    t = np.zeros(len(n))
+    for *d, i in lights:
+        t += i * np.clip(n @ (np.array(d) / np.linalg.norm(d)), 0, 1)
+    expected = ramps.sample(ramp, (np.clip(t, 0, 1) * 0.5).astype(np.float32), filter="linear") * albedo[0, 0]
+    assert np.abs(render.rgba[..., :3][full] - expected).max() < 1e-3

@@ -297,3 +297,23 @@ def test_crease_lines_and_outline_colour(run, tmp_path):
     red = (pixels[..., 0] > 0.9) & (pixels[..., 1] < 0.2) & (pixels[..., 3] > 0.9)
     assert red.sum() > 6 * 20  # nine edges, each over 20 pixels long
     assert json.loads((tmp_path / "c.json").read_text())["lines"]["crease_angle"] == 60.0
+
+
+def test_toon_controls_are_recorded_and_bad_ones_write_nothing(run, baked, tmp_path):
+    from toonbake.imageio import write_image
+
+    albedo = tmp_path / "albedo.png"
+    write_image(albedo, np.full((4, 4, 3), 0.5, np.float32), dtype="uint8", colorspace="srgb")
+    out, dep = tmp_path / "p.png", tmp_path / "p.d"
+    args = ["preview", baked / "ball.low.obj", "--normal-map", baked / "ball.normals.png", "--size", "40x30"]
+    r = run(*args, "-o", out, "--light", "0,0,1,0.5", "--light", "1,0,0", "--rim", "0.3", "--albedo", albedo, "--depfile", dep, "-q")
+    assert r.code == 0, r.err
+    sidecar = json.loads((tmp_path / "p.json").read_text())
+    assert [l["intensity"] for l in sidecar["frames"][0]["lights"]] == [0.5, 1.0]
+    assert sidecar["inputs"]["albedo"]["path"] == str(albedo) and sidecar["shading"]["toon"]["rim"] == 0.3
+    assert str(albedo) in dep.read_text()
+    before = sorted(p.name for p in tmp_path.iterdir())
+    for bad in (["--light", "0,0,1,0"], ["--specular", "2"], ["--rim-color", "#ffffff"]):
+        r = run(*args, "-o", tmp_path / "q.png", *bad)
+        assert r.code == 2 and r.err.startswith("toonbake: error: ") and r.err.count("\n") == 1, (bad, r)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before

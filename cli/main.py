@@ -15,7 +15,7 @@ from typing import NoReturn
 import click
 
 from toonbake import __version__
-from toonbake_cli import bake, billboard, export, preview, shade, sweep
+from toonbake_cli import bake, billboard, export, preview, shade, sweep, view
 
 
 class _Interrupted(BaseException):
@@ -44,6 +44,7 @@ cli.add_command(export.export)
 cli.add_command(preview.preview)
 cli.add_command(shade.shade)
 cli.add_command(sweep.sweep)
+cli.add_command(view.view)
 
 
 def _fail(message: str, code: int) -> NoReturn:

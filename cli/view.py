@@ -1,0 +1,135 @@
+"""``toonbake view LOW -o FILE.html``: one self-contained HTML page showing
+the low mesh shaded live (WebGL2) with its normal map, ramps and outlines."""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+from toonbake_cli.billboard import ViewType
+from toonbake_cli.options import COLOR, VECTOR, Progress
+from toonbake_cli.preview import SizeType, _check_names
+from toonbake_cli.shade import DEFAULT_LIGHT, Shading, shading_options
+
+BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
+
+
+@click.command("view", context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("low", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, metavar="FILE.html", help="The page to write (.html).")
+@click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map, shaded live per fragment as `preview --shading fragment` does.")
+@click.option("--light", type=VECTOR, default=",".join(map(str, DEFAULT_LIGHT)), show_default=True, help="Initial light direction, as `preview --light`.")
+@click.option("--light-space", type=click.Choice(["object", "view"]), default="object", show_default=True, help="--light in object space, or in the initial camera's frame (x right, y up, z towards the camera).")
+@click.option("--view", type=ViewType(), default="30,20", show_default=True, help="Initial camera direction, as `preview --view`.")
+@click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The mesh's up axis (orbit and light angles turn about it).")
+@click.option("--size", type=SizeType(), default="512x512", show_default=True, help="Canvas width and height in pixels.")
+@click.option("--projection", type=click.Choice(["orthographic", "perspective"]), default="orthographic", show_default=True, help="As `preview --projection`.")
+@click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=35.0, show_default=True, help="Perspective: full field of view across the shorter side, degrees.")
+@click.option("--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True, help="Space around the bounding sphere each side, as a fraction of its diameter.")
+@click.option("--background", type=COLOR, default=None, help="Opaque background colour [default: transparent].")
+@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where the mesh file has no normals they are computed, not smoothed across sharper edges.")
+@click.option("--outline-width", type=click.FloatRange(0, 64, min_open=True), default=1.5, show_default=True, metavar="PX", help="Width of the outlines, screen pixels.")
+@click.option("--outline-color", type=COLOR, default=None, help="Colour of the outlines [default: black].")
+@click.option("--no-outline", is_flag=True, help="Start with the screen-space outlines off (the page can turn them on).")
+@click.option("--title", default=None, help="The page's title [default: the mesh's file name].")
+@shading_options
+def view(low, output, normal_map, light, light_space, view, up, size, projection, fov, margin, background, crease_angle, outline_width, outline_color, no_outline, title, quiet, bits, depfile, print_outputs, **options):
+    """Write FILE.html: the low mesh LOW (NAME.low.obj) shaded live by the
+    paper's fragment program in WebGL2, with orbit (drag), zoom (wheel),
+    the light on shift-drag and sliders, a picker of the --ramp ramps
+    (repeat --ramp; default the built-ins), toggles for the edges and the
+    outlines. One file, no network: it works from file://.
+
+    --view, --size, --projection, --fov, --margin, --up and --light set the
+    first frame exactly as `toonbake preview` frames it.
+    """
+    if os.path.splitext(output)[1].lower() not in (".html", ".htm"):
+        raise click.BadParameter(f"{output}: must end in .html", param_hint="-o")
+    if bits is not None:
+        raise click.BadParameter("a page has no bit depth", param_hint="--bits")
+    names = list(options["ramp"])
+    explicit = bool(names)
+    names = names or ["two-tone"]
+    options = dict(options, ramp=names[0])
+    setup = Shading.from_options(options)
+    inputs = [low] + ([normal_map] if normal_map else [])
+    _check_names(inputs, [output] + ([depfile] if depfile else []))
+    if print_outputs:
+        click.echo("\n".join([output] + ([depfile] if depfile else [])))
+        return
+
+    from toonbake import preview as pv
+    from toonbake import ramps as ramp_module
+    from toonbake import viewer
+    from toonbake.bake import high_corner_normals
+    from toonbake.meshio import load_mesh
+    from toonbake.outputs import OutputSet, depfile_text
+
+    progress = Progress(quiet)
+    try:
+        progress(f"loading {low}")
+        mesh = load_mesh(low)
+        if normal_map:
+            pv.require_uvs(mesh, low)
+            choice, pixels, silhouette, seam_rings = setup.read(normal_map, progress)
+        else:
+            choice, pixels, silhouette, seam_rings = setup.choose_ramps(progress), None, False, 0
+        shade_ramps, files = [choice.shade], list(choice.files)
+        for name in (names[1:] if explicit else [n for n in BUILTIN_RAMPS if n != names[0]]):
+            more = ramp_module.choose(name, base_color=setup.base_color, no_edges=True)
+            shade_ramps.append(more.shade)
+            files += [f for f in more.files if f not in files]
+        style = pv.Style(
+            choice.shade,
+            choice.edge,
+            filter=setup.filter,
+            ndl=setup.ndl,
+            edge_width=setup.edge_width,
+            edge_color=setup.edge_color or (0.0, 0.0, 0.0),
+            edge_step=setup.edge_step,
+            seam_rings=seam_rings,
+            despeckle=setup.despeckle,
+            merge_lines=setup.merge_lines,
+            jobs=setup.jobs,
+        )
+        lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline)
+        sphere = pv.framing_sphere(mesh)
+        camera = pv.make_camera(view, sphere, width=size[0], height=size[1], up=up, projection=projection, fov=fov, margin=margin)
+        first_light = tuple(camera.to_object(light)) if light_space == "view" else tuple(light)
+        grown = pv.grown_weight(pixels, style, silhouette=silhouette) if pixels is not None else None
+        progress("building the page")
+        page = viewer.build_page(
+            mesh,
+            camera,
+            style,
+            first_light,
+            ramps=shade_ramps,
+            corner_normals=high_corner_normals(mesh, crease_angle),
+            normal_map=pixels,
+            silhouette=silhouette,
+            grown=grown,
+            lines=lines,
+            background=background,
+            up=up,
+            title=title or os.path.basename(low),
+        )
+        with OutputSet() as out:
+            with open(out.reserve(output), "w", encoding="utf-8", newline="\n") as fh:
+                fh.write(page.html)
+            if depfile:
+                with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
+                    fh.write(depfile_text([output], inputs + files))
+    finally:
+        progress.close()
+    if not quiet:
+        click.echo(f"toonbake: wrote {output} ({page.summary['bytes'] / 1e6:.2f} MB, {size[0]} x {size[1]}, {len(shade_ramps)} ramps)", err=True)
+
+
+# `shading_options` declares --ramp once; the viewer's picker takes several.
+view.params = [
+    click.Option(["--ramp"], multiple=True, metavar="NAME|FILE", help="A shade ramp for the picker (repeatable; the first is shown): two-tone, three-tone, cool-warm or an image, as `shade --ramp` [default: the three built-ins].")
+    if p.name == "ramp"
+    else p
+    for p in view.params
+]

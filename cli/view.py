@@ -97,7 +97,6 @@ def view(low, output, normal_map, light, light_space, view, up, size, projection
         sphere = pv.framing_sphere(mesh)
         camera = pv.make_camera(view, sphere, width=size[0], height=size[1], up=up, projection=projection, fov=fov, margin=margin)
         first_light = tuple(camera.to_object(light)) if light_space == "view" else tuple(light)
-        grown = pv.grown_weight(pixels, style, silhouette=silhouette) if pixels is not None else None
         progress("building the page")
         page = viewer.build_page(
             mesh,
@@ -108,7 +107,6 @@ def view(low, output, normal_map, light, light_space, view, up, size, projection
             corner_normals=high_corner_normals(mesh, crease_angle),
             normal_map=pixels,
             silhouette=silhouette,
-            grown=grown,
             lines=lines,
             background=background,
             up=up,

@@ -60,24 +60,19 @@ def _asset(folder: str, name: str) -> str:
     return resources.files("toonbake").joinpath(folder, name).read_text(encoding="utf-8")
 
 
-def toon_source() -> tuple[str, str]:
-    """``(source, origin)``: the shipped fragment program
-    ``toonbake/glsl/toon.glsl`` when the package has it, else the viewer's
-    stand-in (the same equations, as preview evaluates them)."""
-    shipped = resources.files("toonbake").joinpath("glsl", "toon.glsl")
-    if shipped.is_file():
-        return shipped.read_text(encoding="utf-8"), "toonbake/glsl/toon.glsl"
-    return _asset("viewer_assets", "toon_standin.glsl"), "toonbake/viewer_assets/toon_standin.glsl"
-
-
 def shader_sources() -> dict:
     """The page's GLSL ES 3.00 sources: ``vert``, ``frag`` (mesh.frag with
-    the toon program spliced in), ``quad``, ``outline``."""
-    toon, _ = toon_source()
-    frag = _asset("glsl", "mesh.frag").replace("//TOON_FRAGMENT//", toon)
+    the shipped toon.glsl at its include line, as
+    :func:`toonbake.live.fragment_source` does for quad.frag), ``quad``,
+    ``outline``."""
+    from toonbake import live
+
+    frag = _asset("glsl", "mesh.frag")
+    if live.INCLUDE not in frag:
+        raise RuntimeError("mesh.frag lost its include marker")
     return {
         "vert": _asset("glsl", "mesh.vert"),
-        "frag": frag,
+        "frag": frag.replace(live.INCLUDE, live.source("toon.glsl")),
         "quad": _asset("viewer_assets", "quad.vert"),
         "outline": _asset("glsl", "outline.frag"),
     }
@@ -173,7 +168,6 @@ def build_page(
     corner_normals: np.ndarray,
     normal_map: np.ndarray | None = None,
     silhouette: bool = False,
-    grown: np.ndarray | None = None,
     lines: Lines = Lines(),
     background=None,
     up: str = "y",
@@ -185,12 +179,11 @@ def build_page(
     shading options (``style.ramp`` is ignored: ``ramps`` lists the picker's
     shade ramps, the first shown); light : (3,) object-space direction;
     corner_normals : (F, 3, 3) float32 the mesh's normals per corner;
-    normal_map : (h, w, 3|4) float32 encoded, as read; grown : (h, w, 4)
-    :func:`toonbake.preview.grown_weight` or None; background : RGB display
+    normal_map : (h, w, 3|4) float32 encoded, as read; background : RGB display
     values or None (transparent).
     """
     from toonbake.geometry import face_normals, weld
-    from toonbake.shade import light_vector, resolve_edge_step, seam_ring
+    from toonbake.shade import light_vector
 
     if not ramps:
         raise OptionError("--ramp", "the page needs at least one shade ramp")
@@ -218,26 +211,32 @@ def build_page(
         "face_normals": normal_table,
         "face_ids": id_table,
     }
-    ramp_width = max(r.size for r in ramps)
-    blobs["ramps"] = np.stack([_rgba(r.values, ramp_width) for r in ramps])
-    edge_values = style.edge_ramp.values if style.edge_ramp is not None else np.ones((1, 1), np.float32)
-    blobs["edge_ramp"] = _rgba(edge_values, len(edge_values))
-    map_size = None
-    step = 1.0
+    from toonbake import live, ramps as ramp_module
+
+    textures = {}
     if normal_map is not None:
         pixels = np.asarray(normal_map, np.float32)
-        if pixels.shape[2] == 3:
-            pixels = np.concatenate([pixels, np.ones(pixels.shape[:2] + (1,), np.float32)], axis=2)
-        pixels = np.nan_to_num(pixels[:, :, :4]).copy()
-        ring = None if silhouette else seam_ring(pixels[:, :, 3] > 0, style.seam_rings)
-        if ring is not None:
-            pixels[:, :, 3][ring] = 1.0  # seam rings are chart texels to the taps (preview.fragment_shade)
-        h, w = pixels.shape[:2]
-        step = resolve_edge_step(style.edge_step, (h, w))
-        map_size = [w, h]
-        blobs["normal_map"] = pixels.astype(np.float16)
-        if grown is not None:
-            blobs["grown"] = np.nan_to_num(np.asarray(grown, np.float32)).astype(np.float16)
+        map_size = [int(pixels.shape[1]), int(pixels.shape[0])]
+    else:
+        # No map: the mesh's own normals are shaded (mesh.frag); the
+        # program still wants its uniforms and a texture to bind.
+        pixels = np.full((1, 1, 4), (0.5, 0.5, 1.0, 1.0), np.float32)
+        map_size = None
+    state = live.inputs(pixels, style, light, silhouette=silhouette)
+    for name, texture in state.textures.items():
+        if name == "u_ramp":
+            continue
+        texture = np.nan_to_num(np.asarray(texture, np.float32))
+        halved = texture.astype(np.float16)
+        exact = np.array_equal(halved.astype(np.float32), texture)  # EXR maps are half already
+        blobs[name] = halved if exact else texture
+        textures[name] = [int(texture.shape[1]), int(texture.shape[0]), "half" if exact else "float"]
+    for k, ramp in enumerate(ramps):
+        table = live.ramp_texture(ramp, style.edge_ramp)
+        blobs[f"ramp{k}"] = table
+        textures[f"ramp{k}"] = [int(table.shape[1]), int(table.shape[0]), "float"]
+    uniforms = {name: list(value) for name, value in state.uniforms.items() if name not in ("u_view",)}
+    step = state.uniforms["u_edge_step"][1]
 
     config = {
         "width": camera.width,
@@ -258,17 +257,12 @@ def build_page(
         },
         "matrices": camera_matrices(camera),
         "light": [float(x) + 0.0 for x in light_vector(light)],
-        "ramps": [{"name": r.name, "size": r.size, "ndl": style.ndl or r.ndl} for r in ramps],
-        "ramp_width": ramp_width,
-        "filter": style.filter,
-        "has_edge_ramp": style.edge_ramp is not None,
-        "edges": style.edge_ramp is not None,
-        "edge_ramp_size": int(len(edge_values)),
-        "edge_color": [float(c) for c in style.edge_color],
+        "ramps": [{"name": r.name, "size": r.size, "ndl": ramp_module.NDL_MAPPINGS.index(style.ndl or r.ndl)} for r in ramps],
+        "textures": textures,
+        "uniforms": uniforms,
+        "has_edge_ramp": style.edge_ramp is not None and normal_map is not None,
         "edge_step": float(step),
-        "silhouette": bool(silhouette),
         "map": map_size,
-        "grown": grown is not None and normal_map is not None,
         "outline": bool(lines.outline),
         "lines": {
             "width": float(lines.width),
@@ -284,7 +278,7 @@ def build_page(
         "faces": count,
         "normal_map": map_size,
         "ramps": [r.name for r in ramps],
-        "toon_program": toon_source()[1],
+        "toon_program": "toonbake/glsl/toon.glsl",
         "bytes": len(html.encode("utf-8")),
     }
     return Page(html, summary)

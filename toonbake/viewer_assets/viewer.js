@@ -76,10 +76,13 @@
     const count = C.faces * 3;
     const faceNormals = texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, C.face_width, C.face_height, await f32("face_normals"));
     const faceIds = texture(gl.RGBA32I, gl.RGBA_INTEGER, gl.INT, C.face_width, C.face_height, new Int32Array(await blob("face_ids")));
-    const ramps = texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, C.ramp_width, C.ramps.length, await f32("ramps"));
-    const edgeRamp = texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, C.edge_ramp_size, 1, await f32("edge_ramp"));
-    const normalMap = C.map ? texture(gl.RGBA16F, gl.RGBA, gl.HALF_FLOAT, C.map[0], C.map[1], await half("normal_map")) : texture(gl.RGBA16F, gl.RGBA, gl.HALF_FLOAT, 1, 1, new Uint16Array(4));
-    const grown = C.grown ? texture(gl.RGBA16F, gl.RGBA, gl.HALF_FLOAT, C.map[0], C.map[1], await half("grown")) : texture(gl.RGBA16F, gl.RGBA, gl.HALF_FLOAT, 1, 1, new Uint16Array(4));
+    // The program's textures (toonbake.live.inputs) and one packed ramp per picker entry.
+    const tex = {};
+    for (const [name, [w, h, kind]] of Object.entries(C.textures)) {
+      tex[name] = kind === "half" ? texture(gl.RGBA16F, gl.RGBA, gl.HALF_FLOAT, w, h, await half(name))
+        : texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, w, h, await f32(name));
+    }
+    const dummy = texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, 1, 1, new Float32Array([1, 1, 1, 1]));
 
     // Render targets: pass 1's four buffers, then three outline stages.
     function target(textures) {
@@ -108,7 +111,7 @@
     // formulas (toonbake.billboard.view_basis, preview framing) from JS.
     const state = {
       az: C.camera.azimuth, el: C.camera.elevation, zoom: 1.0, moved: false,
-      light: C.light.slice(), ramp: 0, edges: C.edges, outline: C.outline,
+      light: C.light.slice(0, 3), ramp: 0, edges: C.has_edge_ramp, outline: C.outline,
     };
     const axes = C.up === "z" ? { F: [0, -1, 0], R: [1, 0, 0], U: [0, 0, 1] } : { F: [0, 0, 1], R: [1, 0, 0], U: [0, 1, 0] };
     const add = (a, b, s) => a.map((v, i) => v + s * b[i]);
@@ -180,17 +183,24 @@
       gl.clearBufferfv(gl.DEPTH, 0, [1]);
       gl.enable(gl.DEPTH_TEST);
       gl.useProgram(mesh);
-      bind(mesh, 0, "u_normal_map", normalMap);
-      bind(mesh, 1, "u_ramps", ramps);
-      bind(mesh, 2, "u_edge_ramp", edgeRamp);
-      bind(mesh, 3, "u_grown", grown);
+      // Units as toonbake.live.TEXTURE_UNITS; absent ones get a 1x1 white texture.
+      bind(mesh, 0, "u_normal_map", tex.u_normal_map);
+      bind(mesh, 1, "u_stencil", tex.u_stencil || dummy);
+      bind(mesh, 2, "u_ramp", tex["ramp" + state.ramp]);
+      bind(mesh, 3, "u_albedo", tex.u_albedo || dummy);
+      bind(mesh, 4, "u_occlusion", tex.u_occlusion || dummy);
+      for (const [name, [kind, value]] of Object.entries(C.uniforms)) {
+        const loc = gl.getUniformLocation(mesh, name);
+        if (loc !== null) gl["uniform" + kind](loc, ...(kind.endsWith("v") ? [value] : Array.isArray(value) ? value : [value]));
+      }
+      const lights = C.uniforms.u_lights[1].slice();
+      lights.splice(0, 3, ...normalize(state.light));
       uniforms(mesh, {
-        u_view: cam.view, u_projection: cam.projection, u_light: normalize(state.light),
-        u_has_map: int(C.map ? 1 : 0), u_edge_step: C.edge_step, u_ramp_row: int(state.ramp), u_ramp_size: int(ramp.size),
-        u_half: int(ramp.ndl === "half" ? 1 : 0), u_linear: int(C.filter === "linear" ? 1 : 0), u_edge_ramp_size: int(C.edge_ramp_size),
-        u_edges: int(state.edges && C.map && C.has_edge_ramp ? 1 : 0), u_edge_color: C.edge_color, u_silhouette: int(C.silhouette ? 1 : 0),
-        u_has_grown: int(C.grown && state.edges ? 1 : 0), u_eye: cam.eye, u_view_direction: cam.direction,
+        u_view_matrix: cam.view, u_projection_matrix: cam.projection, u_has_map: int(C.map ? 1 : 0),
+        u_shade_size: int(ramp.size), u_ndl: int(ramp.ndl), u_edges: int(state.edges && C.has_edge_ramp ? 1 : 0),
+        u_perspective: int(C.projection === "perspective" ? 1 : 0), u_eye: cam.eye, u_view: cam.direction,
       });
+      gl.uniform3fv(gl.getUniformLocation(mesh, "u_lights"), lights);
       gl.bindVertexArray(vao);
       gl.drawArrays(gl.TRIANGLES, 0, count);
       gl.disable(gl.DEPTH_TEST);
@@ -244,7 +254,7 @@
     C.ramps.forEach((r, i) => { const o = document.createElement("option"); o.value = i; o.textContent = r.name; picker.appendChild(o); });
     picker.addEventListener("change", () => { state.ramp = +picker.value; redraw(); });
     $("edges").checked = state.edges;
-    $("edges").disabled = !(C.map && C.has_edge_ramp);
+    $("edges").disabled = !C.has_edge_ramp;
     $("edges").addEventListener("change", () => { state.edges = $("edges").checked; redraw(); });
     $("outlines").checked = state.outline;
     $("outlines").addEventListener("change", () => { state.outline = $("outlines").checked; redraw(); });

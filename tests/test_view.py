@@ -1,0 +1,100 @@
+"""``toonbake view``'s page in a real browser (tests/browser.py): it loads
+from file:// with no request, draws what ``preview --shading fragment``
+draws, and answers the mouse and the sliders. Plus the camera matrices."""
+
+import json
+
+import numpy as np
+import pytest
+from browser import canvas_pixels, open_page
+from conftest import cli
+from scipy import ndimage
+
+from toonbake import preview as pv
+from toonbake import procedural, viewer
+from toonbake.imageio import read_image
+from toonbake.meshio import load_mesh, write_obj
+
+
+@pytest.fixture(scope="module")
+def box(tmp_path_factory):
+    """procedural.relief_box baked at 256, a page of it and preview's image."""
+    d = tmp_path_factory.mktemp("view")
+    write_obj(d / "box.obj", procedural.relief_box(48))
+    cli("bake", d / "box.obj", "--faces", 300, "--size", 256, "--out-dir", d, "-q")
+    common = [d / "box.low.obj", "--normal-map", d / "box.normals.exr", "--view", "30,20", "--size", "800x600", "--light", "0.8,0.5,0.3", "--background", "1,1,1", "-q"]
+    cli("view", *common, "-o", d / "box.html")
+    cli("preview", *common, "--shading", "fragment", "-o", d / "box.png")
+    return d
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_camera_matrices_project_as_preview_does(projection):
+    mesh = procedural.relief_box(8)
+    sphere = pv.framing_sphere(mesh)
+    camera = pv.make_camera("30,20", sphere, width=400, height=300, projection=projection)
+    got = viewer.project(viewer.camera_matrices(camera), mesh.vertices, 400, 300)
+    assert np.abs(got - camera.project(mesh.vertices)).max() < 1e-9
+
+
+def test_page_is_deterministic_and_self_contained(box, tmp_path):
+    cli("view", box / "box.low.obj", "--normal-map", box / "box.normals.exr", "--size", "800x600", "--view", "30,20", "--light", "0.8,0.5,0.3", "--background", "1,1,1", "-o", tmp_path / "again.html", "-q")
+    text = (box / "box.html").read_text()
+    assert (tmp_path / "again.html").read_text() == text
+    assert "http://" not in text.replace("http://www.w3.org", "") and "https://" not in text and "<script src" not in text
+
+
+def test_page_loads_offline_and_matches_preview(browser, box):
+    requests = []
+    page = open_page(browser, (box / "box.html").as_uri())
+    # Every request of a fresh load: reload with the listener attached.
+    page.on("request", lambda r: requests.append(r.url))
+    page.reload()
+    page.wait_for_function("document.documentElement.dataset.ready === '1'", timeout=60000)
+    assert requests and all(u == (box / "box.html").as_uri() or u.startswith("data:") for u in requests), requests
+    gl = canvas_pixels(page, "#view").astype(int)
+    ref = (read_image(box / "box.png").pixels * 255 + 0.5).astype(int)
+    assert gl.shape == ref.shape
+    covered = (ref[..., :3] != 255).any(-1) | (gl[..., :3] != 255).any(-1)
+    silhouette = _silhouette(pv.MeshScene(load_mesh(box / "box.low.obj")), 800, 600)
+    keep = covered & ~ndimage.binary_dilation(silhouette, iterations=2)
+    close = np.abs(gl[..., :3] - ref[..., :3]).max(-1) <= 4
+    share = close[keep].mean()
+    print(f"view vs preview: {share:.4f} of {keep.sum()} covered pixels within 4/255 (2 px around silhouettes excluded)")
+    assert keep.sum() > 80000 and share >= 0.97
+
+
+def _silhouette(scene, width, height):
+    camera = pv.make_camera("30,20", pv.framing_sphere(scene.mesh), width=width, height=height)
+    hit = scene.trace(camera).hit[:, :, 0]
+    edge = np.zeros_like(hit)
+    edge[:-1] |= hit[:-1] != hit[1:]
+    edge[1:] |= hit[:-1] != hit[1:]
+    edge[:, :-1] |= hit[:, :-1] != hit[:, 1:]
+    edge[:, 1:] |= hit[:, :-1] != hit[:, 1:]
+    return edge
+
+
+def test_dragging_orbits_and_the_slider_moves_the_light(browser, box):
+    page = open_page(browser, (box / "box.html").as_uri())
+    before = canvas_pixels(page, "#view").copy()
+    page.mouse.move(400, 300)
+    page.mouse.down()
+    page.mouse.move(460, 320, steps=4)
+    page.mouse.up()
+    page.wait_for_timeout(300)
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    orbited = canvas_pixels(page, "#view").copy()
+    state = page.evaluate("window.__toonbake.state")
+    assert state["moved"] and abs(state["az"] - 30) > 10
+    assert (np.abs(orbited.astype(int) - before).max(-1) > 8).mean() > 0.02
+    coverage_before = (orbited[..., :3] != 255).any(-1)
+    light_before = page.evaluate("window.__toonbake.state.light")
+    page.evaluate("""() => { const s = document.getElementById('light-az');
+        s.value = String((+s.value + 150) % 360); s.dispatchEvent(new Event('input')); }""")
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    lit = canvas_pixels(page, "#view")
+    assert page.evaluate("window.__toonbake.state.light") != light_before
+    # Same camera, same coverage; the shading changed.
+    assert np.array_equal((lit[..., :3] != 255).any(-1), coverage_before)
+    assert (np.abs(lit.astype(int) - orbited).max(-1) > 8).mean() > 0.02

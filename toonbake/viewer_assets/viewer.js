@@ -217,7 +217,6 @@
         u_tolerance: C.lines.tolerance, u_threshold: C.lines.threshold, u_min_marks: int(C.lines.min_marks), u_width: C.lines.width,
         u_line_colour: C.lines.color, u_outline: int(state.outline ? 1 : 0), u_background: C.background ? C.background.concat([1]) : [0, 0, 0, 0],
       });
-      const last = state.outline ? 3 : 0;
       for (let stage = state.outline ? 0 : 3; stage <= 3; stage++) {
         gl.bindFramebuffer(gl.FRAMEBUFFER, stage < 3 ? stageTargets[stage] : null);
         if (stage > 0) bind(outline, 6, "u_previous", stages[stage - 1]);
@@ -227,7 +226,6 @@
       }
       const err = gl.getError();
       if (err !== gl.NO_ERROR) throw new Error("WebGL error " + err);
-      void last;
     }
 
     let pending = false;

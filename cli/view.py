@@ -8,9 +8,9 @@ import os
 import click
 
 from toonbake_cli.billboard import ViewType
-from toonbake_cli.options import COLOR, VECTOR, Progress
+from toonbake_cli.options import COLOR, Progress
 from toonbake_cli.preview import SizeType, _check_names
-from toonbake_cli.shade import DEFAULT_LIGHT, Shading, shading_options
+from toonbake_cli.shade import DEFAULT_LIGHT, Shading, given_lights, lights_option, shading_options
 
 BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
 
@@ -19,7 +19,7 @@ BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
 @click.argument("low", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, metavar="FILE.html", help="The page to write (.html).")
 @click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map, shaded live per fragment as `preview --shading fragment` does.")
-@click.option("--light", type=VECTOR, default=",".join(map(str, DEFAULT_LIGHT)), show_default=True, help="Initial light direction, as `preview --light`.")
+@lights_option("Light X,Y,Z with an optional intensity I, as `preview --light`; repeat for up to 4 lights (the page's sliders and shift-drag move the first).", default_text=",".join(map(str, DEFAULT_LIGHT)))
 @click.option("--light-space", type=click.Choice(["object", "view"]), default="object", show_default=True, help="--light in object space, or in the initial camera's frame (x right, y up, z towards the camera).")
 @click.option("--view", type=ViewType(), default="30,20", show_default=True, help="Initial camera direction, as `preview --view`.")
 @click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The mesh's up axis (orbit and light angles turn about it).")
@@ -34,7 +34,7 @@ BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
 @click.option("--no-outline", is_flag=True, help="Start with the screen-space outlines off (the page can turn them on).")
 @click.option("--title", default=None, help="The page's title [default: the mesh's file name].")
 @shading_options
-def view(low, output, normal_map, light, light_space, view, up, size, projection, fov, margin, background, crease_angle, outline_width, outline_color, no_outline, title, quiet, bits, depfile, print_outputs, **options):
+def view(low, output, normal_map, lights, light_space, view, up, size, projection, fov, margin, background, crease_angle, outline_width, outline_color, no_outline, title, quiet, bits, depfile, print_outputs, **options):
     """Write FILE.html: the low mesh LOW (NAME.low.obj) shaded live by the
     paper's fragment program in WebGL2, with orbit (drag), zoom (wheel),
     the light on shift-drag and sliders, a picker of the --ramp ramps
@@ -53,7 +53,11 @@ def view(low, output, normal_map, light, light_space, view, up, size, projection
     names = names or ["two-tone"]
     options = dict(options, ramp=names[0])
     setup = Shading.from_options(options)
-    inputs = [low] + ([normal_map] if normal_map else [])
+    if not normal_map:
+        for option, path in setup.maps.items():
+            if path:
+                raise click.BadParameter("needs --normal-map MAP (it is sampled at the map's UVs)", param_hint=option)
+    inputs = [low] + ([normal_map] if normal_map else []) + setup.map_files
     _check_names(inputs, [output] + ([depfile] if depfile else []))
     if print_outputs:
         click.echo("\n".join([output] + ([depfile] if depfile else [])))
@@ -73,7 +77,9 @@ def view(low, output, normal_map, light, light_space, view, up, size, projection
         if normal_map:
             pv.require_uvs(mesh, low)
             choice, pixels, silhouette, seam_rings = setup.read(normal_map, progress)
+            toon_maps = setup.read_toon_maps(pixels.shape[:2], progress)
         else:
+            toon_maps = {}
             choice, pixels, silhouette, seam_rings = setup.choose_ramps(progress), None, False, 0
         shade_ramps, files = [choice.shade], list(choice.files)
         for name in (names[1:] if explicit else [n for n in BUILTIN_RAMPS if n != names[0]]):
@@ -96,14 +102,16 @@ def view(low, output, normal_map, light, light_space, view, up, size, projection
         lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline)
         sphere = pv.framing_sphere(mesh)
         camera = pv.make_camera(view, sphere, width=size[0], height=size[1], up=up, projection=projection, fov=fov, margin=margin)
-        first_light = tuple(camera.to_object(light)) if light_space == "view" else tuple(light)
+        # View-space lights turn with the first camera; intensities stay.
+        first_lights = [tuple(camera.to_object(l[:3])) + tuple(l[3:]) if light_space == "view" else tuple(l) for l in given_lights(lights)]
         progress("building the page")
         page = viewer.build_page(
             mesh,
             camera,
             style,
-            first_light,
+            first_lights,
             ramps=shade_ramps,
+            toon=setup.toon(toon_maps),
             corner_normals=high_corner_normals(mesh, crease_angle),
             normal_map=pixels,
             silhouette=silhouette,

@@ -45,3 +45,10 @@ def test_bad_options_exit_2_with_one_line(run, low, tmp_path, monkeypatch, args,
     assert r.code == 2, r
     assert r.err.count("\n") == 1 and r.err.startswith("toonbake: error:") and hint in r.err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_maps_need_a_normal_map(run, low, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = run("view", low, "-o", "x.html", "--albedo", str(low))
+    assert r.code == 2 and "--albedo" in r.err and "--normal-map" in r.err and r.err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []

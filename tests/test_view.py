@@ -98,3 +98,17 @@ def test_dragging_orbits_and_the_slider_moves_the_light(browser, box):
     # Same camera, same coverage; the shading changed.
     assert np.array_equal((lit[..., :3] != 255).any(-1), coverage_before)
     assert (np.abs(lit.astype(int) - orbited).max(-1) > 8).mean() > 0.02
+
+
+def test_toon_controls_and_lights_reach_the_page(browser, box, tmp_path):
+    """--rim 1 paints every lit fragment the rim colour (N.V < 1 off the exact
+    facing point); two lights give two entries of u_lights."""
+    out = tmp_path / "rim.html"
+    cli("view", box / "box.low.obj", "--normal-map", box / "box.normals.exr", "--size", "160x120", "--background", "1,1,1", "--no-outline", "--no-edges",
+        "--rim", "1", "--rim-color", "1,0,0", "--light", "0,1,0", "--light", "1,0,0,0.5", "-o", out, "-q")
+    config = json.loads(out.read_text().split('id="config">', 1)[1].split("</script>", 1)[0])
+    assert config["uniforms"]["u_light_count"][1] == 2 and config["uniforms"]["u_light_intensity"][1][:2] == [1.0, 0.5]
+    px = canvas_pixels(open_page(browser, out.as_uri()), "#view").astype(int)
+    covered = (px[..., :3] != 255).any(-1)
+    red = (px[..., 0] == 255) & (px[..., 1] == 0) & (px[..., 2] == 0)
+    assert covered.sum() > 3000 and red[covered].mean() > 0.95

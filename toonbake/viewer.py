@@ -166,6 +166,7 @@ def build_page(
     *,
     ramps: list[Ramp],
     corner_normals: np.ndarray,
+    toon: dict | None = None,
     normal_map: np.ndarray | None = None,
     silhouette: bool = False,
     lines: Lines = Lines(),
@@ -177,13 +178,16 @@ def build_page(
 
     camera : preview's camera (the initial view); style : preview's
     shading options (``style.ramp`` is ignored: ``ramps`` lists the picker's
-    shade ramps, the first shown); light : (3,) object-space direction;
+    shade ramps, the first shown); light : one ``(x, y, z[, intensity])``
+    in object space or a list of up to 4 (:func:`toonbake.live.parse_lights`;
+    the page moves the first); toon : the toon controls,
+    :func:`toonbake.live.inputs`' keywords (shadow_color, specular,
+    specular_color, rim, rim_color, albedo, occlusion);
     corner_normals : (F, 3, 3) float32 the mesh's normals per corner;
     normal_map : (h, w, 3|4) float32 encoded, as read; background : RGB display
     values or None (transparent).
     """
     from toonbake.geometry import face_normals, weld
-    from toonbake.shade import light_vector
 
     if not ramps:
         raise OptionError("--ramp", "the page needs at least one shade ramp")
@@ -222,7 +226,11 @@ def build_page(
         # program still wants its uniforms and a texture to bind.
         pixels = np.full((1, 1, 4), (0.5, 0.5, 1.0, 1.0), np.float32)
         map_size = None
-    state = live.inputs(pixels, style, light, silhouette=silhouette)
+    from toonbake.shade import light_list
+
+    directions, intensities = light_list(light)  # one light or several, with or without intensities
+    lights = [tuple(d) + (float(i),) for d, i in zip(directions, intensities)]
+    state = live.inputs(pixels, style, lights, silhouette=silhouette, **(toon or {}))
     for name, texture in state.textures.items():
         if name == "u_ramp":
             continue
@@ -256,7 +264,7 @@ def build_page(
             "distance": float(camera.distance) if camera.projection == "perspective" else 2.0 * float(camera.frame.radius),
         },
         "matrices": camera_matrices(camera),
-        "light": [float(x) + 0.0 for x in light_vector(light)],
+        "light": [float(x) + 0.0 for x in directions[0]],
         "ramps": [{"name": r.name, "size": r.size, "ndl": ramp_module.NDL_MAPPINGS.index(style.ndl or r.ndl)} for r in ramps],
         "textures": textures,
         "uniforms": uniforms,

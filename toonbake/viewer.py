@@ -6,12 +6,16 @@ The page
     inline base64 blob of zlib-compressed bytes (the page inflates them with
     the browser's ``DecompressionStream``): it makes no network request and
     works from ``file://``. Pass 1 (``glsl/mesh.vert``, ``glsl/mesh.frag``)
-    draws the de-indexed mesh into four float buffers: the toon colour of
-    ``toon_fragment(uv)`` (eqs. 1-5 of the normal map, as
-    :func:`toonbake.preview.fragment_shade`), the object-space position,
-    the interpolated mesh normal and the face index. ``glsl/outline.frag``
-    then runs preview's outline tests (:mod:`toonbake.outline`) on those
-    buffers in three stages and composites the lines and the background.
+    draws the de-indexed mesh into four float buffers: the toon colour, the
+    object-space position, the interpolated mesh normal and the face index.
+    The colour is the shipped fragment program's (``glsl/toon.glsl``,
+    spliced in at mesh.frag's include line): ``toon_texel`` at the texel
+    under the fragment's UV, i.e. ``toon_fragment(uv)`` with the view vector
+    per fragment (perspective: ``normalize(eye - point)``; orthographic: the
+    camera's direction), its textures and uniforms those of
+    :func:`toonbake.live.inputs`. ``glsl/outline.frag`` then runs preview's
+    outline tests (:mod:`toonbake.outline`) on those buffers in three stages
+    and composites the lines and the background.
 
 Camera
     The initial camera is :func:`toonbake.preview.make_camera`'s, passed to
@@ -23,8 +27,12 @@ Camera
     light (azimuth and elevation about the mesh's up axis).
 
 Differences from ``preview --shading fragment``
-    One sample per pixel (as preview's default ``--samples 1``), the GPU's
-    rasterisation instead of Embree's rays (the two disagree on pixels a
+    toon.glsl shades the texel under the fragment (``shade``'s value there),
+    where preview interpolates the 9 taps bilinearly: magnified, band edges
+    and lines are texel steps in the page, smooth in preview. Without a map
+    the mesh's normals go through the ramp and the lights only (no shadow
+    colour, bands, albedo or occlusion). One sample per pixel (as
+    preview's default ``--samples 1``), the GPU's rasterisation instead of Embree's rays (the two disagree on pixels a
     triangle edge crosses at their centre); the outline's speck filter
     (8-connected groups of fewer than 4 normal marks are dropped) is a
     count of marks in each mark's 7 x 7 window; no ``--crease-lines``.

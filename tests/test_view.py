@@ -112,3 +112,18 @@ def test_toon_controls_and_lights_reach_the_page(browser, box, tmp_path):
     covered = (px[..., :3] != 255).any(-1)
     red = (px[..., 0] == 255) & (px[..., 1] == 0) & (px[..., 2] == 0)
     assert covered.sum() > 3000 and red[covered].mean() > 0.95
+
+
+def test_shift_drag_moves_the_light_and_the_wheel_zooms(browser, box):
+    page = open_page(browser, (box / "box.html").as_uri())
+    state = page.evaluate("window.__toonbake.state")
+    page.keyboard.down("Shift")
+    page.mouse.move(400, 300)
+    page.mouse.down()
+    page.mouse.move(480, 300, steps=4)
+    page.mouse.up()
+    page.keyboard.up("Shift")
+    after = page.evaluate("window.__toonbake.state")
+    assert after["light"] != state["light"] and after["az"] == state["az"] and not after["moved"]
+    page.mouse.wheel(0, 300)
+    assert page.evaluate("window.__toonbake.state.zoom") > 1.2

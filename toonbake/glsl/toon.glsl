@@ -176,11 +176,10 @@ highp vec3 toon_normal(ivec2 p) {
   return n * (1.0 / sqrt(length2));
 }
 
-// Eqs. 1-5 with the toon controls at texel p of the normal map, seen from
-// the unit view vector `view`; uv is where albedo and occlusion are sampled.
-// Display RGB, straight alpha.
-highp vec4 toon_texel(ivec2 p, highp vec2 uv, highp vec3 view) {
-  highp vec3 normal = toon_normal(p);
+// Steps 1-6 of the toon controls (toonbake.shade.toon_colour, everything
+// but the edges) for the unit normal `normal` (zero: N.L = 0) seen from the
+// unit view vector `view`; uv is where albedo and occlusion are sampled.
+highp vec3 toon_colour(highp vec3 normal, highp vec2 uv, highp vec3 view) {
   highp float n = float(u_shade_size);
   // 1. Ramp coordinate: t = clamp(sum_i I_i t_i, 0, 1).
   highp float t = 0.0;
@@ -214,6 +213,14 @@ highp vec4 toon_texel(ivec2 p, highp vec2 uv, highp vec3 view) {
   if (u_specular > 0.0 && spec > u_specular) colour = u_specular_color;
   highp float ndv = dot(normal, view);
   if (u_rim > 0.0 && ndv < u_rim && ndv > -1.0) colour = u_rim_color;
+  return colour;
+}
+
+// Eqs. 1-5 with the toon controls at texel p of the normal map, seen from
+// the unit view vector `view`; uv is where albedo and occlusion are sampled.
+// Display RGB, straight alpha.
+highp vec4 toon_texel(ivec2 p, highp vec2 uv, highp vec3 view) {
+  highp vec3 colour = toon_colour(toon_normal(p), uv, view);
   // 7. Edges: W = EdgeRamp(1 - M) at the texel position n - M n.
   highp vec3 weight = vec3(1.0);
   if (u_edges) {
@@ -234,4 +241,87 @@ ivec2 toon_texel_at(highp vec2 uv) {
 // The paper's fragment program at uv, seen from u_view.
 highp vec4 toon_fragment(highp vec2 uv) {
   return toon_texel(toon_texel_at(uv), uv, u_view);
+}
+
+// --- Smooth: eqs. 1-5 per sample on bilinear taps (preview --shading fragment)
+
+// Texel q as the smooth lookup sees it: a seam-ring texel (u_stencil > 0
+// where the map's alpha is 0) counts as alpha 1, as a chart texel: it holds
+// the surface continued across the chart's border (toonbake.preview.fragment_shade).
+highp vec4 toon_lookup_texel(ivec2 q) {
+  highp vec4 m = texelFetch(u_normal_map, q, 0);
+  if (u_has_stencil && !(m.a > 0.0) && texelFetch(u_stencil, q, 0).r > 0.25) m.a = 1.0;
+  return m;
+}
+
+// The normal map at uv as toonbake.preview.sample_bilinear looks it up:
+// bilinear (texel centres, clamp to edge), the four texels weighted by their
+// alpha too, so a lookup on a chart border reads the chart and never an
+// unpadded gutter (all four alpha 0: the plain bilinear value). rgb that
+// value, a the plain bilinear alpha. The sums run in numpy's order.
+highp vec4 toon_lookup(highp vec2 uv) {
+  ivec2 size = textureSize(u_normal_map, 0);
+  highp vec2 pos = vec2(uv.x * float(size.x) - 0.5, (1.0 - uv.y) * float(size.y) - 0.5);
+  pos = clamp(pos, vec2(0.0), vec2(size - 1));
+  ivec2 p0 = min(ivec2(pos), size - 1);
+  ivec2 p1 = min(p0 + 1, size - 1);
+  highp vec2 f = pos - vec2(p0);
+  highp vec4 c0 = toon_lookup_texel(p0);
+  highp vec4 c1 = toon_lookup_texel(ivec2(p1.x, p0.y));
+  highp vec4 c2 = toon_lookup_texel(ivec2(p0.x, p1.y));
+  highp vec4 c3 = toon_lookup_texel(p1);
+  highp float w0 = (1.0 - f.x) * (1.0 - f.y);
+  highp float w1 = f.x * (1.0 - f.y);
+  highp float w2 = (1.0 - f.x) * f.y;
+  highp float w3 = f.x * f.y;
+  highp vec4 plain = ((c0 * w0 + c1 * w1) + c2 * w2) + c3 * w3;
+  highp float a0 = w0 * toon_alpha(c0.a);
+  highp float a1 = w1 * toon_alpha(c1.a);
+  highp float a2 = w2 * toon_alpha(c2.a);
+  highp float a3 = w3 * toon_alpha(c3.a);
+  highp float total = ((a0 + a1) + a2) + a3;
+  if (total > 0.0) plain.rgb = (((c0.rgb * a0 + c1.rgb * a1) + c2.rgb * a2) + c3.rgb * a3) / total;
+  return plain;
+}
+
+// A lookup is usable where its alpha is > 0 and its decoded normal n is at
+// least MIN_NORMAL_LENGTH (0.5) long; `len` gets |n|.
+bool toon_usable(highp vec4 tap, out highp float len) {
+  highp vec3 n = tap.rgb * 2.0 - 1.0;
+  len = sqrt(n.x * n.x + n.y * n.y + n.z * n.z);
+  return tap.a > 0.0 && len >= 0.5;
+}
+
+// Eqs. 1-5 with the toon controls at one sample uv, seen from `view`, as
+// toonbake.preview.fragment_shade computes them: N from the bilinear centre
+// lookup, the 9 taps of eq. 1 bilinear at uv + (dx, dy) S / size (an
+// unusable tap a copy of X; a billboard's background, alpha 0, encoded 0),
+// so M is the atlas's M interpolated and band edges and lines stay smooth
+// under magnification. At texel centres it is toon_texel's value. Display
+// RGB, a the lookup's alpha.
+highp vec4 toon_smooth(highp vec2 uv, highp vec3 view) {
+  highp vec4 centre = toon_lookup(uv);
+  highp float len;
+  bool valid = toon_usable(centre, len);
+  highp vec3 normal = valid ? (centre.rgb * 2.0 - 1.0) / len : vec3(0.0);
+  highp vec3 colour = toon_colour(normal, uv, view);
+  if (u_edges) {
+    highp vec3 x = valid ? centre.rgb : vec3(0.0);
+    highp vec2 size = vec2(textureSize(u_normal_map, 0));
+    highp vec3 total = vec3(0.0);
+    for (int dy = -1; dy <= 1; dy++) {
+      for (int dx = -1; dx <= 1; dx++) {
+        if (dx == 0 && dy == 0) continue;
+        highp vec4 tap = toon_lookup(uv + vec2(float(dx) * u_edge_step / size.x, float(dy) * u_edge_step / size.y));
+        highp float unused;
+        highp vec3 missing = (u_silhouette && tap.a <= 0.0) ? vec3(0.0) : x;
+        total += toon_usable(tap, unused) ? tap.rgb : missing;
+      }
+    }
+    highp vec3 r = 8.0 * x - total;
+    highp float m = valid ? max(max(r.r, r.g), r.b) / 9.0 : 0.0;
+    highp vec3 weight = toon_ramp(1, u_edge_size, clamp(1.0 - m, 0.0, 1.0) * float(u_edge_size));
+    colour = colour * weight + u_edge_color * (1.0 - weight);
+  }
+  return vec4(colour, toon_alpha(centre.a));
 }

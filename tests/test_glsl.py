@@ -63,7 +63,7 @@ try {
       else if (kind === '3f') gl.uniform3f(loc, value[0], value[1], value[2]);
       else gl['uniform' + kind](loc, value);
     }
-    const w = c.textures.u_normal_map.w, h = c.textures.u_normal_map.h;
+    const [w, h] = c.size || [c.textures.u_normal_map.w, c.textures.u_normal_map.h];
     const target = gl.createTexture();
     gl.activeTexture(gl.TEXTURE7); gl.bindTexture(gl.TEXTURE_2D, target);
     gl.texStorage2D(gl.TEXTURE_2D, 1, gl.RGBA8, w, h);
@@ -91,17 +91,26 @@ def _texture(array: np.ndarray) -> dict:
     return {"w": a.shape[1], "h": a.shape[0], "data": base64.b64encode(a.tobytes()).decode()}
 
 
-def render(browser, tmp_path, cases: list[live.Live]) -> list[np.ndarray]:
-    """Each case drawn by quad.vert/quad.frag into an RGBA8 framebuffer of
-    the map's size: ``(H, W, 4)`` uint8, rows top-down (image row 0 is
-    fragment row 0: no flip)."""
+def render(browser, tmp_path, cases: list[live.Live], *, frag: str | None = None, extra: list[dict] | None = None) -> list[np.ndarray]:
+    """Each case drawn by quad.vert/quad.frag (or the fragment shader
+    ``frag``) into an RGBA8 framebuffer of the map's size (or of the case's
+    ``u_uvs`` texture in ``extra``, name -> float32 (H, W, 4), bound to
+    unit 5): ``(H, W, 4)`` uint8, rows top-down (image row 0 is fragment
+    row 0: no flip)."""
     from browser import open_page
 
-    payload = [{"textures": {k: _texture(v) for k, v in c.textures.items()}, "uniforms": c.uniforms} for c in cases]
+    extra = extra or [{} for _ in cases]
+    payload = []
+    for c, more in zip(cases, extra):
+        textures = {k: _texture(v) for k, v in {**c.textures, **more}.items()}
+        item = {"textures": textures, "uniforms": c.uniforms}
+        if "u_uvs" in more:
+            item["size"] = [textures["u_uvs"]["w"], textures["u_uvs"]["h"]]
+        payload.append(item)
     html = (
         PAGE.replace("__VERT__", live.source("quad.vert"))
-        .replace("__FRAG__", live.fragment_source())
-        .replace("__UNITS__", json.dumps(live.TEXTURE_UNITS))
+        .replace("__FRAG__", frag or live.fragment_source())
+        .replace("__UNITS__", json.dumps({**live.TEXTURE_UNITS, "u_uvs": 5}))
         .replace("__CASES__", json.dumps(payload))
     )
     path = tmp_path / "glsl.html"
@@ -110,8 +119,8 @@ def render(browser, tmp_path, cases: list[live.Live]) -> list[np.ndarray]:
     out = page.evaluate("window.__results")
     page.close()
     return [
-        np.frombuffer(base64.b64decode(b), np.uint8).reshape(c.textures["u_normal_map"].shape[0], c.textures["u_normal_map"].shape[1], 4)
-        for b, c in zip(out, cases)
+        np.frombuffer(base64.b64decode(b), np.uint8).reshape((more.get("u_uvs") if "u_uvs" in more else c.textures["u_normal_map"]).shape[:2] + (4,))
+        for b, c, more in zip(out, cases, extra)
     ]
 
 
@@ -392,3 +401,99 @@ try {
     # v-down convention: the canvas shows the map upside down.
     print("three.js ShaderMaterial == shade:", agreement(got[::-1], want), "unflipped:", agreement(got, want))
     assert agreement(got[::-1], want) >= REQUIRED, agreement(got[::-1], want)
+
+
+# --- toon_smooth == preview --shading fragment --------------------------------
+
+#: A wrapper that shades one sample per fragment: the sample's uv from the
+#: RGBA32F texture u_uvs (xy) at the fragment, seen from u_view.
+SMOOTH_FRAG = """#version 300 es
+precision highp float;
+precision highp int;
+precision highp sampler2D;
+uniform highp sampler2D u_uvs;
+out highp vec4 o_color;
+//#include toon.glsl
+void main() {
+  o_color = vec4(toon_smooth(texelFetch(u_uvs, ivec2(gl_FragCoord.xy), 0).xy, u_view).rgb, 1.0);
+}
+""".replace(live.INCLUDE, live.source("toon.glsl"))
+
+#: The fraction of samples within 2/255 required of toon_smooth.
+SMOOTH_REQUIRED = 0.99
+
+
+def sample_uvs(shape, seed: int, rows: int = 48) -> np.ndarray:
+    """``rows x 64`` sample UVs for a ``shape`` map: the first three quarters
+    of the rows uniform at random, the last quarter at random texel centres;
+    float32-exact (the GPU gets the same numbers numpy does). ``(rows, 64,
+    2)`` float64."""
+    h, w = shape
+    rng = np.random.default_rng(seed)
+    n = rows * 64
+    uv = rng.random((n, 2))
+    centres = n // 4
+    i, j = rng.integers(0, w, centres), rng.integers(0, h, centres)
+    uv[n - centres :] = np.stack([(i + 0.5) / w, 1.0 - (j + 0.5) / h], axis=1)
+    return uv.astype(np.float32).astype(np.float64).reshape(rows, 64, 2)
+
+
+def test_smooth_equals_preview_fragment(browser, tmp_path, atlas_map):
+    """toon_smooth at random UVs and at texel centres == preview.fragment_shade
+    at the same UVs (atlas with seam rings, billboard, covered map; nearest and
+    linear, S = 1, 1.5, 2; an edge colour; several lights and the toon
+    controls with albedo and occlusion): >= 99% of samples within 2/255."""
+    from toonbake import preview as pv
+
+    atlas, rings = atlas_map
+    h, w = atlas.shape[:2]
+    y, x = np.mgrid[0:h, 0:w] / max(h, w)
+    albedo = to_8bit(np.stack([0.6 + 0.4 * np.sin(9 * x), 0.7 + 0.3 * np.cos(7 * y), 0.5 + 0.5 * x * y], axis=2))
+    occlusion = to_8bit(0.4 + 0.6 * np.cos(3 * x[::2, ::2]) * np.cos(2 * y[::2, ::2]))
+    view = (0.2, 0.3, 0.93)
+    cases = {
+        # name: (map, silhouette, rings, style options, lights, controls)
+        "atlas/two-tone/nearest/S=1": (atlas, False, rings, dict(ramp=ramps.two_tone(), edge_ramp=ramps.step_edge(), edge_step=1.0), LIGHT, {}),
+        "atlas/three-tone/linear/S=1.5": (atlas, False, rings, dict(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), filter="linear", edge_step=1.5, edge_color=(0.1, 0.05, 0.3)), LIGHT, {}),
+        "atlas/cool-warm/controls/S=2": (atlas, False, rings, dict(ramp=ramps.cool_warm(), edge_ramp=ramps.step_edge(0.02), edge_step=2.0),
+            [(0.3, 0.8, 0.5, 0.7), (-0.5, -0.2, 0.8, 0.5)],
+            dict(albedo=albedo, occlusion=occlusion, shadow_color=(0.6, 0.5, 0.8), specular=0.95, rim=0.3, rim_color=(0.9, 0.9, 1.0))),
+        "billboard/packed/nearest/S=1": (billboard_map(), True, 0, dict(zip(("ramp", "edge_ramp"), packed_ramp()), edge_step=1.0), LIGHT, {}),
+        "billboard/three-tone/controls/S=2": (billboard_map(), True, 0, dict(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), edge_step=2.0),
+            [(0.4, 0.5, 0.77), (-0.6, 0.2, 0.3, 0.6)], dict(shadow_color=(0.5, 0.4, 0.9), specular=0.9, specular_color=(1.0, 0.95, 0.8), rim=0.3)),
+        "covered/two-tone/linear/S=1.5": (bumpy_map(), False, 0, dict(ramp=ramps.two_tone(), edge_ramp=ramps.step_edge(), filter="linear", edge_step=1.5), LIGHT, {}),
+    }
+    inputs, extra, wants = [], [], []
+    for k, (pixels, silhouette, seam, options, lights, controls) in enumerate(cases.values()):
+        textures = {key: controls[key] for key in ("albedo", "occlusion") if key in controls}
+        bands = {key: v for key, v in controls.items() if key not in textures}
+        style = Style(seam_rings=seam, jobs=1, **options, **bands, **textures)
+        inputs.append(live.inputs(pixels, style, lights, silhouette=silhouette, view=view, **controls))
+        uv = sample_uvs(pixels.shape[:2], seed=k)
+        uvs = np.zeros(uv.shape[:2] + (4,), np.float32)
+        uvs[..., :2] = uv
+        extra.append({"u_uvs": uvs})
+        colour, _ = pv.fragment_shade(pixels, uv.reshape(-1, 2), style, lights, silhouette=silhouette, view=np.asarray(view, np.float32) / np.linalg.norm(view))
+        wants.append(quantised(colour.reshape(uv.shape[:2] + (3,))))
+    got = render(browser, tmp_path, inputs, frag=SMOOTH_FRAG, extra=extra)
+    scores, random, centres, worst = {}, {}, {}, {}
+    for name, g, want in zip(cases, got, wants):
+        diff = np.abs(g[..., :3].astype(int) - want.astype(int)).max(-1)
+        rows = diff.shape[0] * 3 // 4  # the random UVs; the rest are texel centres
+        scores[name] = float(np.mean(diff <= 2))
+        random[name], centres[name] = float(np.mean(diff[:rows] <= 2)), float(np.mean(diff[rows:] <= 2))
+        worst[name] = int(diff[:rows].max())
+        # The samples see bands and lines (no vacuous agreement).
+        assert len(np.unique(want.reshape(-1, 3), axis=0)) >= 3, name
+    print("glsl toon_smooth == preview fragment_shade, within 2/255:", {k: round(v, 5) for k, v in scores.items()},
+          "random UVs:", {k: round(v, 5) for k, v in random.items()}, "max diff there /255:", worst,
+          "texel centres:", {k: round(v, 5) for k, v in centres.items()})
+    assert min(scores.values()) >= SMOOTH_REQUIRED, scores
+    # Off the texel-centre lines the lookup is continuous: float32 vs numpy's
+    # float64 positions change nothing visible. At a texel centre next to
+    # alpha-0 texels it is not: the alpha weighting turns a weight of 1e-7 on
+    # a covered neighbour into that neighbour's whole value, and the two
+    # round the tap positions (uv +- S / size) to opposite sides of the
+    # centre. On a billboard that flips a tap between background (encoded 0)
+    # and the silhouette's texel: a line there or not (~2% of the centres).
+    assert min(random.values()) >= 0.999, random

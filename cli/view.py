@@ -18,7 +18,7 @@ BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
 @click.command("view", context_settings={"help_option_names": ["-h", "--help"]})
 @click.argument("low", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, metavar="FILE.html", help="The page to write (.html).")
-@click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map, shaded per fragment by the shipped toon.glsl (eqs. 1-5 at the texel under the fragment, as `shade` shades it) [default: the mesh's own normals through the ramp, no map edges].")
+@click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map, shaded per fragment by the shipped toon.glsl (eqs. 1-5, see --sampling) [default: the mesh's own normals through the lights and the toon controls, no map edges].")
 @lights_option("Light X,Y,Z with an optional intensity I, as `preview --light`; repeat for up to 4 lights (the page's sliders and shift-drag move the first).", default_text=",".join(map(str, DEFAULT_LIGHT)))
 @click.option("--light-space", type=click.Choice(["object", "view"]), default="object", show_default=True, help="--light in object space, or in the initial camera's frame (x right, y up, z towards the camera).")
 @click.option("--view", type=ViewType(), default="30,20", show_default=True, help="Initial camera direction, as `preview --view`.")
@@ -33,8 +33,9 @@ BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
 @click.option("--outline-color", type=COLOR, default=None, help="Colour of the outlines [default: black].")
 @click.option("--no-outline", is_flag=True, help="Start with the screen-space outlines off (the page can turn them on).")
 @click.option("--title", default=None, help="The page's title [default: the mesh's file name].")
+@click.option("--sampling", type=click.Choice(["smooth", "texel"]), default="smooth", show_default=True, help="smooth: eqs. 1-5 per fragment on bilinear taps of the map, as `preview --shading fragment` (smooth bands and lines when magnified); texel: at the texel under the fragment, as `shade` (texel steps).")
 @shading_options
-def view(low, output, normal_map, lights, light_space, view, up, size, projection, fov, margin, background, crease_angle, outline_width, outline_color, no_outline, title, quiet, bits, depfile, print_outputs, **options):
+def view(low, output, normal_map, lights, light_space, view, up, size, projection, fov, margin, background, crease_angle, outline_width, outline_color, no_outline, title, sampling, quiet, bits, depfile, print_outputs, **options):
     """Write FILE.html: the low mesh LOW (NAME.low.obj) shaded live by the
     paper's fragment program in WebGL2, with orbit (drag), zoom (wheel),
     the light on shift-drag and sliders, a picker of the --ramp ramps
@@ -119,6 +120,7 @@ def view(low, output, normal_map, lights, light_space, view, up, size, projectio
             background=background,
             up=up,
             title=title or os.path.basename(low),
+            sampling=sampling,
         )
         with OutputSet() as out:
             with open(out.reserve(output), "w", encoding="utf-8", newline="\n") as fh:

@@ -59,6 +59,9 @@ from toonbake.outline import Lines
 from toonbake.preview import Camera, Style
 from toonbake.ramps import Ramp
 
+#: How the page samples the normal map per fragment (build_page's ``sampling``).
+SAMPLINGS = ("smooth", "texel")
+
 #: Face tables are laid out in rows of this many texels.
 FACE_TABLE_WIDTH = 2048
 
@@ -181,6 +184,7 @@ def build_page(
     background=None,
     up: str = "y",
     title: str = "toonbake view",
+    sampling: str = "smooth",
 ) -> Page:
     """The viewer page of ``mesh`` (with UVs when ``normal_map`` is given).
 
@@ -193,12 +197,16 @@ def build_page(
     specular_color, rim, rim_color, albedo, occlusion);
     corner_normals : (F, 3, 3) float32 the mesh's normals per corner;
     normal_map : (h, w, 3|4) float32 encoded, as read; background : RGB display
-    values or None (transparent).
+    values or None (transparent); sampling : ``smooth`` (toon.glsl's
+    ``toon_smooth`` per fragment, as ``preview --shading fragment``) or
+    ``texel`` (``toon_texel`` at the texel under it, as ``shade``).
     """
     from toonbake.geometry import face_normals, weld
 
     if not ramps:
         raise OptionError("--ramp", "the page needs at least one shade ramp")
+    if sampling not in SAMPLINGS:
+        raise OptionError("--sampling", f"{sampling!r} is not one of {', '.join(SAMPLINGS)}")
     faces = np.asarray(mesh.faces, np.int64)
     count = len(faces)
     if count == 0:
@@ -252,6 +260,7 @@ def build_page(
         blobs[f"ramp{k}"] = table
         textures[f"ramp{k}"] = [int(table.shape[1]), int(table.shape[0]), "float"]
     uniforms = {name: list(value) for name, value in state.uniforms.items() if name not in ("u_view",)}
+    uniforms["u_smooth"] = ["1i", int(sampling == "smooth")]
     step = state.uniforms["u_edge_step"][1]
 
     config = {

@@ -52,16 +52,42 @@ def test_page_loads_offline_and_matches_preview(browser, box):
     page.reload()
     page.wait_for_function("document.documentElement.dataset.ready === '1'", timeout=60000)
     assert requests and all(u == (box / "box.html").as_uri() or u.startswith("data:") for u in requests), requests
-    gl = canvas_pixels(page, "#view").astype(int)
-    ref = (read_image(box / "box.png").pixels * 255 + 0.5).astype(int)
+    share, count = _agreement(canvas_pixels(page, "#view"), box / "box.png", box / "box.low.obj")
+    print(f"view vs preview: {share:.4f} of {count} covered pixels within 4/255 (2 px around silhouettes excluded)")
+    # toon_smooth is preview's per-sample arithmetic (measured 0.9998; 0.988
+    # with toon_texel, the texel under the fragment): what is left is the
+    # GPU's rasterisation and interpolated UVs against Embree's hits.
+    assert count > 80000 and share >= 0.995
+
+
+def _agreement(gl, preview_png, low):
+    """The share of covered pixels (either image not white) 2 px or more
+    from the mesh's silhouette where the page and preview's PNG agree within
+    4/255, and how many such pixels there are."""
+    gl = gl.astype(int)
+    ref = (read_image(preview_png).pixels * 255 + 0.5).astype(int)
     assert gl.shape == ref.shape
     covered = (ref[..., :3] != 255).any(-1) | (gl[..., :3] != 255).any(-1)
-    silhouette = _silhouette(pv.MeshScene(load_mesh(box / "box.low.obj")), 800, 600)
+    silhouette = _silhouette(pv.MeshScene(load_mesh(low)), ref.shape[1], ref.shape[0])
     keep = covered & ~ndimage.binary_dilation(silhouette, iterations=2)
     close = np.abs(gl[..., :3] - ref[..., :3]).max(-1) <= 4
-    share = close[keep].mean()
-    print(f"view vs preview: {share:.4f} of {keep.sum()} covered pixels within 4/255 (2 px around silhouettes excluded)")
-    assert keep.sum() > 80000 and share >= 0.97
+    return float(close[keep].mean()), int(keep.sum())
+
+
+def test_toon_controls_match_preview(browser, box, tmp_path):
+    """Two lights, specular and rim bands: the page == preview --shading
+    fragment within 4/255 on >= 97% of the covered pixels."""
+    common = [box / "box.low.obj", "--normal-map", box / "box.normals.exr", "--view", "30,20", "--size", "800x600", "--background", "1,1,1", "-q",
+              "--light", "0.8,0.5,0.3", "--light", "-0.6,0.3,0.5,0.6", "--specular", "0.93", "--specular-color", "1,0.95,0.7", "--rim", "0.25", "--rim-color", "0.7,0.8,1"]
+    cli("view", *common, "-o", tmp_path / "controls.html")
+    cli("preview", *common, "--shading", "fragment", "-o", tmp_path / "controls.png")
+    ref = read_image(tmp_path / "controls.png").pixels[..., :3]
+    # The bands show: the specular and rim colours are in preview's image.
+    for colour in ((1, 0.95, 0.7), (0.7, 0.8, 1)):
+        assert (np.abs(ref - np.array(colour)).max(-1) < 1 / 255).sum() > 200, colour
+    share, count = _agreement(canvas_pixels(open_page(browser, (tmp_path / "controls.html").as_uri()), "#view"), tmp_path / "controls.png", box / "box.low.obj")
+    print(f"view vs preview, two lights + specular + rim: {share:.4f} of {count} covered pixels within 4/255")
+    assert count > 80000 and share >= 0.97
 
 
 def _silhouette(scene, width, height):
@@ -127,3 +153,23 @@ def test_shift_drag_moves_the_light_and_the_wheel_zooms(browser, box):
     assert after["light"] != state["light"] and after["az"] == state["az"] and not after["moved"]
     page.mouse.wheel(0, 300)
     assert page.evaluate("window.__toonbake.state.zoom") > 1.2
+
+
+def test_texel_sampling_and_no_map(browser, box, tmp_path):
+    """--sampling texel (toon_texel: the texel under the fragment) still
+    draws preview's picture but for the texel steps; without a map the mesh's
+    own normals go through the lights and the toon controls as in preview."""
+    base = [box / "box.low.obj", "--view", "30,20", "--size", "800x600", "--background", "1,1,1", "-q"]
+    textured = base + ["--normal-map", box / "box.normals.exr", "--light", "0.8,0.5,0.3"]
+    cli("view", *textured, "--sampling", "texel", "-o", tmp_path / "texel.html")
+    share, _ = _agreement(canvas_pixels(open_page(browser, (tmp_path / "texel.html").as_uri()), "#view"), box / "box.png", box / "box.low.obj")
+    print(f"view --sampling texel vs preview: {share:.4f}")
+    assert 0.97 <= share < 0.999
+    plain = base + ["--light", "0.8,0.5,0.3", "--light", "-0.6,0.3,0.5,0.6", "--specular", "0.9", "--rim", "0.3", "--rim-color", "0.7,0.8,1", "--shadow-color", "0.5,0.5,0.9"]
+    cli("view", *plain, "-o", tmp_path / "plain.html")
+    cli("preview", *plain, "--shading", "fragment", "-o", tmp_path / "plain.png")
+    ref = read_image(tmp_path / "plain.png").pixels[..., :3]
+    assert (np.abs(ref - np.array((0.7, 0.8, 1))).max(-1) < 1 / 255).sum() > 200
+    share, count = _agreement(canvas_pixels(open_page(browser, (tmp_path / "plain.html").as_uri()), "#view"), tmp_path / "plain.png", box / "box.low.obj")
+    print(f"view vs preview without a map, two lights + controls: {share:.4f} of {count}")
+    assert count > 80000 and share >= 0.97

@@ -9,11 +9,16 @@ The page
     draws the de-indexed mesh into four float buffers: the toon colour, the
     object-space position, the interpolated mesh normal and the face index.
     The colour is the shipped fragment program's (``glsl/toon.glsl``,
-    spliced in at mesh.frag's include line): ``toon_texel`` at the texel
-    under the fragment's UV, i.e. ``toon_fragment(uv)`` with the view vector
-    per fragment (perspective: ``normalize(eye - point)``; orthographic: the
+    spliced in at mesh.frag's include line): ``toon_smooth`` at the
+    fragment's UV (``sampling="smooth"``, the default: eqs. 1-5 on 9
+    alpha-weighted bilinear taps, what ``preview --shading fragment``
+    computes per sample), or ``toon_texel`` at the texel under it
+    (``"texel"``: ``shade``'s value there), with the view vector per
+    fragment (perspective: ``normalize(eye - point)``; orthographic: the
     camera's direction), its textures and uniforms those of
-    :func:`toonbake.live.inputs`. ``glsl/outline.frag`` then runs preview's
+    :func:`toonbake.live.inputs`. Without a map the interpolated mesh
+    normal goes through the lights and the toon controls (``toon_colour``).
+    ``glsl/outline.frag`` then runs preview's
     outline tests (:mod:`toonbake.outline`) on those buffers in three stages
     and composites the lines and the background.
 
@@ -27,15 +32,17 @@ Camera
     light (azimuth and elevation about the mesh's up axis).
 
 Differences from ``preview --shading fragment``
-    toon.glsl shades the texel under the fragment (``shade``'s value there),
-    where preview interpolates the 9 taps bilinearly: magnified, band edges
-    and lines are texel steps in the page, smooth in preview. Without a map
-    the mesh's normals go through the ramp and the lights only (no shadow
-    colour, bands, albedo or occlusion). One sample per pixel (as
-    preview's default ``--samples 1``), the GPU's rasterisation instead of Embree's rays (the two disagree on pixels a
+    With ``smooth`` sampling the arithmetic is preview's (float32 on the GPU
+    against numpy's float64 tap positions; tests/test_glsl.py: identical at
+    random UVs); the page matches preview on 99.98% of the covered pixels
+    within 4/255 (tests/test_view.py). What is left: one sample per pixel
+    (as preview's default ``--samples 1``), the GPU's rasterisation and
+    interpolated UVs instead of Embree's rays (the two disagree on pixels a
     triangle edge crosses at their centre); the outline's speck filter
     (8-connected groups of fewer than 4 normal marks are dropped) is a
     count of marks in each mark's 7 x 7 window; no ``--crease-lines``.
+    ``texel`` sampling shows texel steps in band edges and lines when
+    magnified (98.8% within 4/255).
 
 Bytes are deterministic: fixed JSON key order, fixed zlib level, no time
 stamps.

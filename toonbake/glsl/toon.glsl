@@ -14,7 +14,14 @@
 //   C   = ShadeRamp(t),  W = EdgeRamp(clamp(1 - M, 0, 1))
 //   C'  = C W + E (1 - W),  alpha = the normal map's alpha.
 //
-// Textures (all sampled with texelFetch, no filtering needed):
+// toon_smooth(uv, view) instead computes what `toonbake preview --shading
+// fragment` (toonbake.preview.fragment_shade) computes at one sample: the
+// same equations on 9 alpha-weighted bilinear lookups at uv +- S / size, so
+// bands and lines stay smooth under magnification; at texel centres it is
+// toon_texel's value (up to rounding: see tests/test_glsl.py).
+//
+// Textures (all sampled with texelFetch, no filtering needed; the bilinear
+// lookups are done here):
 //   u_normal_map  RGBA32F (or RGBA16F/RGBA8): rgb the encoded normal, a the
 //                 map's alpha. Row 0 of the image is uploaded first (t = 0):
 //                 uv is the mesh's (v up), texel row = (1 - v) H.

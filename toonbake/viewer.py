@@ -9,11 +9,16 @@ The page
     draws the de-indexed mesh into four float buffers: the toon colour, the
     object-space position, the interpolated mesh normal and the face index.
     The colour is the shipped fragment program's (``glsl/toon.glsl``,
-    spliced in at mesh.frag's include line): ``toon_texel`` at the texel
-    under the fragment's UV, i.e. ``toon_fragment(uv)`` with the view vector
-    per fragment (perspective: ``normalize(eye - point)``; orthographic: the
+    spliced in at mesh.frag's include line): ``toon_smooth`` at the
+    fragment's UV (``sampling="smooth"``, the default: eqs. 1-5 on 9
+    alpha-weighted bilinear taps, what ``preview --shading fragment``
+    computes per sample), or ``toon_texel`` at the texel under it
+    (``"texel"``: ``shade``'s value there), with the view vector per
+    fragment (perspective: ``normalize(eye - point)``; orthographic: the
     camera's direction), its textures and uniforms those of
-    :func:`toonbake.live.inputs`. ``glsl/outline.frag`` then runs preview's
+    :func:`toonbake.live.inputs`. Without a map the interpolated mesh
+    normal goes through the lights and the toon controls (``toon_colour``).
+    ``glsl/outline.frag`` then runs preview's
     outline tests (:mod:`toonbake.outline`) on those buffers in three stages
     and composites the lines and the background.
 
@@ -27,15 +32,17 @@ Camera
     light (azimuth and elevation about the mesh's up axis).
 
 Differences from ``preview --shading fragment``
-    toon.glsl shades the texel under the fragment (``shade``'s value there),
-    where preview interpolates the 9 taps bilinearly: magnified, band edges
-    and lines are texel steps in the page, smooth in preview. Without a map
-    the mesh's normals go through the ramp and the lights only (no shadow
-    colour, bands, albedo or occlusion). One sample per pixel (as
-    preview's default ``--samples 1``), the GPU's rasterisation instead of Embree's rays (the two disagree on pixels a
+    With ``smooth`` sampling the arithmetic is preview's (float32 on the GPU
+    against numpy's float64 tap positions; tests/test_glsl.py: identical at
+    random UVs); the page matches preview on 99.98% of the covered pixels
+    within 4/255 (tests/test_view.py). What is left: one sample per pixel
+    (as preview's default ``--samples 1``), the GPU's rasterisation and
+    interpolated UVs instead of Embree's rays (the two disagree on pixels a
     triangle edge crosses at their centre); the outline's speck filter
     (8-connected groups of fewer than 4 normal marks are dropped) is a
     count of marks in each mark's 7 x 7 window; no ``--crease-lines``.
+    ``texel`` sampling shows texel steps in band edges and lines when
+    magnified (98.8% within 4/255).
 
 Bytes are deterministic: fixed JSON key order, fixed zlib level, no time
 stamps.
@@ -58,6 +65,9 @@ from toonbake.meshio import Mesh
 from toonbake.outline import Lines
 from toonbake.preview import Camera, Style
 from toonbake.ramps import Ramp
+
+#: How the page samples the normal map per fragment (build_page's ``sampling``).
+SAMPLINGS = ("smooth", "texel")
 
 #: Face tables are laid out in rows of this many texels.
 FACE_TABLE_WIDTH = 2048
@@ -181,6 +191,7 @@ def build_page(
     background=None,
     up: str = "y",
     title: str = "toonbake view",
+    sampling: str = "smooth",
 ) -> Page:
     """The viewer page of ``mesh`` (with UVs when ``normal_map`` is given).
 
@@ -193,12 +204,16 @@ def build_page(
     specular_color, rim, rim_color, albedo, occlusion);
     corner_normals : (F, 3, 3) float32 the mesh's normals per corner;
     normal_map : (h, w, 3|4) float32 encoded, as read; background : RGB display
-    values or None (transparent).
+    values or None (transparent); sampling : ``smooth`` (toon.glsl's
+    ``toon_smooth`` per fragment, as ``preview --shading fragment``) or
+    ``texel`` (``toon_texel`` at the texel under it, as ``shade``).
     """
     from toonbake.geometry import face_normals, weld
 
     if not ramps:
         raise OptionError("--ramp", "the page needs at least one shade ramp")
+    if sampling not in SAMPLINGS:
+        raise OptionError("--sampling", f"{sampling!r} is not one of {', '.join(SAMPLINGS)}")
     faces = np.asarray(mesh.faces, np.int64)
     count = len(faces)
     if count == 0:
@@ -252,6 +267,7 @@ def build_page(
         blobs[f"ramp{k}"] = table
         textures[f"ramp{k}"] = [int(table.shape[1]), int(table.shape[0]), "float"]
     uniforms = {name: list(value) for name, value in state.uniforms.items() if name not in ("u_view",)}
+    uniforms["u_smooth"] = ["1i", int(sampling == "smooth")]
     step = state.uniforms["u_edge_step"][1]
 
     config = {

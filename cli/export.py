@@ -1,5 +1,6 @@
 """``toonbake export LOW --texture TOON.png -o asset.glb``: a glTF 2.0
-binary any viewer or engine opens, the toon atlas as unlit base colour."""
+binary any viewer or engine opens, the toon atlas as unlit base colour
+(or with ``--material mtoon`` a VRM 1.0 MToon material from a ramp)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import os
 
 import click
 
-from toonbake_cli.options import common_options
+from toonbake_cli.options import COLOR, common_options
 
 
 #: The --normal-map value that asks for glTF's tangent-space normalTexture.
@@ -62,7 +63,15 @@ def default_name(low: str) -> str:
 @click.option("--normal-map", metavar="MAP.png|tangent", default=None, help="MAP.png: also embed this object-space normal map, named in material.extras.toonbake.objectSpaceNormalTexture (never as glTF's tangent-space normalTexture). `tangent`: write --normals as glTF's normalTexture in the low mesh's MikkTSpace basis, with its TANGENT attribute.")
 @click.option("--normals", metavar="MAP.png", default=None, help="With --normal-map tangent: the bake's object-space NAME.normals.png (converted to tangent space on LOW) or its NAME.tangent.png (embedded as it is; the kind is read from the file's toonbake:map header).")
 @click.option("--tangents", metavar="FILE.txt", default=None, help="With a baked tangent map: the tangents the bake wrote [default: LOW's NAME.low.tangents.txt beside it].")
-@click.option("--material", type=click.Choice(["unlit", "pbr"]), default="unlit", show_default=True, help="unlit: the atlas is the colour (KHR_materials_unlit). pbr: the atlas as base colour lit by the engine (metallic 0, roughness 1), where a normal texture shows.")
+@click.option("--material", type=click.Choice(["unlit", "pbr", "mtoon"]), default="unlit", show_default=True, help="unlit: the atlas is the colour (KHR_materials_unlit). pbr: the atlas as base colour lit by the engine (metallic 0, roughness 1), where a normal texture shows. mtoon: VRM 1.0 MToon (VRMC_materials_mtoon) from --ramp; --texture is then the base colour texture (an albedo, or white for the ramp's own colours), which MToon shades.")
+@click.option("--ramp", default=None, metavar="NAME|FILE", help="With --material mtoon: the shade ramp (two-tone, three-tone, cool-warm or an image, as `shade --ramp`) whose lit and dark ends and terminator give baseColorFactor, shadeColorFactor, shadingShiftFactor and shadingToonyFactor [default: two-tone].")
+@click.option("--base-color", type=COLOR, default=None, help="With --material mtoon: the colour the built-in ramps are tinted with [default: #e8b27d].")
+@click.option("--shadow-color", type=COLOR, default=None, help="With --material mtoon: multiply the shade colour by this colour (as `shade --shadow-color` on the dark band).")
+@click.option("--rim", type=click.FloatRange(0, 1, min_open=True), default=None, metavar="W", help="With --material mtoon: MToon's parametric rim, the rim colour where N.V <= W (lift W), falling off beyond [default: none].")
+@click.option("--rim-color", type=COLOR, default=None, help="With --rim: its colour [default: white].")
+@click.option("--outline-width", type=click.FloatRange(0, min_open=True), default=None, metavar="W", help="With --material mtoon: MToon outlines this wide (mesh units, or with --outline-mode screen the MToon ratio of the screen height) [default: none].")
+@click.option("--outline-mode", type=click.Choice(["world", "screen"]), default="world", show_default=True, help="With --outline-width: outlineWidthMode worldCoordinates or screenCoordinates.")
+@click.option("--outline-color", type=COLOR, default=None, help="With --outline-width: the outline colour [default: black].")
 @click.option("--alpha-mode", type=click.Choice(["opaque", "mask", "blend"]), default="opaque", show_default=True, help="glTF alphaMode. A toon atlas's alpha is chart coverage, not transparency: keep opaque unless the texture's alpha is meant to cut or blend.")
 @click.option("--alpha-cutoff", type=click.FloatRange(0, 1), default=0.5, show_default=True, help="alphaCutoff with --alpha-mode mask.")
 @click.option("--double-sided", is_flag=True, help="Mark the material double-sided.")
@@ -72,7 +81,7 @@ def default_name(low: str) -> str:
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the output.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def export(low, texture, output, normal_map, normals, tangents, material, alpha_mode, alpha_cutoff, double_sided, up, name, shader_dir, depfile, print_outputs, quiet):
+def export(low, texture, output, normal_map, normals, tangents, material, ramp, base_color, shadow_color, rim, rim_color, outline_width, outline_mode, outline_color, alpha_mode, alpha_cutoff, double_sided, up, name, shader_dir, depfile, print_outputs, quiet):
     """Write LOW (NAME.low.obj, with UVs) textured with a toon atlas as a
     glTF 2.0 binary (.glb).
 
@@ -93,13 +102,22 @@ def export(low, texture, output, normal_map, normals, tangents, material, alpha_
         raise click.BadParameter("--normals is the map of --normal-map tangent", param_hint="--normals")
     if tangents and not tangent_mode:
         raise click.BadParameter("--tangents goes with --normal-map tangent", param_hint="--tangents")
+    mtoon_given = {"--ramp": ramp, "--base-color": base_color, "--shadow-color": shadow_color, "--rim": rim, "--outline-width": outline_width}
+    for option, value in mtoon_given.items():
+        if value is not None and material != "mtoon":
+            raise click.BadParameter(f"{option} is an MToon parameter: it needs --material mtoon", param_hint=option)
+    if rim_color is not None and rim is None:
+        raise click.BadParameter("--rim-color goes with --rim W", param_hint="--rim-color")
+    if outline_color is not None and outline_width is None:
+        raise click.BadParameter("--outline-color goes with --outline-width W", param_hint="--outline-color")
+    ramp_file = ramp if ramp is not None and os.path.isfile(ramp) else None
     object_map = normal_map if normal_map and not tangent_mode else None
     outputs = [output] + ([depfile] if depfile else [])
     if shader_dir:
         from toonbake.live import SOURCES
 
         outputs += [os.path.join(shader_dir, n) for n in SOURCES]
-    inputs = [low, texture] + ([object_map] if object_map else []) + ([normals] if normals else []) + ([tangents] if tangents else [])
+    inputs = [low, texture] + ([ramp_file] if ramp_file else []) + ([object_map] if object_map else []) + ([normals] if normals else []) + ([tangents] if tangents else [])
     read = {os.path.abspath(p) for p in inputs}
     if any(os.path.abspath(p) in read for p in outputs):
         raise click.BadParameter("an output names one of the inputs", param_hint="-o/--depfile")
@@ -119,6 +137,20 @@ def export(low, texture, output, normal_map, normals, tangents, material, alpha_
     require_uvs(mesh, low)
     atlas = gltf.read_embeddable(texture, option="--texture")
     object_normals = gltf.read_embeddable(object_map, option="--normal-map", min_channels=3) if object_map else None
+    mtoon = None
+    if material == "mtoon":
+        from toonbake import ramps
+
+        choice = ramps.choose(ramp or "two-tone", base_color=base_color, no_edges=True)
+        mtoon = gltf.mtoon_from_ramp(
+            choice.shade,
+            shadow_color=shadow_color,
+            rim=rim,
+            rim_color=rim_color or (1.0, 1.0, 1.0),
+            outline_mode=None if outline_width is None else f"{outline_mode}Coordinates",
+            outline_width=outline_width,
+            outline_color=outline_color or (0.0, 0.0, 0.0),
+        )
     normal_texture = vertex_tangents = None
     kind = ""
     if tangent_mode:
@@ -131,6 +163,7 @@ def export(low, texture, output, normal_map, normals, tangents, material, alpha_
         normal_texture=normal_texture,
         tangents=vertex_tangents,
         material=material,
+        mtoon=mtoon,
         name=name or default_name(low),
         alpha_mode=alpha_mode,
         alpha_cutoff=alpha_cutoff,
@@ -155,6 +188,10 @@ def export(low, texture, output, normal_map, normals, tangents, material, alpha_
         extra += f", tangent-space normalTexture ({kind}) and TANGENT" if tangent_mode else ""
         click.echo(
             f"toonbake: wrote {output} ({len(mesh.faces)} faces, {len(mesh.vertices)} vertices, "
-            f"{atlas.width} x {atlas.height} {material} toon atlas{extra}; {len(data)} bytes)",
+            f"{atlas.width} x {atlas.height} {material} toon atlas{extra}; {len(data)} bytes)"
+            if mtoon is None
+            else f"toonbake: wrote {output} ({len(mesh.faces)} faces, {len(mesh.vertices)} vertices, "
+            f"{atlas.width} x {atlas.height} base colour texture, MToon from ramp {choice.shade.name} "
+            f"(shift {mtoon.shading_shift:.4g}, toony {mtoon.shading_toony:.4g}){extra}; {len(data)} bytes)",
             err=True,
         )

@@ -194,7 +194,9 @@ def test_tangent_exports_are_byte_identical(run, baked_tangent, tmp_path):
         (["--normal-map", "tangent", "--normals", "D/rock.normals.png", "--tangents", "D/rock.low.tangents.txt"], "its tangents are computed on LOW"),
         (["--normal-map", "tangent", "--normals", "D/rock.tangent.png", "--tangents", "D/short.txt"], "tangents for 401 vertices"),
         (["--normal-map", "tangent", "--normals", "D/down.png"], "green-down tangent map"),
-        (["--material", "mtoon"], "--material"),
+        (["--rim", "0.3"], "--rim is an MToon parameter: it needs --material mtoon"),
+        (["--material", "mtoon", "--ramp", "no-such-ramp"], "no-such-ramp"),
+        (["--material", "mtoon", "--outline-color", "#ff0000"], "--outline-color goes with --outline-width"),
     ],
 )
 def test_tangent_bad_input(run, baked_tangent, tmp_path, args, message):

@@ -56,6 +56,50 @@ Materials
     ``pbr``: the same base colour texture lit by the engine (metallic 0,
     roughness 1), so a normal texture changes the shading; engines' toon
     shaders take base colour and normal texture from it.
+    ``mtoon``: the ``VRMC_materials_mtoon`` extension (VRM 1.0 MToon,
+    specVersion ``"1.0"``, listed in ``extensionsUsed``, not required: the
+    fallback is the PBR material) with the parameters of an :class:`MToon`
+    (:func:`mtoon_from_ramp`). The texture is the base colour texture and
+    also the ``shadeMultiplyTexture``; ``baseColorFactor`` is the ramp's lit
+    end and ``shadeColorFactor`` its dark end, both linear as glTF's colour
+    factors are (toonbake's ramps hold display values). A tangent-space
+    normal texture, when given, is the material's ``normalTexture``, which
+    MToon shades with.
+
+MToon's shading and toonbake's ramp
+    MToon (spec and three-vrm alike) shades one light as
+    ``s = linearstep(-1 + k, 1 - k, N.L + shift)``, ``C = mix(shade, lit, s)``
+    with ``k`` = shadingToonyFactor and ``shift`` = shadingShiftFactor: a
+    single transition centred on ``N.L = -shift``, ``2 - 2k`` wide in N.L.
+    toonbake's ramp is sampled at ``t = clamp(N.L, 0, 1)`` (or
+    ``(1 + N.L) / 2`` for the ``half`` mapping). On an n-texel ramp, ``t0``
+    is where the ramp first leaves its dark end (the first texel that
+    differs from texel 0, ``i / n``) and ``t1`` where its lit end begins
+    (the first texel of the final run equal to texel n - 1); the transition
+    is ``[t0, t1]`` plus one texel (a nearest-filtered hard step has no
+    width, and ``k = 1`` would divide by zero: one texel is the sharpest
+    band the ramp itself resolves). In N.L (``a = t``, or ``a = 2t - 1``
+    for ``half``, widths doubled): ``shift = -(a0 + a1) / 2`` and
+    ``k = 1 - (a1 - a0 + 1/n') / 2``, clamped to [-1, 1] and [0, 1]. So
+    two-tone (step at t = 1/1024) gives shift = -1/1024 and k = 1 - 1/2048,
+    the terminator where toonbake's is; three-tone's mid band becomes the
+    gradient between its shadow and lit bands (shift -0.2505, k 0.75);
+    cool-warm (half) gives shift ~ 0 and k ~ 0, i.e. ``s = (1 + N.L) / 2``,
+    Gooch's blend (in linear light rather than display values). MToon mixes
+    two colours only: the ramp's inner texels are not kept.
+
+    ``--shadow-color S`` multiplies the dark end (toonbake applies it where
+    N.L <= 0, i.e. on the dark band). ``--rim W``: MToon's parametric rim is
+    ``color * pow(saturate(1 - N.V + lift), p)``, added to the colour;
+    ``lift = W`` makes it exactly the rim colour where ``N.V <= W`` (as
+    toonbake's band) and ``p`` (:data:`RIM_POWER`) lets it fall to half at
+    ``N.V = W + 0.05``; ``rimLightingMixFactor = 0`` because toonbake's rim is
+    painted, not lit. Outlines (``outline_width``) are MToon's inverted-hull
+    outlines, ``worldCoordinates`` (mesh units) or ``screenCoordinates``
+    (the spec's ratio of the screen height), with ``outlineLightingMixFactor
+    = 0`` (a painted line colour, as toonbake's). The paper's normal-map
+    edge lines (eq. 1-2, 4) have no MToon counterpart: bake them into the
+    texture if wanted.
 """
 
 from __future__ import annotations
@@ -72,7 +116,13 @@ from toonbake.errors import ImageError, MeshError, OptionError
 from toonbake.meshio import Mesh
 
 ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
-MATERIALS = ("unlit", "pbr")
+MATERIALS = ("unlit", "pbr", "mtoon")
+#: MToon's outlineWidthMode values toonbake writes (the spec's ``none`` is no outline).
+OUTLINE_MODES = ("worldCoordinates", "screenCoordinates")
+MTOON = "VRMC_materials_mtoon"
+#: The rim's fresnel power: pow(1 - 0.05, p) = 1/2, so the rim falls to half
+#: strength 0.05 in N.V beyond toonbake's hard band edge.
+RIM_POWER = math.log(0.5) / math.log(0.95)
 UP_AXES = ("y", "z")
 
 _GLB_MAGIC = 0x46546C67  # "glTF"
@@ -131,6 +181,130 @@ def _floats(values: np.ndarray) -> list[float]:
     return [float(x) + 0.0 for x in values]
 
 
+def _round(x: float) -> float:
+    # 7 decimals: well inside float32 (what engines keep) and short, stable JSON.
+    return round(float(x), 7) + 0.0
+
+
+def _rgb(values) -> list[float]:
+    return [_round(c) for c in np.asarray(values, dtype=np.float64).reshape(3)]
+
+
+@dataclass(frozen=True)
+class MToon:
+    """The ``VRMC_materials_mtoon`` parameters toonbake writes (see the
+    module notes). Colours are *linear* RGB 3-tuples in [0, 1], as glTF's
+    factors; ``rim_color``/``rim_lift``/``rim_power`` go together (None:
+    no rim), as do ``outline_mode``/``outline_width``/``outline_color``
+    (None: no outline)."""
+
+    lit_color: tuple
+    shade_color: tuple
+    shading_shift: float
+    shading_toony: float
+    rim_color: tuple | None = None
+    rim_lift: float = 0.0
+    rim_power: float = RIM_POWER
+    outline_mode: str | None = None
+    outline_width: float = 0.0
+    outline_color: tuple = (0.0, 0.0, 0.0)
+
+    def extension(self, texture: int) -> dict:
+        """The material's ``VRMC_materials_mtoon`` object; ``texture`` is the
+        base colour texture's index (reused as shadeMultiplyTexture)."""
+        ext = {
+            "specVersion": "1.0",
+            "shadeColorFactor": _rgb(self.shade_color),
+            "shadeMultiplyTexture": {"index": texture, "texCoord": 0},
+            "shadingShiftFactor": _round(self.shading_shift),
+            "shadingToonyFactor": _round(self.shading_toony),
+        }
+        if self.rim_color is not None:
+            ext.update(
+                parametricRimColorFactor=_rgb(self.rim_color),
+                parametricRimLiftFactor=_round(self.rim_lift),
+                parametricRimFresnelPowerFactor=_round(self.rim_power),
+                rimLightingMixFactor=0.0,
+            )
+        if self.outline_mode is not None:
+            ext.update(
+                outlineWidthMode=self.outline_mode,
+                outlineWidthFactor=_round(self.outline_width),
+                outlineColorFactor=_rgb(self.outline_color),
+                outlineLightingMixFactor=0.0,
+            )
+        return ext
+
+
+def ramp_terminator(ramp) -> tuple[float, float]:
+    """``(shadingShiftFactor, shadingToonyFactor)`` of a
+    :class:`toonbake.ramps.Ramp` (its ``ndl`` mapping included): MToon's one
+    transition over the ramp's, from where it leaves its dark end to where
+    its lit end begins, plus one texel (module notes)."""
+    values = np.asarray(ramp.values)
+    n = len(values)
+    differs = np.flatnonzero(np.any(values != values[0], axis=1))
+    if len(differs) == 0:
+        return 0.0, 0.9  # one colour: shade = lit, any band does; MToon's default toony
+    t0 = differs[0] / n
+    t1 = (np.flatnonzero(np.any(values != values[-1], axis=1))[-1] + 1) / n
+    width = t1 - t0 + 1.0 / n
+    if ramp.ndl == "half":
+        a0, a1, width = 2 * t0 - 1, 2 * t1 - 1, 2 * width
+    else:
+        a0, a1 = t0, t1
+    shift = min(1.0, max(-1.0, -(a0 + a1) / 2))
+    toony = min(1.0, max(0.0, 1.0 - width / 2))
+    return shift, toony
+
+
+def mtoon_from_ramp(
+    ramp,
+    *,
+    shadow_color=None,
+    rim: float | None = None,
+    rim_color=(1.0, 1.0, 1.0),
+    outline_mode: str | None = None,
+    outline_width: float | None = None,
+    outline_color=(0.0, 0.0, 0.0),
+) -> MToon:
+    """The :class:`MToon` of a toonbake shade ramp and toon controls, all
+    colours *display* values as toonbake's options take them (converted to
+    linear here): lit = the ramp's last texel, shade = its first (times
+    ``shadow_color``), shift and toony by :func:`ramp_terminator`; ``rim``
+    W in (0, 1] with ``rim_color``; ``outline_mode`` (one of
+    :data:`OUTLINE_MODES`) with ``outline_width`` > 0 and ``outline_color``."""
+    from toonbake.imageio import srgb_to_linear
+
+    values = np.asarray(ramp.values, dtype=np.float32)
+    if values.shape[1] != 3:
+        raise OptionError("--ramp", "a shade ramp has RGB texels")
+    dark = values[0]
+    if shadow_color is not None:
+        dark = dark * np.asarray(shadow_color, np.float32)
+    shift, toony = ramp_terminator(ramp)
+    if rim is not None and not (0.0 < float(rim) <= 1.0):
+        raise OptionError("--rim", f"must be in (0, 1], not {float(rim):g}")
+    if outline_mode is not None and outline_mode not in OUTLINE_MODES:
+        raise OptionError("--outline-mode", f"{outline_mode!r} is not one of {', '.join(OUTLINE_MODES)}")
+    if (outline_mode is None) != (outline_width is None):
+        raise ValueError("outline_mode and outline_width go together")
+    if outline_width is not None and not (math.isfinite(outline_width) and outline_width > 0):
+        raise OptionError("--outline-width", f"must be > 0, not {outline_width:g}")
+    linear = lambda c: tuple(float(x) for x in srgb_to_linear(np.asarray(c, np.float32)))  # noqa: E731
+    return MToon(
+        lit_color=linear(values[-1]),
+        shade_color=linear(dark),
+        shading_shift=shift,
+        shading_toony=toony,
+        rim_color=None if rim is None else linear(rim_color),
+        rim_lift=0.0 if rim is None else float(rim),
+        outline_mode=outline_mode,
+        outline_width=0.0 if outline_width is None else float(outline_width),
+        outline_color=linear(outline_color),
+    )
+
+
 def glb_bytes(
     mesh: Mesh,
     texture: bytes,
@@ -139,6 +313,7 @@ def glb_bytes(
     normal_texture: bytes | None = None,
     tangents: np.ndarray | None = None,
     material: str = "unlit",
+    mtoon: MToon | None = None,
     name: str = "toonbake",
     alpha_mode: str = "OPAQUE",
     alpha_cutoff: float = 0.5,
@@ -153,7 +328,9 @@ def glb_bytes(
     extras. ``normal_texture`` with ``tangents`` (V, 4) float (xyz unit,
     w = +-1; MikkTSpace of this mesh, as :func:`toonbake.tangent.vertex_tangents`):
     a tangent-space map as glTF's ``normalTexture`` and the ``TANGENT``
-    attribute. ``material``: one of :data:`MATERIALS`.
+    attribute. ``material``: one of :data:`MATERIALS`; ``mtoon``: its
+    parameters with ``material="mtoon"`` (default: those of the built-in
+    two-tone ramp, :func:`mtoon_from_ramp`).
     """
     from toonbake.geometry import vertex_normals
 
@@ -168,6 +345,12 @@ def glb_bytes(
         raise OptionError("--up", f"{up!r} is not one of {', '.join(UP_AXES)}")
     if material not in MATERIALS:
         raise OptionError("--material", f"{material!r} is not one of {', '.join(MATERIALS)}")
+    if mtoon is not None and material != "mtoon":
+        raise ValueError("mtoon parameters go with material='mtoon'")
+    if material == "mtoon" and mtoon is None:
+        from toonbake.ramps import two_tone
+
+        mtoon = mtoon_from_ramp(two_tone())
     if (normal_texture is None) != (tangents is None):
         raise ValueError("normal_texture and tangents go together")
     texture_mime = image_mime(texture, source="--texture")
@@ -225,6 +408,10 @@ def glb_bytes(
     }
     if material == "unlit":
         mat["extensions"] = {"KHR_materials_unlit": {}}
+    elif material == "mtoon":
+        # No KHR_materials_unlit fallback: the PBR fallback at least keeps a lit and a dark side.
+        mat["pbrMetallicRoughness"]["baseColorFactor"] = _rgb(mtoon.lit_color) + [1.0]
+        mat["extensions"] = {MTOON: mtoon.extension(0)}
     if alpha_mode == "MASK":
         mat["alphaCutoff"] = float(alpha_cutoff)
     if normal_texture is not None:
@@ -245,7 +432,7 @@ def glb_bytes(
         node["rotation"] = _Z_UP_ROTATION
     document = {
         "asset": {"version": "2.0", "generator": generator},
-        "extensionsUsed": ["KHR_materials_unlit"] if material == "unlit" else None,
+        "extensionsUsed": {"unlit": ["KHR_materials_unlit"], "mtoon": [MTOON]}.get(material),
         "scene": 0,
         "scenes": [{"nodes": [0], "name": name}],
         "nodes": [node],

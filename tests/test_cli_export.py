@@ -213,3 +213,28 @@ def test_tangent_bad_input(run, baked_tangent, tmp_path, args, message):
     assert r.code in (1, 2) and r.err.startswith("toonbake: error: ") and r.err.count("\n") == 1, r.err
     assert message in r.err, r.err
     assert files_in(tmp_path) == []
+
+
+def test_export_mtoon_from_a_ramp_file(run, baked, tmp_path):
+    from gltf_validate import assert_clean
+    from toonbake.imageio import srgb_to_linear
+
+    ramp = np.zeros((1, 8, 3), np.float32)
+    ramp[0, :2] = (0.2, 0.3, 0.6)  # dark end: t < 2/8
+    ramp[0, 2:] = (1.0, 0.9, 0.8)
+    write_image(tmp_path / "ramp.png", ramp, dtype="uint8", colorspace="srgb")
+    args = [baked / "rock.low.obj", "--texture", baked / "rock.three-tone.png", "--material", "mtoon", "--ramp", tmp_path / "ramp.png",
+            "--rim", "0.2", "--rim-color", "#ffeecc", "--outline-width", "0.01", "--outline-color", "#102030"]
+    r = run("export", *args, "-o", tmp_path / "a.glb", "--depfile", tmp_path / "a.d")
+    assert r.code == 0 and "MToon from ramp ramp.png" in r.err, r.err
+    assert str(tmp_path / "ramp.png") in (tmp_path / "a.d").read_text()
+    assert run("export", *args, "-o", tmp_path / "b.glb", "-q").code == 0
+    assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
+    doc, _ = gltf.read_glb((tmp_path / "a.glb").read_bytes())
+    ext = doc["materials"][0]["extensions"]["VRMC_materials_mtoon"]
+    stored = np.rint(ramp[0] * 255) / 255
+    np.testing.assert_allclose(ext["shadeColorFactor"], srgb_to_linear(stored[0]), atol=1e-7)
+    assert ext["shadingShiftFactor"] == -0.25 and ext["shadingToonyFactor"] == 1 - 1 / 16
+    assert ext["outlineWidthMode"] == "worldCoordinates" and ext["outlineWidthFactor"] == 0.01
+    assert ext["parametricRimLiftFactor"] == 0.2
+    assert_clean(tmp_path / "a.glb")

@@ -207,6 +207,8 @@ def test_every_variant_is_validator_clean(png, normals_png, tmp_path):
         "uint32": gltf.glb_bytes(big, texture),
         "tangent-pbr": _tangent_glb()[2],
         "tangent-unlit-extras": _tangent_glb("unlit", normal_map=normals_png.read_bytes(), up="z")[2],
+        "mtoon": gltf.glb_bytes(mesh, texture, material="mtoon"),
+        "mtoon-all-tangent": _tangent_glb("mtoon", mtoon=_full_mtoon(), alpha_mode="mask")[2],
     }
     paths = []
     for name, data in variants.items():
@@ -304,3 +306,84 @@ def test_check_tangents():
         gltf.glb_bytes(uv_sphere_mesh(1), _white_png(), normal_texture=_white_png())
     with pytest.raises(OptionError, match="--material"):
         gltf.glb_bytes(uv_sphere_mesh(1), _white_png(), material="toon")
+
+
+def _full_mtoon():
+    from toonbake import ramps
+
+    return gltf.mtoon_from_ramp(
+        ramps.three_tone(), shadow_color=(0.5, 0.5, 1.0), rim=0.3, rim_color=(1.0, 0.5, 0.0),
+        outline_mode="screenCoordinates", outline_width=0.004, outline_color=(0.2, 0.1, 0.0),
+    )
+
+
+def test_mtoon_material_extension(png):
+    from toonbake import ramps
+    from toonbake.imageio import srgb_to_linear
+
+    doc, _ = gltf.read_glb(gltf.glb_bytes(uv_sphere_mesh(), png.read_bytes(), material="mtoon"))
+    assert doc["extensionsUsed"] == ["VRMC_materials_mtoon"] and "extensionsRequired" not in doc
+    (mat,) = doc["materials"]
+    assert list(mat["extensions"]) == ["VRMC_materials_mtoon"]  # no unlit: the PBR fallback keeps a dark side
+    ext = mat["extensions"]["VRMC_materials_mtoon"]
+    ramp = ramps.two_tone()
+    np.testing.assert_allclose(ext["shadeColorFactor"], srgb_to_linear(ramp.values[0]), atol=1e-7)
+    np.testing.assert_allclose(mat["pbrMetallicRoughness"]["baseColorFactor"][:3], srgb_to_linear(ramp.values[-1]), atol=1e-7)
+    assert mat["pbrMetallicRoughness"]["baseColorTexture"]["index"] == ext["shadeMultiplyTexture"]["index"] == 0
+    assert ext["specVersion"] == "1.0"
+    # two-tone steps at t = 1/1024: MToon's band is centred there, one texel wide.
+    assert ext["shadingShiftFactor"] == round(-1 / 1024, 7) and ext["shadingToonyFactor"] == round(1 - 1 / 2048, 7)
+    assert not any(k.startswith(("parametricRim", "outline")) for k in ext)
+
+
+@pytest.mark.parametrize(
+    "ramp, shift, toony",
+    [
+        ("two-tone", -1 / 1024, 1 - 1 / 2048),
+        ("three-tone", -(1 / 1024 + 0.5) / 2, 1 - (0.5 - 1 / 1024 + 1 / 1024) / 2),
+        ("cool-warm", 0.0, 1 / 1024),  # half mapping: s = (1 + N.L) / 2, Gooch's blend
+    ],
+)
+def test_ramp_terminator_maps_the_ramp_to_mtoons_band(ramp, shift, toony):
+    from toonbake import ramps
+
+    s, k = gltf.ramp_terminator(ramps.builtin(ramp))
+    assert s == pytest.approx(shift, abs=1e-12) and k == pytest.approx(toony, abs=1e-12)
+
+
+def test_ramp_terminator_matches_the_ramp_where_mtoon_is_sharp():
+    """A step ramp at N.L = 0.3: MToon's shading crosses 1/2 there, as the ramp changes colour."""
+    from toonbake.ramps import Ramp
+
+    values = np.zeros((100, 3), np.float32)
+    values[30:] = 1.0
+    s, k = gltf.ramp_terminator(Ramp(values))
+    ndl = np.linspace(-1, 1, 20001)
+    shading = np.clip((ndl + s - (-1 + k)) / (2 - 2 * k), 0, 1)
+    assert abs(ndl[np.argmin(np.abs(shading - 0.5))] - 0.3) < 1e-3
+    assert s == pytest.approx(-0.3) and k == pytest.approx(1 - 0.005)
+    assert gltf.ramp_terminator(Ramp(np.ones((4, 3), np.float32))) == (0.0, 0.9)
+
+
+def test_mtoon_rim_and_outline(png):
+    doc, _ = gltf.read_glb(gltf.glb_bytes(uv_sphere_mesh(), png.read_bytes(), material="mtoon", mtoon=_full_mtoon()))
+    ext = doc["materials"][0]["extensions"]["VRMC_materials_mtoon"]
+    assert ext["parametricRimColorFactor"] == [1.0, round(float(np.float32(0.21404114)), 7), 0.0]
+    assert ext["parametricRimLiftFactor"] == 0.3 and ext["rimLightingMixFactor"] == 0.0
+    # pow(1 - N.V + lift, p): 1 where N.V <= W, 1/2 at N.V = W + 0.05.
+    assert 0.95 ** ext["parametricRimFresnelPowerFactor"] == pytest.approx(0.5, abs=1e-6)
+    assert ext["outlineWidthMode"] == "screenCoordinates" and ext["outlineWidthFactor"] == 0.004
+    assert ext["outlineLightingMixFactor"] == 0.0 and ext["outlineColorFactor"][2] == 0.0
+
+
+def test_mtoon_errors(png):
+    from toonbake import ramps
+
+    with pytest.raises(ValueError):
+        gltf.glb_bytes(uv_sphere_mesh(), png.read_bytes(), material="pbr", mtoon=_full_mtoon())
+    with pytest.raises(OptionError, match="--rim"):
+        gltf.mtoon_from_ramp(ramps.two_tone(), rim=1.5)
+    with pytest.raises(OptionError, match="--outline-width"):
+        gltf.mtoon_from_ramp(ramps.two_tone(), outline_mode="worldCoordinates", outline_width=0.0)
+    with pytest.raises(OptionError, match="--outline-mode"):
+        gltf.mtoon_from_ramp(ramps.two_tone(), outline_mode="pixels", outline_width=1.0)

@@ -88,7 +88,10 @@ def export(low, texture, output, normal_map, normals, tangents, material, ramp, 
     Positions, normals, TEXCOORD_0 (v flipped to glTF's convention) and
     indices; the atlas as pbrMetallicRoughness.baseColorTexture with
     KHR_materials_unlit, so the painted bands show as painted (or lit by
-    the engine with --material pbr). --normal-map tangent adds glTF's
+    the engine with --material pbr). --material mtoon writes VRM 1.0
+    MToon (VRMC_materials_mtoon) instead: lit and shade colours and the
+    band's shift and toonyness from --ramp, rim and outlines from --rim and
+    --outline-width. --normal-map tangent adds glTF's
     normalTexture in LOW's MikkTSpace basis (green up) and the TANGENT
     attribute (w = bitangent sign: B = cross(N, T) * w). The file is
     byte-identical for the same inputs.

@@ -7,6 +7,15 @@ return False and the reason waits in ``geterror()``. Those become
 * PNG alpha is *associated* by default (pixels are premultiplied on read and
   un-premultiplied on write), which destroys the RGB of alpha-0 gutter texels
   of a normal map. Every read and write sets ``oiio:UnassociatedAlpha``.
+* libpng reports some failures itself with ``fprintf(stderr, ...)`` before
+  OpenImageIO sees them (a corrupt deflate stream: "libpng error: IDAT:
+  invalid distance too far back"), a stray second line beside the command's
+  one error line. Reads run with the process's stderr (file descriptor 2)
+  caught, and what the native code wrote there becomes the error's reason.
+* A header string attribute that is not UTF-8 (a corrupt or foreign EXR
+  header) makes the binding raise UnicodeDecodeError; such attributes are
+  left out of :attr:`Image.attributes`. The same goes for an error message
+  quoting such a string: it is read by :func:`_error_lines`.
 * The OpenEXR writer stamps the current ``DateTime`` into the header; outputs
   must be byte-identical between runs, so it is set empty (not written).
 
@@ -17,7 +26,10 @@ the sRGB transfer function live here and nowhere else.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
+import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -65,25 +77,70 @@ def _config() -> "oiio.ImageSpec":
     return config
 
 
+@contextlib.contextmanager
+def _native_stderr(sink: list):
+    """Catch what native code writes to file descriptor 2 while the block
+    runs; its lines are appended to ``sink``. (Python's own sys.stderr is
+    left alone: this is for C libraries that print.)"""
+    sys.stderr.flush()  # Python's pending text belongs to the real stderr
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr at all: nothing to catch
+        yield
+        return
+    with tempfile.TemporaryFile() as caught:
+        os.dup2(caught.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            caught.seek(0)
+            sink.extend(line.strip() for line in caught.read().decode("utf-8", "replace").splitlines() if line.strip())
+
+
+def _attributes(spec) -> dict:
+    attributes = {}
+    for a in spec.extra_attribs:
+        try:
+            attributes[a.name] = a.value
+        except UnicodeDecodeError:  # see the module notes
+            continue
+    return attributes
+
+
+def _error_lines(buf) -> list[str]:
+    """``buf.geterror()`` as lines, even when it quotes non-UTF-8 header bytes."""
+    try:
+        return buf.geterror().splitlines()
+    except UnicodeDecodeError:
+        return ["a header string is not valid UTF-8 text"]
+
+
 def read_image(path: str | os.PathLike) -> Image:
     """Read an image file; raise ImageError naming the file if it cannot."""
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ImageError(f"{path}: no such file")
-    buf = oiio.ImageBuf(path, 0, 0, _config())
-    if buf.has_error or not buf.read(force=True) or buf.has_error:
-        reason = buf.geterror().splitlines()
-        raise ImageError(f"{path}: cannot read image ({reason[-1] if reason else 'unknown format'})")
-    spec = buf.spec()
+    printed: list[str] = []
+    with _native_stderr(printed):
+        buf = oiio.ImageBuf(path, 0, 0, _config())
+        ok = not buf.has_error and buf.read(force=True) and not buf.has_error
+        if ok:
+            spec = buf.spec()
+            pixels = buf.get_pixels(oiio.FLOAT) if spec.width > 0 and spec.height > 0 and spec.nchannels > 0 else None
+    if not ok:
+        # libpng's own line says more than OpenImageIO's "PNG library error".
+        reason = printed + _error_lines(buf)
+        raise ImageError(f"{path}: cannot read image ({reason[0] if printed else reason[-1] if reason else 'unknown format'})")
     if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
         raise ImageError(f"{path}: image is empty")
-    pixels = buf.get_pixels(oiio.FLOAT)
     if pixels is None or buf.has_error:
-        raise ImageError(f"{path}: cannot decode pixels ({buf.geterror()})")
+        reason = printed + _error_lines(buf)
+        raise ImageError(f"{path}: cannot decode pixels ({reason[0] if reason else 'unknown error'})")
     pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
-    attributes = {a.name: a.value for a in spec.extra_attribs}
     bits = {oiio.UINT8: 8, oiio.UINT16: 16, oiio.HALF: 16}.get(spec.format.basetype, 32)
-    return Image(pixels=pixels, attributes=attributes, bits=bits)
+    return Image(pixels=pixels, attributes=_attributes(spec), bits=bits)
 
 
 def format_for(path: str | os.PathLike) -> str:

@@ -161,7 +161,7 @@ def test_errors(png, tmp_path):
         gltf.read_embeddable(grey, option="--normal-map", min_channels=3)
     image = gltf.read_embeddable(png)
     assert (image.width, image.height, image.channels, image.mime) == (16, 8, 4, "image/png")
-    with pytest.raises(ValueError, match="not a glTF"):
+    with pytest.raises(MeshError, match="not a glTF"):
         gltf.read_glb(b"x" * 40)
 
 

@@ -309,25 +309,133 @@ def read_embeddable(path: str | os.PathLike, *, option: str = "--texture", min_c
     return EmbeddedImage(data, mime, image.width, image.height, channels, image.bits)
 
 
-def read_glb(data: bytes) -> tuple[dict, bytes]:
-    """``(document, binary chunk)`` of GLB bytes; ValueError if malformed."""
+def read_glb(data: bytes, *, source: str = "GLB data") -> tuple[dict, bytes]:
+    """``(document, binary chunk)`` of GLB bytes (the BIN chunk is b"" when
+    there is none). MeshError naming ``source`` if the container is malformed:
+    header, chunk lengths past the end, chunk types, JSON that is not a UTF-8
+    object."""
     if len(data) < 20:
-        raise ValueError("too short for a GLB file")
+        raise MeshError(f"{source}: too short for a GLB file ({len(data)} bytes)")
     magic, version, total = struct.unpack_from("<III", data, 0)
-    if magic != _GLB_MAGIC or version != 2 or total != len(data):
-        raise ValueError("not a glTF 2.0 binary")
+    if magic != _GLB_MAGIC or version != 2:
+        raise MeshError(f"{source}: not a glTF 2.0 binary (GLB)")
+    if total != len(data):
+        raise MeshError(f"{source}: the GLB header says {total} bytes, the file has {len(data)}")
     length, kind = struct.unpack_from("<II", data, 12)
     if kind != _CHUNK_JSON:
-        raise ValueError("the first chunk is not JSON")
-    document = json.loads(data[20 : 20 + length])
+        raise MeshError(f"{source}: the first GLB chunk is not JSON")
+    if 20 + length > len(data):
+        raise MeshError(f"{source}: the JSON chunk's length ({length}) runs past the end of the file")
+    try:
+        document = json.loads(data[20 : 20 + length].decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise MeshError(f"{source}: the JSON chunk is not valid JSON ({exc})") from None
+    if not isinstance(document, dict):
+        raise MeshError(f"{source}: the JSON chunk is not a glTF document (a JSON object)")
     binary = b""
-    offset = 20 + length
-    if offset < len(data):
+    offset = 20 + length + (-length % 4)  # chunks start 4-byte aligned
+    if offset + 8 <= len(data):
         length, kind = struct.unpack_from("<II", data, offset)
         if kind != _CHUNK_BIN:
-            raise ValueError("the second chunk is not BIN")
+            raise MeshError(f"{source}: the second GLB chunk is not BIN")
+        if offset + 8 + length > len(data):
+            raise MeshError(f"{source}: the BIN chunk's length ({length}) runs past the end of the file")
         binary = data[offset + 8 : offset + 8 + length]
     return document, binary
+
+
+_COMPONENT_BYTES = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
+_TYPE_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+
+
+def check_document(document: dict, binary: bytes, *, source: str = "GLB data") -> None:
+    """MeshError naming ``source`` unless every reference a mesh loader
+    follows is in range: the indices between scenes, nodes, meshes,
+    accessors, buffer views, buffers, materials, textures and images, and
+    each accessor's bytes within its view and each view within the BIN chunk.
+    (Only what reading needs; glTF-Validator checks the rest.)"""
+
+    def items(key: str) -> list:
+        value = document.get(key, [])
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise MeshError(f"{source}: glTF '{key}' is not a list of objects")
+        return value
+
+    def integer(value, where: str, *, low: int = 0, high: int | None = None) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value >= high):
+            limit = f" in [{low}, {high})" if high is not None else f" >= {low}"
+            raise MeshError(f"{source}: glTF {where} is {json.dumps(value)}, not an integer{limit}")
+        return value
+
+    tables = {key: items(key) for key in ("scenes", "nodes", "meshes", "accessors", "bufferViews", "buffers", "materials", "textures", "images", "samplers")}
+
+    def ref(value, key: str, where: str) -> int:
+        return integer(value, where, high=len(tables[key]))
+
+    if "scene" in document:
+        ref(document["scene"], "scenes", "'scene'")
+    for i, scene in enumerate(tables["scenes"]):
+        for node in scene.get("nodes", []):
+            ref(node, "nodes", f"scenes[{i}].nodes")
+    for i, node in enumerate(tables["nodes"]):
+        if "mesh" in node:
+            ref(node["mesh"], "meshes", f"nodes[{i}].mesh")
+        for child in node.get("children", []):
+            ref(child, "nodes", f"nodes[{i}].children")
+    for i, mesh in enumerate(tables["meshes"]):
+        primitives = mesh.get("primitives")
+        if not isinstance(primitives, list) or not all(isinstance(p, dict) for p in primitives):
+            raise MeshError(f"{source}: glTF meshes[{i}].primitives is not a list of objects")
+        for j, prim in enumerate(primitives):
+            where = f"meshes[{i}].primitives[{j}]"
+            attributes = prim.get("attributes")
+            if not isinstance(attributes, dict) or "POSITION" not in attributes:
+                raise MeshError(f"{source}: glTF {where} has no POSITION attribute")
+            for name, accessor in attributes.items():
+                ref(accessor, "accessors", f"{where}.attributes.{name}")
+            if "indices" in prim:
+                ref(prim["indices"], "accessors", f"{where}.indices")
+            if "material" in prim:
+                ref(prim["material"], "materials", f"{where}.material")
+    for i, material in enumerate(tables["materials"]):
+        pbr = material.get("pbrMetallicRoughness", {})
+        slots = {**{f"pbrMetallicRoughness.{k}": v for k, v in pbr.items()}, **material} if isinstance(pbr, dict) else material
+        for name, slot in slots.items():
+            if name.endswith("Texture") and isinstance(slot, dict):
+                ref(slot.get("index"), "textures", f"materials[{i}].{name}.index")
+    for i, texture in enumerate(tables["textures"]):
+        if "source" in texture:
+            ref(texture["source"], "images", f"textures[{i}].source")
+        if "sampler" in texture:
+            ref(texture["sampler"], "samplers", f"textures[{i}].sampler")
+    for i, image in enumerate(tables["images"]):
+        if "bufferView" in image:
+            ref(image["bufferView"], "bufferViews", f"images[{i}].bufferView")
+    for i, buffer in enumerate(tables["buffers"]):
+        integer(buffer.get("byteLength"), f"buffers[{i}].byteLength", low=1)
+    views = []
+    for i, view in enumerate(tables["bufferViews"]):
+        buffer = ref(view.get("buffer"), "buffers", f"bufferViews[{i}].buffer")
+        start = integer(view.get("byteOffset", 0), f"bufferViews[{i}].byteOffset")
+        length = integer(view.get("byteLength"), f"bufferViews[{i}].byteLength", low=1)
+        stride = integer(view["byteStride"], f"bufferViews[{i}].byteStride", low=4) if "byteStride" in view else None
+        if buffer == 0 and "uri" not in tables["buffers"][0] and start + length > len(binary):
+            raise MeshError(f"{source}: glTF bufferViews[{i}] (bytes {start}..{start + length}) runs past the {len(binary)}-byte BIN chunk")
+        views.append((length, stride))
+    for i, acc in enumerate(tables["accessors"]):
+        where = f"accessors[{i}]"
+        size = _COMPONENT_BYTES.get(acc.get("componentType"))
+        width = _TYPE_WIDTH.get(acc.get("type"))
+        if size is None or width is None:
+            raise MeshError(f"{source}: glTF {where} has an unknown componentType or type")
+        count = integer(acc.get("count"), f"{where}.count", low=1)
+        if "bufferView" not in acc:
+            continue  # all zeros (or sparse): no bytes to read
+        length, stride = views[ref(acc["bufferView"], "bufferViews", f"{where}.bufferView")]
+        offset = integer(acc.get("byteOffset", 0), f"{where}.byteOffset")
+        need = offset + (count - 1) * (stride or size * width) + size * width
+        if need > length:
+            raise MeshError(f"{source}: glTF {where} needs {need} bytes of its buffer view, which has {length}")
 
 
 def view_bytes(document: dict, binary: bytes, view: int) -> bytes:

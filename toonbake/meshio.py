@@ -3,11 +3,26 @@ for reading; OBJ writing is a few exact lines of our own).
 
 Meshes cross this module's boundary as :class:`Mesh`: plain float64/int64
 arrays. A file's own vertex normals and UVs are kept exactly when present.
+
+trimesh's quirks with malformed files, handled here before it sees them:
+
+* Text that is not UTF-8 sends trimesh to the optional ``charset_normalizer``
+  (absent: "No module named ..."). OBJ, OFF and ASCII STL are text whose
+  content toonbake reads is ASCII, so undecodable bytes (in comments, names)
+  are taken as Latin-1, which maps every byte and leaves numbers alone.
+* A binary STL whose size does not match its triangle count is parsed as
+  ASCII text; it is refused here with the sizes instead.
+* A GLB container (header, chunk lengths and types, JSON, buffer views and
+  accessors in range) is checked by :func:`toonbake.gltf.read_glb` and
+  :func:`toonbake.gltf.check_document`, so the error says what is wrong
+  rather than trimesh's IndexError or AssertionError.
 """
 
 from __future__ import annotations
 
+import io
 import os
+import struct
 import warnings
 from dataclasses import dataclass
 
@@ -17,6 +32,11 @@ from toonbake.errors import MeshError
 
 #: File types read by :func:`load_mesh`, by extension.
 MESH_TYPES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+
+#: Largest coordinate magnitude accepted. Embree and the rasteriser work in
+#: float32 and multiply coordinates pairwise (edge cross products); float32
+#: overflows past 3.4e38, i.e. coordinates past ~1.8e19.
+MAX_COORDINATE = 1e18
 
 
 @dataclass(frozen=True)
@@ -61,13 +81,18 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise MeshError(f"{path}: file is empty")
     import trimesh
 
+    source = _source(path, ext)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             # process=False keeps the file's vertex order and its normals; no
             # maintain_order, which pairs OBJ positions with the wrong UVs
             # when faces index them separately.
-            loaded = trimesh.load(path, file_type=ext[1:], process=False)
+            if source is None:
+                loaded = trimesh.load(path, file_type=ext[1:], process=False)
+            else:
+                resolver = trimesh.resolvers.FilePathResolver(os.path.abspath(path))
+                loaded = trimesh.load(source, file_type=ext[1:], process=False, resolver=resolver)
             if isinstance(loaded, trimesh.Scene):
                 if not loaded.geometry:
                     raise MeshError(f"{path}: no mesh found in the file")
@@ -76,10 +101,41 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise
     except Exception as exc:  # trimesh raises anything from ValueError to IndexError
         reason = str(exc).strip().splitlines()
-        raise MeshError(f"{path}: cannot read mesh ({reason[0] if reason else type(exc).__name__})") from None
+        detail = reason[0] if reason else ""
+        if not isinstance(exc, (ValueError, OSError)) or not detail:
+            # "1" (a KeyError) or "" (an AssertionError) alone says nothing.
+            detail = f"{type(exc).__name__}: {detail}" if detail else type(exc).__name__
+        raise MeshError(f"{path}: cannot read mesh ({detail})") from None
     if not isinstance(loaded, trimesh.Trimesh):
         raise MeshError(f"{path}: no faces (found {type(loaded).__name__.lower()} data only)")
     return _validated(path, loaded)
+
+
+def _source(path: str, ext: str) -> io.BytesIO | None:
+    """What trimesh should read instead of ``path`` (None: the file itself),
+    or MeshError for the malformations of the module notes."""
+    if ext not in (".obj", ".off", ".stl", ".glb"):
+        return None
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if ext == ".glb":
+        from toonbake.gltf import check_document, read_glb
+
+        document, binary = read_glb(data, source=path)
+        check_document(document, binary, source=path)
+        return None
+    if ext == ".stl":
+        count = struct.unpack_from("<I", data, 80)[0] if len(data) >= 84 else None
+        if count is not None and len(data) == 84 + 50 * count:
+            return None  # binary; its 80-byte header is never decoded as text
+        if not data.lstrip()[:5].lower() == b"solid":
+            declared = f"the {count} triangles its header declares need {84 + 50 * count}" if count is not None else "a binary STL needs at least 84"
+            raise MeshError(f"{path}: not an STL file (not ASCII 'solid ...', and {len(data)} bytes where {declared})")
+    try:
+        data.decode("utf-8")
+        return None
+    except UnicodeDecodeError:
+        return io.BytesIO(data.decode("latin-1").encode("utf-8"))
 
 
 def _validated(path: str, tm) -> Mesh:
@@ -91,6 +147,8 @@ def _validated(path: str, tm) -> Mesh:
         raise MeshError(f"{path}: face indices out of range")
     if not np.all(np.isfinite(vertices)):
         raise MeshError(f"{path}: non-finite vertex coordinates (NaN or inf)")
+    if np.abs(vertices).max() > MAX_COORDINATE:
+        raise MeshError(f"{path}: vertex coordinates up to {np.abs(vertices).max():.3g}, beyond the {MAX_COORDINATE:g} float32 ray casting can take")
     corners = vertices[faces]
     area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1).sum()
     if not area > 0:

@@ -55,3 +55,24 @@ def test_no_normal_grey_survives_quantisation_as_zero(tmp_path):
         n = decode_normals(read_image(tmp_path / f"n.{ext}").pixels)
         assert np.array_equal(n[0, 0], [0, 0, 0])
         assert np.allclose(n[0, 1], [0.6, 0, 0.8], atol=5e-3) and np.allclose(n[0, 2], [-1, 0, 0], atol=5e-3)
+
+
+def test_libpng_own_error_line_becomes_the_reason(tmp_path, capfd):
+    import struct
+    import zlib
+
+    path = tmp_path / "n.png"
+    write_image(path, np.full((8, 8, 3), 0.5, np.float32), dtype="uint8")
+    data = path.read_bytes()
+    # Corrupt the deflate stream but keep the chunk's CRC right, so libpng
+    # (not the CRC check) meets it and prints "libpng error: ..." itself.
+    pos = data.index(b"IDAT") - 4
+    length = struct.unpack_from(">I", data, pos)[0]
+    payload = bytearray(data[pos + 8 : pos + 8 + length])
+    payload[2] ^= 0xFF
+    chunk = struct.pack(">I", length) + b"IDAT" + bytes(payload) + struct.pack(">I", zlib.crc32(b"IDAT" + bytes(payload)))
+    path.write_bytes(data[:pos] + chunk + data[pos + 12 + length :])
+    capfd.readouterr()
+    with pytest.raises(ImageError, match=r"n.png: cannot read image \(libpng error: "):
+        read_image(path)
+    assert capfd.readouterr().err == ""

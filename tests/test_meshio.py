@@ -97,3 +97,51 @@ def test_unknown_extension_and_missing_file(tmp_path):
         load_mesh(tmp_path / "m.xyz")
     with pytest.raises(MeshError, match="no such file"):
         load_mesh(tmp_path / "none.obj")
+
+
+def test_malformed_files_give_mesh_errors_that_say_why(tmp_path):
+    import re
+    import struct
+
+    from toonbake.meshio import MAX_COORDINATE
+
+    quad = procedural.quad()
+    # A binary STL whose size does not match its triangle count.
+    stl = tmp_path / "short.stl"
+    stl.write_bytes(b"\0" * 80 + struct.pack("<I", 3) + b"\0" * 100)
+    with pytest.raises(MeshError, match=r"short.stl: not an STL file .* 184 bytes where the 3 triangles its header declares need 234"):
+        load_mesh(stl)
+    # Latin-1 bytes in an OBJ comment are not the geometry's business.
+    write_obj(tmp_path / "q.obj", quad)
+    latin = tmp_path / "latin.obj"
+    latin.write_bytes(b"# caf\xe9\n" + (tmp_path / "q.obj").read_bytes())
+    assert np.array_equal(load_mesh(latin).vertices, quad.vertices)
+    # Finite but past what float32 ray casting can take.
+    write_obj(tmp_path / "huge.obj", quad.replace(vertices=quad.vertices * 1e20))
+    with pytest.raises(MeshError, match=re.escape(f"beyond the {MAX_COORDINATE:g}")):
+        load_mesh(tmp_path / "huge.obj")
+
+
+def test_glb_references_out_of_range_are_mesh_errors(tmp_path):
+    import json
+    import struct
+
+    from toonbake import gltf
+
+    data = gltf.glb_bytes(procedural.quad(), gltf.png_bytes(np.ones((2, 2, 4), np.float32), dtype="uint8"))
+    doc, binary = gltf.read_glb(data)
+    gltf.check_document(doc, binary)  # the writer's own output passes
+    doc["accessors"][0]["count"] = 1000
+    with pytest.raises(MeshError, match=r"x.glb: glTF accessors\[0\] needs \d+ bytes of its buffer view"):
+        gltf.check_document(doc, binary, source="x.glb")
+    with pytest.raises(MeshError, match="BIN chunk's length"):
+        length = struct.unpack_from("<I", data, 12)[0]
+        gltf.read_glb(data[: 20 + length] + struct.pack("<I", 10**6) + data[24 + length :])
+    doc["accessors"][0]["count"] = 4
+    doc["meshes"][0]["primitives"][0]["indices"] = 99
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(binary), 0x004E4942) + binary
+    (tmp_path / "ref.glb").write_bytes(struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body)
+    with pytest.raises(MeshError, match=r"ref.glb: glTF meshes\[0\].primitives\[0\].indices is 99, not an integer in \[0, "):
+        load_mesh(tmp_path / "ref.glb")

@@ -1,5 +1,8 @@
-"""Mesh files: the only module that loads or writes meshes (through trimesh
-for reading; OBJ writing is a few exact lines of our own).
+"""Mesh files: the only module that loads or writes meshes. trimesh reads
+OBJ, PLY, STL, OFF and glTF; assimp (the ``assimp-py`` wheel, which bundles
+the library) reads FBX, COLLADA and 3DS; ``plyfile`` reads the triangle
+strips of PLY files that trimesh sees as point clouds. OBJ writing is a few
+exact lines of our own.
 
 Meshes cross this module's boundary as :class:`Mesh`: plain float64/int64
 arrays. A file's own vertex normals and UVs are kept exactly when present.
@@ -15,8 +18,11 @@ import numpy as np
 
 from toonbake.errors import MeshError
 
+#: File types read through assimp, by extension.
+ASSIMP_TYPES = (".fbx", ".dae", ".3ds")
+
 #: File types read by :func:`load_mesh`, by extension.
-MESH_TYPES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+MESH_TYPES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf") + ASSIMP_TYPES
 
 
 @dataclass(frozen=True)
@@ -59,6 +65,10 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise MeshError(f"{path}: unknown mesh type {ext or '(none)'!r}; use one of {', '.join(MESH_TYPES)}")
     if os.path.getsize(path) == 0:
         raise MeshError(f"{path}: file is empty")
+    if ext in ASSIMP_TYPES:
+        return _validated_arrays(path, *_load_assimp(path))
+    if ext == ".ply" and _ply_has_strips(path):
+        return _validated_arrays(path, *_load_ply_strips(path))
     import trimesh
 
     try:
@@ -83,8 +93,15 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
 
 
 def _validated(path: str, tm) -> Mesh:
-    vertices = np.asarray(tm.vertices, dtype=np.float64)
-    faces = np.asarray(tm.faces, dtype=np.int64).reshape(-1, 3)
+    normals = None
+    if "vertex_normals" in tm._cache:  # present only when the file stored them
+        normals = tm.vertex_normals
+    return _validated_arrays(path, tm.vertices, tm.faces, normals, getattr(tm.visual, "uv", None))
+
+
+def _validated_arrays(path: str, vertices, faces, normals, uv) -> Mesh:
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     if len(faces) == 0:
         raise MeshError(f"{path}: no faces")
     if len(vertices) == 0 or faces.min() < 0 or faces.max() >= len(vertices):
@@ -96,20 +113,143 @@ def _validated(path: str, tm) -> Mesh:
     if not area > 0:
         raise MeshError(f"{path}: zero total area")
 
-    normals = None
-    if "vertex_normals" in tm._cache:  # present only when the file stored them
-        n = np.asarray(tm.vertex_normals, dtype=np.float64)
+    if normals is not None:
+        n = np.asarray(normals, dtype=np.float64)
         length = np.linalg.norm(n, axis=1)
+        normals = None
         if n.shape == vertices.shape and np.all(np.isfinite(n)) and np.all(length > 1e-12):
             normals = n / length[:, None]
     uvs = None
-    uv = getattr(tm.visual, "uv", None)
     if uv is not None and len(uv) == len(vertices):
         uv = np.asarray(uv, dtype=np.float64)
         if not np.all(np.isfinite(uv)):
             raise MeshError(f"{path}: non-finite texture coordinates")
         uvs = uv
     return Mesh(vertices=vertices, faces=faces, normals=normals, uvs=uvs)
+
+
+def _load_assimp(path: str):
+    """(vertices (V, 3), faces (F, 3), normals (V, 3) or None, uvs (V, 2) or
+    None) of every triangle mesh of an assimp scene, in world space."""
+    import assimp_py
+
+    # PreTransformVertices applies each node's transform to its meshes (the
+    # normals by the inverse transpose); no step that joins, generates,
+    # flips or smooths anything, so normals and UVs stay as the file has them.
+    flags = assimp_py.Process_Triangulate | assimp_py.Process_SortByPType | assimp_py.Process_PreTransformVertices | assimp_py.Process_ValidateDataStructure
+    try:
+        scene = assimp_py.import_file(path, flags)
+    except Exception as exc:  # RuntimeError("Assimp error loading '<path>': <reason>")
+        reason = str(exc).split("': ", 1)[-1].strip().splitlines()
+        raise MeshError(f"{path}: cannot read mesh ({reason[0] if reason else type(exc).__name__})") from None
+    # The arrays are memoryviews into the scene's C memory, freed with the
+    # scene: copy each before `scene` can go.
+    parts = []
+    for m in scene.meshes:
+        if m.num_faces == 0 or m.num_indices != 3 * m.num_faces:
+            continue  # points and lines (SortByPType puts them in meshes of their own)
+        v = np.frombuffer(m.vertices, dtype=np.float32).reshape(-1, 3).copy()
+        f = np.frombuffer(m.indices, dtype=np.uint32).reshape(-1, 3).astype(np.int64)
+        n = np.frombuffer(m.normals, dtype=np.float32).reshape(-1, 3).copy() if m.normals is not None and len(m.normals) else None
+        t = None
+        if m.texcoords and m.num_uv_components and m.num_uv_components[0] >= 2:
+            t = np.frombuffer(m.texcoords[0], dtype=np.float32).reshape(-1, m.num_uv_components[0])[:, :2].copy()
+        parts.append((v, f, n, t))
+    del scene
+    if not parts:
+        raise MeshError(f"{path}: no mesh found in the file")
+    offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
+    vertices = np.concatenate([p[0] for p in parts])
+    faces = np.concatenate([p[1] + o for p, o in zip(parts, offsets)])
+    # A channel counts only when every mesh has it, as trimesh merges scenes.
+    normals = np.concatenate([p[2] for p in parts]) if all(p[2] is not None for p in parts) else None
+    uvs = np.concatenate([p[3] for p in parts]) if all(p[3] is not None for p in parts) else None
+    return _welded(vertices, faces, normals, uvs)
+
+
+def _welded(vertices, faces, normals, uvs):
+    """Join vertices whose position, normal and UV are bit-identical.
+
+    assimp hands out one vertex per face corner; the bake, the unwrap and the
+    seam rules need the file's shared corners back, or every edge is a seam.
+    Exact equality only, so no two distinct values are ever merged; the
+    first occurrence's order is kept (deterministic, file order).
+    """
+    columns = [c for c in (vertices, normals, uvs) if c is not None]
+    keys = np.ascontiguousarray(np.concatenate(columns, axis=1), dtype=np.float32)
+    # One opaque byte string per row: a 1-D unique, much faster than axis=0.
+    keys = keys.view(np.dtype((np.void, keys.shape[1] * keys.itemsize))).reshape(-1)
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    keep = first[order]
+    faces = rank[inverse.reshape(-1)][faces]
+    return (vertices[keep], faces, None if normals is None else normals[keep], None if uvs is None else uvs[keep])
+
+
+def _ply_has_strips(path: str) -> bool:
+    """True when the PLY header declares a ``tristrips`` element."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    header = head.split(b"end_header", 1)[0]
+    return any(line.split()[:2] == [b"element", b"tristrips"] for line in header.splitlines())
+
+
+def _load_ply_strips(path: str):
+    """(vertices, faces, normals or None, uvs or None) of a PLY whose faces
+    are triangle strips (plus any ``face`` element it also has)."""
+    import plyfile
+
+    try:
+        ply = plyfile.PlyData.read(path)
+        vertex = ply["vertex"].data
+        names = vertex.dtype.names
+        vertices = np.stack([vertex[c] for c in ("x", "y", "z")], axis=1)
+        normals = np.stack([vertex[c] for c in ("nx", "ny", "nz")], axis=1) if {"nx", "ny", "nz"} <= set(names) else None
+        uvs = None
+        for u, v in (("s", "t"), ("u", "v"), ("texture_u", "texture_v")):
+            if u in names and v in names:
+                uvs = np.stack([vertex[u], vertex[v]], axis=1)
+                break
+        strips = ply["tristrips"].data
+        prop = strips.dtype.names[0]  # "vertex_indices" by convention
+        faces = [strip_triangles(list(strips[prop]))]
+        if "face" in [e.name for e in ply.elements]:
+            tri = [np.asarray(f, dtype=np.int64) for f in ply["face"].data[ply["face"].data.dtype.names[0]]]
+            faces.insert(0, np.asarray([f for f in tri if len(f) == 3], dtype=np.int64).reshape(-1, 3))
+    except MeshError:
+        raise
+    except Exception as exc:  # plyfile raises PlyParseError, ValueError, KeyError, ...
+        reason = str(exc).strip().splitlines()
+        raise MeshError(f"{path}: cannot read mesh ({reason[0] if reason else type(exc).__name__})") from None
+    return vertices, np.concatenate(faces), normals, uvs
+
+
+def strip_triangles(strips) -> np.ndarray:
+    """Triangles of triangle strips.
+
+    strips : sequence of 1-D integer arrays; -1 inside one restarts the strip.
+    Returns (F, 3) int64. Triangle k of a strip is (s[k], s[k+1], s[k+2])
+    for even k and (s[k+1], s[k], s[k+2]) for odd k, so all keep the first
+    one's winding; degenerate triangles (a repeated index, the usual way to
+    join strips) are dropped but still count for the alternation.
+    """
+    runs = [np.append(np.asarray(s, dtype=np.int64).reshape(-1), -1) for s in strips]
+    if not runs:
+        return np.empty((0, 3), dtype=np.int64)
+    a = np.concatenate(runs)
+    if len(a) < 3:
+        return np.empty((0, 3), dtype=np.int64)
+    k = np.arange(len(a) - 2)
+    tri = np.stack([a[k], a[k + 1], a[k + 2]], axis=1)
+    # Position within its run: distance from the last -1 before it.
+    stops = np.where(a == -1, np.arange(len(a)), -1)
+    start = np.maximum.accumulate(stops)[:-2] + 1
+    odd = (k - start) % 2 == 1
+    tri[odd, :2] = tri[odd, 1::-1]
+    ok = (tri >= 0).all(axis=1) & (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
+    return tri[ok]
 
 
 def _format_rows(prefix: str, values: np.ndarray) -> str:

@@ -4,7 +4,9 @@ import pytest
 from conftest import shared_mesh
 from toonbake import procedural
 from toonbake.errors import MeshError
-from toonbake.meshio import load_mesh, write_obj
+from toonbake.meshio import load_mesh, strip_triangles, write_obj
+
+import mesh_files
 
 
 def test_obj_round_trip_is_exact(tmp_path):
@@ -97,3 +99,129 @@ def test_unknown_extension_and_missing_file(tmp_path):
         load_mesh(tmp_path / "m.xyz")
     with pytest.raises(MeshError, match="no such file"):
         load_mesh(tmp_path / "none.obj")
+
+
+def _textured_sphere():
+    rng = np.random.default_rng(0)
+    m = procedural.icosphere(2)
+    return m.replace(uvs=rng.uniform(size=(len(m.vertices), 2)), vertices=m.vertices * np.pi)
+
+
+def _same_corners(back, m, *, atol):
+    # assimp keeps the file's faces in order but not its vertex numbering:
+    # compare corner by corner, and the welding by the vertex count.
+    assert back.faces.shape == m.faces.shape
+    assert len(back.vertices) == len(m.vertices)
+    assert np.abs(back.corners - m.corners).max() <= atol * np.abs(m.vertices).max()
+    assert np.abs(back.normals[back.faces] - m.normals[m.faces]).max() <= atol
+    assert np.abs(back.uvs[back.faces] - m.uvs[m.faces]).max() <= atol
+
+
+F32 = 2.0**-23  # float32's relative precision: assimp stores float32
+
+
+@pytest.mark.parametrize("ext", ["dae", "fbx"])
+def test_assimp_formats_equal_the_same_asset_as_obj(tmp_path, ext):
+    m = _textured_sphere()
+    write_obj(tmp_path / "m.obj", m)
+    (mesh_files.write_dae if ext == "dae" else mesh_files.write_fbx)(tmp_path / f"m.{ext}", m)
+    obj = load_mesh(tmp_path / "m.obj")
+    back = load_mesh(tmp_path / f"m.{ext}")
+    _same_corners(back, obj, atol=F32)
+    # Welding joined exactly the corners the OBJ shares: no seam appears.
+    assert np.array_equal(np.unique(back.faces), np.arange(len(obj.vertices)))
+
+
+def _rotation(rx, ry, rz):
+    # FBX's Lcl Rotation, degrees, XYZ order: R = Rz @ Ry @ Rx.
+    cx, cy, cz = np.cos(np.radians([rx, ry, rz]))
+    sx, sy, sz = np.sin(np.radians([rx, ry, rz]))
+    rx_ = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry_ = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz_ = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return rz_ @ ry_ @ rx_
+
+
+def test_fbx_node_transform_is_applied_to_positions_and_normals(tmp_path):
+    m = _textured_sphere()
+    r = _rotation(30, 50, 70)
+    s = np.array([2.0, 0.5, 1.5])
+    t = np.array([1.0, -2.0, 3.0])
+    mesh_files.write_fbx(tmp_path / "t.fbx", m, translation=t, rotation=(30, 50, 70), scale=s)
+    back = load_mesh(tmp_path / "t.fbx")
+    linear = r * s  # R @ diag(S)
+    want = m.corners @ linear.T + t
+    assert np.abs(back.corners - want).max() < 1e-5
+    n = m.normals[m.faces] @ np.linalg.inv(linear)  # inverse transpose, row vectors
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    assert np.abs(back.normals[back.faces] - n).max() < 1e-5
+    assert np.abs(back.uvs[back.faces] - m.uvs[m.faces]).max() <= F32
+
+
+def test_dae_node_matrix_is_applied(tmp_path):
+    m = _textured_sphere()
+    matrix = np.eye(4)
+    matrix[:3, :3] = _rotation(0, 0, 90) * [1.0, 2.0, 1.0]
+    matrix[:3, 3] = [5.0, 0.0, -1.0]
+    mesh_files.write_dae(tmp_path / "t.dae", m, matrix=matrix)
+    back = load_mesh(tmp_path / "t.dae")
+    assert np.abs(back.corners - (m.corners @ matrix[:3, :3].T + matrix[:3, 3])).max() < 1e-5
+
+
+@pytest.mark.parametrize(
+    "data,message",
+    [
+        (b"Kaydara FBX Binary  \x00\x1a\x00\xe8\x1c\x00\x00" + b"\xff" * 40, "cannot read mesh"),
+        (b"; FBX 7.4.0 project file\nObjects:  {\n\tGeometry: 1, \"Geometry::\", \"Mesh\" {\n", "cannot read mesh"),
+        (b"; FBX 7.4.0 project file\nObjects:  {\n}\n", "cannot read mesh"),
+        # No mesh: assimp fails without a reason of its own (and may repeat
+        # an earlier file's), so only the file name and one line are certain.
+        (b"; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n\tFBXHeaderVersion: 1003\n\tFBXVersion: 7400\n}\nObjects:  {\n}\nConnections:  {\n}\n", None),
+    ],
+)
+def test_broken_fbx_raises_a_mesh_error_naming_the_file(tmp_path, data, message):
+    p = tmp_path / "bad.fbx"
+    p.write_bytes(data)
+    with pytest.raises(MeshError, match=message) as exc:
+        load_mesh(p)
+    assert str(exc.value).startswith(f"{p}: ") and "\n" not in str(exc.value)
+
+
+def test_strip_triangles_alternate_winding_restart_and_drop_degenerates():
+    # 10, 10 adds two degenerates (dropped), so (10, 11, 12) is the strip's
+    # 4th triangle after the restart: odd, its first two corners swapped.
+    tri = strip_triangles([np.array([0, 1, 2, 3, 4]), np.array([5, 6, 7, -1, 8, 9, 10, 10, 11, 12])])
+    assert tri.tolist() == [[0, 1, 2], [2, 1, 3], [2, 3, 4], [5, 6, 7], [8, 9, 10], [11, 10, 12]]
+
+
+def test_strip_ply_equals_its_triangle_list_winding_included(tmp_path):
+    # A 3 x 4 grid of quads as one strip per row, joined by degenerates into
+    # two strips and restarted with -1 once: the triangles and their
+    # orientation must equal the grid's own triangle list.
+    nx, ny = 4, 3
+    x, y = np.meshgrid(np.arange(nx + 1, dtype=float), np.arange(ny + 1, dtype=float))
+    vertices = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    uvs = vertices[:, :2] / [nx, ny]
+    vid = np.arange(x.size).reshape(ny + 1, nx + 1)
+    rows = []
+    for j in range(ny):
+        rows.append(np.stack([vid[j + 1], vid[j]], axis=1).ravel())  # up, down, up, ...: CCW seen from +z
+    joined = np.concatenate([rows[0], [rows[0][-1], rows[1][0]], rows[1]])  # degenerates; row 1 starts at even parity
+    strips = [np.concatenate([joined, [-1], rows[2]])]
+    path = tmp_path / "strips.ply"
+    mesh_files.write_ply_strips(path, vertices, strips, normals=np.tile([0.0, 0.0, 1.0], (len(vertices), 1)), uvs=uvs)
+    m = load_mesh(path)
+    assert len(m.faces) == 2 * nx * ny
+    assert np.array_equal(m.vertices, vertices)
+    assert np.array_equal(m.normals, np.tile([0.0, 0.0, 1.0], (len(vertices), 1)))
+    assert np.allclose(m.uvs, uvs, atol=F32)
+    # Same set of triangles, each with a positive (counter-clockwise) area.
+    c = m.corners
+    assert np.all(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])[:, 2] > 0)
+    want = []
+    for j in range(ny):
+        for i in range(nx):
+            a, b, cc, d = vid[j, i], vid[j, i + 1], vid[j + 1, i + 1], vid[j + 1, i]
+            want += [(d, a, cc), (cc, a, b)]  # the strip's diagonal: a to cc
+    canon = lambda f: sorted(tuple(np.roll(t, -int(np.argmin(t)))) for t in np.asarray(f).tolist())  # noqa: E731
+    assert canon(m.faces) == canon(want)

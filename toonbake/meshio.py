@@ -141,7 +141,12 @@ def _load_assimp(path: str):
         scene = assimp_py.import_file(path, flags)
     except Exception as exc:  # RuntimeError("Assimp error loading '<path>': <reason>")
         reason = str(exc).split("': ", 1)[-1].strip().splitlines()
-        raise MeshError(f"{path}: cannot read mesh ({reason[0] if reason else type(exc).__name__})") from None
+        # assimp says nothing when a file parsed but held no scene; its error
+        # text is global and not cleared, so a later failure of that kind may
+        # repeat an earlier file's reason. The path, ours, is always right.
+        if not reason:
+            raise MeshError(f"{path}: no mesh found in the file") from None
+        raise MeshError(f"{path}: cannot read mesh ({reason[0]})") from None
     # The arrays are memoryviews into the scene's C memory, freed with the
     # scene: copy each before `scene` can go.
     parts = []

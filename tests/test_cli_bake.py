@@ -94,6 +94,8 @@ BAD = [
     (["bake", "{points}"], 1, "no faces"),
     (["bake", "{flat}"], 1, "zero total area"),
     (["bake", "{truncated}"], 1, "cannot read mesh"),
+    (["bake", "{broken_fbx}"], 1, "broken.fbx: cannot read mesh"),
+    (["bake", "{relief}", "--low", "{broken_fbx}"], 1, "broken.fbx: cannot read mesh"),
     (["bake", "{relief}", "--size", "0"], 2, "--size"),
     (["bake", "{relief}", "--size", "-5"], 2, "--size"),
     (["bake", "{relief}", "--faces", "0"], 2, "--faces"),
@@ -126,6 +128,9 @@ def bad_files(tmp_path, mesh_dir):
     ply = tmp_path / "truncated.ply"
     ply.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\nproperty float z\nelement face 50\nproperty list uchar int vertex_indices\nend_header\n" + b"\0" * 40)
     paths["truncated"] = str(ply)
+    fbx = tmp_path / "broken.fbx"  # a binary FBX header, then nothing that parses
+    fbx.write_bytes(b"Kaydara FBX Binary  \x00\x1a\x00\xe8\x1c\x00\x00" + b"\xff" * 40)
+    paths["broken_fbx"] = str(fbx)
     for name in ("relief", "quad", "sphere"):
         paths[name] = str(mesh_dir / f"{name}.obj")
     return paths

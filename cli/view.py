@@ -28,19 +28,20 @@ BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
 @click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=35.0, show_default=True, help="Perspective: full field of view across the shorter side, degrees.")
 @click.option("--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True, help="Space around the bounding sphere each side, as a fraction of its diameter.")
 @click.option("--background", type=COLOR, default=None, help="Opaque background colour [default: transparent].")
-@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where the mesh file has no normals they are computed, not smoothed across sharper edges.")
-@click.option("--outline-width", type=click.FloatRange(0, 64, min_open=True), default=1.5, show_default=True, metavar="PX", help="Width of the outlines, screen pixels.")
-@click.option("--outline-color", type=COLOR, default=None, help="Colour of the outlines [default: black].")
+@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where the mesh file has no normals they are computed, not smoothed across sharper edges; --crease-lines draws the edges sharper than this.")
+@click.option("--outline-width", type=click.FloatRange(0, 64, min_open=True), default=1.5, show_default=True, metavar="PX", help="Width of the outlines and crease lines, screen pixels (anti-aliased).")
+@click.option("--outline-color", type=COLOR, default=None, help="Colour of the outlines and crease lines [default: black].")
 @click.option("--no-outline", is_flag=True, help="Start with the screen-space outlines off (the page can turn them on).")
+@click.option("--crease-lines", is_flag=True, help="Start with the mesh's edges sharper than --crease-angle drawn as lines where visible, as `preview --crease-lines` (the page can turn them off and on).")
 @click.option("--title", default=None, help="The page's title [default: the mesh's file name].")
 @click.option("--sampling", type=click.Choice(["smooth", "texel"]), default="smooth", show_default=True, help="smooth: eqs. 1-5 per fragment on bilinear taps of the map, as `preview --shading fragment` (smooth bands and lines when magnified); texel: at the texel under the fragment, as `shade` (texel steps).")
 @shading_options
-def view(low, output, normal_map, lights, light_space, view, up, size, projection, fov, margin, background, crease_angle, outline_width, outline_color, no_outline, title, sampling, quiet, bits, depfile, print_outputs, **options):
+def view(low, output, normal_map, lights, light_space, view, up, size, projection, fov, margin, background, crease_angle, outline_width, outline_color, no_outline, crease_lines, title, sampling, quiet, bits, depfile, print_outputs, **options):
     """Write FILE.html: the low mesh LOW (NAME.low.obj) shaded live by the
     paper's fragment program in WebGL2, with orbit (drag), zoom (wheel),
     the light on shift-drag and sliders, a picker of the --ramp ramps
-    (repeat --ramp; default the built-ins), toggles for the edges and the
-    outlines. One file, no network: it works from file://.
+    (repeat --ramp; default the built-ins), toggles for the edges, the
+    outlines and the crease lines. One file, no network: it works from file://.
 
     --view, --size, --projection, --fov, --margin, --up and --light set the
     first frame exactly as `toonbake preview` frames it.
@@ -100,7 +101,7 @@ def view(low, output, normal_map, lights, light_space, view, up, size, projectio
             merge_lines=setup.merge_lines,
             jobs=setup.jobs,
         )
-        lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline)
+        lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline, creases=crease_lines, crease_angle=crease_angle)
         sphere = pv.framing_sphere(mesh)
         camera = pv.make_camera(view, sphere, width=size[0], height=size[1], up=up, projection=projection, fov=fov, margin=margin)
         # View-space lights turn with the first camera; intensities stay.

@@ -69,6 +69,11 @@ from toonbake.ramps import Ramp
 #: How the page samples the normal map per fragment (build_page's ``sampling``).
 SAMPLINGS = ("smooth", "texel")
 
+#: Crease lines: an edge point is hidden where the mesh at the pixel under it
+#: lies in front of it by more than this fraction of the framing radius
+#: (preview's slack, :func:`toonbake.preview._visible_creases`).
+CREASE_SLACK = 1e-3
+
 #: Face tables are laid out in rows of this many texels.
 FACE_TABLE_WIDTH = 2048
 
@@ -82,7 +87,7 @@ def shader_sources() -> dict:
     """The page's GLSL ES 3.00 sources: ``vert``, ``frag`` (mesh.frag with
     the shipped toon.glsl at its include line, as
     :func:`toonbake.live.fragment_source` does for quad.frag), ``quad``,
-    ``outline``."""
+    ``outline``, ``crease_vert``, ``crease_frag``."""
     from toonbake import live
 
     frag = _asset("glsl", "mesh.frag")
@@ -93,6 +98,8 @@ def shader_sources() -> dict:
         "frag": frag.replace(live.INCLUDE, live.source("toon.glsl")),
         "quad": _asset("viewer_assets", "quad.vert"),
         "outline": _asset("glsl", "outline.frag"),
+        "crease_vert": _asset("glsl", "crease.vert"),
+        "crease_frag": _asset("glsl", "crease.frag"),
     }
 
 
@@ -237,6 +244,9 @@ def build_page(
         "face": np.repeat(np.arange(count, dtype=np.float32), 3),
         "face_normals": normal_table,
         "face_ids": id_table,
+        # Always shipped, so the page's toggle can show them; lines.creases
+        # only says whether the first frame does.
+        "creases": outline_module.crease_edges(mesh.vertices, faces, lines.crease_angle).astype(np.float32).reshape(-1),
     }
     from toonbake import live, ramps as ramp_module
 
@@ -303,11 +313,19 @@ def build_page(
             "threshold": outline_module.NORMAL_THRESHOLD,
             "min_marks": outline_module.MIN_NORMAL_MARKS,
         },
+        "creases": {
+            "count": len(blobs["creases"]) // 6,
+            "on": bool(lines.creases),
+            "angle": float(lines.crease_angle),
+            # preview's slack for its ray test (_visible_creases)
+            "slack": CREASE_SLACK * float(camera.frame.radius),
+        },
         "background": None if background is None else [float(c) for c in background],
     }
     html = _template(title, config, shader_sources(), blobs)
     summary = {
         "faces": count,
+        "crease_edges": len(blobs["creases"]) // 6,
         "normal_map": map_size,
         "ramps": [r.name for r in ramps],
         "toon_program": "toonbake/glsl/toon.glsl",
@@ -347,6 +365,7 @@ body{{margin:0;font:13px system-ui,sans-serif;background:#f4f4f4;color:#222}}
 <label>light elevation <input id="light-el" type="range" min="-90" max="90" step="0.5"> <span id="light-el-value"></span></label>
 <label><input id="edges" type="checkbox"> edges</label>
 <label><input id="outlines" type="checkbox"> outlines</label>
+<label><input id="creases" type="checkbox"> crease lines</label>
 <span>drag: orbit &middot; wheel: zoom &middot; shift-drag: light</span>
 </div>
 <div id="error"></div>

@@ -9,7 +9,8 @@
 //      their 7x7 window (outline.py drops 8-connected groups of fewer than
 //      that; a window count is the GPU's cheap stand-in);
 //   3: the line coverage clamp(w/2 - d, 0, 1) at distance d from the nearest
-//      mark, composited as preview's _resolve does, over the background.
+//      mark, its max with the crease lines' coverage (crease.frag), composited
+//      as preview's _resolve does, over the background.
 precision highp float;
 precision highp int;
 precision highp sampler2D;
@@ -33,6 +34,8 @@ uniform int u_min_marks;
 uniform float u_width;          // line width, pixels
 uniform vec3 u_line_colour;
 uniform int u_outline;          // 0: no outlines
+uniform sampler2D u_creases;    // crease lines' coverage (R), crease.frag
+uniform int u_crease;           // 0: no crease lines
 uniform vec4 u_background;      // rgb, a = 1 for an opaque background, 0 for none
 
 out vec4 o_value;
@@ -135,6 +138,8 @@ void main() {
                         ink = max(ink, clamp(u_width * 0.5 - length(vec2(dx, dy)), 0.0, 1.0));
                 }
         }
+        // preview takes the max of the two coverages (line_coverage).
+        if (u_crease == 1) ink = max(ink, texelFetch(u_creases, p, 0).r);
         bool hit = face_at(p) >= 0;
         vec3 rgb = hit ? mix(texelFetch(u_colour, p, 0).rgb, u_line_colour, ink) : u_line_colour;
         float alpha = hit ? 1.0 : ink;

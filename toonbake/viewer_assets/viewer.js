@@ -107,11 +107,30 @@
     const outline = program(S.quad, S.outline);
     const quad = gl.createVertexArray();
 
+    // Crease edges: one instanced quad each (crease.vert), their coverage
+    // max-blended into one more target that outline stage 3 composites.
+    const crease = program(S.crease_vert, S.crease_frag);
+    const creaseVao = gl.createVertexArray();
+    gl.bindVertexArray(creaseVao);
+    const creaseBuf = gl.createBuffer();
+    gl.bindBuffer(gl.ARRAY_BUFFER, creaseBuf);
+    gl.bufferData(gl.ARRAY_BUFFER, await f32("creases"), gl.STATIC_DRAW);
+    for (const [name, offset] of [["a_p0", 0], ["a_p1", 12]]) {
+      const loc = gl.getAttribLocation(crease, name);
+      if (loc < 0) continue;
+      gl.enableVertexAttribArray(loc);
+      gl.vertexAttribPointer(loc, 3, gl.FLOAT, false, 24, offset);
+      gl.vertexAttribDivisor(loc, 1);
+    }
+    gl.bindVertexArray(null);
+    const creaseCoverage = texture(gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, W, H, null);
+    const creaseTarget = target([creaseCoverage]);
+
     // Camera: preview's matrices until the user moves it, then the same
     // formulas (toonbake.billboard.view_basis, preview framing) from JS.
     const state = {
       az: C.camera.azimuth, el: C.camera.elevation, zoom: 1.0, moved: false,
-      light: C.light.slice(0, 3), ramp: 0, edges: C.has_edge_ramp, outline: C.outline,
+      light: C.light.slice(0, 3), ramp: 0, edges: C.has_edge_ramp, outline: C.outline, creases: C.creases.on && C.creases.count > 0,
     };
     const axes = C.up === "z" ? { F: [0, -1, 0], R: [1, 0, 0], U: [0, 0, 1] } : { F: [0, 0, 1], R: [1, 0, 0], U: [0, 1, 0] };
     const add = (a, b, s) => a.map((v, i) => v + s * b[i]);
@@ -204,6 +223,26 @@
       gl.bindVertexArray(vao);
       gl.drawArrays(gl.TRIANGLES, 0, count);
       gl.disable(gl.DEPTH_TEST);
+      if (state.creases) {
+        gl.bindFramebuffer(gl.FRAMEBUFFER, creaseTarget);
+        gl.clearBufferfv(gl.COLOR, 0, [0, 0, 0, 0]);
+        gl.useProgram(crease);
+        bind(crease, 0, "u_position", gPosition);
+        bind(crease, 1, "u_face", gFace);
+        bind(crease, 2, "u_face_normals", faceNormals);
+        uniforms(crease, {
+          u_view_matrix: cam.view, u_projection_matrix: cam.projection, u_size: [W, H], u_reach: C.lines.width / 2 + 0.5,
+          u_face_width: int(C.face_width), u_perspective: int(C.projection === "perspective" ? 1 : 0), u_eye: cam.eye, u_direction: cam.direction,
+          u_slack: C.creases.slack,
+        });
+        // Overlapping quads keep the larger coverage, as preview's max.
+        gl.enable(gl.BLEND);
+        gl.blendEquation(gl.MAX);
+        gl.bindVertexArray(creaseVao);
+        gl.drawArraysInstanced(gl.TRIANGLE_STRIP, 0, 4, C.creases.count);
+        gl.disable(gl.BLEND);
+        gl.blendEquation(gl.FUNC_ADD);
+      }
       gl.useProgram(outline);
       gl.bindVertexArray(quad);
       bind(outline, 0, "u_colour", gColour);
@@ -216,7 +255,9 @@
         u_face_width: int(C.face_width), u_perspective: int(C.projection === "perspective" ? 1 : 0), u_eye: cam.eye, u_direction: cam.direction,
         u_tolerance: C.lines.tolerance, u_threshold: C.lines.threshold, u_min_marks: int(C.lines.min_marks), u_width: C.lines.width,
         u_line_colour: C.lines.color, u_outline: int(state.outline ? 1 : 0), u_background: C.background ? C.background.concat([1]) : [0, 0, 0, 0],
+        u_crease: int(state.creases ? 1 : 0),
       });
+      bind(outline, 7, "u_creases", creaseCoverage);
       for (let stage = state.outline ? 0 : 3; stage <= 3; stage++) {
         gl.bindFramebuffer(gl.FRAMEBUFFER, stage < 3 ? stageTargets[stage] : null);
         if (stage > 0) bind(outline, 6, "u_previous", stages[stage - 1]);
@@ -256,6 +297,9 @@
     $("edges").addEventListener("change", () => { state.edges = $("edges").checked; redraw(); });
     $("outlines").checked = state.outline;
     $("outlines").addEventListener("change", () => { state.outline = $("outlines").checked; redraw(); });
+    $("creases").checked = state.creases;
+    $("creases").disabled = C.creases.count === 0;
+    $("creases").addEventListener("change", () => { state.creases = $("creases").checked; redraw(); });
     let drag = null;
     canvas.addEventListener("pointerdown", (e) => { drag = { x: e.clientX, y: e.clientY, light: e.shiftKey }; canvas.setPointerCapture(e.pointerId); });
     canvas.addEventListener("pointerup", () => { drag = null; });

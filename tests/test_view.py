@@ -173,3 +173,117 @@ def test_texel_sampling_and_no_map(browser, box, tmp_path):
     share, count = _agreement(canvas_pixels(open_page(browser, (tmp_path / "plain.html").as_uri()), "#view"), tmp_path / "plain.png", box / "box.low.obj")
     print(f"view vs preview without a map, two lights + controls: {share:.4f} of {count}")
     assert count > 80000 and share >= 0.97
+
+
+# Crease lines (issue 12): small renders, no map edges, lights from the camera so every
+# visible face is lit (no shade is darker than half), black lines.
+CREASE_COMMON = ["--no-edges", "--size", "320x240", "--background", "1,1,1", "--light-space", "view", "--light", "0,0,1", "--no-outline", "-q"]
+
+
+@pytest.fixture(scope="module")
+def creases(tmp_path_factory):
+    """A cube baked tiny (its low mesh unwrapped, with UVs and a 64^2 map),
+    a cube with a smaller one in front of it (no map), an icosphere."""
+    import trimesh
+
+    from toonbake.meshio import Mesh
+
+    d = tmp_path_factory.mktemp("creases")
+    cube = trimesh.creation.box(extents=(2, 2, 2))
+    write_obj(d / "cube.obj", Mesh(vertices=cube.vertices, faces=cube.faces))
+    cli("bake", d / "cube.obj", "--low", d / "cube.obj", "--size", 64, "--out-dir", d, "-q")
+    small = trimesh.creation.box(extents=(1, 1, 1))
+    small.apply_translation((0.4, 0.3, 1.6))
+    two = trimesh.util.concatenate([cube, small])
+    write_obj(d / "two.obj", Mesh(vertices=two.vertices, faces=two.faces))
+    sphere = trimesh.creation.icosphere(3)
+    write_obj(d / "sphere.obj", Mesh(vertices=sphere.vertices, faces=sphere.faces))
+    return d
+
+
+def _dark(rgb):
+    """Pixels the black lines cover by more than about half: (H, W) bool."""
+    return np.asarray(rgb)[..., :3].astype(float).max(-1) < 128
+
+
+def _preview_dark(tmp_path, args, name):
+    cli("preview", *args, "--shading", "fragment", "-o", tmp_path / f"{name}.png")
+    return _dark(read_image(tmp_path / f"{name}.png").pixels * 255)
+
+
+def _view_dark(browser, tmp_path, args, name, script=None):
+    cli("view", *args, "-o", tmp_path / f"{name}.html")
+    page = open_page(browser, (tmp_path / f"{name}.html").as_uri(), width=320, height=240)
+    if script:
+        page.evaluate(script)
+        page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    return _dark(canvas_pixels(page, "#view")), page
+
+
+def _crease_agreement(page_dark, preview_dark):
+    """(share of preview's line pixels dark in the page, share of the page's
+    dark pixels within a pixel of preview's)."""
+    near = ndimage.binary_dilation(preview_dark, iterations=1)
+    return float(page_dark[preview_dark].mean()), float(near[page_dark].mean())
+
+
+@pytest.mark.parametrize(
+    "mesh, extra",
+    [
+        ("cube", ["--view", "30,20"]),
+        ("cube", ["--view", "200,-35", "--projection", "perspective", "--outline-width", "3"]),
+        ("two", ["--view", "30,20"]),  # the small cube hides parts of the big one's edges
+    ],
+)
+def test_crease_lines_agree_with_preview(browser, creases, tmp_path, mesh, extra):
+    args = [creases / f"{mesh}.obj"] + (["--normal-map", creases / "cube.normals.exr"] if mesh == "cube" else []) + CREASE_COMMON + extra
+    if mesh == "cube":
+        args[0] = creases / "cube.low.obj"
+    # Dark pixels are lines, not shade (but for a few silhouette pixels
+    # where the tiny map's charts end).
+    plain = _preview_dark(tmp_path, args, "plain")
+    assert plain.sum() < 20
+    ref = _preview_dark(tmp_path, args + ["--crease-lines"], "lines") & ~plain
+    got, _ = _view_dark(browser, tmp_path, args + ["--crease-lines"], "lines")
+    drawn, extra_share = _crease_agreement(got, ref)
+    print(f"crease lines {mesh} {' '.join(extra)}: {ref.sum()} preview line pixels, {drawn:.4f} dark in the page; {extra_share:.4f} of the page's within 1 px of preview's")
+    assert ref.sum() > 800 and drawn >= 0.9 and extra_share >= 0.9
+
+
+def test_crease_lines_follow_the_camera_and_toggle(browser, creases, tmp_path):
+    """Orbiting redraws the lines where preview draws them from the new view
+    (the light moved to the new camera, as preview's view-space light); the
+    page's checkbox turns them off and on."""
+    args = [creases / "two.obj"] + CREASE_COMMON + ["--view", "30,20"]
+    ref = _preview_dark(tmp_path, [creases / "two.obj"] + CREASE_COMMON + ["--view", "130,-25", "--crease-lines"], "orbit")
+    got, page = _view_dark(browser, tmp_path, args + ["--crease-lines"], "orbit",
+                           "() => { const s = window.__toonbake.state; s.az = 130; s.el = -25; s.moved = true; window.__toonbake.setLight(130, -25); }")
+    drawn, extra_share = _crease_agreement(got, ref)
+    print(f"crease lines after orbiting to 130,-25: {drawn:.4f} of {ref.sum()} dark in the page, {extra_share:.4f} within 1 px")
+    assert ref.sum() > 800 and drawn >= 0.9 and extra_share >= 0.9
+    page.evaluate("() => document.getElementById('creases').click()")
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    assert not page.evaluate("window.__toonbake.state.creases") and not _dark(canvas_pixels(page, "#view")).any()
+    # Without --crease-lines the page starts without them and the box shows them.
+    off, page = _view_dark(browser, tmp_path, args, "off")
+    assert not off.any()
+    page.evaluate("() => document.getElementById('creases').click()")
+    page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+    on = _dark(canvas_pixels(page, "#view"))
+    ref = _preview_dark(tmp_path, args + ["--crease-lines"], "on")
+    assert _crease_agreement(on, ref)[0] >= 0.9
+
+
+def test_a_sphere_has_no_crease_lines(browser, creases, tmp_path):
+    """No edge of an icosphere is sharper than 60 degrees: the page with
+    --crease-lines is the page without them (its shadow side is dark shade,
+    not lines); at a crease angle of 1 degree every facet edge is a line."""
+    args = [creases / "sphere.obj"] + CREASE_COMMON + ["--view", "30,20"]
+    got, page = _view_dark(browser, tmp_path, args + ["--crease-lines"], "sphere")
+    with_lines = canvas_pixels(page, "#view").copy()
+    config = json.loads((tmp_path / "sphere.html").read_text().split('id="config">', 1)[1].split("</script>", 1)[0])
+    assert config["creases"] == {"count": 0, "on": True, "angle": 60.0, "slack": config["creases"]["slack"]}
+    plain, page = _view_dark(browser, tmp_path, args, "plain")
+    assert np.array_equal(with_lines, canvas_pixels(page, "#view"))
+    few, _ = _view_dark(browser, tmp_path, args + ["--crease-lines", "--crease-angle", "1"], "facets")
+    assert (few & ~plain).sum() > 2000

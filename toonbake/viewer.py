@@ -22,6 +22,23 @@ The page
     outline tests (:mod:`toonbake.outline`) on those buffers in three stages
     and composites the lines and the background.
 
+Crease lines
+    :func:`toonbake.outline.crease_edges` of the welded mesh (edges sharper
+    than ``lines.crease_angle``) ship with every page, drawn when
+    ``lines.creases`` is set or the page's toggle is on. Each edge is one
+    instanced quad (``glsl/crease.vert``: WebGL lines are one pixel wide),
+    its capsule of radius ``width / 2 + 0.5`` px projected with the current
+    camera, so the lines follow the orbit and the zoom. ``glsl/crease.frag``
+    gives preview's coverage ``clamp(w / 2 + 0.5 - d, 0, 1)`` at the pixel
+    centre and tests the edge's point nearest to it against the mesh drawn
+    at the pixel under that point: hidden where that face's plane lies in
+    front of the point, along its ray, by more than ``CREASE_SLACK`` x R
+    (preview: a ray to each piece's midpoint, the same slack). A plane
+    test rather than a depth bias: the faces either side of an edge contain
+    it at any slant, while an occluder in front stands well clear. The
+    coverage is max-blended into its own target, and outline.frag's last
+    stage takes its max with the outline coverage, as preview does.
+
 Camera
     The initial camera is :func:`toonbake.preview.make_camera`'s, passed to
     the page as the matrices of :func:`camera_matrices`, which project every
@@ -40,7 +57,10 @@ Differences from ``preview --shading fragment``
     interpolated UVs instead of Embree's rays (the two disagree on pixels a
     triangle edge crosses at their centre); the outline's speck filter
     (8-connected groups of fewer than 4 normal marks are dropped) is a
-    count of marks in each mark's 7 x 7 window; no ``--crease-lines``.
+    count of marks in each mark's 7 x 7 window. Crease lines: >= 99.9% of
+    preview's dark line pixels are dark in the page and the page's are all
+    within a pixel of preview's (tests/test_view.py: a baked cube in both
+    projections, two cubes, one hiding the other's edges, and after orbiting).
     ``texel`` sampling shows texel steps in band edges and lines when
     magnified (98.8% within 4/255).
 

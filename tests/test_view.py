@@ -213,11 +213,15 @@ def _preview_dark(tmp_path, args, name):
 
 def _view_dark(browser, tmp_path, args, name, script=None):
     cli("view", *args, "-o", tmp_path / f"{name}.html")
-    page = open_page(browser, (tmp_path / f"{name}.html").as_uri(), width=320, height=240)
+    page = _page_of(browser, tmp_path / f"{name}.html")
     if script:
         page.evaluate(script)
         page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
     return _dark(canvas_pixels(page, "#view")), page
+
+
+def _page_of(browser, path):
+    return open_page(browser, path.as_uri(), width=320, height=240)
 
 
 def _crease_agreement(page_dark, preview_dark):
@@ -246,8 +250,13 @@ def test_crease_lines_agree_with_preview(browser, creases, tmp_path, mesh, extra
     ref = _preview_dark(tmp_path, args + ["--crease-lines"], "lines") & ~plain
     got, _ = _view_dark(browser, tmp_path, args + ["--crease-lines"], "lines")
     drawn, extra_share = _crease_agreement(got, ref)
-    print(f"crease lines {mesh} {' '.join(extra)}: {ref.sum()} preview line pixels, {drawn:.4f} dark in the page; {extra_share:.4f} of the page's within 1 px of preview's")
-    assert ref.sum() > 800 and drawn >= 0.9 and extra_share >= 0.9
+    # And the anti-aliasing: the colours around the lines (1 px either side).
+    around = ndimage.binary_dilation(ref, iterations=1)
+    page_rgb = canvas_pixels(_page_of(browser, tmp_path / "lines.html"), "#view")[..., :3].astype(int)
+    preview_rgb = (read_image(tmp_path / "lines.png").pixels[..., :3] * 255 + 0.5).astype(int)
+    close = float((np.abs(page_rgb - preview_rgb).max(-1)[around] <= 8).mean())
+    print(f"crease lines {mesh} {' '.join(extra)}: {ref.sum()} preview line pixels, {drawn:.4f} dark in the page; {extra_share:.4f} of the page's within 1 px of preview's; {close:.4f} of {around.sum()} pixels around them within 8/255")
+    assert ref.sum() > 800 and drawn >= 0.9 and extra_share >= 0.9 and close >= 0.99
 
 
 def test_crease_lines_follow_the_camera_and_toggle(browser, creases, tmp_path):

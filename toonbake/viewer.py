@@ -22,6 +22,23 @@ The page
     outline tests (:mod:`toonbake.outline`) on those buffers in three stages
     and composites the lines and the background.
 
+Crease lines
+    :func:`toonbake.outline.crease_edges` of the welded mesh (edges sharper
+    than ``lines.crease_angle``) ship with every page, drawn when
+    ``lines.creases`` is set or the page's toggle is on. Each edge is one
+    instanced quad (``glsl/crease.vert``: WebGL lines are one pixel wide),
+    its capsule of radius ``width / 2 + 0.5`` px projected with the current
+    camera, so the lines follow the orbit and the zoom. ``glsl/crease.frag``
+    gives preview's coverage ``clamp(w / 2 + 0.5 - d, 0, 1)`` at the pixel
+    centre and tests the edge's point nearest to it against the mesh drawn
+    at the pixel under that point: hidden where that face's plane lies in
+    front of the point, along its ray, by more than ``CREASE_SLACK`` x R
+    (preview: a ray to each piece's midpoint, the same slack). A plane
+    test rather than a depth bias: the faces either side of an edge contain
+    it at any slant, while an occluder in front stands well clear. The
+    coverage is max-blended into its own target, and outline.frag's last
+    stage takes its max with the outline coverage, as preview does.
+
 Camera
     The initial camera is :func:`toonbake.preview.make_camera`'s, passed to
     the page as the matrices of :func:`camera_matrices`, which project every
@@ -40,7 +57,10 @@ Differences from ``preview --shading fragment``
     interpolated UVs instead of Embree's rays (the two disagree on pixels a
     triangle edge crosses at their centre); the outline's speck filter
     (8-connected groups of fewer than 4 normal marks are dropped) is a
-    count of marks in each mark's 7 x 7 window; no ``--crease-lines``.
+    count of marks in each mark's 7 x 7 window. Crease lines: >= 99.9% of
+    preview's dark line pixels are dark in the page and the page's are all
+    within a pixel of preview's (tests/test_view.py: a baked cube in both
+    projections, two cubes, one hiding the other's edges, and after orbiting).
     ``texel`` sampling shows texel steps in band edges and lines when
     magnified (98.8% within 4/255).
 
@@ -69,6 +89,11 @@ from toonbake.ramps import Ramp
 #: How the page samples the normal map per fragment (build_page's ``sampling``).
 SAMPLINGS = ("smooth", "texel")
 
+#: Crease lines: an edge point is hidden where the mesh at the pixel under it
+#: lies in front of it by more than this fraction of the framing radius
+#: (preview's slack, :func:`toonbake.preview._visible_creases`).
+CREASE_SLACK = 1e-3
+
 #: Face tables are laid out in rows of this many texels.
 FACE_TABLE_WIDTH = 2048
 
@@ -82,7 +107,7 @@ def shader_sources() -> dict:
     """The page's GLSL ES 3.00 sources: ``vert``, ``frag`` (mesh.frag with
     the shipped toon.glsl at its include line, as
     :func:`toonbake.live.fragment_source` does for quad.frag), ``quad``,
-    ``outline``."""
+    ``outline``, ``crease_vert``, ``crease_frag``."""
     from toonbake import live
 
     frag = _asset("glsl", "mesh.frag")
@@ -93,6 +118,8 @@ def shader_sources() -> dict:
         "frag": frag.replace(live.INCLUDE, live.source("toon.glsl")),
         "quad": _asset("viewer_assets", "quad.vert"),
         "outline": _asset("glsl", "outline.frag"),
+        "crease_vert": _asset("glsl", "crease.vert"),
+        "crease_frag": _asset("glsl", "crease.frag"),
     }
 
 
@@ -237,6 +264,9 @@ def build_page(
         "face": np.repeat(np.arange(count, dtype=np.float32), 3),
         "face_normals": normal_table,
         "face_ids": id_table,
+        # Always shipped, so the page's toggle can show them; lines.creases
+        # only says whether the first frame does.
+        "creases": outline_module.crease_edges(mesh.vertices, faces, lines.crease_angle).astype(np.float32).reshape(-1),
     }
     from toonbake import live, ramps as ramp_module
 
@@ -303,11 +333,19 @@ def build_page(
             "threshold": outline_module.NORMAL_THRESHOLD,
             "min_marks": outline_module.MIN_NORMAL_MARKS,
         },
+        "creases": {
+            "count": len(blobs["creases"]) // 6,
+            "on": bool(lines.creases),
+            "angle": float(lines.crease_angle),
+            # preview's slack for its ray test (_visible_creases)
+            "slack": CREASE_SLACK * float(camera.frame.radius),
+        },
         "background": None if background is None else [float(c) for c in background],
     }
     html = _template(title, config, shader_sources(), blobs)
     summary = {
         "faces": count,
+        "crease_edges": len(blobs["creases"]) // 6,
         "normal_map": map_size,
         "ramps": [r.name for r in ramps],
         "toon_program": "toonbake/glsl/toon.glsl",
@@ -347,6 +385,7 @@ body{{margin:0;font:13px system-ui,sans-serif;background:#f4f4f4;color:#222}}
 <label>light elevation <input id="light-el" type="range" min="-90" max="90" step="0.5"> <span id="light-el-value"></span></label>
 <label><input id="edges" type="checkbox"> edges</label>
 <label><input id="outlines" type="checkbox"> outlines</label>
+<label><input id="creases" type="checkbox"> crease lines</label>
 <span>drag: orbit &middot; wheel: zoom &middot; shift-drag: light</span>
 </div>
 <div id="error"></div>

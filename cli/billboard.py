@@ -8,7 +8,7 @@ import time
 
 import click
 
-from toonbake_cli.options import BYTE_SIZE, Progress, common_options
+from toonbake_cli.options import BYTE_SIZE, Progress, common_options, up_option
 
 IMAGE_TYPES = {".png": "uint16", ".exr": "float"}
 
@@ -62,7 +62,7 @@ def _rounded(x: float) -> float:
 @click.option("--view", "view_list", type=ViewType(), multiple=True, help="View: front, right, back, left, top, bottom, or AZ,EL in degrees (the sweep's angles). Repeat for a row of views [default: front].")
 @click.option("--views", type=ViewListType(), help="A row of views in one sheet, left to right: names or AZ:EL, comma-separated (e.g. front,right,back,left).")
 @click.option("--octahedral", type=click.IntRange(min=3, max=64), metavar="N", help="An N x N full-octahedral impostor atlas (cell directions in the JSON).")
-@click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The mesh's up axis (as for sweep).")
+@up_option("The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z; as for sweep).")
 @click.option("--size", type=click.IntRange(min=1), default=512, show_default=True, help="Width and height of each view, in pixels.")
 @click.option("--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True, help="Space around the bounding sphere each side, as a fraction of its diameter.")
 @click.option("--samples", type=click.IntRange(min=1, max=256), default=1, show_default=True, help="Rays per pixel (anti-aliased silhouette: fractional alpha).")
@@ -80,9 +80,10 @@ def billboard(high, output, view_list, views, octahedral, up, size, margin, samp
     Orthographic, framing HIGH's bounding sphere; RGB = (N+1)/2 in HIGH's own
     axes, A = coverage, background 0.5 grey with alpha 0. The image is tagged
     toonbake:kind = billboard, so `toonbake shade` outlines the silhouette.
-    Top and bottom views keep image right = +x; image up is then -z (top) and
-    +z (bottom) for --up y, +y and -y for --up z. Also writes a JSON sidecar
-    with the camera of every cell.
+    Views are in the --up axis's frame (right R, up U, front F; R = +x
+    for every axis but +-x). Top and bottom views keep image right = R;
+    image up is then -F (top) and F (bottom): -z (top) and +z (bottom) for
+    --up y, +y (top) and -y (bottom) for --up z. Also writes a JSON sidecar with the camera of every cell.
     """
     ext = os.path.splitext(output)[1].lower()
     if ext not in IMAGE_TYPES:

@@ -118,7 +118,30 @@ class ByteSizeType(click.ParamType):
         return int(float(match.group(1)) * self._UNITS[match.group(2).upper()])
 
 
+class UpAxisType(click.ParamType):
+    """``+x``, ``-x``, ``+y``, ``-y``, ``+z``, ``-z`` (``y`` and ``z`` for +y
+    and +z) -> the recorded spelling (:func:`toonbake.conventions.up_axis`:
+    ``+y`` -> ``y``, ``+z`` -> ``z``)."""
+
+    name = "+x|-x|+y|-y|+z|-z"
+
+    def convert(self, value, param, ctx):
+        from toonbake.conventions import up_axis
+        from toonbake.errors import OptionError
+
+        try:
+            return up_axis(value)
+        except OptionError as error:
+            self.fail(str(error).split(": ", 1)[1], param, ctx)
+
+
+def up_option(help: str):
+    """The ``--up`` axis option of billboard, preview, sweep, view and export."""
+    return click.option("--up", type=UP_AXIS, default="y", show_default=True, metavar=UP_AXIS.name, help=help)
+
+
 VECTOR = VectorType()
+UP_AXIS = UpAxisType()
 LIGHT = LightType()
 COLOR = ColorType()
 EDGE_STEP = EdgeStepType()

@@ -10,8 +10,8 @@ import re
 import click
 
 from toonbake_cli.billboard import ViewType
-from toonbake_cli.options import BYTE_SIZE, COLOR, LIGHT, Progress
-from toonbake_cli.shade import DEFAULT_LIGHT, Shading, given_lights, shading_options
+from toonbake_cli.options import BYTE_SIZE, COLOR, LIGHT, Progress, up_option
+from toonbake_cli.shade import DEFAULT_LIGHT, Shading, default_light, given_lights, shading_options
 
 _IMAGE_EXTENSIONS = {
     "--sheet": (".png",),
@@ -85,10 +85,10 @@ def _label(path: str) -> str:
 @click.option("-o", "--output", required=True, metavar="OUT", help="Image: .png (sRGB) or .exr (linear); with --turntable a frame PATTERN like out/rock.%04d.png.")
 @click.option("--texture", "textures", multiple=True, metavar="TOON.png", help="Texture the mesh with this toon atlas (as `shade` writes it). Repeat for more variants in the contact sheet; OUT shows the first.")
 @click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map: shaded live exactly as `shade` would (without --texture), and the normals --compare measures.")
-@click.option("--light", "light", type=LIGHT, multiple=True, metavar="X,Y,Z[,I]", help=f"Light direction (and intensity I > 0, default 1) for live shading, as `shade --light`; repeatable [default: {','.join(map(str, DEFAULT_LIGHT))}].")
+@click.option("--light", "light", type=LIGHT, multiple=True, metavar="X,Y,Z[,I]", help=f"Light direction (and intensity I > 0, default 1) for live shading, as `shade --light`; repeatable [default: {','.join(map(str, DEFAULT_LIGHT))} in the --up frame (right, up, front): 0.3,-1,0.6 for z].")
 @click.option("--light-space", type=click.Choice(["object", "view"]), default="object", show_default=True, help="--light in object space (as `shade`), or in the camera's frame (x right, y up, z towards the camera: it turns with a turntable).")
 @click.option("--view", type=ViewType(), default="30,20", show_default=True, help="Camera direction: front, right, back, left, top, bottom, or AZ,EL in degrees (as billboard and sweep).")
-@click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The mesh's up axis.")
+@up_option("The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z): views, the turntable and the default light turn with it.")
 @click.option("--size", type=SizeType(), default="512x512", show_default=True, help="Image width and height in pixels (per panel).")
 @click.option("--projection", type=click.Choice(["orthographic", "perspective"]), default="orthographic", show_default=True, help="Orthographic (framing as billboard) or perspective.")
 @click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=35.0, show_default=True, help="Perspective: full field of view across the shorter image side, degrees.")
@@ -133,7 +133,10 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
     from toonbake import sweep as sweeping
 
     setup = Shading.from_options(options)
-    light = given_lights(light)
+    # The default light is in the up frame, so it lights the front from
+    # above whatever the up axis; with --light-space view it is already in
+    # the camera's frame, which turns with the up axis.
+    light = given_lights(light, default=DEFAULT_LIGHT if light_space == "view" else default_light(up))
     width, height = size
     if turntable:
         sweeping.check_pattern(output)

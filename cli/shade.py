@@ -117,6 +117,14 @@ def lights_option(help: str, *, default_text: str | None = None):
     )
 
 
+def default_light(up: str = "y") -> tuple:
+    """:data:`DEFAULT_LIGHT` (right, up, front in y-up terms) in the world
+    axes of the up axis ``up``: itself for y, (0.3, -1, 0.6) for z."""
+    from toonbake.conventions import from_up_frame
+
+    return from_up_frame(DEFAULT_LIGHT, up)
+
+
 def given_lights(lights: tuple, default=DEFAULT_LIGHT) -> list[tuple]:
     """The ``--light`` values, or ``[default]`` when none is given (None: no default)."""
     if lights:

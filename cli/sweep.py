@@ -7,7 +7,7 @@ import os
 
 import click
 
-from toonbake_cli.options import VECTOR, Progress, line_mask_option
+from toonbake_cli.options import VECTOR, Progress, line_mask_option, up_option
 from toonbake_cli.shade import Shading, check_outputs, given_lights, lights_option, read_line_maps, shading_options, write_depfile
 
 _PREVIEW_EXTENSIONS = {"--sheet": (".png",), "--apng": (".png", ".apng"), "--gif": (".gif",)}
@@ -26,7 +26,7 @@ def _check_preview_path(option: str, path: str | None) -> None:
 @click.option("--frames", type=click.IntRange(min=1), default=36, show_default=True, help="Number of frames.")
 @click.option("--elevation", type=click.FloatRange(-90, 90), default=30.0, show_default=True, help="Light elevation, degrees.")
 @click.option("--start-azimuth", type=float, default=0.0, show_default=True, help="Azimuth of frame 0, degrees.")
-@click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The axis the light circles.")
+@up_option("The axis the light circles: +x, -x, +y, -y, +z or -z (y and z mean +y and +z).")
 @click.option("--sheet", metavar="FILE.png", default=None, help="Also write all frames in one grid (contact sheet).")
 @click.option("--columns", type=click.IntRange(min=1), default=None, help="Sheet columns [default: ceil(sqrt(frames))].")
 @click.option("--apng", metavar="FILE", default=None, help="Also write a looping animated PNG.")
@@ -49,7 +49,7 @@ def _check_preview_path(option: str, path: str | None) -> None:
     type=VECTOR,
     default=None,
     metavar="X,Y,Z",
-    help="Towards the viewer, for --specular and --rim [default: the front view for --up: 0,0,1 for y, 0,-1,0 for z].",
+    help="Towards the viewer, for --specular and --rim [default: the front view for --up: 0,0,1 for y, 0,-1,0 for z; the front F of its up frame].",
 )
 @line_mask_option
 @shading_options

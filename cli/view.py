@@ -8,9 +8,9 @@ import os
 import click
 
 from toonbake_cli.billboard import ViewType
-from toonbake_cli.options import COLOR, Progress
+from toonbake_cli.options import COLOR, Progress, up_option
 from toonbake_cli.preview import SizeType, _check_names
-from toonbake_cli.shade import DEFAULT_LIGHT, Shading, given_lights, lights_option, shading_options
+from toonbake_cli.shade import DEFAULT_LIGHT, Shading, default_light, given_lights, lights_option, shading_options
 
 BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
 
@@ -19,10 +19,10 @@ BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
 @click.argument("low", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, metavar="FILE.html", help="The page to write (.html).")
 @click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map, shaded per fragment by the shipped toon.glsl (eqs. 1-5, see --sampling) [default: the mesh's own normals through the lights and the toon controls, no map edges].")
-@lights_option("Light X,Y,Z with an optional intensity I, as `preview --light`; repeat for up to 4 lights (the page's sliders and shift-drag move the first).", default_text=",".join(map(str, DEFAULT_LIGHT)))
+@lights_option("Light X,Y,Z with an optional intensity I, as `preview --light`; repeat for up to 4 lights (the page's sliders and shift-drag move the first).", default_text=",".join(map(str, DEFAULT_LIGHT)) + " in the --up frame (right, up, front): 0.3,-1,0.6 for z")
 @click.option("--light-space", type=click.Choice(["object", "view"]), default="object", show_default=True, help="--light in object space, or in the initial camera's frame (x right, y up, z towards the camera).")
 @click.option("--view", type=ViewType(), default="30,20", show_default=True, help="Initial camera direction, as `preview --view`.")
-@click.option("--up", type=click.Choice(["y", "z"]), default="y", show_default=True, help="The mesh's up axis (orbit and light angles turn about it).")
+@up_option("The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z; orbit and light angles turn about it, the default light is in its frame).")
 @click.option("--size", type=SizeType(), default="512x512", show_default=True, help="Canvas width and height in pixels.")
 @click.option("--projection", type=click.Choice(["orthographic", "perspective"]), default="orthographic", show_default=True, help="As `preview --projection`.")
 @click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=35.0, show_default=True, help="Perspective: full field of view across the shorter side, degrees.")
@@ -104,7 +104,7 @@ def view(low, output, normal_map, lights, light_space, view, up, size, projectio
         sphere = pv.framing_sphere(mesh)
         camera = pv.make_camera(view, sphere, width=size[0], height=size[1], up=up, projection=projection, fov=fov, margin=margin)
         # View-space lights turn with the first camera; intensities stay.
-        first_lights = [tuple(camera.to_object(l[:3])) + tuple(l[3:]) if light_space == "view" else tuple(l) for l in given_lights(lights)]
+        first_lights = [tuple(camera.to_object(l[:3])) + tuple(l[3:]) if light_space == "view" else tuple(l) for l in given_lights(lights, default=DEFAULT_LIGHT if light_space == "view" else default_light(up))]
         progress("building the page")
         page = viewer.build_page(
             mesh,

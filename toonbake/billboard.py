@@ -9,7 +9,11 @@ Views
     ``L(AZ, EL) = cos EL (sin AZ R + cos AZ F) + sin EL U``, i.e.
 
     * up = y: ``L = (cos E sin a, sin E, cos E cos a)``
-    * up = z: ``L = (cos E sin a, -cos E cos a, sin E)``.
+    * up = z: ``L = (cos E sin a, -cos E cos a, sin E)``
+
+    and for every up axis of :data:`toonbake.conventions.UP_AXES` with the
+    (R, U, F) of its up frame (the conventions' table: e.g. up = -x has
+    R = +y, F = +z).
 
     The camera sits in direction ``L`` from the mesh's centre and looks at it.
     Named views (:data:`NAMED_VIEWS`): front 0,0; right 90,0; back 180,0;
@@ -40,7 +44,8 @@ Camera
     bottom, up=z  +x            -y (the front is at the top)
     ============  ============  ==========================================
 
-    which for up=z is Blender's top and bottom view. Another azimuth at the
+    which for up=z is Blender's top and bottom view. For every up axis the
+    top view has image right R and image up -F, the bottom view R and F. Another azimuth at the
     pole turns the image about the view axis (``--view 90,90``: image right
     = -z for up=y).
 
@@ -106,11 +111,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from toonbake.conventions import encode_normals
+from toonbake.conventions import encode_normals, up_frame
 from toonbake.errors import BudgetError, OptionError
 from toonbake.meshio import Mesh
 
-UP_AXES = ("y", "z")
 #: Frame margin each side, as a fraction of the bounding sphere's diameter.
 DEFAULT_MARGIN = 0.02
 #: Named views, as (azimuth, elevation) in degrees (../docs/cli.md).
@@ -189,12 +193,10 @@ def _sincos(degrees: float) -> tuple[float, float]:
 
 
 def axes(up: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(F, R, U) float64: the front L(0,0), right L(90,0) and up axes."""
-    if up == "y":
-        return np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
-    if up == "z":
-        return np.array([0.0, -1.0, 0.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
-    raise OptionError("--up", f"{up!r} is not one of {', '.join(UP_AXES)}")
+    """(F, R, U) float64: the front L(0,0), right L(90,0) and up axes of the
+    up frame (:mod:`toonbake.conventions`, "Up axes")."""
+    right, upv, front = up_frame(up)
+    return front, right, upv
 
 
 def view_direction(azimuth: float, elevation: float, up: str = "y") -> np.ndarray:

@@ -16,11 +16,88 @@ Normals
 dtypes
     Geometry is float64; texel buffers are float32. Quantisation to
     uint8/uint16 happens only in :mod:`toonbake.imageio`.
+
+Up axes
+    ``--up`` (billboard, preview, sweep, view, export) names the mesh's up
+    axis U, one of :data:`UP_AXES`; ``y`` and ``z`` mean ``+y`` and ``+z``
+    (and are how both are recorded, so ``--up +y`` and ``--up y`` write the
+    same bytes). Each axis has a right-handed *up frame* (R, U, F), right,
+    up and front (F = R x U), that the views, the sweep formula, the default
+    camera and the default light are written in: "the front" is F, "right"
+    is R. The frame is the y-up frame (x, y, z) turned by the shortest
+    rotation taking +y to U (for -y, half a turn about x, so image right
+    stays +x as for every up axis but +-x):
+
+    ======  ======  ======  ======
+    up      R       U       F
+    ======  ======  ======  ======
+    +x      -y      +x      +z
+    -x      +y      -x      +z
+    +y      +x      +y      +z
+    -y      +x      -y      -z
+    +z      +x      +z      -y
+    -z      +x      -z      +y
+    ======  ======  ======  ======
+
+    +y is the usual y-up frame (front +z), +z Blender's (front -y, seen in
+    its front view). A vector written in y-up terms, such as the default
+    light ``(0.3, 0.6, 1)`` (right, up, front), is ``x R + y U + z F`` for
+    another up axis (:func:`from_up_frame`), so an asset lying along -x is
+    lit from its "above" as a y-up one is.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+#: The up axes ``--up`` takes; ``y`` and ``z`` are also accepted, for +y and +z.
+UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+# (right, up, front) of each up axis as (axis index, sign) pairs: the
+# frames are signed permutations, so a vector in an up frame is built by
+# placing and negating its components, with no arithmetic that could change
+# a bit of the y-up and z-up results. Keys are the recorded spellings.
+_UP_FRAMES = {
+    "+x": ((1, -1.0), (0, 1.0), (2, 1.0)),
+    "-x": ((1, 1.0), (0, -1.0), (2, 1.0)),
+    "y": ((0, 1.0), (1, 1.0), (2, 1.0)),
+    "-y": ((0, 1.0), (1, -1.0), (2, -1.0)),
+    "z": ((0, 1.0), (2, 1.0), (1, -1.0)),
+    "-z": ((0, 1.0), (2, -1.0), (1, 1.0)),
+}
+_UP_SPELLINGS = {"+x": "+x", "-x": "-x", "y": "y", "+y": "y", "-y": "-y", "z": "z", "+z": "z", "-z": "-z"}
+
+
+def up_axis(up: str, *, option: str = "--up") -> str:
+    """The recorded spelling of an up axis (``+y`` -> ``y``, ``+z`` -> ``z``,
+    the others as given); OptionError naming ``option`` for anything else."""
+    key = up.strip() if isinstance(up, str) else up
+    if key not in _UP_SPELLINGS:
+        from toonbake.errors import OptionError
+
+        raise OptionError(option, f"{up!r} is not one of {', '.join(UP_AXES)} (y and z mean +y and +z)")
+    return _UP_SPELLINGS[key]
+
+
+def up_frame(up: str = "y") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(R, U, F): the right, up and front unit axes (3,) float64 of an up
+    axis (module notes, "Up axes")."""
+    frame = []
+    for index, sign in _UP_FRAMES[up_axis(up)]:
+        axis = np.zeros(3)
+        axis[index] = sign
+        frame.append(axis)
+    return tuple(frame)
+
+
+def from_up_frame(vector, up: str = "y") -> tuple[float, float, float]:
+    """``(x, y, z)`` given in y-up terms (x right, y up, z front) as world
+    axes for the up axis ``up``: ``x R + y U + z F``, each component placed
+    and signed exactly (the identity for y)."""
+    out = [0.0, 0.0, 0.0]
+    for value, (index, sign) in zip(vector, _UP_FRAMES[up_axis(up)]):
+        out[index] = float(value) if sign > 0 else -float(value)
+    return tuple(out)
 
 
 def uv_to_pixel(uv: np.ndarray, width: int, height: int) -> np.ndarray:

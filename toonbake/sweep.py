@@ -6,6 +6,11 @@ at elevation ``E`` degrees (../docs/cli.md):
 * up = y: ``L = (cos E sin a, sin E, cos E cos a)``
 * up = z: ``L = (cos E sin a, -cos E cos a, sin E)``
 
+and for any up axis (:data:`toonbake.conventions.UP_AXES`)
+``L = cos E sin a R + sin E U + cos E cos a F`` in its up frame (R, U, F)
+(:mod:`toonbake.conventions`, "Up axes"): the y formula's components placed
+and signed, so y and z give exactly the values above.
+
 Each frame is exactly :func:`toonbake.shade.shade` with that light: the
 light-independent work (:func:`toonbake.shade.prepare`) is done once, each
 frame is a dot product and a ramp lookup, and frames are shaded and encoded
@@ -32,10 +37,9 @@ import re
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
+from toonbake.conventions import from_up_frame
 from toonbake.errors import OptionError
 from toonbake.shade import Prepared, save, shade_prepared
-
-UP_AXES = ("y", "z")
 
 _FIELD = re.compile(r"%(%|0?\d*d)")
 
@@ -53,16 +57,12 @@ class SweepLight:
 def light_direction(azimuth: float, elevation: float, up: str = "y") -> tuple[float, float, float]:
     """The unit light direction of cli.md's sweep formula (degrees)."""
     a, e = math.radians(azimuth), math.radians(elevation)
-    if up == "y":
-        return (math.cos(e) * math.sin(a), math.sin(e), math.cos(e) * math.cos(a))
-    if up == "z":
-        return (math.cos(e) * math.sin(a), -math.cos(e) * math.cos(a), math.sin(e))
-    raise OptionError("--up", f"{up!r} is not one of {', '.join(UP_AXES)}")
+    return from_up_frame((math.cos(e) * math.sin(a), math.sin(e), math.cos(e) * math.cos(a)), up)
 
 
 def front_view(up: str = "y") -> tuple[float, float, float]:
     """The default view vector of an atlas with up axis ``up``: the
-    direction of azimuth 0, elevation 0 ((0, 0, 1) for y, (0, -1, 0) for z)."""
+    direction of azimuth 0, elevation 0, the front F ((0, 0, 1) for y, (0, -1, 0) for z)."""
     return light_direction(0.0, 0.0, up)
 
 

@@ -66,7 +66,7 @@ def default_name(low: str) -> str:
 @click.option("--alpha-mode", type=click.Choice(["opaque", "mask", "blend"]), default="opaque", show_default=True, help="glTF alphaMode. A toon atlas's alpha is chart coverage, not transparency: keep opaque unless the texture's alpha is meant to cut or blend.")
 @click.option("--alpha-cutoff", type=click.FloatRange(0, 1), default=0.5, show_default=True, help="alphaCutoff with --alpha-mode mask.")
 @click.option("--double-sided", is_flag=True, help="Mark the material double-sided.")
-@up_option("The mesh's up axis; z adds a node rotation to glTF's y-up (the mesh data stay in the file's axes).")
+@up_option("The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z); any but y adds a node rotation to glTF's y-up, front +z (the mesh data stay in the file's axes).")
 @click.option("--name", default=None, help="Node, mesh and scene name [default: LOW's stem without .low].")
 @click.option("--shader", "shader_dir", metavar="DIR", default=None, help="Also write the GLSL ES 3.00 fragment program (toon.glsl, quad.vert, quad.frag) and USAGE.md, a note on using it in a three.js ShaderMaterial, into DIR.")
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the output.")

@@ -15,9 +15,12 @@ What the file holds
     (float32 unit), ``TEXCOORD_0`` (float32, ``v' = 1 - v``: glTF's ``v``
     points down, OBJ's up; see :mod:`toonbake.conventions`) and indices
     (uint16 when they fit, else uint32). Positions and normals are in the
-    mesh file's own axes, exactly; ``up="z"`` adds a node rotation of -90
-    degrees about x so a z-up mesh stands up in glTF's y-up world (the data,
-    and so the object-space normal map, are unchanged).
+    mesh file's own axes, exactly; another up axis than y adds a node
+    rotation taking its up frame (R, U, F) (:mod:`toonbake.conventions`,
+    "Up axes") to glTF's (+x, +y, +z), so the mesh stands up in glTF's y-up
+    world facing +z (the data, and so the object-space normal map, are
+    unchanged): -90 degrees about x for z, +90 for -z, 180 for -y, +-90
+    about z for +x and -x.
 
     The material's ``pbrMetallicRoughness.baseColorTexture`` is the toon
     atlas (PNG or JPEG bytes as given; glTF reads base colour as sRGB, which
@@ -68,12 +71,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from toonbake.conventions import up_axis
 from toonbake.errors import ImageError, MeshError, OptionError
 from toonbake.meshio import Mesh
 
 ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
 MATERIALS = ("unlit", "pbr")
-UP_AXES = ("y", "z")
 
 _GLB_MAGIC = 0x46546C67  # "glTF"
 _CHUNK_JSON = 0x4E4F534A  # "JSON"
@@ -83,8 +86,16 @@ _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _LINEAR, _LINEAR_MIPMAP_LINEAR, _CLAMP_TO_EDGE = 9729, 9987, 33071
 _TRIANGLES = 4
 _MIME = {b"\x89PNG\r\n\x1a\n": "image/png", b"\xff\xd8\xff": "image/jpeg"}
-#: Node rotation (x, y, z, w) taking z-up content to glTF's y-up: -90 deg about x.
-_Z_UP_ROTATION = [-math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)]
+_H = math.sqrt(0.5)
+#: Node rotations (x, y, z, w) taking each up frame (R, U, F) to glTF's
+#: (+x, +y, +z); y needs none. Literal values: quarter turns are exact.
+UP_ROTATIONS = {
+    "z": [-_H, 0.0, 0.0, _H],  # -90 deg about x
+    "-z": [_H, 0.0, 0.0, _H],  # +90 deg about x
+    "-y": [1.0, 0.0, 0.0, 0.0],  # 180 deg about x
+    "+x": [0.0, 0.0, _H, _H],  # +90 deg about z
+    "-x": [0.0, 0.0, -_H, _H],  # -90 deg about z
+}
 
 OBJECT_SPACE_NOTE = (
     "object-space normal map: RGB = (N + 1) / 2 in the mesh data's own axes (before node transforms), "
@@ -164,8 +175,7 @@ def glb_bytes(
         raise OptionError("--alpha-mode", f"{alpha_mode!r} is not one of {', '.join(m.lower() for m in ALPHA_MODES)}")
     if not (math.isfinite(alpha_cutoff) and 0.0 <= alpha_cutoff <= 1.0):
         raise OptionError("--alpha-cutoff", f"must be in [0, 1], not {alpha_cutoff:g}")
-    if up not in UP_AXES:
-        raise OptionError("--up", f"{up!r} is not one of {', '.join(UP_AXES)}")
+    up = up_axis(up)
     if material not in MATERIALS:
         raise OptionError("--material", f"{material!r} is not one of {', '.join(MATERIALS)}")
     if (normal_texture is None) != (tangents is None):
@@ -241,8 +251,8 @@ def glb_bytes(
             }
         }
     node = {"mesh": 0, "name": name}
-    if up == "z":
-        node["rotation"] = _Z_UP_ROTATION
+    if up in UP_ROTATIONS:
+        node["rotation"] = UP_ROTATIONS[up]
     document = {
         "asset": {"version": "2.0", "generator": generator},
         "extensionsUsed": ["KHR_materials_unlit"] if material == "unlit" else None,

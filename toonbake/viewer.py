@@ -60,6 +60,7 @@ from importlib import resources
 import numpy as np
 
 from toonbake import outline as outline_module
+from toonbake.conventions import up_axis, up_frame
 from toonbake.errors import OptionError
 from toonbake.meshio import Mesh
 from toonbake.outline import Lines
@@ -210,6 +211,7 @@ def build_page(
     """
     from toonbake.geometry import face_normals, weld
 
+    up = up_axis(up)
     if not ramps:
         raise OptionError("--ramp", "the page needs at least one shade ramp")
     if sampling not in SAMPLINGS:
@@ -277,6 +279,7 @@ def build_page(
         "face_width": face_width,
         "face_height": face_height,
         "up": up,
+        "axes": dict(zip("RUF", ([float(c) for c in axis] for axis in up_frame(up)))),
         "projection": camera.projection,
         "fov": camera.fov,
         "camera": {

@@ -113,7 +113,7 @@
       az: C.camera.azimuth, el: C.camera.elevation, zoom: 1.0, moved: false,
       light: C.light.slice(0, 3), ramp: 0, edges: C.has_edge_ramp, outline: C.outline,
     };
-    const axes = C.up === "z" ? { F: [0, -1, 0], R: [1, 0, 0], U: [0, 0, 1] } : { F: [0, 0, 1], R: [1, 0, 0], U: [0, 1, 0] };
+    const axes = C.axes;  // the up frame (toonbake.conventions.up_frame)
     const add = (a, b, s) => a.map((v, i) => v + s * b[i]);
     const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];

@@ -153,3 +153,143 @@ def test_octahedral_atlases_turn_with_the_up_axis(up):
     for a, b in zip(bb.octahedral_views(5, up), bb.octahedral_views(5, "y")):
         np.testing.assert_allclose(a.direction, q @ b.direction, atol=1e-15)
         assert a.view.name == b.view.name
+
+
+# ---------------------------------------------------------------- commands
+
+
+@pytest.fixture(scope="module")
+def lumpy_files(tmp_path_factory, lumpy):
+    """The lumpy mesh turned to each up axis, as OBJ files."""
+    from toonbake.meshio import write_obj
+
+    d = tmp_path_factory.mktemp("up-axes")
+    for up in UP_AXES:
+        write_obj(d / f"lumpy{up}.obj", turned(lumpy, up))
+    return d
+
+
+@pytest.mark.parametrize("up", UP_AXES)
+def test_preview_defaults_turn_with_the_up_axis(run, lumpy_files, tmp_path, up):
+    """The default camera (30,20) and the default light are in the up frame:
+    the turned mesh previews exactly as the unturned one does with y."""
+    from toonbake.imageio import read_image
+
+    for name, axis in (("ref", "y"), ("up", up)):
+        mesh = lumpy_files / f"lumpy{'+y' if name == 'ref' else up}.obj"
+        r = run("preview", mesh, "-o", tmp_path / f"{name}.png", "--size", "48", "--up", axis, "-q")
+        assert r.code == 0, r.err
+    reference, image = (read_image(tmp_path / f"{n}.png").pixels for n in ("ref", "up"))
+    assert reference[..., 3].mean() > 0.2
+    difference = np.abs(reference.astype(np.float64) - image.astype(np.float64)).max(axis=-1)
+    assert (difference > 1.5 / 255).mean() < 0.002
+    (frame,) = json.loads((tmp_path / "up.json").read_text())["frames"]
+    right, upv, front = up_frame(up)
+    # The up axis at the image's top: image up is U tilted by the 20 deg elevation.
+    assert np.dot(frame["camera"]["up"], upv) == pytest.approx(math.cos(math.radians(20)))
+    assert np.dot(frame["camera"]["right"], upv) == pytest.approx(0.0, abs=1e-12)
+    assert frame["light"] == pytest.approx(list(from_up_frame((0.3, 0.6, 1.0), up)))
+
+
+def test_preview_light_space_view_keeps_the_default_in_the_camera_frame(run, lumpy_files, tmp_path):
+    r = run("preview", lumpy_files / "lumpy-x.obj", "-o", tmp_path / "v.png", "--size", "16", "--up", "-x", "--light-space", "view", "-q")
+    assert r.code == 0, r.err
+    (frame,) = json.loads((tmp_path / "v.json").read_text())["frames"]
+    expected = 0.3 * np.array(frame["camera"]["right"]) + 0.6 * np.array(frame["camera"]["up"]) + np.array(frame["camera"]["direction"])
+    np.testing.assert_allclose(frame["light"], expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("up", ["-x", "-z"])
+def test_billboard_cli_of_the_turned_mesh(run, lumpy_files, tmp_path, up):
+    from toonbake.imageio import read_image
+
+    r = run("billboard", lumpy_files / f"lumpy{up}.obj", "-o", tmp_path / "b.png", "--view", "30,20", "--size", "32", "--up", up, "-q")
+    assert r.code == 0, r.err
+    report = json.loads((tmp_path / "b.json").read_text())
+    assert report["camera"]["up"] == up
+    image = read_image(tmp_path / "b.png")
+    assert image.attributes["toonbake:up"] == up
+    r = run("billboard", lumpy_files / "lumpy+y.obj", "-o", tmp_path / "ref.png", "--view", "30,20", "--size", "32", "-q")
+    reference = read_image(tmp_path / "ref.png")
+    np.testing.assert_array_equal(reference.pixels[..., 3], image.pixels[..., 3])
+
+
+@pytest.mark.parametrize("command", ["billboard", "preview"])
+def test_plus_y_writes_the_bytes_of_y(run, lumpy_files, tmp_path, command):
+    for up in ("y", "+y"):
+        (tmp_path / up).mkdir()
+        extra = ["--view", "front"] if command == "billboard" else []
+        r = run(command, lumpy_files / "lumpy+y.obj", "-o", tmp_path / up / "out.png", "--size", "16", "--up", up, *extra, "-q")
+        assert r.code == 0, r.err
+    for name in ("out.png", "out.json"):
+        assert (tmp_path / "y" / name).read_bytes() == (tmp_path / "+y" / name).read_bytes()
+
+
+def test_sweep_about_minus_x(run, tmp_path):
+    """Frame k of a sweep about -x is shade with that frame's light."""
+    from toonbake.imageio import write_image
+
+    normals = np.zeros((8, 8, 4), np.float32)
+    normals[..., :3] = ((np.array(up_frame("-x")[1]) + 1) / 2)  # every texel faces -x
+    normals[..., 3] = 1
+    write_image(tmp_path / "n.exr", normals, dtype="half", colorspace="linear")
+    r = run("sweep", tmp_path / "n.exr", "-o", tmp_path / "f.%d.exr", "--frames", 2, "--elevation", 90, "--up", "-x", "--ramp", "two-tone", "-q")
+    assert r.code == 0, r.err
+    r = run("shade", tmp_path / "n.exr", "-o", tmp_path / "lit.exr", "--light", "-1,0,0", "--ramp", "two-tone", "-q")
+    assert r.code == 0, r.err
+    from toonbake.imageio import read_image
+
+    lit = read_image(tmp_path / "lit.exr").pixels
+    for k in range(2):
+        np.testing.assert_array_equal(read_image(tmp_path / f"f.{k}.exr").pixels, lit)
+
+
+@pytest.mark.parametrize("command", ["billboard", "preview", "sweep", "view", "export"])
+@pytest.mark.parametrize("bad", ["x", "w", "+w", "Y", "--", "y,z"])
+def test_bad_up_spellings_exit_2_with_one_line(run, lumpy_files, tmp_path, monkeypatch, command, bad):
+    monkeypatch.chdir(tmp_path)
+    mesh = lumpy_files / "lumpy+y.obj"
+    args = {
+        "billboard": [mesh, "-o", "b.png"],
+        "preview": [mesh, "-o", "p.png"],
+        "sweep": [mesh, "-o", "f.%d.png"],
+        "view": [mesh, "-o", "v.html"],
+        "export": [mesh, "--texture", mesh, "-o", "e.glb"],
+    }[command]
+    r = run(command, *args, f"--up={bad}")
+    assert r.code == 2, r
+    assert r.err.count("\n") == 1 and r.err.startswith("toonbake: error:") and "--up" in r.err and "+x, -x" in r.err
+    assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------- view and export
+
+
+@pytest.mark.parametrize("up", UP_AXES)
+def test_the_viewer_page_carries_the_up_frame_and_the_default_light(run, lumpy_files, tmp_path, up):
+    out = tmp_path / "v.html"
+    assert run("view", lumpy_files / f"lumpy{up}.obj", "-o", out, "--size", "32x24", "--up", up, "-q").code == 0
+    config = json.loads(out.read_text().split('id="config">', 1)[1].split("</script>", 1)[0])
+    assert config["up"] == up_axis(up)
+    for key, axis in zip("RUF", up_frame(up)):
+        assert config["axes"][key] == list(axis)
+    light = np.array(from_up_frame((0.3, 0.6, 1.0), up))
+    np.testing.assert_allclose(config["light"], light / np.linalg.norm(light), atol=1e-7)
+
+
+@pytest.mark.parametrize("up", UP_AXES)
+def test_export_node_rotation_stands_the_up_frame_in_gltf_axes(up):
+    from toonbake import gltf
+
+    q = gltf.UP_ROTATIONS.get(up_axis(up), [0.0, 0.0, 0.0, 1.0])
+    x, y, z, w = q
+    # The rotation matrix of the unit quaternion (x, y, z, w).
+    m = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    right, upv, front = up_frame(up)
+    np.testing.assert_allclose([m @ right, m @ upv, m @ front], np.eye(3), atol=1e-15)

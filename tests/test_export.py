@@ -207,6 +207,7 @@ def test_every_variant_is_validator_clean(png, normals_png, tmp_path):
         "uint32": gltf.glb_bytes(big, texture),
         "tangent-pbr": _tangent_glb()[2],
         "tangent-unlit-extras": _tangent_glb("unlit", normal_map=normals_png.read_bytes(), up="z")[2],
+        **{f"up{up}": gltf.glb_bytes(mesh, texture, up=up) for up in ("+x", "-x", "-y", "-z")},
     }
     paths = []
     for name, data in variants.items():

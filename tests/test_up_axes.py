@@ -293,3 +293,35 @@ def test_export_node_rotation_stands_the_up_frame_in_gltf_axes(up):
     )
     right, upv, front = up_frame(up)
     np.testing.assert_allclose([m @ right, m @ upv, m @ front], np.eye(3), atol=1e-15)
+
+
+@pytest.mark.parametrize("up", ["-x", "+z"])
+def test_the_viewer_orbits_about_the_up_axis(browser, run, lumpy_files, tmp_path, up):
+    """The page's own camera formulas (after a drag) and light sliders use
+    the up frame: the turned mesh orbits and relights as the unturned one
+    does with y."""
+    from browser import canvas_pixels, open_page
+
+    shots = []
+    for name, axis in (("ref", "y"), ("up", up)):
+        out = tmp_path / f"{name}.html"
+        mesh = lumpy_files / f"lumpy{'+y' if name == 'ref' else up}.obj"
+        assert run("view", mesh, "-o", out, "--size", "160x120", "--up", axis, "-q").code == 0
+        page = open_page(browser, out.as_uri())
+        first = canvas_pixels(page, "#view").copy()
+        box = page.locator("#view").bounding_box()
+        x, y = box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"]
+        page.mouse.move(x, y)
+        page.mouse.down()
+        page.mouse.move(x + 30, y + 10, steps=4)
+        page.mouse.up()
+        page.evaluate("""() => { const s = document.getElementById('light-az');
+            s.value = String((+s.value + 150) % 360); s.dispatchEvent(new Event('input')); }""")
+        page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+        assert page.evaluate("window.__toonbake.state.moved")
+        shots.append((first, canvas_pixels(page, "#view").copy()))
+        page.close()
+    (ref_first, ref_moved), (up_first, up_moved) = shots
+    assert (np.abs(ref_moved.astype(int) - ref_first).max(-1) > 8).mean() > 0.02  # the drag and the slider changed it
+    for a, b in ((ref_first, up_first), (ref_moved, up_moved)):
+        assert (np.abs(a.astype(int) - b).max(-1) > 8).mean() < 0.005

@@ -209,6 +209,7 @@ def test_every_variant_is_validator_clean(png, normals_png, tmp_path):
         "tangent-unlit-extras": _tangent_glb("unlit", normal_map=normals_png.read_bytes(), up="z")[2],
         "mtoon": gltf.glb_bytes(mesh, texture, material="mtoon"),
         "mtoon-all-tangent": _tangent_glb("mtoon", mtoon=_full_mtoon(), alpha_mode="mask")[2],
+        **{f"up{up}": gltf.glb_bytes(mesh, texture, up=up) for up in ("+x", "-x", "-y", "-z")},
     }
     paths = []
     for name, data in variants.items():

@@ -188,19 +188,10 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
             choice, map_pixels, silhouette, seam_rings = setup.read(normal_map, progress)
         else:
             choice, map_pixels, silhouette, seam_rings = setup.choose_ramps(progress), None, False, 0
-        style = pv.Style(
-            choice.shade,
-            choice.edge,
-            filter=setup.filter,
-            ndl=setup.ndl,
-            edge_width=setup.edge_width,
-            edge_color=setup.edge_color or (0.0, 0.0, 0.0),
-            edge_step=setup.edge_step,
-            seam_rings=seam_rings,
-            despeckle=setup.despeckle,
-            merge_lines=setup.merge_lines,
-            jobs=setup.jobs,
-            **{k: v for k, v in setup.toon().items()},
+        style = setup.style(
+            choice,
+            seam_rings,
+            **setup.toon(),
             # Textures in UV space, sampled at each fragment: any size.
             albedo=None if setup.albedo is None else shading.load_albedo(setup.albedo, None),
             occlusion=None if setup.occlusion is None else shading.load_occlusion(setup.occlusion, None),

@@ -261,6 +261,25 @@ class Shading:
             maps["occlusion"] = shade.load_occlusion(self.occlusion, shape)
         return maps
 
+    def style(self, choice, seam_rings: int, **more):
+        """The :class:`toonbake.preview.Style` of these options (preview and
+        view shade the mesh with it); ``more`` adds or overrides fields."""
+        from toonbake.preview import Style
+
+        fields = dict(
+            filter=self.filter,
+            ndl=self.ndl,
+            edge_width=self.edge_width,
+            edge_color=self.edge_color or (0.0, 0.0, 0.0),
+            edge_step=self.edge_step,
+            seam_rings=seam_rings,
+            despeckle=self.despeckle,
+            merge_lines=self.merge_lines,
+            jobs=self.jobs,
+        )
+        fields.update(more)
+        return Style(choice.shade, choice.edge, **fields)
+
     def toon(self, maps: dict | None = None, view=None) -> dict:
         """The keyword arguments of :func:`toonbake.shade.shade_prepared`
         for the toon controls (``maps`` from :meth:`read_toon_maps`)."""

@@ -88,19 +88,7 @@ def view(low, output, normal_map, lights, light_space, view, up, size, projectio
             more = ramp_module.choose(name, base_color=setup.base_color, no_edges=True)
             shade_ramps.append(more.shade)
             files += [f for f in more.files if f not in files]
-        style = pv.Style(
-            choice.shade,
-            choice.edge,
-            filter=setup.filter,
-            ndl=setup.ndl,
-            edge_width=setup.edge_width,
-            edge_color=setup.edge_color or (0.0, 0.0, 0.0),
-            edge_step=setup.edge_step,
-            seam_rings=seam_rings,
-            despeckle=setup.despeckle,
-            merge_lines=setup.merge_lines,
-            jobs=setup.jobs,
-        )
+        style = setup.style(choice, seam_rings)
         lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline, creases=crease_lines, crease_angle=crease_angle)
         sphere = pv.framing_sphere(mesh)
         camera = pv.make_camera(view, sphere, width=size[0], height=size[1], up=up, projection=projection, fov=fov, margin=margin)

@@ -75,3 +75,31 @@ def canvas_pixels(page, selector: str = "canvas") -> np.ndarray:
     """(H, W, 4) uint8 of a WebGL2 canvas, rows top-down."""
     w, h, data = page.evaluate(READ_CANVAS, selector)
     return np.frombuffer(base64.b64decode(data), np.uint8).reshape(h, w, 4)
+
+
+def serve(directory):
+    """A context manager: a loopback http server (127.0.0.1, a free port) on
+    ``directory`` for pages whose module scripts file:// would block; yields
+    its URL and stops the server after."""
+    import contextlib
+    import functools
+    import http.server
+    import threading
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    @contextlib.contextmanager
+    def running():
+        server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(directory)))
+        thread = threading.Thread(target=server.serve_forever, daemon=True)
+        thread.start()
+        try:
+            yield f"http://127.0.0.1:{server.server_address[1]}"
+        finally:
+            server.shutdown()
+            server.server_close()
+            thread.join()
+
+    return running()

@@ -11,16 +11,13 @@ file://), stopped after the test.
 from __future__ import annotations
 
 import base64
-import functools
-import http.server
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import gltf_scene
-from browser import open_page
+from browser import open_page, serve
 from conftest import cli
 from toonbake import gltf
 from toonbake.conventions import decode_normals
@@ -94,21 +91,8 @@ def served(tmp_path):
     if not (THREE / "build" / "three.module.js").is_file():
         pytest.skip(f"three.js not installed at {THREE} (npm install --prefix tests/node)")
     (tmp_path / "three").symlink_to(THREE, target_is_directory=True)
-    handler = functools.partial(_QuietHandler, directory=str(tmp_path))
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
-    thread.start()
-    try:
-        yield tmp_path, f"http://127.0.0.1:{server.server_address[1]}"
-    finally:
-        server.shutdown()
-        server.server_close()
-        thread.join()
-
-
-class _QuietHandler(http.server.SimpleHTTPRequestHandler):
-    def log_message(self, *args):
-        pass
+    with serve(tmp_path) as url:
+        yield tmp_path, url
 
 
 def _angles(shaded: np.ndarray, expected: np.ndarray) -> np.ndarray:

@@ -13,16 +13,13 @@ from file://), stopped after the test.
 from __future__ import annotations
 
 import base64
-import functools
-import http.server
 import json
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from browser import open_page
+from browser import open_page, serve
 from toonbake import gltf, procedural, ramps
 from toonbake.imageio import write_image
 from toonbake.meshio import write_obj
@@ -94,10 +91,6 @@ try {
 </script></body></html>"""
 
 
-class _QuietHandler(http.server.SimpleHTTPRequestHandler):
-    def log_message(self, *args):
-        pass
-
 
 @pytest.fixture
 def served(tmp_path):
@@ -107,15 +100,8 @@ def served(tmp_path):
             pytest.skip(f"{package} not installed in {NODE} (npm ci --prefix tests/node)")
     (tmp_path / "three").symlink_to(NODE / "three", target_is_directory=True)
     (tmp_path / "pixiv").symlink_to(NODE / "@pixiv", target_is_directory=True)
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(_QuietHandler, directory=str(tmp_path)))
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
-    thread.start()
-    try:
-        yield tmp_path, f"http://127.0.0.1:{server.server_address[1]}"
-    finally:
-        server.shutdown()
-        server.server_close()
-        thread.join()
+    with serve(tmp_path) as url:
+        yield tmp_path, url
 
 
 def _sphere():

@@ -175,7 +175,10 @@ def target_faces(high_faces: int, settings: BakeSettings) -> int:
 def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int, maps=("normals",)) -> int:
     """An upper estimate of the bake's peak memory, before allocating any of it."""
     texels = size * size
-    per_sample = 24 + 40  # raster sample + rasteriser temporaries
+    # Raster sample + rasteriser temporaries, + 26 for the seam-aware gutter:
+    # chart and seam samples together are at most `samples` per texel, and
+    # joining them copies the sample arrays once (with their sample ids).
+    per_sample = 24 + 40 + 26
     per_texel = 4 * 4 * 4 + 4 * 3 + 8 * 2 + 16  # RGBA buffers, sums, EDT indices, masks
     block = _BLOCK_SAMPLES * 2 * 120  # two rays per sample in flight
     high = high_faces * (72 + 24 + 48) + high_vertices * (24 + 16 + 24)
@@ -552,8 +555,9 @@ def hit_normals(high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray
 def accumulate(sums: np.ndarray, counts: np.ndarray, texel: np.ndarray, normals: np.ndarray) -> None:
     """Stage 5: add sample normals (N, 3) (or any (N, C) values) into
     per-texel ``sums`` (T, C) and ``counts`` (T,), in place. Only the block's
-    texel range is touched (the rasteriser emits samples in texel order), so
-    blocks cost what they hold."""
+    texel range is touched (the rasteriser emits chart samples in texel
+    order, then the seam samples, also in order), so blocks cost what they
+    hold (a block straddling the two spans the map once)."""
     if len(texel) == 0:
         return
     lo, hi = int(texel.min()), int(texel.max()) + 1
@@ -626,7 +630,6 @@ def crease_line_map(low: Mesh, size: int, crease_angle: float) -> tuple[np.ndarr
     match the normal map's own lines at every map size. ``(H, W, 1)`` float32
     and its info. For assets whose creases are in the low geometry itself
     (``toonbake shade --line-mask``)."""
-    from toonbake.conventions import auto_edge_step
     from toonbake.raster import line_mask
 
     crease = geometry.crease_edges(low.vertices, low.faces, crease_angle)

@@ -179,21 +179,28 @@ def seam_rings(size: int) -> int:
 def ring_owners(labels: np.ndarray, ring: np.ndarray) -> np.ndarray:
     """Which chart each seam-ring texel belongs to: ``labels`` ``(H, W)``
     int (a chart's label on its texels, 0 elsewhere) with every ``ring``
-    ``(H, W)`` bool texel given the label of a chart nearest it in the
-    Chebyshev distance that measures the ring (ties: the larger label),
-    grown one ring per pass so the work is in the gutters alone. Ring
-    texels no chart reaches keep 0. Returns a new array."""
+    ``(H, W)`` bool texel given the label of the chart nearest it in the
+    Chebyshev distance that measures the ring, grown one ring per pass so
+    the work is in the gutters alone. A texel as near to two charts as to
+    one (the middle of an odd gutter) belongs to neither, whatever the
+    labels' numbering (the bake's and shade's differ): it keeps 0, as do
+    ring texels no chart reaches. Returns a new array."""
     padded = np.pad(labels, 1)
     i, j = np.nonzero(ring)
     i, j = i + 1, j + 1
+    none = np.iinfo(padded.dtype).max
     while len(i):
-        grown = padded[i - 1, j - 1].copy()
+        highest = padded[i - 1, j - 1].copy()
+        lowest = np.where(highest > 0, highest, none)
         for dy in (-1, 0, 1):
             for dx in (-1, 0, 1):
-                np.maximum(grown, padded[i + dy, j + dx], out=grown)
-        take = grown > 0
-        if not take.any():
+                near = padded[i + dy, j + dx]
+                np.maximum(highest, near, out=highest)
+                np.minimum(lowest, np.where(near > 0, near, none), out=lowest)
+        reached = highest > 0
+        if not reached.any():
             break
-        padded[i[take], j[take]] = grown[take]
-        i, j = i[~take], j[~take]
+        sole = reached & (lowest == highest)
+        padded[i[sole], j[sole]] = highest[sole]
+        i, j = i[~reached], j[~reached]
     return padded[1:-1, 1:-1]

@@ -135,7 +135,7 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     return (counts[inverse] == 1).reshape(-1, 3)
 
 
-def edge_neighbours(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def edge_neighbours(vertices: np.ndarray, faces: np.ndarray, welded: np.ndarray | None = None) -> np.ndarray:
     """(F, 3) int64: for edge k of each face (corner k to corner k+1), the
     face across it on the *welded* surface, -1 on an open boundary.
 
@@ -145,7 +145,7 @@ def edge_neighbours(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     taken, so the result is deterministic.
     """
     faces = np.asarray(faces, dtype=np.int64)
-    _, index = weld(vertices)
+    index = weld(vertices)[1] if welded is None else welded
     w = index[faces]
     a = w.reshape(-1)
     b = np.roll(w, -1, axis=1).reshape(-1)
@@ -169,7 +169,7 @@ def edge_neighbours(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out.reshape(-1, 3)
 
 
-def unfold_across(vertices: np.ndarray, faces: np.ndarray, corner_uv: np.ndarray, face: np.ndarray, edge: np.ndarray, other: np.ndarray):
+def unfold_across(vertices: np.ndarray, faces: np.ndarray, corner_uv: np.ndarray, face: np.ndarray, edge: np.ndarray, other: np.ndarray, welded: np.ndarray | None = None):
     """The triangle ``other`` across edge ``edge`` of ``face`` (all (M,)),
     rotated about the shared edge into ``face``'s plane and mapped into its
     UV chart by ``face``'s own affine 3D -> UV map (the chart's scale and
@@ -180,15 +180,17 @@ def unfold_across(vertices: np.ndarray, faces: np.ndarray, corner_uv: np.ndarray
     the unfolded triangle's UVs for ``other``'s corners ``corners`` (the
     shared edge's two, in ``face``'s order, then the far one), so a point
     with barycentrics ``b`` in ``uv`` is the point of ``other`` with
-    barycentrics ``b`` on ``corners``. ``ok`` is False where either
-    triangle is degenerate.
+    barycentrics ``b`` on ``corners``. ``ok`` is False where ``face`` is
+    degenerate (a degenerate ``other`` unfolds to a zero-area triangle,
+    which the rasteriser skips).
     """
     faces = np.asarray(faces, dtype=np.int64)
     f, g = faces[face], faces[other]
     k = np.asarray(edge, dtype=np.int64)
     rows = np.arange(len(f))
     ia, ib, ic = f[rows, k], f[rows, (k + 1) % 3], f[rows, (k + 2) % 3]
-    _, welded = weld(vertices)
+    if welded is None:  # (V,) the welded index of each vertex (weld's second result)
+        welded = weld(vertices)[1]
     wg = welded[g]
     ca = np.argmax(wg == welded[ia][:, None], axis=1)
     cb = np.argmax(wg == welded[ib][:, None], axis=1)

@@ -477,8 +477,9 @@ def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
     concerned = np.zeros(n, dtype=bool)
     concerned[seams.texel[candidate]] = True
     own = concerned[raster.texel] & (raster.sample_id >= 0)
-    key = raster.texel[own].astype(np.int64) * 512 + raster.sample_id[own]
-    seam_key = seams.texel.astype(np.int64) * 512 + seams.sample_id
+    points = int(max(raster.sample_id.max(initial=0), seams.sample_id.max(initial=0))) + 1
+    key = raster.texel[own].astype(np.int64) * points + raster.sample_id[own]
+    seam_key = seams.texel.astype(np.int64) * points + seams.sample_id
     extra = candidate & ~np.isin(seam_key, key)
     resampled = np.zeros(n, dtype=bool)
     resampled[seams.texel[extra]] = True
@@ -548,7 +549,8 @@ def rasterize_seams(
         return empty
     faces = np.asarray(faces, dtype=np.int64)
     border = geometry.boundary_edges(faces)
-    across = geometry.edge_neighbours(vertices, faces)
+    _, welded = geometry.weld(vertices)
+    across = geometry.edge_neighbours(vertices, faces, welded)
     chart = chart_labels(faces)
     face, edge = np.nonzero(border & (across >= 0))
     if not len(face):
@@ -558,7 +560,6 @@ def rasterize_seams(
     # one, which fills the wedge outside a chart's corner (up to the angle
     # the surface's curvature leaves open there). A face is unfolded for a
     # chart once (the first way it is reached).
-    _, welded = geometry.weld(vertices)
     wf = welded[faces]
     uv_list, tri_list, corner_list, owner_list, root_list = [], [], [], [], []
     corner_uv = uvs[faces[face]]
@@ -568,11 +569,13 @@ def rasterize_seams(
     seen = set()
     for _ in range(_FAN_STEPS + 1):
         other = across[face, edge]
-        uv, corners, ok = geometry.unfold_across(vertices, faces, corner_uv, face, edge, other)
+        uv, corners, ok = geometry.unfold_across(vertices, faces, corner_uv, face, edge, other, welded)
         ok &= (other >= 0) & (chart[np.maximum(other, 0)] != owner_chart)  # the chart's own faces are there already
         key = owner_chart * len(faces) + other
+        # The first *valid* unfolding of each (chart, face) pair.
+        valid = np.flatnonzero(ok)
         first = np.zeros(len(key), dtype=bool)
-        first[np.unique(key, return_index=True)[1]] = True
+        first[valid[np.unique(key[valid], return_index=True)[1]]] = True
         ok &= first & ~np.isin(key, np.fromiter(seen, np.int64, len(seen)))
         seen.update(key[ok].tolist())
         uv, corners, other, owner_chart, root = uv[ok], corners[ok], other[ok], owner_chart[ok], root[ok]
@@ -617,8 +620,10 @@ def rasterize_seams(
     points = np.bincount(raster.texel[raster.sample_id >= 0], minlength=covered.size).reshape(height, width)
     partial = covered & (points < len(sample_offsets(samples)))
     owner = np.where(ring, owner, np.where(partial, label - 1, -1))
-    # The shared edge is a chart border of the unfolded triangle too: its
-    # samples move inside it (onto the neighbour's side), as border samples do.
+    # Edge 0 of an unfolded triangle is the edge it was unfolded across: the
+    # chart's border for the first step (its samples move onto the
+    # neighbour's side, as border samples do), an edge inside the fan after
+    # (a fiftieth of a texel's bias there, harmless).
     rim = np.zeros((len(uv), 3), dtype=bool)
     rim[:, 0] = True
     seams = rasterize(uv, width, height, samples=samples, border=rim, threads=threads, owners=(owner_chart, owner))

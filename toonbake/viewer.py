@@ -226,7 +226,7 @@ def build_page(
     camera : preview's camera (the initial view); style : preview's
     shading options (``style.ramp`` is ignored: ``ramps`` lists the picker's
     shade ramps, the first shown); light : one ``(x, y, z[, intensity])``
-    in object space or a list of up to 4 (:func:`toonbake.live.parse_lights`;
+    in object space or a list of up to 4 (:func:`toonbake.shade.light_list`;
     the page moves the first); toon : the toon controls,
     :func:`toonbake.live.inputs`' keywords (shadow_color, specular,
     specular_color, rim, rim_color, albedo, occlusion);

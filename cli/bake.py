@@ -116,7 +116,7 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option("--name", help="Output name stem [default: HIGH's file stem].")
 @click.option("--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available].")
 @click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a bake estimated to need more memory than this.")
-@click.option("--maps", "maps", type=MapsType(), default="normals", show_default=True, help="Maps to bake, comma-separated: normals, tangent, ao, curvature, height, position, misses, distance.")
+@click.option("--maps", "maps", type=MapsType(), default="normals", show_default=True, help="Maps to bake, comma-separated: normals, tangent, ao, curvature, height, position, albedo, lines, misses, distance.")
 @click.option("--green", type=click.Choice(["up", "down"]), default="up", show_default=True, help="Tangent map: green channel up (OpenGL, Blender, Unity, glTF) or down (DirectX, Unreal).")
 @click.option("--ao-rays", type=click.IntRange(min=1, max=4096), default=64, show_default=True, help="AO map: occlusion rays per sample (cosine-weighted, stratified).")
 @click.option("--ao-distance", type=DistanceType(), default="10%", show_default=True, help="AO map: how far occluders count: mesh units, or N% of HIGH's bounding-box diagonal.")
@@ -135,7 +135,8 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
     --maps adds maps from the same samples and hits, each as NAME.MAP.exr
     (linear float) and NAME.MAP.png (16-bit): tangent (MikkTSpace; also
     writes NAME.low.tangents.txt), ao, curvature, height, position (EXR
-    only), and the diagnostics misses and distance.
+    only), albedo (HIGH's texture or vertex colours; the PNG 8-bit sRGB,
+    for shade --albedo), and the diagnostics misses and distance.
     """
     ctx = click.get_current_context()
     for option, needs in MAP_OPTIONS.items():
@@ -170,6 +171,10 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
     t0 = time.perf_counter()
     progress("loading meshes")
     high_mesh = load_mesh(high)
+    if "albedo" in maps:
+        from toonbake.albedo import require_colour
+
+        require_colour(high_mesh, high)  # before the bake, naming the file
     seconds["load_high"] = time.perf_counter() - t0
     low_mesh = cage_mesh = None
     if low_path:
@@ -234,7 +239,8 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
             write_image(out.reserve(paths[f"{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
             if f"{map_name}.png" in paths:
                 png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
-                write_image(out.reserve(paths[f"{map_name}.png"]), png, dtype="uint16", colorspace="linear", attributes=map_attrs)
+                png_dtype, png_space = map_formats.png_type(map_name)
+                write_image(out.reserve(paths[f"{map_name}.png"]), png, dtype=png_dtype, colorspace=png_space, attributes=map_attrs)
         low_header = f"toonbake {__version__}: low mesh baked from {os.path.basename(high)}"
         write_obj(out.reserve(paths["low.obj"]), result.low.mesh, header=low_header)
         if result.tangents is not None:

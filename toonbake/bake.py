@@ -29,6 +29,7 @@ of stage 5, and all are padded by one dilation in stage 6.
   (:mod:`toonbake.curvature`) interpolated at the hit.
 * ``height``: the signed distance from the low surface to the hit along
   the ray (positive outside, along the low normal).
+* ``albedo``: the high mesh's colour at the hit (:mod:`toonbake.albedo`).
 * ``position``: the hit point. ``misses``, ``distance``: diagnostics.
 
 For large high meshes the low-mesh preparation and rasterisation (and the
@@ -82,7 +83,7 @@ _AO_OFFSET = 1e-5
 #: Samples per pass of the maps' per-sample work (temporaries stay in cache).
 _SAMPLE_CHUNK = 1 << 16
 #: Per-sample channels each map adds to the texel sums.
-_CHANNELS = {"tangent": 3, "ao": 1, "curvature": 1, "height": 1, "position": 3}
+_CHANNELS = {"tangent": 3, "ao": 1, "curvature": 1, "height": 1, "position": 3, "albedo": 4}
 
 
 @dataclass(frozen=True)
@@ -188,6 +189,8 @@ def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int,
     per_texel += 12  # float32 low-normal sums, for texels.backfacing
     if "position" in maps or "ao" in maps:
         high += high_faces * 36  # float32 corner positions
+    if "albedo" in maps:
+        high += high_faces * 3 * 16  # corner UVs (float64) or colours (float32 RGBA)
     if "curvature" in maps:
         high += high_faces * (12 + 72 + 8 * 3 * 7) + high_vertices * 120  # corner values, curvature temporaries
     return int(texels * samples * per_sample + texels * per_texel + block + high)
@@ -654,6 +657,10 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     from toonbake.rays import RayScene
 
     maps = check_settings(settings)
+    if "albedo" in maps:
+        from toonbake.albedo import require_colour
+
+        require_colour(high, "the high mesh")
     say = progress or (lambda stage: None)
     seconds: dict[str, float] = {}
     size = settings.size
@@ -857,7 +864,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
 class _MapSampler:
     """The per-sample values of the maps beyond the normal map, and their
     texel images (stage 5 and 6 for the extra maps). Channels, in order:
-    tangent (3), ao (1), curvature (1), height (1), position (3), each only
+    tangent (3), ao (1), curvature (1), height (1), position (3), albedo (4), each only
     when a map needs it (height also serves the distance map)."""
 
     def __init__(self, maps, settings: BakeSettings, high: Mesh, low: Mesh, extras: dict, scene, diagonal: float):
@@ -880,6 +887,10 @@ class _MapSampler:
             self.frame = TangentFrame(corners=extras["tangent_corners"], normals=low.normals.astype(np.float32), faces=low.faces)
         self.corner_points = high.vertices.astype(np.float32)[high.faces] if ("ao" in maps or "position" in maps) else None
         self.curvature = extras.get("curvature")
+        if "albedo" in maps:
+            from toonbake.albedo import ColourLookup
+
+            self.albedo = ColourLookup(high)
         self.ao_distance = settings.ao_distance if settings.ao_distance is not None else settings.ao_distance_fraction * diagonal
         self.ao_rays_cast = 0
 
@@ -931,6 +942,9 @@ class _MapSampler:
         if "position" in lay:
             out[c, lay["position"]] = points
             t = self._time("position", t)
+        if "albedo" in lay:
+            out[c, lay["albedo"]] = self.albedo.at(prim[c], u[c], v[c])
+            t = self._time("albedo", t)
 
     def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray) -> dict:
         """Each map's float32 values (n, width) at n texels that take their
@@ -1001,6 +1015,12 @@ class _MapSampler:
             p[:, 3] = alpha
             out["position"] = p.reshape(size, size, 4)
             info["position"] = {}
+        if "albedo" in values:
+            # Padded like the other maps; beyond the padding, transparent black.
+            a = np.zeros((texels, 4), np.float32)
+            a[where] = values["albedo"]
+            out["albedo"] = a.reshape(size, size, 4)
+            info["albedo"] = {"source": self.albedo.source}
         if "misses" in self.maps:
             out["misses"] = np.where(covered, miss_fraction, 0.0).astype(np.float32)[..., None]
             info["misses"] = {"texels_missed": int((covered & (miss_fraction >= 1)).sum())}

@@ -143,6 +143,23 @@ def read_image(path: str | os.PathLike) -> Image:
     return Image(pixels=pixels, attributes=_attributes(spec), bits=bits)
 
 
+def read_image_bytes(data: bytes, *, source: str) -> Image:
+    """Read an image file's bytes (an image embedded in a glTF); ImageError
+    naming ``source``. OpenImageIO reads files: the bytes go through a
+    temporary one, whose name is replaced by ``source`` in errors."""
+    # By signature: OpenImageIO picks its reader by the file's extension.
+    signatures = {b"\x89PNG": ".png", b"\xff\xd8": ".jpg", b"v/1\x01": ".exr"}
+    suffix = next((ext for magic, ext in signatures.items() if data.startswith(magic)), "")
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "image" + suffix)
+        with open(path, "wb") as fh:
+            fh.write(data)
+        try:
+            return read_image(path)
+        except ImageError as exc:
+            raise ImageError(str(exc).replace(path, source)) from None
+
+
 def format_for(path: str | os.PathLike) -> str:
     """OpenImageIO format name for an output path, by its extension."""
     ext = os.path.splitext(os.fspath(path))[1].lower()

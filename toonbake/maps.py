@@ -14,11 +14,12 @@ ao         Y: ambient occlusion, 1 open, 0 enclosed                    the same
 curvature  Y: 0.5 + 0.5 clamp(H R, -1, 1), H signed mean curvature    the same
 height     Y: signed distance low surface -> hit (mesh units)          Y: 0.5 + h / (2 scale)
 position   RGBA: object-space hit position, A = coverage               (none: EXR only)
+albedo     RGBA: the high mesh's linear colour, A its alpha (straight) 8-bit sRGB, straight alpha
 misses     Y: fraction of each texel's samples that missed             RGB colour-coded
 distance   Y: signed hit distance / search distance                    RGB colour-coded
 =========  ==========================================================  ==========================
 
-Gutters of the first six are padded from the nearest chart texel (as the
+Gutters of the first seven are padded from the nearest chart texel (as the
 normal map's are) and texels whose samples all missed take the nearest
 hit's value; the two diagnostics show the raw truth (0 outside charts).
 """
@@ -30,7 +31,7 @@ import numpy as np
 from toonbake.errors import OptionError
 
 #: Every map, in the order outputs are listed.
-MAP_NAMES = ("normals", "tangent", "ao", "curvature", "height", "position", "lines", "misses", "distance")
+MAP_NAMES = ("normals", "tangent", "ao", "curvature", "height", "position", "albedo", "lines", "misses", "distance")
 #: Maps written as EXR only.
 EXR_ONLY = frozenset({"position"})
 #: Diagnostics: not padded, colour-coded in PNG.
@@ -43,6 +44,7 @@ DESCRIPTIONS = {
     "curvature": "signed mean curvature, 0.5+0.5*clamp(H*R,-1,1), convex > 0.5",
     "height": "signed distance from the low surface to the high one along the ray (+ outside)",
     "position": "object-space hit position, RGB=XYZ, A=coverage",
+    "albedo": "the high mesh's colour at the hit (texture or vertex colours), straight alpha; EXR linear, PNG sRGB",
     "lines": "the low mesh's hard edges as anti-aliased lines, 1=line (shade --line-mask)",
     "misses": "fraction of the texel's samples that found no surface",
     "distance": "signed hit distance / search distance (+ outside)",
@@ -61,6 +63,17 @@ def parse_maps(text: str | list | tuple) -> tuple[str, ...]:
     if unknown:
         raise OptionError("--maps", f"unknown map {unknown[0]!r}; choose from " + ", ".join(MAP_NAMES))
     return tuple(n for n in MAP_NAMES if n in names)
+
+
+#: PNG pixel type and colour space of maps not stored as 16-bit linear:
+#: the albedo is a colour texture, 8-bit sRGB as engines and ``shade
+#: --albedo`` take base colours.
+PNG_TYPES = {"albedo": ("uint8", "srgb")}
+
+
+def png_type(name: str) -> tuple[str, str]:
+    """``(dtype, colorspace)`` of ``NAME.<name>.png`` (see :data:`PNG_TYPES`)."""
+    return PNG_TYPES.get(name, ("uint16", "linear"))
 
 
 def file_suffixes(maps) -> list[str]:
@@ -101,6 +114,12 @@ def png_pixels(name: str, pixels: np.ndarray, info: dict, coverage: np.ndarray, 
     if name == "height":
         scale = info["scale"]
         return np.clip(0.5 + pixels / np.float32(2.0 * scale), 0.0, 1.0).astype(np.float32)
+    if name == "albedo":
+        from toonbake.imageio import linear_to_srgb
+
+        rgba = np.clip(pixels, 0.0, 1.0).astype(np.float32)
+        rgba[..., :3] = linear_to_srgb(rgba[..., :3])
+        return rgba
     if name == "misses":
         rgb = _lerp_ramp(pixels[..., 0], MISS_COLOURS)
         rgb[~coverage] = 0.0

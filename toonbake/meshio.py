@@ -6,6 +6,10 @@ exact lines of our own.
 
 Meshes cross this module's boundary as :class:`Mesh`: plain float64/int64
 arrays. A file's own vertex normals and UVs are kept exactly when present.
+Its colour (vertex colours, or the one base-colour texture its OBJ material
+or glTF material names) comes as :class:`Colour`, for the albedo map; a
+texture that cannot be used does not stop the mesh loading, it is recorded
+as the colour's ``problem`` and reported when an albedo map is asked for.
 
 trimesh's quirks with malformed files, handled here before it sees them:
 
@@ -46,6 +50,24 @@ MAX_COORDINATE = 1e18
 
 
 @dataclass(frozen=True)
+class Colour:
+    """A mesh's colour, linear (the transfer function of its source undone).
+
+    vertex : (V, 4) float32 linear RGBA per vertex, or None
+    texture : (H, W, 4) float32 linear RGBA, straight alpha, row 0 at the
+        top, looked up at the mesh's ``uvs`` (repeating), or None
+    source : what it came from, for the report ("vertex colours", a file name)
+    problem : why the colour the file names cannot be used (then ``vertex``
+        and ``texture`` are None), naming the file; else None
+    """
+
+    vertex: np.ndarray | None = None
+    texture: np.ndarray | None = None
+    source: str = ""
+    problem: str | None = None
+
+
+@dataclass(frozen=True)
 class Mesh:
     """A triangle mesh.
 
@@ -53,12 +75,14 @@ class Mesh:
     faces : (F, 3) int64, indices into ``vertices``
     normals : (V, 3) float64 unit vectors from the file, or None
     uvs : (V, 2) float64 texture coordinates (OBJ convention, v up), or None
+    colour : the file's vertex colours or base-colour texture, or None
     """
 
     vertices: np.ndarray
     faces: np.ndarray
     normals: np.ndarray | None = None
     uvs: np.ndarray | None = None
+    colour: Colour | None = None
 
     @property
     def corners(self) -> np.ndarray:
@@ -66,7 +90,7 @@ class Mesh:
         return self.vertices[self.faces]
 
     def replace(self, **changes) -> "Mesh":
-        fields = dict(vertices=self.vertices, faces=self.faces, normals=self.normals, uvs=self.uvs)
+        fields = dict(vertices=self.vertices, faces=self.faces, normals=self.normals, uvs=self.uvs, colour=self.colour)
         fields.update(changes)
         return Mesh(**fields)
 
@@ -152,7 +176,41 @@ def _validated(path: str, tm) -> Mesh:
     normals = None
     if "vertex_normals" in tm._cache:  # present only when the file stored them
         normals = tm.vertex_normals
-    return _validated_arrays(path, tm.vertices, tm.faces, normals, getattr(tm.visual, "uv", None))
+    mesh = _validated_arrays(path, tm.vertices, tm.faces, normals, getattr(tm.visual, "uv", None))
+    colour = _colour(path, tm, mesh)
+    return mesh if colour is None else mesh.replace(colour=colour)
+
+
+def _colour(path: str, tm, mesh: Mesh) -> Colour | None:
+    """The colour of a mesh trimesh loaded: the base-colour texture its
+    material names (read here, through :mod:`toonbake.imageio`, so EXR
+    textures and colour spaces are handled as everywhere else), else its
+    vertex colours. trimesh's vertex colours are uint8 as the file stored
+    them: sRGB in PLY and OBJ (8-bit display values by custom), linear in
+    glTF (``COLOR_0`` is linear by the specification)."""
+    from toonbake import albedo
+
+    ext = os.path.splitext(path)[1].lower()
+    texture = None
+    try:
+        if ext == ".obj":
+            texture = albedo.obj_texture(path)
+        elif ext in (".gltf", ".glb"):
+            texture = albedo.gltf_texture(path)
+    except (ValueError, OSError, KeyError, IndexError, TypeError) as exc:  # a malformed MTL or glTF material: no texture
+        return Colour(problem=f"{path}: cannot find its base-colour texture ({exc})")
+    if texture is not None:
+        if isinstance(texture, Colour):  # a problem found on the way
+            return texture
+        if mesh.uvs is None:
+            return Colour(problem=f"{path}: has a base-colour texture but no texture coordinates")
+        return texture
+    visual = getattr(tm, "visual", None)
+    if getattr(visual, "kind", None) == "vertex":
+        rgba = np.asarray(visual.vertex_colors, dtype=np.float32)[:, :4] / np.float32(255.0)
+        if len(rgba) == len(mesh.vertices):
+            return albedo.vertex_colour(rgba, linear=ext in (".gltf", ".glb"))
+    return None
 
 
 def _validated_arrays(path: str, vertices, faces, normals, uv) -> Mesh:

@@ -8,7 +8,7 @@ import pytest
 
 from conftest import assert_same_outputs, files_in
 from toonbake import procedural
-from toonbake.albedo import sample_bilinear
+from toonbake.albedo import sample_bilinear, texture_image
 from toonbake.gltf import glb_bytes, png_bytes
 from toonbake.imageio import read_image, srgb_to_linear, write_image
 from toonbake.meshio import load_mesh, write_obj
@@ -51,7 +51,8 @@ def test_sample_bilinear_hits_texel_centres_and_repeats():
 def test_textured_obj_quad_reproduces_its_texture(run, mesh_dir, tmp_path):
     high, pixels = write_textured_quad(tmp_path)
     mesh = load_mesh(high)
-    assert mesh.colour.texture.shape == (SIZE, SIZE, 4) and mesh.colour.source == "wood.png"
+    assert mesh.colour.texture == str(tmp_path / "wood.png") and mesh.colour.source == "wood.png"
+    assert texture_image(mesh.colour).shape == (SIZE, SIZE, 4)
     out = tmp_path / "out"
     r = bake(run, high, mesh_dir / "quad.obj", out)
     assert r.code == 0, r.err
@@ -167,7 +168,7 @@ def test_no_colour_source_is_a_one_line_error_naming_the_file(run, mesh_dir, tmp
 def test_missing_texture_is_reported_when_albedo_is_asked(run, mesh_dir, tmp_path):
     high, _ = write_textured_quad(tmp_path)
     (tmp_path / "wood.png").unlink()
-    assert load_mesh(high).colour.problem  # the mesh still loads
+    assert load_mesh(high).colour.texture  # the mesh still loads: the texture is read when baked
     r = bake(run, high, mesh_dir / "quad.obj", tmp_path / "out")
     assert r.code == 1 and r.err.count("\n") == 1
     assert f"{high}: base-colour texture" in r.err and "wood.png: no such file" in r.err

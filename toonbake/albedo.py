@@ -23,6 +23,7 @@ from __future__ import annotations
 import base64
 import json
 import os
+import re
 
 import numpy as np
 
@@ -72,30 +73,46 @@ def _is_linear(image, name: str) -> bool:
     return os.path.splitext(name)[1].lower() in LINEAR_TYPES
 
 
-def texture_colour(mesh_path: str, texture: str, data: bytes | None = None, *, factor=None, srgb: bool = False) -> Colour:
-    """Colour from a texture file ``texture`` (or its bytes ``data``, named
-    ``texture``) that the mesh file ``mesh_path`` names; a Colour with a
-    ``problem`` when it cannot be read. ``srgb``: sRGB whatever the file's
-    tag says (glTF's base colour is sRGB by the specification)."""
+def texture_image(colour: Colour) -> np.ndarray:
+    """(H, W, 4) float32 linear straight-alpha RGBA of ``colour``'s texture,
+    read now; MeshError (the mesh file's problem) when it cannot be read."""
     from toonbake.imageio import read_image, read_image_bytes
 
     try:
-        image = read_image(texture) if data is None else read_image_bytes(data, source=texture)
+        image = read_image(colour.texture) if colour.texture_data is None else read_image_bytes(colour.texture_data, source=colour.texture)
     except ImageError as exc:
-        return Colour(problem=f"{mesh_path}: base-colour texture {exc}")
-    rgba = texture_rgba(image.pixels, linear=not srgb and _is_linear(image, texture))
-    if factor is not None:
-        rgba *= np.asarray(factor, np.float32).reshape(1, 1, 4)
-    return Colour(texture=rgba, source=os.path.basename(texture))
+        raise MeshError(f"{colour.origin}: base-colour texture {exc}") from None
+    rgba = texture_rgba(image.pixels, linear=not colour.srgb and _is_linear(image, colour.texture))
+    if colour.factor is not None:
+        rgba *= np.asarray(colour.factor, np.float32).reshape(1, 1, 4)
+    return rgba
 
 
-def _obj_lines(path: str):
+def texture_colour(mesh_path: str, texture: str, data: bytes | None = None, *, factor=None, srgb: bool = False) -> Colour:
+    """Colour naming a texture file ``texture`` (or its bytes ``data``,
+    named ``texture``) that the mesh file ``mesh_path`` names. ``srgb``:
+    sRGB whatever the file's tag says (glTF's base colour is sRGB by the
+    specification)."""
+    return Colour(
+        texture=texture,
+        texture_data=data,
+        factor=None if factor is None else tuple(float(f) for f in factor),
+        srgb=srgb,
+        source=os.path.basename(texture),
+        origin=mesh_path,
+    )
+
+
+def _obj_lines(path: str, keys: tuple[str, ...]):
+    """``(key, rest of line)`` of the lines of an OBJ or MTL file starting
+    with one of ``keys``, in order. A regular expression over the bytes: an
+    OBJ of millions of lines is scanned in C, not split into Python strings."""
     with open(path, "rb") as fh:
-        text = fh.read().decode("latin-1")  # see toonbake.meshio: names may be any bytes
-    for line in text.splitlines():
-        parts = line.split(None, 1)
-        if len(parts) == 2:
-            yield parts[0], parts[1].strip()
+        data = fh.read()
+    pattern = rb"^[ \t]*(" + b"|".join(re.escape(k.encode()) for k in keys) + rb")[ \t]+([^\r\n]*)"
+    for match in re.finditer(pattern, data, re.M):
+        # Latin-1 maps every byte (see toonbake.meshio): names may be anything.
+        yield match.group(1).decode(), match.group(2).decode("latin-1").strip()
 
 
 def obj_texture(path: str) -> Colour | None:
@@ -105,7 +122,7 @@ def obj_texture(path: str) -> Colour | None:
     follow."""
     base = os.path.dirname(path)
     libraries, used = [], []
-    for key, value in _obj_lines(path):
+    for key, value in _obj_lines(path, ("mtllib", "usemtl")):
         if key == "mtllib":
             libraries.append(value)
         elif key == "usemtl" and value not in used:
@@ -116,7 +133,7 @@ def obj_texture(path: str) -> Colour | None:
         if not os.path.isfile(mtl):
             continue  # trimesh goes on without it; so does the mesh, uncoloured
         material = None
-        for key, value in _obj_lines(mtl):
+        for key, value in _obj_lines(mtl, ("newmtl", "map_Kd")):
             if key == "newmtl":
                 material = value
             elif key == "map_Kd" and material is not None:
@@ -194,6 +211,10 @@ def require_colour(mesh: Mesh, what: str) -> None:
         raise MeshError(colour.problem)
     if colour is None or (colour.vertex is None and colour.texture is None):
         raise MeshError(f"{what}: has no colour for --maps albedo (no vertex colours, no base-colour texture: OBJ map_Kd, glTF baseColorTexture)")
+    if colour.texture_data is None and colour.texture is not None and not os.path.isfile(colour.texture):
+        # Checked before the bake starts; a texture that exists but cannot
+        # be decoded fails when the bake reads it (texture_image).
+        raise MeshError(f"{colour.origin}: base-colour texture {colour.texture}: no such file")
 
 
 def sample_bilinear(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -223,7 +244,7 @@ class ColourLookup:
         require_colour(mesh, what)
         colour = mesh.colour
         self.source = colour.source
-        self.texture = colour.texture
+        self.texture = None if colour.texture is None else texture_image(colour)
         if self.texture is not None:
             self.corners = mesh.uvs[mesh.faces]  # (F, 3, 2) float64: UVs to texel precision at any size
         else:

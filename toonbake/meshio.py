@@ -51,19 +51,31 @@ MAX_COORDINATE = 1e18
 
 @dataclass(frozen=True)
 class Colour:
-    """A mesh's colour, linear (the transfer function of its source undone).
+    """A mesh's colour: per-vertex, or a base-colour texture the file names.
 
-    vertex : (V, 4) float32 linear RGBA per vertex, or None
-    texture : (H, W, 4) float32 linear RGBA, straight alpha, row 0 at the
-        top, looked up at the mesh's ``uvs`` (repeating), or None
+    vertex : (V, 4) float32 linear RGBA per vertex (the transfer function
+        of its source undone), or None
+    texture : the texture's file path (or a name for ``texture_data``), or
+        None; looked up at the mesh's ``uvs``. Only named here: it is read
+        when an albedo map is baked (:func:`toonbake.albedo.texture_image`),
+        so loading a mesh costs what it did.
+    texture_data : the texture file's bytes when the mesh file embeds it, or None
+    factor : (4,) linear RGBA the texture is multiplied by (glTF
+        ``baseColorFactor``), or None
+    srgb : the texture is sRGB whatever its file says (glTF's base colour)
     source : what it came from, for the report ("vertex colours", a file name)
+    origin : the mesh file, for errors
     problem : why the colour the file names cannot be used (then ``vertex``
         and ``texture`` are None), naming the file; else None
     """
 
     vertex: np.ndarray | None = None
-    texture: np.ndarray | None = None
+    texture: str | None = None
+    texture_data: bytes | None = None
+    factor: tuple | None = None
+    srgb: bool = False
     source: str = ""
+    origin: str = ""
     problem: str | None = None
 
 
@@ -183,8 +195,9 @@ def _validated(path: str, tm) -> Mesh:
 
 def _colour(path: str, tm, mesh: Mesh) -> Colour | None:
     """The colour of a mesh trimesh loaded: the base-colour texture its
-    material names (read here, through :mod:`toonbake.imageio`, so EXR
-    textures and colour spaces are handled as everywhere else), else its
+    material names (read, through :mod:`toonbake.imageio` so that EXR
+    textures and colour spaces are handled as everywhere else, only when
+    an albedo map is baked), else its
     vertex colours. trimesh's vertex colours are uint8 as the file stored
     them: sRGB in PLY and OBJ (8-bit display values by custom), linear in
     glTF (``COLOR_0`` is linear by the specification)."""
@@ -195,9 +208,10 @@ def _colour(path: str, tm, mesh: Mesh) -> Colour | None:
     try:
         if ext == ".obj":
             texture = albedo.obj_texture(path)
-        elif ext in (".gltf", ".glb"):
+        elif ext in (".gltf", ".glb") and getattr(tm.visual, "uv", None) is not None:
+            # Only then can a texture apply; spares reading a large file twice.
             texture = albedo.gltf_texture(path)
-    except (ValueError, OSError, KeyError, IndexError, TypeError) as exc:  # a malformed MTL or glTF material: no texture
+    except Exception as exc:  # a malformed MTL or glTF material must not stop the mesh loading
         return Colour(problem=f"{path}: cannot find its base-colour texture ({exc})")
     if texture is not None:
         if isinstance(texture, Colour):  # a problem found on the way

@@ -144,7 +144,8 @@ def test_ply_vertex_colours_interpolate_at_the_hits(run, tmp_path):
     linear = srgb_to_linear(colours / 255).astype(np.float64)
     expected = np.einsum("nk,nkc->nc", bary, linear[sphere.faces[tri]])
     err = np.abs(albedo[covered][:, :3] - expected).max(axis=1)
-    assert (err < 2e-3).mean() > 0.99, np.quantile(err, 0.99)
+    # One sample per texel, so each covered texel is its hit's colour (~1e-7 here).
+    assert err.max() < 1e-5, err.max()
     assert expected.std(axis=0).min() > 0.05  # the colours vary: the test can fail
     np.testing.assert_allclose(albedo[covered][:, 3], 1.0)
 
@@ -191,3 +192,11 @@ def test_albedo_reruns_are_byte_identical_and_shade_takes_the_png(run, mesh_dir,
     inside = ref.max(axis=2) > 0.2
     ratio = got[inside] / np.maximum(ref[inside], 1e-3)
     assert np.corrcoef(ratio[:, 0], pixels[inside][:, 0])[0, 1] > 0.9
+
+
+def test_new_vertices_drop_the_old_vertex_colours(tmp_path):
+    path = tmp_path / "tri.obj"
+    path.write_text("v 0 0 0 1 0 0\nv 1 0 0 0 0.5 0\nv 0 1 0 0 0 1\nf 1 2 3\n")
+    mesh = load_mesh(path)
+    assert mesh.replace(normals=None).colour is mesh.colour
+    assert mesh.replace(vertices=mesh.vertices[[0, 1, 2, 2]]).colour is None

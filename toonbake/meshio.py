@@ -102,7 +102,11 @@ class Mesh:
         return self.vertices[self.faces]
 
     def replace(self, **changes) -> "Mesh":
+        """A copy with ``changes``. New vertices drop per-vertex colours not
+        given with them (they belonged to the old vertices)."""
         fields = dict(vertices=self.vertices, faces=self.faces, normals=self.normals, uvs=self.uvs, colour=self.colour)
+        if "vertices" in changes and "colour" not in changes and self.colour is not None and self.colour.vertex is not None:
+            fields["colour"] = None
         fields.update(changes)
         return Mesh(**fields)
 

@@ -200,3 +200,15 @@ def test_new_vertices_drop_the_old_vertex_colours(tmp_path):
     mesh = load_mesh(path)
     assert mesh.replace(normals=None).colour is mesh.colour
     assert mesh.replace(vertices=mesh.vertices[[0, 1, 2, 2]]).colour is None
+
+
+def test_gltf_color_0_is_linear(tmp_path):
+    import trimesh
+
+    sphere = procedural.icosphere(1)
+    colours = np.tile(np.array([[10, 128, 250, 255]], np.uint8), (len(sphere.vertices), 1))
+    tm = trimesh.Trimesh(sphere.vertices, sphere.faces, vertex_colors=colours, process=False)
+    tm.export(tmp_path / "ball.glb")
+    colour = load_mesh(tmp_path / "ball.glb").colour
+    assert colour.texture is None
+    np.testing.assert_allclose(colour.vertex, colours / 255, atol=1e-6)  # no sRGB decoding: COLOR_0 is linear

@@ -212,3 +212,27 @@ def test_gltf_color_0_is_linear(tmp_path):
     colour = load_mesh(tmp_path / "ball.glb").colour
     assert colour.texture is None
     np.testing.assert_allclose(colour.vertex, colours / 255, atol=1e-6)  # no sRGB decoding: COLOR_0 is linear
+
+
+def test_gltf_text_file_with_an_external_texture(run, mesh_dir, tmp_path):
+    import base64
+
+    pixels = texture_pixels(seed=11)
+    image = png_bytes(pixels.astype(np.float32), dtype="uint8")
+    data = glb_bytes(procedural.quad(z=0.01), image, material="pbr")
+    from toonbake.gltf import read_glb, view_bytes
+
+    document, binary = read_glb(data)
+    view = document["images"][0].pop("bufferView")
+    assert view_bytes(document, binary, view) == image
+    (tmp_path / "paint me.png").write_bytes(image)
+    document["images"][0] = {"uri": "paint%20me.png"}
+    document["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(binary).decode()
+    gltf = tmp_path / "high.gltf"
+    gltf.write_text(json.dumps(document))
+    assert load_mesh(gltf).colour.texture == str(tmp_path / "paint me.png")
+    out = tmp_path / "out"
+    r = bake(run, gltf, mesh_dir / "quad.obj", out)
+    assert r.code == 0, r.err
+    png = read_image(out / "t.albedo.png").pixels[..., :3]
+    assert (np.abs(png - pixels).max(axis=2) <= 1 / 255 + 1e-6).mean() > 0.99

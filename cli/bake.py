@@ -110,6 +110,12 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option("--max-distance", type=DistanceType(), default="4%", show_default=True, help="Ray search distance each side of the low surface: mesh units, or N% of HIGH's bounding-box diagonal.")
 @click.option("--max-miss", type=FractionType(), default="1%", show_default=True, help="Fail if more texel samples than this find no surface.")
 @click.option("--allow-misses", is_flag=True, help="Write the map even past --max-miss (missed texels are filled from neighbours).")
+@click.option(
+    "--allow-overlap",
+    is_flag=True,
+    help="Bake a --low whose faces share UV space (mirrored halves): each texel sample takes the face it lies deepest inside "
+    "(ties: the face first in the file). Without it overlapping UVs are an error.",
+)
 @click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
 @click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")
 @click.option("--out-dir", type=click.Path(file_okay=False), default=".", show_default=True, help="Folder for the outputs (created if missing).")
@@ -124,7 +130,7 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, miss_mask, crease_angle, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -189,6 +195,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         max_distance_fraction=distance if relative else 0.0,
         max_miss=max_miss,
         allow_misses=allow_misses,
+        allow_overlap=allow_overlap,
         faces=faces,
         ratio=ratio,
         crease_angle=crease_angle,

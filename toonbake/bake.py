@@ -96,6 +96,7 @@ class BakeSettings:
     max_distance_fraction: float = DEFAULT_DISTANCE_FRACTION
     max_miss: float = 0.01
     allow_misses: bool = False
+    allow_overlap: bool = False  # bake overlapping UVs (the deepest face wins) instead of failing
     faces: int | None = None
     ratio: float | None = None
     crease_angle: float = 60.0
@@ -247,6 +248,23 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
     uw = unwrap(vertices, faces, resolution=settings.size, padding=gutter, crease_angle=settings.crease_angle)
     mesh = Mesh(vertices=vertices[uw.source], faces=uw.faces, normals=normals[uw.source], uvs=uw.uvs)
     return LowMesh(mesh=mesh, unwrapped=True, charts=uw.charts, texels_per_unit=uw.texels_per_unit)
+
+
+def check_overlap(raster, settings: BakeSettings, *, given: bool = True) -> None:
+    """BakeError when faces of the low mesh share texels (overlapping UVs,
+    e.g. mirrored halves on one UV island), unless ``allow_overlap``: then
+    each sample is the face's it lies deepest inside (ties: the lower face
+    index), see :func:`toonbake.raster.rasterize`."""
+    if not raster.overlap_texels or settings.allow_overlap:
+        return
+    share = raster.overlap_texels / max(int(raster.covered.sum()), 1)
+    a, b = raster.overlap_pair
+    where = "--low" if given else "the unwrapped low mesh"
+    raise BakeError(
+        f"{where}: overlapping UVs: {raster.overlap_texels} of {int(raster.covered.sum())} covered texels ({100 * share:.2f}%) "
+        f"are inside more than one face (e.g. faces {a} and {b}); give each face its own UV space, or pass --allow-overlap "
+        "(each texel sample then takes the face it lies deepest inside)"
+    )
 
 
 def check_cage(low: Mesh, cage: Mesh) -> None:
@@ -699,6 +717,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     if high_curvature is not None:
         extras["curvature"] = high_curvature
     lowmesh = prepared.mesh
+    check_overlap(raster, settings, given=not prepared.unwrapped)
     if cage is not None:
         check_cage(lowmesh, cage)
     low_normals = ray_normals(lowmesh)
@@ -814,6 +833,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
             "padded": int(padded.sum()),
             "seam": int(seam.sum()),
             "backfacing": backfacing,
+            "overlap": int(raster.overlap_texels),
         },
         "seam_rings": ring_count(settings),
         "samples": {

@@ -41,6 +41,10 @@ BORDER_INSET = 0.02
 #: Faces unfolded around each end of a chart's border edge (a vertex has
 #: about six; the chart itself holds one or more of them).
 _FAN_STEPS = 6
+#: A sample claimed by two triangles is an overlap, not a shared edge, when
+#: its smallest barycentric is above this in both: a point on a shared edge
+#: has 0 in both (up to rounding, far below this).
+OVERLAP_DEPTH = 1e-4
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,8 @@ class Raster:
     chart_samples: int | None = None
     sample_id: np.ndarray | None = None
     basis: tuple | None = None
+    overlap_texels: int = 0
+    overlap_pair: tuple | None = None
 
     def __post_init__(self):
         if self.chart_samples is None:
@@ -332,7 +338,9 @@ def rasterize(
     t_in = np.concatenate(tris) if tris else np.zeros(0, np.int64)
     b1 = np.concatenate(b1s) if b1s else np.zeros(0)
     b2 = np.concatenate(b2s) if b2s else np.zeros(0)
-    keep = _unique_owner(key, t_in, np.minimum(np.minimum(1.0 - b1 - b2, b1), b2), width * height * k)
+    depth = np.minimum(np.minimum(1.0 - b1 - b2, b1), b2)
+    keep, involved = _unique_owner(key, t_in, depth, width * height * k)
+    overlap_texels, overlap_pair = _overlaps(key[involved], t_in[involved], depth[involved], k)
     key, t_in = key[keep], t_in[keep]
     b_in = np.empty((len(keep), 3), dtype=np.float32)
     b_in[:, 1] = b1[keep]
@@ -386,13 +394,32 @@ def rasterize(
         covered=covered.reshape(height, width),
         centre_covered=centre_covered,
         sample_id=sample_id,
+        overlap_texels=overlap_texels,
+        overlap_pair=overlap_pair,
     )
+
+
+def _overlaps(key, tri, depth, k):
+    """``(texels, pair)`` of the samples ``key`` claimed more than once
+    (keys ``texel * k + sample``, their triangles ``tri`` and depths): how
+    many texels have a sample strictly inside two triangles, and the lowest
+    two triangles at the first of them (None when there is none)."""
+    deep = depth > OVERLAP_DEPTH
+    key, tri = key[deep], tri[deep]
+    order = np.lexsort((tri, key))
+    key, tri = key[order], tri[order]
+    twice = np.flatnonzero(key[1:] == key[:-1])
+    if not len(twice):
+        return 0, None
+    first = twice[0]
+    return int(len(np.unique(key[twice] // k))), (int(tri[first]), int(tri[first + 1]))
 
 
 def _unique_owner(key, tri, depth, n_keys):
     """Indices keeping one entry per sample key: where several triangles claim
     a sample (a shared edge, overlapping UVs) the one it lies deepest in, then
-    the lowest triangle index. Only the rare claimed-twice keys are sorted."""
+    the lowest triangle index. Only the rare claimed-twice keys are sorted.
+    Returns the kept indices and those of the claimed-twice entries."""
     if n_keys <= 1 << 26:
         counts = np.bincount(key, minlength=n_keys)
         shared = counts[key] > 1
@@ -408,7 +435,7 @@ def _unique_owner(key, tri, depth, n_keys):
         sub = involved[np.lexsort((tri[involved], -depth[involved], key[involved]))]
         first = np.r_[True, key[sub][1:] != key[sub][:-1]]
         keep[sub[first]] = True
-    return np.flatnonzero(keep)
+    return np.flatnonzero(keep), involved
 
 
 def _count_centres(p_all, valid, width, height) -> int:
@@ -501,6 +528,8 @@ def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
         chart_samples=int(keep_chart.sum() + extra.sum()),
         sample_id=pick(raster.sample_id, seams.sample_id),
         basis=basis,
+        overlap_texels=raster.overlap_texels,
+        overlap_pair=raster.overlap_pair,
     )
 
 

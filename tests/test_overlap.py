@@ -1,0 +1,90 @@
+"""Overlapping UVs (mirrored halves) and UDIM tiles."""
+
+import numpy as np
+import pytest
+
+from toonbake import procedural
+from toonbake.bake import BakeSettings, bake
+from toonbake.errors import BakeError
+from toonbake.meshio import Mesh
+from toonbake.raster import rasterize
+
+
+def grid(cells=8):
+    """A flat cells x cells grid over [0, 1]^2 (z = 0, normal +z), UVs = (x, y)."""
+    g = np.linspace(0.0, 1.0, cells + 1)
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    v = np.stack([x, y, np.zeros_like(x)], axis=1)
+    return Mesh(vertices=v, faces=procedural.grid_faces(cells, cells), normals=np.tile([0.0, 0.0, 1.0], (len(v), 1)), uvs=v[:, :2].copy())
+
+
+def mirrored(cells=8):
+    """The grid with its right half's UVs mirrored onto its left half's:
+    u = 1 - |2x - 1| (both halves fill the whole map)."""
+    m = grid(cells)
+    x = m.vertices[:, 0]
+    return m.replace(uvs=np.stack([1 - np.abs(2 * x - 1), m.vertices[:, 1]], axis=1))
+
+
+def test_shared_edges_are_not_overlaps_but_mirrored_halves_are():
+    m = grid(8)
+    r = rasterize(m.uvs[m.faces], 32, 32, samples=4)
+    assert r.overlap_texels == 0 and r.overlap_pair is None
+    m = mirrored(8)
+    r = rasterize(m.uvs[m.faces], 32, 32, samples=4)
+    assert r.overlap_texels == 32 * 32  # every texel is under both halves
+    a, b = r.overlap_pair
+    # The pair really overlaps: a face of each half (x < 0.5 and x > 0.5).
+    cx = m.vertices[m.faces, 0].mean(axis=1)
+    assert a < b and (cx[a] < 0.5) != (cx[b] < 0.5)
+
+
+def test_a_small_overlap_is_counted_in_texels():
+    # Two triangles overlapping in a 4 x 4 texel square (plus the diagonal's
+    # half texels): the count is that area, not the triangles'.
+    n = 32
+    a = np.array([[[0, 0], [0.5, 0], [0, 0.5]]])
+    b = np.array([[[0.125, 0.125], [0.5, 0.125], [0.125, 0.5]]]) - [0.0, 0.0]
+    r = rasterize(np.concatenate([a, b]), n, n)
+    # Overlap region: the triangle (0.125,0.125)-(0.375,0.125)-(0.125,0.375), 8 texels a side.
+    assert 8 * 8 / 2 - 8 <= r.overlap_texels <= 8 * 8 / 2 + 8
+    assert r.overlap_pair == (0, 1)
+
+
+def test_mirrored_halves_fail_with_the_share_and_a_face_pair_unless_allowed(relief):
+    low = mirrored(8)
+    with pytest.raises(BakeError) as info:
+        bake(relief, low=low, settings=BakeSettings(size=32, max_distance=0.2))
+    message = str(info.value)
+    assert "--low: overlapping UVs: 1024 of 1024 covered texels (100.00%)" in message
+    assert "--allow-overlap" in message and "\n" not in message
+    a, b = (int(w) for w in message.split("e.g. faces ")[1].split(")")[0].split(" and "))
+    assert {a, b} == {*rasterize(low.uvs[low.faces], 32, 32).overlap_pair}
+    result = bake(relief, low=low, settings=BakeSettings(size=32, max_distance=0.2, allow_overlap=True))
+    assert result.stats["texels"]["overlap"] == 1024
+    assert result.normals[..., 3].min() == 1
+    again = bake(relief, low=low, settings=BakeSettings(size=32, max_distance=0.2, allow_overlap=True))
+    assert np.array_equal(result.normals, again.normals)
+
+
+def test_no_overlap_reported_on_an_ordinary_bake(relief):
+    result = bake(relief, low=grid(8), settings=BakeSettings(size=32, max_distance=0.2))
+    assert result.stats["texels"]["overlap"] == 0
+
+
+def test_cli_overlap_error_and_allow_overlap(run, mesh_dir, tmp_path):
+    from toonbake.meshio import write_obj
+
+    write_obj(tmp_path / "mirrored.obj", mirrored(8))
+    out = tmp_path / "out"
+    args = ("bake", mesh_dir / "relief.obj", "--low", tmp_path / "mirrored.obj", "--size", 32, "--max-distance", 0.2, "--out-dir", out, "-q")
+    r = run(*args)
+    assert r.code == 1 and r.err.count("\n") == 1
+    assert r.err.startswith("toonbake: error: --low: overlapping UVs: 1024 of 1024 covered texels (100.00%)") and "faces" in r.err
+    assert not out.exists() or not any(out.iterdir())
+    r = run(*args, "--allow-overlap")
+    assert r.code == 0, r.err
+    import json
+
+    report = json.loads((out / "relief.bake.json").read_text())
+    assert report["options"]["allow_overlap"] is True and report["texels"]["overlap"] == 1024

@@ -113,8 +113,8 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option(
     "--allow-overlap",
     is_flag=True,
-    help="Bake a --low whose faces share UV space (mirrored halves): each texel sample takes the face it lies deepest inside "
-    "(ties: the face first in the file). Without it overlapping UVs are an error.",
+    help="Bake a --low whose faces share UV space (mirrored halves): where faces overlap, the face first in the file wins "
+    "(all maps, tangent too). Without it overlapping UVs are an error.",
 )
 @click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
 @click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")

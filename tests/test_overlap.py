@@ -18,12 +18,28 @@ def grid(cells=8):
     return Mesh(vertices=v, faces=procedural.grid_faces(cells, cells), normals=np.tile([0.0, 0.0, 1.0], (len(v), 1)), uvs=v[:, :2].copy())
 
 
+def half(cells=8):
+    """The left half (x <= 0.5) of the grid, its UVs stretched over the map: u = 2x."""
+    g = np.linspace(0.0, 0.5, cells // 2 + 1)
+    h = np.linspace(0.0, 1.0, cells + 1)
+    x, y = (a.ravel() for a in np.meshgrid(g, h))
+    v = np.stack([x, y, np.zeros_like(x)], axis=1)
+    return Mesh(vertices=v, faces=procedural.grid_faces(cells // 2, cells), normals=np.tile([0.0, 0.0, 1.0], (len(v), 1)), uvs=np.stack([2 * x, y], axis=1))
+
+
 def mirrored(cells=8):
-    """The grid with its right half's UVs mirrored onto its left half's:
-    u = 1 - |2x - 1| (both halves fill the whole map)."""
-    m = grid(cells)
-    x = m.vertices[:, 0]
-    return m.replace(uvs=np.stack([1 - np.abs(2 * x - 1), m.vertices[:, 1]], axis=1))
+    """The grid as a modelling tool's mirror leaves it: the left half, then
+    its mirror image (x -> 1 - x, faces after the left half's, winding
+    reversed so they still face +z) on the same UVs."""
+    m = half(cells)
+    right = m.vertices * [-1, 1, 1] + [1, 0, 0]
+    n = len(m.vertices)
+    return Mesh(
+        vertices=np.concatenate([m.vertices, right]),
+        faces=np.concatenate([m.faces, m.faces[:, ::-1] + n]),
+        normals=np.concatenate([m.normals, m.normals]),
+        uvs=np.concatenate([m.uvs, m.uvs]),
+    )
 
 
 def test_shared_edges_are_not_overlaps_but_mirrored_halves_are():
@@ -63,6 +79,10 @@ def test_mirrored_halves_fail_with_the_share_and_a_face_pair_unless_allowed(reli
     result = bake(relief, low=low, settings=BakeSettings(size=32, max_distance=0.2, allow_overlap=True))
     assert result.stats["texels"]["overlap"] == 1024
     assert result.normals[..., 3].min() == 1
+    # The face first in the file wins where faces overlap: the left half,
+    # exactly as baked alone.
+    alone = bake(relief, low=half(8), settings=BakeSettings(size=32, max_distance=0.2))
+    assert np.array_equal(result.normals, alone.normals)
     again = bake(relief, low=low, settings=BakeSettings(size=32, max_distance=0.2, allow_overlap=True))
     assert np.array_equal(result.normals, again.normals)
 
@@ -88,3 +108,18 @@ def test_cli_overlap_error_and_allow_overlap(run, mesh_dir, tmp_path):
 
     report = json.loads((out / "relief.bake.json").read_text())
     assert report["options"]["allow_overlap"] is True and report["texels"]["overlap"] == 1024
+
+
+def test_allow_overlap_tangent_map_is_the_first_halfs(relief):
+    settings = BakeSettings(size=32, max_distance=0.2, allow_overlap=True, maps=("normals", "tangent"))
+    result = bake(relief, low=mirrored(8), settings=settings)
+    alone = bake(relief, low=half(8), settings=settings)
+    assert np.abs(result.maps["tangent"] - alone.maps["tangent"]).max() < 1e-6
+    # Listed first, the right half wins instead (and its map is another).
+    m = mirrored(8)
+    f = len(m.faces) // 2
+    swapped = m.replace(faces=np.concatenate([m.faces[f:], m.faces[:f]]))
+    right = bake(relief, low=swapped, settings=settings)
+    right_alone = bake(relief, low=Mesh(vertices=m.vertices, faces=m.faces[f:], normals=m.normals, uvs=m.uvs), settings=settings)
+    assert np.abs(right.maps["tangent"] - right_alone.maps["tangent"]).max() < 1e-6
+    assert np.abs(right.maps["tangent"] - alone.maps["tangent"]).max() > 0.01

@@ -253,8 +253,8 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
 def check_overlap(raster, settings: BakeSettings, *, given: bool = True) -> None:
     """BakeError when faces of the low mesh share texels (overlapping UVs,
     e.g. mirrored halves on one UV island), unless ``allow_overlap``: then
-    each sample is the face's it lies deepest inside (ties: the lower face
-    index), see :func:`toonbake.raster.rasterize`."""
+    where faces overlap the one first in the mesh (lowest index) wins, for
+    every map (see :func:`toonbake.raster.rasterize`)."""
     if not raster.overlap_texels or settings.allow_overlap:
         return
     share = raster.overlap_texels / max(int(raster.covered.sum()), 1)
@@ -263,7 +263,7 @@ def check_overlap(raster, settings: BakeSettings, *, given: bool = True) -> None
     raise BakeError(
         f"{where}: overlapping UVs: {raster.overlap_texels} of {int(raster.covered.sum())} covered texels ({100 * share:.2f}%) "
         f"are inside more than one face (e.g. faces {a} and {b}); give each face its own UV space, or pass --allow-overlap "
-        "(each texel sample then takes the face it lies deepest inside)"
+        "(the face first in the file then wins)"
     )
 
 

@@ -271,9 +271,12 @@ def rasterize(
     int: a triangle samples only the texels whose label is its own (-1
     allows none); :func:`rasterize_seams` uses it.
 
-    Degenerate (zero UV area) triangles are skipped. Where UV triangles
-    overlap, a sample goes to the triangle it lies deepest inside (ties: the
-    lower index), so the result does not depend on chunking.
+    Degenerate (zero UV area) triangles are skipped. A sample several
+    triangles claim goes to the triangle it lies deepest inside (ties: the
+    lower index), so the result does not depend on chunking; but where it
+    lies strictly inside (deeper than :data:`OVERLAP_DEPTH`) two or more,
+    overlapping UVs, the lowest index of those wins (without ``owners``).
+    Such texels are counted in :attr:`Raster.overlap_texels`.
     """
     uv_corners = np.asarray(uv_corners, dtype=np.float64)
     p_all = uv_to_pixel(uv_corners, width, height)
@@ -339,7 +342,14 @@ def rasterize(
     b1 = np.concatenate(b1s) if b1s else np.zeros(0)
     b2 = np.concatenate(b2s) if b2s else np.zeros(0)
     depth = np.minimum(np.minimum(1.0 - b1 - b2, b1), b2)
-    keep, involved = _unique_owner(key, t_in, depth, width * height * k)
+    # Where two faces overlap (a sample strictly inside both: mirrored
+    # halves), the lower face index wins outright, not the deeper: their
+    # depths are equal but for rounding, which would mix the halves texel by
+    # texel. On shared edges (depth 0 in one) the deeper still wins, so a
+    # layout without overlaps is rasterised as before. Seam samples (owners)
+    # keep the deeper rule: unfolded fans legitimately overlap.
+    rank = depth if owners is not None else np.where(depth > OVERLAP_DEPTH, np.inf, depth)
+    keep, involved = _unique_owner(key, t_in, rank, width * height * k)
     overlap_texels, overlap_pair = _overlaps(key[involved], t_in[involved], depth[involved], k)
     key, t_in = key[keep], t_in[keep]
     b_in = np.empty((len(keep), 3), dtype=np.float32)

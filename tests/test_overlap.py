@@ -123,3 +123,66 @@ def test_allow_overlap_tangent_map_is_the_first_halfs(relief):
     right_alone = bake(relief, low=Mesh(vertices=m.vertices, faces=m.faces[f:], normals=m.normals, uvs=m.uvs), settings=settings)
     assert np.abs(right.maps["tangent"] - right_alone.maps["tangent"]).max() < 1e-6
     assert np.abs(right.maps["tangent"] - alone.maps["tangent"]).max() > 0.01
+
+
+def two_tiles(cells=8):
+    """The grid's left half in UDIM tile 1001 (u = 2x), its right half in
+    tile 1002 (u = 2x, in [1, 2]); the halves do not share vertices (a seam)."""
+    left = half(cells)
+    right = Mesh(vertices=left.vertices + [0.5, 0, 0], faces=left.faces, normals=left.normals, uvs=left.uvs + [1.0, 0.0])
+    n = len(left.vertices)
+    both = Mesh(
+        vertices=np.concatenate([left.vertices, right.vertices]),
+        faces=np.concatenate([left.faces, right.faces + n]),
+        normals=np.concatenate([left.normals, right.normals]),
+        uvs=np.concatenate([left.uvs, right.uvs]),
+    )
+    return both, left, right.replace(uvs=left.uvs)
+
+
+def lopsided():
+    """A relief that differs between the grid's halves (the shared relief
+    repeats every half unit in x)."""
+    h = lambda x, y: 0.04 * np.sin(2 * np.pi * 1.5 * x) * np.cos(2 * np.pi * y)
+    g = lambda x, y: (0.04 * 3 * np.pi * np.cos(3 * np.pi * x) * np.cos(2 * np.pi * y), -0.04 * 2 * np.pi * np.sin(3 * np.pi * x) * np.sin(2 * np.pi * y))
+    return procedural.heightfield(h, g, 96)
+
+
+def test_udim_tiles_bake_like_each_half_alone():
+    from toonbake.udim import bake_tiles, face_tiles
+
+    relief = lopsided()
+    both, left, right = two_tiles(8)
+    assert list(np.unique(face_tiles(both.uvs, both.faces))) == [1001, 1002]
+    settings = BakeSettings(size=32, max_distance=0.2, maps=("normals", "height"))
+    tiles = bake_tiles(relief, low=both, settings=settings)
+    assert list(tiles) == [1001, 1002]
+    for t, alone_low in ((1001, left), (1002, right)):
+        alone = bake(relief, low=alone_low, settings=settings)
+        got = tiles[t]
+        assert np.array_equal(got.normals[..., 3], alone.normals[..., 3])
+        cov = alone.normals[..., 3] > 0
+        assert cov.all()
+        assert np.abs(got.normals[cov] - alone.normals[cov]).max() < 1e-6, t
+        assert np.abs(got.maps["height"][cov] - alone.maps["height"][cov]).max() < 1e-6
+        assert got.stats["faces"]["low"] == len(both.faces)  # the whole mesh, its own UVs
+        assert np.array_equal(got.low.mesh.uvs, both.uvs)
+    # The two tiles are different parts of the relief.
+    assert np.abs(tiles[1001].normals - tiles[1002].normals).max() > 0.01
+
+
+def test_tile_numbers_and_the_out_of_range_errors():
+    from toonbake.errors import MeshError
+    from toonbake.udim import face_tiles
+
+    faces = np.array([[0, 1, 2]])
+    tri = np.array([[0.1, 0.1], [0.9, 0.1], [0.1, 0.9]])
+    assert face_tiles(tri, faces)[0] == 1001
+    assert face_tiles(tri + [3, 2], faces)[0] == 1024
+    assert face_tiles(np.array([[1.0, 0.0], [2.0, 0.0], [1.0, 1.0]]), faces)[0] == 1002  # corners on tile borders
+    with pytest.raises(MeshError, match=r"^--low: face 0 straddles UDIM tiles \(corners at u,v = 0\.5,0\.1; 1\.3,0\.1; 0\.5,0\.9; 1 of 1 faces straddle\)"):
+        face_tiles(tri + [0.4, 0], faces)
+    with pytest.raises(MeshError, match=r"^--low: UVs below 0 \(face 0 reaches u=-0\.4"):
+        face_tiles(tri - [0.5, 0], faces)
+    with pytest.raises(MeshError, match=r"^--low: UVs at u >= 10 \(face 0 at u=10\.3"):
+        face_tiles(tri + [10, 0], faces)

@@ -278,17 +278,24 @@ def check_cage(low: Mesh, cage: Mesh) -> None:
         raise MeshError("--cage: its faces do not connect the same vertices as the low mesh's")
 
 
-def texel_samples(low: Mesh, settings: BakeSettings, seconds: dict | None = None):
+def texel_samples(low: Mesh, settings: BakeSettings, seconds: dict | None = None, *, tile: int | None = None):
     """Stage 2: the texel samples of the low mesh (with UVs) that the bake
     casts rays from: the charts' (:func:`toonbake.raster.rasterize`) and
     the seam-aware gutter's (:func:`toonbake.raster.rasterize_seams`).
-    Records ``raster`` and ``seams`` seconds in ``seconds``."""
+    Records ``raster`` and ``seams`` seconds in ``seconds``. With ``tile``
+    (a UDIM number) only that tile's faces, their UVs shifted into [0, 1]
+    (:func:`toonbake.udim.tile_uvs`)."""
+    uvs = low.uvs
+    if tile is not None:
+        from toonbake.udim import tile_uvs
+
+        uvs = tile_uvs(low.uvs, low.faces, tile)
     t0 = time.perf_counter()
-    raster = rasterize(low.uvs[low.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(low.faces))
+    raster = rasterize(uvs[low.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(low.faces))
     t1 = time.perf_counter()
     rings = ring_count(settings)
     if rings:
-        seams = rasterize_seams(low.vertices, low.faces, low.uvs, raster, rings=rings, samples=settings.samples, crease_angle=settings.crease_angle)
+        seams = rasterize_seams(low.vertices, low.faces, uvs, raster, rings=rings, samples=settings.samples, crease_angle=settings.crease_angle)
         raster = with_seams(raster, seams)
     if seconds is not None:
         seconds["raster"] = t1 - t0
@@ -316,7 +323,7 @@ def basis_samples(raster, block: slice) -> tuple[np.ndarray, np.ndarray]:
     return tri, bary
 
 
-def _prepare_and_rasterize(high, low, settings):
+def _prepare_and_rasterize(high, low, settings, tile=None):
     """Stages 1-2, and the low mesh's tangents when the tangent map is
     asked for. Returns ``(prepared, raster, extras, seconds)``."""
     maps = parse_maps(settings.maps)
@@ -324,7 +331,7 @@ def _prepare_and_rasterize(high, low, settings):
     prepared = prepare_low(high, low, settings)
     t1 = time.perf_counter()
     mesh = prepared.mesh
-    raster = texel_samples(mesh, settings, seconds := {"low": t1 - t0})
+    raster = texel_samples(mesh, settings, seconds := {"low": t1 - t0}, tile=tile)
     t2 = time.perf_counter()
     extras = {}
     if "tangent" in maps:
@@ -665,10 +672,15 @@ def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     return geometry.corner_normals(high.vertices, high.faces, crease_angle).astype(np.float32)
 
 
-def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None) -> BakeResult:
+def bake(
+    high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None, tile: int | None = None, scene=None
+) -> BakeResult:
     """Bake the object-space normal map of ``high`` onto ``low`` (or onto
     ``high`` decimated and unwrapped), and the other maps of
-    ``settings.maps``. See the module docstring."""
+    ``settings.maps``. See the module docstring. ``tile``: bake only the
+    faces in that UDIM tile (:func:`toonbake.udim.bake_tiles` loops over
+    them); ``scene``: a :class:`toonbake.rays.RayScene` of ``high`` already
+    built (the tiles share one)."""
     from toonbake.rays import RayScene
 
     maps = check_settings(settings)
@@ -683,11 +695,12 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     if overlap is None:
         overlap = len(high.faces) >= _OVERLAP_MIN_FACES and sys.platform.startswith("linux")
     t_start = time.perf_counter()
-    beside = _Beside(_prepare_and_rasterize, (high, low, settings)) if overlap else None
+    beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile)) if overlap else None
     try:
         say("uploading the high mesh to Embree")
-        scene = RayScene(high.vertices, high.faces, threads=settings.threads)
-        seconds["scene"] = scene.upload_seconds + scene.commit_seconds
+        if scene is None:
+            scene = RayScene(high.vertices, high.faces, threads=settings.threads)
+            seconds["scene"] = scene.upload_seconds + scene.commit_seconds
         t0 = time.perf_counter()
         corner_n = high_corner_normals(high, settings.crease_angle)
         seconds["high_normals"] = time.perf_counter() - t0
@@ -709,7 +722,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
             seconds["wait_low"] = time.perf_counter() - t0
         else:
             say("preparing and rasterising the low mesh")
-            prepared, raster, extras, child_seconds = _prepare_and_rasterize(high, low, settings)
+            prepared, raster, extras, child_seconds = _prepare_and_rasterize(high, low, settings, tile)
     finally:
         if beside is not None:
             beside.cancel()
@@ -810,7 +823,11 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         baked = {"normals": rgba, **baked}
         map_info = {"normals": {}, **map_info}
     if "lines" in maps:
-        baked["lines"], map_info["lines"] = crease_line_map(lowmesh, size, settings.crease_angle)
+        if tile is not None:  # drawn on the tile's UVs (shifted; other tiles' lines fall off the map)
+            from toonbake.udim import tile_offset
+
+            lines_mesh = lowmesh.replace(uvs=lowmesh.uvs - tile_offset(tile))
+        baked["lines"], map_info["lines"] = crease_line_map(lowmesh if tile is None else lines_mesh, size, settings.crease_angle)
     baked = {name: baked[name] for name in maps}
     map_info = {name: map_info[name] for name in maps}
     if maps != ("normals",):

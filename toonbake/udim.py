@@ -1,0 +1,106 @@
+"""UDIM tiles: a low mesh whose UVs span several unit squares.
+
+Tile number ``1001 + floor(u) + 10 floor(v)`` for u in [0, 10), v >= 0, as
+Mari, Substance Painter and Blender number them. Each face lies in one
+tile (corners within :data:`TOLERANCE` of its closed square); each used
+tile is baked as a map of its own, its UVs shifted into [0, 1), the other
+tiles' faces left out of its raster, the high mesh's ray scene built once
+(:func:`bake_tiles`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from toonbake.errors import MeshError
+
+#: UVs this close (in UV units) outside a tile's square still belong to it:
+#: a face ending at u = 1 exactly, or written with rounding, is not a straddler.
+TOLERANCE = 1e-6
+#: UDIM tiles are 10 wide.
+TILES_ACROSS = 10
+
+
+def tile_offset(tile: int) -> np.ndarray:
+    """(2,) float64 the (u, v) of tile number ``tile``'s lower-left corner."""
+    t = int(tile) - 1001
+    return np.array([t % TILES_ACROSS, t // TILES_ACROSS], dtype=np.float64)
+
+
+def face_tiles(uvs: np.ndarray, faces: np.ndarray, *, what: str = "--low") -> np.ndarray:
+    """(F,) int64 UDIM tile number of each face of UVs ``uvs`` (V, 2) and
+    ``faces`` (F, 3). MeshError (one line, naming ``what`` and a face) for
+    UVs below 0, at u >= 10, or a face straddling tiles."""
+    corners = np.asarray(uvs, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]  # (F, 3, 2)
+    low = corners.min(axis=1)
+    if (low < -TOLERANCE).any():
+        f = int(np.flatnonzero((low < -TOLERANCE).any(axis=1))[0])
+        u, v = corners[f].min(axis=0)
+        raise MeshError(
+            f"{what}: UVs below 0 (face {f} reaches u={u:.6g}, v={v:.6g}; min over the mesh u={low[:, 0].min():.6g}, v={low[:, 1].min():.6g}): "
+            "UDIM tiles start at (0, 0); wrapped or mirrored-around-0 UVs cannot be baked"
+        )
+    centre = corners.mean(axis=1)
+    cell = np.floor(centre).astype(np.int64)  # (F, 2)
+    wide = cell[:, 0] >= TILES_ACROSS
+    if wide.any():
+        f = int(np.flatnonzero(wide)[0])
+        raise MeshError(
+            f"{what}: UVs at u >= {TILES_ACROSS} (face {f} at u={centre[f, 0]:.6g}; max u {corners[..., 0].max():.6g}): "
+            f"UDIM tiles are {TILES_ACROSS} wide; tiling UVs beyond that cannot be baked"
+        )
+    out = (corners < cell[:, None, :] - TOLERANCE) | (corners > cell[:, None, :] + 1 + TOLERANCE)
+    bad = out.any(axis=(1, 2))
+    if bad.any():
+        f = int(np.flatnonzero(bad)[0])
+        c = corners[f]
+        raise MeshError(
+            f"{what}: face {f} straddles UDIM tiles (corners at u,v = "
+            + "; ".join(f"{a:.6g},{b:.6g}" for a, b in c)
+            + f"; {int(bad.sum())} of {len(bad)} faces straddle): each face must lie in one unit square of UV space"
+        )
+    return 1001 + cell[:, 0] + TILES_ACROSS * cell[:, 1]
+
+
+def is_tiled(tiles: np.ndarray) -> bool:
+    """Whether faces lie outside tile 1001: the bake then writes one map per tile."""
+    return bool(len(tiles)) and bool((np.asarray(tiles) != 1001).any())
+
+
+def tile_uvs(uvs: np.ndarray, faces: np.ndarray, tile: int) -> np.ndarray:
+    """(V, 2) float64 ``uvs`` shifted so tile ``tile`` is [0, 1]^2, NaN at the
+    vertices no face of the tile uses: the rasteriser skips faces with
+    non-finite UVs, so only the tile's faces are baked into its map."""
+    uvs = np.asarray(uvs, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    mine = face_tiles(uvs, faces) == tile
+    used = np.zeros(len(uvs), dtype=bool)
+    used[faces[mine].reshape(-1)] = True
+    out = np.full(uvs.shape, np.nan)
+    out[used] = uvs[used] - tile_offset(tile)
+    return out
+
+
+def bake_tiles(high, *, low, cage=None, settings, progress=None) -> dict:
+    """``{tile: BakeResult}``, one bake per UDIM tile that ``low``'s faces
+    use (ascending), each with that tile's faces only
+    (:func:`toonbake.bake.bake` with ``tile``), all on one ray scene of
+    ``high``. ``low`` must have UVs (given, not unwrapped). Each result's
+    ``low`` is the whole low mesh with its own UVs."""
+    from toonbake.bake import bake, check_budget, check_settings
+    from toonbake.rays import RayScene
+
+    if low is None or low.uvs is None:
+        raise MeshError("--low: UDIM tiles need a low mesh with UVs")
+    tiles = np.unique(face_tiles(low.uvs, low.faces))
+    check_budget(settings.size, settings.samples, high, settings.max_memory, check_settings(settings))
+    say = progress or (lambda stage: None)
+    say("uploading the high mesh to Embree")
+    scene = RayScene(high.vertices, high.faces, threads=settings.threads)
+    results = {}
+    for t in tiles:
+        say(f"baking UDIM tile {int(t)}")
+        result = bake(high, low=low, cage=cage, settings=settings, progress=progress, tile=int(t), scene=scene)
+        result.seconds["scene"] = scene.upload_seconds + scene.commit_seconds if not results else 0.0
+        results[int(t)] = result
+    return results

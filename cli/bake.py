@@ -7,6 +7,7 @@ import re
 import time
 
 import click
+import numpy as np
 
 from toonbake_cli.options import BYTE_SIZE, Progress, common_options
 
@@ -79,14 +80,16 @@ BACKFACING_WARN = 0.001
 MAP_OPTIONS = {"green": "tangent", "ao_rays": "ao", "ao_distance": "ao", "curvature_radius": "curvature"}
 
 
-def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -> dict[str, str]:
+def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",), tiles=None) -> dict[str, str]:
     """The files a bake writes, by suffix (cli.md's naming rule, in one
     place): each map's EXR and PNG, the low mesh (and its tangents, with the
-    tangent map), the report."""
+    tangent map), the report. With UDIM ``tiles`` each map's files are per
+    tile: ``NAME.1001.normals.exr`` (suffix ``1001.normals.exr``)."""
     from toonbake.maps import file_suffixes
 
     stem = name or os.path.splitext(os.path.basename(high))[0]
-    suffixes = file_suffixes(maps) + ["low.obj"] + (["low.tangents.txt"] if "tangent" in maps else []) + ["bake.json"]
+    map_files = file_suffixes(maps) if not tiles else [f"{t}.{s}" for t in tiles for s in file_suffixes(maps)]
+    suffixes = map_files + ["low.obj"] + (["low.tangents.txt"] if "tangent" in maps else []) + ["bake.json"]
     return {suffix: os.path.join(out_dir, f"{stem}.{suffix}") for suffix in suffixes}
 
 
@@ -154,10 +157,10 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         raise click.BadParameter("give --faces or --ratio, not both", param_hint="--faces/--ratio")
     if name is not None and (not name or os.sep in name or name in (".", "..")):
         raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
-    paths = output_paths(high, out_dir, name, maps)
     extra = [p for p in (miss_mask, depfile) if p]
     if print_outputs:
-        for path in list(paths.values()) + extra:
+        tiles = _udim_tiles(low_path, miss_mask) if low_path else None
+        for path in list(output_paths(high, out_dir, name, maps, tiles).values()) + extra:
             click.echo(path)
         return
 
@@ -165,6 +168,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
     from toonbake import maps as map_formats
     from toonbake.bake import BakeSettings, bake as run_bake, settings_dict
     from toonbake.conventions import SEAM_RINGS_ATTRIBUTE
+    from toonbake.errors import BakeError
     from toonbake.imageio import write_image
     from toonbake.meshio import load_mesh, write_obj
     from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
@@ -178,10 +182,13 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
     high_mesh = load_mesh(high)
     seconds["load_high"] = time.perf_counter() - t0
     low_mesh = cage_mesh = None
+    tiles = None
     if low_path:
         t0 = time.perf_counter()
         low_mesh = load_mesh(low_path)
         seconds["load_low"] = time.perf_counter() - t0
+        tiles = _udim_tiles(low_path, miss_mask, low_mesh)
+    paths = output_paths(high, out_dir, name, maps, tiles)
     if cage_path:
         cage_mesh = load_mesh(cage_path)
     distance, relative = max_distance
@@ -210,10 +217,21 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         curvature_radius_fraction=curvature_radius[0] if curvature_radius and curvature_radius[1] else None,
     )
     try:
-        result = run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
+        if tiles:
+            from toonbake import udim
+
+            results = udim.bake_tiles(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
+        else:
+            results = {None: run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)}
+    except BakeError as exc:
+        if low_path and str(exc).startswith("--low: "):  # the library knows the option, not the file
+            raise BakeError(f"--low {low_path}: {str(exc)[7:]}") from None
+        raise
     finally:
         progress.close()
-    seconds.update(result.seconds)
+    result = next(iter(results.values()))  # the low mesh and tangents are every tile's
+    stats = udim.combined_stats(results) if tiles else result.stats
+    seconds.update(udim.combined_seconds(results) if tiles else result.seconds)
 
     t0 = time.perf_counter()
     attrs = {
@@ -228,20 +246,24 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
     if cage_path:
         inputs["cage"] = {"path": cage_path, "sha256": file_sha256(cage_path)}
     options = settings_dict(settings)
-    options["max_distance"] = result.stats["distance"]["max"]
+    options["max_distance"] = stats["distance"]["max"]
     options["maps"] = list(maps)
     report = {"toonbake": __version__, "inputs": inputs, "options": options, "outputs": {k: os.path.basename(v) for k, v in paths.items()}}
-    report.update(result.stats)
-    covered = result.normals[..., 3] > 0
-    missed = covered & (result.miss_fraction >= 1)
+    report.update(stats)
     with OutputSet() as out:
-        for map_name, pixels in result.maps.items():
-            info = result.map_info[map_name]
-            map_attrs = attrs if map_name == "normals" else {**attrs, **map_formats.attributes(map_name, info)}
-            write_image(out.reserve(paths[f"{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
-            if f"{map_name}.png" in paths:
-                png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
-                write_image(out.reserve(paths[f"{map_name}.png"]), png, dtype="uint16", colorspace="linear", attributes=map_attrs)
+        for tile, tile_result in results.items():
+            covered = tile_result.normals[..., 3] > 0
+            missed = covered & (tile_result.miss_fraction >= 1)
+            prefix = f"{tile}." if tile else ""
+            for map_name, pixels in tile_result.maps.items():
+                info = tile_result.map_info[map_name]
+                map_attrs = attrs if map_name == "normals" else {**attrs, **map_formats.attributes(map_name, info)}
+                if tile:
+                    map_attrs = {**map_attrs, "toonbake:udim": str(tile)}
+                write_image(out.reserve(paths[f"{prefix}{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
+                if f"{prefix}{map_name}.png" in paths:
+                    png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
+                    write_image(out.reserve(paths[f"{prefix}{map_name}.png"]), png, dtype="uint16", colorspace="linear", attributes=map_attrs)
         low_header = f"toonbake {__version__}: low mesh baked from {os.path.basename(high)}"
         write_obj(out.reserve(paths["low.obj"]), result.low.mesh, header=low_header)
         if result.tangents is not None:
@@ -260,7 +282,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         report["seconds"] = {k: round(v, 4) for k, v in seconds.items()}
         write_json(out.reserve(paths["bake.json"]), report)
     if not quiet:
-        s = result.stats
+        s = stats
         backfacing, covered_texels = s["texels"]["backfacing"], s["texels"]["covered"]
         if backfacing > BACKFACING_WARN * covered_texels:
             click.echo(
@@ -269,8 +291,10 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
                 "a --cage or a larger --max-distance may reach its front",
                 err=True,
             )
-        first = paths[f"{maps[0]}.exr"]
+        first = paths[f"{tiles[0]}.{maps[0]}.exr" if tiles else f"{maps[0]}.exr"]
         more = f", maps {','.join(maps)}" if maps != ("normals",) else ""
+        if tiles:
+            more = f", UDIM tiles {','.join(map(str, tiles))}" + more
         if "ao" in maps and seconds.get("map_ao"):
             more += f", AO {s['ao']['rays_cast'] / seconds['map_ao'] / 1e6:.2f} Mrays/s"
         click.echo(
@@ -279,3 +303,21 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
             f"in {seconds['total']:.1f} s",
             err=True,
         )
+
+
+def _udim_tiles(low_path, miss_mask, low_mesh=None):
+    """The UDIM tiles the faces of --low use (sorted), or None when they all
+    lie in tile 1001 (the plain one-map bake) or it has no UVs. Out-of-range
+    UVs are a MeshError naming --low."""
+    from toonbake.meshio import load_mesh
+    from toonbake.udim import face_tiles, is_tiled
+
+    mesh = low_mesh if low_mesh is not None else load_mesh(low_path)
+    if mesh.uvs is None:
+        return None
+    tiles = face_tiles(mesh.uvs, mesh.faces, what=f"--low {low_path}")
+    if not is_tiled(tiles):
+        return None
+    if miss_mask:
+        raise click.BadParameter("writes one map; with UDIM tiles use --maps misses (one map per tile)", param_hint="--miss-mask")
+    return [int(t) for t in np.unique(tiles)]

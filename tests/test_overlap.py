@@ -100,7 +100,7 @@ def test_cli_overlap_error_and_allow_overlap(run, mesh_dir, tmp_path):
     args = ("bake", mesh_dir / "relief.obj", "--low", tmp_path / "mirrored.obj", "--size", 32, "--max-distance", 0.2, "--out-dir", out, "-q")
     r = run(*args)
     assert r.code == 1 and r.err.count("\n") == 1
-    assert r.err.startswith("toonbake: error: --low: overlapping UVs: 1024 of 1024 covered texels (100.00%)") and "faces" in r.err
+    assert r.err.startswith(f"toonbake: error: --low {tmp_path / 'mirrored.obj'}: overlapping UVs: 1024 of 1024 covered texels (100.00%)") and "faces" in r.err
     assert not out.exists() or not any(out.iterdir())
     r = run(*args, "--allow-overlap")
     assert r.code == 0, r.err
@@ -186,3 +186,59 @@ def test_tile_numbers_and_the_out_of_range_errors():
         face_tiles(tri - [0.5, 0], faces)
     with pytest.raises(MeshError, match=r"^--low: UVs at u >= 10 \(face 0 at u=10\.3"):
         face_tiles(tri + [10, 0], faces)
+
+
+def test_cli_udim_writes_one_map_per_tile_and_records_them(run, tmp_path):
+    import json
+
+    from toonbake.imageio import read_image
+    from toonbake.meshio import write_obj
+
+    both, left, right = two_tiles(8)
+    write_obj(tmp_path / "high.obj", lopsided())
+    write_obj(tmp_path / "tiles.obj", both)
+    write_obj(tmp_path / "left.obj", left)
+    out = tmp_path / "out"
+    args = ("bake", tmp_path / "high.obj", "--low", tmp_path / "tiles.obj", "--size", 32, "--max-distance", 0.2, "--out-dir", out, "--name", "t", "-q")
+    r = run(*args, "--print-outputs", "--depfile", out / "t.d")
+    assert r.code == 0, r.err
+    listed = r.out.split()
+    names = ["t.1001.normals.exr", "t.1001.normals.png", "t.1002.normals.exr", "t.1002.normals.png", "t.low.obj", "t.bake.json", "t.d"]
+    assert [p.rsplit("/", 1)[1] for p in listed] == names
+    r = run(*args, "--depfile", out / "t.d")
+    assert r.code == 0, r.err
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)
+    report = json.loads((out / "t.bake.json").read_text())
+    assert [t["tile"] for t in report["tiles"]] == [1001, 1002]
+    assert report["texels"]["covered"] == 2 * 32 * 32 == sum(t["texels"]["covered"] for t in report["tiles"])
+    assert report["outputs"]["1002.normals.exr"] == "t.1002.normals.exr"
+    dep = (out / "t.d").read_text()
+    assert "t.1001.normals.png" in dep and "t.1002.normals.exr" in dep
+    # Tile 1001 is the left half baked alone.
+    r = run("bake", tmp_path / "high.obj", "--low", tmp_path / "left.obj", "--size", 32, "--max-distance", 0.2, "--out-dir", tmp_path / "alone", "--name", "t", "-q")
+    assert r.code == 0, r.err
+    a = read_image(out / "t.1001.normals.exr")
+    b = read_image(tmp_path / "alone" / "t.normals.exr")
+    assert np.abs(a.pixels - b.pixels).max() < 1e-6
+    assert a.attributes["toonbake:udim"] == "1001" and "toonbake:udim" not in b.attributes
+
+
+@pytest.mark.parametrize(
+    "shift, message",
+    [
+        ((0.1, 0.0), "--low: face "),  # faces straddle u = 1 and u = 2
+        ((-0.5, 0.0), "--low: UVs below 0 (face "),
+        ((9.0, 0.0), "--low: UVs at u >= 10 (face "),
+    ],
+)
+def test_cli_out_of_range_uvs_one_line_errors(run, mesh_dir, tmp_path, shift, message):
+    from toonbake.meshio import write_obj
+
+    both, _, _ = two_tiles(8)
+    write_obj(tmp_path / "bad.obj", both.replace(uvs=both.uvs + shift))
+    out = tmp_path / "out"
+    for extra in ((), ("--print-outputs",)):
+        r = run("bake", mesh_dir / "relief.obj", "--low", tmp_path / "bad.obj", "--size", 16, "--out-dir", out, "-q", *extra)
+        assert r.code == 1 and r.err.count("\n") == 1 and "Traceback" not in r.err, r.err
+        assert r.err.startswith("toonbake: error: " + message.replace("--low", f"--low {tmp_path / 'bad.obj'}")), r.err
+        assert not out.exists()

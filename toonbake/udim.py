@@ -104,3 +104,43 @@ def bake_tiles(high, *, low, cage=None, settings, progress=None) -> dict:
         result.seconds["scene"] = scene.upload_seconds + scene.commit_seconds if not results else 0.0
         results[int(t)] = result
     return results
+
+
+_PER_TILE = ("texels", "samples", "rays")
+_SAME = ("per_texel", "per_sample")  # settings, not counts: equal in every tile
+
+
+def combined_stats(results: dict) -> dict:
+    """The report's statistics of a tiled bake, from ``{tile: BakeResult}``:
+    counts (``texels``, ``samples``, ``rays``) summed over the tiles, the
+    rest as the first tile's, and ``tiles``: per tile, its own counts,
+    coverage and map info (each tile's PNG is scaled by its own)."""
+    import copy
+
+    first = next(iter(results.values()))
+    stats = copy.deepcopy(first.stats)
+    for section in _PER_TILE:
+        for key, value in stats[section].items():
+            if key not in _SAME and isinstance(value, int):
+                stats[section][key] = int(sum(r.stats[section][key] for r in results.values()))
+    hit_max = [r.stats["distance"]["hit_max"] for r in results.values()]
+    stats["distance"]["hit_max"] = float(max(hit_max))
+    hits = [r.stats["samples"]["total"] - r.stats["samples"]["missed"] for r in results.values()]
+    means = [r.stats["distance"]["hit_mean"] for r in results.values()]
+    stats["distance"]["hit_mean"] = float(np.dot(hits, means) / max(sum(hits), 1))
+    stats["atlas"]["coverage"] = float(np.mean([r.stats["atlas"]["coverage"] for r in results.values()]))
+    stats.pop("map_info", None)
+    stats["tiles"] = [
+        {"tile": int(t), **{k: r.stats[k] for k in _PER_TILE}, "coverage": r.stats["atlas"]["coverage"], "map_info": r.map_info}
+        for t, r in results.items()
+    ]
+    return stats
+
+
+def combined_seconds(results: dict) -> dict:
+    """Each stage's seconds summed over the tiles."""
+    out: dict[str, float] = {}
+    for r in results.values():
+        for k, v in r.seconds.items():
+            out[k] = out.get(k, 0.0) + v
+    return out

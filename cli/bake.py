@@ -117,7 +117,7 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",), t
     "--allow-overlap",
     is_flag=True,
     help="Bake a --low whose faces share UV space (mirrored halves): where faces overlap, the face first in the file wins "
-    "(all maps, tangent too). Without it overlapping UVs are an error.",
+    "(all maps, tangent too). Without it, UVs overlapping on more than 0.1% of the covered texels are an error.",
 )
 @click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
 @click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")

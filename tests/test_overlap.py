@@ -180,10 +180,15 @@ def test_tile_numbers_and_the_out_of_range_errors():
     assert face_tiles(tri, faces)[0] == 1001
     assert face_tiles(tri + [3, 2], faces)[0] == 1024
     assert face_tiles(np.array([[1.0, 0.0], [2.0, 0.0], [1.0, 1.0]]), faces)[0] == 1002  # corners on tile borders
-    with pytest.raises(MeshError, match=r"^--low: face 0 straddles UDIM tiles \(corners at u,v = 0\.5,0\.1; 1\.3,0\.1; 0\.5,0\.9; 1 of 1 faces straddle\)"):
-        face_tiles(tri + [0.4, 0], faces)
-    with pytest.raises(MeshError, match=r"^--low: UVs below 0 \(face 0 reaches u=-0\.4"):
-        face_tiles(tri - [0.5, 0], faces)
+    # With another tile in use, a face across a tile border is an error.
+    two = np.array([[0, 1, 2], [3, 4, 5]])
+    with pytest.raises(MeshError, match=r"^--low: face 0 straddles UDIM tiles \(corners at u,v = 0\.5,0\.1; 1\.3,0\.1; 0\.5,0\.9; 1 of 2 faces straddle\)"):
+        face_tiles(np.concatenate([tri + [0.4, 0], tri + [2, 0]]), two)
+    # Within tile 1001 alone a small overhang is cropped as before (spot's UVs reach u = -0.05).
+    assert list(face_tiles(tri + [0.4, 0], faces)) == [1001]
+    assert list(face_tiles(tri - [0.2, 0], faces)) == [1001]
+    with pytest.raises(MeshError, match=r"^--low: UVs below 0 \(face 0 lies wholly at u <= -0\.1"):
+        face_tiles(tri - [1, 0], faces)
     with pytest.raises(MeshError, match=r"^--low: UVs at u >= 10 \(face 0 at u=10\.3"):
         face_tiles(tri + [10, 0], faces)
 
@@ -227,7 +232,7 @@ def test_cli_udim_writes_one_map_per_tile_and_records_them(run, tmp_path):
     "shift, message",
     [
         ((0.1, 0.0), "--low: face "),  # faces straddle u = 1 and u = 2
-        ((-0.5, 0.0), "--low: UVs below 0 (face "),
+        ((-2.0, 0.0), "--low: UVs below 0 (face "),
         ((9.0, 0.0), "--low: UVs at u >= 10 (face "),
     ],
 )
@@ -242,3 +247,31 @@ def test_cli_out_of_range_uvs_one_line_errors(run, mesh_dir, tmp_path, shift, me
         assert r.code == 1 and r.err.count("\n") == 1 and "Traceback" not in r.err, r.err
         assert r.err.startswith("toonbake: error: " + message.replace("--low", f"--low {tmp_path / 'bad.obj'}")), r.err
         assert not out.exists()
+
+
+def test_a_few_texels_under_two_faces_are_not_an_error_but_counted(relief):
+    # A tiny extra face, first in the file, inside face 10's UV triangle (a
+    # copy of it, shrunk in UV to a tenth): a few texels, under OVERLAP_SHARE
+    # of the map, are under both (as xatlas layouts re-used as --low have at
+    # chart rims).
+    from toonbake.bake import OVERLAP_SHARE
+
+    low = grid(8)
+    corners = low.uvs[low.faces[10]]
+    small = corners.mean(axis=0) + 0.1 * (corners - corners.mean(axis=0))
+    n = len(low.vertices)
+    low = Mesh(
+        vertices=np.concatenate([low.vertices, low.vertices[low.faces[10]]]),
+        faces=np.concatenate([[[n, n + 1, n + 2]], low.faces]),
+        normals=np.concatenate([low.normals, low.normals[:3]]),
+        uvs=np.concatenate([low.uvs, small]),
+    )
+    r = rasterize(low.uvs[low.faces], 256, 256)
+    assert 0 < r.overlap_texels <= OVERLAP_SHARE * 256 * 256
+    assert r.overlap_pair == (0, 11)
+    result = bake(relief, low=low, settings=BakeSettings(size=256, max_distance=0.2))
+    assert result.stats["texels"]["overlap"] == r.overlap_texels
+    # Without --allow-overlap the usual rule decides (the face a sample lies
+    # deepest in: never the tiny one); with it the first face, the tiny one.
+    first = rasterize(low.uvs[low.faces], 256, 256, first_wins=True)
+    assert not (r.triangle == 0).any() and (first.triangle == 0).any()

@@ -250,18 +250,24 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
     return LowMesh(mesh=mesh, unwrapped=True, charts=uw.charts, texels_per_unit=uw.texels_per_unit)
 
 
+#: Overlapping UVs are an error above this share of the covered texels.
+OVERLAP_SHARE = 0.001
+
+
 def check_overlap(raster, settings: BakeSettings, *, given: bool = True) -> None:
     """BakeError when faces of the low mesh share texels (overlapping UVs,
     e.g. mirrored halves on one UV island), unless ``allow_overlap``: then
     where faces overlap the one first in the mesh (lowest index) wins, for
     every map (see :func:`toonbake.raster.rasterize`)."""
-    if not raster.overlap_texels or settings.allow_overlap:
-        return
     share = raster.overlap_texels / max(int(raster.covered.sum()), 1)
+    # Our own unwrap is not the user's to fix; and a layout's few texels
+    # under two faces' rims (xatlas's output, re-used as --low, has some)
+    # are not overlapping UVs.
+    if not given or share <= OVERLAP_SHARE or settings.allow_overlap:
+        return
     a, b = raster.overlap_pair
-    where = "--low" if given else "the unwrapped low mesh"
     raise BakeError(
-        f"{where}: overlapping UVs: {raster.overlap_texels} of {int(raster.covered.sum())} covered texels ({100 * share:.2f}%) "
+        f"--low: overlapping UVs: {raster.overlap_texels} of {int(raster.covered.sum())} covered texels ({100 * share:.2f}%) "
         f"are inside more than one face (e.g. faces {a} and {b}); give each face its own UV space, or pass --allow-overlap "
         "(the face first in the file then wins)"
     )
@@ -291,7 +297,7 @@ def texel_samples(low: Mesh, settings: BakeSettings, seconds: dict | None = None
 
         uvs = tile_uvs(low.uvs, low.faces, tile)
     t0 = time.perf_counter()
-    raster = rasterize(uvs[low.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(low.faces))
+    raster = rasterize(uvs[low.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(low.faces), first_wins=settings.allow_overlap)
     t1 = time.perf_counter()
     rings = ring_count(settings)
     if rings:

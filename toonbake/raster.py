@@ -262,6 +262,7 @@ def rasterize(
     border: np.ndarray | None = None,
     threads: int = 2,
     owners: tuple[np.ndarray, np.ndarray] | None = None,
+    first_wins: bool = False,
 ) -> Raster:
     """Rasterise triangles given by their corner UVs ``(F, 3, 2)``.
 
@@ -275,8 +276,9 @@ def rasterize(
     triangles claim goes to the triangle it lies deepest inside (ties: the
     lower index), so the result does not depend on chunking; but where it
     lies strictly inside (deeper than :data:`OVERLAP_DEPTH`) two or more,
-    overlapping UVs, the lowest index of those wins (without ``owners``).
-    Such texels are counted in :attr:`Raster.overlap_texels`.
+    overlapping UVs, with ``first_wins`` the lowest index of those wins
+    (mirrored halves then bake from one side, not texel by texel from
+    either). Such texels are counted in :attr:`Raster.overlap_texels`.
     """
     uv_corners = np.asarray(uv_corners, dtype=np.float64)
     p_all = uv_to_pixel(uv_corners, width, height)
@@ -342,13 +344,11 @@ def rasterize(
     b1 = np.concatenate(b1s) if b1s else np.zeros(0)
     b2 = np.concatenate(b2s) if b2s else np.zeros(0)
     depth = np.minimum(np.minimum(1.0 - b1 - b2, b1), b2)
-    # Where two faces overlap (a sample strictly inside both: mirrored
-    # halves), the lower face index wins outright, not the deeper: their
-    # depths are equal but for rounding, which would mix the halves texel by
-    # texel. On shared edges (depth 0 in one) the deeper still wins, so a
-    # layout without overlaps is rasterised as before. Seam samples (owners)
-    # keep the deeper rule: unfolded fans legitimately overlap.
-    rank = depth if owners is not None else np.where(depth > OVERLAP_DEPTH, np.inf, depth)
+    # first_wins: where two faces overlap (a sample strictly inside both:
+    # mirrored halves), the lower face index wins outright, not the deeper:
+    # their depths are equal but for rounding, which would mix the halves
+    # texel by texel. On shared edges (depth 0 in one) the deeper still wins.
+    rank = np.where(depth > OVERLAP_DEPTH, np.inf, depth) if first_wins else depth
     keep, involved = _unique_owner(key, t_in, rank, width * height * k)
     overlap_texels, overlap_pair = _overlaps(key[involved], t_in[involved], depth[involved], k)
     key, t_in = key[keep], t_in[keep]

@@ -29,19 +29,26 @@ def tile_offset(tile: int) -> np.ndarray:
 
 def face_tiles(uvs: np.ndarray, faces: np.ndarray, *, what: str = "--low") -> np.ndarray:
     """(F,) int64 UDIM tile number of each face of UVs ``uvs`` (V, 2) and
-    ``faces`` (F, 3). MeshError (one line, naming ``what`` and a face) for
-    UVs below 0, at u >= 10, or a face straddling tiles."""
+    ``faces`` (F, 3): the tile its UV centroid lies in (one just below 0
+    counts as in tile 0).
+
+    MeshError (one line, naming ``what`` and a face) for a face wholly
+    below u = 0 or v = 0 (wrapped UVs), one centred at u >= 10 (tiling
+    beyond the ten tiles across), and, when faces use tiles other than
+    1001, a face straddling tiles. A layout within tile 1001 may overhang
+    its square a little (scanned meshes such as spot do): the overhang is
+    cropped, as it always was."""
     corners = np.asarray(uvs, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]  # (F, 3, 2)
-    low = corners.min(axis=1)
-    if (low < -TOLERANCE).any():
-        f = int(np.flatnonzero((low < -TOLERANCE).any(axis=1))[0])
-        u, v = corners[f].min(axis=0)
+    below = (corners.max(axis=1) < -TOLERANCE).any(axis=1)
+    if below.any():
+        f = int(np.flatnonzero(below)[0])
+        u, v = corners[f].max(axis=0)
         raise MeshError(
-            f"{what}: UVs below 0 (face {f} reaches u={u:.6g}, v={v:.6g}; min over the mesh u={low[:, 0].min():.6g}, v={low[:, 1].min():.6g}): "
-            "UDIM tiles start at (0, 0); wrapped or mirrored-around-0 UVs cannot be baked"
+            f"{what}: UVs below 0 (face {f} lies wholly at u <= {u:.6g} or v <= {v:.6g}; {int(below.sum())} of {len(below)} faces do; "
+            f"min u={corners[..., 0].min():.6g}, v={corners[..., 1].min():.6g}): UDIM tiles start at (0, 0); wrapped UVs cannot be baked"
         )
     centre = corners.mean(axis=1)
-    cell = np.floor(centre).astype(np.int64)  # (F, 2)
+    cell = np.floor(np.maximum(centre, 0.0)).astype(np.int64)  # (F, 2)
     wide = cell[:, 0] >= TILES_ACROSS
     if wide.any():
         f = int(np.flatnonzero(wide)[0])
@@ -49,6 +56,9 @@ def face_tiles(uvs: np.ndarray, faces: np.ndarray, *, what: str = "--low") -> np
             f"{what}: UVs at u >= {TILES_ACROSS} (face {f} at u={centre[f, 0]:.6g}; max u {corners[..., 0].max():.6g}): "
             f"UDIM tiles are {TILES_ACROSS} wide; tiling UVs beyond that cannot be baked"
         )
+    tiles = 1001 + cell[:, 0] + TILES_ACROSS * cell[:, 1]
+    if not is_tiled(tiles):
+        return tiles
     out = (corners < cell[:, None, :] - TOLERANCE) | (corners > cell[:, None, :] + 1 + TOLERANCE)
     bad = out.any(axis=(1, 2))
     if bad.any():
@@ -59,7 +69,7 @@ def face_tiles(uvs: np.ndarray, faces: np.ndarray, *, what: str = "--low") -> np
             + "; ".join(f"{a:.6g},{b:.6g}" for a, b in c)
             + f"; {int(bad.sum())} of {len(bad)} faces straddle): each face must lie in one unit square of UV space"
         )
-    return 1001 + cell[:, 0] + TILES_ACROSS * cell[:, 1]
+    return tiles
 
 
 def is_tiled(tiles: np.ndarray) -> bool:

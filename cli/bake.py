@@ -159,7 +159,9 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
     extra = [p for p in (miss_mask, depfile) if p]
     if print_outputs:
-        tiles = _udim_tiles(low_path, miss_mask) if low_path else None
+        # The tiles are --low's; a Makefile may ask before it is made: then
+        # the names of the one-map bake (a tiled --low is a hand-made file).
+        tiles = _udim_tiles(low_path, miss_mask) if low_path and os.path.isfile(low_path) else None
         for path in list(output_paths(high, out_dir, name, maps, tiles).values()) + extra:
             click.echo(path)
         return

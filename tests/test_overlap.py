@@ -275,3 +275,9 @@ def test_a_few_texels_under_two_faces_are_not_an_error_but_counted(relief):
     # deepest in: never the tiny one); with it the first face, the tiny one.
     first = rasterize(low.uvs[low.faces], 256, 256, first_wins=True)
     assert not (r.triangle == 0).any() and (first.triangle == 0).any()
+
+
+def test_print_outputs_before_the_low_mesh_exists(run, mesh_dir, tmp_path):
+    # Makefiles ask for a rule's outputs before its --low is made.
+    r = run("bake", mesh_dir / "relief.obj", "--low", tmp_path / "later.obj", "--out-dir", tmp_path, "--print-outputs")
+    assert r.code == 0 and [p.rsplit("/", 1)[1] for p in r.out.split()] == ["relief.normals.exr", "relief.normals.png", "relief.low.obj", "relief.bake.json"]

@@ -7,6 +7,7 @@ import re
 import time
 
 import click
+import numpy as np
 
 from toonbake_cli.options import BYTE_SIZE, Progress, common_options
 
@@ -79,14 +80,16 @@ BACKFACING_WARN = 0.001
 MAP_OPTIONS = {"green": "tangent", "ao_rays": "ao", "ao_distance": "ao", "curvature_radius": "curvature"}
 
 
-def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -> dict[str, str]:
+def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",), tiles=None) -> dict[str, str]:
     """The files a bake writes, by suffix (cli.md's naming rule, in one
     place): each map's EXR and PNG, the low mesh (and its tangents, with the
-    tangent map), the report."""
+    tangent map), the report. With UDIM ``tiles`` each map's files are per
+    tile: ``NAME.1001.normals.exr`` (suffix ``1001.normals.exr``)."""
     from toonbake.maps import file_suffixes
 
     stem = name or os.path.splitext(os.path.basename(high))[0]
-    suffixes = file_suffixes(maps) + ["low.obj"] + (["low.tangents.txt"] if "tangent" in maps else []) + ["bake.json"]
+    map_files = file_suffixes(maps) if not tiles else [f"{t}.{s}" for t in tiles for s in file_suffixes(maps)]
+    suffixes = map_files + ["low.obj"] + (["low.tangents.txt"] if "tangent" in maps else []) + ["bake.json"]
     return {suffix: os.path.join(out_dir, f"{stem}.{suffix}") for suffix in suffixes}
 
 
@@ -110,6 +113,12 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option("--max-distance", type=DistanceType(), default="4%", show_default=True, help="Ray search distance each side of the low surface: mesh units, or N% of HIGH's bounding-box diagonal.")
 @click.option("--max-miss", type=FractionType(), default="1%", show_default=True, help="Fail if more texel samples than this find no surface.")
 @click.option("--allow-misses", is_flag=True, help="Write the map even past --max-miss (missed texels are filled from neighbours).")
+@click.option(
+    "--allow-overlap",
+    is_flag=True,
+    help="Bake a --low whose faces share UV space (mirrored halves): where faces overlap, the face first in the file wins "
+    "(all maps, tangent too). Without it, UVs overlapping on more than 0.1% of the covered texels are an error.",
+)
 @click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
 @click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")
 @click.option("--out-dir", type=click.Path(file_okay=False), default=".", show_default=True, help="Folder for the outputs (created if missing).")
@@ -124,7 +133,7 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, miss_mask, crease_angle, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -149,10 +158,12 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         raise click.BadParameter("give --faces or --ratio, not both", param_hint="--faces/--ratio")
     if name is not None and (not name or os.sep in name or name in (".", "..")):
         raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
-    paths = output_paths(high, out_dir, name, maps)
     extra = [p for p in (miss_mask, depfile) if p]
     if print_outputs:
-        for path in list(paths.values()) + extra:
+        # The tiles are --low's; a Makefile may ask before it is made: then
+        # the names of the one-map bake (a tiled --low is a hand-made file).
+        tiles = _udim_tiles(low_path, miss_mask) if low_path and os.path.isfile(low_path) else None
+        for path in list(output_paths(high, out_dir, name, maps, tiles).values()) + extra:
             click.echo(path)
         return
 
@@ -160,6 +171,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
     from toonbake import maps as map_formats
     from toonbake.bake import BakeSettings, bake as run_bake, settings_dict
     from toonbake.conventions import SEAM_RINGS_ATTRIBUTE
+    from toonbake.errors import BakeError
     from toonbake.imageio import write_image
     from toonbake.meshio import load_mesh, write_obj
     from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
@@ -177,10 +189,13 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         require_colour(high_mesh, high)  # before the bake, naming the file
     seconds["load_high"] = time.perf_counter() - t0
     low_mesh = cage_mesh = None
+    tiles = None
     if low_path:
         t0 = time.perf_counter()
         low_mesh = load_mesh(low_path)
         seconds["load_low"] = time.perf_counter() - t0
+        tiles = _udim_tiles(low_path, miss_mask, low_mesh)
+    paths = output_paths(high, out_dir, name, maps, tiles)
     if cage_path:
         cage_mesh = load_mesh(cage_path)
     distance, relative = max_distance
@@ -194,6 +209,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         max_distance_fraction=distance if relative else 0.0,
         max_miss=max_miss,
         allow_misses=allow_misses,
+        allow_overlap=allow_overlap,
         faces=faces,
         ratio=ratio,
         crease_angle=crease_angle,
@@ -208,10 +224,21 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         curvature_radius_fraction=curvature_radius[0] if curvature_radius and curvature_radius[1] else None,
     )
     try:
-        result = run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
+        if tiles:
+            from toonbake import udim
+
+            results = udim.bake_tiles(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
+        else:
+            results = {None: run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)}
+    except BakeError as exc:
+        if low_path and str(exc).startswith("--low: "):  # the library knows the option, not the file
+            raise BakeError(f"--low {low_path}: {str(exc)[7:]}") from None
+        raise
     finally:
         progress.close()
-    seconds.update(result.seconds)
+    result = next(iter(results.values()))  # the low mesh and tangents are every tile's
+    stats = udim.combined_stats(results) if tiles else result.stats
+    seconds.update(udim.combined_seconds(results) if tiles else result.seconds)
 
     t0 = time.perf_counter()
     attrs = {
@@ -226,21 +253,25 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
     if cage_path:
         inputs["cage"] = {"path": cage_path, "sha256": file_sha256(cage_path)}
     options = settings_dict(settings)
-    options["max_distance"] = result.stats["distance"]["max"]
+    options["max_distance"] = stats["distance"]["max"]
     options["maps"] = list(maps)
     report = {"toonbake": __version__, "inputs": inputs, "options": options, "outputs": {k: os.path.basename(v) for k, v in paths.items()}}
-    report.update(result.stats)
-    covered = result.normals[..., 3] > 0
-    missed = covered & (result.miss_fraction >= 1)
+    report.update(stats)
     with OutputSet() as out:
-        for map_name, pixels in result.maps.items():
-            info = result.map_info[map_name]
-            map_attrs = attrs if map_name == "normals" else {**attrs, **map_formats.attributes(map_name, info)}
-            write_image(out.reserve(paths[f"{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
-            if f"{map_name}.png" in paths:
-                png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
-                png_dtype, png_space = map_formats.png_type(map_name)
-                write_image(out.reserve(paths[f"{map_name}.png"]), png, dtype=png_dtype, colorspace=png_space, attributes=map_attrs)
+        for tile, tile_result in results.items():
+            covered = tile_result.normals[..., 3] > 0
+            missed = covered & (tile_result.miss_fraction >= 1)
+            prefix = f"{tile}." if tile else ""
+            for map_name, pixels in tile_result.maps.items():
+                info = tile_result.map_info[map_name]
+                map_attrs = attrs if map_name == "normals" else {**attrs, **map_formats.attributes(map_name, info)}
+                if tile:
+                    map_attrs = {**map_attrs, "toonbake:udim": str(tile)}
+                write_image(out.reserve(paths[f"{prefix}{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
+                if f"{prefix}{map_name}.png" in paths:
+                    png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
+                    png_dtype, png_space = map_formats.png_type(map_name)
+                    write_image(out.reserve(paths[f"{prefix}{map_name}.png"]), png, dtype=png_dtype, colorspace=png_space, attributes=map_attrs)
         low_header = f"toonbake {__version__}: low mesh baked from {os.path.basename(high)}"
         write_obj(out.reserve(paths["low.obj"]), result.low.mesh, header=low_header)
         if result.tangents is not None:
@@ -259,7 +290,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         report["seconds"] = {k: round(v, 4) for k, v in seconds.items()}
         write_json(out.reserve(paths["bake.json"]), report)
     if not quiet:
-        s = result.stats
+        s = stats
         backfacing, covered_texels = s["texels"]["backfacing"], s["texels"]["covered"]
         if backfacing > BACKFACING_WARN * covered_texels:
             click.echo(
@@ -268,8 +299,10 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
                 "a --cage or a larger --max-distance may reach its front",
                 err=True,
             )
-        first = paths[f"{maps[0]}.exr"]
+        first = paths[f"{tiles[0]}.{maps[0]}.exr" if tiles else f"{maps[0]}.exr"]
         more = f", maps {','.join(maps)}" if maps != ("normals",) else ""
+        if tiles:
+            more = f", UDIM tiles {','.join(map(str, tiles))}" + more
         if "ao" in maps and seconds.get("map_ao"):
             more += f", AO {s['ao']['rays_cast'] / seconds['map_ao'] / 1e6:.2f} Mrays/s"
         click.echo(
@@ -278,3 +311,21 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
             f"in {seconds['total']:.1f} s",
             err=True,
         )
+
+
+def _udim_tiles(low_path, miss_mask, low_mesh=None):
+    """The UDIM tiles the faces of --low use (sorted), or None when they all
+    lie in tile 1001 (the plain one-map bake) or it has no UVs. Out-of-range
+    UVs are a MeshError naming --low."""
+    from toonbake.meshio import load_mesh
+    from toonbake.udim import face_tiles, is_tiled
+
+    mesh = low_mesh if low_mesh is not None else load_mesh(low_path)
+    if mesh.uvs is None:
+        return None
+    tiles = face_tiles(mesh.uvs, mesh.faces, what=f"--low {low_path}")
+    if not is_tiled(tiles):
+        return None
+    if miss_mask:
+        raise click.BadParameter("writes one map; with UDIM tiles use --maps misses (one map per tile)", param_hint="--miss-mask")
+    return [int(t) for t in np.unique(tiles)]

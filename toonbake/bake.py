@@ -97,6 +97,7 @@ class BakeSettings:
     max_distance_fraction: float = DEFAULT_DISTANCE_FRACTION
     max_miss: float = 0.01
     allow_misses: bool = False
+    allow_overlap: bool = False  # bake overlapping UVs (the deepest face wins) instead of failing
     faces: int | None = None
     ratio: float | None = None
     crease_angle: float = 60.0
@@ -255,6 +256,29 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
     return LowMesh(mesh=mesh, unwrapped=True, charts=uw.charts, texels_per_unit=uw.texels_per_unit)
 
 
+#: Overlapping UVs are an error above this share of the covered texels.
+OVERLAP_SHARE = 0.001
+
+
+def check_overlap(raster, settings: BakeSettings, *, given: bool = True) -> None:
+    """BakeError when faces of the low mesh share texels (overlapping UVs,
+    e.g. mirrored halves on one UV island), unless ``allow_overlap``: then
+    where faces overlap the one first in the mesh (lowest index) wins, for
+    every map (see :func:`toonbake.raster.rasterize`)."""
+    share = raster.overlap_texels / max(int(raster.covered.sum()), 1)
+    # Our own unwrap is not the user's to fix; and a layout's few texels
+    # under two faces' rims (xatlas's output, re-used as --low, has some)
+    # are not overlapping UVs.
+    if not given or share <= OVERLAP_SHARE or settings.allow_overlap:
+        return
+    a, b = raster.overlap_pair
+    raise BakeError(
+        f"--low: overlapping UVs: {raster.overlap_texels} of {int(raster.covered.sum())} covered texels ({100 * share:.2f}%) "
+        f"are inside more than one face (e.g. faces {a} and {b}); give each face its own UV space, or pass --allow-overlap "
+        "(the face first in the file then wins)"
+    )
+
+
 def check_cage(low: Mesh, cage: Mesh) -> None:
     """A cage must have the low mesh's faces, vertex for vertex."""
     if len(cage.faces) != len(low.faces):
@@ -266,17 +290,24 @@ def check_cage(low: Mesh, cage: Mesh) -> None:
         raise MeshError("--cage: its faces do not connect the same vertices as the low mesh's")
 
 
-def texel_samples(low: Mesh, settings: BakeSettings, seconds: dict | None = None):
+def texel_samples(low: Mesh, settings: BakeSettings, seconds: dict | None = None, *, tile: int | None = None):
     """Stage 2: the texel samples of the low mesh (with UVs) that the bake
     casts rays from: the charts' (:func:`toonbake.raster.rasterize`) and
     the seam-aware gutter's (:func:`toonbake.raster.rasterize_seams`).
-    Records ``raster`` and ``seams`` seconds in ``seconds``."""
+    Records ``raster`` and ``seams`` seconds in ``seconds``. With ``tile``
+    (a UDIM number) only that tile's faces, their UVs shifted into [0, 1]
+    (:func:`toonbake.udim.tile_uvs`)."""
+    uvs = low.uvs
+    if tile is not None:
+        from toonbake.udim import tile_uvs
+
+        uvs = tile_uvs(low.uvs, low.faces, tile)
     t0 = time.perf_counter()
-    raster = rasterize(low.uvs[low.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(low.faces))
+    raster = rasterize(uvs[low.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(low.faces), first_wins=settings.allow_overlap)
     t1 = time.perf_counter()
     rings = ring_count(settings)
     if rings:
-        seams = rasterize_seams(low.vertices, low.faces, low.uvs, raster, rings=rings, samples=settings.samples, crease_angle=settings.crease_angle)
+        seams = rasterize_seams(low.vertices, low.faces, uvs, raster, rings=rings, samples=settings.samples, crease_angle=settings.crease_angle)
         raster = with_seams(raster, seams)
     if seconds is not None:
         seconds["raster"] = t1 - t0
@@ -304,7 +335,7 @@ def basis_samples(raster, block: slice) -> tuple[np.ndarray, np.ndarray]:
     return tri, bary
 
 
-def _prepare_and_rasterize(high, low, settings):
+def _prepare_and_rasterize(high, low, settings, tile=None):
     """Stages 1-2, and the low mesh's tangents when the tangent map is
     asked for. Returns ``(prepared, raster, extras, seconds)``."""
     maps = parse_maps(settings.maps)
@@ -312,7 +343,7 @@ def _prepare_and_rasterize(high, low, settings):
     prepared = prepare_low(high, low, settings)
     t1 = time.perf_counter()
     mesh = prepared.mesh
-    raster = texel_samples(mesh, settings, seconds := {"low": t1 - t0})
+    raster = texel_samples(mesh, settings, seconds := {"low": t1 - t0}, tile=tile)
     t2 = time.perf_counter()
     extras = {}
     if "tangent" in maps:
@@ -653,10 +684,15 @@ def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     return geometry.corner_normals(high.vertices, high.faces, crease_angle).astype(np.float32)
 
 
-def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None) -> BakeResult:
+def bake(
+    high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None, tile: int | None = None, scene=None
+) -> BakeResult:
     """Bake the object-space normal map of ``high`` onto ``low`` (or onto
     ``high`` decimated and unwrapped), and the other maps of
-    ``settings.maps``. See the module docstring."""
+    ``settings.maps``. See the module docstring. ``tile``: bake only the
+    faces in that UDIM tile (:func:`toonbake.udim.bake_tiles` loops over
+    them); ``scene``: a :class:`toonbake.rays.RayScene` of ``high`` already
+    built (the tiles share one)."""
     from toonbake.rays import RayScene
 
     maps = check_settings(settings)
@@ -675,11 +711,12 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     if overlap is None:
         overlap = len(high.faces) >= _OVERLAP_MIN_FACES and sys.platform.startswith("linux")
     t_start = time.perf_counter()
-    beside = _Beside(_prepare_and_rasterize, (high, low, settings)) if overlap else None
+    beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile)) if overlap else None
     try:
         say("uploading the high mesh to Embree")
-        scene = RayScene(high.vertices, high.faces, threads=settings.threads)
-        seconds["scene"] = scene.upload_seconds + scene.commit_seconds
+        if scene is None:
+            scene = RayScene(high.vertices, high.faces, threads=settings.threads)
+            seconds["scene"] = scene.upload_seconds + scene.commit_seconds
         t0 = time.perf_counter()
         corner_n = high_corner_normals(high, settings.crease_angle)
         seconds["high_normals"] = time.perf_counter() - t0
@@ -701,7 +738,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
             seconds["wait_low"] = time.perf_counter() - t0
         else:
             say("preparing and rasterising the low mesh")
-            prepared, raster, extras, child_seconds = _prepare_and_rasterize(high, low, settings)
+            prepared, raster, extras, child_seconds = _prepare_and_rasterize(high, low, settings, tile)
     finally:
         if beside is not None:
             beside.cancel()
@@ -709,6 +746,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
     if high_curvature is not None:
         extras["curvature"] = high_curvature
     lowmesh = prepared.mesh
+    check_overlap(raster, settings, given=not prepared.unwrapped)
     if cage is not None:
         check_cage(lowmesh, cage)
     low_normals = ray_normals(lowmesh)
@@ -801,7 +839,11 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
         baked = {"normals": rgba, **baked}
         map_info = {"normals": {}, **map_info}
     if "lines" in maps:
-        baked["lines"], map_info["lines"] = crease_line_map(lowmesh, size, settings.crease_angle)
+        if tile is not None:  # drawn on the tile's UVs (shifted; other tiles' lines fall off the map)
+            from toonbake.udim import tile_offset
+
+            lines_mesh = lowmesh.replace(uvs=lowmesh.uvs - tile_offset(tile))
+        baked["lines"], map_info["lines"] = crease_line_map(lowmesh if tile is None else lines_mesh, size, settings.crease_angle)
     baked = {name: baked[name] for name in maps}
     map_info = {name: map_info[name] for name in maps}
     if maps != ("normals",):
@@ -824,6 +866,7 @@ def bake(high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, setti
             "padded": int(padded.sum()),
             "seam": int(seam.sum()),
             "backfacing": backfacing,
+            "overlap": int(raster.overlap_texels),
         },
         "seam_rings": ring_count(settings),
         "samples": {

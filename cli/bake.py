@@ -90,6 +90,17 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
     return {suffix: os.path.join(out_dir, f"{stem}.{suffix}") for suffix in suffixes}
 
 
+def _charts(value):
+    """--charts: a preset name, or a cost (returned as a float)."""
+    from toonbake.unwrap import CHART_PRESETS, chart_options
+
+    try:
+        chart_options(value)
+    except ValueError as error:
+        raise click.BadParameter(str(error), param_hint="--charts") from None
+    return value if value in CHART_PRESETS else float(value)
+
+
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
 @click.argument("high", type=click.Path(dir_okay=False))
 @click.option("--low", "low_path", type=click.Path(dir_okay=False), help="Bake onto this low mesh (its UVs are kept; unwrapped if it has none).")
@@ -112,6 +123,7 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option("--allow-misses", is_flag=True, help="Write the map even past --max-miss (missed texels are filled from neighbours).")
 @click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
 @click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")
+@click.option("--charts", default="default", show_default=True, callback=lambda ctx, param, value: _charts(value), help="Unwrapping without --low: default (fewer charts than xatlas's own), fewer (fewer still, more UV stretch), xatlas (xatlas's defaults), or a number: xatlas's chart max_cost (larger: fewer charts). Creases are seams whichever.")
 @click.option("--out-dir", type=click.Path(file_okay=False), default=".", show_default=True, help="Folder for the outputs (created if missing).")
 @click.option("--name", help="Output name stem [default: HIGH's file stem].")
 @click.option("--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available].")
@@ -124,7 +136,7 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",)) -
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, miss_mask, crease_angle, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -192,6 +204,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         faces=faces,
         ratio=ratio,
         crease_angle=crease_angle,
+        charts=charts,
         threads=threads,
         max_memory=max_memory,
         maps=maps,

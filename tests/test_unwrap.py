@@ -52,3 +52,35 @@ def test_creases_become_seams():
         for c in corners:
             side.setdefault(c, set()).add(tuple(fn[face] / np.abs(fn[face]).max()))
     assert max(len(s) for s in side.values()) == 1
+
+
+def test_chart_settings_parse_presets_and_costs():
+    import pytest
+
+    from toonbake.unwrap import CHART_PRESETS, chart_options
+
+    assert chart_options("xatlas") == {}
+    assert chart_options("default") == CHART_PRESETS["default"]
+    assert chart_options("fewer")["max_cost"] > chart_options("default")["max_cost"]
+    assert chart_options("5") == {"max_cost": 5.0} == chart_options(5)
+    for bad in ("many", "0", "-1", "nan", "inf", 0):
+        with pytest.raises(ValueError):
+            chart_options(bad)
+
+
+def test_every_chart_preset_keeps_creases_on_seams():
+    """A larger chart cost must not let a chart run over a hard edge: the
+    plate's rims and holes (90 deg) stay chart borders."""
+    from toonbake.geometry import boundary_edges, crease_edges
+
+    plate = procedural.holed_plate()
+    v, f = plate.vertices, plate.faces
+    crease = crease_edges(v, f, 60.0)
+    assert crease.sum() > 100
+    counts = {}
+    for charts in ("xatlas", "default", "fewer", 100.0):
+        uw = unwrap(v, f, resolution=256, padding=2, charts=charts)
+        seam = boundary_edges(uw.faces) & ~boundary_edges(uw.source[uw.faces])
+        assert seam[crease].all(), charts
+        counts[charts] = uw.charts
+    assert counts[100.0] <= counts["xatlas"]

@@ -99,6 +99,7 @@ class BakeSettings:
     faces: int | None = None
     ratio: float | None = None
     crease_angle: float = 60.0
+    charts: str | float = "default"  # toonbake.unwrap.CHART_PRESETS name, or xatlas max_cost
     threads: int | None = None
     max_memory: int = 8 << 30
     overlap: bool | None = None  # None: when the high mesh is large
@@ -244,7 +245,7 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
     # nearer chart), not the other chart's.
     step = int(np.ceil(auto_edge_step(settings.size, settings.size))) if ring_count(settings) else 0
     gutter = max(1, settings.padding // 4, 2 * step)
-    uw = unwrap(vertices, faces, resolution=settings.size, padding=gutter, crease_angle=settings.crease_angle)
+    uw = unwrap(vertices, faces, resolution=settings.size, padding=gutter, crease_angle=settings.crease_angle, charts=settings.charts)
     mesh = Mesh(vertices=vertices[uw.source], faces=uw.faces, normals=normals[uw.source], uvs=uw.uvs)
     return LowMesh(mesh=mesh, unwrapped=True, charts=uw.charts, texels_per_unit=uw.texels_per_unit)
 

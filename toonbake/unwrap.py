@@ -22,6 +22,17 @@ from toonbake.geometry import corner_normals, face_normals
 
 #: Largest resolution the packer works at (see :func:`unwrap`).
 PACK_RESOLUTION = 1024
+#: Chart presets (``--charts``): xatlas ChartOptions fields. A chart grows
+#: while the cost of adding a face (normal deviation, roundness, straightness
+#: and seam terms, each weighted) stays under ``max_cost``; xatlas's own 2
+#: stops charts early on curved organic meshes (142 charts on homer at 6000
+#: faces, 76 at 8; bench/bench_charts.py), at no cost in coverage. Creases are
+#: not affected: they are cut before xatlas sees the mesh (normal seams).
+CHART_PRESETS = {
+    "default": {"max_cost": 8.0},
+    "fewer": {"max_cost": 32.0},
+    "xatlas": {},
+}
 #: xatlas pack options tried in turn (the best layout is kept).
 PACK_VARIANTS = (
     {"rotate_charts_to_axis": True, "bilinear": True},
@@ -61,6 +72,22 @@ def _split_at_creases(vertices, faces, crease_angle):
     return vertices[source], uniq[:, 1:], inverse.reshape(-1, 3), source
 
 
+def chart_options(charts: str | float) -> dict:
+    """The xatlas ChartOptions fields for a ``charts`` setting (see
+    :func:`unwrap`); raises ValueError for an unknown name or a cost <= 0."""
+    if isinstance(charts, str):
+        if charts in CHART_PRESETS:
+            return dict(CHART_PRESETS[charts])
+        try:
+            charts = float(charts)
+        except ValueError:
+            raise ValueError(f"unknown chart preset {charts!r} (expected {', '.join(CHART_PRESETS)} or a cost > 0)") from None
+    cost = float(charts)
+    if not cost > 0 or not np.isfinite(cost):
+        raise ValueError(f"chart cost must be a finite number > 0, not {charts!r}")
+    return {"max_cost": cost}
+
+
 def unwrap(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -71,9 +98,14 @@ def unwrap(
     max_stretch: float = 1.2,
     pack_tries: int = 3,
     search_steps: int = 8,
+    charts: str | float = "default",
 ) -> Unwrapped:
     """UV-unwrap a (low) mesh for a ``resolution``-square map with ``padding``
-    texels between charts."""
+    texels between charts.
+
+    ``charts`` is a :data:`CHART_PRESETS` name, or a number: xatlas's
+    ``max_cost`` (larger: fewer, larger, more distorted charts; xatlas's own
+    default is 2)."""
     import xatlas
 
     vertices = np.asarray(vertices, dtype=np.float64)
@@ -94,7 +126,10 @@ def unwrap(
     free.resolution = 0
     free.padding = 0
     free.texels_per_unit = 0.0
-    atlas.generate(xatlas.ChartOptions(), free)
+    copts = xatlas.ChartOptions()
+    for key, value in chart_options(charts).items():
+        setattr(copts, key, value)
+    atlas.generate(copts, free)
     charts = int(atlas.chart_count)
     vmap1, faces1, uv1 = atlas.get_mesh(0)
     faces1 = np.asarray(faces1, dtype=np.int64).reshape(-1, 3)

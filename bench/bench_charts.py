@@ -1,0 +1,111 @@
+"""Chart count, seam length and UV coverage of the unwrap, per ``--charts``
+setting, on the shared scans and procedural sculpts.
+
+    python bench/bench_charts.py [--faces 3000,6000] [--charts xatlas,default,fewer] [--meshes a,b] [--size 1024]
+
+Each mesh is decimated as ``toonbake bake`` does (``--faces``) and unwrapped
+with bake's gutter for ``--size``. Columns: charts; seam, the 3D length of
+chart-border edges (the welded mesh's own open boundary left out) over the
+total edge length; cover, the fraction of the ``size``-square map whose
+texels the charts cover (rasterised); crease, the fraction of crease edges
+(over bake's 60 deg) lying on a seam, which must stay 1.0 (CAD meshes); and
+the unwrap's seconds. Shared meshes missing from /work/shared/meshes are
+skipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from toonbake import procedural  # noqa: E402
+from toonbake.bake import BakeSettings, ring_count  # noqa: E402
+from toonbake.conventions import auto_edge_step  # noqa: E402
+from toonbake.geometry import boundary_edges, crease_edges  # noqa: E402
+from toonbake.meshio import Mesh, load_mesh  # noqa: E402
+from toonbake.raster import rasterize  # noqa: E402
+from toonbake.simplify import decimate  # noqa: E402
+from toonbake.unwrap import unwrap  # noqa: E402
+
+SHARED = os.environ.get("TOONBAKE_SHARED_MESHES", "/work/shared/meshes")
+SCANS = ("stanford-bunny", "homer", "spot", "suzanne", "rocker-arm", "fandisk")
+CREASE_ANGLE = 60.0
+
+
+def bumpy_shape(subdivisions: int = 6) -> Mesh:
+    """An icosphere with product-of-sines bumps (as bench/bench_bake.py)."""
+    s = procedural.icosphere(subdivisions)
+    n = s.vertices
+    bump = 0.02 * np.sin(20 * n[:, 0]) * np.sin(20 * n[:, 1]) * np.sin(20 * n[:, 2])
+    return Mesh(vertices=n * (1 + bump)[:, None], faces=s.faces)
+
+
+def high_mesh(name: str) -> Mesh | None:
+    if name == "rock":
+        return procedural.noisy_rock(100)  # 120k faces
+    if name == "bumpy":
+        return bumpy_shape(6)
+    path = os.path.join(SHARED, f"{name}.obj")
+    return load_mesh(path) if os.path.exists(path) else None
+
+
+def gutter(size: int) -> int:
+    """The gutter toonbake.bake.prepare_low gives unwrap at the defaults."""
+    settings = BakeSettings(size=size)
+    step = int(np.ceil(auto_edge_step(size, size))) if ring_count(settings) else 0
+    return max(1, settings.padding // 4, 2 * step)
+
+
+def measure(vertices, faces, uw, size: int) -> dict:
+    """Charts, relative seam length, coverage and creases-on-seams of ``uw``."""
+    welded = uw.source[uw.faces]  # output faces in input vertex indices
+    seam = boundary_edges(uw.faces) & ~boundary_edges(welded)
+    p = vertices[welded]
+    length = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2)
+    # Interior edges are seen from both faces, seams included: halves cancel.
+    ratio = length[seam].sum() / length.sum()
+    crease = crease_edges(vertices, faces, CREASE_ANGLE)
+    raster = rasterize(uw.uvs[uw.faces], size, size)
+    return {
+        "charts": uw.charts,
+        "seam": float(ratio),
+        "cover": float(raster.covered.mean()),
+        "crease": float((seam & crease).sum() / crease.sum()) if crease.any() else 1.0,
+    }
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--faces", default="3000,6000")
+    parser.add_argument("--charts", default="xatlas,default,fewer")
+    parser.add_argument("--meshes", default=",".join(SCANS + ("rock", "bumpy")))
+    parser.add_argument("--size", type=int, default=1024)
+    args = parser.parse_args(argv)
+    settings = [c if not c.replace(".", "", 1).isdigit() else float(c) for c in args.charts.split(",")]
+    pad = gutter(args.size)
+    print(f"{'mesh':16} {'faces':>5} {'charts':>8} {'n':>4} {'seam':>6} {'cover':>6} {'crease':>6} {'s':>5}")
+    for name in args.meshes.split(","):
+        high = high_mesh(name)
+        if high is None:
+            print(f"{name:16} (missing)")
+            continue
+        for target in (int(n) for n in args.faces.split(",")):
+            if target < len(high.faces):
+                vertices, faces = decimate(high.vertices, high.faces, target)
+            else:
+                vertices, faces = high.vertices, high.faces  # already low (suzanne)
+            for charts in settings:
+                t0 = time.perf_counter()
+                uw = unwrap(vertices, faces, resolution=args.size, padding=pad, crease_angle=CREASE_ANGLE, charts=charts)
+                m = measure(vertices, faces, uw, args.size)
+                print(f"{name:16} {len(faces):5d} {str(charts):>8} {m['charts']:4d} {m['seam']:6.3f} {m['cover']:6.3f} {m['crease']:6.2f} {time.perf_counter() - t0:5.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -7,8 +7,10 @@ Each mesh is decimated as ``toonbake bake`` does (``--faces``) and unwrapped
 with bake's gutter for ``--size``. Columns: charts; seam, the 3D length of
 chart-border edges (the welded mesh's own open boundary left out) over the
 total edge length; cover, the fraction of the ``size``-square map whose
-texels the charts cover (rasterised); crease, the fraction of crease edges
-(over bake's 60 deg) lying on a seam, which must stay 1.0 (CAD meshes); and
+texels the charts cover (rasterised); stretch, the area-weighted RMS of
+log(UV area / 3D area) over the mesh's mean (0: one texel density); crease, the fraction of crease edges
+(over bake's 60 deg) lying on a seam, which stays 1.0 whatever the chart
+options, since unwrap cuts creases before xatlas sees the mesh; and
 the unwrap's seconds. Shared meshes missing from /work/shared/meshes are
 skipped.
 """
@@ -72,7 +74,17 @@ def measure(vertices, faces, uw, size: int) -> dict:
     ratio = length[seam].sum() / length.sum()
     crease = crease_edges(vertices, faces, CREASE_ANGLE)
     raster = rasterize(uw.uvs[uw.faces], size, size)
+    # Area distortion: the area-weighted RMS of log(UV area / 3D area), each
+    # face's ratio over the whole mesh's (0: every face at the same scale).
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    area3d = 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+    q = uw.uvs[uw.faces]
+    u1, u2 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]
+    area_uv = 0.5 * np.abs(u1[:, 0] * u2[:, 1] - u1[:, 1] * u2[:, 0])
+    ok = (area3d > 0) & (area_uv > 0)
+    log_ratio = np.log(area_uv[ok] / area3d[ok]) - np.log(area_uv.sum() / area3d.sum())
     return {
+        "stretch": float(np.sqrt(np.average(log_ratio**2, weights=area3d[ok]))),
         "charts": uw.charts,
         "seam": float(ratio),
         "cover": float(raster.covered.mean()),
@@ -89,13 +101,17 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     settings = [c if not c.replace(".", "", 1).isdigit() else float(c) for c in args.charts.split(",")]
     pad = gutter(args.size)
-    print(f"{'mesh':16} {'faces':>5} {'charts':>8} {'n':>4} {'seam':>6} {'cover':>6} {'crease':>6} {'s':>5}")
+    print(f"{'mesh':16} {'faces':>5} {'charts':>8} {'n':>4} {'seam':>6} {'cover':>6} {'stretch':>7} {'crease':>6} {'s':>5}")
     for name in args.meshes.split(","):
         high = high_mesh(name)
         if high is None:
             print(f"{name:16} (missing)")
             continue
+        seen = set()
         for target in (int(n) for n in args.faces.split(",")):
+            if min(target, len(high.faces)) in seen:
+                continue  # already low (suzanne): one row set
+            seen.add(min(target, len(high.faces)))
             if target < len(high.faces):
                 vertices, faces = decimate(high.vertices, high.faces, target)
             else:
@@ -104,7 +120,7 @@ def main(argv=None) -> None:
                 t0 = time.perf_counter()
                 uw = unwrap(vertices, faces, resolution=args.size, padding=pad, crease_angle=CREASE_ANGLE, charts=charts)
                 m = measure(vertices, faces, uw, args.size)
-                print(f"{name:16} {len(faces):5d} {str(charts):>8} {m['charts']:4d} {m['seam']:6.3f} {m['cover']:6.3f} {m['crease']:6.2f} {time.perf_counter() - t0:5.1f}", flush=True)
+                print(f"{name:16} {len(faces):5d} {str(charts):>8} {m['charts']:4d} {m['seam']:6.3f} {m['cover']:6.3f} {m['stretch']:7.3f} {m['crease']:6.3f} {time.perf_counter() - t0:5.1f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -59,10 +59,12 @@ def test_chart_settings_parse_presets_and_costs():
 
     from toonbake.unwrap import CHART_PRESETS, chart_options
 
-    assert chart_options("xatlas") == {}
+    assert chart_options("xatlas") == ({},)
     assert chart_options("default") == CHART_PRESETS["default"]
-    assert chart_options("fewer")["max_cost"] > chart_options("default")["max_cost"]
-    assert chart_options("5") == {"max_cost": 5.0} == chart_options(5)
+    # "fewer" tries the default's options among others (so never more charts).
+    assert set(map(str, chart_options("default"))) < set(map(str, chart_options("fewer")))
+    assert chart_options("5") == ({"max_cost": 5.0},) == chart_options(5)
+    assert chart_options({"max_iterations": 2}) == ({"max_iterations": 2},)
     for bad in ("many", "0", "-1", "nan", "inf", 0):
         with pytest.raises(ValueError):
             chart_options(bad)
@@ -84,3 +86,23 @@ def test_every_chart_preset_keeps_creases_on_seams():
         assert seam[crease].all(), charts
         counts[charts] = uw.charts
     assert counts[100.0] <= counts["xatlas"]
+    assert counts["fewer"] <= counts["default"]
+
+
+def test_cli_charts_option(run, mesh_dir, tmp_path):
+    """--charts reaches the unwrap (the report's chart count follows it), and
+    a bad value is a usage error naming the option, with nothing written."""
+    import json
+
+    bad = tmp_path / "bad"
+    r = run("bake", mesh_dir / "sphere.obj", "--faces", 600, "--size", 64, "--charts", "lots", "--out-dir", bad, "-q")
+    assert r.code == 2
+    assert r.err.count("\n") == 1 and r.err.startswith("toonbake: error:") and "--charts" in r.err
+    assert not bad.exists() or not any(bad.iterdir())
+    charts = {}
+    for setting in ("xatlas", "1000"):
+        out = tmp_path / setting
+        r = run("bake", mesh_dir / "sphere.obj", "--faces", 600, "--size", 64, "--charts", setting, "--out-dir", out, "-q")
+        assert r.code == 0, r.err
+        charts[setting] = json.loads((out / "sphere.bake.json").read_text())["atlas"]["charts"]
+    assert charts["1000"] < charts["xatlas"]

@@ -24,14 +24,25 @@ from toonbake.geometry import corner_normals, face_normals
 PACK_RESOLUTION = 1024
 #: Chart presets (``--charts``): xatlas ChartOptions fields. A chart grows
 #: while the cost of adding a face (normal deviation, roundness, straightness
-#: and seam terms, each weighted) stays under ``max_cost``; xatlas's own 2
-#: stops charts early on curved organic meshes (142 charts on homer at 6000
-#: faces, 76 at 8; bench/bench_charts.py), at no cost in coverage. Creases are
-#: not affected: they are cut before xatlas sees the mesh (normal seams).
+#: and seam terms, each weighted) stays under ``max_cost``. xatlas's own
+#: defaults (max_cost 2) stop charts early on curved organic meshes, and its
+#: normal-seam term keeps them off vertices whose copies differ in normal:
+#: here those are the crease cuts, already topological cuts (the copies are
+#: separate vertices), so the term only repeats them, and 0 lets charts grow
+#: up to them; more seed iterations even the charts out. Measured in
+#: bench/bench_charts.py. The chart count is chaotic in the options (a
+#: larger cost can give more charts on one mesh and fewer on the next), so
+#: "fewer" segments with several option sets and keeps the fewest charts, at
+#: a few times the segmentation's cost.
 CHART_PRESETS = {
-    "default": {"max_cost": 8.0},
-    "fewer": {"max_cost": 32.0},
-    "xatlas": {},
+    "default": ({"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},),
+    "fewer": (
+        {"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},
+        {"max_cost": 16.0, "normal_seam_weight": 0.0, "roundness_weight": 0.0, "max_iterations": 4},
+        {"normal_seam_weight": 0.0},
+        {"max_cost": 8.0},
+    ),
+    "xatlas": ({},),
 }
 #: xatlas pack options tried in turn (the best layout is kept).
 PACK_VARIANTS = (
@@ -72,12 +83,15 @@ def _split_at_creases(vertices, faces, crease_angle):
     return vertices[source], uniq[:, 1:], inverse.reshape(-1, 3), source
 
 
-def chart_options(charts: str | float) -> dict:
-    """The xatlas ChartOptions fields for a ``charts`` setting (see
-    :func:`unwrap`); raises ValueError for an unknown name or a cost <= 0."""
+def chart_options(charts: str | float | dict) -> tuple[dict, ...]:
+    """The xatlas ChartOptions field sets for a ``charts`` setting (see
+    :func:`unwrap`; the one with the fewest charts is kept); raises
+    ValueError for an unknown name or a cost <= 0."""
+    if isinstance(charts, dict):
+        return (dict(charts),)
     if isinstance(charts, str):
         if charts in CHART_PRESETS:
-            return dict(CHART_PRESETS[charts])
+            return tuple(dict(c) for c in CHART_PRESETS[charts])
         try:
             charts = float(charts)
         except ValueError:
@@ -85,7 +99,7 @@ def chart_options(charts: str | float) -> dict:
     cost = float(charts)
     if not cost > 0 or not np.isfinite(cost):
         raise ValueError(f"chart cost must be a finite number > 0, not {charts!r}")
-    return {"max_cost": cost}
+    return ({"max_cost": cost},)
 
 
 def unwrap(
@@ -98,14 +112,14 @@ def unwrap(
     max_stretch: float = 1.2,
     pack_tries: int = 3,
     search_steps: int = 8,
-    charts: str | float = "default",
+    charts: str | float | dict = "default",
 ) -> Unwrapped:
     """UV-unwrap a (low) mesh for a ``resolution``-square map with ``padding``
     texels between charts.
 
     ``charts`` is a :data:`CHART_PRESETS` name, or a number: xatlas's
     ``max_cost`` (larger: fewer, larger, more distorted charts; xatlas's own
-    default is 2)."""
+    default is 2), or a dict of xatlas ChartOptions fields (for experiments)."""
     import xatlas
 
     vertices = np.asarray(vertices, dtype=np.float64)
@@ -120,16 +134,20 @@ def unwrap(
 
     # 1. Charts, once: segmentation and parameterisation are the expensive
     # part (seconds at 20k faces) and do not depend on the packing scale.
-    atlas = xatlas.Atlas()
-    atlas.add_mesh(positions32, indices, normals32)
     free = xatlas.PackOptions()
     free.resolution = 0
     free.padding = 0
     free.texels_per_unit = 0.0
-    copts = xatlas.ChartOptions()
-    for key, value in chart_options(charts).items():
-        setattr(copts, key, value)
-    atlas.generate(copts, free)
+    atlas = None
+    for fields in chart_options(charts):
+        candidate = xatlas.Atlas()
+        candidate.add_mesh(positions32, indices, normals32)
+        copts = xatlas.ChartOptions()
+        for key, value in fields.items():
+            setattr(copts, key, value)
+        candidate.generate(copts, free)
+        if atlas is None or candidate.chart_count < atlas.chart_count:
+            atlas = candidate
     charts = int(atlas.chart_count)
     vmap1, faces1, uv1 = atlas.get_mesh(0)
     faces1 = np.asarray(faces1, dtype=np.int64).reshape(-1, 3)

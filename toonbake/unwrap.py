@@ -22,25 +22,29 @@ from toonbake.geometry import corner_normals, face_normals
 
 #: Largest resolution the packer works at (see :func:`unwrap`).
 PACK_RESOLUTION = 1024
-#: Chart presets (``--charts``): xatlas ChartOptions fields. A chart grows
+#: Chart presets (``--charts``): sets of xatlas ChartOptions fields; the
+#: unwrap segments with each and keeps the fewest charts. A chart grows
 #: while the cost of adding a face (normal deviation, roundness, straightness
-#: and seam terms, each weighted) stays under ``max_cost``. xatlas's own
-#: defaults (max_cost 2) stop charts early on curved organic meshes, and its
-#: normal-seam term keeps them off vertices whose copies differ in normal:
-#: here those are the crease cuts, already topological cuts (the copies are
-#: separate vertices), so the term only repeats them, and 0 lets charts grow
-#: up to them; more seed iterations even the charts out. Measured in
-#: bench/bench_charts.py. The chart count is chaotic in the options (a
-#: larger cost can give more charts on one mesh and fewer on the next), so
-#: "fewer" segments with several option sets and keeps the fewest charts, at
-#: a few times the segmentation's cost.
+#: and seam terms, each weighted) stays under ``max_cost``; xatlas's own
+#: defaults (max_cost 2) stop charts early on curved organic meshes. Its
+#: normal-seam term keeps charts off vertices whose copies differ in normal,
+#: here the crease cuts, which are topological cuts already: 0 lets organic
+#: charts grow up to them (a third fewer charts on the bunny), but doubles
+#: the charts of CAD meshes (fandisk), so the default tries both. The count
+#: is chaotic in the options (a larger cost can give more charts on one mesh
+#: and fewer on the next); "fewer" tries more sets. bench/bench_charts.py
+#: measures them.
 CHART_PRESETS = {
-    "default": ({"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},),
+    "default": (
+        {"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},
+        {"max_cost": 8.0},
+    ),
     "fewer": (
         {"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},
-        {"max_cost": 16.0, "normal_seam_weight": 0.0, "roundness_weight": 0.0, "max_iterations": 4},
-        {"normal_seam_weight": 0.0},
         {"max_cost": 8.0},
+        {"max_cost": 16.0, "normal_seam_weight": 0.0, "roundness_weight": 0.0, "max_iterations": 4},
+        {"max_cost": 16.0, "max_iterations": 2},
+        {"normal_seam_weight": 0.0},
     ),
     "xatlas": ({},),
 }

@@ -93,6 +93,17 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",), t
     return {suffix: os.path.join(out_dir, f"{stem}.{suffix}") for suffix in suffixes}
 
 
+def _charts(value):
+    """--charts: a preset name, or a cost (returned as a float)."""
+    from toonbake.unwrap import CHART_PRESETS, chart_options
+
+    try:
+        chart_options(value)
+    except ValueError as error:
+        raise click.BadParameter(str(error), param_hint="--charts") from None
+    return value if value in CHART_PRESETS else float(value)
+
+
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
 @click.argument("high", type=click.Path(dir_okay=False))
 @click.option("--low", "low_path", type=click.Path(dir_okay=False), help="Bake onto this low mesh (its UVs are kept; unwrapped if it has none).")
@@ -121,6 +132,7 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",), t
 )
 @click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
 @click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")
+@click.option("--charts", default="xatlas", show_default=True, callback=lambda ctx, param, value: _charts(value), help="Unwrapping (no UVs in the low mesh): xatlas (its defaults), grown (10-45% fewer charts on scans, more UV stretch), fewer (tries more chart options, slower), or a number: xatlas's chart max_cost (larger: fewer charts). Creases are seams whichever.")
 @click.option("--out-dir", type=click.Path(file_okay=False), default=".", show_default=True, help="Folder for the outputs (created if missing).")
 @click.option("--name", help="Output name stem [default: HIGH's file stem].")
 @click.option("--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available].")
@@ -133,7 +145,7 @@ def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",), t
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -213,6 +225,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         faces=faces,
         ratio=ratio,
         crease_angle=crease_angle,
+        charts=charts,
         threads=threads,
         max_memory=max_memory,
         maps=maps,

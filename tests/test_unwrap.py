@@ -52,3 +52,57 @@ def test_creases_become_seams():
         for c in corners:
             side.setdefault(c, set()).add(tuple(fn[face] / np.abs(fn[face]).max()))
     assert max(len(s) for s in side.values()) == 1
+
+
+def test_chart_settings_parse_presets_and_costs():
+    import pytest
+
+    from toonbake.unwrap import CHART_PRESETS, chart_options
+
+    assert chart_options("xatlas") == ({},)
+    assert chart_options("grown") == CHART_PRESETS["grown"]
+    # "fewer" tries the options of "grown" among others (so never more charts).
+    assert set(map(str, chart_options("grown"))) < set(map(str, chart_options("fewer")))
+    assert chart_options("5") == ({"max_cost": 5.0},) == chart_options(5)
+    assert chart_options({"max_iterations": 2}) == ({"max_iterations": 2},)
+    for bad in ("many", "0", "-1", "nan", "inf", 0):
+        with pytest.raises(ValueError):
+            chart_options(bad)
+
+
+def test_every_chart_preset_keeps_creases_on_seams():
+    """A larger chart cost must not let a chart run over a hard edge: the
+    plate's rims and holes (90 deg) stay chart borders."""
+    from toonbake.geometry import boundary_edges, crease_edges
+
+    plate = procedural.holed_plate()
+    v, f = plate.vertices, plate.faces
+    crease = crease_edges(v, f, 60.0)
+    assert crease.sum() > 100
+    counts = {}
+    for charts in ("xatlas", "grown", "fewer", 100.0):
+        uw = unwrap(v, f, resolution=256, padding=2, charts=charts)
+        seam = boundary_edges(uw.faces) & ~boundary_edges(uw.source[uw.faces])
+        assert seam[crease].all(), charts
+        counts[charts] = uw.charts
+    assert counts[100.0] <= counts["xatlas"]
+    assert counts["fewer"] <= counts["grown"]
+
+
+def test_cli_charts_option(run, mesh_dir, tmp_path):
+    """--charts reaches the unwrap (the report's chart count follows it), and
+    a bad value is a usage error naming the option, with nothing written."""
+    import json
+
+    bad = tmp_path / "bad"
+    r = run("bake", mesh_dir / "sphere.obj", "--faces", 600, "--size", 64, "--charts", "lots", "--out-dir", bad, "-q")
+    assert r.code == 2
+    assert r.err.count("\n") == 1 and r.err.startswith("toonbake: error:") and "--charts" in r.err
+    assert not bad.exists() or not any(bad.iterdir())
+    charts = {}
+    for setting in ("xatlas", "1000"):
+        out = tmp_path / setting
+        r = run("bake", mesh_dir / "sphere.obj", "--faces", 600, "--size", 64, "--charts", setting, "--out-dir", out, "-q")
+        assert r.code == 0, r.err
+        charts[setting] = json.loads((out / "sphere.bake.json").read_text())["atlas"]["charts"]
+    assert charts["1000"] < charts["xatlas"]

@@ -22,6 +22,34 @@ from toonbake.geometry import corner_normals, face_normals
 
 #: Largest resolution the packer works at (see :func:`unwrap`).
 PACK_RESOLUTION = 1024
+#: Chart presets (``--charts``): sets of xatlas ChartOptions fields; the
+#: unwrap segments with each and keeps the fewest charts. A chart grows
+#: while the cost of adding a face (normal deviation, roundness, straightness
+#: and seam terms, each weighted) stays under ``max_cost``; xatlas's own
+#: defaults (max_cost 2) stop charts early on curved organic meshes. Its
+#: normal-seam term keeps charts off vertices whose copies differ in normal,
+#: here the crease cuts, which are topological cuts already: 0 lets organic
+#: charts grow up to them (a third fewer charts on the bunny), but doubles
+#: the charts of CAD meshes (fandisk), so "grown" tries both. The default
+#: stays xatlas's own: "grown" costs UV stretch on some scans (the bunny's
+#: doubles) and a few points of coverage (bench/bench_charts.py). The count
+#: is chaotic in the options (a larger cost can give more charts on one mesh
+#: and fewer on the next); "fewer" tries more sets. bench/bench_charts.py
+#: measures them.
+CHART_PRESETS = {
+    "grown": (
+        {"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},
+        {"max_cost": 8.0},
+    ),
+    "fewer": (
+        {"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},
+        {"max_cost": 8.0},
+        {"max_cost": 16.0, "normal_seam_weight": 0.0, "roundness_weight": 0.0, "max_iterations": 4},
+        {"max_cost": 16.0, "max_iterations": 2},
+        {"normal_seam_weight": 0.0},
+    ),
+    "xatlas": ({},),
+}
 #: xatlas pack options tried in turn (the best layout is kept).
 PACK_VARIANTS = (
     {"rotate_charts_to_axis": True, "bilinear": True},
@@ -61,6 +89,25 @@ def _split_at_creases(vertices, faces, crease_angle):
     return vertices[source], uniq[:, 1:], inverse.reshape(-1, 3), source
 
 
+def chart_options(charts: str | float | dict) -> tuple[dict, ...]:
+    """The xatlas ChartOptions field sets for a ``charts`` setting (see
+    :func:`unwrap`; the one with the fewest charts is kept); raises
+    ValueError for an unknown name or a cost <= 0."""
+    if isinstance(charts, dict):
+        return (dict(charts),)
+    if isinstance(charts, str):
+        if charts in CHART_PRESETS:
+            return tuple(dict(c) for c in CHART_PRESETS[charts])
+        try:
+            charts = float(charts)
+        except ValueError:
+            raise ValueError(f"unknown chart preset {charts!r} (expected {', '.join(CHART_PRESETS)} or a cost > 0)") from None
+    cost = float(charts)
+    if not cost > 0 or not np.isfinite(cost):
+        raise ValueError(f"chart cost must be a finite number > 0, not {charts!r}")
+    return ({"max_cost": cost},)
+
+
 def unwrap(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -71,9 +118,14 @@ def unwrap(
     max_stretch: float = 1.2,
     pack_tries: int = 3,
     search_steps: int = 8,
+    charts: str | float | dict = "xatlas",
 ) -> Unwrapped:
     """UV-unwrap a (low) mesh for a ``resolution``-square map with ``padding``
-    texels between charts."""
+    texels between charts.
+
+    ``charts`` is a :data:`CHART_PRESETS` name, or a number: xatlas's
+    ``max_cost`` (larger: fewer, larger, more distorted charts; xatlas's own
+    default is 2), or a dict of xatlas ChartOptions fields (for experiments)."""
     import xatlas
 
     vertices = np.asarray(vertices, dtype=np.float64)
@@ -88,13 +140,20 @@ def unwrap(
 
     # 1. Charts, once: segmentation and parameterisation are the expensive
     # part (seconds at 20k faces) and do not depend on the packing scale.
-    atlas = xatlas.Atlas()
-    atlas.add_mesh(positions32, indices, normals32)
     free = xatlas.PackOptions()
     free.resolution = 0
     free.padding = 0
     free.texels_per_unit = 0.0
-    atlas.generate(xatlas.ChartOptions(), free)
+    atlas = None
+    for fields in chart_options(charts):
+        candidate = xatlas.Atlas()
+        candidate.add_mesh(positions32, indices, normals32)
+        copts = xatlas.ChartOptions()
+        for key, value in fields.items():
+            setattr(copts, key, value)
+        candidate.generate(copts, free)
+        if atlas is None or candidate.chart_count < atlas.chart_count:
+            atlas = candidate
     charts = int(atlas.chart_count)
     vmap1, faces1, uv1 = atlas.get_mesh(0)
     faces1 = np.asarray(faces1, dtype=np.int64).reshape(-1, 3)

@@ -107,6 +107,12 @@ def _charts(value):
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
 @click.argument("high", type=click.Path(dir_okay=False))
 @click.option("--low", "low_path", type=click.Path(dir_okay=False), help="Bake onto this low mesh (its UVs are kept; unwrapped if it has none).")
+@click.option(
+    "--match",
+    type=click.Choice(["names"]),
+    help="Pair the objects of --low with HIGH's by name (OBJ o/g, glTF nodes; _low/_lo/_high/_hi suffixes and case ignored): "
+    "each low object's rays hit only its own high objects. Objects without a partner are an error.",
+)
 @click.option("--cage", "cage_path", type=click.Path(dir_okay=False), help="Cast rays from this cage (the low mesh with moved vertices) towards the low surface.")
 @click.option("--faces", type=click.IntRange(min=1), help="Decimate HIGH to this many faces [default: 5% of HIGH, within 500..8000].")
 @click.option("--ratio", type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Decimate HIGH to this fraction of its faces.")
@@ -145,7 +151,7 @@ def _charts(value):
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -168,6 +174,8 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         raise click.BadParameter("--faces and --ratio decimate HIGH; they do not apply with --low", param_hint="--faces/--ratio")
     if faces is not None and ratio is not None:
         raise click.BadParameter("give --faces or --ratio, not both", param_hint="--faces/--ratio")
+    if match and not low_path:
+        raise click.BadParameter("pairs the objects of --low with HIGH's; give --low", param_hint="--match")
     if name is not None and (not name or os.sep in name or name in (".", "..")):
         raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
     extra = [p for p in (miss_mask, depfile) if p]
@@ -208,6 +216,12 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         seconds["load_low"] = time.perf_counter() - t0
         tiles = _udim_tiles(low_path, miss_mask, low_mesh)
     paths = output_paths(high, out_dir, name, maps, tiles)
+    if match:
+        from toonbake.groups import check_names
+
+        if tiles:
+            raise BakeError(f"--match names: --low {low_path} has UDIM tiles; bake groups take a low mesh in one tile")
+        check_names(low_mesh, high_mesh)  # before the bake: it lists every object without a partner
     if cage_path:
         cage_mesh = load_mesh(cage_path)
     distance, relative = max_distance
@@ -235,6 +249,7 @@ def bake(high, low_path, cage_path, faces, ratio, size, samples, padding, seam_r
         ao_distance_fraction=ao_length if ao_relative else 0.0,
         curvature_radius=curvature_radius[0] if curvature_radius and not curvature_radius[1] else None,
         curvature_radius_fraction=curvature_radius[0] if curvature_radius and curvature_radius[1] else None,
+        match=match,
     )
     try:
         if tiles:

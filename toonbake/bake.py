@@ -113,6 +113,7 @@ class BakeSettings:
     curvature_radius: float | None = None  # mesh units; None: curvature_radius_fraction, else automatic
     curvature_radius_fraction: float | None = None  # of the diagonal; None (and no radius): automatic
     seam_rings: int | None = None  # seam-aware gutter rings; None: conventions.seam_rings(size), at most padding
+    match: str | None = None  # "names": rays of each low object hit only its high objects (toonbake.groups)
 
 
 @dataclass(frozen=True)
@@ -254,6 +255,8 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
     gutter = max(1, settings.padding // 4, 2 * step)
     uw = unwrap(vertices, faces, resolution=settings.size, padding=gutter, crease_angle=settings.crease_angle, charts=settings.charts)
     mesh = Mesh(vertices=vertices[uw.source], faces=uw.faces, normals=normals[uw.source], uvs=uw.uvs)
+    if low is not None and low.face_group is not None and len(uw.faces) == len(low.faces):
+        mesh = mesh.replace(groups=low.groups, face_group=low.face_group)  # xatlas keeps the face order
     return LowMesh(mesh=mesh, unwrapped=True, charts=uw.charts, texels_per_unit=uw.texels_per_unit)
 
 
@@ -752,6 +755,12 @@ def bake(
         check_cage(lowmesh, cage)
     low_normals = ray_normals(lowmesh)
     sampler = _MapSampler(maps, settings, high, lowmesh, extras, scene, diagonal)
+    grouping = None
+    if settings.match is not None:
+        from toonbake.groups import GroupScenes
+
+        grouping = GroupScenes(high, lowmesh, threads=settings.threads)
+        seconds["group_scenes"] = grouping.seconds
 
     say("casting rays and ambient occlusion rays" if "ao" in maps else "casting rays")
     n_texels = size * size
@@ -767,9 +776,13 @@ def bake(
         t0 = time.perf_counter()
         rays = sample_rays(lowmesh, low_normals, raster.triangle[block], raster.bary[block], max_distance=max_distance, diagonal=diagonal, cage=cage)
         t1 = time.perf_counter()
-        hits = scene.intersect(rays.origins, rays.directions, rays.tfar)
+        if grouping is None:
+            hits = scene.intersect(rays.origins, rays.directions, rays.tfar)
         t2 = time.perf_counter()
-        chosen = nearest_hits(rays, hits, scene, corner_n, step=_SIDE_STEP * diagonal)
+        if grouping is None:
+            chosen = nearest_hits(rays, hits, scene, corner_n, step=_SIDE_STEP * diagonal)
+        else:  # each low object's samples against its own high objects
+            chosen = grouping.nearest_hits(rays, raster.triangle[block], corner_n, step=_SIDE_STEP * diagonal, chart=raster.chart_samples - s, texel=raster.texel[block])
         prim, u, v, dist, normals = chosen.prim, chosen.u, chosen.v, chosen.distance, chosen.normals
         hit = prim >= 0
         rays_cast += len(rays.origins) + chosen.cast
@@ -894,6 +907,8 @@ def bake(
         "maps": list(maps),
         "map_info": map_info,
     }
+    if grouping is not None:
+        stats["groups"] = grouping.report()
     if "ao" in maps:
         stats["ao"] = {"rays_per_sample": int(settings.ao_rays), "distance": float(sampler.ao_distance), "rays_cast": int(sampler.ao_rays_cast)}
     return BakeResult(
@@ -1086,4 +1101,6 @@ def settings_dict(settings: BakeSettings) -> dict:
     d = asdict(settings)
     d.pop("threads")
     d.pop("overlap")
+    if d["match"] is None:  # reports of bakes without it stay as they were
+        d.pop("match")
     return d

@@ -88,6 +88,9 @@ class Mesh:
     normals : (V, 3) float64 unit vectors from the file, or None
     uvs : (V, 2) float64 texture coordinates (OBJ convention, v up), or None
     colour : the file's vertex colours or base-colour texture, or None
+    groups : the names of the file's objects (OBJ ``o``, else ``g``; glTF
+        nodes), in order, when it has more than one; else None
+    face_group : (F,) int32 each face's index into ``groups``, or None
     """
 
     vertices: np.ndarray
@@ -95,6 +98,8 @@ class Mesh:
     normals: np.ndarray | None = None
     uvs: np.ndarray | None = None
     colour: Colour | None = None
+    groups: tuple[str, ...] | None = None
+    face_group: np.ndarray | None = None
 
     @property
     def corners(self) -> np.ndarray:
@@ -104,9 +109,11 @@ class Mesh:
     def replace(self, **changes) -> "Mesh":
         """A copy with ``changes``. New vertices drop per-vertex colours not
         given with them (they belonged to the old vertices)."""
-        fields = dict(vertices=self.vertices, faces=self.faces, normals=self.normals, uvs=self.uvs, colour=self.colour)
+        fields = dict(vertices=self.vertices, faces=self.faces, normals=self.normals, uvs=self.uvs, colour=self.colour, groups=self.groups, face_group=self.face_group)
         if "vertices" in changes and "colour" not in changes and self.colour is not None and self.colour.vertex is not None:
             fields["colour"] = None
+        if "faces" in changes and "face_group" not in changes and self.face_group is not None and len(changes["faces"]) != len(self.face_group):
+            fields["groups"] = fields["face_group"] = None  # other faces: the objects are unknown
         fields.update(changes)
         return Mesh(**fields)
 
@@ -143,9 +150,12 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
             else:
                 resolver = trimesh.resolvers.FilePathResolver(os.path.abspath(path))
                 loaded = trimesh.load(source, file_type=ext[1:], process=False, resolver=resolver)
+            groups = None
             if isinstance(loaded, trimesh.Scene):
                 if not loaded.geometry:
                     raise MeshError(f"{path}: no mesh found in the file")
+                if ext in (".glb", ".gltf"):
+                    groups = _scene_groups(loaded)
                 loaded = loaded.to_geometry()
     except MeshError:
         raise
@@ -158,7 +168,92 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise MeshError(f"{path}: cannot read mesh ({detail})") from None
     if not isinstance(loaded, trimesh.Trimesh):
         raise MeshError(f"{path}: no faces (found {type(loaded).__name__.lower()} data only)")
-    return _validated(path, loaded)
+    mesh = _validated(path, loaded)
+    if ext == ".obj":
+        groups = _obj_groups(path, source, mesh)
+    if groups is not None and len(groups[1]) == len(mesh.faces):
+        mesh = mesh.replace(groups=groups[0], face_group=groups[1])
+    return mesh
+
+
+def _scene_groups(scene) -> tuple[tuple[str, ...], np.ndarray] | None:
+    """(names, (F,) int32 face object) of a trimesh Scene's triangle meshes
+    in the order ``to_geometry`` concatenates them (its graph's geometry
+    nodes), named by node; None with fewer than two."""
+    import trimesh
+
+    names, counts = [], []
+    for node in scene.graph.nodes_geometry:
+        geometry = scene.geometry[scene.graph[node][1]]
+        if isinstance(geometry, trimesh.Trimesh):
+            names.append(str(node))
+            counts.append(len(geometry.faces))
+    if len(names) < 2:
+        return None
+    return tuple(names), np.repeat(np.arange(len(names), dtype=np.int32), counts)
+
+
+def _face_keys(corners: np.ndarray) -> np.ndarray:
+    """(F,) opaque keys of triangles (F, 3, 3) by their corner positions,
+    whatever corner comes first."""
+    f = len(corners)
+    flat = corners.reshape(-1, 3)
+    order = np.lexsort((flat[:, 2], flat[:, 1], flat[:, 0], np.repeat(np.arange(f), 3)))
+    rows = np.ascontiguousarray(flat[order].reshape(f, 9), dtype=np.float64)
+    return rows.view(np.dtype((np.void, 72))).reshape(-1)
+
+
+def _obj_groups(path: str, source, mesh: Mesh) -> tuple[tuple[str, ...], np.ndarray] | None:
+    """The objects of an OBJ file (``o`` names; ``g`` names when it has no
+    ``o``), as :func:`_scene_groups`; None with fewer than two. trimesh
+    splits objects in an order of its own (and only by ``o``): each of the
+    mesh's faces is found in them by its corner positions."""
+    import re
+
+    import trimesh
+
+    with open(path, "rb") as fh:
+        data = fh.read()
+    objects = re.findall(rb"^o[ \t]+\S", data, flags=re.M)
+    if not objects:
+        if len(re.findall(rb"^g[ \t]+\S", data, flags=re.M)) < 2:
+            return None
+        data = re.sub(rb"^g([ \t]+\S)", rb"o\1", data, flags=re.M)
+    elif len(objects) < 2:
+        return None
+    text = data.decode("latin-1").encode("utf-8") if source is not None else data
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            scene = trimesh.load(io.BytesIO(text), file_type="obj", process=False, split_objects=True, group_material=False, skip_materials=True)
+    except Exception:
+        return None
+    if not isinstance(scene, trimesh.Scene):
+        return None
+    names, keys, ids = [], [], []
+    for node in scene.graph.nodes_geometry:
+        transform, name = scene.graph[node]
+        g = scene.geometry[name]
+        if not isinstance(g, trimesh.Trimesh) or len(g.faces) == 0:
+            continue
+        keys.append(_face_keys(np.asarray(g.vertices, np.float64)[g.faces]))
+        ids.append(np.full(len(g.faces), len(names), np.int32))
+        names.append(str(name))
+    if len(names) < 2:
+        return None
+    # Names in file order (trimesh's is its own), for a deterministic report.
+    first = {n: data.find(b"o " + n.encode("utf-8", "replace")) for n in names}
+    rank = np.argsort(np.argsort([first[n] for n in names], kind="stable"), kind="stable").astype(np.int32)
+    names = [names[i] for i in np.argsort(rank, kind="stable")]
+    keys = np.concatenate(keys)
+    ids = rank[np.concatenate(ids)]
+    order = np.argsort(keys, kind="stable")
+    want = _face_keys(mesh.corners)
+    at = np.searchsorted(keys[order], want)
+    at = np.minimum(at, len(keys) - 1)
+    if not np.array_equal(keys[order][at], want):
+        return None
+    return tuple(names), ids[order][at]
 
 
 def _source(path: str, ext: str) -> io.BytesIO | None:

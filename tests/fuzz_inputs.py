@@ -139,6 +139,33 @@ def image_bytes(ext: str, dtype: str) -> bytes:
         os.unlink(path)
 
 
+def _written(writer, suffix: str, mesh) -> bytes:
+    import os
+    import tempfile
+
+    fd, path = tempfile.mkstemp(suffix=suffix)
+    os.close(fd)
+    try:
+        writer(path, mesh)
+        with open(path, "rb") as fh:
+            return fh.read()
+    finally:
+        os.unlink(path)
+
+
+def fbx_bytes(mesh) -> bytes:
+    """ASCII FBX 7.4 (tests/mesh_files.py), under a translated, rotated node."""
+    from mesh_files import write_fbx
+
+    return _written(lambda p, m: write_fbx(p, m, translation=(0, 0, 0.05), rotation=(0, 0, 90)), ".fbx", mesh)
+
+
+def dae_bytes(mesh) -> bytes:
+    from mesh_files import write_dae
+
+    return _written(write_dae, ".dae", mesh)
+
+
 def seeds() -> dict[str, bytes]:
     """The valid file of each kind, by kind (the kind's extension follows its first dot-less word)."""
     mesh = seed_mesh()
@@ -152,12 +179,16 @@ def seeds() -> dict[str, bytes]:
         "png16": image_bytes(".png", "uint16"),
         "png8": image_bytes(".png", "uint8"),
         "exr": image_bytes(".exr", "half"),
+        "fbx": fbx_bytes(mesh),
+        "dae": dae_bytes(mesh),
     }
 
 
 EXTENSIONS = {
     "obj": ".obj", "ply_ascii": ".ply", "ply_binary": ".ply", "stl_ascii": ".stl", "stl_binary": ".stl",
     "glb": ".glb", "png16": ".png", "png8": ".png", "exr": ".exr",
+    # Last, so the random streams of the kinds before them stay as they were.
+    "fbx": ".fbx", "dae": ".dae",
 }
 
 
@@ -457,6 +488,130 @@ def exr_offsets(data: bytes, rng) -> bytes:
     return bytes(b)
 
 
+_FBX_COUNT = re.compile(rb"\*(\d+)")
+_FBX_ARRAY = re.compile(rb"(\s*a: )(.*)")
+
+
+def fbx_array_counts(data: bytes, rng) -> bytes:
+    """1..2 array counts (``Vertices: *75``) changed; the arrays are left alone."""
+    spans = [m.span(1) for m in _FBX_COUNT.finditer(data)]
+    b = data
+    for _ in range(int(rng.integers(1, 3))):
+        a, e = spans[int(rng.integers(0, len(spans)))]
+        b = b[:a] + NASTY_INTS[int(rng.integers(0, len(NASTY_INTS)))].encode() + b[e:]
+    return b
+
+
+def fbx_array_lengths(data: bytes, rng) -> bytes:
+    """An ``a:`` array cut, emptied, lengthened or given a stray comma; its count is left as declared."""
+    lines = _lines(data)
+    arrays = [i for i, line in enumerate(lines) if _FBX_ARRAY.match(line)]
+    i = arrays[int(rng.integers(0, len(arrays)))]
+    head, body = _FBX_ARRAY.match(lines[i]).groups()
+    items = body.split(b",")
+    choice = int(rng.integers(0, 5))
+    if choice == 0:
+        items = items[: int(rng.integers(0, len(items)))]
+    elif choice == 1:
+        items = []
+    elif choice == 2:
+        items += items[: int(rng.integers(1, len(items) + 1))]
+    elif choice == 3:
+        items.insert(int(rng.integers(0, len(items) + 1)), b"")
+    else:
+        del items[int(rng.integers(0, len(items)))]
+    lines[i] = head + b",".join(items)
+    return b"\n".join(lines)
+
+
+def fbx_properties(data: bytes, rng) -> bytes:
+    """A ``P:`` property's or a mapping's value changed: too few values,
+    a string for a number, an unknown mapping or reference type."""
+    lines = _lines(data)
+    props = [i for i, line in enumerate(lines) if line.lstrip().startswith((b"P: ", b"MappingInformationType", b"ReferenceInformationType", b"C: "))]
+    i = props[int(rng.integers(0, len(props)))]
+    line = lines[i]
+    choice = int(rng.integers(0, 4))
+    if choice == 0:
+        lines[i] = line[: line.rindex(b",")] if b"," in line else line + b","  # one value fewer
+    elif choice == 1:
+        lines[i] = line + b',"x"'
+    elif choice == 2:
+        lines[i] = re.sub(rb'"[A-Za-z ]+"', b'"Bogus"', line, count=1 + int(rng.integers(0, 2)))
+    else:
+        lines[i] = line.split(b":")[0] + b":"
+    return b"\n".join(lines)
+
+
+def fbx_structure(data: bytes, rng) -> bytes:
+    """A brace removed or added, or a node renamed."""
+    b = bytearray(data)
+    choice = int(rng.integers(0, 3))
+    if choice == 0:
+        braces = [m.start() for m in re.finditer(rb"[{}]", data)]
+        del b[braces[int(rng.integers(0, len(braces)))]]
+        return bytes(b)
+    if choice == 1:
+        pos = int(rng.integers(0, len(b)))
+        return bytes(b[:pos] + b"{}"[int(rng.integers(0, 2)) :][:1] + b[pos:])
+    names = [m.span(1) for m in re.finditer(rb"^\s*(\w+):", data, re.MULTILINE)]
+    a, e = names[int(rng.integers(0, len(names)))]
+    return bytes(b[:a] + b"Xyz" + b[e:])
+
+
+_DAE_ATTR = re.compile(rb'((?:count|stride|offset|set)=")(\d+)(")')
+
+
+def dae_counts(data: bytes, rng) -> bytes:
+    """1..3 count, stride, offset or set attributes (accessors, float_arrays,
+    triangles, inputs) changed; the data is left alone."""
+    b = data
+    for _ in range(int(rng.integers(1, 4))):
+        spans = [m.span(2) for m in _DAE_ATTR.finditer(b)]  # the last edit moved them
+        a, e = spans[int(rng.integers(0, len(spans)))]
+        b = b[:a] + NASTY_INTS[int(rng.integers(0, len(NASTY_INTS)))].encode() + b[e:]
+    return b
+
+
+def dae_arrays(data: bytes, rng) -> bytes:
+    """A <float_array> or <p> list cut, emptied or lengthened (counts left as declared)."""
+    spans = [m.span(2) for m in re.finditer(rb"(<float_array[^>]*>|<p>)([^<]*)<", data)]
+    a, e = spans[int(rng.integers(0, len(spans)))]
+    items = data[a:e].split()
+    choice = int(rng.integers(0, 3))
+    if choice == 0:
+        items = items[: int(rng.integers(0, len(items)))]
+    elif choice == 1:
+        items = []
+    else:
+        items += items[: int(rng.integers(1, len(items) + 1))]
+    return data[:a] + b" ".join(items) + data[e:]
+
+
+def dae_xml(data: bytes, rng) -> bytes:
+    """Broken XML: a tag removed or cut, an attribute's quote dropped, a
+    reference (``#pa``, ``url``) pointed nowhere, or a tag renamed."""
+    tags = [m.span() for m in re.finditer(rb"<[^>]*>", data)]
+    a, e = tags[int(rng.integers(0, len(tags)))]
+    choice = int(rng.integers(0, 5))
+    if choice == 0:
+        return data[:a] + data[e:]
+    if choice == 1:
+        return data[: a + int(rng.integers(1, e - a))] + data[e:]
+    if choice == 2:
+        quotes = [m.start() for m in re.finditer(rb'"', data)]
+        q = quotes[int(rng.integers(0, len(quotes)))]
+        return data[:q] + data[q + 1 :]
+    if choice == 3:
+        refs = [m.span(1) for m in re.finditer(rb'(?:source|url)="#(\w+)"', data)]
+        r0, r1 = refs[int(rng.integers(0, len(refs)))]
+        return data[:r0] + b"nowhere" + data[r1:]
+    name = re.match(rb"</?(\w+)", data[a:e])
+    if name is None:
+        return data[:a] + data[e:]
+    return data[: a + name.end(1) - 2] + b"Xq" + data[a + name.end(1) :]
+
+
 def text_mutations(numbers_where=None):
     return {
         "flip": lambda d, r: flip_bytes(d, r),
@@ -508,6 +663,19 @@ MUTATIONS = {
         "windows": exr_windows,
         "header": exr_header_bytes,
         "offsets": exr_offsets,
+    },
+    "fbx": {
+        **text_mutations(re.compile(rb"\s*a: ")),
+        "array_counts": fbx_array_counts,
+        "array_lengths": fbx_array_lengths,
+        "properties": fbx_properties,
+        "structure": fbx_structure,
+    },
+    "dae": {
+        **text_mutations(re.compile(rb"\s*<(?:source|visual_scene)|\s*<p>")),
+        "counts": dae_counts,
+        "arrays": dae_arrays,
+        "xml": dae_xml,
     },
 }
 MUTATIONS["png8"] = MUTATIONS["png16"]

@@ -29,7 +29,7 @@ TOTAL = 12
 #: indices made a large, degenerate mesh).
 LIMIT = 10.0
 
-MESH_KINDS = ["obj", "ply_ascii", "ply_binary", "stl_ascii", "stl_binary", "glb"]
+MESH_KINDS = ["obj", "ply_ascii", "ply_binary", "stl_ascii", "stl_binary", "glb", "fbx", "dae"]
 IMAGE_KINDS = ["png16", "png8", "exr"]
 
 #: (kind, command): the commands each kind of file is fed to.
@@ -42,12 +42,15 @@ TARGETS = (
 #: Commands that see only a few mutations of their kind (cheap coverage of
 #: another reader path, not a second full sweep).
 SECONDARY = {"bake-low", "export", "preview", "shade-exr"}
+#: Cases per mutation where not TOTAL: the assimp formats have more
+#: mutations each (17 in all), and ~85 cases cover them in about a second.
+COUNT = {"fbx": 5, "dae": 5}
 
 
 def _cases():
     for kind, command in TARGETS:
         for mutation in sorted(fz.MUTATIONS[kind]):
-            count = 1 if command in SECONDARY else TOTAL
+            count = 1 if command in SECONDARY else COUNT.get(kind, TOTAL)
             for index in range(count):
                 yield pytest.param(kind, command, mutation, index, id=f"{command}-{kind}-{mutation}-{index}")
 

@@ -23,12 +23,23 @@ trimesh's quirks with malformed files, handled here before it sees them:
   accessors in range) is checked by :func:`toonbake.gltf.read_glb` and
   :func:`toonbake.gltf.check_document`, so the error says what is wrong
   rather than trimesh's IndexError or AssertionError.
+
+assimp's, handled likewise:
+
+* A COLLADA index list (``<p>``, ``<v>``, ``<vcount>``) holding anything
+  but digits (``nan``, ``1.5``, ``-1``) makes assimp's parser stop without
+  advancing and append indices until memory runs out (a minute, then
+  ``std::bad_alloc``); such lists are refused here first.
+* assimp's error text is global and not cleared: a file that parses but
+  holds no scene may be reported with an earlier file's reason, so the
+  path in our message is the only part to trust (see :func:`_load_assimp`).
 """
 
 from __future__ import annotations
 
 import io
 import os
+import re
 import struct
 import warnings
 from dataclasses import dataclass
@@ -125,6 +136,8 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise MeshError(f"{path}: unknown mesh type {ext or '(none)'!r}; use one of {', '.join(MESH_TYPES)}")
     if os.path.getsize(path) == 0:
         raise MeshError(f"{path}: file is empty")
+    if ext == ".dae":
+        _check_collada_indices(path)
     if ext in ASSIMP_TYPES:
         return _validated_arrays(path, *_load_assimp(path))
     if ext == ".ply" and _ply_has_strips(path):
@@ -260,6 +273,22 @@ def _validated_arrays(path: str, vertices, faces, normals, uv) -> Mesh:
             raise MeshError(f"{path}: non-finite texture coordinates")
         uvs = uv
     return Mesh(vertices=vertices, faces=faces, normals=normals, uvs=uvs)
+
+
+_COLLADA_INDEX_LIST = re.compile(rb"<(p|v|vcount)(?:\s[^>]*)?>([^<]*)<")
+_NOT_DIGIT = re.compile(rb"[^\s0-9]+")
+
+
+def _check_collada_indices(path: str) -> None:
+    """MeshError when an index list of a COLLADA file holds a token that is
+    not a non-negative integer (the module notes: assimp would spin on it)."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    for m in _COLLADA_INDEX_LIST.finditer(data):
+        bad = _NOT_DIGIT.search(m.group(2))
+        if bad:
+            token = bad.group(0).decode("latin-1")[:20]
+            raise MeshError(f"{path}: cannot read mesh (<{m.group(1).decode()}> holds {token!r} where an index belongs)")
 
 
 def _load_assimp(path: str):

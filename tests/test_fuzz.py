@@ -9,7 +9,7 @@ caught at the file-descriptor level (capfd), so lines native libraries print
 themselves count too.
 
 TOTAL cases of every kind and mutation (one for the SECONDARY commands):
-about 600 cases, ~4 s, so all of them run by default.
+about 720 cases (85 of them FBX and COLLADA), ~4 s, so all of them run by default.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ IMAGE_KINDS = ["png16", "png8", "exr"]
 #: (kind, command): the commands each kind of file is fed to.
 TARGETS = (
     [(kind, "bake") for kind in MESH_KINDS]
-    + [("obj", "bake-low"), ("obj", "export")]
+    + [("obj", "bake-low"), ("obj", "export"), ("fbx", "bake-low"), ("dae", "bake-low")]
     + [(kind, "shade") for kind in IMAGE_KINDS]
     + [("png16", "preview"), ("exr", "shade-exr")]
 )
@@ -45,6 +45,12 @@ SECONDARY = {"bake-low", "export", "preview", "shade-exr"}
 #: Cases per mutation where not TOTAL: the assimp formats have more
 #: mutations each (17 in all), and ~85 cases cover them in about a second.
 COUNT = {"fbx": 5, "dae": 5}
+#: Known failures outside the mesh readers, by case id (strict: a fix shows).
+KNOWN = {
+    # The --low loads (28 vertices, UVs in [0, 1]); no face across a chart
+    # border unfolds, and rasterize_seams concatenates an empty list.
+    "bake-low-fbx-flip-0": "raster.rasterize_seams: ValueError 'need at least one array to concatenate'",
+}
 
 
 def _cases():
@@ -52,7 +58,9 @@ def _cases():
         for mutation in sorted(fz.MUTATIONS[kind]):
             count = 1 if command in SECONDARY else COUNT.get(kind, TOTAL)
             for index in range(count):
-                yield pytest.param(kind, command, mutation, index, id=f"{command}-{kind}-{mutation}-{index}")
+                name = f"{command}-{kind}-{mutation}-{index}"
+                marks = [pytest.mark.xfail(strict=True, reason=KNOWN[name])] if name in KNOWN else []
+                yield pytest.param(kind, command, mutation, index, id=name, marks=marks)
 
 
 CASES = list(_cases())

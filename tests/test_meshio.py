@@ -273,3 +273,21 @@ def test_strip_ply_equals_its_triangle_list_winding_included(tmp_path):
             want += [(d, a, cc), (cc, a, b)]  # the strip's diagonal: a to cc
     canon = lambda f: sorted(tuple(np.roll(t, -int(np.argmin(t)))) for t in np.asarray(f).tolist())  # noqa: E731
     assert canon(m.faces) == canon(want)
+
+
+@pytest.mark.parametrize("token", ["nan", "1.5", "-1", "1e3"])
+def test_dae_index_list_with_a_non_integer_is_refused_at_once(tmp_path, token):
+    # assimp's COLLADA parser does not advance past such a token and appends
+    # indices until std::bad_alloc (~1 min); found by the fuzz suite.
+    import re
+    import time
+
+    path = tmp_path / "m.dae"
+    mesh_files.write_dae(path, procedural.quad())
+    text = path.read_text()
+    text = re.sub(r"<p>(\d+)", lambda m: f"<p>{token} ", text, count=1)
+    path.write_text(text)
+    start = time.perf_counter()
+    with pytest.raises(MeshError, match=rf"{re.escape(str(path))}: .*<p> holds '{re.escape(token)}"):
+        load_mesh(path)
+    assert time.perf_counter() - start < 1.0

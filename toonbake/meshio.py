@@ -276,7 +276,7 @@ def _validated_arrays(path: str, vertices, faces, normals, uv) -> Mesh:
 
 
 _COLLADA_INDEX_LIST = re.compile(rb"<(p|v|vcount)(?:\s[^>]*)?>([^<]*)<")
-_NOT_DIGIT = re.compile(rb"[^\s0-9]+")
+_NOT_DIGIT = re.compile(rb"\S*[^\s0-9]\S*")  # the whole token, for the message
 
 
 def _check_collada_indices(path: str) -> None:

@@ -46,11 +46,8 @@ SECONDARY = {"bake-low", "export", "preview", "shade-exr"}
 #: mutations each (17 in all), and ~85 cases cover them in about a second.
 COUNT = {"fbx": 5, "dae": 5}
 #: Known failures outside the mesh readers, by case id (strict: a fix shows).
-KNOWN = {
-    # The --low loads (28 vertices, UVs in [0, 1]); no face across a chart
-    # border unfolds, and rasterize_seams concatenates an empty list.
-    "bake-low-fbx-flip-0": "raster.rasterize_seams: ValueError 'need at least one array to concatenate'",
-}
+#: Cases known to fail, each with why (strict: a fixed one must leave).
+KNOWN: dict[str, str] = {}
 
 
 def _cases():

@@ -635,6 +635,8 @@ def rasterize_seams(
         # The face's edge joining the pivot and the far corner.
         edge = np.where((pivot_corner + 1) % 3 == far, pivot_corner, far)
         face, corner_uv = other, own_uv
+    if not uv_list:  # no border face has an unfoldable neighbour
+        return empty
     uv = np.concatenate(uv_list)
     corners = np.concatenate(corner_list)
     other = np.concatenate(tri_list)

@@ -224,7 +224,7 @@ def unwrap(
         if best is None or covered > best[0]:
             best = (covered, found[0] * scale, found[1], uvs)
     if best is None:
-        raise MeshError(f"xatlas could not pack {charts} charts into a {pack_res}x{pack_res} map")
+        raise MeshError(f"--size {resolution}: xatlas could not pack the low mesh's {charts} charts into a {pack_res}x{pack_res} map; use a larger --size or fewer --faces")
     _, tpu, packed, uvs = best
     vmap2, out_faces, _ = packed.get_mesh(0)
     vmapping = np.asarray(vmap1, dtype=np.int64)[np.asarray(vmap2, dtype=np.int64)]

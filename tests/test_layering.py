@@ -4,7 +4,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BACKENDS = {"embreex": "rays.py", "xatlas": "unwrap.py", "OpenImageIO": "imageio.py", "trimesh": "meshio.py", "assimp_py": "meshio.py", "plyfile": "meshio.py", "fast_simplification": "simplify.py", "click": None}
+BACKENDS = {"embreex": "rays.py", "xatlas": "unwrap.py", "OpenImageIO": "imageio.py", "trimesh": "meshio.py", "assimp_py": "meshio.py", "plyfile": "meshio.py", "fast_simplification": "simplify.py", "numba": "jit.py", "click": None}
 
 
 def imports(path):

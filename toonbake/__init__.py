@@ -5,7 +5,8 @@ of Lee, Lee & Lee, "Cartoon Rendering for Bump Mapped Object".
 The shared conventions (image rows, UV origin, normal encoding, dtypes) are
 written once in :mod:`toonbake.conventions`. Each pipeline stage is a module
 of pure array functions; each native backend is imported in one module only
-(embreex in :mod:`toonbake.rays`, xatlas in :mod:`toonbake.unwrap`,
+(embreex in :mod:`toonbake.rays`, xatlas in :mod:`toonbake.unwrap`, numba in
+:mod:`toonbake.jit`,
 OpenImageIO in :mod:`toonbake.imageio`, trimesh in :mod:`toonbake.meshio`).
 
 The package imports nothing heavy at import time, so a command's ``--help``

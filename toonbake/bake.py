@@ -47,6 +47,7 @@ import signal
 import sys
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -55,7 +56,7 @@ from toonbake import geometry
 from toonbake.conventions import encode_normals
 from toonbake.dilate import fill_nearest
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
-from toonbake.maps import parse_maps
+from toonbake.maps import AO_OFFSET, MAPS, BakeInputs, Hits, Texels, check_options, parse_maps, sampled
 from toonbake.meshio import Mesh
 from toonbake.conventions import auto_edge_step, seam_rings
 from toonbake.raster import rasterize, rasterize_seams, with_seams
@@ -77,18 +78,74 @@ _OVERLAP_MIN_FACES = 150_000  # below this, forking costs more than it hides
 #: Default AO search distance, as a fraction of the high mesh's diagonal.
 DEFAULT_AO_FRACTION = 0.1
 DEFAULT_AO_RAYS = 64
-#: AO rays start this far (fraction of the diagonal) above the hit, along
-#: the geometric normal, so the surface does not occlude itself in float32.
-_AO_OFFSET = 1e-5
+_AO_OFFSET = AO_OFFSET  # the AO map's (toonbake.maps), for the benches that cast AO rays themselves
 #: Samples per pass of the maps' per-sample work (temporaries stay in cache).
 _SAMPLE_CHUNK = 1 << 16
-#: Per-sample channels each map adds to the texel sums.
-_CHANNELS = {"tangent": 3, "ao": 1, "curvature": 1, "height": 1, "position": 3, "albedo": 4}
 
 
 @dataclass(frozen=True)
 class BakeSettings:
-    """Every option of a bake. Distances are in mesh units."""
+    """Every option of a bake (frozen; change one with :func:`dataclasses.replace`).
+
+    Distances are in mesh units; a ``*_fraction`` is of the high mesh's
+    bounding-box diagonal and applies when its length is None.
+
+    Parameters
+    ----------
+    size : int
+        Map width and height in texels.
+    samples : int
+        Samples per texel (a square number gives a regular grid; see
+        :func:`toonbake.raster.rasterize`).
+    padding : int
+        Gutter texels filled around each chart from its nearest texel.
+    max_distance, max_distance_fraction : float or None, float
+        How far from the low surface the high one is searched, both ways.
+    max_miss : float
+        Largest share of chart samples that may find no high surface.
+    allow_misses : bool
+        Bake anyway when more miss (they take the nearest hit's value).
+    allow_overlap : bool
+        Bake overlapping UVs (the face first in the mesh wins) instead of failing.
+    faces, ratio : int or None, float or None
+        Decimation target when no low mesh is given: a face count or a
+        fraction of the high mesh's faces (default: :func:`default_face_count`).
+    crease_angle : float
+        Degrees: sharper edges of a mesh without normals keep hard normals.
+    charts : str or float
+        A :data:`toonbake.unwrap.CHART_PRESETS` name, or xatlas's max_cost.
+    threads : int or None
+        Embree threads (None: every core). Does not change the result.
+    max_memory : int
+        Bytes: a bake estimated to need more (:func:`estimate_bytes`) fails.
+    overlap : bool or None
+        Prepare the low mesh in a forked process while the high mesh is
+        uploaded (None: when it is large). Does not change the result.
+    maps : tuple of str
+        The maps to bake, names of :data:`toonbake.maps.MAPS`.
+    green : {"up", "down"}
+        Tangent map: OpenGL (Y up) or DirectX (Y down) green channel.
+    ao_rays : int
+        Ambient occlusion rays per sample.
+    ao_distance, ao_distance_fraction : float or None, float
+        How far an occluder is looked for.
+    curvature_radius, curvature_radius_fraction : float or None
+        Radius of curvature that maps to 0 and 1; both None: automatic (the
+        99th percentile of ``|H|``).
+    seam_rings : int or None
+        Rings of seam-aware gutter (None: :func:`toonbake.conventions.seam_rings`
+        of the size), never more than ``padding``.
+    match : {"names"} or None
+        ``"names"``: rays of each low object hit only the high objects of
+        the same name (:mod:`toonbake.groups`).
+
+    Examples
+    --------
+    >>> from toonbake.bake import BakeSettings
+    >>> settings = BakeSettings(size=64, maps=("normals", "ao"), ao_rays=16)
+    >>> settings.size, settings.samples, settings.maps
+    (64, 1, ('normals', 'ao'))
+    """
 
     size: int = 1024
     samples: int = 1
@@ -134,8 +191,11 @@ class BakeResult:
         (:mod:`toonbake.maps`); ``maps["normals"] is normals`` when asked for
     map_info : name -> dict of what the map's values mean (ranges, scales),
         for the report and the image headers; deterministic (no timings)
+    stats : the report's statistics, ``statistics.to_dict()``
+    seconds : stage -> seconds (:class:`Stopwatch`)
     tangents : (V, 4) float64 MikkTSpace tangents (xyz, sign) of ``low.mesh``'s
         vertices when the tangent map was baked, else None
+    statistics : the same statistics, typed (:class:`BakeStats`)
     """
 
     normals: np.ndarray
@@ -146,6 +206,138 @@ class BakeResult:
     maps: dict = field(default_factory=dict)
     map_info: dict = field(default_factory=dict)
     tangents: np.ndarray | None = None
+    statistics: BakeStats | None = None
+
+
+class Stopwatch:
+    """Seconds per stage, summed over each time the stage runs::
+
+        watch = Stopwatch()
+        with watch("raster"):
+            ...
+        watch.seconds  # {"raster": 0.12}
+
+    A stage's entry is made when it first ends (stages nested in another
+    come before it), so the report lists stages in the order they finish.
+    """
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+        self._mark = 0.0
+
+    @contextmanager
+    def __call__(self, name: str | None):
+        """Time the block as ``name`` (None: not recorded)."""
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            if name is not None:
+                self.add(name, time.perf_counter() - t0)
+
+    def add(self, name: str, seconds: float) -> None:
+        """Add ``seconds`` measured elsewhere (e.g. by Embree's upload) to ``name``."""
+        self.seconds[name] = self.seconds.get(name, 0.0) + seconds
+
+    def update(self, seconds: dict) -> None:
+        """Add another watch's (e.g. a forked process's) seconds."""
+        for name, value in seconds.items():
+            self.add(name, value)
+
+    def mark(self) -> None:
+        """Start a run of :meth:`lap`."""
+        self._mark = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        """The time since the last :meth:`mark` or lap goes to ``name``
+        (consecutive steps timed without a gap between them)."""
+        now = time.perf_counter()
+        self.add(name, now - self._mark)
+        self._mark = now
+
+
+@dataclass(frozen=True)
+class TexelStats:
+    total: int
+    covered: int
+    centre_covered: int
+    missed: int  # chart texels whose samples all missed
+    padded: int
+    seam: int  # seam-aware gutter texels that hit
+    backfacing: int  # covered texels whose normal faces into the low surface
+    overlap: int  # chart texels under more than one face
+
+
+@dataclass(frozen=True)
+class SampleStats:
+    per_texel: int
+    total: int  # chart samples
+    missed: int
+    wrong_side: int  # chart samples that found only the back of the high surface
+    seam: int  # seam-aware gutter samples
+    seam_missed: int
+
+
+@dataclass(frozen=True)
+class RayStats:
+    cast: int
+    missed: int
+    per_sample: int
+    rejected: int  # wrong-side hits passed over
+
+
+@dataclass(frozen=True)
+class DistanceStats:
+    max: float  # the search distance
+    hit_mean: float
+    hit_max: float
+
+
+@dataclass(frozen=True)
+class AtlasStats:
+    source: str  # "xatlas" or "input"
+    charts: int | None
+    texels_per_unit: float | None
+    coverage: float
+
+
+@dataclass(frozen=True)
+class BakeStats:
+    """What a bake did, as its report (``NAME.bake.json``) records it;
+    :meth:`to_dict` gives the report's entries."""
+
+    faces: dict  # {"high", "low"}
+    vertices: dict  # {"high", "low"}
+    texels: TexelStats
+    seam_rings: int
+    samples: SampleStats
+    rays: RayStats
+    distance: DistanceStats
+    atlas: AtlasStats
+    high_normals: str  # "file", or how they were computed
+    maps: tuple
+    map_info: dict
+    groups: dict | None = None  # bake groups (toonbake.groups), with --match
+    sections: dict = field(default_factory=dict)  # the maps' own (toonbake.maps.Map.report)
+
+    def to_dict(self) -> dict:
+        d = {
+            "faces": dict(self.faces),
+            "vertices": dict(self.vertices),
+            "texels": asdict(self.texels),
+            "seam_rings": self.seam_rings,
+            "samples": asdict(self.samples),
+            "rays": asdict(self.rays),
+            "distance": asdict(self.distance),
+            "atlas": asdict(self.atlas),
+            "normals": {"high": self.high_normals},
+            "maps": list(self.maps),
+            "map_info": self.map_info,
+        }
+        if self.groups is not None:
+            d["groups"] = self.groups
+        d.update(self.sections)
+        return d
 
 
 def ring_count(settings: BakeSettings) -> int:
@@ -186,32 +378,25 @@ def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int,
     per_texel = 4 * 4 * 4 + 4 * 3 + 8 * 2 + 16  # RGBA buffers, sums, EDT indices, masks
     block = _BLOCK_SAMPLES * 2 * 120  # two rays per sample in flight
     high = high_faces * (72 + 24 + 48) + high_vertices * (24 + 16 + 24)
-    extra = sum(_CHANNELS.get(m, 0) for m in maps)
+    kinds = [MAPS[m] for m in maps if m in MAPS]
+    extra = sum(m.channels for m in kinds)
     if extra:
         # Per channel: texel sums, the padded image and its copy (float64),
         # the float32 map; per sample in a block: its values in flight.
         per_texel += extra * (8 + 8 + 8 + 4) + 16
         block += _BLOCK_SAMPLES * extra * 16
     per_texel += 12  # float32 low-normal sums, for texels.backfacing
-    if "position" in maps or "ao" in maps:
+    if any("points" in m.needs for m in kinds):
         high += high_faces * 36  # float32 corner positions
-    if "albedo" in maps:
-        high += high_faces * 3 * 16  # corner UVs (float64) or colours (float32 RGBA)
-    if "curvature" in maps:
-        high += high_faces * (12 + 72 + 8 * 3 * 7) + high_vertices * 120  # corner values, curvature temporaries
+    high += sum(m.high_bytes(high_faces, high_vertices) for m in kinds)
     return int(texels * samples * per_sample + texels * per_texel + block + high)
 
 
 def check_settings(settings: BakeSettings) -> tuple[str, ...]:
-    """The maps to bake; OptionError for a bad map list or map option."""
+    """The maps to bake; OptionError for a bad map list or map option
+    (every map's options are checked, asked for or not)."""
     maps = parse_maps(settings.maps)
-    if settings.green not in ("up", "down"):
-        raise OptionError("--green", f"must be up (OpenGL) or down (DirectX), not {settings.green!r}")
-    if not isinstance(settings.ao_rays, (int, np.integer)) or settings.ao_rays < 1:
-        raise OptionError("--ao-rays", f"must be a whole number of rays, 1 or more, not {settings.ao_rays!r}")
-    for option, value in (("--ao-distance", settings.ao_distance), ("--curvature-radius", settings.curvature_radius), ("--curvature-radius", settings.curvature_radius_fraction)):
-        if value is not None and not (np.isfinite(value) and value > 0):
-            raise OptionError(option, f"must be a positive length, not {value!r}")
+    check_options(settings)
     return maps
 
 
@@ -340,30 +525,24 @@ def basis_samples(raster, block: slice) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _prepare_and_rasterize(high, low, settings, tile=None):
-    """Stages 1-2, and the low mesh's tangents when the tangent map is
-    asked for. Returns ``(prepared, raster, extras, seconds)``."""
-    maps = parse_maps(settings.maps)
-    t0 = time.perf_counter()
-    prepared = prepare_low(high, low, settings)
-    t1 = time.perf_counter()
+    """Stages 1-2, and the maps' data of the low mesh
+    (:meth:`toonbake.maps.Map.prepare_low`: the tangent map's tangents).
+    Returns ``(prepared, raster, extras, seconds)``."""
+    watch = Stopwatch()
+    with watch("low"):
+        prepared = prepare_low(high, low, settings)
     mesh = prepared.mesh
-    raster = texel_samples(mesh, settings, seconds := {"low": t1 - t0}, tile=tile)
-    t2 = time.perf_counter()
+    seconds = {}
+    raster = texel_samples(mesh, settings, seconds, tile=tile)
+    watch.update(seconds)
     extras = {}
-    if "tangent" in maps:
-        from toonbake.tangent import corner_tangents, split_tangent_seams
-
-        corners = corner_tangents(mesh.vertices, mesh.faces, mesh.normals, mesh.uvs)
-        # Where a vertex's corners got different tangents (a UV fold), copies
-        # of it let the tangents be stored per vertex; faces keep their order,
-        # so the raster stays valid.
-        split, tangents = split_tangent_seams(mesh, corners)
-        if split is not mesh:
-            prepared = LowMesh(mesh=split, unwrapped=prepared.unwrapped, charts=prepared.charts, texels_per_unit=prepared.texels_per_unit)
-        extras["tangent_corners"] = corners.astype(np.float32)
-        extras["tangents"] = tangents
-        seconds["tangents"] = time.perf_counter() - t2
-    return prepared, raster, extras, seconds
+    for name in parse_maps(settings.maps):
+        mesh, data = MAPS[name].prepare_low(mesh, watch)
+        if data is not None:
+            extras[name] = data
+    if mesh is not prepared.mesh:  # copies of vertices, faces in their order: the raster stays valid
+        prepared = LowMesh(mesh=mesh, unwrapped=prepared.unwrapped, charts=prepared.charts, texels_per_unit=prepared.texels_per_unit)
+    return prepared, raster, extras, watch.seconds
 
 
 def _child_main(conn, fn, args):
@@ -661,24 +840,6 @@ def fill_sources(hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, paddi
     return index.reshape(-1).astype(np.int64), padded
 
 
-def crease_line_map(low: Mesh, size: int, crease_angle: float) -> tuple[np.ndarray, dict]:
-    """The ``lines`` map: the low mesh's hard edges (over ``crease_angle``)
-    drawn along their UV images, on both sides of each seam, one ``auto``
-    edge step wide (:func:`toonbake.conventions.auto_edge_step`), so they
-    match the normal map's own lines at every map size. ``(H, W, 1)`` float32
-    and its info. For assets whose creases are in the low geometry itself
-    (``toonbake shade --line-mask``)."""
-    from toonbake.raster import line_mask
-
-    crease = geometry.crease_edges(low.vertices, low.faces, crease_angle)
-    face, edge = np.nonzero(crease)
-    corners = low.uvs[low.faces]
-    segments = np.stack([corners[face, edge], corners[face, (edge + 1) % 3]], axis=1)
-    width = auto_edge_step(size, size)
-    mask = line_mask(segments, size, size, line_width=width) if len(segments) else np.zeros((size, size), np.float32)
-    return mask[..., None], {"crease_angle": float(crease_angle), "width": float(width), "edges": int(len(segments) // 2)}
-
-
 def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     """(F, 3, 3) float32 the high mesh's normals per corner: its file's, else
     computed. float32 halves the memory traffic of the per-hit lookup and is
@@ -692,140 +853,290 @@ def bake(
     high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None, tile: int | None = None, scene=None
 ) -> BakeResult:
     """Bake the object-space normal map of ``high`` onto ``low`` (or onto
-    ``high`` decimated and unwrapped), and the other maps of
-    ``settings.maps``. See the module docstring. ``tile``: bake only the
-    faces in that UDIM tile (:func:`toonbake.udim.bake_tiles` loops over
-    them); ``scene``: a :class:`toonbake.rays.RayScene` of ``high`` already
-    built (the tiles share one)."""
-    from toonbake.rays import RayScene
+    ``high`` decimated and unwrapped), and the other maps of ``settings.maps``.
 
+    The stages (see the module notes): prepare the low mesh and rasterise
+    its UVs (:func:`_prepare`), trace the search rays and accumulate what
+    each texel's samples hit (:func:`_trace`), pad the gutters (:func:`_pad`),
+    then make each map's image (:mod:`toonbake.maps`).
+
+    Parameters
+    ----------
+    high : Mesh
+        The high-poly mesh (float64 vertices, mesh units). Its own vertex
+        normals are interpolated at the hits, or computed (``crease_angle``).
+    low : Mesh, optional
+        The low mesh. With UVs they are kept exactly; without, it is
+        unwrapped. None: ``high`` decimated (``faces``/``ratio``) and unwrapped.
+    cage : Mesh, optional
+        A copy of the low mesh with moved vertices: rays run from it towards
+        the low surface instead of both ways along the low normal.
+    settings : BakeSettings
+        Every option of the bake.
+    progress : callable, optional
+        Called with the name of each stage as it starts (a str).
+    tile : int, optional
+        Bake only the faces in this UDIM tile (:func:`toonbake.udim.bake_tiles`
+        loops over them).
+    scene : toonbake.rays.RayScene, optional
+        A ray scene of ``high`` already built (the tiles share one).
+
+    Returns
+    -------
+    BakeResult
+        ``normals`` (size, size, 4) float32 RGB = (N + 1) / 2, A = coverage;
+        ``maps`` each map asked for, as its EXR holds it; ``low`` the low
+        mesh baked onto; ``stats`` the report's statistics
+        (``statistics`` typed); ``seconds`` per stage.
+
+    Raises
+    ------
+    OptionError
+        A bad map list or map option.
+    BudgetError
+        The bake would need more than ``settings.max_memory``.
+    BakeError
+        The UVs cover no texel, overlap, or too many samples miss.
+
+    Examples
+    --------
+    A relief of bumps 0.02 high over the unit square, baked onto a flat quad:
+
+    >>> import numpy as np
+    >>> from toonbake import procedural
+    >>> from toonbake.bake import BakeSettings, bake
+    >>> high = procedural.heightfield(lambda x, y: 0.02 * np.sin(2 * np.pi * x) ** 2,
+    ...                               lambda x, y: (0.04 * np.pi * np.sin(4 * np.pi * x), 0 * y), 64)
+    >>> result = bake(high, low=procedural.quad(), settings=BakeSettings(size=32, max_distance=0.1, maps=("normals", "height")))
+    >>> result.normals.shape, result.maps["height"].shape
+    ((32, 32, 4), (32, 32, 1))
+    >>> result.stats["texels"]["covered"], result.stats["samples"]["missed"]
+    (1024, 0)
+    >>> bool(np.all(result.normals[..., 2] > 0.5))  # every normal faces up (+z)
+    True
+    >>> round(float(result.maps["height"].max()), 3)
+    0.02
+    """
     maps = check_settings(settings)
-    if "albedo" in maps:
-        from toonbake.albedo import require_colour
-
-        require_colour(high, "the high mesh")
+    for name in maps:
+        MAPS[name].check_high(high)
     say = progress or (lambda stage: None)
-    seconds: dict[str, float] = {}
-    size = settings.size
-    check_budget(size, settings.samples, high, settings.max_memory, maps)
+    check_budget(settings.size, settings.samples, high, settings.max_memory, maps)
     diagonal = float(np.linalg.norm(high.vertices.max(axis=0) - high.vertices.min(axis=0)))
     max_distance = settings.max_distance if settings.max_distance is not None else settings.max_distance_fraction * diagonal
+    watch = Stopwatch()
+    with watch("bake"):
+        prepared, raster, extras, scene, corner_n = _prepare(high, low, settings, maps, watch, say, tile=tile, scene=scene)
+        lowmesh = prepared.mesh
+        check_overlap(raster, settings, given=not prepared.unwrapped)
+        if cage is not None:
+            check_cage(lowmesh, cage)
+        inputs = BakeInputs(settings=settings, high=high, low=lowmesh, extras=extras, scene=scene, diagonal=diagonal)
+        needed = set(maps).union(sampled(maps))
+        instances = {name: MAPS[name](inputs) for name in MAPS if name in needed}
+        grouping = None
+        if settings.match is not None:
+            from toonbake.groups import GroupScenes
+
+            grouping = GroupScenes(high, lowmesh, threads=settings.threads)
+            watch.add("group_scenes", grouping.seconds)
+        say("casting rays and ambient occlusion rays" if "ao" in maps else "casting rays")
+        samples = _MapSamples([instances[name] for name in sampled(maps)], high, watch)
+        traced = _trace(raster, lowmesh, scene, corner_n, samples, watch, cage=cage, grouping=grouping, max_distance=max_distance, diagonal=diagonal)
+        _check_misses(traced, settings, max_distance)
+        say("padding")
+        with watch("padding"):
+            padded = _pad(traced, raster, samples, settings, [name for name in maps if name in samples.layout])
+        with watch("maps" if maps != ("normals",) else None):
+            texels = Texels(
+                size=settings.size,
+                where=padded.where,
+                covered=raster.covered,
+                miss_fraction=padded.miss_fraction,
+                counts=traced.counts,
+                sums=samples.sums(traced.channel_sums),
+                normals=padded.rgba,
+                max_distance=max_distance,
+                low=lowmesh,
+                tile=tile,
+            )
+            baked, map_info = {}, {}
+            for name in maps:
+                baked[name], map_info[name] = instances[name].image(texels, padded.values.get(name))
+    statistics = _statistics(high, prepared, raster, traced, padded, settings, maps, map_info, max_distance, cage=cage, grouping=grouping, instances=instances)
+    return BakeResult(
+        normals=padded.rgba,
+        low=prepared,
+        miss_fraction=padded.miss_fraction,
+        stats=statistics.to_dict(),
+        seconds=watch.seconds,
+        maps=baked,
+        map_info=map_info,
+        tangents=extras.get("tangent", {}).get("tangents"),  # the tangent map's, for NAME.low.tangents.txt
+        statistics=statistics,
+    )
+
+
+def _prepare(high, low, settings, maps, watch, say, *, tile, scene):
+    """Stages 1-2, with the high mesh's part of the bake beside them: the
+    low mesh prepared and rasterised (in a forked process when the high
+    mesh is large) while this process uploads the high mesh to Embree and
+    computes its normals and the maps' data of it
+    (:meth:`toonbake.maps.Map.prepare_high`). Returns ``(prepared, raster,
+    extras, scene, corner_normals)``."""
+    from toonbake.rays import RayScene
 
     overlap = settings.overlap
     if overlap is None:
         overlap = len(high.faces) >= _OVERLAP_MIN_FACES and sys.platform.startswith("linux")
-    t_start = time.perf_counter()
     beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile)) if overlap else None
+    high_extras = {}
     try:
         say("uploading the high mesh to Embree")
         if scene is None:
             scene = RayScene(high.vertices, high.faces, threads=settings.threads)
-            seconds["scene"] = scene.upload_seconds + scene.commit_seconds
-        t0 = time.perf_counter()
-        corner_n = high_corner_normals(high, settings.crease_angle)
-        seconds["high_normals"] = time.perf_counter() - t0
-        high_curvature = None
-        if "curvature" in maps:
-            # Here, while the low mesh is made beside (it takes longer than
-            # the upload on large meshes), not in that process.
-            from toonbake.curvature import mean_curvature
-
-            say("computing the high mesh's curvature")
-            t0 = time.perf_counter()
-            high_curvature = mean_curvature(high.vertices, high.faces).astype(np.float32)[high.faces]
-            seconds["curvature"] = time.perf_counter() - t0
+            watch.add("scene", scene.upload_seconds + scene.commit_seconds)
+        with watch("high_normals"):
+            corner_n = high_corner_normals(high, settings.crease_angle)
+        # Here, while the low mesh is made beside (it takes longer than
+        # the upload on large meshes), not in that process.
+        for name in maps:
+            data = MAPS[name].prepare_high(high, settings, watch, say)
+            if data is not None:
+                high_extras[name] = data
         if beside is not None:
             say("simplifying, unwrapping and rasterising the low mesh")
-            t0 = time.perf_counter()
-            prepared, raster, extras, child_seconds = beside.result()
+            with watch("wait_low"):
+                prepared, raster, extras, child_seconds = beside.result()
             beside = None
-            seconds["wait_low"] = time.perf_counter() - t0
         else:
             say("preparing and rasterising the low mesh")
             prepared, raster, extras, child_seconds = _prepare_and_rasterize(high, low, settings, tile)
     finally:
         if beside is not None:
             beside.cancel()
-    seconds.update(child_seconds)
-    if high_curvature is not None:
-        extras["curvature"] = high_curvature
-    lowmesh = prepared.mesh
-    check_overlap(raster, settings, given=not prepared.unwrapped)
-    if cage is not None:
-        check_cage(lowmesh, cage)
+    watch.update(child_seconds)
+    return prepared, raster, {**extras, **high_extras}, scene, corner_n
+
+
+@dataclass
+class _Traced:
+    """Stages 3-5: per texel (T = size^2), what its samples hit, and the counts.
+
+    sums : (T, 3) float64 sample normals; counts : (T,) int64 hits
+    low_sums : (3, T) float32 the samples' low normals
+    channel_sums : (C, T) float64 the maps' per-sample values (channel-major)
+    distances : (N_hit,) float64 |distance| of each hit to the low surface
+    """
+
+    sums: np.ndarray
+    counts: np.ndarray
+    low_sums: np.ndarray
+    channel_sums: np.ndarray
+    distances: np.ndarray
+    samples_total: int
+    cast: int = 0
+    rejected: int = 0
+    wrong_side: int = 0
+    missed: int = 0
+    seam_missed: int = 0
+
+
+def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, max_distance, diagonal) -> _Traced:
+    """Stages 3-5 over blocks of samples: the search rays
+    (:func:`sample_rays`), their hits (:func:`nearest_hits`, or each bake
+    group's), and the hits' normals and maps' values summed per texel
+    (:func:`accumulate`). ``rays`` are the seconds of the ray casting alone."""
+    n_texels = raster.covered.size
     low_normals = ray_normals(lowmesh)
-    sampler = _MapSampler(maps, settings, high, lowmesh, extras, scene, diagonal)
-    grouping = None
-    if settings.match is not None:
-        from toonbake.groups import GroupScenes
-
-        grouping = GroupScenes(high, lowmesh, threads=settings.threads)
-        seconds["group_scenes"] = grouping.seconds
-
-    say("casting rays and ambient occlusion rays" if "ao" in maps else "casting rays")
-    n_texels = size * size
-    sums = np.zeros((n_texels, 3))
-    extra_sums = np.zeros((sampler.channels, n_texels))  # channel-major: each channel's adds are contiguous
-    hit_count = np.zeros(n_texels, dtype=np.int64)
-    low_sums = np.zeros((3, n_texels), np.float32)  # the low normals of the texels' samples
-    rays_cast = rejected = wrong_side = missed = seam_missed = 0
-    t_setup = t_rays = t_norm = 0.0
-    hit_distance = []
+    out = _Traced(
+        sums=np.zeros((n_texels, 3)),
+        counts=np.zeros(n_texels, dtype=np.int64),
+        low_sums=np.zeros((3, n_texels), np.float32),  # the low normals of the texels' samples
+        channel_sums=np.zeros((samples.channels, n_texels)),  # channel-major: each channel's adds are contiguous
+        distances=np.zeros(0),
+        samples_total=int(raster.chart_samples),
+    )
+    step = _SIDE_STEP * diagonal
+    distances = []
     for s in range(0, len(raster.texel), _BLOCK_SAMPLES):
         block = slice(s, s + _BLOCK_SAMPLES)
-        t0 = time.perf_counter()
-        rays = sample_rays(lowmesh, low_normals, raster.triangle[block], raster.bary[block], max_distance=max_distance, diagonal=diagonal, cage=cage)
-        t1 = time.perf_counter()
-        if grouping is None:
-            hits = scene.intersect(rays.origins, rays.directions, rays.tfar)
-        t2 = time.perf_counter()
-        if grouping is None:
-            chosen = nearest_hits(rays, hits, scene, corner_n, step=_SIDE_STEP * diagonal)
-        else:  # each low object's samples against its own high objects
-            chosen = grouping.nearest_hits(rays, raster.triangle[block], corner_n, step=_SIDE_STEP * diagonal, chart=raster.chart_samples - s, texel=raster.texel[block])
-        prim, u, v, dist, normals = chosen.prim, chosen.u, chosen.v, chosen.distance, chosen.normals
-        hit = prim >= 0
-        rays_cast += len(rays.origins) + chosen.cast
-        rejected += chosen.rejected
-        chart = max(0, min(raster.chart_samples - s, len(hit)))  # seam samples may miss: they are not the chart's
-        wrong_side += int((chosen.wrong_side < chart).sum())
-        missed += int((~hit[:chart]).sum())
-        seam_missed += int((~hit[chart:]).sum())
-        texel = raster.texel[block][hit]
-        accumulate(sums, hit_count, texel, normals)
-        accumulate_channels(low_sums, raster.texel[block], rays.normal)
-        t3 = time.perf_counter()
-        if sampler.channels:
-            accumulate_channels(extra_sums, texel, sampler.sample(normals, rays, prim, u, v, dist, hit, raster, block, s))
-        t4 = time.perf_counter()
-        hit_distance.append(np.abs(dist[hit]))
-        t_setup += t1 - t0
-        t_rays += t2 - t1 + chosen.seconds
-        t_norm += time.perf_counter() - t2 - (t4 - t3) - chosen.seconds
-    seconds["ray_setup"] = t_setup
-    seconds["rays"] = t_rays
-    seconds["normals"] = t_norm
-    for name, value in sampler.seconds.items():
-        seconds[f"map_{name}"] = value
+        with watch("ray_setup"):
+            rays = sample_rays(lowmesh, low_normals, raster.triangle[block], raster.bary[block], max_distance=max_distance, diagonal=diagonal, cage=cage)
+        with watch("rays"):
+            hits = scene.intersect(rays.origins, rays.directions, rays.tfar) if grouping is None else None
+        with watch("normals"):
+            if grouping is None:
+                chosen = nearest_hits(rays, hits, scene, corner_n, step=step)
+            else:  # each low object's samples against its own high objects
+                chosen = grouping.nearest_hits(rays, raster.triangle[block], corner_n, step=step, chart=raster.chart_samples - s, texel=raster.texel[block])
+            hit = chosen.prim >= 0
+            out.cast += len(rays.origins) + chosen.cast
+            out.rejected += chosen.rejected
+            chart = max(0, min(raster.chart_samples - s, len(hit)))  # seam samples may miss: they are not the chart's
+            out.wrong_side += int((chosen.wrong_side < chart).sum())
+            out.missed += int((~hit[:chart]).sum())
+            out.seam_missed += int((~hit[chart:]).sum())
+            texel = raster.texel[block][hit]
+            accumulate(out.sums, out.counts, texel, chosen.normals)
+            accumulate_channels(out.low_sums, raster.texel[block], rays.normal)
+            distances.append(np.abs(chosen.distance[hit]))
+        # Rays cast again past wrong-side hits are ray casting too.
+        watch.add("rays", chosen.seconds)
+        watch.add("normals", -chosen.seconds)
+        if samples.channels:
+            accumulate_channels(out.channel_sums, texel, samples.sample(chosen, rays, raster, block, s))
+    if distances:
+        out.distances = np.concatenate(distances)
+    return out
 
-    samples_total = raster.chart_samples
-    if samples_total == 0:
+
+def _check_misses(traced: _Traced, settings: BakeSettings, max_distance: float) -> None:
+    """BakeError when the UVs cover no texel, or more chart samples than
+    ``max_miss`` found no high surface (unless ``allow_misses``)."""
+    total, missed = traced.samples_total, traced.missed
+    if total == 0:
         raise BakeError("the low mesh's UVs cover no texel of the map (UVs outside [0, 1]?)")
-    miss_rate = missed / samples_total
+    miss_rate = missed / total
     if miss_rate > settings.max_miss and not settings.allow_misses:
         raise BakeError(
-            f"{missed} of {samples_total} texel samples ({100 * miss_rate:.2f}%) found no high surface within "
+            f"{missed} of {total} texel samples ({100 * miss_rate:.2f}%) found no high surface within "
             f"{max_distance:.6g} of the low mesh, more than --max-miss {100 * settings.max_miss:g}%; "
             "raise --max-distance, give a --cage, or pass --allow-misses"
         )
 
-    t0 = time.perf_counter()
-    say("padding")
-    covered = raster.covered.reshape(-1)
-    hit_texel = hit_count > 0
-    length = np.linalg.norm(sums, axis=1)
-    unit = np.where(hit_texel[:, None], sums / np.maximum(length, 1e-300)[:, None], 0.0)
-    texel_missed = covered & ~hit_texel
+
+@dataclass(frozen=True)
+class _Padded:
+    """Stage 6: the normal map and the maps' texel values, missed texels
+    and gutters filled.
+
+    unit : (T, 3) float64 unit normals per texel (0 where nothing hit)
+    image : (H, W, 3) float64 the filled normals; rgba : (H, W, 4) float32 the normal map
+    where : (n,) flat indices of the chart and padded texels
+    values : map name -> (n, channels) float32 at ``where``
+    """
+
+    image: np.ndarray
+    rgba: np.ndarray
+    miss_fraction: np.ndarray
+    where: np.ndarray
+    values: dict
+    missed: np.ndarray
+    padded: np.ndarray
+    seam: np.ndarray
+
+
+def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names) -> _Padded:
+    """Stage 6: each texel's mean normal; texels whose samples all missed
+    take the nearest texel that hit, gutters the nearest chart (or seam)
+    texel, by one index (:func:`fill_sources`) that every map's values
+    (``names``) are gathered with."""
+    size = settings.size
+    hit_texel = traced.counts > 0
+    length = np.linalg.norm(traced.sums, axis=1)
+    unit = np.where(hit_texel[:, None], traced.sums / np.maximum(length, 1e-300)[:, None], 0.0)
+    texel_missed = raster.covered.reshape(-1) & ~hit_texel
     # Seam texels that hit hold the surface across the seam; they pad the
     # rest of the gutter as chart texels do.
     seam = np.zeros_like(raster.covered) if raster.seam is None else raster.seam & hit_texel.reshape(size, size)
@@ -834,265 +1145,148 @@ def bake(
     # texel is another part of the surface), the gutter the nearest known one.
     source, padded = fill_sources(hit_texel.reshape(size, size) & raster.covered, known, texel_missed.reshape(size, size), settings.padding)
     image = unit[source].reshape(size, size, 3)
-    reached = known | padded
     # The maps' texel values where charts and padding are, padded by the same fills.
-    where = np.flatnonzero(reached.reshape(-1))
-    extra_values = sampler.texel_values(extra_sums, hit_count, hit_texel, source[where]) if sampler.channels else {}
+    where = np.flatnonzero((known | padded).reshape(-1))
+    values = samples.texel_values(traced.channel_sums, traced.counts, hit_texel, source[where], names) if names else {}
     rgba = np.empty((size, size, 4), dtype=np.float32)
     rgba[..., :3] = encode_normals(image)
     rgba[..., 3] = raster.covered
     sample_count = raster.samples_per_texel
-    miss_fraction = np.where(
-        sample_count > 0, 1.0 - hit_count.reshape(size, size) / np.maximum(sample_count, 1), 0.0
-    ).astype(np.float32)
-    seconds["padding"] = time.perf_counter() - t0
+    miss_fraction = np.where(sample_count > 0, 1.0 - traced.counts.reshape(size, size) / np.maximum(sample_count, 1), 0.0).astype(np.float32)
+    return _Padded(image=image, rgba=rgba, miss_fraction=miss_fraction, where=where, values=values, missed=texel_missed, padded=padded, seam=seam)
 
-    t0 = time.perf_counter()
-    baked, map_info = sampler.finish(extra_values, where, raster.covered, miss_fraction, extra_sums, hit_count, max_distance)
-    if "normals" in maps:
-        baked = {"normals": rgba, **baked}
-        map_info = {"normals": {}, **map_info}
-    if "lines" in maps:
-        if tile is not None:  # drawn on the tile's UVs (shifted; other tiles' lines fall off the map)
-            from toonbake.udim import tile_offset
 
-            lines_mesh = lowmesh.replace(uvs=lowmesh.uvs - tile_offset(tile))
-        baked["lines"], map_info["lines"] = crease_line_map(lowmesh if tile is None else lines_mesh, size, settings.crease_angle)
-    baked = {name: baked[name] for name in maps}
-    map_info = {name: map_info[name] for name in maps}
-    if maps != ("normals",):
-        seconds["maps"] = time.perf_counter() - t0
-    seconds["bake"] = time.perf_counter() - t_start
-
-    distances = np.concatenate(hit_distance) if hit_distance else np.zeros(0)
+def _statistics(high, prepared, raster, traced, padded, settings, maps, map_info, max_distance, *, cage, grouping, instances) -> BakeStats:
+    lowmesh = prepared.mesh
+    covered = raster.covered.reshape(-1)
+    distances = traced.distances
     # Covered texels whose final normal (filled ones too) faces into the low
     # surface, against the mean low normal of their samples.
     inside = covered.nonzero()[0]
-    backfacing = int((np.einsum("ij,ji->i", image.reshape(-1, 3)[inside], low_sums[:, inside]) < 0).sum())
-    stats = {
-        "faces": {"high": int(len(high.faces)), "low": int(len(lowmesh.faces))},
-        "vertices": {"high": int(len(high.vertices)), "low": int(len(lowmesh.vertices))},
-        "texels": {
-            "total": int(n_texels),
-            "covered": int(covered.sum()),
-            "centre_covered": int(raster.centre_covered),
-            "missed": int(texel_missed.sum()),
-            "padded": int(padded.sum()),
-            "seam": int(seam.sum()),
-            "backfacing": backfacing,
-            "overlap": int(raster.overlap_texels),
-        },
-        "seam_rings": ring_count(settings),
-        "samples": {
-            "per_texel": int(settings.samples),
-            "total": int(samples_total),
-            "missed": int(missed),
-            "wrong_side": int(wrong_side),
-            "seam": int(len(raster.texel) - samples_total),
-            "seam_missed": int(seam_missed),
-        },
-        "rays": {"cast": int(rays_cast), "missed": int(missed), "per_sample": 1 if cage is not None else 2, "rejected": int(rejected)},
-        "distance": {
-            "max": float(max_distance),
-            "hit_mean": float(distances.mean()) if len(distances) else 0.0,
-            "hit_max": float(distances.max()) if len(distances) else 0.0,
-        },
-        "atlas": {
-            "source": "xatlas" if prepared.unwrapped else "input",
-            "charts": prepared.charts,
-            "texels_per_unit": prepared.texels_per_unit,
-            "coverage": float(covered.mean()),
-        },
-        "normals": {"high": "file" if high.normals is not None else f"computed (crease angle {settings.crease_angle:g} deg)"},
-        "maps": list(maps),
-        "map_info": map_info,
-    }
-    if grouping is not None:
-        stats["groups"] = grouping.report()
-    if "ao" in maps:
-        stats["ao"] = {"rays_per_sample": int(settings.ao_rays), "distance": float(sampler.ao_distance), "rays_cast": int(sampler.ao_rays_cast)}
-    return BakeResult(
-        normals=rgba,
-        low=prepared,
-        miss_fraction=miss_fraction,
-        stats=stats,
-        seconds=seconds,
-        maps=baked,
+    backfacing = int((np.einsum("ij,ji->i", padded.image.reshape(-1, 3)[inside], traced.low_sums[:, inside]) < 0).sum())
+    sections = {}
+    for name in maps:
+        sections.update(instances[name].report())
+    return BakeStats(
+        faces={"high": int(len(high.faces)), "low": int(len(lowmesh.faces))},
+        vertices={"high": int(len(high.vertices)), "low": int(len(lowmesh.vertices))},
+        texels=TexelStats(
+            total=int(covered.size),
+            covered=int(covered.sum()),
+            centre_covered=int(raster.centre_covered),
+            missed=int(padded.missed.sum()),
+            padded=int(padded.padded.sum()),
+            seam=int(padded.seam.sum()),
+            backfacing=backfacing,
+            overlap=int(raster.overlap_texels),
+        ),
+        seam_rings=ring_count(settings),
+        samples=SampleStats(
+            per_texel=int(settings.samples),
+            total=int(traced.samples_total),
+            missed=int(traced.missed),
+            wrong_side=int(traced.wrong_side),
+            seam=int(len(raster.texel) - traced.samples_total),
+            seam_missed=int(traced.seam_missed),
+        ),
+        rays=RayStats(cast=int(traced.cast), missed=int(traced.missed), per_sample=1 if cage is not None else 2, rejected=int(traced.rejected)),
+        distance=DistanceStats(
+            max=float(max_distance),
+            hit_mean=float(distances.mean()) if len(distances) else 0.0,
+            hit_max=float(distances.max()) if len(distances) else 0.0,
+        ),
+        atlas=AtlasStats(
+            source="xatlas" if prepared.unwrapped else "input",
+            charts=prepared.charts,
+            texels_per_unit=prepared.texels_per_unit,
+            coverage=float(covered.mean()),
+        ),
+        high_normals="file" if high.normals is not None else f"computed (crease angle {settings.crease_angle:g} deg)",
+        maps=tuple(maps),
         map_info=map_info,
-        tangents=extras.get("tangents"),
+        groups=grouping.report() if grouping is not None else None,
+        sections=sections,
     )
 
 
-class _MapSampler:
-    """The per-sample values of the maps beyond the normal map, and their
-    texel images (stage 5 and 6 for the extra maps). Channels, in order:
-    tangent (3), ao (1), curvature (1), height (1), position (3), albedo (4), each only
-    when a map needs it (height also serves the distance map)."""
+class _MapSamples:
+    """Stages 4-5 for the maps sampled per hit (:func:`toonbake.maps.sampled`):
+    their values at each block's hits, side by side in ``channels`` columns
+    (``layout``: map name -> its columns), in chunks whose temporaries stay
+    in cache. Each map's time is ``map_<name>``."""
 
-    def __init__(self, maps, settings: BakeSettings, high: Mesh, low: Mesh, extras: dict, scene, diagonal: float):
+    def __init__(self, maps: list, high: Mesh, watch: Stopwatch):
         self.maps = maps
-        self.settings = settings
-        self.scene = scene
-        self.diagonal = diagonal
-        self.seconds: dict[str, float] = {}
-        wanted = set(maps) | ({"height"} if "distance" in maps else set())
+        self.watch = watch
         self.layout: dict[str, slice] = {}
         k = 0
-        for name, width in _CHANNELS.items():
-            if name in wanted:
-                self.layout[name] = slice(k, k + width)
-                k += width
+        for m in maps:
+            self.layout[m.name] = slice(k, k + m.channels)
+            k += m.channels
         self.channels = k
-        if "tangent" in maps:
-            from toonbake.tangent import TangentFrame
+        self.needs = frozenset().union(*(m.needs for m in maps))
+        self.corner_points = high.vertices.astype(np.float32)[high.faces] if "points" in self.needs else None
+        self._by_name = {m.name: m for m in maps}
 
-            self.frame = TangentFrame(corners=extras["tangent_corners"], normals=low.normals.astype(np.float32), faces=low.faces)
-        self.corner_points = high.vertices.astype(np.float32)[high.faces] if ("ao" in maps or "position" in maps) else None
-        self.curvature = extras.get("curvature")
-        if "albedo" in maps:
-            from toonbake.albedo import ColourLookup
-
-            self.albedo = ColourLookup(high)
-        self.ao_distance = settings.ao_distance if settings.ao_distance is not None else settings.ao_distance_fraction * diagonal
-        self.ao_rays_cast = 0
-
-    def _time(self, name: str, t0: float) -> float:
-        t1 = time.perf_counter()
-        self.seconds[name] = self.seconds.get(name, 0.0) + t1 - t0
-        return t1
-
-    def sample(self, normals, rays, prim, u, v, dist, hit, raster, block, start) -> np.ndarray:
-        """(N_hit, channels) float64: the maps' values at the hits (normals
-        (N_hit, 3)) of the block of samples ``block`` (a slice starting at
-        ``start``), in chunks whose temporaries stay in cache."""
+    def sample(self, chosen: SampleHits, rays: SampleRays, raster, block: slice, start: int) -> np.ndarray:
+        """(N_hit, channels) float64: the maps' values at the hits of the
+        block of samples ``block`` (a slice starting at ``start``)."""
+        hit = chosen.prim >= 0
+        normals = chosen.normals
         out = np.empty((len(normals), self.channels))
-        hit_index = np.flatnonzero(hit)
-        ph, uh, vh = prim[hit], u[hit], v[hit]
-        height = signed_distance(rays, dist)[hit] if "height" in self.layout else None
+        ids = start + np.flatnonzero(hit)
+        prim, u, v = chosen.prim[hit], chosen.u[hit], chosen.v[hit]
+        height = signed_distance(rays, chosen.distance)[hit] if "height" in self.needs else None
         tri = bary = None
-        if "tangent" in self.layout:
+        if "basis" in self.needs:
             tri, bary = basis_samples(raster, block)
             tri, bary = tri[hit], bary[hit]
         for a in range(0, len(normals), _SAMPLE_CHUNK):
-            self._sample_chunk(out, slice(a, a + _SAMPLE_CHUNK), normals, ph, uh, vh, height, tri, bary, start + hit_index)
+            c = slice(a, a + _SAMPLE_CHUNK)
+            # The hit points' time goes to the first map that reads them.
+            self.watch.mark()
+            points = geometric = None
+            if self.corner_points is not None:
+                points, geometric = hit_points(self.corner_points, prim[c], u[c], v[c])
+            hits = Hits(
+                normals=normals[c],
+                prim=prim[c],
+                u=u[c],
+                v=v[c],
+                ids=ids[c],
+                interpolate=lambda corners, p=prim[c], uu=u[c], vv=v[c]: hit_scalars(corners, p, uu, vv),
+                height=None if height is None else height[c],
+                triangle=None if tri is None else tri[c],
+                bary=None if bary is None else bary[c],
+                points=points,
+                geometric=geometric,
+            )
+            for m in self.maps:
+                values = m.sample(hits)
+                out[c, self.layout[m.name]] = values.reshape(len(values), -1)
+                self.watch.lap(f"map_{m.name}")
         return out
 
-    def _sample_chunk(self, out, c, normals, prim, u, v, height, tri, bary, ids) -> None:
-        from toonbake import ao as ao_module
-        from toonbake.tangent import tangent_space_normals
+    def sums(self, channel_sums: np.ndarray) -> dict:
+        """Map name -> its (channels, T) rows of the channel-major texel sums."""
+        return {name: channel_sums[sl] for name, sl in self.layout.items()}
 
-        lay = self.layout
-        t = time.perf_counter()
-        points = geometric = None
-        if self.corner_points is not None:
-            points, geometric = hit_points(self.corner_points, prim[c], u[c], v[c])
-        if "tangent" in lay:
-            out[c, lay["tangent"]] = tangent_space_normals(self.frame, tri[c], bary[c], normals[c], green=self.settings.green)
-            t = self._time("tangent", t)
-        if "ao" in lay:
-            out[c, lay["ao"].start] = ao_module.occlusion(
-                self.scene, points, normals[c], geometric, ids[c], rays=self.settings.ao_rays, distance=self.ao_distance, offset=_AO_OFFSET * self.diagonal
-            )
-            self.ao_rays_cast += len(ids[c]) * self.settings.ao_rays
-            t = self._time("ao", t)
-        if "curvature" in lay:
-            out[c, lay["curvature"].start] = hit_scalars(self.curvature, prim[c], u[c], v[c])
-            t = self._time("curvature", t)
-        if "height" in lay:
-            out[c, lay["height"].start] = height[c]
-            t = self._time("height", t)
-        if "position" in lay:
-            out[c, lay["position"]] = points
-            t = self._time("position", t)
-        if "albedo" in lay:
-            out[c, lay["albedo"]] = self.albedo.at(prim[c], u[c], v[c])
-            t = self._time("albedo", t)
-
-    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray) -> dict:
-        """Each map's float32 values (n, width) at n texels that take their
-        value from the texels ``source`` (n,) (stage 6): means of the
-        channel-major sums (channels, T), the tangent-space normal
-        renormalised, 0 where nothing hit."""
+    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray, names) -> dict:
+        """Each of the maps ``names``' float32 values (n, channels) at n
+        texels that take their value from the texels ``source`` (n,)
+        (stage 6): from the channel-major sums (channels, T) by each map's
+        :meth:`toonbake.maps.Map.mean` (0 where nothing hit)."""
         hit = hit_texel[source]
         scale = np.where(hit, 1.0 / np.maximum(counts[source], 1), 0.0).astype(np.float32)
         values = {}
-        for name, sl in self.layout.items():
+        for name in names:
+            sl = self.layout[name]
             part = np.empty((len(source), sl.stop - sl.start), np.float32)
             for j, k in enumerate(range(sl.start, sl.stop)):
                 part[:, j] = sums[k][source]
-            if name == "tangent":
-                length = np.sqrt(np.einsum("ij,ij->i", part, part))
-                part *= np.where(hit, 1.0 / np.maximum(length, 1e-30), 0.0).astype(np.float32)[:, None]
-            else:
-                part *= scale[:, None]
+            self._by_name[name].mean(part, hit, scale)
             values[name] = part
         return values
-
-    def finish(self, values: dict, where: np.ndarray, covered: np.ndarray, miss_fraction, sums, counts, max_distance):
-        """The maps' float32 images (what the EXRs hold) and their info, from
-        :meth:`texel_values` at the texels ``where`` (flat indices of the
-        charts and their padding); ``covered`` (H, W) the charts."""
-        from toonbake import curvature as curvature_module
-
-        size = covered.shape[0]
-        texels = size * size
-        out, info = {}, {}
-        alpha = covered.reshape(-1).astype(np.float32)
-        flat_covered = covered.reshape(-1)
-        if "tangent" in values:
-            t = np.empty((texels, 4), np.float32)
-            t[:, :3] = (0.5, 0.5, 1.0)  # flat beyond the padding, as tangent-space maps are cleared
-            t[where, :3] = values["tangent"] * np.float32(0.5) + np.float32(0.5)
-            t[:, 3] = alpha
-            out["tangent"] = t.reshape(size, size, 4)
-            info["tangent"] = {"basis": "MikkTSpace", "green": self.settings.green}
-        if "ao" in values:
-            a = np.ones(texels, np.float32)
-            a[where] = values["ao"][:, 0]
-            out["ao"] = a.reshape(size, size, 1)
-            info["ao"] = {"rays": int(self.settings.ao_rays), "distance": float(self.ao_distance)}
-        if "curvature" in values:
-            h = np.zeros(texels, np.float32)
-            h[where] = values["curvature"][:, 0]
-            radius = self.settings.curvature_radius
-            if radius is None and self.settings.curvature_radius_fraction is not None:
-                radius = self.settings.curvature_radius_fraction * self.diagonal
-            automatic = radius is None
-            if automatic:
-                radius = curvature_module.auto_radius(h[flat_covered], fallback=self.diagonal)
-            out["curvature"] = curvature_module.encode(h, radius).reshape(size, size, 1)
-            info["curvature"] = {"radius": float(radius), "radius_source": "auto (99th percentile of |H|)" if automatic else "option", "method": "cotangent Laplace-Beltrami, mixed Voronoi areas"}
-        if "height" in values and "height" in self.maps:
-            h = np.zeros(texels, np.float32)
-            h[where] = values["height"][:, 0]
-            inside = h[flat_covered]
-            lo = float(inside.min()) if len(inside) else 0.0
-            hi = float(inside.max()) if len(inside) else 0.0
-            scale = max(abs(lo), abs(hi)) or float(max_distance)
-            out["height"] = h.reshape(size, size, 1)
-            info["height"] = {"min": lo, "max": hi, "scale": scale, "units": "mesh"}
-        if "position" in values:
-            p = np.zeros((texels, 4), np.float32)
-            p[where, :3] = values["position"]
-            p[:, 3] = alpha
-            out["position"] = p.reshape(size, size, 4)
-            info["position"] = {}
-        if "albedo" in values:
-            # Padded like the other maps; beyond the padding, transparent black.
-            a = np.zeros((texels, 4), np.float32)
-            a[where] = values["albedo"]
-            out["albedo"] = a.reshape(size, size, 4)
-            info["albedo"] = {"source": self.albedo.source}
-        if "misses" in self.maps:
-            out["misses"] = np.where(covered, miss_fraction, 0.0).astype(np.float32)[..., None]
-            info["misses"] = {"texels_missed": int((covered & (miss_fraction >= 1)).sum())}
-        if "distance" in self.maps:
-            hit_texel = (counts > 0).reshape(size, size)
-            mean = (sums[self.layout["height"].start] / np.maximum(counts, 1)).reshape(size, size)
-            d = np.where(hit_texel, mean / max_distance, 0.0)
-            out["distance"] = d.astype(np.float32)[..., None]
-            info["distance"] = {"search_distance": float(max_distance), "max_abs": float(np.abs(d[hit_texel]).max()) if hit_texel.any() else 0.0}
-        return out, info
 
 
 def settings_dict(settings: BakeSettings) -> dict:

@@ -9,6 +9,7 @@ import time
 import click
 import numpy as np
 
+from toonbake.maps import maps_help
 from toonbake_cli.options import BYTE_SIZE, Progress, common_options
 
 
@@ -143,7 +144,7 @@ def _charts(value):
 @click.option("--name", help="Output name stem [default: HIGH's file stem].")
 @click.option("--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available].")
 @click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a bake estimated to need more memory than this.")
-@click.option("--maps", "maps", type=MapsType(), default="normals", show_default=True, help="Maps to bake, comma-separated: normals, tangent, ao, curvature, height, position, albedo, lines, misses, distance.")
+@click.option("--maps", "maps", type=MapsType(), default="normals", show_default=True, help=maps_help())
 @click.option("--green", type=click.Choice(["up", "down"]), default="up", show_default=True, help="Tangent map: green channel up (OpenGL, Blender, Unity, glTF) or down (DirectX, Unreal).")
 @click.option("--ao-rays", type=click.IntRange(min=1, max=4096), default=64, show_default=True, help="AO map: occlusion rays per sample (cosine-weighted, stratified).")
 @click.option("--ao-distance", type=DistanceType(), default="10%", show_default=True, help="AO map: how far occluders count: mesh units, or N% of HIGH's bounding-box diagonal.")

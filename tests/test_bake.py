@@ -310,3 +310,53 @@ def test_folds_and_overhangs_bake_their_outer_side(make):
     # The nearest hit alone (the old rule) faces in on 1.2% (mushroom) and 1.5% (brim) of these texels.
     assert s["texels"]["backfacing"] < 0.001 * s["texels"]["covered"]
     assert s["rays"]["rejected"] > 0
+
+
+# --- structure: the docstring examples, the stopwatch, the typed statistics -----------
+
+
+def test_bake_module_docstring_examples_run():
+    import doctest
+
+    import toonbake.bake
+
+    result = doctest.testmod(toonbake.bake, optionflags=doctest.ELLIPSIS)
+    assert result.attempted >= 5  # bake() and BakeSettings have examples
+    assert result.failed == 0
+
+
+def test_stopwatch_sums_each_stage_in_the_order_stages_finish(monkeypatch):
+    from toonbake import bake as bake_module
+
+    clock = iter([0.0, 1.0, 3.0, 6.0, 10.0, 15.0, 28.0, 36.0])
+    monkeypatch.setattr(bake_module.time, "perf_counter", lambda: next(clock))
+    watch = bake_module.Stopwatch()
+    with watch("outer"):  # 0 .. 28
+        with watch("a"):  # 1 .. 3
+            pass
+        with watch("a"):  # 6 .. 10: summed
+            pass
+        with watch(None):  # from 15: not recorded
+            pass
+    watch.mark()  # 36
+    watch.add("b", 0.5)
+    assert watch.seconds == {"a": 6.0, "outer": 28.0, "b": 0.5}
+    assert list(watch.seconds) == ["a", "outer", "b"]
+    monkeypatch.setattr(bake_module.time, "perf_counter", lambda: 40.0)
+    watch.lap("b")
+    watch.update({"a": 1.0, "c": 2.0})
+    assert watch.seconds == {"a": 7.0, "outer": 28.0, "b": 4.5, "c": 2.0}
+
+
+def test_typed_statistics_are_the_report(relief):
+    """``stats`` is ``statistics.to_dict()``: the report's sections, in the
+    report's order, and counts that agree with the images."""
+    r = bake(relief, low=procedural.quad(), settings=BakeSettings(size=16, max_distance=0.2, maps=("normals", "ao"), ao_rays=4))
+    assert r.stats == r.statistics.to_dict()
+    assert list(r.stats) == ["faces", "vertices", "texels", "seam_rings", "samples", "rays", "distance", "atlas", "normals", "maps", "map_info", "ao"]
+    s = r.statistics
+    assert s.texels.total == 256 and s.texels.covered == int((r.normals[..., 3] > 0).sum()) == 256
+    assert s.samples.total == 256 and s.rays.cast == 2 * 256 + s.rays.rejected
+    assert s.rays.missed == s.samples.missed == 0
+    assert r.stats["ao"]["rays_cast"] == 4 * 256
+    assert r.stats["map_info"] == r.map_info and s.maps == ("normals", "ao")

@@ -9,6 +9,7 @@ from toonbake import procedural
 from toonbake.bake import BakeSettings, bake
 from toonbake.conventions import texel_centers_uv
 from toonbake.errors import InputError, OptionError
+from toonbake.maps import png_pixels
 from toonbake.meshio import Mesh
 from toonbake.shade import curvature_lines, prepare
 
@@ -353,3 +354,60 @@ def test_curvature_lines_join_the_edges():
         prepare(normals, edge_ramp=None, curvature=np.zeros((4, 4), np.float32))
     with pytest.raises(OptionError, match="--curvature-threshold"):
         curvature_lines(curvature, np.ones((8, 8), bool), 1.5)
+
+
+# --- thickness ----------------------------------------------------------------------
+
+
+def wedge(top: float = 0.0) -> Mesh:
+    """A closed prism over [0, 1]^2: top z = ``top``, bottom z = top - (0.1 + 0.2 x);
+    outward winding (normals computed, flat: every edge is sharper than 60 deg)."""
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, -0.1], [1, 0, -0.3], [1, 1, -0.3], [0, 1, -0.1]], float)
+    v[:, 2] += top
+    quads = [(0, 1, 2, 3), (4, 7, 6, 5), (0, 4, 5, 1), (1, 5, 6, 2), (2, 6, 7, 3), (3, 7, 4, 0)]
+    f = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    return Mesh(vertices=v, faces=f)
+
+
+def test_thickness_of_a_wedge_is_its_depth_at_each_texel():
+    n = 32
+    r = bake(wedge(), low=procedural.quad(z=0.02), settings=BakeSettings(size=n, max_distance=0.1, maps=("normals", "thickness")))
+    t = r.maps["thickness"][..., 0]
+    x = texel_centers_uv(n, n)[..., 0]
+    # float32 rays over a mesh of size ~1: hits good to ~1e-7; the ray's
+    # start offset (1e-5 of the diagonal) is added back exactly (flat top).
+    assert np.abs(t - (0.1 + 0.2 * x)).max() < 1e-6
+    info = r.map_info["thickness"]
+    assert info["units"] == "mesh" and info["max"] == info["scale"] == pytest.approx(0.3 - 0.1 / n, abs=1e-6)
+    png = png_pixels("thickness", r.maps["thickness"], info, r.normals[..., 3] > 0)
+    np.testing.assert_allclose(png[..., 0], t / info["scale"], rtol=0, atol=1e-7)
+    assert png.max() == 1.0
+
+
+def test_thickness_behind_an_open_sheet_is_zero(relief):
+    r = bake(relief, low=procedural.quad(), settings=BakeSettings(size=16, max_distance=0.2, maps=("thickness",)))
+    assert not r.maps["thickness"].any()
+    assert r.map_info["thickness"]["max"] == 0.0 and r.map_info["thickness"]["scale"] > 0
+
+
+def test_thickness_from_the_cli_is_written_like_any_map(run, tmp_path):
+    from toonbake.imageio import read_image
+    from toonbake.meshio import write_obj
+
+    write_obj(tmp_path / "wedge.obj", wedge())
+    write_obj(tmp_path / "quad.obj", procedural.quad(z=0.02))
+    r = run("bake", tmp_path / "wedge.obj", "--low", tmp_path / "quad.obj", "--size", 8, "--max-distance", 0.1, "--maps", "thickness", "--out-dir", tmp_path, "-q")
+    assert r.code == 0, r.err
+    exr = read_image(tmp_path / "wedge.thickness.exr").pixels[..., 0]
+    assert np.abs(exr - (0.1 + 0.2 * texel_centers_uv(8, 8)[..., 0])).max() < 1e-6
+    assert (tmp_path / "wedge.thickness.png").exists()
+    assert "thickness" in run("bake", "--help").out
+
+
+def test_the_registry_samples_what_each_map_reads():
+    from toonbake.maps import MAPS, sampled
+
+    assert sampled(("normals", "lines", "misses")) == ()
+    assert sampled(("distance",)) == ("height",)  # the distance map reads the height sums
+    assert sampled(("thickness", "tangent", "distance")) == ("tangent", "height", "thickness")
+    assert all(m.channels or not m.needs for m in MAPS.values())  # per-sample inputs only for sampled maps

@@ -18,6 +18,7 @@ curvature  Y: 0.5 + 0.5 clamp(H R, -1, 1), H signed mean curvature    the same
 height     Y: signed distance low surface -> hit (mesh units)          Y: 0.5 + h / (2 scale)
 position   RGBA: object-space hit position, A = coverage               (none: EXR only)
 albedo     RGBA: the high mesh's linear colour, A its alpha (straight) 8-bit sRGB, straight alpha
+thickness  Y: distance through the high mesh along -N (mesh units)     Y: t / scale (the largest)
 lines      Y: the low mesh's hard edges, 1 = line                      the same
 misses     Y: fraction of each texel's samples that missed             RGB colour-coded
 distance   Y: signed hit distance / search distance                    RGB colour-coded
@@ -423,6 +424,37 @@ class Albedo(Map):
         return rgba
 
 
+class Thickness(Map):
+    """How thick the high mesh is behind each hit: the distance along the
+    inverted hit normal to the next surface of the high mesh (one ray per
+    sample, at most the diagonal long), 0 where nothing is behind (an open
+    sheet). For translucency and subsurface scattering: thin parts let
+    light through. The ray starts :data:`AO_OFFSET` of the diagonal below
+    the hit, clear of its own triangle; that offset is added back."""
+
+    name = "thickness"
+    description = "distance through the high mesh behind the hit along -N (mesh units; 0: nothing behind)"
+    channels = 1
+    needs = frozenset({"points"})
+
+    def sample(self, hits):
+        n = np.asarray(hits.normals, np.float32)
+        g = hits.geometric * np.where(np.einsum("ij,ij->i", hits.geometric, n) < 0, np.float32(-1.0), np.float32(1.0))[:, None]
+        offset = np.float32(AO_OFFSET * self.inputs.diagonal)
+        behind = self.inputs.scene.intersect(hits.points - offset * g, -n, self.inputs.diagonal)
+        return np.where(behind.prim >= 0, behind.t + float(offset), 0.0)
+
+    def image(self, texels, values):
+        t = texels.filled(values, 0.0)
+        inside = t[texels.covered.reshape(-1), 0]
+        hi = float(inside.max()) if len(inside) else 0.0
+        return _shape(t, texels.size), {"max": hi, "scale": hi or float(self.inputs.diagonal), "units": "mesh"}
+
+    @classmethod
+    def png(cls, pixels, info, coverage, missed):
+        return np.clip(pixels / np.float32(info["scale"]), 0.0, 1.0).astype(np.float32)
+
+
 class Lines(Map):
     """The low mesh's hard edges (over the crease angle) drawn along their
     UV images, on both sides of each seam, one ``auto`` edge step wide
@@ -514,7 +546,7 @@ def _check_length(option: str, value) -> None:
 
 
 #: The registry: every map, in the order outputs (and ``--maps`` lists) go.
-MAPS: dict[str, type[Map]] = {m.name: m for m in (Normals, Tangent, AmbientOcclusion, Curvature, Height, Position, Albedo, Lines, Misses, Distance)}
+MAPS: dict[str, type[Map]] = {m.name: m for m in (Normals, Tangent, AmbientOcclusion, Curvature, Height, Position, Albedo, Thickness, Lines, Misses, Distance)}
 #: Every map's name, in the order outputs are listed.
 MAP_NAMES = tuple(MAPS)
 #: Maps written as EXR only.

@@ -18,19 +18,11 @@ Stages (each a function over arrays; :func:`bake` runs them in order):
 6. :func:`toonbake.dilate.fill_nearest` - missed texels from the nearest hit,
    then gutters padded from the nearest chart texel. Alpha stays coverage.
 
-More maps come from the same samples and hits (``BakeSettings.maps``, see
-:mod:`toonbake.maps`): each adds its per-sample values to the texel sums
-of stage 5, and all are padded by one dilation in stage 6.
-
-* ``tangent``: the hit normal in the low mesh's MikkTSpace basis
-  (:mod:`toonbake.tangent`); the tangents are computed once per low mesh.
-* ``ao``: ambient occlusion of the high mesh at the hit (:mod:`toonbake.ao`).
-* ``curvature``: the high mesh's vertex mean curvature
-  (:mod:`toonbake.curvature`) interpolated at the hit.
-* ``height``: the signed distance from the low surface to the hit along
-  the ray (positive outside, along the low normal).
-* ``albedo``: the high mesh's colour at the hit (:mod:`toonbake.albedo`).
-* ``position``: the hit point. ``misses``, ``distance``: diagnostics.
+More maps come from the same samples and hits (``BakeSettings.maps``): each
+is one object of :mod:`toonbake.maps`'s registry, which says what it needs
+(the hits' points, a tangent basis, its own rays, data of the high or the
+low mesh), what it adds per sample to the texel sums of stage 5 (all are
+padded by the one fill of stage 6), and how its image is made.
 
 For large high meshes the low-mesh preparation and rasterisation (and the
 low mesh's tangents, when asked for) run in a forked process while this one
@@ -940,7 +932,7 @@ def bake(
 
             grouping = GroupScenes(high, lowmesh, threads=settings.threads)
             watch.add("group_scenes", grouping.seconds)
-        say("casting rays and ambient occlusion rays" if "ao" in maps else "casting rays")
+        say(" and ".join(["casting rays"] + [MAPS[name].rays for name in maps if MAPS[name].rays]))
         samples = _MapSamples([instances[name] for name in sampled(maps)], high, watch)
         traced = _trace(raster, lowmesh, scene, corner_n, samples, watch, cage=cage, grouping=grouping, max_distance=max_distance, diagonal=diagonal)
         _check_misses(traced, settings, max_distance)

@@ -161,6 +161,8 @@ class Map:
     exr_only: ClassVar[bool] = False
     #: a diagnostic: not padded, colour-coded in PNG
     diagnostic: ClassVar[bool] = False
+    #: the rays of its own it casts, for the progress line (e.g. "ambient occlusion rays")
+    rays: ClassVar[str | None] = None
 
     def __init__(self, inputs: BakeInputs):
         self.inputs = inputs
@@ -280,6 +282,7 @@ class AmbientOcclusion(Map):
     description = "ambient occlusion, 1=open, 0=enclosed (cosine-weighted)"
     channels = 1
     needs = frozenset({"points"})
+    rays = "ambient occlusion rays"
 
     @classmethod
     def check(cls, settings):
@@ -436,6 +439,7 @@ class Thickness(Map):
     description = "distance through the high mesh behind the hit along -N (mesh units; 0: nothing behind)"
     channels = 1
     needs = frozenset({"points"})
+    rays = "thickness rays"
 
     def sample(self, hits):
         n = np.asarray(hits.normals, np.float32)

@@ -8,26 +8,22 @@ import time
 
 import click
 
-from toonbake_cli.options import BYTE_SIZE, Progress, common_options, up_option
+from toonbake_cli.options import (
+    VIEW,
+    Progress,
+    command,
+    common_options,
+    crease_angle_option,
+    depfile_option,
+    json_option,
+    max_memory_option,
+    print_outputs_option,
+    samples_option,
+    threads_option,
+    up_option,
+)
 
 IMAGE_TYPES = {".png": "uint16", ".exr": "float"}
-
-
-class ViewType(click.ParamType):
-    """A view name or ``AZ,EL`` in degrees -> :class:`toonbake.billboard.View`."""
-
-    name = "NAME|AZ,EL"
-
-    def convert(self, value, param, ctx):
-        from toonbake.billboard import View, parse_view
-        from toonbake.errors import OptionError
-
-        if isinstance(value, View):
-            return value
-        try:
-            return parse_view(value)
-        except OptionError as exc:
-            self.fail(str(exc).split(": ", 1)[1], param, ctx)
 
 
 class ViewListType(click.ParamType):
@@ -44,7 +40,7 @@ class ViewListType(click.ParamType):
         try:
             return parse_views(value)
         except OptionError as exc:
-            self.fail(str(exc).split(": ", 1)[1], param, ctx)
+            self.fail(exc.detail, param, ctx)
 
 
 def sidecar_path(output: str) -> str:
@@ -56,23 +52,23 @@ def _rounded(x: float) -> float:
     return float(round(float(x), 12)) + 0.0
 
 
-@click.command("billboard", context_settings={"help_option_names": ["-h", "--help"]})
+@command("billboard")
 @click.argument("high", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, metavar="OUT", help="Output normal map: .png (16-bit RGBA, linear) or .exr (float).")
-@click.option("--view", "view_list", type=ViewType(), multiple=True, help="View: front, right, back, left, top, bottom, or AZ,EL in degrees (the sweep's angles). Repeat for a row of views [default: front].")
+@click.option("--view", "view_list", type=VIEW, multiple=True, help="View: front, right, back, left, top, bottom, or AZ,EL in degrees (the sweep's angles). Repeat for a row of views [default: front].")
 @click.option("--views", type=ViewListType(), help="A row of views in one sheet, left to right: names or AZ:EL, comma-separated (e.g. front,right,back,left).")
 @click.option("--octahedral", type=click.IntRange(min=3, max=64), metavar="N", help="An N x N full-octahedral impostor atlas (cell directions in the JSON).")
 @up_option("The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z; as for sweep).")
 @click.option("--size", type=click.IntRange(min=1), default=512, show_default=True, help="Width and height of each view, in pixels.")
 @click.option("--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True, help="Space around the bounding sphere each side, as a fraction of its diameter.")
-@click.option("--samples", type=click.IntRange(min=1, max=256), default=1, show_default=True, help="Rays per pixel (anti-aliased silhouette: fractional alpha).")
+@samples_option("Rays per pixel (anti-aliased silhouette: fractional alpha).")
 @click.option("--back-faces", type=click.Choice(["flip", "keep"]), default="flip", show_default=True, help="Where a ray meets the inside of an open mesh: store the normal of the side seen, or the mesh's.")
-@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where HIGH has no normals they are computed, not smoothed across edges sharper than this.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False), help="The JSON sidecar (cameras, cells) [default: OUT with .json].")
-@click.option("--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available].")
-@click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a render estimated to need more memory than this.")
-@click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming the input of the outputs.")
-@click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
+@crease_angle_option("Where HIGH has no normals they are computed, not smoothed across edges sharper than this.")
+@json_option("The JSON sidecar (cameras, cells) [default: OUT with .json].")
+@threads_option
+@max_memory_option("a render")
+@depfile_option("Write a Make dependency file naming the input of the outputs.")
+@print_outputs_option()
 @common_options
 def billboard(high, output, view_list, views, octahedral, up, size, margin, samples, back_faces, crease_angle, json_path, threads, max_memory, depfile, print_outputs, quiet):
     """Render an object-space normal map with alpha of HIGH seen from a view.
@@ -92,20 +88,22 @@ def billboard(high, output, view_list, views, octahedral, up, size, margin, samp
     if len(given) > 1:
         raise click.BadParameter("give one of --view, --views and --octahedral", param_hint="/".join(given))
     json_path = json_path or sidecar_path(output)
-    paths = [output, json_path] + ([depfile] if depfile else [])
-    absolute = [os.path.abspath(p) for p in paths]
-    if len(set(absolute)) != len(absolute):
-        raise click.BadParameter("two outputs name the same file", param_hint="-o/--json/--depfile")
+    from toonbake.outputs import OutputPlan, OutputSet, write_json
+
+    plan = OutputPlan(param="output")
+    plan.read(high, "the input HIGH")
+    plan.write(output)
+    plan.write(json_path)
+    plan.depfile(depfile)
+    plan.check()
     if print_outputs:
-        for path in paths:
-            click.echo(path)
+        click.echo("\n".join(plan.outputs))
         return
 
     from toonbake import __version__
     from toonbake import billboard as bb
     from toonbake.imageio import write_image
     from toonbake.meshio import load_mesh
-    from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
 
     cells = None
     if octahedral:
@@ -165,7 +163,7 @@ def billboard(high, output, view_list, views, octahedral, up, size, margin, samp
     report = {
         "toonbake": __version__,
         "kind": "billboard",
-        "input": {"path": high, "sha256": file_sha256(high)},
+        "input": plan.digest(high),
         "image": {
             "file": os.path.basename(output),
             "width": width,
@@ -202,9 +200,7 @@ def billboard(high, output, view_list, views, octahedral, up, size, margin, samp
     with OutputSet() as out:
         write_image(out.reserve(output), sheet.pixels, dtype=IMAGE_TYPES[ext], colorspace="linear", attributes=attrs)
         write_json(out.reserve(json_path), report)
-        if depfile:
-            with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
-                fh.write(depfile_text([output, json_path], [high]))
+        plan.write_depfile(out)
     if not quiet:
         covered = sheet.stats["pixels"]["covered"] / max(1, sheet.stats["pixels"]["total"])
         click.echo(

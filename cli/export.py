@@ -8,7 +8,7 @@ import os
 
 import click
 
-from toonbake_cli.options import COLOR, common_options, up_option
+from toonbake_cli.options import COLOR, command, common_options, depfile_option, print_outputs_option, up_option
 
 
 #: The --normal-map value that asks for glTF's tangent-space normalTexture.
@@ -39,11 +39,11 @@ def _tangent_normals(mesh, low, normals, tangents):
             raise ImageError(f"--normals {normals}: a green-{green} tangent map; glTF's normalTexture is green up (bake --green up)")
         path = tangents or default_tangents(low)
         if not os.path.isfile(path):
-            raise OptionError("--tangents", f"{path}: no such file (the bake writes NAME.low.tangents.txt with --maps tangent)")
+            raise OptionError("tangents", f"{path}: no such file (the bake writes NAME.low.tangents.txt with --maps tangent)")
         values = gltf.check_tangents(read_tangents(path), len(mesh.vertices), source=path)
         return mesh, image.data, values, "as baked", [normals, path]
     if tangents:
-        raise OptionError("--tangents", f"{normals} is an object-space map: its tangents are computed on LOW, not read")
+        raise OptionError("tangents", f"{normals} is an object-space map: its tangents are computed on LOW, not read")
     if kind != "normals":
         raise ImageError(f"--normals {normals}: a {kind} map, not a normal map")
     split, values, pixels = gltf.object_to_tangent_map(mesh, header.pixels)
@@ -56,7 +56,7 @@ def default_name(low: str) -> str:
     return stem[: -len(".low")] if stem.endswith(".low") and len(stem) > 4 else stem
 
 
-@click.command("export", context_settings={"help_option_names": ["-h", "--help"]})
+@command("export")
 @click.argument("low", type=click.Path(dir_okay=False))
 @click.option("--texture", required=True, metavar="TOON.png", help="The toon atlas (PNG or JPEG, e.g. from `toonbake shade`), embedded byte for byte as the unlit base colour.")
 @click.option("-o", "--output", required=True, metavar="OUT.glb", help="The glTF 2.0 binary to write.")
@@ -78,8 +78,8 @@ def default_name(low: str) -> str:
 @up_option("The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z); any but y adds a node rotation to glTF's y-up, front +z (the mesh data stay in the file's axes).")
 @click.option("--name", default=None, help="Node, mesh and scene name [default: LOW's stem without .low].")
 @click.option("--shader", "shader_dir", metavar="DIR", default=None, help="Also write the GLSL ES 3.00 fragment program (toon.glsl, quad.vert, quad.frag) and USAGE.md, a note on using it in a three.js ShaderMaterial, into DIR.")
-@click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the output.")
-@click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
+@depfile_option("Write a Make dependency file naming every input of the output.")
+@print_outputs_option()
 @common_options
 def export(low, texture, output, normal_map, normals, tangents, material, ramp, base_color, shadow_color, rim, rim_color, outline_width, outline_mode, outline_color, alpha_mode, alpha_cutoff, double_sided, up, name, shader_dir, depfile, print_outputs, quiet):
     """Write LOW (NAME.low.obj, with UVs) textured with a toon atlas as a
@@ -113,27 +113,30 @@ def export(low, texture, output, normal_map, normals, tangents, material, ramp, 
         raise click.BadParameter("--rim-color goes with --rim W", param_hint="--rim-color")
     if outline_color is not None and outline_width is None:
         raise click.BadParameter("--outline-color goes with --outline-width W", param_hint="--outline-color")
+    from toonbake.outputs import OutputPlan
+
     ramp_file = ramp if ramp is not None and os.path.isfile(ramp) else None
     object_map = normal_map if normal_map and not tangent_mode else None
-    outputs = [output] + ([depfile] if depfile else [])
+    plan = OutputPlan(param="output")
+    for path in (low, texture, ramp_file, object_map, normals, tangents):
+        plan.read(path)
+    plan.write(output)
+    plan.depfile(depfile)
     if shader_dir:
         from toonbake.live import SOURCES
 
-        outputs += [os.path.join(shader_dir, n) for n in SOURCES]
-    inputs = [low, texture] + ([ramp_file] if ramp_file else []) + ([object_map] if object_map else []) + ([normals] if normals else []) + ([tangents] if tangents else [])
-    read = {os.path.abspath(p) for p in inputs}
-    if any(os.path.abspath(p) in read for p in outputs):
-        raise click.BadParameter("an output names one of the inputs", param_hint="-o/--depfile")
-    if len({os.path.abspath(p) for p in outputs}) != len(outputs):
-        raise click.BadParameter("two outputs name the same file", param_hint="-o/--depfile")
+        # The shader files depend on toonbake only, not on the inputs.
+        for n in SOURCES:
+            plan.write(os.path.join(shader_dir, n), target=False)
+    plan.check()
     if print_outputs:
-        click.echo("\n".join(outputs))
+        click.echo("\n".join(plan.outputs))
         return
 
     from toonbake import __version__
     from toonbake import gltf
     from toonbake.meshio import load_mesh
-    from toonbake.outputs import OutputSet, depfile_text
+    from toonbake.outputs import OutputSet
     from toonbake.preview import require_uvs
 
     mesh = load_mesh(low)
@@ -158,7 +161,8 @@ def export(low, texture, output, normal_map, normals, tangents, material, ramp, 
     kind = ""
     if tangent_mode:
         mesh, normal_texture, vertex_tangents, kind, used = _tangent_normals(mesh, low, normals, tangents)
-        inputs += [p for p in used if p not in inputs]
+        for path in used:
+            plan.read(path)
     data = gltf.glb_bytes(
         mesh,
         atlas.data,
@@ -183,9 +187,7 @@ def export(low, texture, output, normal_map, normals, tangents, material, ramp, 
             for n, text in shader_files().items():
                 with open(out.reserve(os.path.join(shader_dir, n)), "w", encoding="utf-8") as fh:
                     fh.write(text)
-        if depfile:
-            with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
-                fh.write(depfile_text([output], inputs))
+        plan.write_depfile(out)
     if not quiet:
         extra = " and its object-space normal map (extras)" if object_normals else ""
         extra += f", tangent-space normalTexture ({kind}) and TANGENT" if tangent_mode else ""

@@ -68,13 +68,15 @@ def main(argv: list[str] | None = None) -> None:
         hint = f" (see 'toonbake {exc.ctx.info_name} --help')" if exc.ctx and exc.ctx.parent else ""
         _fail(exc.format_message().replace("\n", " ") + hint, 2)
     except click.ClickException as exc:
+        if debug and exc.__cause__ is not None:  # a library OptionError, named by its flag
+            traceback.print_exception(exc.__cause__)
         _fail(exc.format_message(), exc.exit_code)
     except (KeyboardInterrupt, click.Abort, _Interrupted):
         _fail("interrupted; no output written", 130)
     except Exception as exc:
         if debug:
             traceback.print_exc()
-        if isinstance(exc, OptionError):
+        if isinstance(exc, OptionError):  # outside a command's run (commands name the flag)
             _fail(str(exc), 2)
         if isinstance(exc, ToonbakeError):
             _fail(str(exc), 1)

@@ -1,18 +1,74 @@
-"""Options and value types shared by the commands.
+"""The options, value types and command class the commands share, declared once.
 
-Each type calls ``self.fail`` on a bad value, which click reports as a usage
-error (exit 2, via :func:`toonbake_cli.main.main`).
+Model: rasterio's ``rio/options.py``. A command module imports from here (and
+from :mod:`toonbake_cli.shading`), never from another command module; only
+:mod:`toonbake_cli.main` imports the commands. Each type calls ``self.fail``
+on a bad value, which click reports as a usage error (exit 2, via
+:func:`toonbake_cli.main.main`). Option factories take the per-command wording
+(e.g. ``what="a render"``) so the help keeps each command's meaning.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import re
 import sys
 import threading
 import time
 
 import click
+
+CONTEXT_SETTINGS = {"help_option_names": ["-h", "--help"]}
+
+
+class OptionUsageError(click.ClickException):
+    """A library :class:`toonbake.errors.OptionError` as the command-line user
+    sees it: ``--flag: detail``, exit status 2 (cli.md: a bad value)."""
+
+    exit_code = 2
+
+
+def flag_for(command: click.Command, name: str) -> str:
+    """The command-line spelling of the Python parameter ``name`` (the one
+    place library parameter names become flags): the flag of ``command``'s
+    click parameter of that name as written first (``output`` -> ``-o``), an
+    argument's metavar (``normals`` -> ``NORMALS``), else ``--name-with-dashes``
+    (``filter`` -> ``--filter`` where the click parameter is ``filter_``)."""
+    for param in command.params:
+        if param.name == name:
+            return param.opts[0] if isinstance(param, click.Option) else param.human_readable_name
+    return "--" + name.replace("_", "-")
+
+
+class Command(click.Command):
+    """A toonbake command: a library OptionError raised while it runs becomes
+    an :class:`OptionUsageError` naming this command's flag (rio's
+    ``BadParameter(param_hint=...)`` at the edge)."""
+
+    def invoke(self, ctx: click.Context):
+        from toonbake.errors import OptionError
+
+        try:
+            return super().invoke(ctx)
+        except OptionError as exc:
+            raise OptionUsageError(f"{flag_for(ctx.command, exc.param)}: {exc.detail}") from exc
+
+
+def command(name: str | None = None, **kwargs):
+    """``@click.command`` with the toonbake :class:`Command` class and ``-h``."""
+    return click.command(name, cls=Command, context_settings=dict(CONTEXT_SETTINGS), **kwargs)
+
+
+def stack(*options):
+    """One decorator applying ``options`` so they list in the given order."""
+
+    def decorate(f):
+        for option in reversed(options):
+            f = option(f)
+        return f
+
+    return decorate
 
 
 class VectorType(click.ParamType):
@@ -132,12 +188,41 @@ class UpAxisType(click.ParamType):
         try:
             return up_axis(value)
         except OptionError as error:
-            self.fail(str(error).split(": ", 1)[1], param, ctx)
+            self.fail(error.detail, param, ctx)
 
 
-def up_option(help: str):
-    """The ``--up`` axis option of billboard, preview, sweep, view and export."""
-    return click.option("--up", type=UP_AXIS, default="y", show_default=True, metavar=UP_AXIS.name, help=help)
+class ViewType(click.ParamType):
+    """A view name or ``AZ,EL`` in degrees -> :class:`toonbake.billboard.View`."""
+
+    name = "NAME|AZ,EL"
+
+    def convert(self, value, param, ctx):
+        from toonbake.billboard import View, parse_view
+        from toonbake.errors import OptionError
+
+        if isinstance(value, View):
+            return value
+        try:
+            return parse_view(value)
+        except OptionError as exc:
+            self.fail(exc.detail, param, ctx)
+
+
+class SizeType(click.ParamType):
+    """``WxH`` (or ``N``, a square) -> (width, height) in pixels."""
+
+    name = "WxH"
+
+    def convert(self, value, param, ctx):
+        from toonbake.errors import OptionError
+        from toonbake.preview import parse_size
+
+        if isinstance(value, tuple):
+            return value
+        try:
+            return parse_size(value)
+        except OptionError as exc:
+            self.fail(exc.detail, param, ctx)
 
 
 VECTOR = VectorType()
@@ -146,6 +231,22 @@ LIGHT = LightType()
 COLOR = ColorType()
 EDGE_STEP = EdgeStepType()
 BYTE_SIZE = ByteSizeType()
+VIEW = ViewType()
+SIZE = SizeType()
+
+
+def extension_check(*extensions: str):
+    """A click callback refusing a path that does not end in one of ``extensions``."""
+
+    def check(ctx, param, path):
+        if path is not None and os.path.splitext(path)[1].lower() not in extensions:
+            raise click.BadParameter(f"{path}: must end in {' or '.join(extensions)}")
+        return path
+
+    return check
+
+
+# -- options several commands take ------------------------------------------
 
 
 def quiet_option(f):
@@ -161,6 +262,179 @@ def debug_option(f):
 def common_options(f):
     """--quiet and --debug, on every command."""
     return quiet_option(debug_option(f))
+
+
+def up_option(help: str):
+    """The ``--up`` axis option of billboard, preview, sweep, view and export."""
+    return click.option("--up", type=UP_AXIS, default="y", show_default=True, metavar=UP_AXIS.name, help=help)
+
+
+def max_memory_option(what: str):
+    """``--max-memory SIZE``; ``what`` is "a bake" or "a render"."""
+    return click.option(
+        "--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help=f"Refuse {what} estimated to need more memory than this."
+    )
+
+
+def crease_angle_option(help: str):
+    """``--crease-angle DEGREES`` in [0, 180] (default 60); ``help`` says where it applies."""
+    return click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help=help)
+
+
+def samples_option(help: str, *, maximum: int = 256):
+    """``--samples N`` per texel or pixel, 1 to ``maximum``."""
+    return click.option("--samples", type=click.IntRange(min=1, max=maximum), default=1, show_default=True, help=help)
+
+
+def threads_option(f):
+    """``--threads N`` for the ray casting."""
+    return click.option(
+        "--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available]."
+    )(f)
+
+
+def depfile_option(help: str = "Write a Make dependency file naming every input of the outputs."):
+    return click.option("--depfile", type=click.Path(dir_okay=False), metavar="FILE", help=help)
+
+
+def print_outputs_option(help: str = "Print the files this command would write, one per line, and exit."):
+    return click.option("--print-outputs", is_flag=True, help=help)
+
+
+def json_option(help: str):
+    """``--json FILE``, the JSON sidecar of billboard, sweep and preview."""
+    return click.option("--json", "json_path", type=click.Path(dir_okay=False), metavar="FILE", default=None, help=help)
+
+
+def animation_options(*, needs: str | None = None, columns_help: str):
+    """The frame previews of sweep and preview: ``--sheet``, ``--columns``,
+    ``--apng``, ``--gif``, ``--fps``, ``--preview-size``. ``needs`` names the
+    option without which they do not apply (preview's ``--turntable``)."""
+    lead = f"With {needs}: a" if needs else "Also write a"
+    return stack(
+        click.option(
+            "--sheet", metavar="FILE.png", default=None, callback=extension_check(".png"),
+            help=f"With {needs}: all frames in one grid." if needs else "Also write all frames in one grid (contact sheet).",
+        ),
+        click.option("--columns", type=click.IntRange(min=1), default=None, help=columns_help),
+        click.option("--apng", metavar="FILE", default=None, callback=extension_check(".png", ".apng"), help=f"{lead} looping animated PNG."),
+        click.option("--gif", metavar="FILE", default=None, callback=extension_check(".gif"), help=f"{lead} looping GIF."),
+        click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=12.0, show_default=True, help="Frame rate of --apng and --gif."),
+        click.option(
+            "--preview-size",
+            type=click.IntRange(min=0),
+            default=256,
+            show_default=True,
+            help="Longest side of a frame in --sheet, --apng and --gif (integer box filter); 0: full size.",
+        ),
+    )
+
+
+def camera_options(*, page: bool = False):
+    """The orbit camera of preview (an image) and view (``page``: its first
+    frame): ``--light-space``, ``--view``, ``--up``, ``--size``,
+    ``--projection``, ``--fov``, ``--margin``, ``--background``."""
+    first = "Initial camera" if page else "Camera"
+    return stack(
+        click.option(
+            "--light-space",
+            type=click.Choice(["object", "view"]),
+            default="object",
+            show_default=True,
+            help=f"--light in object space (as `shade`), or in the {'initial ' if page else ''}camera's frame (x right, y up, z towards the camera"
+            + ("" if page else ": it turns with a turntable")
+            + ").",
+        ),
+        click.option(
+            "--view", type=VIEW, default="30,20", show_default=True,
+            help=f"{first} direction: front, right, back, left, top, bottom, or AZ,EL in degrees (as billboard and sweep).",
+        ),
+        up_option(
+            "The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z): views, "
+            + ("orbit and light angles turn about it" if page else "the turntable")
+            + " and the default light turn with it."
+        ),
+        click.option(
+            "--size", type=SIZE, default="512x512", show_default=True,
+            help="Canvas width and height in pixels." if page else "Image width and height in pixels (per panel).",
+        ),
+        click.option(
+            "--projection",
+            type=click.Choice(["orthographic", "perspective"]),
+            default="orthographic",
+            show_default=True,
+            help="Orthographic (framing as billboard) or perspective.",
+        ),
+        click.option(
+            "--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=35.0, show_default=True,
+            help="Perspective: full field of view across the shorter image side, degrees.",
+        ),
+        click.option(
+            "--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True,
+            help="Space around the bounding sphere each side, as a fraction of its diameter.",
+        ),
+        click.option("--background", type=COLOR, default=None, help="Opaque background colour [default: transparent]."),
+    )
+
+
+def line_options(*, page: bool = False):
+    """The screen-space lines of preview and view (``page``: the page's
+    starting state): ``--crease-angle``, ``--outline-width``,
+    ``--outline-color``, ``--no-outline``, ``--crease-lines``."""
+    return stack(
+        crease_angle_option(
+            "Where a mesh file has no normals they are computed, not smoothed across sharper edges; "
+            "--crease-lines draws the edges sharper than this."
+        ),
+        click.option(
+            "--outline-width", type=click.FloatRange(0, 64, min_open=True), default=1.5, show_default=True, metavar="PX",
+            help="Width of the outlines and crease lines, screen pixels (anti-aliased).",
+        ),
+        click.option("--outline-color", type=COLOR, default=None, help="Colour of the outlines and crease lines [default: black]."),
+        click.option(
+            "--no-outline", is_flag=True,
+            help="Start with the screen-space outlines off (the page can turn them on)." if page
+            else "No screen-space outlines (silhouettes, depth and normal discontinuities).",
+        ),
+        click.option(
+            "--crease-lines", is_flag=True,
+            help="Start with the mesh's edges sharper than --crease-angle drawn as lines where visible (the page can turn them off and on)."
+            if page else "Also draw the mesh's edges sharper than --crease-angle as lines (the visible parts).",
+        ),
+    )
+
+
+# -- lights and the shading options of shade, sweep, preview and view --------
+
+#: cli.md's example light: from the upper right, in front.
+DEFAULT_LIGHT = (0.3, 0.6, 1.0)
+
+
+def lights_option(help: str, *, default_text: str | None = None):
+    """A repeatable ``--light X,Y,Z[,I]`` (intensity I > 0, default 1)."""
+    return click.option(
+        "--light",
+        "lights",
+        type=LIGHT,
+        multiple=True,
+        metavar="X,Y,Z[,I]",
+        help=help + (f" [default: {default_text}]" if default_text else ""),
+    )
+
+
+def default_light(up: str = "y") -> tuple:
+    """:data:`DEFAULT_LIGHT` (right, up, front in y-up terms) in the world
+    axes of the up axis ``up``: itself for y, (0.3, -1, 0.6) for z."""
+    from toonbake.conventions import from_up_frame
+
+    return from_up_frame(DEFAULT_LIGHT, up)
+
+
+def given_lights(lights: tuple, default=DEFAULT_LIGHT) -> list[tuple]:
+    """The ``--light`` values, or ``[default]`` when none is given (None: no default)."""
+    if lights:
+        return list(lights)
+    return [] if default is None else [tuple(default)]
 
 
 def line_mask_option(f):
@@ -222,6 +496,95 @@ def toon_options(f):
     for option in reversed(options):
         f = option(f)
     return f
+
+
+def shading_options(f):
+    """The options of eqs. 1-5, shared by ``shade``, ``sweep``, ``preview`` and
+    ``view`` (parsed by :class:`toonbake_cli.shading.Shading`)."""
+    options = [
+        click.option(
+            "--ramp",
+            default="two-tone",
+            show_default=True,
+            metavar="NAME|FILE",
+            help="Shade ramp: two-tone, three-tone, cool-warm, or an image n x 1 (shade) "
+            "or n x 2 (row 0 shade, row 1 edge weights), used as stored (display values).",
+        ),
+        click.option(
+            "--base-color", type=COLOR, default=None, help="Colour the built-in ramps are tinted with [default: #e8b27d]."
+        ),
+        click.option(
+            "--ndl",
+            type=click.Choice(["clamp", "half"]),
+            default=None,
+            help="Ramp coordinate: clamp(N.L, 0, 1) or (1 + N.L)/2 [default: the ramp's; half for cool-warm, else clamp].",
+        ),
+        click.option(
+            "--filter",
+            "filter_",
+            type=click.Choice(["nearest", "linear"]),
+            default="nearest",
+            show_default=True,
+            help="Ramp sampling (nearest texel, or GPU-style linear).",
+        ),
+        click.option("--edge-ramp", metavar="FILE", default=None, help="Edge weight ramp image, n x 1, sampled at 1 - M."),
+        click.option(
+            "--edge-threshold",
+            type=float,
+            default=None,
+            metavar="T",
+            help="Built-in edge ramp: outline where M > T (M of eq. 2) [default: 0.03].",
+        ),
+        click.option(
+            "--edge-width",
+            type=click.FloatRange(min=0),
+            default=0.0,
+            show_default=True,
+            metavar="K",
+            help="Grow the outlines by K edge steps (K x S texels, anti-aliased); 0 is the 3x3 stencil.",
+        ),
+        click.option(
+            "--edge-step",
+            type=EDGE_STEP,
+            default="auto",
+            show_default=True,
+            metavar="auto|S",
+            help="Eq. 1's neighbours sit S texels away (bilinear when fractional); auto = max(1, N/1024) for an N-texel map, "
+            "so every map size gets the same lines. 1 is the paper's equation literally.",
+        ),
+        click.option(
+            "--despeckle",
+            is_flag=True,
+            help="Remove isolated outline texels (no other outline texel among the 8 neighbours at the edge step). "
+            "Off: the equations' lines as they are.",
+        ),
+        click.option(
+            "--merge-lines",
+            is_flag=True,
+            help="Merge lines at most two steps apart (the two walls of a thin groove, a dashed line's gaps) "
+            "into one [default: off].",
+        ),
+        click.option("--edge-color", type=COLOR, default=None, help="Outline colour [default: black, C' = C x W]."),
+        click.option("--no-edges", is_flag=True, help="No outlines (W = 1)."),
+        click.option(
+            "--silhouette/--no-silhouette",
+            default=None,
+            help="Outline where alpha is 0 (a billboard) or not (an atlas: chart borders draw no line) "
+            "[default: the map's toonbake:kind, else a billboard if its alpha-0 texels share one colour].",
+        ),
+        click.option(
+            "--bits",
+            type=click.Choice(["8", "16", "32"]),
+            default=None,
+            help="Output bits per channel: PNG 8 or 16, EXR 16 (half) or 32 [default: PNG 8, EXR 16].",
+        ),
+        click.option("--jobs", type=click.IntRange(min=1), default=None, help="Threads [default: one per core]."),
+        depfile_option("Also write a Make depfile of what was read."),
+        print_outputs_option("Print the files that would be written, and stop."),
+    ]
+    for option in reversed(options):
+        f = option(f)
+    return common_options(toon_options(f))
 
 
 def human_bytes(n: float) -> str:

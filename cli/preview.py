@@ -9,35 +9,26 @@ import re
 
 import click
 
-from toonbake_cli.billboard import ViewType
-from toonbake_cli.options import BYTE_SIZE, COLOR, LIGHT, Progress, up_option
-from toonbake_cli.shade import DEFAULT_LIGHT, Shading, default_light, given_lights, shading_options
+from toonbake_cli.options import (
+    COLOR,
+    DEFAULT_LIGHT,
+    Progress,
+    animation_options,
+    camera_options,
+    command,
+    default_light,
+    extension_check,
+    given_lights,
+    json_option,
+    lights_option,
+    line_options,
+    max_memory_option,
+    samples_option,
+    shading_options,
+)
+from toonbake_cli.shading import Shading
 
-_IMAGE_EXTENSIONS = {
-    "--sheet": (".png",),
-    "--apng": (".png", ".apng"),
-    "--gif": (".gif",),
-    "--contact-sheet": (".png",),
-    "--difference": (".png",),
-}
 _FRAME_FIELD = re.compile(r"%(?!%)0?\d*d")
-
-
-class SizeType(click.ParamType):
-    """``WxH`` (or ``N``, a square) -> (width, height) in pixels."""
-
-    name = "WxH"
-
-    def convert(self, value, param, ctx):
-        from toonbake.errors import OptionError
-        from toonbake.preview import parse_size
-
-        if isinstance(value, tuple):
-            return value
-        try:
-            return parse_size(value)
-        except OptionError as exc:
-            self.fail(str(exc).split(": ", 1)[1], param, ctx)
 
 
 def sidecar_path(output: str, turntable: int | None) -> str:
@@ -48,24 +39,6 @@ def sidecar_path(output: str, turntable: int | None) -> str:
 
         return sweep_sidecar(output)[: -len(".sweep.json")] + ".preview.json"
     return os.path.splitext(output)[0] + ".json"
-
-
-def _check_extension(option: str, path: str | None) -> None:
-    if path is not None and os.path.splitext(path)[1].lower() not in _IMAGE_EXTENSIONS[option]:
-        raise click.BadParameter(f"{path}: must end in {' or '.join(_IMAGE_EXTENSIONS[option])}", param_hint=option)
-
-
-def _check_names(inputs: list[str], outputs: list[str]) -> None:
-    """Refuse an output named twice or naming an input (it would be lost)."""
-    read = {os.path.abspath(p) for p in inputs}
-    seen: set[str] = set()
-    for path in outputs:
-        full = os.path.abspath(path)
-        if full in read:
-            raise click.BadParameter(f"{path} is one of the inputs", param_hint="-o")
-        if full in seen:
-            raise click.BadParameter(f"{path} is named twice as an output", param_hint="-o")
-        seen.add(full)
 
 
 def shading_lights(lights) -> list[dict]:
@@ -80,42 +53,26 @@ def _label(path: str) -> str:
     return os.path.basename(path)
 
 
-@click.command("preview", context_settings={"help_option_names": ["-h", "--help"]})
+@command("preview")
 @click.argument("low", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, metavar="OUT", help="Image: .png (sRGB) or .exr (linear); with --turntable a frame PATTERN like out/rock.%04d.png.")
 @click.option("--texture", "textures", multiple=True, metavar="TOON.png", help="Texture the mesh with this toon atlas (as `shade` writes it). Repeat for more variants in the contact sheet; OUT shows the first.")
 @click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map: shaded live exactly as `shade` would (without --texture), and the normals --compare measures.")
-@click.option("--light", "light", type=LIGHT, multiple=True, metavar="X,Y,Z[,I]", help=f"Light direction (and intensity I > 0, default 1) for live shading, as `shade --light`; repeatable [default: {','.join(map(str, DEFAULT_LIGHT))} in the --up frame (right, up, front): 0.3,-1,0.6 for z].")
-@click.option("--light-space", type=click.Choice(["object", "view"]), default="object", show_default=True, help="--light in object space (as `shade`), or in the camera's frame (x right, y up, z towards the camera: it turns with a turntable).")
-@click.option("--view", type=ViewType(), default="30,20", show_default=True, help="Camera direction: front, right, back, left, top, bottom, or AZ,EL in degrees (as billboard and sweep).")
-@up_option("The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z): views, the turntable and the default light turn with it.")
-@click.option("--size", type=SizeType(), default="512x512", show_default=True, help="Image width and height in pixels (per panel).")
-@click.option("--projection", type=click.Choice(["orthographic", "perspective"]), default="orthographic", show_default=True, help="Orthographic (framing as billboard) or perspective.")
-@click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=35.0, show_default=True, help="Perspective: full field of view across the shorter image side, degrees.")
-@click.option("--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True, help="Space around the bounding sphere each side, as a fraction of its diameter.")
-@click.option("--background", type=COLOR, default=None, help="Opaque background colour [default: transparent].")
-@click.option("--samples", type=click.IntRange(min=1, max=64), default=1, show_default=True, help="Rays per pixel (anti-aliasing).")
+@lights_option("Light direction (and intensity I > 0, default 1) for live shading, as `shade --light`; repeatable.", default_text=f"{','.join(map(str, DEFAULT_LIGHT))} in the --up frame (right, up, front): 0.3,-1,0.6 for z")
+@camera_options()
+@samples_option("Rays per pixel (anti-aliasing).", maximum=64)
 @click.option("--compare", "high", type=click.Path(dir_okay=False), default=None, metavar="HIGH", help="Render HIGH beside it, shaded alike from its own normals, and report the mean angle between the two renders' normals.")
-@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where a mesh file has no normals they are computed, not smoothed across sharper edges; --crease-lines draws the edges sharper than this.")
-@click.option("--difference", metavar="FILE.png", default=None, help="With --compare: also write the per-pixel angle as a heat map (white 0 to red at --difference-max).")
+@click.option("--difference", metavar="FILE.png", default=None, callback=extension_check(".png"), help="With --compare: also write the per-pixel angle as a heat map (white 0 to red at --difference-max).")
 @click.option("--difference-max", type=click.FloatRange(0, min_open=True), default=10.0, show_default=True, help="Degrees shown full red in --difference.")
 @click.option("--turntable", type=click.IntRange(min=1), default=None, metavar="N", help="N frames around the up axis (azimuth AZ + 360 k / N), files named by the -o PATTERN.")
-@click.option("--sheet", metavar="FILE.png", default=None, help="With --turntable: all frames in one grid.")
-@click.option("--columns", type=click.IntRange(min=1), default=None, help="Columns of --sheet and --contact-sheet [default: ceil(sqrt(count))].")
-@click.option("--apng", metavar="FILE", default=None, help="With --turntable: a looping animated PNG.")
-@click.option("--gif", metavar="FILE", default=None, help="With --turntable: a looping GIF.")
-@click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=12.0, show_default=True, help="Frame rate of --apng and --gif.")
-@click.option("--preview-size", type=click.IntRange(min=0), default=256, show_default=True, help="Longest side of a frame in --sheet, --apng and --gif (integer box filter); 0: full size.")
-@click.option("--contact-sheet", metavar="FILE.png", default=None, help="High, low with the normal map, and each --texture in one labelled image (the --view).")
-@click.option("--json", "json_path", metavar="FILE", default=None, help="Sidecar [default: OUT with .json, or PATTERN's stem + .preview.json].")
+@animation_options(needs="--turntable", columns_help="Columns of --sheet and --contact-sheet [default: ceil(sqrt(count))].")
+@click.option("--contact-sheet", metavar="FILE.png", default=None, callback=extension_check(".png"), help="High, low with the normal map, and each --texture in one labelled image (the --view).")
+@json_option("Sidecar [default: OUT with .json, or PATTERN's stem + .preview.json].")
 @click.option("--shading", "shading_mode", type=click.Choice(["fragment", "atlas"]), default="fragment", show_default=True, help="fragment: the paper's eqs. 1-5 per screen sample (band edges smooth at any magnification); atlas: shade the whole map as `shade` does, then texture the mesh with it.")
-@click.option("--outline-width", type=click.FloatRange(0, 64, min_open=True), default=1.5, show_default=True, metavar="PX", help="Width of the outlines and crease lines, screen pixels (anti-aliased).")
-@click.option("--outline-color", type=COLOR, default=None, help="Colour of the outlines and crease lines [default: black].")
-@click.option("--no-outline", is_flag=True, help="No screen-space outlines (silhouettes, depth and normal discontinuities).")
-@click.option("--crease-lines", is_flag=True, help="Also draw the mesh's edges sharper than --crease-angle as lines (the visible parts).")
-@click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a render estimated to need more memory than this.")
+@line_options()
+@max_memory_option("a render")
 @shading_options
-def preview(low, output, textures, normal_map, light, light_space, view, up, size, projection, fov, margin, background, samples, high, crease_angle, difference, difference_max, turntable, sheet, columns, apng, gif, fps, preview_size, contact_sheet, json_path, shading_mode, outline_width, outline_color, no_outline, crease_lines, max_memory, quiet, bits, depfile, print_outputs, **options):
+def preview(low, output, textures, normal_map, lights, light_space, view, up, size, projection, fov, margin, background, samples, high, crease_angle, difference, difference_max, turntable, sheet, columns, apng, gif, fps, preview_size, contact_sheet, json_path, shading_mode, outline_width, outline_color, no_outline, crease_lines, max_memory, quiet, bits, depfile, print_outputs, **options):
     """Render the low mesh LOW (NAME.low.obj) textured with a toon atlas, or
     with its normal map shaded live, from an orbit camera.
 
@@ -131,20 +88,19 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
     """
     from toonbake import animation, shade as shading
     from toonbake import sweep as sweeping
+    from toonbake.outputs import OutputPlan
 
     setup = Shading.from_options(options)
     # The default light is in the up frame, so it lights the front from
     # above whatever the up axis; with --light-space view it is already in
     # the camera's frame, which turns with the up axis.
-    light = given_lights(light, default=DEFAULT_LIGHT if light_space == "view" else default_light(up))
+    light = given_lights(lights, default=DEFAULT_LIGHT if light_space == "view" else default_light(up))
     width, height = size
     if turntable:
-        sweeping.check_pattern(output)
+        sweeping.check_pattern(output, param="output")
     elif _FRAME_FIELD.search(output.replace("%%", "")):
         raise click.BadParameter(f"{output!r} has a frame field; give --turntable N for frames", param_hint="-o")
-    bits = shading.output_bits(output, None if bits is None else int(bits))
-    for option, path in (("--sheet", sheet), ("--apng", apng), ("--gif", gif), ("--contact-sheet", contact_sheet), ("--difference", difference)):
-        _check_extension(option, path)
+    bits = shading.output_bits(output, None if bits is None else int(bits), param="output")
     if not turntable:
         for option, path in (("--sheet", sheet), ("--apng", apng), ("--gif", gif)):
             if path:
@@ -156,17 +112,21 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
     frame_paths = [sweeping.frame_path(output, k) for k in range(frames)] if turntable else [output]
     json_path = json_path or sidecar_path(output, turntable)
     extras = [p for p in (sheet, apng, gif, contact_sheet, difference) if p]
-    outputs = frame_paths + [json_path] + extras
-    inputs = [low, *textures] + [p for p in (normal_map, high) if p] + setup.map_files
-    _check_names(inputs, outputs + ([depfile] if depfile else []))
+    plan = OutputPlan(param="output")
+    for path in [low, *textures, normal_map, high, *setup.map_files]:
+        plan.read(path)
+    for path in frame_paths + [json_path] + extras:
+        plan.write(path)
+    plan.depfile(depfile)
+    plan.check()
     if print_outputs:
-        click.echo("\n".join(outputs + ([depfile] if depfile else [])))
+        click.echo("\n".join(plan.outputs))
         return
 
     from toonbake import __version__
     from toonbake import preview as pv
     from toonbake.meshio import load_mesh
-    from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
+    from toonbake.outputs import OutputSet, write_json
 
     panels = 2 if high else 1
     pv.check_budget(width * panels, height, samples, panels=1 + len(textures), max_memory=max_memory)
@@ -292,12 +252,12 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                 "toonbake": __version__,
                 "kind": "preview",
                 "inputs": {
-                    "low": {"path": low, "sha256": file_sha256(low)},
-                    "textures": [{"path": p, "sha256": file_sha256(p)} for p in textures],
-                    "normal_map": {"path": normal_map, "sha256": file_sha256(normal_map)} if normal_map else None,
-                    "high": {"path": high, "sha256": file_sha256(high)} if high else None,
+                    "low": plan.digest(low),
+                    "textures": [plan.digest(p) for p in textures],
+                    "normal_map": plan.digest(normal_map),
+                    "high": plan.digest(high),
                     "ramps": list(choice.files),
-                    **setup.map_inputs(file_sha256),
+                    **setup.map_inputs(plan),
                 },
                 "image": {
                     "width": width * panels,
@@ -362,9 +322,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                 )
                 report["compare"] = summary
             write_json(out.reserve(json_path), report)
-            if depfile:
-                with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
-                    fh.write(depfile_text(outputs, inputs + list(choice.files)))
+            plan.write_depfile(out, choice.files)
     finally:
         progress.close()
     if not quiet:

@@ -7,18 +7,22 @@ import os
 
 import click
 
-from toonbake_cli.options import VECTOR, Progress, line_mask_option, up_option
-from toonbake_cli.shade import Shading, check_outputs, given_lights, lights_option, read_line_maps, shading_options, write_depfile
+from toonbake_cli.options import (
+    VECTOR,
+    Progress,
+    animation_options,
+    command,
+    given_lights,
+    json_option,
+    lights_option,
+    line_mask_option,
+    shading_options,
+    up_option,
+)
+from toonbake_cli.shading import Shading, read_line_maps
 
-_PREVIEW_EXTENSIONS = {"--sheet": (".png",), "--apng": (".png", ".apng"), "--gif": (".gif",)}
 
-
-def _check_preview_path(option: str, path: str | None) -> None:
-    if path is not None and os.path.splitext(path)[1].lower() not in _PREVIEW_EXTENSIONS[option]:
-        raise click.BadParameter(f"{path}: must end in {' or '.join(_PREVIEW_EXTENSIONS[option])}", param_hint=option)
-
-
-@click.command("sweep")
+@command("sweep")
 @click.argument("normals", metavar="NORMALS")
 @click.option(
     "-o", "--output", "pattern", required=True, metavar="PATTERN", help="Frame files with a frame field: out/rock.%04d.png."
@@ -27,19 +31,8 @@ def _check_preview_path(option: str, path: str | None) -> None:
 @click.option("--elevation", type=click.FloatRange(-90, 90), default=30.0, show_default=True, help="Light elevation, degrees.")
 @click.option("--start-azimuth", type=float, default=0.0, show_default=True, help="Azimuth of frame 0, degrees.")
 @up_option("The axis the light circles: +x, -x, +y, -y, +z or -z (y and z mean +y and +z).")
-@click.option("--sheet", metavar="FILE.png", default=None, help="Also write all frames in one grid (contact sheet).")
-@click.option("--columns", type=click.IntRange(min=1), default=None, help="Sheet columns [default: ceil(sqrt(frames))].")
-@click.option("--apng", metavar="FILE", default=None, help="Also write a looping animated PNG.")
-@click.option("--gif", metavar="FILE", default=None, help="Also write a looping GIF.")
-@click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=12.0, show_default=True, help="Preview frame rate.")
-@click.option(
-    "--preview-size",
-    type=click.IntRange(min=0),
-    default=256,
-    show_default=True,
-    help="Longest side of a frame in the sheet and animations (integer box filter); 0: full size.",
-)
-@click.option("--json", "json_path", metavar="FILE", default=None, help="Sidecar [default: PATTERN's stem + .sweep.json].")
+@animation_options(columns_help="Sheet columns [default: ceil(sqrt(frames))].")
+@json_option("Sidecar [default: PATTERN's stem + .sweep.json].")
 @lights_option(
     "Fixed extra lights (object space, normalised; intensity I > 0, default 1), added to the moving light "
     "(intensity 1) in every frame. Repeatable [default: none].",
@@ -83,23 +76,27 @@ def sweep(
     sidecar lists every frame's file and light.
     """
     from toonbake import animation, shade as shading, sweep as sweeping
-    from toonbake.outputs import OutputSet, file_sha256, write_json
+    from toonbake.outputs import OutputPlan, OutputSet, write_json
 
     setup = Shading.from_options(options)
     sweeping.check_pattern(pattern)
-    bits = shading.output_bits(pattern, None if bits is None else int(bits))
-    for option, path in (("--sheet", sheet), ("--apng", apng), ("--gif", gif)):
-        _check_preview_path(option, path)
+    bits = shading.output_bits(pattern, None if bits is None else int(bits), param="pattern")
     fixed = given_lights(lights, default=None)
     view_vector = tuple(view_vector) if view_vector is not None else sweeping.front_view(up)
     lights = sweeping.sweep_lights(frames, elevation=elevation, start_azimuth=start_azimuth, up=up)
     paths = [sweeping.frame_path(pattern, light.index) for light in lights]
     json_path = json_path or sweeping.sidecar_path(pattern)
     extras = [p for p in (sheet, apng, gif) if p]
-    outputs = paths + [json_path] + extras
-    check_outputs(normals, outputs + ([depfile] if depfile else []), {"--line-mask": line_mask_path, **setup.maps})
+    plan = OutputPlan(param="pattern")
+    plan.read(normals, "the input NORMALS")
+    for flag, path in {"--line-mask": line_mask_path, **setup.maps}.items():
+        plan.read(path, f"the {flag} map")
+    for path in paths + [json_path] + extras:
+        plan.write(path)
+    plan.depfile(depfile)
+    plan.check()
     if print_outputs:
-        click.echo("\n".join(outputs + ([depfile] if depfile else [])))
+        click.echo("\n".join(plan.outputs))
         return
 
     progress = Progress(quiet)
@@ -143,8 +140,8 @@ def sweep(
             write_json(
                 out.reserve(json_path),
                 {
-                    "input": {"path": normals, "sha256": file_sha256(normals)},
-                    "inputs": setup.map_inputs(file_sha256),
+                    "input": plan.digest(normals),
+                    "inputs": setup.map_inputs(plan),
                     "frames": sweeping.sidecar(lights, paths, relative_to=folder),
                     "sweep": {"count": frames, "elevation": elevation, "start_azimuth": start_azimuth, "up": up},
                     "shading": {
@@ -172,7 +169,7 @@ def sweep(
                     },
                 },
             )
-            write_depfile(out, depfile, outputs, [normals, *choice.files, *([line_mask_path] if line_mask_path else []), *setup.map_files])
+            plan.write_depfile(out, choice.files)
     finally:
         progress.close()
     if not quiet:

@@ -7,32 +7,29 @@ import os
 
 import click
 
-from toonbake_cli.billboard import ViewType
-from toonbake_cli.options import COLOR, Progress, up_option
-from toonbake_cli.preview import SizeType, _check_names
-from toonbake_cli.shade import DEFAULT_LIGHT, Shading, default_light, given_lights, lights_option, shading_options
+from toonbake_cli.options import (
+    DEFAULT_LIGHT,
+    Progress,
+    camera_options,
+    command,
+    default_light,
+    given_lights,
+    lights_option,
+    line_options,
+    shading_options,
+)
+from toonbake_cli.shading import Shading
 
 BUILTIN_RAMPS = ("two-tone", "three-tone", "cool-warm")
 
 
-@click.command("view", context_settings={"help_option_names": ["-h", "--help"]})
+@command("view")
 @click.argument("low", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, metavar="FILE.html", help="The page to write (.html).")
 @click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map, shaded per fragment by the shipped toon.glsl (eqs. 1-5, see --sampling) [default: the mesh's own normals through the lights and the toon controls, no map edges].")
 @lights_option("Light X,Y,Z with an optional intensity I, as `preview --light`; repeat for up to 4 lights (the page's sliders and shift-drag move the first).", default_text=",".join(map(str, DEFAULT_LIGHT)) + " in the --up frame (right, up, front): 0.3,-1,0.6 for z")
-@click.option("--light-space", type=click.Choice(["object", "view"]), default="object", show_default=True, help="--light in object space, or in the initial camera's frame (x right, y up, z towards the camera).")
-@click.option("--view", type=ViewType(), default="30,20", show_default=True, help="Initial camera direction, as `preview --view`.")
-@up_option("The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z; orbit and light angles turn about it, the default light is in its frame).")
-@click.option("--size", type=SizeType(), default="512x512", show_default=True, help="Canvas width and height in pixels.")
-@click.option("--projection", type=click.Choice(["orthographic", "perspective"]), default="orthographic", show_default=True, help="As `preview --projection`.")
-@click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=35.0, show_default=True, help="Perspective: full field of view across the shorter side, degrees.")
-@click.option("--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True, help="Space around the bounding sphere each side, as a fraction of its diameter.")
-@click.option("--background", type=COLOR, default=None, help="Opaque background colour [default: transparent].")
-@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where the mesh file has no normals they are computed, not smoothed across sharper edges; --crease-lines draws the edges sharper than this.")
-@click.option("--outline-width", type=click.FloatRange(0, 64, min_open=True), default=1.5, show_default=True, metavar="PX", help="Width of the outlines and crease lines, screen pixels (anti-aliased).")
-@click.option("--outline-color", type=COLOR, default=None, help="Colour of the outlines and crease lines [default: black].")
-@click.option("--no-outline", is_flag=True, help="Start with the screen-space outlines off (the page can turn them on).")
-@click.option("--crease-lines", is_flag=True, help="Start with the mesh's edges sharper than --crease-angle drawn as lines where visible, as `preview --crease-lines` (the page can turn them off and on).")
+@camera_options(page=True)
+@line_options(page=True)
 @click.option("--title", default=None, help="The page's title [default: the mesh's file name].")
 @click.option("--sampling", type=click.Choice(["smooth", "texel"]), default="smooth", show_default=True, help="smooth: eqs. 1-5 per fragment on bilinear taps of the map, as `preview --shading fragment` (smooth bands and lines when magnified); texel: at the texel under the fragment, as `shade` (texel steps).")
 @shading_options
@@ -59,10 +56,16 @@ def view(low, output, normal_map, lights, light_space, view, up, size, projectio
         for option, path in setup.maps.items():
             if path:
                 raise click.BadParameter("needs --normal-map MAP (it is sampled at the map's UVs)", param_hint=option)
-    inputs = [low] + ([normal_map] if normal_map else []) + setup.map_files
-    _check_names(inputs, [output] + ([depfile] if depfile else []))
+    from toonbake.outputs import OutputPlan
+
+    plan = OutputPlan(param="output")
+    for path in [low, normal_map, *setup.map_files]:
+        plan.read(path)
+    plan.write(output)
+    plan.depfile(depfile)
+    plan.check()
     if print_outputs:
-        click.echo("\n".join([output] + ([depfile] if depfile else [])))
+        click.echo("\n".join(plan.outputs))
         return
 
     from toonbake import preview as pv
@@ -70,7 +73,7 @@ def view(low, output, normal_map, lights, light_space, view, up, size, projectio
     from toonbake import viewer
     from toonbake.bake import high_corner_normals
     from toonbake.meshio import load_mesh
-    from toonbake.outputs import OutputSet, depfile_text
+    from toonbake.outputs import OutputSet
 
     progress = Progress(quiet)
     try:
@@ -114,9 +117,7 @@ def view(low, output, normal_map, lights, light_space, view, up, size, projectio
         with OutputSet() as out:
             with open(out.reserve(output), "w", encoding="utf-8", newline="\n") as fh:
                 fh.write(page.html)
-            if depfile:
-                with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
-                    fh.write(depfile_text([output], inputs + files))
+            plan.write_depfile(out, files)
     finally:
         progress.close()
     if not quiet:

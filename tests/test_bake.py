@@ -155,7 +155,7 @@ def test_face_targets_and_memory_budget():
     assert target_faces(1_000_000, BakeSettings()) == 8000
     assert target_faces(2000, BakeSettings()) == 500
     assert target_faces(10_000, BakeSettings(ratio=0.1)) == 1000
-    with pytest.raises(OptionError, match="--faces"):
+    with pytest.raises(OptionError, match="faces"):
         target_faces(1000, BakeSettings(faces=1000))
     assert estimate_bytes(2048, 1, 10**6, 5 * 10**5) < 2 << 30
     with pytest.raises(BudgetError, match="--max-memory"):

@@ -113,16 +113,16 @@ def test_pole_views_are_the_limit_of_rising_elevation(up, az):
     ["sideways", "", "0", "0,1,2", "abc,0", "0,abc", "nan,0", "0,inf", "0,90.5", "0,-91", "front,"],
 )
 def test_parse_view_rejects_bad_views(text):
-    with pytest.raises(OptionError, match="--view") as info:
+    with pytest.raises(OptionError, match="view") as info:
         bb.parse_view(text)
-    assert info.value.option == "--view"
+    assert info.value.param == "view"
 
 
 def test_parse_views_lists_names_and_colon_angles():
     views = bb.parse_views("front, right,30:-10,back")
     assert [(v.azimuth, v.elevation) for v in views] == [(0, 0), (90, 0), (30, -10), (180, 0)]
     for bad in ["front,,back", "front,30,10", "front,diagonal", "0:95"]:
-        with pytest.raises(OptionError, match="--views"):
+        with pytest.raises(OptionError, match="views"):
             bb.parse_views(bad)
 
 
@@ -200,7 +200,7 @@ def test_octahedral_views_cover_the_whole_sphere(n):
 
 @pytest.mark.parametrize("n", [0, 1, 2])
 def test_octahedral_needs_three_by_three(n):
-    with pytest.raises(OptionError, match="--octahedral"):
+    with pytest.raises(OptionError, match="octahedral"):
         bb.octahedral_views(n)
 
 

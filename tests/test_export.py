@@ -141,9 +141,9 @@ def test_errors(png, tmp_path):
         gltf.glb_bytes(procedural.icosphere(1), png.read_bytes())
     with pytest.raises(ImageError, match="--texture: not a PNG or JPEG"):
         gltf.glb_bytes(uv_sphere_mesh(1), b"GIF89a....")
-    with pytest.raises(OptionError, match="--alpha-mode"):
+    with pytest.raises(OptionError, match="alpha_mode"):
         gltf.glb_bytes(uv_sphere_mesh(1), png.read_bytes(), alpha_mode="additive")
-    with pytest.raises(OptionError, match="--alpha-cutoff"):
+    with pytest.raises(OptionError, match="alpha_cutoff"):
         gltf.glb_bytes(uv_sphere_mesh(1), png.read_bytes(), alpha_cutoff=math.nan)
     truncated = tmp_path / "cut.png"
     truncated.write_bytes(png.read_bytes()[:40])
@@ -305,7 +305,7 @@ def test_check_tangents():
         gltf.check_tangents(good[:, :3], 3)
     with pytest.raises(ValueError, match="go together"):
         gltf.glb_bytes(uv_sphere_mesh(1), _white_png(), normal_texture=_white_png())
-    with pytest.raises(OptionError, match="--material"):
+    with pytest.raises(OptionError, match="material"):
         gltf.glb_bytes(uv_sphere_mesh(1), _white_png(), material="toon")
 
 
@@ -382,9 +382,9 @@ def test_mtoon_errors(png):
 
     with pytest.raises(ValueError):
         gltf.glb_bytes(uv_sphere_mesh(), png.read_bytes(), material="pbr", mtoon=_full_mtoon())
-    with pytest.raises(OptionError, match="--rim"):
+    with pytest.raises(OptionError, match="rim"):
         gltf.mtoon_from_ramp(ramps.two_tone(), rim=1.5)
-    with pytest.raises(OptionError, match="--outline-width"):
+    with pytest.raises(OptionError, match="outline_width"):
         gltf.mtoon_from_ramp(ramps.two_tone(), outline_mode="worldCoordinates", outline_width=0.0)
-    with pytest.raises(OptionError, match="--outline-mode"):
+    with pytest.raises(OptionError, match="outline_mode"):
         gltf.mtoon_from_ramp(ramps.two_tone(), outline_mode="pixels", outline_width=1.0)

@@ -310,13 +310,13 @@ def test_normals_only_bake_is_unchanged_by_the_other_maps(relief):
 @pytest.mark.parametrize(
     "changes,option",
     [
-        ({"maps": ("normals", "bump")}, "--maps"),
-        ({"maps": ()}, "--maps"),
-        ({"ao_rays": 0}, "--ao-rays"),
-        ({"ao_rays": -3}, "--ao-rays"),
-        ({"green": "sideways"}, "--green"),
-        ({"ao_distance": -1.0}, "--ao-distance"),
-        ({"curvature_radius": 0.0}, "--curvature-radius"),
+        ({"maps": ("normals", "bump")}, "maps"),
+        ({"maps": ()}, "maps"),
+        ({"ao_rays": 0}, "ao_rays"),
+        ({"ao_rays": -3}, "ao_rays"),
+        ({"green": "sideways"}, "green"),
+        ({"ao_distance": -1.0}, "ao_distance"),
+        ({"curvature_radius": 0.0}, "curvature_radius"),
     ],
 )
 def test_bad_map_settings_name_the_option(relief, changes, option):
@@ -351,5 +351,5 @@ def test_curvature_lines_join_the_edges():
     assert (wide.factor[..., 0] < 0.5).sum() > lines.sum()
     with pytest.raises(InputError, match="curvature map is 4 x 4"):
         prepare(normals, edge_ramp=None, curvature=np.zeros((4, 4), np.float32))
-    with pytest.raises(OptionError, match="--curvature-threshold"):
+    with pytest.raises(OptionError, match="curvature_threshold"):
         curvature_lines(curvature, np.ones((8, 8), bool), 1.5)

@@ -44,7 +44,7 @@ def test_parse_size(text, size):
 
 @pytest.mark.parametrize("text", ["", "0x5", "axb", "10x", "1x2x3", "-5x5", "5.5x4", "40000x2"])
 def test_parse_size_refuses(text):
-    with pytest.raises(OptionError, match="--size"):
+    with pytest.raises(OptionError, match="size"):
         pv.parse_size(text)
 
 
@@ -88,13 +88,13 @@ def test_perspective_frames_the_bounding_sphere(fov):
 
 def test_camera_errors():
     sphere = (np.zeros(3), 1.0)
-    with pytest.raises(OptionError, match="--projection"):
+    with pytest.raises(OptionError, match="projection"):
         pv.make_camera("front", sphere, width=4, height=4, projection="fisheye")
-    with pytest.raises(OptionError, match="--fov"):
+    with pytest.raises(OptionError, match="fov"):
         pv.make_camera("front", sphere, width=4, height=4, projection="perspective", fov=180)
-    with pytest.raises(OptionError, match="--view"):
+    with pytest.raises(OptionError, match="view"):
         pv.make_camera("sideways", sphere, width=4, height=4)
-    with pytest.raises(OptionError, match="--up"):
+    with pytest.raises(OptionError, match="up"):
         pv.make_camera("front", sphere, width=4, height=4, up="x")
 
 
@@ -109,7 +109,7 @@ def test_turntable_views():
     assert [v.azimuth for v in views] == [30.0 + 45.0 * k for k in range(8)]
     assert {v.elevation for v in views} == {20.0}
     assert pv.turntable_views("top", 1)[0].name == "top"
-    with pytest.raises(OptionError, match="--turntable"):
+    with pytest.raises(OptionError, match="turntable"):
         pv.turntable_views("front", 0)
 
 
@@ -576,11 +576,11 @@ def test_depth_outline_of_a_box_in_front_of_a_wall():
 
 
 def test_lines_refuse_bad_values():
-    with pytest.raises(OptionError, match="--outline-width"):
+    with pytest.raises(OptionError, match="outline_width"):
         pv.Lines(width=-1)
-    with pytest.raises(OptionError, match="--outline-width"):
+    with pytest.raises(OptionError, match="outline_width"):
         pv.Lines(width=float("nan"))
-    with pytest.raises(OptionError, match="--shading"):
+    with pytest.raises(OptionError, match="shading"):
         pv.check_shading("foo")
 
 

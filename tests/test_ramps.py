@@ -51,7 +51,7 @@ def test_gather_matches_fancy_indexing(channels):
 
 
 def test_unknown_filter_is_an_option_error():
-    with pytest.raises(OptionError, match="--filter"):
+    with pytest.raises(OptionError, match="filter"):
         ramps.sample(FOUR, np.array([0.5]), filter="cubic")
 
 
@@ -97,12 +97,12 @@ def test_cool_warm_follows_gooch_with_the_half_mapping():
 
 def test_base_color_tints_and_is_checked():
     assert np.allclose(ramps.builtin("two-tone", base_color=(1, 0, 0)).values[-1], [1, 0, 0])
-    with pytest.raises(OptionError, match="--base-color"):
+    with pytest.raises(OptionError, match="base_color"):
         ramps.two_tone((2.0, 0.0, 0.0))
 
 
 def test_unknown_builtin_names_the_option():
-    with pytest.raises(OptionError, match="--ramp: unknown ramp 'sepia'"):
+    with pytest.raises(OptionError, match="ramp: unknown ramp 'sepia'"):
         ramps.builtin("sepia")
 
 
@@ -116,7 +116,7 @@ def test_step_edge_turns_from_dark_to_one_at_the_threshold(threshold):
 
 @pytest.mark.parametrize("bad", [0.0, -0.1, 1.5, float("nan")])
 def test_step_edge_rejects_thresholds_outside_0_1(bad):
-    with pytest.raises(OptionError, match="--edge-threshold"):
+    with pytest.raises(OptionError, match="edge_threshold"):
         ramps.step_edge(bad)
 
 
@@ -187,10 +187,10 @@ def test_choose_precedence(tmp_path):
 @pytest.mark.parametrize(
     "kwargs, option",
     [
-        ({"ramp": "sepia"}, "--ramp"),
-        ({"ramp": "two-tone", "edge_ramp": "e.png", "edge_threshold": 0.1}, "--edge-threshold"),
-        ({"ramp": "two-tone", "no_edges": True, "edge_threshold": 0.1}, "--edge-threshold"),
-        ({"ramp": "two-tone", "no_edges": True, "edge_ramp": "e.png"}, "--edge-ramp"),
+        ({"ramp": "sepia"}, "ramp"),
+        ({"ramp": "two-tone", "edge_ramp": "e.png", "edge_threshold": 0.1}, "edge_threshold"),
+        ({"ramp": "two-tone", "no_edges": True, "edge_threshold": 0.1}, "edge_threshold"),
+        ({"ramp": "two-tone", "no_edges": True, "edge_ramp": "e.png"}, "edge_ramp"),
     ],
 )
 def test_choose_rejects_contradictions(kwargs, option):
@@ -199,5 +199,5 @@ def test_choose_rejects_contradictions(kwargs, option):
 
 
 def test_base_color_with_a_ramp_file_is_rejected(tmp_path):
-    with pytest.raises(OptionError, match="--base-color"):
+    with pytest.raises(OptionError, match="base_color"):
         ramps.choose(_packed(tmp_path), base_color=(1, 0, 0))

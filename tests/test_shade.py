@@ -379,9 +379,9 @@ def test_threads_do_not_change_a_bit():
 
 
 def test_light_must_have_a_direction():
-    with pytest.raises(OptionError, match="--light: is a zero vector"):
+    with pytest.raises(OptionError, match="light: is a zero vector"):
         shade.shade(crease_map(), (0, 0, 0), ramp=SHADE_RAMP, edge_ramp=None)
-    with pytest.raises(OptionError, match="--light"):
+    with pytest.raises(OptionError, match="light"):
         shade.shade(crease_map(), (1, np.nan, 0), ramp=SHADE_RAMP, edge_ramp=None)
 
 
@@ -398,7 +398,7 @@ def test_output_bits(path, bits, expected):
     assert shade.output_bits(path, bits) == expected
 
 
-@pytest.mark.parametrize("path, bits, option", [("a.jpg", None, "-o"), ("a", None, "-o"), ("a.png", 32, "--bits"), ("a.exr", 8, "--bits")])
+@pytest.mark.parametrize("path, bits, option", [("a.jpg", None, "path"), ("a", None, "path"), ("a.png", 32, "bits"), ("a.exr", 8, "bits")])
 def test_output_bits_rejects(path, bits, option):
     with pytest.raises(OptionError, match=f"^{option}:"):
         shade.output_bits(path, bits)
@@ -558,7 +558,7 @@ def test_edge_width_counts_steps():
 
 @pytest.mark.parametrize("step", [0, -1, np.nan, np.inf, "big"])
 def test_bad_edge_step(step):
-    with pytest.raises(OptionError, match="^--edge-step:"):
+    with pytest.raises(OptionError, match="^edge_step:"):
         shade.prepare(crease_map(), edge_ramp=EDGE_RAMP, edge_step=step)
 
 
@@ -994,12 +994,12 @@ def test_rim_is_applied_after_the_specular_band():
 @pytest.mark.parametrize(
     "kwargs, option",
     [
-        (dict(specular=1.0), "--specular"),
-        (dict(specular=0.0), "--specular"),
-        (dict(rim=0.0), "--rim"),
-        (dict(rim=1.5), "--rim"),
-        (dict(shadow_color=(2.0, 0.0, 0.0)), "--shadow-color"),
-        (dict(view=(0.0, 0.0, 0.0)), "--view-vector"),
+        (dict(specular=1.0), "specular"),
+        (dict(specular=0.0), "specular"),
+        (dict(rim=0.0), "rim"),
+        (dict(rim=1.5), "rim"),
+        (dict(shadow_color=(2.0, 0.0, 0.0)), "shadow_color"),
+        (dict(view=(0.0, 0.0, 0.0)), "view_vector"),
     ],
 )
 def test_bad_toon_controls_name_their_option(kwargs, option):
@@ -1010,5 +1010,5 @@ def test_bad_toon_controls_name_their_option(kwargs, option):
 
 @pytest.mark.parametrize("light", [(0, 0, 1, 0), (0, 0, 1, -1), (0, 0), [(0, 0, 1), (0, 0, 0)], []])
 def test_bad_lights_are_option_errors(light):
-    with pytest.raises(OptionError, match="--light"):
+    with pytest.raises(OptionError, match="light"):
         shade.light_list(light)

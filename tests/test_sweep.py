@@ -42,10 +42,10 @@ def test_axes_of_the_formula():
 @pytest.mark.parametrize(
     "kwargs, option",
     [
-        ({"frames": 0, "elevation": 30}, "--frames"),
-        ({"frames": 4, "elevation": 91}, "--elevation"),
-        ({"frames": 4, "elevation": 30, "up": "x"}, "--up"),
-        ({"frames": 4, "elevation": 30, "start_azimuth": float("inf")}, "--start-azimuth"),
+        ({"frames": 0, "elevation": 30}, "frames"),
+        ({"frames": 4, "elevation": 91}, "elevation"),
+        ({"frames": 4, "elevation": 30, "up": "x"}, "up"),
+        ({"frames": 4, "elevation": 30, "start_azimuth": float("inf")}, "start_azimuth"),
     ],
 )
 def test_bad_sweep_options(kwargs, option):
@@ -102,7 +102,7 @@ def test_frame_paths_and_sidecar():
 
 @pytest.mark.parametrize("pattern", ["out/rock.png", "a%04d_%d.png", "a%s.png", "a%.png", "a%%d.png"])
 def test_pattern_needs_exactly_one_frame_field(pattern):
-    with pytest.raises(OptionError, match="^-o:"):
+    with pytest.raises(OptionError, match="^pattern:"):
         sweep.check_pattern(pattern)
 
 
@@ -181,7 +181,7 @@ def test_previews_are_deterministic(tmp_path):
 
 
 def test_bad_preview_values():
-    with pytest.raises(OptionError, match="--fps"):
+    with pytest.raises(OptionError, match="fps"):
         animation.write_gif("x.gif", _frames(), fps=0)
-    with pytest.raises(OptionError, match="--columns"):
+    with pytest.raises(OptionError, match="columns"):
         animation.sheet_layout(4, 0)

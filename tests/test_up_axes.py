@@ -71,7 +71,7 @@ def test_y_and_z_are_the_frames_they_always_were():
 def test_spellings():
     assert [up_axis(u) for u in ("y", "+y", "z", "+z", "+x", "-x", "-y", "-z")] == ["y", "y", "z", "z", "+x", "-x", "-y", "-z"]
     for bad in ("x", "w", "", "+w", "Y", "++y", None):
-        with pytest.raises(OptionError, match="--up"):
+        with pytest.raises(OptionError, match="up"):
             up_axis(bad)
 
 

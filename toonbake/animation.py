@@ -20,7 +20,7 @@ def preview_factor(shape: tuple[int, int], size: int) -> int:
     """The integer box-filter factor that brings a frame's longest side to at
     most ``size`` texels (``size`` 0: full size)."""
     if size < 0:
-        raise OptionError("--preview-size", f"must be 0 (full size) or a number of texels, not {size}")
+        raise OptionError("preview_size", f"must be 0 (full size) or a number of texels, not {size}")
     if size == 0:
         return 1
     return max(1, math.ceil(max(shape) / size))
@@ -68,7 +68,7 @@ def sheet_layout(count: int, columns: int | None) -> tuple[int, int]:
     if columns is None:
         columns = math.ceil(math.sqrt(count))
     if columns < 1:
-        raise OptionError("--columns", f"must be 1 or more, not {columns}")
+        raise OptionError("columns", f"must be 1 or more, not {columns}")
     columns = min(columns, count)
     return columns, math.ceil(count / columns)
 
@@ -144,7 +144,7 @@ def _bytes(rgba: np.ndarray) -> np.ndarray:
 
 def _duration_ms(fps: float) -> int:
     if not (fps > 0 and math.isfinite(fps)):
-        raise OptionError("--fps", f"must be a positive number, not {fps}")
+        raise OptionError("fps", f"must be a positive number, not {fps}")
     return max(1, round(1000.0 / fps))
 
 

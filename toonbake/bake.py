@@ -162,9 +162,9 @@ def default_face_count(high_faces: int) -> int:
 def target_faces(high_faces: int, settings: BakeSettings) -> int:
     """The decimation target from --faces / --ratio / the default."""
     if settings.faces is not None:
-        n, option = settings.faces, "--faces"
+        n, option = settings.faces, "faces"
     elif settings.ratio is not None:
-        n, option = int(round(high_faces * settings.ratio)), "--ratio"
+        n, option = int(round(high_faces * settings.ratio)), "ratio"
     else:
         n, option = default_face_count(high_faces), None
         if n >= high_faces:
@@ -172,7 +172,7 @@ def target_faces(high_faces: int, settings: BakeSettings) -> int:
     if option and n >= high_faces:
         raise OptionError(option, f"asks for {n} faces, but the high mesh has only {high_faces}; pass --low to bake onto a mesh of your own")
     if n < 4:
-        raise OptionError(option or "--faces", f"a low mesh of {n} faces is too small (the high mesh has {high_faces})")
+        raise OptionError(option or "faces", f"a low mesh of {n} faces is too small (the high mesh has {high_faces})")
     return n
 
 
@@ -206,10 +206,10 @@ def check_settings(settings: BakeSettings) -> tuple[str, ...]:
     """The maps to bake; OptionError for a bad map list or map option."""
     maps = parse_maps(settings.maps)
     if settings.green not in ("up", "down"):
-        raise OptionError("--green", f"must be up (OpenGL) or down (DirectX), not {settings.green!r}")
+        raise OptionError("green", f"must be up (OpenGL) or down (DirectX), not {settings.green!r}")
     if not isinstance(settings.ao_rays, (int, np.integer)) or settings.ao_rays < 1:
-        raise OptionError("--ao-rays", f"must be a whole number of rays, 1 or more, not {settings.ao_rays!r}")
-    for option, value in (("--ao-distance", settings.ao_distance), ("--curvature-radius", settings.curvature_radius), ("--curvature-radius", settings.curvature_radius_fraction)):
+        raise OptionError("ao_rays", f"must be a whole number of rays, 1 or more, not {settings.ao_rays!r}")
+    for option, value in (("ao_distance", settings.ao_distance), ("curvature_radius", settings.curvature_radius), ("curvature_radius", settings.curvature_radius_fraction)):
         if value is not None and not (np.isfinite(value) and value > 0):
             raise OptionError(option, f"must be a positive length, not {value!r}")
     return maps

@@ -148,16 +148,16 @@ class View:
         return self.name or f"{self.azimuth:g},{self.elevation:g}"
 
 
-def _check_angles(azimuth: float, elevation: float, option: str) -> None:
+def _check_angles(azimuth: float, elevation: float, param: str) -> None:
     if not (math.isfinite(azimuth) and math.isfinite(elevation)):
-        raise OptionError(option, f"angles must be finite numbers of degrees, not {azimuth:g},{elevation:g}")
+        raise OptionError(param, f"angles must be finite numbers of degrees, not {azimuth:g},{elevation:g}")
     if not -90.0 <= elevation <= 90.0:
-        raise OptionError(option, f"elevation {elevation:g} is outside [-90, 90] degrees")
+        raise OptionError(param, f"elevation {elevation:g} is outside [-90, 90] degrees")
 
 
-def parse_view(text: str, *, option: str = "--view", separator: str = ",") -> View:
+def parse_view(text: str, *, param: str = "view", separator: str = ",") -> View:
     """A view name (:data:`NAMED_VIEWS`) or ``AZ<separator>EL`` in degrees.
-    OptionError naming ``option`` otherwise."""
+    OptionError naming ``param`` otherwise."""
     word = str(text).strip()
     if word.lower() in NAMED_VIEWS:
         az, el = NAMED_VIEWS[word.lower()]
@@ -165,21 +165,21 @@ def parse_view(text: str, *, option: str = "--view", separator: str = ",") -> Vi
     parts = word.split(separator)
     names = ", ".join(NAMED_VIEWS)
     if len(parts) != 2:
-        raise OptionError(option, f"{text!r} is neither a view name ({names}) nor AZ{separator}EL in degrees")
+        raise OptionError(param, f"{text!r} is neither a view name ({names}) nor AZ{separator}EL in degrees")
     try:
         az, el = (float(p) for p in parts)
     except ValueError:
-        raise OptionError(option, f"{text!r} is neither a view name ({names}) nor AZ{separator}EL in degrees") from None
-    _check_angles(az, el, option)
+        raise OptionError(param, f"{text!r} is neither a view name ({names}) nor AZ{separator}EL in degrees") from None
+    _check_angles(az, el, param)
     return View(az, el)
 
 
-def parse_views(text: str, *, option: str = "--views") -> list[View]:
+def parse_views(text: str, *, param: str = "views") -> list[View]:
     """A comma-separated list of views, each a name or ``AZ:EL``."""
     items = [t for t in str(text).split(",")]
     if not items or any(not t.strip() for t in items):
-        raise OptionError(option, f"{text!r} is not a comma-separated list of views (names or AZ:EL)")
-    return [parse_view(t, option=option, separator=":") for t in items]
+        raise OptionError(param, f"{text!r} is not a comma-separated list of views (names or AZ:EL)")
+    return [parse_view(t, param=param, separator=":") for t in items]
 
 
 def _sincos(degrees: float) -> tuple[float, float]:
@@ -314,7 +314,7 @@ class Camera:
 def make_camera(view: View, centre: np.ndarray, radius: float, *, up: str = "y", margin: float = DEFAULT_MARGIN) -> Camera:
     """The camera of ``view`` framing the sphere (centre, radius)."""
     if not (math.isfinite(margin) and margin >= 0):
-        raise OptionError("--margin", f"must be 0 or more, not {margin:g}")
+        raise OptionError("margin", f"must be 0 or more, not {margin:g}")
     direction, right, image_up = view_basis(view.azimuth, view.elevation, up)
     return Camera(view, np.asarray(centre, dtype=np.float64), float(radius), float(radius) * (1.0 + 2.0 * margin), direction, right, image_up)
 
@@ -363,7 +363,7 @@ def octahedral_views(n: int, up: str = "y") -> list[OctahedralCell]:
     from the top (module notes)."""
     if not isinstance(n, (int, np.integer)) or n < 3:
         # 2 x 2 would be four copies of the bottom view (the corners).
-        raise OptionError("--octahedral", f"needs a grid of at least 3 x 3 views, not {n}")
+        raise OptionError("octahedral", f"needs a grid of at least 3 x 3 views, not {n}")
     front, right, upv = axes(up)
     frame = np.stack([right, -front, upv])  # local x, y, z in world axes
     g = 2.0 * np.arange(n) / (n - 1) - 1.0
@@ -497,13 +497,13 @@ def render_sheet(
     axes(up)
     views = [as_view(v, up) for v in views]
     if not views:
-        raise OptionError("--view", "no view to render")
+        raise OptionError("view", "no view to render")
     if not isinstance(size, (int, np.integer)) or size < 1:
-        raise OptionError("--size", f"must be 1 or more pixels, not {size}")
+        raise OptionError("size", f"must be 1 or more pixels, not {size}")
     if not isinstance(samples, (int, np.integer)) or samples < 1:
-        raise OptionError("--samples", f"must be 1 or more, not {samples}")
+        raise OptionError("samples", f"must be 1 or more, not {samples}")
     if back_faces not in BACK_FACES:
-        raise OptionError("--back-faces", f"{back_faces!r} is not one of {', '.join(BACK_FACES)}")
+        raise OptionError("back_faces", f"{back_faces!r} is not one of {', '.join(BACK_FACES)}")
     columns = len(views) if columns is None else int(columns)
     if columns < 1:
         raise OptionError("columns", f"must be 1 or more, not {columns}")

@@ -68,14 +68,14 @@ _UP_FRAMES = {
 _UP_SPELLINGS = {"+x": "+x", "-x": "-x", "y": "y", "+y": "y", "-y": "-y", "z": "z", "+z": "z", "-z": "-z"}
 
 
-def up_axis(up: str, *, option: str = "--up") -> str:
+def up_axis(up: str, *, param: str = "up") -> str:
     """The recorded spelling of an up axis (``+y`` -> ``y``, ``+z`` -> ``z``,
-    the others as given); OptionError naming ``option`` for anything else."""
+    the others as given); OptionError naming ``param`` for anything else."""
     key = up.strip() if isinstance(up, str) else up
     if key not in _UP_SPELLINGS:
         from toonbake.errors import OptionError
 
-        raise OptionError(option, f"{up!r} is not one of {', '.join(UP_AXES)} (y and z mean +y and +z)")
+        raise OptionError(param, f"{up!r} is not one of {', '.join(UP_AXES)} (y and z mean +y and +z)")
     return _UP_SPELLINGS[key]
 
 

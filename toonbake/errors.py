@@ -27,15 +27,23 @@ class ImageError(InputError):
 
 
 class OptionError(ToonbakeError, ValueError):
-    """An option's value is invalid; ``option`` names it (e.g. ``"--faces"``)."""
+    """A parameter's value is invalid.
 
-    def __init__(self, option: str, message: str):
-        super().__init__(f"{option}: {message}")
-        self.option = option
+    ``param`` names the Python parameter at fault (``"edge_step"``, the
+    keyword of the function called) and ``detail`` says what is wrong, so
+    ``str(err)`` reads ``"edge_step: must be ..."``. The command layer maps
+    ``param`` to its own flag (``--edge-step``) in one place; the library
+    never spells command-line flags.
+    """
+
+    def __init__(self, param: str, detail: str):
+        super().__init__(f"{param}: {detail}")
+        self.param = param
+        self.detail = detail
 
     def __reduce__(self):
         # Keep the two-argument signature picklable (results cross processes).
-        return (type(self), (self.option, str(self).split(": ", 1)[1]))
+        return (type(self), (self.param, self.detail))
 
 
 class BudgetError(ToonbakeError, MemoryError):

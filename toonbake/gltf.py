@@ -289,19 +289,19 @@ def mtoon_from_ramp(
 
     values = np.asarray(ramp.values, dtype=np.float32)
     if values.shape[1] != 3:
-        raise OptionError("--ramp", "a shade ramp has RGB texels")
+        raise OptionError("ramp", "a shade ramp has RGB texels")
     dark = values[0]
     if shadow_color is not None:
         dark = dark * np.asarray(shadow_color, np.float32)
     shift, toony = ramp_terminator(ramp)
     if rim is not None and not (0.0 < float(rim) <= 1.0):
-        raise OptionError("--rim", f"must be in (0, 1], not {float(rim):g}")
+        raise OptionError("rim", f"must be in (0, 1], not {float(rim):g}")
     if outline_mode is not None and outline_mode not in OUTLINE_MODES:
-        raise OptionError("--outline-mode", f"{outline_mode!r} is not one of {', '.join(OUTLINE_MODES)}")
+        raise OptionError("outline_mode", f"{outline_mode!r} is not one of {', '.join(OUTLINE_MODES)}")
     if (outline_mode is None) != (outline_width is None):
         raise ValueError("outline_mode and outline_width go together")
     if outline_width is not None and not (math.isfinite(outline_width) and outline_width > 0):
-        raise OptionError("--outline-width", f"must be > 0, not {outline_width:g}")
+        raise OptionError("outline_width", f"must be > 0, not {outline_width:g}")
     linear = lambda c: tuple(float(x) for x in srgb_to_linear(np.asarray(c, np.float32)))  # noqa: E731
     return MToon(
         lit_color=linear(values[-1]),
@@ -349,12 +349,12 @@ def glb_bytes(
         raise MeshError("the mesh has no texture coordinates (vt): export the low mesh the bake wrote (NAME.low.obj)")
     alpha_mode = alpha_mode.upper()
     if alpha_mode not in ALPHA_MODES:
-        raise OptionError("--alpha-mode", f"{alpha_mode!r} is not one of {', '.join(m.lower() for m in ALPHA_MODES)}")
+        raise OptionError("alpha_mode", f"{alpha_mode!r} is not one of {', '.join(m.lower() for m in ALPHA_MODES)}")
     if not (math.isfinite(alpha_cutoff) and 0.0 <= alpha_cutoff <= 1.0):
-        raise OptionError("--alpha-cutoff", f"must be in [0, 1], not {alpha_cutoff:g}")
+        raise OptionError("alpha_cutoff", f"must be in [0, 1], not {alpha_cutoff:g}")
     up = up_axis(up)
     if material not in MATERIALS:
-        raise OptionError("--material", f"{material!r} is not one of {', '.join(MATERIALS)}")
+        raise OptionError("material", f"{material!r} is not one of {', '.join(MATERIALS)}")
     if mtoon is not None and material != "mtoon":
         raise ValueError("mtoon parameters go with material='mtoon'")
     if material == "mtoon" and mtoon is None:

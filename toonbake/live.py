@@ -132,10 +132,10 @@ def _rgba(image: np.ndarray, what: str) -> np.ndarray:
     return out
 
 
-def _colour(value, option: str) -> tuple:
+def _colour(value, param: str) -> tuple:
     c = np.asarray(value, dtype=np.float64).reshape(-1)
     if c.shape != (3,) or not np.all(np.isfinite(c)):
-        raise OptionError(option, "must be three numbers R,G,B")
+        raise OptionError(param, "must be three numbers R,G,B")
     return tuple(float(x) for x in c)
 
 
@@ -167,16 +167,16 @@ def inputs(
 
     pixels = shade.check_normal_map(pixels)
     ramps.check_filter(style.filter)
-    for name, on in (("--edge-width", style.edge_width > 0), ("--despeckle", style.despeckle), ("--merge-lines", style.merge_lines)):
+    for name, on in (("edge_width", style.edge_width > 0), ("despeckle", style.despeckle), ("merge_lines", style.merge_lines)):
         if on:
             raise OptionError(name, "is not evaluated per fragment; the shader draws the stencil's lines only")
     ndl = style.ramp.ndl if style.ndl is None else style.ndl
     if ndl not in ramps.NDL_MAPPINGS:
-        raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(ramps.NDL_MAPPINGS)}")
+        raise OptionError("ndl", f"{ndl!r} is not one of {', '.join(ramps.NDL_MAPPINGS)}")
     step = shade.resolve_edge_step(style.edge_step, pixels.shape[:2])
     directions, intensity = shade.light_list(lights)
     if len(directions) > MAX_LIGHTS:
-        raise OptionError("--light", f"the shader takes at most {MAX_LIGHTS} lights, not {len(directions)}")
+        raise OptionError("light", f"the shader takes at most {MAX_LIGHTS} lights, not {len(directions)}")
     v = shade.view_vector(shade.DEFAULT_VIEW if view is None else view)
     shade.check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
 
@@ -203,18 +203,18 @@ def inputs(
         "u_edges": ("1i", int(style.edge_ramp is not None)),
         "u_filter": ("1i", ramps.FILTERS.index(style.filter)),
         "u_ndl": ("1i", ramps.NDL_MAPPINGS.index(ndl)),
-        "u_edge_color": ("3f", _colour(style.edge_color, "--edge-color")),
+        "u_edge_color": ("3f", _colour(style.edge_color, "edge_color")),
         "u_light_count": ("1i", len(directions)),
         "u_lights": ("3fv", [float(x) for x in padded.reshape(-1)]),
         "u_light_intensity": ("1fv", [float(x) for x in weights]),
         "u_has_occlusion": ("1i", int(occlusion is not None)),
         "u_has_albedo": ("1i", int(albedo is not None)),
         "u_has_shadow_color": ("1i", int(shadow_color is not None)),
-        "u_shadow_color": ("3f", _colour(shadow_color if shadow_color is not None else (1, 1, 1), "--shadow-color")),
+        "u_shadow_color": ("3f", _colour(shadow_color if shadow_color is not None else (1, 1, 1), "shadow_color")),
         "u_specular": ("1f", float(specular) if specular is not None else 0.0),
-        "u_specular_color": ("3f", _colour(specular_color, "--specular-color")),
+        "u_specular_color": ("3f", _colour(specular_color, "specular_color")),
         "u_rim": ("1f", float(rim) if rim is not None else 0.0),
-        "u_rim_color": ("3f", _colour(rim_color, "--rim-color")),
+        "u_rim_color": ("3f", _colour(rim_color, "rim_color")),
         "u_view": ("3f", tuple(float(x) for x in v)),
     }
     return Live(textures=textures, uniforms=uniforms)

@@ -58,10 +58,10 @@ def parse_maps(text: str | list | tuple) -> tuple[str, ...]:
     names = [str(item).strip().lower() for item in items]
     names = [n for n in names if n]
     if not names:
-        raise OptionError("--maps", "names no map; choose from " + ", ".join(MAP_NAMES))
+        raise OptionError("maps", "names no map; choose from " + ", ".join(MAP_NAMES))
     unknown = [n for n in names if n not in MAP_NAMES]
     if unknown:
-        raise OptionError("--maps", f"unknown map {unknown[0]!r}; choose from " + ", ".join(MAP_NAMES))
+        raise OptionError("maps", f"unknown map {unknown[0]!r}; choose from " + ", ".join(MAP_NAMES))
     return tuple(n for n in MAP_NAMES if n in names)
 
 

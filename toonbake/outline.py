@@ -99,9 +99,9 @@ class Lines:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.width) and 0.0 < self.width <= 64.0):
-            raise OptionError("--outline-width", f"must be more than 0 and at most 64 pixels, not {self.width:g}")
+            raise OptionError("outline_width", f"must be more than 0 and at most 64 pixels, not {self.width:g}")
         if not (0.0 <= self.crease_angle <= 180.0):
-            raise OptionError("--crease-angle", f"must be 0 to 180 degrees, not {self.crease_angle:g}")
+            raise OptionError("crease_angle", f"must be 0 to 180 degrees, not {self.crease_angle:g}")
 
     @property
     def any(self) -> bool:

@@ -1,5 +1,5 @@
-"""What a command writes and records: atomic output sets, JSON reports,
-Make depfiles, input digests.
+"""What a command writes and records: atomic output sets, output plans, JSON
+reports, Make depfiles, input digests.
 
 A command reserves a temporary file beside every output, writes them all,
 and only when everything succeeded renames each into place. On any failure
@@ -14,7 +14,7 @@ import json
 import os
 import tempfile
 
-from toonbake.errors import OutputError
+from toonbake.errors import OptionError, OutputError
 
 
 class OutputSet:
@@ -107,3 +107,113 @@ def depfile_text(targets: list[str], prerequisites: list[str]) -> str:
     lines = [f"{lhs}:" + "".join(f" \\\n {_make_escape(d)}" for d in deps), ""]
     lines += [f"{_make_escape(d)}:\n" for d in deps]
     return "\n".join(lines)
+
+
+class OutputPlan:
+    """The files a command reads and writes, resolved before any work (model:
+    rasterio's ``rio.helpers.resolve_inout``): one place for the refusal of an
+    output named twice or naming an input, for ``--print-outputs`` (the
+    outputs in order), the depfile's targets and prerequisites, and the
+    inputs' digests for a sidecar.
+
+    This is the library's, not the CLI's: a Python caller writing files has
+    the same hazards (an output that overwrites an input), and
+    :func:`toonbake.bakefiles.write_bake` records inputs the same way. Errors
+    name ``param``, the Python parameter holding the main output (the command
+    layer turns it into its flag).
+
+    >>> plan = OutputPlan(param="output")
+    >>> plan.read("rock.normals.png", "the input NORMALS")
+    'rock.normals.png'
+    >>> plan.write("rock.toon.png")
+    'rock.toon.png'
+    >>> plan.check()
+    >>> plan.outputs
+    ['rock.toon.png']
+    >>> plan.write("rock.normals.png")
+    'rock.normals.png'
+    >>> plan.check()
+    Traceback (most recent call last):
+    ...
+    toonbake.errors.OptionError: output: rock.normals.png is the input NORMALS
+    """
+
+    def __init__(self, *, param: str = "output") -> None:
+        self.param = param
+        self._inputs: list[tuple[str, str | None]] = []
+        self._outputs: list[tuple[str, bool]] = []
+        self._depfile: str | None = None
+        self._digests: dict[str, str] = {}
+
+    def read(self, path: str | os.PathLike | None, what: str | None = None) -> str | None:
+        """Record an input (None: not given); ``what`` names it in the refusal
+        of an output that would overwrite it [default: "one of the inputs"]."""
+        if path is None:
+            return None
+        path = os.fspath(path)
+        self._inputs.append((path, what))
+        return path
+
+    def write(self, path: str | os.PathLike | None, *, target: bool = True) -> str | None:
+        """Record an output (None: not asked for); ``target`` False keeps it
+        out of the depfile's targets (files that depend on no input)."""
+        if path is None:
+            return None
+        path = os.fspath(path)
+        self._outputs.append((path, target))
+        return path
+
+    def depfile(self, path: str | os.PathLike | None) -> str | None:
+        """Record the Make depfile to write (an output, never a target)."""
+        self._depfile = self.write(path, target=False)
+        return self._depfile
+
+    @property
+    def inputs(self) -> list[str]:
+        """The inputs in the order given, each once."""
+        return list(dict.fromkeys(p for p, _ in self._inputs))
+
+    @property
+    def outputs(self) -> list[str]:
+        """Every output in the order given (what ``--print-outputs`` prints)."""
+        return [p for p, _ in self._outputs]
+
+    @property
+    def targets(self) -> list[str]:
+        """The outputs a depfile lists as depending on the inputs."""
+        return [p for p, target in self._outputs if target]
+
+    def check(self) -> None:
+        """OptionError naming :attr:`param` for an output named twice or
+        naming an input (it would be lost)."""
+        named = {}
+        for path, what in self._inputs:
+            named.setdefault(os.path.abspath(path), what or "one of the inputs")
+        seen = set()
+        for path in self.outputs:
+            where = os.path.abspath(path)
+            if where in named:
+                raise OptionError(self.param, f"{path} is {named[where]}")
+            if where in seen:
+                raise OptionError(self.param, f"{path} is named twice as an output")
+            seen.add(where)
+
+    def digest(self, path: str | os.PathLike | None) -> dict | None:
+        """``{"path", "sha256"}`` of an input for a sidecar (None: None);
+        each file is hashed once."""
+        if path is None:
+            return None
+        path = os.fspath(path)
+        if path not in self._digests:
+            self._digests[path] = file_sha256(path)
+        return {"path": path, "sha256": self._digests[path]}
+
+    def write_depfile(self, out: OutputSet, more_inputs=()) -> None:
+        """Write the depfile (if one was asked for) through ``out``: the
+        targets depend on every input, and on ``more_inputs`` (files found
+        while working, e.g. ramp images)."""
+        if self._depfile is None:
+            return
+        prerequisites = self.inputs + [p for p in more_inputs if p]
+        with open(out.reserve(self._depfile), "w", encoding="utf-8") as fh:
+            fh.write(depfile_text(self.targets, prerequisites))

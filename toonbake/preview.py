@@ -111,9 +111,9 @@ _BYTES_PER_SAMPLE = 16 + 48  # the kept hit (prim, u, v) + per-block temporaries
 _BYTES_PER_PIXEL = 4 * 4 * 8  # a handful of float32 RGBA / normal images per panel
 
 
-def parse_size(text: str, *, option: str = "--size") -> tuple[int, int]:
+def parse_size(text: str, *, param: str = "size") -> tuple[int, int]:
     """``WxH`` (or ``N`` for a square) to ``(width, height)``; OptionError
-    naming ``option`` otherwise."""
+    naming ``param`` otherwise."""
     word = str(text).strip().lower()
     parts = word.split("x")
     try:
@@ -121,9 +121,9 @@ def parse_size(text: str, *, option: str = "--size") -> tuple[int, int]:
             raise ValueError
         width, height = (int(parts[0]), int(parts[-1]))
     except ValueError:
-        raise OptionError(option, f"{text!r} is not a size WxH in pixels (e.g. 640x480, or 512 for a square)") from None
+        raise OptionError(param, f"{text!r} is not a size WxH in pixels (e.g. 640x480, or 512 for a square)") from None
     if width < 1 or height < 1 or width > 32768 or height > 32768:
-        raise OptionError(option, f"{text!r}: width and height must be 1 to 32768 pixels")
+        raise OptionError(param, f"{text!r}: width and height must be 1 to 32768 pixels")
     return width, height
 
 
@@ -233,9 +233,9 @@ class Camera:
 
 def check_projection(projection: str, fov: float) -> None:
     if projection not in PROJECTIONS:
-        raise OptionError("--projection", f"{projection!r} is not one of {', '.join(PROJECTIONS)}")
+        raise OptionError("projection", f"{projection!r} is not one of {', '.join(PROJECTIONS)}")
     if not (math.isfinite(fov) and 0.0 < fov < 180.0):
-        raise OptionError("--fov", f"must be between 0 and 180 degrees, not {fov:g}")
+        raise OptionError("fov", f"must be between 0 and 180 degrees, not {fov:g}")
 
 
 def framing_sphere(*meshes: Mesh) -> tuple[np.ndarray, float]:
@@ -265,7 +265,7 @@ def make_camera(
     takes) framing ``sphere`` = (centre, radius) in a ``width x height`` image."""
     check_projection(projection, fov)
     if width < 1 or height < 1:
-        raise OptionError("--size", f"must be 1 or more pixels each way, not {width}x{height}")
+        raise OptionError("size", f"must be 1 or more pixels each way, not {width}x{height}")
     billboard.axes(up)
     centre, radius = sphere
     frame = billboard.make_camera(billboard.as_view(view, up), centre, radius, up=up, margin=margin)
@@ -276,7 +276,7 @@ def turntable_views(view, frames: int, *, up: str = "y") -> list[billboard.View]
     """``frames`` views around the up axis: frame k at azimuth
     ``AZ + 360 k / frames``, the elevation of ``view`` (frame 0 is ``view``)."""
     if not isinstance(frames, (int, np.integer)) or frames < 1:
-        raise OptionError("--turntable", f"must be 1 or more frames, not {frames}")
+        raise OptionError("turntable", f"must be 1 or more frames, not {frames}")
     first = billboard.as_view(view, up)
     return [first] + [billboard.View(first.azimuth + 360.0 * k / frames, first.elevation) for k in range(1, frames)]
 
@@ -377,7 +377,7 @@ class MeshScene:
         from toonbake.raster import sample_offsets
 
         if not isinstance(samples, (int, np.integer)) or samples < 1:
-            raise OptionError("--samples", f"must be 1 or more, not {samples}")
+            raise OptionError("samples", f"must be 1 or more, not {samples}")
         offsets = sample_offsets(int(samples))
         k = len(offsets)
         width, height = camera.width, camera.height
@@ -710,12 +710,12 @@ def shade_normals(normals: np.ndarray, style: Style, light, *, view: np.ndarray 
 
 def check_ndl(ndl: str) -> None:
     if ndl not in ramps.NDL_MAPPINGS:
-        raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(ramps.NDL_MAPPINGS)}")
+        raise OptionError("ndl", f"{ndl!r} is not one of {', '.join(ramps.NDL_MAPPINGS)}")
 
 
 def check_shading(shading: str) -> None:
     if shading not in SHADINGS:
-        raise OptionError("--shading", f"{shading!r} is not one of {', '.join(SHADINGS)}")
+        raise OptionError("shading", f"{shading!r} is not one of {', '.join(SHADINGS)}")
 
 
 def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, *, silhouette: bool = False, grown: np.ndarray | None = None, view: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -891,7 +891,7 @@ def difference_image(angles: np.ndarray, max_deg: float = 10.0) -> np.ndarray:
     """Angles (H, W) as a heat map: white at 0 to red at ``max_deg`` and
     beyond, alpha 0 where undefined (NaN). (H, W, 4) float32 display values."""
     if not (math.isfinite(max_deg) and max_deg > 0):
-        raise OptionError("--difference-max", f"must be a positive number of degrees, not {max_deg:g}")
+        raise OptionError("difference_max", f"must be a positive number of degrees, not {max_deg:g}")
     defined = np.isfinite(angles)
     t = np.clip(np.where(defined, angles, 0.0) / max_deg, 0.0, 1.0).astype(np.float32)
     out = np.empty(angles.shape + (4,), np.float32)

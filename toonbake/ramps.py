@@ -112,7 +112,7 @@ class Ramp:
 
 def check_filter(filter: str) -> str:
     if filter not in FILTERS:
-        raise OptionError("--filter", f"{filter!r} is not one of {', '.join(FILTERS)}")
+        raise OptionError("filter", f"{filter!r} is not one of {', '.join(FILTERS)}")
     return filter
 
 
@@ -197,7 +197,7 @@ def sample(ramp: Ramp, t: np.ndarray, *, filter: str = "nearest") -> np.ndarray:
 def _color(base) -> np.ndarray:
     base = np.asarray(base, dtype=np.float32).reshape(-1)
     if base.shape != (3,) or not np.all((base >= 0) & (base <= 1)):
-        raise OptionError("--base-color", "must be three values in [0, 1]")
+        raise OptionError("base_color", "must be three values in [0, 1]")
     return base
 
 
@@ -241,7 +241,7 @@ def builtin(name: str, *, base_color=DEFAULT_BASE_COLOR) -> Ramp:
     try:
         make = BUILTINS[name]
     except KeyError:
-        raise OptionError("--ramp", f"unknown ramp {name!r}; built-ins are {', '.join(BUILTINS)}") from None
+        raise OptionError("ramp", f"unknown ramp {name!r}; built-ins are {', '.join(BUILTINS)}") from None
     return make(base_color)
 
 
@@ -252,7 +252,7 @@ def step_edge(threshold: float = DEFAULT_EDGE_THRESHOLD) -> Ramp:
     are dark. ``threshold`` is in (0, 1], rounded to 1/1000.
     """
     if not (0.0 < threshold <= 1.0):
-        raise OptionError("--edge-threshold", f"must be in (0, 1], not {threshold:g}")
+        raise OptionError("edge_threshold", f"must be in (0, 1], not {threshold:g}")
     dark = int(round((1.0 - threshold) * EDGE_SIZE))
     values = np.ones(EDGE_SIZE, dtype=np.float32)
     values[:dark] = 0.0
@@ -327,20 +327,20 @@ def choose(
     Contradictory combinations raise OptionError.
     """
     if no_edges and (edge_ramp is not None or edge_threshold is not None):
-        given = "--edge-ramp" if edge_ramp is not None else "--edge-threshold"
+        given = "edge_ramp" if edge_ramp is not None else "edge_threshold"
         raise OptionError(given, "contradicts --no-edges")
     if edge_ramp is not None and edge_threshold is not None:
-        raise OptionError("--edge-threshold", "applies to the built-in edge ramp, not to --edge-ramp FILE")
+        raise OptionError("edge_threshold", "applies to the built-in edge ramp, not to --edge-ramp FILE")
     files: list[str] = []
     if ramp in BUILTINS:
         shade, packed_edge = builtin(ramp, base_color=DEFAULT_BASE_COLOR if base_color is None else base_color), None
     elif os.path.isfile(ramp):
         if base_color is not None:
-            raise OptionError("--base-color", f"tints the built-in ramps only, not the image {ramp}")
+            raise OptionError("base_color", f"tints the built-in ramps only, not the image {ramp}")
         shade, packed_edge = load(ramp)
         files.append(ramp)
     else:
-        raise OptionError("--ramp", f"{ramp!r} is neither a built-in ramp ({', '.join(BUILTINS)}) nor an existing file")
+        raise OptionError("ramp", f"{ramp!r} is neither a built-in ramp ({', '.join(BUILTINS)}) nor an existing file")
     if no_edges:
         edge = None
     elif edge_ramp is not None:

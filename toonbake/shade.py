@@ -597,7 +597,7 @@ def prepare(
     pixels = check_normal_map(pixels)
     step = resolve_edge_step(edge_step, pixels.shape[:2])
     if edge_width < 0 or not np.isfinite(edge_width):
-        raise OptionError("--edge-width", f"must be 0 or more steps, not {edge_width:g}")
+        raise OptionError("edge_width", f"must be 0 or more steps, not {edge_width:g}")
     color = np.asarray(edge_color, dtype=np.float32).reshape(3)
     ring = seam_ring(None if silhouette or pixels.shape[2] < 4 else pixels[:, :, 3] > 0, seam_rings)
     decoded = _Decoded(pixels, jobs, ring)
@@ -665,11 +665,11 @@ def resolve_edge_step(edge_step: float | str, shape: tuple[int, int]) -> float:
     itself (ValueError unless positive and finite)."""
     if isinstance(edge_step, str):
         if edge_step.strip().lower() != "auto":
-            raise OptionError("--edge-step", f"must be auto or a number of texels, not {edge_step!r}")
+            raise OptionError("edge_step", f"must be auto or a number of texels, not {edge_step!r}")
         return auto_edge_step(shape[1], shape[0])
     step = float(edge_step)
     if not (np.isfinite(step) and step > 0):
-        raise OptionError("--edge-step", f"must be a positive number of texels, not {edge_step!r}")
+        raise OptionError("edge_step", f"must be a positive number of texels, not {edge_step!r}")
     return step
 
 
@@ -691,7 +691,7 @@ def curvature_lines(curvature: np.ndarray, covered: np.ndarray, threshold: float
     ridges and valleys alike. They join the edge set with weight 0, so
     ``edge_width`` and ``edge_color`` apply to them too."""
     if not (0.0 <= threshold < 1.0):
-        raise OptionError("--curvature-threshold", f"must be in [0, 1), not {threshold:g}")
+        raise OptionError("curvature_threshold", f"must be in [0, 1), not {threshold:g}")
     c = _plane(curvature, covered.shape, "curvature map")
     with np.errstate(invalid="ignore"):
         return covered & (np.abs(2.0 * c - 1.0) > threshold)
@@ -759,14 +759,14 @@ def load_occlusion(path: str | os.PathLike, shape: tuple[int, int] | None) -> np
         raise InputError(f"{path}: {exc}") from None
 
 
-def light_vector(light, *, option: str = "--light") -> np.ndarray:
+def light_vector(light, *, param: str = "light") -> np.ndarray:
     """A light direction as a unit float64 3-vector; OptionError if it has none."""
     v = np.asarray(light, dtype=np.float64).reshape(-1)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise OptionError(option, "must be three finite numbers X,Y,Z")
+        raise OptionError(param, "must be three finite numbers X,Y,Z")
     length = float(np.sqrt(v @ v))
     if length < 1e-12:
-        raise OptionError(option, "is a zero vector; it has no direction")
+        raise OptionError(param, "is a zero vector; it has no direction")
     return v / length
 
 
@@ -778,46 +778,46 @@ WHITE = (1.0, 1.0, 1.0)
 DEFAULT_VIEW = (0.0, 0.0, 1.0)
 
 
-def light_list(light, *, option: str = "--light") -> tuple[np.ndarray, np.ndarray]:
+def light_list(light, *, param: str = "light") -> tuple[np.ndarray, np.ndarray]:
     """One light or several: ``(directions (k, 3) float64 unit, intensities
     (k,) float64)``.
 
     ``light`` is one light (``X,Y,Z`` or ``X,Y,Z,I``, a flat sequence) or a
     sequence of them (each of 3 or 4 numbers); I > 0, default 1.
-    OptionError naming ``option`` otherwise."""
+    OptionError naming ``param`` otherwise."""
     flat = np.asarray(light, dtype=object)
     items = [light] if flat.ndim == 1 and not any(np.ndim(x) for x in flat) else list(light)
     if not items:
-        raise OptionError(option, "needs at least one light")
+        raise OptionError(param, "needs at least one light")
     directions, intensities = [], []
     for item in items:
         try:
             v = np.asarray(item, dtype=np.float64).reshape(-1)
         except (TypeError, ValueError):
-            raise OptionError(option, f"{item!r} is not X,Y,Z or X,Y,Z,I") from None
+            raise OptionError(param, f"{item!r} is not X,Y,Z or X,Y,Z,I") from None
         if v.shape not in ((3,), (4,)) or not np.all(np.isfinite(v)):
-            raise OptionError(option, "must be three finite numbers X,Y,Z, or four X,Y,Z,I")
+            raise OptionError(param, "must be three finite numbers X,Y,Z, or four X,Y,Z,I")
         intensity = float(v[3]) if v.shape == (4,) else 1.0
         if not intensity > 0:
-            raise OptionError(option, f"intensity must be more than 0, not {intensity:g}")
-        directions.append(light_vector(v[:3], option=option))
+            raise OptionError(param, f"intensity must be more than 0, not {intensity:g}")
+        directions.append(light_vector(v[:3], param=param))
         intensities.append(intensity)
     return np.array(directions), np.array(intensities)
 
 
-def view_vector(view, *, option: str = "--view-vector") -> np.ndarray:
+def view_vector(view, *, param: str = "view_vector") -> np.ndarray:
     """A view vector (towards the viewer) as a unit float64 3-vector."""
-    return light_vector(view, option=option)
+    return light_vector(view, param=param)
 
 
 def check_controls(*, specular=None, rim=None, shadow_color=None, specular_color=WHITE, rim_color=WHITE) -> None:
     """OptionError unless the band thresholds and colours are in range
     (module notes, "Toon controls")."""
     if specular is not None and not (0.0 < float(specular) < 1.0):
-        raise OptionError("--specular", f"must be in (0, 1), not {float(specular):g}")
+        raise OptionError("specular", f"must be in (0, 1), not {float(specular):g}")
     if rim is not None and not (0.0 < float(rim) <= 1.0):
-        raise OptionError("--rim", f"must be in (0, 1], not {float(rim):g}")
-    for option, colour in (("--shadow-color", shadow_color), ("--specular-color", specular_color), ("--rim-color", rim_color)):
+        raise OptionError("rim", f"must be in (0, 1], not {float(rim):g}")
+    for option, colour in (("shadow_color", shadow_color), ("specular_color", specular_color), ("rim_color", rim_color)):
         if colour is None:
             continue
         c = np.asarray(colour, dtype=np.float64).reshape(-1)
@@ -889,7 +889,7 @@ def toon_colour(
     check_filter(filter)
     ndl = ramp.ndl if ndl is None else ndl
     if ndl not in NDL_MAPPINGS:
-        raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
+        raise OptionError("ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
     check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
     normals = np.asarray(normals, dtype=np.float32)
     directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
@@ -982,7 +982,7 @@ def shade_prepared(
     check_filter(filter)
     ndl = ramp.ndl if ndl is None else ndl
     if ndl not in NDL_MAPPINGS:
-        raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
+        raise OptionError("ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
     if ramp.channels != 3:
         raise ValueError("a shade ramp has three channels")
     directions, intensities = light_list(light)
@@ -1137,17 +1137,17 @@ def detect_silhouette(pixels: np.ndarray, attributes: dict | None = None) -> boo
 OUTPUT_FORMATS = {".png": (8, 16), ".exr": (16, 32)}
 
 
-def output_bits(path: str, bits: int | None, *, option: str = "-o") -> int:
+def output_bits(path: str, bits: int | None, *, param: str = "path") -> int:
     """Check ``path``'s extension and the bit depth for it (``None``: the
     default, 8 for PNG, 16 for EXR). OptionError names the fault."""
     ext = os.path.splitext(os.fspath(path))[1].lower()
     if ext not in OUTPUT_FORMATS:
-        raise OptionError(option, f"{path}: unknown output extension {ext or '(none)'!r}; use .png or .exr")
+        raise OptionError(param, f"{path}: unknown output extension {ext or '(none)'!r}; use .png or .exr")
     allowed = OUTPUT_FORMATS[ext]
     if bits is None:
         return allowed[0]
     if bits not in allowed:
-        raise OptionError("--bits", f"{ext} output holds {' or '.join(map(str, allowed))} bits, not {bits}")
+        raise OptionError("bits", f"{ext} output holds {' or '.join(map(str, allowed))} bits, not {bits}")
     return bits
 
 

@@ -69,11 +69,11 @@ def front_view(up: str = "y") -> tuple[float, float, float]:
 def sweep_lights(frames: int, *, elevation: float, start_azimuth: float = 0.0, up: str = "y") -> list[SweepLight]:
     """The ``frames`` lights of a sweep, in order."""
     if not isinstance(frames, int) or frames < 1:
-        raise OptionError("--frames", f"must be 1 or more, not {frames}")
+        raise OptionError("frames", f"must be 1 or more, not {frames}")
     if not (math.isfinite(elevation) and -90.0 <= elevation <= 90.0):
-        raise OptionError("--elevation", f"must be in [-90, 90] degrees, not {elevation}")
+        raise OptionError("elevation", f"must be in [-90, 90] degrees, not {elevation}")
     if not math.isfinite(start_azimuth):
-        raise OptionError("--start-azimuth", f"must be a finite number of degrees, not {start_azimuth}")
+        raise OptionError("start_azimuth", f"must be a finite number of degrees, not {start_azimuth}")
     out = []
     for k in range(frames):
         azimuth = start_azimuth + 360.0 * k / frames
@@ -81,15 +81,15 @@ def sweep_lights(frames: int, *, elevation: float, start_azimuth: float = 0.0, u
     return out
 
 
-def check_pattern(pattern: str, *, option: str = "-o") -> str:
+def check_pattern(pattern: str, *, param: str = "pattern") -> str:
     """Check that ``pattern`` holds exactly one frame field; returns it."""
     fields = [m.group(1) for m in _FIELD.finditer(pattern) if m.group(1) != "%"]
     if len(fields) != 1:
         what = "no frame field" if not fields else f"{len(fields)} frame fields"
-        raise OptionError(option, f"{pattern!r} has {what}; put one like %04d where the frame number goes")
+        raise OptionError(param, f"{pattern!r} has {what}; put one like %04d where the frame number goes")
     stripped = _FIELD.sub("", pattern)
     if "%" in stripped:
-        raise OptionError(option, f"{pattern!r}: a '%' that is not a frame field (%d, %04d) or %%")
+        raise OptionError(param, f"{pattern!r}: a '%' that is not a frame field (%d, %04d) or %%")
     return pattern
 
 

@@ -240,13 +240,13 @@ def build_page(
 
     up = up_axis(up)
     if not ramps:
-        raise OptionError("--ramp", "the page needs at least one shade ramp")
+        raise OptionError("ramp", "the page needs at least one shade ramp")
     if sampling not in SAMPLINGS:
-        raise OptionError("--sampling", f"{sampling!r} is not one of {', '.join(SAMPLINGS)}")
+        raise OptionError("sampling", f"{sampling!r} is not one of {', '.join(SAMPLINGS)}")
     faces = np.asarray(mesh.faces, np.int64)
     count = len(faces)
     if count == 0:
-        raise OptionError("LOW", "the mesh has no faces")
+        raise OptionError("mesh", "has no faces")
     corners = mesh.vertices[faces].astype(np.float32)
     if mesh.uvs is not None:
         uvs = mesh.uvs[faces].astype(np.float32)

@@ -9,7 +9,17 @@ import time
 import click
 import numpy as np
 
-from toonbake_cli.options import BYTE_SIZE, Progress, common_options
+from toonbake_cli.options import (
+    Progress,
+    command,
+    common_options,
+    crease_angle_option,
+    depfile_option,
+    max_memory_option,
+    print_outputs_option,
+    samples_option,
+    threads_option,
+)
 
 
 class DistanceType(click.ParamType):
@@ -70,27 +80,18 @@ class MapsType(click.ParamType):
         try:
             return parse_maps(str(value))
         except OptionError as exc:
-            self.fail(str(exc).split(": ", 1)[1], param, ctx)
+            self.fail(exc.detail, param, ctx)
 
 
-OUTPUT_SUFFIXES = ("normals.exr", "normals.png", "low.obj", "bake.json")
 #: Warn when more than this fraction of the covered texels face into the low surface.
 BACKFACING_WARN = 0.001
 #: The options that only mean something for one map.
 MAP_OPTIONS = {"green": "tangent", "ao_rays": "ao", "ao_distance": "ao", "curvature_radius": "curvature"}
 
 
-def output_paths(high: str, out_dir: str, name: str | None, maps=("normals",), tiles=None) -> dict[str, str]:
-    """The files a bake writes, by suffix (cli.md's naming rule, in one
-    place): each map's EXR and PNG, the low mesh (and its tangents, with the
-    tangent map), the report. With UDIM ``tiles`` each map's files are per
-    tile: ``NAME.1001.normals.exr`` (suffix ``1001.normals.exr``)."""
-    from toonbake.maps import file_suffixes
-
-    stem = name or os.path.splitext(os.path.basename(high))[0]
-    map_files = file_suffixes(maps) if not tiles else [f"{t}.{s}" for t in tiles for s in file_suffixes(maps)]
-    suffixes = map_files + ["low.obj"] + (["low.tangents.txt"] if "tangent" in maps else []) + ["bake.json"]
-    return {suffix: os.path.join(out_dir, f"{stem}.{suffix}") for suffix in suffixes}
+def _stem(high: str, name: str | None) -> str:
+    """--name, or HIGH's file stem."""
+    return name or os.path.splitext(os.path.basename(high))[0]
 
 
 def _charts(value):
@@ -104,7 +105,7 @@ def _charts(value):
     return value if value in CHART_PRESETS else float(value)
 
 
-@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@command()
 @click.argument("high", type=click.Path(dir_okay=False))
 @click.option("--low", "low_path", type=click.Path(dir_okay=False), help="Bake onto this low mesh (its UVs are kept; unwrapped if it has none).")
 @click.option(
@@ -117,7 +118,7 @@ def _charts(value):
 @click.option("--faces", type=click.IntRange(min=1), help="Decimate HIGH to this many faces [default: 5% of HIGH, within 500..8000].")
 @click.option("--ratio", type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Decimate HIGH to this fraction of its faces.")
 @click.option("--size", type=click.IntRange(min=1, max=65536), default=1024, show_default=True, help="Map width and height in texels.")
-@click.option("--samples", type=click.IntRange(min=1, max=256), default=1, show_default=True, help="Stratified samples per texel (anti-aliasing).")
+@samples_option("Stratified samples per texel (anti-aliasing).")
 @click.option("--padding", type=click.IntRange(min=0, max=1024), default=8, show_default=True, help="Texels of gutter padding around the charts.")
 @click.option(
     "--seam-rings",
@@ -137,19 +138,19 @@ def _charts(value):
     "(all maps, tangent too). Without it, UVs overlapping on more than 0.1% of the covered texels are an error.",
 )
 @click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
-@click.option("--crease-angle", type=click.FloatRange(0, 180), default=60.0, show_default=True, help="Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")
+@crease_angle_option("Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")
 @click.option("--charts", default="xatlas", show_default=True, callback=lambda ctx, param, value: _charts(value), help="Unwrapping (no UVs in the low mesh): xatlas (its defaults), grown (10-45% fewer charts on scans, more UV stretch), fewer (tries more chart options, slower), or a number: xatlas's chart max_cost (larger: fewer charts). Creases are seams whichever.")
 @click.option("--out-dir", type=click.Path(file_okay=False), default=".", show_default=True, help="Folder for the outputs (created if missing).")
 @click.option("--name", help="Output name stem [default: HIGH's file stem].")
-@click.option("--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available].")
-@click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a bake estimated to need more memory than this.")
+@threads_option
+@max_memory_option("a bake")
 @click.option("--maps", "maps", type=MapsType(), default="normals", show_default=True, help="Maps to bake, comma-separated: normals, tangent, ao, curvature, height, position, albedo, lines, misses, distance.")
 @click.option("--green", type=click.Choice(["up", "down"]), default="up", show_default=True, help="Tangent map: green channel up (OpenGL, Blender, Unity, glTF) or down (DirectX, Unreal).")
 @click.option("--ao-rays", type=click.IntRange(min=1, max=4096), default=64, show_default=True, help="AO map: occlusion rays per sample (cosine-weighted, stratified).")
 @click.option("--ao-distance", type=DistanceType(), default="10%", show_default=True, help="AO map: how far occluders count: mesh units, or N% of HIGH's bounding-box diagonal.")
 @click.option("--curvature-radius", type=RadiusType(), default="auto", show_default=True, help="Curvature map: radius of curvature (mesh units or N%) that maps to 0 and 1; auto: the 99th percentile of |H|.")
-@click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
-@click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
+@depfile_option()
+@print_outputs_option()
 @common_options
 def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
@@ -178,24 +179,34 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
         raise click.BadParameter("pairs the objects of --low with HIGH's; give --low", param_hint="--match")
     if name is not None and (not name or os.sep in name or name in (".", "..")):
         raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
-    extra = [p for p in (miss_mask, depfile) if p]
+    from toonbake.bakefiles import bake_paths
+    from toonbake.outputs import OutputPlan
+
+    stem = _stem(high, name)
+
+    def plan_for(tiles):
+        plan = OutputPlan(param="out_dir")
+        for path, what in ((high, "the input HIGH"), (low_path, "the --low mesh"), (cage_path, "the --cage mesh")):
+            plan.read(path, what)
+        for path in bake_paths(out_dir, stem, maps, tiles).values():
+            plan.write(path)
+        plan.write(miss_mask)
+        plan.depfile(depfile)
+        plan.check()
+        return plan
+
     if print_outputs:
         # The tiles are --low's; a Makefile may ask before it is made: then
         # the names of the one-map bake (a tiled --low is a hand-made file).
         tiles = _udim_tiles(low_path, miss_mask) if low_path and os.path.isfile(low_path) else None
-        for path in list(output_paths(high, out_dir, name, maps, tiles).values()) + extra:
-            click.echo(path)
+        click.echo("\n".join(plan_for(tiles).outputs))
         return
+    plan_for(None)
 
-    from toonbake import __version__
-    from toonbake import maps as map_formats
-    from toonbake.bake import BakeSettings, bake as run_bake, settings_dict
-    from toonbake.conventions import SEAM_RINGS_ATTRIBUTE
+    from toonbake.bake import BakeSettings, bake as run_bake
+    from toonbake.bakefiles import write_bake
     from toonbake.errors import BakeError
-    from toonbake.imageio import write_image
-    from toonbake.meshio import load_mesh, write_obj
-    from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
-    from toonbake.tangent import write_tangents
+    from toonbake.meshio import load_mesh
 
     progress = Progress(quiet)
     t_total = time.perf_counter()
@@ -215,7 +226,8 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
         low_mesh = load_mesh(low_path)
         seconds["load_low"] = time.perf_counter() - t0
         tiles = _udim_tiles(low_path, miss_mask, low_mesh)
-    paths = output_paths(high, out_dir, name, maps, tiles)
+        if tiles:
+            plan_for(tiles)
     if match:
         from toonbake.groups import check_names
 
@@ -257,88 +269,52 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
 
             results = udim.bake_tiles(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
         else:
-            results = {None: run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)}
+            results = run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
     except BakeError as exc:
         if low_path and str(exc).startswith("--low: "):  # the library knows the option, not the file
             raise BakeError(f"--low {low_path}: {str(exc)[7:]}") from None
         raise
     finally:
         progress.close()
-    result = next(iter(results.values()))  # the low mesh and tangents are every tile's
-    stats = udim.combined_stats(results) if tiles else result.stats
-    seconds.update(udim.combined_seconds(results) if tiles else result.seconds)
 
-    t0 = time.perf_counter()
-    attrs = {
-        "toonbake:kind": "atlas",
-        "toonbake:encoding": "object-space normal, RGB=(N+1)/2, A=coverage",
-        SEAM_RINGS_ATTRIBUTE: str(result.stats["seam_rings"]),
-        "Software": f"toonbake {__version__}",
-    }
-    inputs = {"high": {"path": high, "sha256": file_sha256(high)}}
-    if low_path:
-        inputs["low"] = {"path": low_path, "sha256": file_sha256(low_path)}
-    if cage_path:
-        inputs["cage"] = {"path": cage_path, "sha256": file_sha256(cage_path)}
-    options = settings_dict(settings)
-    options["max_distance"] = stats["distance"]["max"]
-    options["maps"] = list(maps)
-    report = {"toonbake": __version__, "inputs": inputs, "options": options, "outputs": {k: os.path.basename(v) for k, v in paths.items()}}
-    report.update(stats)
-    with OutputSet() as out:
-        for tile, tile_result in results.items():
-            covered = tile_result.normals[..., 3] > 0
-            missed = covered & (tile_result.miss_fraction >= 1)
-            prefix = f"{tile}." if tile else ""
-            for map_name, pixels in tile_result.maps.items():
-                info = tile_result.map_info[map_name]
-                map_attrs = attrs if map_name == "normals" else {**attrs, **map_formats.attributes(map_name, info)}
-                if tile:
-                    map_attrs = {**map_attrs, "toonbake:udim": str(tile)}
-                write_image(out.reserve(paths[f"{prefix}{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
-                if f"{prefix}{map_name}.png" in paths:
-                    png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
-                    png_dtype, png_space = map_formats.png_type(map_name)
-                    write_image(out.reserve(paths[f"{prefix}{map_name}.png"]), png, dtype=png_dtype, colorspace=png_space, attributes=map_attrs)
-        low_header = f"toonbake {__version__}: low mesh baked from {os.path.basename(high)}"
-        write_obj(out.reserve(paths["low.obj"]), result.low.mesh, header=low_header)
-        if result.tangents is not None:
-            write_tangents(
-                out.reserve(paths["low.tangents.txt"]),
-                result.tangents,
-                comment=f"MikkTSpace tangents of {os.path.basename(paths['low.obj'])}: one line per v, tx ty tz sign (B = sign * cross(N, T))",
-            )
-        if miss_mask:
-            write_image(out.reserve(miss_mask), result.miss_fraction, dtype="uint8", colorspace="linear", format="png")
-        if depfile:
-            with open(out.reserve(depfile), "w", encoding="utf-8") as fh:
-                fh.write(depfile_text(list(paths.values()) + ([miss_mask] if miss_mask else []), [p for p in (high, low_path, cage_path) if p]))
-        seconds["write"] = time.perf_counter() - t0
-        seconds["total"] = time.perf_counter() - t_total
-        report["seconds"] = {k: round(v, 4) for k, v in seconds.items()}
-        write_json(out.reserve(paths["bake.json"]), report)
+    report = write_bake(
+        results,
+        out_dir,
+        stem,
+        settings=settings,
+        inputs={"high": high, "low": low_path, "cage": cage_path},
+        miss_mask=miss_mask,
+        depfile=depfile,
+        seconds=seconds,
+        started=t_total,
+    )
     if not quiet:
-        s = stats
-        backfacing, covered_texels = s["texels"]["backfacing"], s["texels"]["covered"]
-        if backfacing > BACKFACING_WARN * covered_texels:
-            click.echo(
-                f"toonbake: warning: {backfacing} of {covered_texels} covered texels ({100 * backfacing / covered_texels:.2f}%) "
-                f"have a normal facing into the low surface ({s['samples']['wrong_side']} samples found only the back of the high surface); "
-                "a --cage or a larger --max-distance may reach its front",
-                err=True,
-            )
-        first = paths[f"{tiles[0]}.{maps[0]}.exr" if tiles else f"{maps[0]}.exr"]
-        more = f", maps {','.join(maps)}" if maps != ("normals",) else ""
-        if tiles:
-            more = f", UDIM tiles {','.join(map(str, tiles))}" + more
-        if "ao" in maps and seconds.get("map_ao"):
-            more += f", AO {s['ao']['rays_cast'] / seconds['map_ao'] / 1e6:.2f} Mrays/s"
+        _summary(report, size, maps, tiles, os.path.join(out_dir, report["outputs"][f"{tiles[0]}.{maps[0]}.exr" if tiles else f"{maps[0]}.exr"]))
+
+
+def _summary(s: dict, size: int, maps, tiles, first: str) -> None:
+    """The bake's stderr lines: a warning when many texels face into the
+    low surface, then what was baked."""
+    backfacing, covered_texels = s["texels"]["backfacing"], s["texels"]["covered"]
+    if backfacing > BACKFACING_WARN * covered_texels:
         click.echo(
-            f"toonbake: baked {first} ({size}x{size}, {s['faces']['low']} low faces, "
-            f"{100 * s['atlas']['coverage']:.1f}% covered, {s['samples']['missed']} of {s['samples']['total']} samples missed{more}) "
-            f"in {seconds['total']:.1f} s",
+            f"toonbake: warning: {backfacing} of {covered_texels} covered texels ({100 * backfacing / covered_texels:.2f}%) "
+            f"have a normal facing into the low surface ({s['samples']['wrong_side']} samples found only the back of the high surface); "
+            "a --cage or a larger --max-distance may reach its front",
             err=True,
         )
+    seconds = s["seconds"]
+    more = f", maps {','.join(maps)}" if maps != ("normals",) else ""
+    if tiles:
+        more = f", UDIM tiles {','.join(map(str, tiles))}" + more
+    if "ao" in maps and seconds.get("map_ao"):
+        more += f", AO {s['ao']['rays_cast'] / seconds['map_ao'] / 1e6:.2f} Mrays/s"
+    click.echo(
+        f"toonbake: baked {first} ({size}x{size}, {s['faces']['low']} low faces, "
+        f"{100 * s['atlas']['coverage']:.1f}% covered, {s['samples']['missed']} of {s['samples']['total']} samples missed{more}) "
+        f"in {seconds['total']:.1f} s",
+        err=True,
+    )
 
 
 def _udim_tiles(low_path, miss_mask, low_mesh=None):

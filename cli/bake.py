@@ -15,6 +15,7 @@ from toonbake_cli.options import (
     common_options,
     crease_angle_option,
     depfile_option,
+    flag_for,
     max_memory_option,
     print_outputs_option,
     samples_option,
@@ -169,8 +170,7 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
     ctx = click.get_current_context()
     for option, needs in MAP_OPTIONS.items():
         if ctx.get_parameter_source(option) is not click.core.ParameterSource.DEFAULT and needs not in maps:
-            flag = "--" + option.replace("_", "-")
-            raise click.BadParameter(f"applies to the {needs} map, which --maps does not ask for", param_hint=flag)
+            raise click.BadParameter(f"applies to the {needs} map, which --maps does not ask for", param_hint=flag_for(ctx.command, option))
     if low_path and (faces is not None or ratio is not None):
         raise click.BadParameter("--faces and --ratio decimate HIGH; they do not apply with --low", param_hint="--faces/--ratio")
     if faces is not None and ratio is not None:

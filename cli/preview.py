@@ -10,7 +10,6 @@ import re
 import click
 
 from toonbake_cli.options import (
-    COLOR,
     DEFAULT_LIGHT,
     Progress,
     animation_options,

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import click
 
+from toonbake_cli.options import flag_for
+
 
 @dataclass(frozen=True)
 class Shading:
@@ -39,13 +41,14 @@ class Shading:
 
     @classmethod
     def from_options(cls, options: dict) -> "Shading":
+        command = click.get_current_context().command
         if options["no_edges"]:
             for name in ("edge_width", "edge_color", "despeckle", "merge_lines"):
                 if options[name]:
-                    raise click.BadParameter("contradicts --no-edges", param_hint=f"--{name.replace('_', '-')}")
+                    raise click.BadParameter("contradicts --no-edges", param_hint=flag_for(command, name))
         for colour, band in (("specular_color", "specular"), ("rim_color", "rim")):
             if options[colour] is not None and options[band] is None:
-                raise click.BadParameter(f"applies to --{band}, which is not given", param_hint=f"--{colour.replace('_', '-')}")
+                raise click.BadParameter(f"applies to {flag_for(command, band)}, which is not given", param_hint=flag_for(command, colour))
         return cls(
             shadow_color=options["shadow_color"],
             specular=options["specular"],

@@ -31,3 +31,30 @@ def test_cli_imports_backends_only_through_the_library():
         for backend in BACKENDS:
             if backend != "click":
                 assert backend not in names, f"{path.name} imports {backend}"
+
+
+def cli_imports(path):
+    """The toonbake_cli modules ``path`` imports (``from toonbake_cli import x``
+    counts as importing module x)."""
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "toonbake_cli":
+            parts = node.module.split(".")
+            if len(parts) > 1:
+                yield parts[1]
+            else:
+                yield from (a.name for a in node.names)
+        elif isinstance(node, ast.Import):
+            yield from (a.name.split(".")[1] for a in node.names if a.name.startswith("toonbake_cli."))
+
+
+def test_cli_command_modules_do_not_import_each_other():
+    commands = set(cli_imports(ROOT / "cli" / "main.py"))
+    assert {"bake", "shade", "sweep", "preview", "view", "billboard", "export"} <= commands
+    helpers = {p.stem for p in (ROOT / "cli").glob("*.py")} - commands - {"main", "__init__"}
+    assert "options" in helpers
+    for path in sorted((ROOT / "cli").glob("*.py")):
+        if path.stem == "main":
+            continue
+        imported = set(cli_imports(path))
+        assert not imported & commands, f"{path.name} imports the command module(s) {sorted(imported & commands)}"
+        assert imported <= helpers, path.name

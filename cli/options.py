@@ -350,9 +350,11 @@ def camera_options(*, page: bool = False):
             help=f"{first} direction: front, right, back, left, top, bottom, or AZ,EL in degrees (as billboard and sweep).",
         ),
         up_option(
-            "The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z): views, "
-            + ("orbit and light angles turn about it" if page else "the turntable")
-            + " and the default light turn with it."
+            "The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z; orbit and light angles turn about it, "
+            "the default light is in its frame)."
+            if page
+            else "The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z): views, the turntable and the "
+            "default light turn with it."
         ),
         click.option(
             "--size", type=SIZE, default="512x512", show_default=True,

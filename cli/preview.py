@@ -57,7 +57,7 @@ def _label(path: str) -> str:
 @click.option("-o", "--output", required=True, metavar="OUT", help="Image: .png (sRGB) or .exr (linear); with --turntable a frame PATTERN like out/rock.%04d.png.")
 @click.option("--texture", "textures", multiple=True, metavar="TOON.png", help="Texture the mesh with this toon atlas (as `shade` writes it). Repeat for more variants in the contact sheet; OUT shows the first.")
 @click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map: shaded live exactly as `shade` would (without --texture), and the normals --compare measures.")
-@lights_option("Light direction (and intensity I > 0, default 1) for live shading, as `shade --light`; repeatable.", default_text=f"{','.join(map(str, DEFAULT_LIGHT))} in the --up frame (right, up, front): 0.3,-1,0.6 for z")
+@lights_option("Light direction (and intensity I > 0, default 1) for live shading, as `shade --light`; repeatable", default_text=f"{','.join(map(str, DEFAULT_LIGHT))} in the --up frame (right, up, front): 0.3,-1,0.6 for z")
 @camera_options()
 @samples_option("Rays per pixel (anti-aliasing).", maximum=64)
 @click.option("--compare", "high", type=click.Path(dir_okay=False), default=None, metavar="HIGH", help="Render HIGH beside it, shaded alike from its own normals, and report the mean angle between the two renders' normals.")

@@ -179,6 +179,7 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
         raise click.BadParameter("pairs the objects of --low with HIGH's; give --low", param_hint="--match")
     if name is not None and (not name or os.sep in name or name in (".", "..")):
         raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
+
     from toonbake.bakefiles import bake_paths
     from toonbake.outputs import OutputPlan
 

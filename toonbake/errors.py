@@ -4,7 +4,8 @@ Every failure the library foresees raises a :class:`ToonbakeError`. The
 subclasses also derive from the matching builtin (``ValueError``,
 ``OSError``, ``MemoryError``) so callers that do not know toonbake can still
 catch them the ordinary way. The command layer maps :class:`OptionError` to
-exit status 2 (a bad value) and every other :class:`ToonbakeError` to 1.
+exit status 2 (a bad value), naming its own flag for the error's Python
+parameter, and every other :class:`ToonbakeError` to 1.
 """
 
 from __future__ import annotations

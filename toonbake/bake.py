@@ -346,9 +346,9 @@ def default_face_count(high_faces: int) -> int:
 def target_faces(high_faces: int, settings: BakeSettings) -> int:
     """The decimation target from --faces / --ratio / the default."""
     if settings.faces is not None:
-        n, option = settings.faces, "--faces"
+        n, option = settings.faces, "faces"
     elif settings.ratio is not None:
-        n, option = int(round(high_faces * settings.ratio)), "--ratio"
+        n, option = int(round(high_faces * settings.ratio)), "ratio"
     else:
         n, option = default_face_count(high_faces), None
         if n >= high_faces:
@@ -356,7 +356,7 @@ def target_faces(high_faces: int, settings: BakeSettings) -> int:
     if option and n >= high_faces:
         raise OptionError(option, f"asks for {n} faces, but the high mesh has only {high_faces}; pass --low to bake onto a mesh of your own")
     if n < 4:
-        raise OptionError(option or "--faces", f"a low mesh of {n} faces is too small (the high mesh has {high_faces})")
+        raise OptionError(option or "faces", f"a low mesh of {n} faces is too small (the high mesh has {high_faces})")
     return n
 
 

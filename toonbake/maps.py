@@ -238,7 +238,7 @@ class Tangent(Map):
     @classmethod
     def check(cls, settings):
         if settings.green not in ("up", "down"):
-            raise OptionError("--green", f"must be up (OpenGL) or down (DirectX), not {settings.green!r}")
+            raise OptionError("green", f"must be up (OpenGL) or down (DirectX), not {settings.green!r}")
 
     @classmethod
     def prepare_low(cls, mesh, watch):
@@ -287,8 +287,8 @@ class AmbientOcclusion(Map):
     @classmethod
     def check(cls, settings):
         if not isinstance(settings.ao_rays, (int, np.integer)) or settings.ao_rays < 1:
-            raise OptionError("--ao-rays", f"must be a whole number of rays, 1 or more, not {settings.ao_rays!r}")
-        _check_length("--ao-distance", settings.ao_distance)
+            raise OptionError("ao_rays", f"must be a whole number of rays, 1 or more, not {settings.ao_rays!r}")
+        _check_length("ao_distance", settings.ao_distance)
 
     def __init__(self, inputs):
         super().__init__(inputs)
@@ -317,8 +317,8 @@ class Curvature(Map):
 
     @classmethod
     def check(cls, settings):
-        _check_length("--curvature-radius", settings.curvature_radius)
-        _check_length("--curvature-radius", settings.curvature_radius_fraction)
+        _check_length("curvature_radius", settings.curvature_radius)
+        _check_length("curvature_radius", settings.curvature_radius_fraction)
 
     @classmethod
     def high_bytes(cls, faces, vertices):
@@ -544,9 +544,9 @@ class Distance(Map):
         return rgb
 
 
-def _check_length(option: str, value) -> None:
+def _check_length(param: str, value) -> None:
     if value is not None and not (np.isfinite(value) and value > 0):
-        raise OptionError(option, f"must be a positive length, not {value!r}")
+        raise OptionError(param, f"must be a positive length, not {value!r}")
 
 
 #: The registry: every map, in the order outputs (and ``--maps`` lists) go.
@@ -574,10 +574,10 @@ def parse_maps(text: str | list | tuple) -> tuple[str, ...]:
     names = [str(item).strip().lower() for item in items]
     names = [n for n in names if n]
     if not names:
-        raise OptionError("--maps", "names no map; choose from " + ", ".join(MAP_NAMES))
+        raise OptionError("maps", "names no map; choose from " + ", ".join(MAP_NAMES))
     unknown = [n for n in names if n not in MAP_NAMES]
     if unknown:
-        raise OptionError("--maps", f"unknown map {unknown[0]!r}; choose from " + ", ".join(MAP_NAMES))
+        raise OptionError("maps", f"unknown map {unknown[0]!r}; choose from " + ", ".join(MAP_NAMES))
     return tuple(n for n in MAP_NAMES if n in names)
 
 

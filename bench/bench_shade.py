@@ -36,7 +36,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from toonbake import procedural, ramps, shade
-from toonbake.imageio import read_image, write_image
+from toonbake.imageio import read_image, write_image, write_shaded
 
 
 def brick_atlas(size: int) -> np.ndarray:
@@ -87,7 +87,7 @@ def shade_case(tmp: str, size: int, repeat: int) -> dict:
     out["floor"] = {
         "read": best(lambda: read_image(path), repeat),
         "write_png": best(lambda: write_image(png, rgba, dtype="uint8", colorspace="srgb"), repeat),
-        "encode": best(lambda: shade.save(png, rgba, bits=8), repeat),
+        "encode": best(lambda: write_shaded(png, rgba, bits=8), repeat),
     }
     out["floor"]["total"] = out["floor"]["read"] + out["floor"]["write_png"]
     return out
@@ -158,7 +158,7 @@ def main() -> None:
             f"  {filter:8} {r['prepare']:8.3f}s {r['frame']:8.3f}s {r['shade']:8.3f}s"
             f"   {r['shade'] / f['total']:10.2f}x {r['frame'] / f['total']:11.2f}x"
         )
-    print(f"  (shade.save of that frame, the encode excluded above: {f['encode']:.3f} s)")
+    print(f"  (imageio.write_shaded of that frame, the encode excluded above: {f['encode']:.3f} s)")
     print(f"sweep, {w['frames']} frames of {small}^2, {w['threads']} threads; floor = read + {w['frames']} PNG writes = {w['floor']:.3f} s")
     for key, label in (
         ("sweep_in_process", "in-process"),

@@ -129,7 +129,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
     inputs and, with --compare, the similarity figure (also printed on
     stderr unless --quiet).
     """
-    from toonbake import animation, shade as shading
+    from toonbake import animation, imageio
     from toonbake import sweep as sweeping
 
     setup = Shading.from_options(options)
@@ -142,7 +142,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
         sweeping.check_pattern(output)
     elif _FRAME_FIELD.search(output.replace("%%", "")):
         raise click.BadParameter(f"{output!r} has a frame field; give --turntable N for frames", param_hint="-o")
-    bits = shading.output_bits(output, None if bits is None else int(bits))
+    bits = imageio.shaded_bits(output, None if bits is None else int(bits))
     for option, path in (("--sheet", sheet), ("--apng", apng), ("--gif", gif), ("--contact-sheet", contact_sheet), ("--difference", difference)):
         _check_extension(option, path)
     if not turntable:
@@ -193,8 +193,8 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
             seam_rings,
             **setup.toon(),
             # Textures in UV space, sampled at each fragment: any size.
-            albedo=None if setup.albedo is None else shading.load_albedo(setup.albedo, None),
-            occlusion=None if setup.occlusion is None else shading.load_occlusion(setup.occlusion, None),
+            albedo=None if setup.albedo is None else imageio.read_albedo(setup.albedo, None),
+            occlusion=None if setup.occlusion is None else imageio.read_occlusion(setup.occlusion, None),
         )
         lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline, creases=crease_lines, crease_angle=crease_angle)
         fragment = shading_mode == "fragment"
@@ -252,7 +252,7 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                     if k == 0 and difference:
                         difference_pixels = pv.difference_image(comparison.angles, difference_max)
                 frame = pv.composite(pv.side_by_side(images), background)
-                shading.save(tmp_frames[k], frame, bits=bits)
+                imageio.write_shaded(tmp_frames[k], frame, bits=bits)
                 if want_previews:
                     small.append(animation.downsample(frame, factor))
                 records.append(record)
@@ -283,9 +283,9 @@ def preview(low, output, textures, normal_map, light, light_space, view, up, siz
                 labels = [label for label, _ in sheet_panels]
                 cells = [pv.composite(rgba, background) for _, rgba in sheet_panels]
                 strip = background if background is not None else (1.0, 1.0, 1.0)
-                shading.save(out.reserve(contact_sheet), animation.labelled_sheet(cells, labels, columns, color=strip), bits=8)
+                imageio.write_shaded(out.reserve(contact_sheet), animation.labelled_sheet(cells, labels, columns, color=strip), bits=8)
             if difference:
-                shading.save(out.reserve(difference), difference_pixels, bits=8)
+                imageio.write_shaded(out.reserve(difference), difference_pixels, bits=8)
 
             folder = os.path.dirname(os.path.abspath(json_path))
             report = {

@@ -208,11 +208,11 @@ class Shading:
         """Read the ramps and the normal map; returns (ramps, pixels,
         silhouette, seam_rings), the last two from the map's header unless
         given."""
-        from toonbake import shade
+        from toonbake import imageio, shade
 
         choice = self.choose_ramps(progress)
         progress(f"reading {normals_path}")
-        pixels, attributes = shade.load_normals(normals_path)
+        pixels, attributes = imageio.read_normal_map(normals_path)
         silhouette = self.silhouette if self.silhouette is not None else shade.detect_silhouette(pixels, attributes)
         return choice, pixels, silhouette, shade.header_seam_rings(attributes, source=normals_path)
 
@@ -250,15 +250,15 @@ class Shading:
     def read_toon_maps(self, shape: tuple[int, int], progress) -> dict:
         """Read --albedo and --occlusion for a normal map of ``shape`` (H, W):
         {shade_prepared's parameter: array}; InputError naming the file."""
-        from toonbake import shade
+        from toonbake import imageio
 
         maps = {}
         if self.albedo is not None:
             progress(f"reading {self.albedo}")
-            maps["albedo"] = shade.load_albedo(self.albedo, shape)
+            maps["albedo"] = imageio.read_albedo(self.albedo, shape)
         if self.occlusion is not None:
             progress(f"reading {self.occlusion}")
-            maps["occlusion"] = shade.load_occlusion(self.occlusion, shape)
+            maps["occlusion"] = imageio.read_occlusion(self.occlusion, shape)
         return maps
 
     def style(self, choice, seam_rings: int, **more):
@@ -350,13 +350,13 @@ def read_line_maps(shape: tuple[int, int], progress, *, curvature=None, line_mas
     """Read the extra line maps given (paths or None) for a normal map of
     ``shape`` (H, W): {prepare's parameter: (H, W) float32}; InputError
     naming the file unless it has that size."""
-    from toonbake import shade
+    from toonbake import imageio
 
     maps = {}
     for name, path, what in (("curvature", curvature, "curvature map"), ("line_mask", line_mask, "line mask")):
         if path is not None:
             progress(f"reading {path}")
-            maps[name] = shade.load_plane(path, shape, what=what)
+            maps[name] = imageio.read_plane(path, shape, what=what)
     return maps
 
 
@@ -423,14 +423,14 @@ def shade(
     The paper's equations 1-5: Laplacian edges of the encoded normals,
     a shade ramp at N.L, an edge ramp at 1 - M, C' = C x W.
     """
-    from toonbake import shade as shading
+    from toonbake import imageio, shade as shading
     from toonbake.outputs import OutputSet
 
     ctx = click.get_current_context()
     if curvature_path is None and ctx.get_parameter_source("curvature_threshold") is not click.core.ParameterSource.DEFAULT:
         raise click.BadParameter("applies to --curvature, which is not given", param_hint="--curvature-threshold")
     setup = Shading.from_options(options)
-    bits = shading.output_bits(output, None if bits is None else int(bits))
+    bits = imageio.shaded_bits(output, None if bits is None else int(bits))
     written = [output] + ([depfile] if depfile else [])
     extra_maps = {"--curvature": curvature_path, "--line-mask": line_mask_path, **setup.maps}
     light = given_lights(lights)
@@ -450,7 +450,7 @@ def shade(
         rgba = shading.shade_prepared(prepared, light, ramp=choice.shade, filter=setup.filter, ndl=setup.ndl, jobs=setup.jobs, **toon)
         progress(f"writing {output}")
         with OutputSet() as out:
-            shading.save(out.reserve(output), rgba, bits=bits)
+            imageio.write_shaded(out.reserve(output), rgba, bits=bits)
             write_depfile(out, depfile, [output], [normals, *choice.files, *[p for p in extra_maps.values() if p]])
     finally:
         progress.close()

@@ -82,12 +82,12 @@ def sweep(
     elevation; each frame equals `toonbake shade` with that light. A JSON
     sidecar lists every frame's file and light.
     """
-    from toonbake import animation, shade as shading, sweep as sweeping
+    from toonbake import animation, imageio, shade as shading, sweep as sweeping
     from toonbake.outputs import OutputSet, file_sha256, write_json
 
     setup = Shading.from_options(options)
     sweeping.check_pattern(pattern)
-    bits = shading.output_bits(pattern, None if bits is None else int(bits))
+    bits = imageio.shaded_bits(pattern, None if bits is None else int(bits))
     for option, path in (("--sheet", sheet), ("--apng", apng), ("--gif", gif)):
         _check_preview_path(option, path)
     fixed = given_lights(lights, default=None)

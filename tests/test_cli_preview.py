@@ -223,9 +223,9 @@ def test_a_low_mesh_without_uvs_or_a_broken_mesh_fails_cleanly(run, baked, tmp_p
 
 @pytest.mark.parametrize("error", [KeyboardInterrupt, OSError])
 def test_a_failed_or_interrupted_turntable_leaves_nothing_behind(run, baked, tmp_path, monkeypatch, error):
-    from toonbake import shade
+    from toonbake import imageio
 
-    real, calls = shade.save, []
+    real, calls = imageio.write_shaded, []
 
     def failing(path, rgba, *, bits):
         calls.append(path)
@@ -233,7 +233,7 @@ def test_a_failed_or_interrupted_turntable_leaves_nothing_behind(run, baked, tmp
             raise error("disk full" if error is OSError else None)
         real(path, rgba, bits=bits)
 
-    monkeypatch.setattr(shade, "save", failing)
+    monkeypatch.setattr(imageio, "write_shaded", failing)
     out = tmp_path / "out"
     out.mkdir()
     (out / "f.1.png").write_bytes(b"old frame")
@@ -273,11 +273,11 @@ def test_atlas_without_outlines_is_todays_preview(run, baked, tmp_path):
     up, nothing drawn over it."""
     from toonbake import preview as pv, ramps
     from toonbake.meshio import load_mesh
-    from toonbake.shade import load_normals
+    from toonbake.imageio import read_normal_map
 
     assert run("preview", baked / "ball.low.obj", "--normal-map", baked / "ball.normals.png", "--size", "48", "--shading", "atlas", "--no-outline", "--bits", "16", "-o", tmp_path / "a.png", "-q").code == 0
     mesh = load_mesh(baked / "ball.low.obj")
-    pixels, _ = load_normals(baked / "ball.normals.png")
+    pixels, _ = read_normal_map(baked / "ball.normals.png")
     choice = ramps.choose("two-tone")
     style = pv.Style(choice.shade, choice.edge)
     camera = pv.make_camera("30,20", pv.framing_sphere(mesh), width=48, height=48)

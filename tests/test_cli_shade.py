@@ -6,7 +6,7 @@ import pytest
 
 from conftest import files_in
 from test_shade import TILT, _seam_atlas, crease_map, flat_map, quantize8, reference
-from toonbake import procedural, ramps, shade
+from toonbake import imageio, procedural, ramps, shade
 from toonbake.imageio import read_image, srgb_to_linear, write_image
 from toonbake.meshio import write_obj
 from toonbake.outputs import depfile_text
@@ -292,7 +292,7 @@ def test_interrupted_write_leaves_existing_output(run, atlas, tmp_path, monkeypa
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(shade, "for_storage", interrupted)
+    monkeypatch.setattr(imageio, "for_storage", interrupted)
     before = files_in(tmp_path)
     r = run("shade", atlas, "-o", tmp_path / "out.png")
     assert r.code == 130 and "interrupted" in r.err
@@ -366,7 +366,7 @@ def test_toon_controls_equal_the_library(run, atlas, tmp_path):
         specular=0.9,
         specular_color=(1.0, 1.0, 0.0),
         rim=0.35,
-        albedo=shade.load_albedo(albedo, (24, 30)),
+        albedo=imageio.read_albedo(albedo, (24, 30)),
         occlusion=ao_pixels[:, :, 0],
     )
     got = read_image(out).pixels

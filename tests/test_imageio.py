@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from toonbake.errors import ImageError
-from toonbake.imageio import linear_to_srgb, read_image, srgb_to_linear, write_image
+from toonbake.errors import ImageError, OptionError
+from toonbake.imageio import for_storage, linear_to_srgb, read_image, shaded_bits, srgb_to_linear, write_image
 
 
 @pytest.mark.parametrize("ext,dtype,tol", [("png", "uint16", 0.5 / 65535), ("png", "uint8", 0.5 / 255), ("exr", "float", 0), ("exr", "half", 1e-3)])
@@ -76,3 +76,30 @@ def test_libpng_own_error_line_becomes_the_reason(tmp_path, capfd):
     with pytest.raises(ImageError, match=r"n.png: cannot read image \(libpng error: "):
         read_image(path)
     assert capfd.readouterr().err == ""
+
+
+# --- shaded images ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "path, bits, expected",
+    [("a.png", None, 8), ("a.PNG", 16, 16), ("a.exr", None, 16), ("a.exr", 32, 32)],
+)
+def test_shaded_bits(path, bits, expected):
+    assert shaded_bits(path, bits) == expected
+
+
+@pytest.mark.parametrize("path, bits, option", [("a.jpg", None, "-o"), ("a", None, "-o"), ("a.png", 32, "--bits"), ("a.exr", 8, "--bits")])
+def test_shaded_bits_rejects(path, bits, option):
+    with pytest.raises(OptionError, match=f"^{option}:"):
+        shaded_bits(path, bits)
+
+
+def test_exr_storage_is_linear_png_is_display():
+    rgba = np.random.default_rng(2).random((3, 3, 4)).astype(np.float32)
+    png, space = for_storage(rgba, "x.png")
+    assert space == "srgb" and png is rgba
+    exr, space = for_storage(rgba, "x.exr")
+    assert space == "linear"
+    np.testing.assert_array_equal(exr[..., :3], srgb_to_linear(rgba[..., :3]))
+    np.testing.assert_array_equal(exr[..., 3], rgba[..., 3])

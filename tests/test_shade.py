@@ -390,32 +390,6 @@ def test_normal_map_needs_three_channels():
         shade.prepare(np.zeros((4, 4, 2), np.float32), edge_ramp=None)
 
 
-@pytest.mark.parametrize(
-    "path, bits, expected",
-    [("a.png", None, 8), ("a.PNG", 16, 16), ("a.exr", None, 16), ("a.exr", 32, 32)],
-)
-def test_output_bits(path, bits, expected):
-    assert shade.output_bits(path, bits) == expected
-
-
-@pytest.mark.parametrize("path, bits, option", [("a.jpg", None, "-o"), ("a", None, "-o"), ("a.png", 32, "--bits"), ("a.exr", 8, "--bits")])
-def test_output_bits_rejects(path, bits, option):
-    with pytest.raises(OptionError, match=f"^{option}:"):
-        shade.output_bits(path, bits)
-
-
-def test_exr_storage_is_linear_png_is_display():
-    from toonbake.imageio import srgb_to_linear
-
-    rgba = np.random.default_rng(2).random((3, 3, 4)).astype(np.float32)
-    png, space = shade.for_storage(rgba, "x.png")
-    assert space == "srgb" and png is rgba
-    exr, space = shade.for_storage(rgba, "x.exr")
-    assert space == "linear"
-    np.testing.assert_array_equal(exr[..., :3], srgb_to_linear(rgba[..., :3]))
-    np.testing.assert_array_equal(exr[..., 3], rgba[..., 3])
-
-
 # --- edge step ----------------------------------------------------------------------
 
 

@@ -9,7 +9,7 @@ from PIL import Image
 from test_shade import SHADE_RAMP, crease_map
 from toonbake import animation, ramps, shade, sweep
 from toonbake.errors import OptionError
-from toonbake.imageio import read_image
+from toonbake.imageio import read_image, write_shaded
 
 
 def formula(azimuth, elevation, up):
@@ -69,7 +69,7 @@ def test_every_frame_equals_shade_with_its_light(tmp_path, up, jobs):
     for k, light in enumerate(lights):
         alone = shade.shade(pixels, formula(-20.0 + 72.0 * k, 35.0, up), ramp=SHADE_RAMP, edge_ramp=edge, filter="linear")
         np.testing.assert_array_equal(previews[k], alone)
-        shade.save(str(tmp_path / "alone.png"), alone, bits=16)
+        write_shaded(str(tmp_path / "alone.png"), alone, bits=16)
         assert (tmp_path / "alone.png").read_bytes() == (tmp_path / f"f{k}.png").read_bytes()
     # The frames differ: the light moved.
     assert not np.array_equal(previews[0], previews[2])

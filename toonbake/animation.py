@@ -238,11 +238,11 @@ def write_previews(
     for, concurrently (their encoders release the GIL)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from toonbake.shade import save
+    from toonbake.imageio import write_shaded
 
     jobs = []
     if sheet:
-        jobs.append(lambda: save(sheet, contact_sheet(frames, columns), bits=sheet_bits))
+        jobs.append(lambda: write_shaded(sheet, contact_sheet(frames, columns), bits=sheet_bits))
     if apng:
         jobs.append(lambda: write_apng(apng, frames, fps=fps))
     if gif:

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import OpenImageIO as oiio
 
-from toonbake.errors import ImageError
+from toonbake.errors import ImageError, InputError, OptionError
+from toonbake.textures import check_normal_map, plane, texel_map
 
 #: Pixel types by name, for :func:`write_image`.
 PIXEL_TYPES = {
@@ -248,3 +249,175 @@ def srgb_to_linear(x: np.ndarray) -> np.ndarray:
     """Inverse of :func:`linear_to_srgb`."""
     x = np.clip(np.asarray(x, dtype=np.float32), 0.0, 1.0)
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4)).astype(np.float32)
+
+
+# --- Shaded images and the maps shading reads: the policy at the edge -------
+# What toonbake shade, sweep and preview write (bit depth by extension, sRGB
+# PNG or linear EXR) and how they read a normal map and its extra maps (the
+# colour space of an albedo, the size rules of toonbake.textures, errors that
+# name the file). toonbake.shade itself is pure arrays.
+
+#: Bit depths a shaded image can be stored with, by extension; the first is the default.
+SHADED_FORMATS = {".png": (8, 16), ".exr": (16, 32)}
+
+_SHADED_DTYPES = {(".png", 8): "uint8", (".png", 16): "uint16", (".exr", 16): "half", (".exr", 32): "float"}
+
+
+def shaded_bits(path: str | os.PathLike, bits: int | None, *, option: str = "-o") -> int:
+    """The bit depth a shaded image is stored with at ``path``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output file; its extension (``.png`` or ``.exr``) decides.
+    bits : int or None
+        8 or 16 for PNG, 16 (half) or 32 (float) for EXR; None: the
+        default, 8 for PNG, 16 for EXR.
+    option : str
+        What OptionError names for a bad extension.
+
+    Returns
+    -------
+    int
+        The bit depth.
+
+    Examples
+    --------
+    >>> from toonbake.imageio import shaded_bits
+    >>> shaded_bits("rock.toon.png", None), shaded_bits("rock.toon.exr", 32)
+    (8, 32)
+    """
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext not in SHADED_FORMATS:
+        raise OptionError(option, f"{os.fspath(path)}: unknown output extension {ext or '(none)'!r}; use .png or .exr")
+    allowed = SHADED_FORMATS[ext]
+    if bits is None:
+        return allowed[0]
+    if bits not in allowed:
+        raise OptionError("--bits", f"{ext} output holds {' or '.join(map(str, allowed))} bits, not {bits}")
+    return bits
+
+
+def for_storage(rgba: np.ndarray, path: str | os.PathLike) -> tuple[np.ndarray, str]:
+    """Shaded pixels as they are stored at ``path``: (pixels, colorspace).
+    PNG keeps the display values (tagged sRGB); EXR is linear."""
+    if os.path.splitext(os.fspath(path))[1].lower() == ".exr":
+        out = rgba.copy()
+        out[:, :, :3] = srgb_to_linear(rgba[:, :, :3])
+        return out, "linear"
+    return rgba, "srgb"
+
+
+def write_shaded(path: str | os.PathLike, rgba: np.ndarray, *, bits: int | None = None) -> None:
+    """Write a shaded image (what :func:`toonbake.shade` returns).
+
+    A PNG stores the display values as they are, tagged sRGB; an EXR stores
+    them converted to linear (:func:`for_storage`). Alpha is straight. The
+    file is written in place: the commands write to an
+    :class:`~toonbake.outputs.OutputSet` temporary, which keeps the final
+    file until the write succeeded.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.png`` or ``.exr``.
+    rgba : (H, W, 4) float32
+        Display (sRGB-encoded) RGB in [0, 1] and alpha.
+    bits : int or None
+        See :func:`shaded_bits` (default: 8 for PNG, 16 for EXR).
+
+    Examples
+    --------
+    >>> import os, tempfile, numpy as np
+    >>> from toonbake.imageio import read_image, write_shaded
+    >>> path = os.path.join(tempfile.mkdtemp(), "grey.png")
+    >>> write_shaded(path, np.full((2, 3, 4), 0.5, np.float32))
+    >>> image = read_image(path)
+    >>> image.pixels.shape, image.bits, round(float(image.pixels[0, 0, 0]) * 255)
+    ((2, 3, 4), 8, 128)
+    """
+    path = os.fspath(path)
+    bits = shaded_bits(path, bits)
+    ext = os.path.splitext(path)[1].lower()
+    pixels, colorspace = for_storage(rgba, path)
+    write_image(path, pixels, dtype=_SHADED_DTYPES[(ext, bits)], colorspace=colorspace)
+
+
+def read_normal_map(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
+    """Read a normal map file (as ``bake`` or ``billboard`` write them).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        PNG (8 or 16 bits) or EXR, RGB or RGBA.
+
+    Returns
+    -------
+    pixels : (H, W, C) float32
+        The stored values, ``RGB = (N + 1) / 2`` (:mod:`toonbake.conventions`).
+    attributes : dict
+        The header attributes (``toonbake:kind``, ``toonbake:seam_rings``).
+
+    Raises InputError naming the file unless it is an RGB(A) image.
+
+    Examples
+    --------
+    >>> import os, tempfile, numpy as np
+    >>> from toonbake.imageio import read_normal_map, write_image
+    >>> path = os.path.join(tempfile.mkdtemp(), "flat.normals.png")
+    >>> write_image(path, np.tile(np.float32([0.5, 0.5, 1.0, 1.0]), (4, 4, 1)), dtype="uint16")
+    >>> pixels, attributes = read_normal_map(path)
+    >>> pixels.shape, pixels[0, 0].tolist()
+    ((4, 4, 4), [0.5000076293945312, 0.5000076293945312, 1.0, 1.0])
+    """
+    path = os.fspath(path)
+    image = read_image(path)
+    return check_normal_map(image.pixels, source=path), image.attributes
+
+
+def read_plane(path: str | os.PathLike, shape: tuple[int, int] | None = None, *, what: str = "map") -> np.ndarray:
+    """Read channel 0 of an image file (a curvature map, a line mask):
+    ``(H, W)`` float32. With ``shape`` (H, W), InputError naming the file
+    unless the image has that size."""
+    path = os.fspath(path)
+    values = read_image(path).pixels[:, :, 0]
+    if shape is not None:
+        try:
+            plane(values, shape, what)
+        except InputError as exc:
+            raise InputError(f"{path}: {exc}") from None
+    return values
+
+
+def read_albedo(path: str | os.PathLike, shape: tuple[int, int] | None) -> np.ndarray:
+    """Read an albedo map for a normal map of ``shape`` (H, W): ``(H, W, 3)``
+    float32 display (sRGB-encoded) values (an image tagged linear, as the
+    bake's ``NAME.albedo.exr``, is encoded first);
+    :func:`toonbake.textures.texel_map`'s size rule; InputError naming the
+    file."""
+    path = os.fspath(path)
+    image = read_image(path)
+    pixels = image.pixels
+    space = str(image.attributes.get("oiio:ColorSpace", "")).lower()
+    if "lin" in space or (not space and os.path.splitext(path)[1].lower() == ".exr"):
+        pixels = pixels.copy()
+        pixels[:, :, :3] = linear_to_srgb(np.clip(pixels[:, :, :3], 0.0, None))
+    try:
+        return texel_map(pixels, shape or pixels.shape[:2], what="albedo map")
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+
+
+def read_occlusion(path: str | os.PathLike, shape: tuple[int, int] | None) -> np.ndarray:
+    """Read an occlusion map (the bake's ``ao``, channel 0) for a normal map
+    of ``shape`` (H, W): ``(H, W)`` float32;
+    :func:`toonbake.textures.texel_map`'s size rule; InputError naming the
+    file."""
+    path = os.fspath(path)
+    try:
+        pixels = read_image(path).pixels[:, :, :1]
+        return texel_map(pixels, shape or pixels.shape[:2], what="occlusion map", channels=1)[:, :, 0]
+    except InputError as exc:
+        if str(exc).startswith(path):
+            raise
+        raise InputError(f"{path}: {exc}") from None

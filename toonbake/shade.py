@@ -135,13 +135,15 @@ and the GLSL fragment program)
 
 Colour
     Ramp values are display (sRGB-encoded) values and C' is too: a PNG stores
-    it as is; :func:`for_storage` converts it to linear for an EXR.
+    it as is; :func:`toonbake.imageio.for_storage` converts it to linear for
+    an EXR.
 
-Everything here is pure numpy over float32 ``(H, W, C)`` arrays; image files
-are read and written only by :func:`load_normals` and :func:`save`, at the
-edge. A sweep computes :func:`prepare` (decode, stencil, edge weight: all
-that does not depend on the light) once, then :func:`shade_prepared` per
-light: a dot product and a ramp lookup.
+Everything here is pure numpy over float32 ``(H, W, C)`` arrays. Image files
+(the normal map, its extra maps, the shaded output with its bit depth and
+sRGB tag) are read and written in :mod:`toonbake.imageio`, at the edge. A
+sweep computes :func:`prepare` (decode, stencil, edge weight: all that does
+not depend on the light) once, then :func:`shade_prepared` per light: a dot
+product and a ramp lookup.
 """
 
 from __future__ import annotations
@@ -154,6 +156,10 @@ import numpy as np
 from toonbake.conventions import SEAM_RINGS_ATTRIBUTE, auto_edge_step, ring_owners
 from toonbake.errors import InputError, OptionError
 from toonbake.ramps import NDL_MAPPINGS, Ramp, check_filter, sample_position, table_deltas
+# check_normal_map and texel_map are also this module's API (live.py and
+# the tests use them from here); they are written once, in textures.
+from toonbake.textures import check_normal_map, texel_map
+from toonbake.textures import plane as _plane
 
 #: Header attribute the bake (``atlas``) and billboard (``billboard``)
 #: commands write into their normal maps.
@@ -187,16 +193,6 @@ class Prepared:
     @property
     def shape(self) -> tuple[int, int]:
         return self.normals.shape[1:]
-
-
-def check_normal_map(pixels: np.ndarray, *, source: str = "normal map") -> np.ndarray:
-    """``pixels`` as float32 ``(H, W, C)``, or InputError naming ``source``
-    unless it has RGB or RGBA channels."""
-    pixels = np.asarray(pixels, dtype=np.float32)
-    if pixels.ndim != 3 or pixels.shape[2] < 3:
-        channels = pixels.shape[2] if pixels.ndim == 3 else 1
-        raise InputError(f"{source}: a normal map needs RGB or RGBA channels, not {channels}")
-    return pixels
 
 
 def _bands(height: int, jobs: int | None) -> list[tuple[int, int]]:
@@ -673,18 +669,6 @@ def resolve_edge_step(edge_step: float | str, shape: tuple[int, int]) -> float:
     return step
 
 
-def _plane(image: np.ndarray, shape: tuple[int, int], what: str) -> np.ndarray:
-    """Channel 0 of an ``(H, W[, C])`` image as float32 ``(H, W)``;
-    InputError naming ``what`` unless it is ``shape``."""
-    plane = np.asarray(image, dtype=np.float32)
-    if plane.ndim == 3:
-        plane = plane[:, :, 0]
-    if plane.shape != tuple(shape):
-        size = f"{plane.shape[1]} x {plane.shape[0]}" if plane.ndim == 2 else f"of shape {plane.shape}"
-        raise InputError(f"{what} is {size}, the normal map {shape[1]} x {shape[0]}")
-    return plane
-
-
 def curvature_lines(curvature: np.ndarray, covered: np.ndarray, threshold: float = CURVATURE_THRESHOLD) -> np.ndarray:
     """``(H, W)`` bool: crease lines from a curvature map (``c`` in [0, 1],
     0.5 flat, channel 0 used): covered texels with ``|2 c - 1| > threshold``,
@@ -705,58 +689,6 @@ def line_mask_weight(line_mask: np.ndarray, covered: np.ndarray) -> np.ndarray:
     weight = np.ones(covered.shape, np.float32)
     weight[covered] = 1.0 - np.clip(np.nan_to_num(mask[covered], nan=0.0), 0.0, 1.0)
     return weight
-
-
-def load_plane(path: str | os.PathLike, shape: tuple[int, int] | None = None, *, what: str = "map") -> np.ndarray:
-    """Read channel 0 of an image file (a curvature map, a line mask):
-    ``(H, W)`` float32. With ``shape`` (H, W), InputError naming the file
-    unless the image has that size."""
-    from toonbake.imageio import read_image
-
-    path = os.fspath(path)
-    plane = read_image(path).pixels[:, :, 0]
-    if shape is not None:
-        try:
-            _plane(plane, shape, what)
-        except InputError as exc:
-            raise InputError(f"{path}: {exc}") from None
-    return plane
-
-
-def load_albedo(path: str | os.PathLike, shape: tuple[int, int] | None) -> np.ndarray:
-    """Read an albedo map for a normal map of ``shape`` (H, W): ``(H, W, 3)``
-    float32 display (sRGB-encoded) values (an image tagged linear, as the
-    bake's ``NAME.albedo.exr``, is encoded first); :func:`texel_map`'s size
-    rule; InputError naming the file."""
-    from toonbake.imageio import linear_to_srgb, read_image
-
-    path = os.fspath(path)
-    image = read_image(path)
-    pixels = image.pixels
-    space = str(image.attributes.get("oiio:ColorSpace", "")).lower()
-    if "lin" in space or (not space and os.path.splitext(path)[1].lower() == ".exr"):
-        pixels = pixels.copy()
-        pixels[:, :, :3] = linear_to_srgb(np.clip(pixels[:, :, :3], 0.0, None))
-    try:
-        return texel_map(pixels, shape or pixels.shape[:2], what="albedo map")
-    except InputError as exc:
-        raise InputError(f"{path}: {exc}") from None
-
-
-def load_occlusion(path: str | os.PathLike, shape: tuple[int, int] | None) -> np.ndarray:
-    """Read an occlusion map (the bake's ``ao``, channel 0) for a normal map
-    of ``shape`` (H, W): ``(H, W)`` float32; :func:`texel_map`'s size rule;
-    InputError naming the file."""
-    from toonbake.imageio import read_image
-
-    path = os.fspath(path)
-    try:
-        pixels = read_image(path).pixels[:, :, :1]
-        return texel_map(pixels, shape or pixels.shape[:2], what="occlusion map", channels=1)[:, :, 0]
-    except InputError as exc:
-        if str(exc).startswith(path):
-            raise
-        raise InputError(f"{path}: {exc}") from None
 
 
 def light_vector(light, *, option: str = "--light") -> np.ndarray:
@@ -823,42 +755,6 @@ def check_controls(*, specular=None, rim=None, shadow_color=None, specular_color
         c = np.asarray(colour, dtype=np.float64).reshape(-1)
         if c.shape != (3,) or not np.all((c >= 0) & (c <= 1)):
             raise OptionError(option, "must be three values in [0, 1]")
-
-
-def texel_map(image: np.ndarray, shape: tuple[int, int], *, what: str = "map", channels: int = 3) -> np.ndarray:
-    """An albedo or occlusion image for a normal map of ``shape`` (H, W):
-    ``(H, W, channels)`` float32 (a 1-channel image is repeated).
-
-    The normal map's size: as is. Another size of the same aspect ratio
-    (within 1 %): sampled bilinearly at the normal map's texel centres (an
-    image row order shared by both, edges clamped). InputError naming
-    ``what`` for another aspect ratio or too few channels."""
-    image = np.asarray(image, dtype=np.float32)
-    if image.ndim == 2:
-        image = image[:, :, None]
-    if image.ndim != 3 or image.shape[0] < 1 or image.shape[1] < 1:
-        raise InputError(f"{what}: not an image")
-    if image.shape[2] < channels:
-        if image.shape[2] != 1:
-            raise InputError(f"{what}: needs {channels} channels, not {image.shape[2]}")
-        image = np.repeat(image, channels, axis=2)
-    image = image[:, :, :channels]
-    h, w = image.shape[:2]
-    height, width = shape
-    if (h, w) == (height, width):
-        return np.ascontiguousarray(image)
-    if abs(w / h - width / height) > 0.01 * (width / height):
-        raise InputError(f"{what} is {w} x {h}, the normal map {width} x {height}: not the same aspect ratio")
-
-    def axis(n_out: int, n_in: int):
-        x = np.clip((np.arange(n_out) + 0.5) * (n_in / n_out) - 0.5, 0.0, n_in - 1)
-        i0 = np.minimum(x.astype(np.intp), n_in - 1)
-        return i0, np.minimum(i0 + 1, n_in - 1), (x - i0).astype(np.float32)
-
-    y0, y1, fy = axis(height, h)
-    x0, x1, fx = axis(width, w)
-    rows = image[y0] * (1 - fy)[:, None, None] + image[y1] * fy[:, None, None]
-    return (rows[:, x0] * (1 - fx)[None, :, None] + rows[:, x1] * fx[None, :, None]).astype(np.float32)
 
 
 def toon_colour(
@@ -1132,55 +1028,3 @@ def detect_silhouette(pixels: np.ndarray, attributes: dict | None = None) -> boo
     rgb = pixels[:, :, :3][background]
     first = rgb[0]
     return bool(np.all((rgb == first) | (np.isnan(rgb) & np.isnan(first))))
-
-
-OUTPUT_FORMATS = {".png": (8, 16), ".exr": (16, 32)}
-
-
-def output_bits(path: str, bits: int | None, *, option: str = "-o") -> int:
-    """Check ``path``'s extension and the bit depth for it (``None``: the
-    default, 8 for PNG, 16 for EXR). OptionError names the fault."""
-    ext = os.path.splitext(os.fspath(path))[1].lower()
-    if ext not in OUTPUT_FORMATS:
-        raise OptionError(option, f"{path}: unknown output extension {ext or '(none)'!r}; use .png or .exr")
-    allowed = OUTPUT_FORMATS[ext]
-    if bits is None:
-        return allowed[0]
-    if bits not in allowed:
-        raise OptionError("--bits", f"{ext} output holds {' or '.join(map(str, allowed))} bits, not {bits}")
-    return bits
-
-
-def for_storage(rgba: np.ndarray, path: str) -> tuple[np.ndarray, str]:
-    """Shaded pixels as they are stored at ``path``: (pixels, colorspace).
-    PNG keeps the display values (tagged sRGB); EXR is linear."""
-    if os.path.splitext(os.fspath(path))[1].lower() == ".exr":
-        from toonbake.imageio import srgb_to_linear
-
-        out = rgba.copy()
-        out[:, :, :3] = srgb_to_linear(rgba[:, :, :3])
-        return out, "linear"
-    return rgba, "srgb"
-
-
-_DTYPES = {(".png", 8): "uint8", (".png", 16): "uint16", (".exr", 16): "half", (".exr", 32): "float"}
-
-
-def save(path: str, rgba: np.ndarray, *, bits: int) -> None:
-    """Write shaded pixels to ``path``, PNG or EXR by its extension (an
-    :class:`~toonbake.outputs.OutputSet` temporary keeps the final one)."""
-    from toonbake.imageio import write_image
-
-    ext = os.path.splitext(path)[1].lower()
-    pixels, colorspace = for_storage(rgba, path)
-    write_image(path, pixels, dtype=_DTYPES[(ext, bits)], colorspace=colorspace)
-
-
-def load_normals(path: str | os.PathLike):
-    """Read a normal map file: ``(pixels (H, W, C) float32, attributes)``.
-    InputError if it is not an RGB(A) image."""
-    from toonbake.imageio import read_image
-
-    path = os.fspath(path)
-    image = read_image(path)
-    return check_normal_map(image.pixels, source=path), image.attributes

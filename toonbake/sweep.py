@@ -39,7 +39,8 @@ from dataclasses import dataclass
 
 from toonbake.conventions import from_up_frame
 from toonbake.errors import OptionError
-from toonbake.shade import Prepared, save, shade_prepared
+from toonbake.imageio import write_shaded
+from toonbake.shade import Prepared, shade_prepared
 
 _FIELD = re.compile(r"%(%|0?\d*d)")
 
@@ -140,7 +141,7 @@ def render_frames(
     def one(k: int):
         light = [tuple(lights[k].light), *map(tuple, fixed_lights)]
         rgba = shade_prepared(prepared, light, ramp=ramp, filter=filter, ndl=ndl, jobs=1, **toon)
-        save(paths[k], rgba, bits=bits)
+        write_shaded(paths[k], rgba, bits=bits)
         return None if preview is None else preview(rgba)
 
     results = [None] * len(lights)

@@ -1104,3 +1104,7 @@ def settings_dict(settings: BakeSettings) -> dict:
     if d["match"] is None:  # reports of bakes without it stay as they were
         d.pop("match")
     return d
+
+
+# toonbake.bake(...) calls bake() above (see toonbake/__init__.py, "Public API").
+__import__("toonbake")._callable_stage(__name__)

@@ -571,3 +571,7 @@ def render(
     camera."""
     sheet = render_sheet(mesh, [view], size=size, up=up, margin=margin, samples=samples, back_faces=back_faces, crease_angle=crease_angle, threads=threads)
     return sheet.pixels
+
+
+# toonbake.billboard(...) calls toonbake.api.billboard (see toonbake/__init__.py, "Public API").
+__import__("toonbake")._callable_stage(__name__)

@@ -20,9 +20,14 @@ from toonbake.errors import OutputError
 class OutputSet:
     """A set of output files that appear together or not at all.
 
+    >>> import os, tempfile
+    >>> folder = tempfile.mkdtemp()
     >>> with OutputSet() as out:
-    ...     tmp = out.reserve("maps/rock.normals.exr")
-    ...     write_something(tmp)
+    ...     tmp = out.reserve(os.path.join(folder, "rock.txt"))  # a hidden name beside it
+    ...     with open(tmp, "w") as fh:
+    ...         _ = fh.write("baked")
+    >>> os.listdir(folder)  # renamed into place when the block ended without an error
+    ['rock.txt']
     """
 
     def __init__(self) -> None:

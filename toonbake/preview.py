@@ -950,3 +950,7 @@ def require_uvs(mesh: Mesh, source: str) -> None:
     """MeshError naming ``source`` unless ``mesh`` has texture coordinates."""
     if mesh.uvs is None:
         raise MeshError(f"{source}: has no texture coordinates (vt); use the low mesh the bake wrote (NAME.low.obj)")
+
+
+# toonbake.preview(...) calls toonbake.api.preview (see toonbake/__init__.py, "Public API").
+__import__("toonbake")._callable_stage(__name__)

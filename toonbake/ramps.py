@@ -245,6 +245,42 @@ def builtin(name: str, *, base_color=DEFAULT_BASE_COLOR) -> Ramp:
     return make(base_color)
 
 
+def as_ramp(ramp, *, base_color=DEFAULT_BASE_COLOR) -> Ramp:
+    """A shade ramp from what a caller holds, without reading files.
+
+    Parameters
+    ----------
+    ramp : Ramp, str or array_like
+        A :class:`Ramp` (returned as is), a built-in name (:data:`BUILTINS`,
+        tinted with ``base_color``) or the ramp's texels: ``(n, 3)``, or an
+        ``n x 1`` / packed ``n x 2`` image ``(1|2, n, C)`` (:func:`from_pixels`;
+        a packed image's edge row is dropped here: :func:`choose` keeps it).
+    base_color : sequence of 3 floats
+        Display RGB in [0, 1] for a built-in name.
+
+    Returns
+    -------
+    Ramp
+        The shade ramp. OptionError for an unknown name.
+
+    Examples
+    --------
+    >>> from toonbake.ramps import as_ramp
+    >>> as_ramp("three-tone").name, as_ramp("cool-warm").ndl
+    ('three-tone', 'half')
+    >>> as_ramp([[0.1, 0.1, 0.2], [0.9, 0.8, 0.7]]).size
+    2
+    """
+    if isinstance(ramp, Ramp):
+        return ramp
+    if isinstance(ramp, str):
+        return builtin(ramp, base_color=base_color)
+    pixels = np.asarray(ramp, dtype=np.float32)
+    if pixels.ndim == 2:
+        pixels = pixels[None]
+    return from_pixels(pixels, source="ramp")[0]
+
+
 def step_edge(threshold: float = DEFAULT_EDGE_THRESHOLD) -> Ramp:
     """The built-in edge ramp: 0 where ``M > threshold``, 1 elsewhere.
 

@@ -155,7 +155,7 @@ import numpy as np
 
 from toonbake.conventions import SEAM_RINGS_ATTRIBUTE, auto_edge_step, ring_owners
 from toonbake.errors import InputError, OptionError
-from toonbake.ramps import NDL_MAPPINGS, Ramp, check_filter, sample_position, table_deltas
+from toonbake.ramps import NDL_MAPPINGS, Ramp, as_ramp, check_filter, sample_position, table_deltas
 # check_normal_map and texel_map are also this module's API (live.py and
 # the tests use them from here); they are written once, in textures.
 from toonbake.textures import check_normal_map, texel_map
@@ -852,7 +852,7 @@ def shade_prepared(
     prepared: Prepared,
     light,
     *,
-    ramp: Ramp,
+    ramp: Ramp | str,
     filter: str = "nearest",
     ndl: str | None = None,
     jobs: int | None = None,
@@ -874,8 +874,10 @@ def shade_prepared(
     ``(H, W, 3)`` / ``occlusion`` ``(H, W[, C])`` images (another size of
     the same aspect ratio is resampled, :func:`texel_map`),
     ``shadow_color``, ``specular`` T, ``specular_color``, ``rim`` W,
-    ``rim_color``."""
+    ``rim_color``. ``ramp``: a :class:`~toonbake.ramps.Ramp`, a built-in
+    name or texels (:func:`toonbake.ramps.as_ramp`)."""
     check_filter(filter)
+    ramp = as_ramp(ramp)
     ndl = ramp.ndl if ndl is None else ndl
     if ndl not in NDL_MAPPINGS:
         raise OptionError("--ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
@@ -945,7 +947,7 @@ def shade(
     pixels: np.ndarray,
     light,
     *,
-    ramp: Ramp,
+    ramp: Ramp | str,
     edge_ramp: Ramp | None,
     filter: str = "nearest",
     ndl: str | None = None,
@@ -970,8 +972,11 @@ def shade(
     """Shade a normal map ``(H, W, 3|4)`` lit from ``light`` (object space;
     one light or several, :func:`light_list`): ``(H, W, 4)`` float32 display
     RGB and straight alpha. The options are :func:`prepare`'s and
-    :func:`shade_prepared`'s; see the module notes."""
-    light_list(light)  # a bad light fails before the work
+    :func:`shade_prepared`'s; see the module notes. ``ramp``: a
+    :class:`~toonbake.ramps.Ramp`, a built-in name or texels
+    (:func:`toonbake.ramps.as_ramp`)."""
+    ramp = as_ramp(ramp)  # a bad ramp or light fails before the work
+    light_list(light)
     view_vector(view)
     check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
     prepared = prepare(
@@ -1028,3 +1033,7 @@ def detect_silhouette(pixels: np.ndarray, attributes: dict | None = None) -> boo
     rgb = pixels[:, :, :3][background]
     first = rgb[0]
     return bool(np.all((rgb == first) | (np.isnan(rgb) & np.isnan(first))))
+
+
+# toonbake.shade(...) calls toonbake.api.shade (see toonbake/__init__.py, "Public API").
+__import__("toonbake")._callable_stage(__name__)

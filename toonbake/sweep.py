@@ -184,3 +184,7 @@ def sidecar(lights: list[SweepLight], paths: list[str], *, relative_to: str) -> 
         for light, path in zip(lights, paths)
     ]
 
+
+
+# toonbake.sweep(...) calls toonbake.api.sweep (see toonbake/__init__.py, "Public API").
+__import__("toonbake")._callable_stage(__name__)

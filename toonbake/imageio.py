@@ -119,7 +119,29 @@ def _error_lines(buf) -> list[str]:
 
 
 def read_image(path: str | os.PathLike) -> Image:
-    """Read an image file; raise ImageError naming the file if it cannot."""
+    """Read an image file; raise ImageError naming the file if it cannot.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Any format OpenImageIO reads (PNG, EXR, TIFF, JPEG, ...).
+
+    Returns
+    -------
+    Image
+        ``pixels`` float32 ``(H, W, C)`` as stored (integer formats scaled
+        to [0, 1], no colour conversion, straight alpha), the header
+        ``attributes`` and the stored ``bits`` per channel.
+
+    Examples
+    --------
+    >>> import os, tempfile, numpy as np, toonbake
+    >>> path = os.path.join(tempfile.mkdtemp(), "ramp.png")
+    >>> toonbake.write_image(path, np.float32([[[0.0], [0.5], [1.0]]]), dtype="uint8")
+    >>> image = toonbake.read_image(path)
+    >>> image.pixels.shape, image.bits, (image.pixels[0, :, 0] * 255).round().tolist()
+    ((1, 3, 1), 8, [0.0, 128.0, 255.0])
+    """
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ImageError(f"{path}: no such file")
@@ -196,7 +218,38 @@ def write_image(
     stored) to ``path``. ``dtype`` is one of :data:`PIXEL_TYPES`;
     ``colorspace`` (``"srgb"`` or ``"linear"``) only tags the file: encode
     with :func:`linear_to_srgb` first where needed. ``format`` defaults to the
-    one implied by the path's extension. Alpha is stored straight."""
+    one implied by the path's extension. Alpha is stored straight.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.png``, ``.exr``, ``.tif`` or ``.tiff`` (:data:`FORMATS`).
+    pixels : (H, W[, C]) float32
+        Row 0 at the top; [0, 1] for the integer types (clipped, rounded to
+        nearest, NaN stored as 0).
+    dtype : str
+        ``"uint8"``, ``"uint16"``, ``"half"`` or ``"float"``; PNG holds the
+        integer types only.
+    colorspace : str
+        The tag: ``"linear"`` or ``"srgb"``.
+    attributes : dict or None
+        Header attributes to add (``toonbake:kind``, ...), written as strings.
+    format : str or None
+        An OpenImageIO format name instead of the extension's.
+
+    Returns
+    -------
+    None
+        ImageError naming the file when it cannot be written.
+
+    Examples
+    --------
+    >>> import os, tempfile, numpy as np, toonbake
+    >>> path = os.path.join(tempfile.mkdtemp(), "coverage.exr")
+    >>> toonbake.write_image(path, np.ones((2, 2, 1), np.float32), dtype="half", attributes={"toonbake:kind": "atlas"})
+    >>> toonbake.read_image(path).attributes["toonbake:kind"]
+    'atlas'
+    """
     path = os.fspath(path)
     pixels = np.asarray(pixels)
     if pixels.ndim == 2:
@@ -325,6 +378,11 @@ def write_shaded(path: str | os.PathLike, rgba: np.ndarray, *, bits: int | None 
         Display (sRGB-encoded) RGB in [0, 1] and alpha.
     bits : int or None
         See :func:`shaded_bits` (default: 8 for PNG, 16 for EXR).
+
+    Returns
+    -------
+    None
+        ImageError naming the file when it cannot be written.
 
     Examples
     --------

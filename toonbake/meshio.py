@@ -132,8 +132,30 @@ class Mesh:
 def load_mesh(path: str | os.PathLike) -> Mesh:
     """Load and validate a triangle mesh; a scene is merged in world space.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        OBJ, PLY, STL, OFF, glTF/GLB, FBX, COLLADA or 3DS
+        (:data:`MESH_TYPES`).
+
+    Returns
+    -------
+    Mesh
+        Its vertices, faces and, where the file has them, normals, UVs,
+        colours and object groups, kept exactly.
+
     Raises MeshError naming the file when it cannot be read, is empty, has no
     faces, has non-finite vertices or has zero total area.
+
+    Examples
+    --------
+    >>> import os, tempfile, toonbake
+    >>> path = os.path.join(tempfile.mkdtemp(), "quad.obj")
+    >>> with open(path, "w") as fh:
+    ...     _ = fh.write("v 0 0 0\\nv 1 0 0\\nv 1 1 0\\nv 0 1 0\\nf 1 2 3\\nf 1 3 4\\n")
+    >>> mesh = toonbake.load_mesh(path)
+    >>> mesh.vertices.shape, mesh.faces.tolist(), mesh.uvs is None
+    ((4, 3), [[0, 1, 2], [0, 2, 3]], True)
     """
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()

@@ -353,3 +353,91 @@ def test_curvature_lines_join_the_edges():
         prepare(normals, edge_ramp=None, curvature=np.zeros((4, 4), np.float32))
     with pytest.raises(OptionError, match="--curvature-threshold"):
         curvature_lines(curvature, np.ones((8, 8), bool), 1.5)
+
+
+# --- toonbake.maps on its own (no bake): names, files, PNG forms, headers ----------
+
+
+def test_parse_maps_orders_dedupes_and_names_the_option():
+    from toonbake.maps import MAP_NAMES, parse_maps
+
+    assert parse_maps("ao, Normals,ao") == ("normals", "ao")
+    assert parse_maps(["curvature", "tangent"]) == ("tangent", "curvature")
+    assert parse_maps(",".join(reversed(MAP_NAMES))) == MAP_NAMES
+    for bad, message in (("", "names no map"), (" , ", "names no map"), ("normals,glow", "unknown map 'glow'")):
+        with pytest.raises(OptionError, match=message):
+            parse_maps(bad)
+
+
+def test_file_suffixes_skip_the_png_of_exr_only_maps():
+    from toonbake.maps import file_suffixes
+
+    assert file_suffixes(("normals", "position", "ao")) == ["normals.exr", "normals.png", "position.exr", "ao.exr", "ao.png"]
+    assert file_suffixes(()) == []
+
+
+def test_png_type_is_16_bit_linear_except_the_albedo():
+    from toonbake.maps import MAP_NAMES, png_type
+
+    for name in MAP_NAMES:
+        assert png_type(name) == (("uint8", "srgb") if name == "albedo" else ("uint16", "linear"))
+
+
+def test_png_pixels_of_value_maps_are_the_exr_clipped():
+    from toonbake.maps import png_pixels
+
+    pixels = np.float32([[[-0.5, 0.25, 1.5, 1.0]]])
+    for name in ("normals", "tangent", "ao", "curvature", "lines"):
+        np.testing.assert_array_equal(png_pixels(name, pixels, {}, np.ones((1, 1), bool)), np.float32([[[0.0, 0.25, 1.0, 1.0]]]))
+    with pytest.raises(ValueError, match="EXR only"):
+        png_pixels("position", pixels, {}, np.ones((1, 1), bool))
+
+
+def test_png_pixels_of_the_height_map_centre_zero_at_the_scale():
+    """0.5 + h / (2 scale), clipped: +-scale reach the PNG's ends."""
+    from toonbake.maps import png_pixels
+
+    h = np.float32([-4.0, -2.0, 0.0, 1.0, 2.0, 3.0]).reshape(1, 6, 1)
+    np.testing.assert_array_equal(png_pixels("height", h, {"scale": 2.0}, np.ones((1, 6), bool))[0, :, 0], [0.0, 0.0, 0.5, 0.75, 1.0, 1.0])
+
+
+def test_png_pixels_of_the_albedo_are_srgb_with_straight_alpha():
+    from toonbake.imageio import linear_to_srgb
+    from toonbake.maps import png_pixels
+
+    linear = np.float32([[[0.0, 0.214, 1.0, 0.5], [2.0, -1.0, 0.5, 1.0]]])
+    out = png_pixels("albedo", linear, {}, np.ones((1, 2), bool))
+    np.testing.assert_array_equal(out[..., :3], linear_to_srgb(np.clip(linear[..., :3], 0, 1)))
+    np.testing.assert_array_equal(out[..., 3], [[0.5, 1.0]])
+    assert out[0, 0, 1] == pytest.approx(0.5, abs=1e-3)  # linear 0.214 is sRGB mid-grey
+
+
+def test_png_pixels_of_the_diagnostics_are_colour_coded():
+    from toonbake.maps import DISTANCE_COLOURS, MISS_COLOURS, MISSED_COLOUR, png_pixels
+
+    coverage = np.array([[True, True, True, False]])
+    misses = np.float32([0.0, 0.5, 1.0, 0.0]).reshape(1, 4, 1)
+    rgb = png_pixels("misses", misses, {}, coverage)
+    np.testing.assert_allclose(rgb[0, :3], MISS_COLOURS, atol=1e-7)
+    np.testing.assert_array_equal(rgb[0, 3], 0.0)  # not covered: black
+    distance = np.float32([-1.0, 0.0, 1.0, 0.3]).reshape(1, 4, 1)
+    missed = np.array([[False, False, False, False]])
+    rgb = png_pixels("distance", distance, {}, coverage, missed)
+    np.testing.assert_allclose(rgb[0, :3], DISTANCE_COLOURS, atol=1e-7)
+    missed[0, 1] = True
+    np.testing.assert_array_equal(png_pixels("distance", distance, {}, coverage, missed)[0, 1], MISSED_COLOUR)
+
+
+def test_attributes_carry_the_encoding_and_the_scalar_info():
+    from toonbake.maps import DESCRIPTIONS, attributes
+
+    attrs = attributes("height", {"scale": 0.125, "rays": 7, "unit": "mesh", "flag": True, "range": [0, 1]})
+    assert attrs == {
+        "toonbake:map": "height",
+        "toonbake:encoding": DESCRIPTIONS["height"],
+        "toonbake:height_rays": "7",
+        "toonbake:height_scale": "0.125",  # repr: the float read back is the same float
+        "toonbake:height_unit": "mesh",
+    }
+    for name in DESCRIPTIONS:
+        assert attributes(name, {})["toonbake:map"] == name

@@ -13,7 +13,9 @@ from conftest import assert_same_outputs
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 SMALL = ["SIZE=64", "SCALE=small", "FRAMES=4"]
 
-pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="GNU make is not installed")
+# The whole sample set takes minutes on two cores: slow; test_make.py keeps a
+# small Makefile (one bake, one shade) in the default run.
+pytestmark = [pytest.mark.skipif(shutil.which("make") is None, reason="GNU make is not installed"), pytest.mark.slow]
 
 
 def make(folder, *args, check=True):
@@ -109,7 +111,6 @@ def test_a_broken_mesh_fails_and_leaves_no_target(tmp_path):
     assert not [p for p in b.rglob(".*") if p.is_file()]
 
 
-@pytest.mark.slow
 def test_two_clean_builds_are_byte_identical(built, tmp_path):
     other = copy_samples(tmp_path, "b")
     make(other, "-j2")

@@ -31,3 +31,18 @@ def test_cli_imports_backends_only_through_the_library():
         for backend in BACKENDS:
             if backend != "click":
                 assert backend not in names, f"{path.name} imports {backend}"
+
+
+def test_the_ruff_configuration_parses():
+    """pyproject's [tool.ruff] is valid for the ruff the test extra pins (the
+    findings themselves are fixed in a commit of their own, not here)."""
+    import shutil
+    import subprocess
+
+    import pytest
+
+    ruff = shutil.which("ruff")
+    if ruff is None:
+        pytest.skip("ruff is not installed (pip install '.[test]')")
+    r = subprocess.run([ruff, "check", "--exit-zero", "--statistics", "toonbake/__init__.py"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

@@ -32,12 +32,14 @@ def test_import_is_lazy():
 
 
 def test_every_exported_name_resolves_and_is_listed():
-    missing_module = importlib.util.find_spec("toonbake.bakefiles") is None
     for name in toonbake.__all__:
-        if name == "write_bake" and missing_module:
-            continue
         assert getattr(toonbake, name) is not None
         assert name in dir(toonbake)
+    expected = {"load_mesh", "bake", "BakeSettings", "shade", "sweep", "billboard", "preview", "export_glb", "read_image", "write_image", "write_shaded", "ramps"}
+    assert expected <= set(toonbake.__all__)
+    assert ("write_bake" in toonbake.__all__) == (importlib.util.find_spec("toonbake.bakefiles") is not None)
+    star = subprocess.run([sys.executable, "-c", "from toonbake import *; print(callable(shade), ramps.__name__)"], capture_output=True, text=True, check=True)
+    assert star.stdout.split() == ["True", "toonbake.ramps"]
     with pytest.raises(AttributeError, match="no attribute 'nonesuch'"):
         toonbake.nonesuch  # noqa: B018
 

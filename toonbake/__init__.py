@@ -32,6 +32,7 @@ Public API
 """
 
 import importlib
+import importlib.util
 import types
 
 __version__ = "0.1.0"
@@ -62,7 +63,9 @@ _CALLS = {
     "toonbake.preview": ("toonbake.api", "preview"),
 }
 
-__all__ = ["__version__", *sorted(_EXPORTS)]
+# Only what this installation holds, so ``from toonbake import *`` works (a
+# spec lookup per module is a directory listing, not an import).
+__all__ = ["__version__", *sorted(name for name, (module, _) in _EXPORTS.items() if importlib.util.find_spec(module) is not None)]
 
 
 def __getattr__(name: str):

@@ -70,14 +70,14 @@ def shade(
     The paper's equations 1-5: Laplacian edges of the encoded normals,
     a shade ramp at N.L, an edge ramp at 1 - M, C' = C x W.
     """
-    from toonbake import shade as shading
+    from toonbake import imageio, shade as shading
     from toonbake.outputs import OutputPlan, OutputSet
 
     ctx = click.get_current_context()
     if curvature_path is None and ctx.get_parameter_source("curvature_threshold") is not click.core.ParameterSource.DEFAULT:
         raise click.BadParameter("applies to --curvature, which is not given", param_hint="--curvature-threshold")
     setup = Shading.from_options(options)
-    bits = shading.output_bits(output, None if bits is None else int(bits), param="output")
+    bits = imageio.shaded_bits(output, None if bits is None else int(bits), param="output")
     plan = OutputPlan(param="output")
     plan.read(normals, "the input NORMALS")
     for flag, path in {"--curvature": curvature_path, "--line-mask": line_mask_path, **setup.maps}.items():
@@ -101,7 +101,7 @@ def shade(
         rgba = shading.shade_prepared(prepared, light, ramp=choice.shade, filter=setup.filter, ndl=setup.ndl, jobs=setup.jobs, **toon)
         progress(f"writing {output}")
         with OutputSet() as out:
-            shading.save(out.reserve(output), rgba, bits=bits)
+            imageio.write_shaded(out.reserve(output), rgba, bits=bits)
             plan.write_depfile(out, choice.files)
     finally:
         progress.close()

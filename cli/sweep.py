@@ -75,12 +75,12 @@ def sweep(
     elevation; each frame equals `toonbake shade` with that light. A JSON
     sidecar lists every frame's file and light.
     """
-    from toonbake import animation, shade as shading, sweep as sweeping
+    from toonbake import animation, imageio, shade as shading, sweep as sweeping
     from toonbake.outputs import OutputPlan, OutputSet, write_json
 
     setup = Shading.from_options(options)
     sweeping.check_pattern(pattern)
-    bits = shading.output_bits(pattern, None if bits is None else int(bits), param="pattern")
+    bits = imageio.shaded_bits(pattern, None if bits is None else int(bits), param="pattern")
     fixed = given_lights(lights, default=None)
     view_vector = tuple(view_vector) if view_vector is not None else sweeping.front_view(up)
     lights = sweeping.sweep_lights(frames, elevation=elevation, start_azimuth=start_azimuth, up=up)

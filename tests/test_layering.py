@@ -58,3 +58,18 @@ def test_cli_command_modules_do_not_import_each_other():
         imported = set(cli_imports(path))
         assert not imported & commands, f"{path.name} imports the command module(s) {sorted(imported & commands)}"
         assert imported <= helpers, path.name
+
+
+def test_the_ruff_configuration_parses():
+    """pyproject's [tool.ruff] is valid for the ruff the test extra pins (the
+    findings themselves are fixed in a commit of their own, not here)."""
+    import shutil
+    import subprocess
+
+    import pytest
+
+    ruff = shutil.which("ruff")
+    if ruff is None:
+        pytest.skip("ruff is not installed (pip install '.[test]')")
+    r = subprocess.run([ruff, "check", "--exit-zero", "--statistics", "toonbake/__init__.py"], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

@@ -51,9 +51,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from toonbake import geometry
+from toonbake import geometry, kernels
 from toonbake.conventions import encode_normals
-from toonbake.dilate import fill_nearest
+from toonbake.dilate import nearest_known
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.maps import parse_maps
 from toonbake.meshio import Mesh
@@ -464,32 +464,29 @@ def sample_rays(low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.nd
     Computed in float32, the precision Embree works in (positions to ~1e-7 of
     the mesh's size), so nothing is converted again on the way to the rays.
     """
-    faces = low.faces[tri]
-    b = np.asarray(bary, dtype=np.float32)
-    point = _corner_sum(low.vertices.astype(np.float32), faces, b)
-    normal = _corner_sum(low_normals.astype(np.float32), faces, b)
-    length = np.sqrt(np.einsum("ij,ij->i", normal, normal))
+    b = np.ascontiguousarray(bary, dtype=np.float32)
+    tri = np.ascontiguousarray(tri)
+    n = len(tri)
+    point = np.empty((n, 3), np.float32)
+    normal = np.empty((n, 3), np.float32)
+    length = np.empty(n, np.float32)
+    kernels.corner_points_normals(low.vertices.astype(np.float32), low_normals.astype(np.float32), low.faces, tri, b, point, normal, length)
     bad = length < 1e-12
     if bad.any():  # normals cancelling out: fall back to the face normal
-        fn = geometry.face_normals(low.vertices, faces[bad]).astype(np.float32)
+        fn = geometry.face_normals(low.vertices, low.faces[tri[bad]]).astype(np.float32)
         normal[bad] = fn
         length[bad] = np.linalg.norm(fn, axis=1)
-    normal /= np.maximum(length, 1e-30)[:, None]
     if cage is not None:
+        normal /= np.maximum(length, 1e-30)[:, None]
         start = _corner_sum(cage.vertices.astype(np.float32), cage.faces[tri], b)
         span = point - start
         reach = np.linalg.norm(span, axis=1)
         direction = np.where((reach > 1e-12 * diagonal)[:, None], span / np.maximum(reach, 1e-30)[:, None], -normal)
         return SampleRays(start, direction, (reach + max_distance).astype(np.float32), two_sided=False, offset=0.0, normal=normal, reach=reach)
     eps = np.float32(_ORIGIN_OFFSET * diagonal)
-    n = len(point)
     origins = np.empty((2 * n, 3), dtype=np.float32)
     directions = np.empty((2 * n, 3), dtype=np.float32)
-    offset = eps * normal
-    np.subtract(point, offset, out=origins[:n])
-    np.add(point, offset, out=origins[n:])
-    directions[:n] = normal
-    np.negative(normal, out=directions[n:])
+    kernels.two_sided_rays(point, normal, length, eps, origins, directions)
     return SampleRays(origins, directions, np.full(2 * n, max_distance + eps, dtype=np.float32), two_sided=True, offset=float(eps), normal=directions[:n])
 
 
@@ -518,13 +515,20 @@ def nearest_hits(rays: SampleRays, hits, scene, corner_normals: np.ndarray, *, s
     """
     k = 2 if rays.two_sided else 1
     n = len(rays.origins) // k
-    t = hits.t.reshape(k, n)
     # Nearest first (ties go outside); most samples stop there.
-    ray = (t[1] < t[0]) * n + np.arange(n) if k == 2 else np.arange(n)
-    prim, u, v, dist = hits.prim[ray], hits.u[ray], hits.v[ray], hits.t[ray]
+    if k == 2:
+        ray = np.empty(n, np.int64)
+        prim, dist = np.empty(n, hits.prim.dtype), np.empty(n, hits.t.dtype)
+        u, v = np.empty(n, hits.u.dtype), np.empty(n, hits.v.dtype)
+        kernels.nearest_of_two(hits.t, hits.prim, hits.u, hits.v, ray, prim, u, v, dist)
+    else:
+        ray = np.arange(n)
+        prim, u, v, dist = hits.prim.copy(), hits.u.copy(), hits.v.copy(), hits.t.copy()
+    hit_index = np.flatnonzero(prim >= 0)
     hit = prim >= 0
-    normals = hit_normals(corner_normals, prim[hit], u[hit], v[hit])
-    facing = np.einsum("ij,ij->i", normals, rays.normal[hit]) > 0
+    normals = hit_normals(corner_normals, prim[hit_index], u[hit_index], v[hit_index])
+    facing = np.empty(len(hit_index), np.bool_)
+    kernels.facing(normals, rays.normal, hit_index, facing)
     cast = rejected = 0
     wrong_side = np.zeros(0, np.int64)
     seconds = 0.0
@@ -583,11 +587,10 @@ def nearest_hits(rays: SampleRays, hits, scene, corner_normals: np.ndarray, *, s
 def hit_normals(high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Stage 4: (N, 3) float32 unit normals of the high mesh at hits
     (``prim >= 0``; ``u``, ``v`` Embree's barycentrics)."""
-    c = high_corner_normals[prim]  # (N, 3, 3)
-    u = np.asarray(u, dtype=c.dtype)[:, None]
-    v = np.asarray(v, dtype=c.dtype)[:, None]
-    n = c[:, 0] + u * (c[:, 1] - c[:, 0]) + v * (c[:, 2] - c[:, 0])
-    return n / np.maximum(np.sqrt(np.einsum("ij,ij->i", n, n)), 1e-30)[:, None]
+    dtype = high_corner_normals.dtype
+    out = np.empty((len(prim), 3), dtype)
+    kernels.interpolate_unit(high_corner_normals, np.asarray(prim), np.asarray(u, dtype), np.asarray(v, dtype), dtype.type(1e-30), out)
+    return out
 
 
 def accumulate(sums: np.ndarray, counts: np.ndarray, texel: np.ndarray, normals: np.ndarray) -> None:
@@ -598,11 +601,7 @@ def accumulate(sums: np.ndarray, counts: np.ndarray, texel: np.ndarray, normals:
     hold (a block straddling the two spans the map once)."""
     if len(texel) == 0:
         return
-    lo, hi = int(texel.min()), int(texel.max()) + 1
-    local = texel - lo
-    for k in range(normals.shape[1]):
-        sums[lo:hi, k] += np.bincount(local, weights=normals[:, k], minlength=hi - lo)
-    counts[lo:hi] += np.bincount(local, minlength=hi - lo)
+    kernels.add_rows(sums, counts, np.asarray(texel), np.asarray(normals))
 
 
 def accumulate_channels(sums: np.ndarray, texel: np.ndarray, values: np.ndarray) -> None:
@@ -610,10 +609,7 @@ def accumulate_channels(sums: np.ndarray, texel: np.ndarray, values: np.ndarray)
     channel-major texel sums (C, T), in place, over the block's texel range."""
     if len(texel) == 0:
         return
-    lo, hi = int(texel.min()), int(texel.max()) + 1
-    local = texel - lo
-    for k in range(values.shape[1]):
-        sums[k, lo:hi] += np.bincount(local, weights=values[:, k], minlength=hi - lo)
+    kernels.add_channels(sums, np.asarray(texel), np.asarray(values))
 
 
 def signed_distance(rays: SampleRays, dist: np.ndarray) -> np.ndarray:
@@ -628,21 +624,18 @@ def signed_distance(rays: SampleRays, dist: np.ndarray) -> np.ndarray:
 def hit_points(high_corner_points: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Hit points (N, 3) float32 on the high mesh, and the unit geometric
     normals (N, 3) float32 of the triangles hit (their winding's side)."""
-    c = high_corner_points[prim]  # (N, 3, 3)
-    e1 = c[:, 1] - c[:, 0]
-    e2 = c[:, 2] - c[:, 0]
-    point = c[:, 0] + np.asarray(u, np.float32)[:, None] * e1 + np.asarray(v, np.float32)[:, None] * e2
-    g = geometry.cross(e1, e2)
-    g /= np.maximum(np.sqrt(np.einsum("ij,ij->i", g, g)), 1e-30)[:, None]
+    point = np.empty((len(prim), 3), np.float32)
+    g = np.empty((len(prim), 3), np.float32)
+    kernels.interpolate_points(np.asarray(high_corner_points, np.float32), np.asarray(prim), np.asarray(u), np.asarray(v), point, g)
     return point, g
 
 
 def hit_scalars(corner_values: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(N,) per-corner values (F, 3) interpolated at hits."""
-    c = corner_values[prim]
-    u = np.asarray(u, dtype=c.dtype)
-    v = np.asarray(v, dtype=c.dtype)
-    return c[:, 0] + u * (c[:, 1] - c[:, 0]) + v * (c[:, 2] - c[:, 0])
+    dtype = corner_values.dtype
+    out = np.empty(len(prim), dtype)
+    kernels.interpolate_scalars(corner_values, np.asarray(prim), np.asarray(u, dtype), np.asarray(v, dtype), out)
+    return out
 
 
 def fill_sources(hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, padding: int) -> tuple[np.ndarray, np.ndarray]:
@@ -653,12 +646,13 @@ def fill_sources(hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, paddi
 
     Filling one index image and gathering every channel once costs what one
     fill of one channel costs, however many maps there are."""
-    size = hit.shape
-    index = np.arange(hit.size, dtype=np.int32).reshape(*size, 1)
+    index = np.arange(hit.size, dtype=np.int64)
     if missed.any():
-        index, _ = fill_nearest(index, hit, where=missed)
-    index, padded = fill_nearest(index, covered, max_distance=padding)
-    return index.reshape(-1).astype(np.int64), padded
+        nearest, filled = nearest_known(hit, missed & ~hit)
+        index[filled.reshape(-1)] = nearest
+    nearest, padded = nearest_known(covered, ~covered, padding)
+    index[padded.reshape(-1)] = index[nearest]
+    return index, padded
 
 
 def crease_line_map(low: Mesh, size: int, crease_angle: float) -> tuple[np.ndarray, dict]:

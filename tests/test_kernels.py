@@ -1,0 +1,194 @@
+"""The compiled kernels (toonbake/kernels.py) against the numpy forms they
+replace, bit for bit: the same arithmetic in the same order and precision,
+so the maps stay byte-identical. The references below are the stage
+bodies as they were written in numpy."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from toonbake import bake, procedural
+from toonbake.dilate import fill_nearest, nearest_known
+from toonbake.meshio import Mesh
+from toonbake.raster import rasterize
+
+
+def reference_fill(values, known, *, max_distance=None, where=None):
+    """The nearest-texel fill as scipy's exact EDT gives it (the rule, and
+    the tie order, the bake has always used)."""
+    target = ~known if where is None else (where & ~known)
+    out = values.copy()
+    if not known.any() or not target.any():
+        return out, np.zeros_like(known)
+    distance, (ir, ic) = ndimage.distance_transform_edt(~known, return_indices=True)
+    fill = target & (distance <= (np.inf if max_distance is None else max_distance))
+    fr, fc = np.nonzero(fill)
+    out[fr, fc] = values[ir[fr, fc], ic[fr, fc]]
+    return out, fill
+
+
+def ids(h, w):
+    return np.arange(h * w, dtype=np.int32).reshape(h, w, 1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fill_is_scipys_nearest_texel_with_its_ties_on_random_masks(seed):
+    # Integer grids are full of equidistant pairs: the ties must be scipy's.
+    rng = np.random.default_rng(seed)
+    for trial in range(40):
+        h, w = rng.integers(3, 70, size=2)
+        if trial % 3:
+            known = rng.uniform(size=(h, w)) < rng.uniform(0.005, 0.8)
+        else:  # blobs with holes, as charts are
+            known = ndimage.binary_dilation(rng.uniform(size=(h, w)) < 0.02, iterations=int(rng.integers(1, 6)))
+        where = (rng.uniform(size=(h, w)) < 0.5) if trial % 2 else None
+        max_distance = [None, 1, 1.5, 3, 8][trial % 5]
+        got = fill_nearest(ids(h, w), known, max_distance=max_distance, where=where)
+        want = reference_fill(ids(h, w), known, max_distance=max_distance, where=where)
+        assert np.array_equal(got[1], want[1])
+        assert np.array_equal(got[0], want[0])
+
+
+def atlas(size):
+    sphere = procedural.icosphere(3)
+    from toonbake.unwrap import unwrap
+
+    uw = unwrap(sphere.vertices, sphere.faces, resolution=size, padding=2)
+    return rasterize(uw.uvs[uw.faces], size, size).covered
+
+
+@pytest.mark.parametrize("padding", [1, 4, 8])
+def test_padding_of_a_real_atlas_is_scipys(padding):
+    covered = atlas(256)
+    rng = np.random.default_rng(padding)
+    hit = covered & (rng.uniform(size=covered.shape) > 0.01)
+    size = covered.shape
+    # fill_sources as it was: two scipy fills of one index image.
+    index, _ = reference_fill(ids(*size), hit, where=covered & ~hit)
+    index, padded = reference_fill(index, covered, max_distance=padding)
+    source, got_padded = bake.fill_sources(hit, covered, covered & ~hit, padding)
+    assert np.array_equal(got_padded, padded)
+    assert np.array_equal(source, index.reshape(-1))
+    assert padded.any() and (~covered & ~padded).any()  # a band, not the whole map
+
+
+def test_nearest_known_fills_only_the_band():
+    known = np.zeros((64, 64), bool)
+    known[30, 30] = True
+    index, mask = nearest_known(known, ~known, 2)
+    r, c = np.nonzero(mask)
+    assert np.all((r - 30) ** 2 + (c - 30) ** 2 <= 4) and mask.sum() == 12  # 13 texels of a radius-2 disc, less the centre
+    assert np.all(index == 30 * 64 + 30)
+    assert not nearest_known(np.zeros((4, 4), bool), np.ones((4, 4), bool))[1].any()
+
+
+def bumpy(sub=3):
+    s = procedural.icosphere(sub)
+    n = s.vertices
+    return Mesh(vertices=n * (1 + 0.03 * np.sin(9 * n[:, 0]) * np.sin(7 * n[:, 1]))[:, None], faces=s.faces)
+
+
+def _corner_sum(values, faces, b):
+    out = b[:, 0:1] * values[faces[:, 0]]
+    out += b[:, 1:2] * values[faces[:, 1]]
+    out += b[:, 2:3] * values[faces[:, 2]]
+    return out
+
+
+@pytest.fixture(scope="module")
+def pair():
+    high = bumpy(4)
+    low = procedural.icosphere(2)
+    from toonbake.unwrap import unwrap
+
+    uw = unwrap(low.vertices, low.faces, resolution=128, padding=2)
+    low = Mesh(vertices=low.vertices[uw.source], faces=uw.faces, uvs=uw.uvs)
+    raster = rasterize(low.uvs[low.faces], 128, 128, samples=4)
+    return high, low, raster
+
+
+def test_sample_rays_are_the_numpy_forms_bit_for_bit(pair):
+    high, low, raster = pair
+    normals = bake.ray_normals(low)
+    rays = bake.sample_rays(low, normals, raster.triangle, raster.bary, max_distance=0.1, diagonal=3.0)
+    faces = low.faces[raster.triangle]
+    b = raster.bary.astype(np.float32)
+    point = _corner_sum(low.vertices.astype(np.float32), faces, b)
+    normal = _corner_sum(normals.astype(np.float32), faces, b)
+    normal /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normal, normal)), 1e-30)[:, None]
+    eps = np.float32(bake._ORIGIN_OFFSET * 3.0)
+    n = len(point)
+    assert np.array_equal(rays.origins[:n], point - eps * normal)
+    assert np.array_equal(rays.origins[n:], point + eps * normal)
+    assert np.array_equal(rays.directions[:n], normal) and np.array_equal(rays.directions[n:], -normal)
+    assert np.array_equal(rays.normal, normal)
+
+
+def test_hit_interpolation_and_accumulation_are_the_numpy_forms(pair):
+    high, low, raster = pair
+    rng = np.random.default_rng(0)
+    m = 5000
+    prim = rng.integers(0, len(high.faces), m)
+    u = rng.uniform(0, 0.5, m).astype(np.float32)
+    v = rng.uniform(0, 0.5, m).astype(np.float32)
+    corner_n = bake.high_corner_normals(high, 60.0)
+    c = corner_n[prim]
+    want = c[:, 0] + u[:, None] * (c[:, 1] - c[:, 0]) + v[:, None] * (c[:, 2] - c[:, 0])
+    want = want / np.maximum(np.sqrt(np.einsum("ij,ij->i", want, want)), 1e-30)[:, None]
+    assert np.array_equal(bake.hit_normals(corner_n, prim, u, v), want)
+
+    cp = high.vertices.astype(np.float32)[high.faces]
+    c = cp[prim]
+    e1, e2 = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]
+    g = np.cross(e1, e2)
+    g /= np.maximum(np.sqrt(np.einsum("ij,ij->i", g, g)), 1e-30)[:, None]
+    point, geometric = bake.hit_points(cp, prim, u, v)
+    assert np.array_equal(point, c[:, 0] + u[:, None] * e1 + v[:, None] * e2)
+    assert np.array_equal(geometric, g)
+
+    scalars = rng.normal(size=(len(high.faces), 3)).astype(np.float32)
+    s = scalars[prim]
+    assert np.array_equal(bake.hit_scalars(scalars, prim, u, v), s[:, 0] + u * (s[:, 1] - s[:, 0]) + v * (s[:, 2] - s[:, 0]))
+
+    texel = rng.integers(0, 300, m)
+    sums, counts = np.zeros((300, 3)), np.zeros(300, np.int64)
+    bake.accumulate(sums, counts, texel, want)
+    assert np.array_equal(counts, np.bincount(texel, minlength=300))
+    for k in range(3):  # one block: the same additions in the same order as bincount's
+        assert np.array_equal(sums[:, k], np.bincount(texel, weights=want[:, k], minlength=300))
+    channels = np.zeros((3, 300))
+    bake.accumulate_channels(channels, texel, want)
+    assert np.array_equal(channels, sums.T)
+
+
+def test_nearest_hits_picks_the_nearer_ray_ties_outwards():
+    class Hits:
+        prim = np.array([4, 7, -1, 2, 5, 9, -1, -1])
+        u = np.full(8, 0.25, np.float32)
+        v = np.full(8, 0.25, np.float32)
+        t = np.array([1.0, 2.0, np.inf, 0.5, 1.0, 1.5, np.inf, np.inf])
+
+    corner = np.zeros((10, 3, 3), np.float32)
+    corner[..., 2] = 1.0  # every hit faces +z
+    side = np.tile(np.float32([0, 0, 1]), (4, 1))
+    rays = bake.SampleRays(np.zeros((8, 3), np.float32), np.zeros((8, 3), np.float32), np.ones(8, np.float32), True, 0.0, side)
+    got = bake.nearest_hits(rays, Hits, None, corner, step=1e-5)
+    # Sample 0: a tie goes outwards; 1: the inward hit is nearer; 2: no hit; 3: only outwards.
+    assert got.prim.tolist() == [4, 9, -1, 2]
+    assert got.distance.tolist() == [1.0, -1.5, np.inf, 0.5]  # signed: negative inwards
+    assert np.array_equal(got.normals, np.tile(np.float32([0, 0, 1]), (3, 1)))
+
+
+@pytest.mark.slow
+def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path):
+    """Compiled once, then loaded: a fresh process's first kernel call does
+    not compile (NUMBA_DEBUG_CACHE reports "data loaded" and no save)."""
+    code = "import numpy as np; from toonbake import kernels; s = np.zeros((4, 3)); c = np.zeros(4, np.int64); kernels.add_rows(s, c, np.arange(4), np.ones((4, 3), np.float32))"
+    env = dict(os.environ, NUMBA_DEBUG_CACHE="1")
+    subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True)
+    out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True).stdout
+    assert "data loaded" in out and "data saved" not in out

@@ -8,7 +8,10 @@ arithmetic in the same order and precision (no fastmath, no fused
 multiply-adds: LLVM does not contract without fast-math flags), so the
 results are the numpy forms' to the last bit; tests/test_kernels.py checks.
 
-Compiled by :mod:`toonbake.jit` (numba, cached on disk).
+Compiled by :mod:`toonbake.jit` (numba, cached on disk). Only the kernels
+with the most work per element run on threads (``parallel=True``): a
+parallel kernel costs several times a serial one's compile on first use,
+and the memory-bound gathers gain little from a second core.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ def corner_points_normals(vertices, normals, faces, tri, bary, point, normal, le
         length[i] = np.sqrt(normal[i, 0] * normal[i, 0] + normal[i, 1] * normal[i, 1] + normal[i, 2] * normal[i, 2])
 
 
-@kernel(parallel=True)
+@kernel
 def two_sided_rays(point, normal, length, eps, origins, directions):
     """Normalise ``normal`` (N, 3) in place by ``length`` (at least 1e-30)
     and write the two rays of each sample: ``origins[i] = point - eps n``
@@ -46,7 +49,7 @@ def two_sided_rays(point, normal, length, eps, origins, directions):
     inwards (``-n``)."""
     n_samples = len(point)
     tiny = np.float32(1e-30)
-    for i in prange(n_samples):
+    for i in range(n_samples):
         scale = max(length[i], tiny)
         for k in range(3):
             d = normal[i, k] / scale
@@ -76,12 +79,12 @@ def interpolate_unit(corners, prim, u, v, tiny, out):
         out[i, 2] = z / s
 
 
-@kernel(parallel=True)
+@kernel
 def interpolate_points(corners, prim, u, v, point, geometric):
     """Hit points ``c0 + u e1 + v e2`` of the triangles ``corners[prim]``
     (F, 3, 3) float32 and their unit geometric normals ``e1 x e2``."""
     tiny = np.float32(1e-30)
-    for i in prange(len(prim)):
+    for i in range(len(prim)):
         c = corners[prim[i]]
         ui = np.float32(u[i])
         vi = np.float32(v[i])
@@ -99,11 +102,11 @@ def interpolate_points(corners, prim, u, v, point, geometric):
         geometric[i, 2] = gz / s
 
 
-@kernel(parallel=True)
+@kernel
 def interpolate_scalars(corners, prim, u, v, out):
     """``out[i] = c0 + u (c1 - c0) + v (c2 - c0)`` of ``corners[prim[i]]``
     (F, 3) (u, v of the corners' dtype)."""
-    for i in prange(len(prim)):
+    for i in range(len(prim)):
         c = corners[prim[i]]
         ui = u[i]
         vi = v[i]
@@ -131,13 +134,13 @@ def add_channels(sums, texel, values):
             sums[k, t] += values[i, k]
 
 
-@kernel(parallel=True)
+@kernel
 def nearest_of_two(t, prim, u, v, ray, out_prim, out_u, out_v, out_t):
     """Per sample i of N (two rays each: i outwards, N + i inwards, ``t``
     inf where a ray missed): the ray with the nearer hit (ties outwards)
     and that hit's triangle, barycentrics and distance."""
     n = len(ray)
-    for i in prange(n):
+    for i in range(n):
         r = np.int64(i)
         if t[i + n] < t[i]:
             r += n
@@ -148,11 +151,11 @@ def nearest_of_two(t, prim, u, v, ray, out_prim, out_u, out_v, out_t):
         out_t[i] = t[r]
 
 
-@kernel(parallel=True)
+@kernel
 def facing(normals, side, index, out):
     """``out[j] = normals[j] . side[index[j]] > 0``: whether a hit's normal
     faces the side of its sample's low normal."""
-    for j in prange(len(index)):
+    for j in range(len(index)):
         s = side[index[j]]
         out[j] = normals[j, 0] * s[0] + normals[j, 1] * s[1] + normals[j, 2] * s[2] > 0
 

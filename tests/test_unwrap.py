@@ -80,7 +80,7 @@ def test_every_chart_preset_keeps_creases_on_seams():
     crease = crease_edges(v, f, 60.0)
     assert crease.sum() > 100
     counts = {}
-    for charts in ("xatlas", "grown", "fewer", 100.0):
+    for charts in ("xatlas", "grown", "fewer", "auto", 100.0):
         uw = unwrap(v, f, resolution=256, padding=2, charts=charts)
         seam = boundary_edges(uw.faces) & ~boundary_edges(uw.source[uw.faces])
         assert seam[crease].all(), charts
@@ -106,3 +106,60 @@ def test_cli_charts_option(run, mesh_dir, tmp_path):
         assert r.code == 0, r.err
         charts[setting] = json.loads((out / "sphere.bake.json").read_text())["atlas"]["charts"]
     assert charts["1000"] < charts["xatlas"]
+
+
+def _bumpy_sculpt(faces):
+    """An organic sculpt: an icosphere with product-of-sines bumps (as
+    bench/bench_charts.py), decimated as bake does."""
+    s = procedural.icosphere(5)
+    n = s.vertices
+    bump = 0.02 * np.sin(20 * n[:, 0]) * np.sin(20 * n[:, 1]) * np.sin(20 * n[:, 2])
+    return decimate(n * (1 + bump)[:, None], s.faces, faces)
+
+
+def test_auto_merges_charts_into_half_without_overlap_or_stretch():
+    """charts="auto" merges xatlas's charts: at most half as many on an
+    organic sculpt, each merged chart flattened within the stretch bound,
+    UVs in the map, no overlapping texels (bake's overlap check), and the
+    same UVs twice."""
+    from toonbake.bake import OVERLAP_SHARE
+    from toonbake.unwrap import MERGE_STRETCH, stretch
+
+    v, f = _bumpy_sculpt(1500)
+    size = 256
+    base = unwrap(v, f, resolution=size, padding=2, charts="xatlas")
+    uw = unwrap(v, f, resolution=size, padding=2, charts="auto")
+    assert uw.charts <= base.charts / 2
+    assert np.array_equal(v[uw.source][uw.faces], v[f])
+    assert uw.uvs.min() >= 0 and uw.uvs.max() <= 1
+    r = rasterize(uw.uvs[uw.faces], size, size)
+    assert r.overlap_texels <= OVERLAP_SHARE * r.covered.sum()
+    # Coverage: fewer gutters, but large charts pack less tightly on a small
+    # map (0.51 against xatlas's 0.54 measured here): within 0.05.
+    assert r.covered.mean() >= rasterize(base.uvs[base.faces], size, size).covered.mean() - 0.05
+    # Sander L2 stretch of the whole atlas stays near an isometry: every
+    # merged chart is within MERGE_STRETCH, xatlas's own are ~1.0.
+    l2, _ = stretch(v[uw.source], uw.uvs, uw.faces)
+    assert l2 <= MERGE_STRETCH["auto"]
+    again = unwrap(v, f, resolution=size, padding=2, charts="auto")
+    assert np.array_equal(again.uvs, uw.uvs) and np.array_equal(again.faces, uw.faces)
+
+
+def test_lscm_and_stretch_are_exact_on_a_plane_and_conformal_on_a_cap():
+    from toonbake.unwrap import lscm, stretch
+
+    # A flat grid unfolds isometrically: L2 = Linf = 1.
+    x, y = np.meshgrid(np.arange(5.0), np.arange(4.0))
+    p = np.stack([x.ravel(), y.ravel(), 0.3 * x.ravel()], axis=1)
+    a = (np.arange(4)[None, :] + 5 * np.arange(3)[:, None]).ravel()
+    f = np.concatenate([np.stack([a, a + 1, a + 6], 1), np.stack([a, a + 6, a + 5], 1)])
+    uv = lscm(p, f)
+    l2, linf = stretch(p, uv, f)
+    assert abs(l2 - 1) < 1e-9 and abs(linf - 1) < 1e-9
+    # A spherical cap is not developable: conformal (angles kept), so stretch
+    # is area distortion only, > 1 but small for a 60 degree cap.
+    s = procedural.icosphere(3)
+    keep = s.vertices[s.faces].mean(axis=1)[:, 2] > 0.5
+    used, local = np.unique(s.faces[keep], return_inverse=True)
+    l2, _ = stretch(s.vertices[used], lscm(s.vertices[used], local.reshape(-1, 3)), local.reshape(-1, 3))
+    assert 1.0 < l2 < 1.05

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from toonbake.errors import MeshError
-from toonbake.geometry import corner_normals, face_normals
+from toonbake.geometry import corner_normals, crease_edges, edge_neighbours, face_normals
 
 
 #: Largest resolution the packer works at (see :func:`unwrap`).
@@ -49,7 +49,15 @@ CHART_PRESETS = {
         {"normal_seam_weight": 0.0},
     ),
     "xatlas": ({},),
+    "auto": (
+        {},
+        {"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},
+        {"max_cost": 8.0},
+    ),
 }
+#: Presets whose xatlas charts are then merged (:func:`merge_charts`), with
+#: the bound on each merged chart's L2 stretch.
+MERGE_STRETCH = {"auto": 1.1}
 #: xatlas pack options tried in turn (the best layout is kept).
 PACK_VARIANTS = (
     {"rotate_charts_to_axis": True, "bilinear": True},
@@ -119,6 +127,7 @@ def unwrap(
     pack_tries: int = 3,
     search_steps: int = 8,
     charts: str | float | dict = "xatlas",
+    merge_stretch: float | None = None,
 ) -> Unwrapped:
     """UV-unwrap a (low) mesh for a ``resolution``-square map with ``padding``
     texels between charts.
@@ -128,6 +137,7 @@ def unwrap(
     default is 2), or a dict of xatlas ChartOptions fields (for experiments)."""
     import xatlas
 
+    merge = merge_stretch if merge_stretch is not None else MERGE_STRETCH.get(charts) if isinstance(charts, str) else None
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     area = 0.5 * np.linalg.norm(face_normals(vertices, faces), axis=1)
@@ -144,21 +154,28 @@ def unwrap(
     free.resolution = 0
     free.padding = 0
     free.texels_per_unit = 0.0
-    atlas = None
+    best = None
     for fields in chart_options(charts):
-        candidate = xatlas.Atlas()
-        candidate.add_mesh(positions32, indices, normals32)
+        atlas = xatlas.Atlas()
+        atlas.add_mesh(positions32, indices, normals32)
         copts = xatlas.ChartOptions()
         for key, value in fields.items():
             setattr(copts, key, value)
-        candidate.generate(copts, free)
-        if atlas is None or candidate.chart_count < atlas.chart_count:
-            atlas = candidate
-    charts = int(atlas.chart_count)
-    vmap1, faces1, uv1 = atlas.get_mesh(0)
-    faces1 = np.asarray(faces1, dtype=np.int64).reshape(-1, 3)
-    # Chart UVs in mesh units (xatlas normalised them by its atlas size).
-    chart_uv = np.asarray(uv1, dtype=np.float64) * [atlas.width, atlas.height] / atlas.texels_per_unit
+        atlas.generate(copts, free)
+        vmap1, faces1, uv1 = atlas.get_mesh(0)
+        faces1 = np.asarray(faces1, dtype=np.int64).reshape(-1, 3)
+        # Chart UVs in mesh units (xatlas normalised them by its atlas size).
+        chart_uv = np.asarray(uv1, dtype=np.float64) * [atlas.width, atlas.height] / atlas.texels_per_unit
+        candidate = (int(atlas.chart_count), source[np.asarray(vmap1, dtype=np.int64)], faces1, chart_uv)
+        if merge is not None:
+            chart_of = np.empty(len(faces), dtype=np.int64)
+            for c in range(atlas.get_mesh_chart_count(0)):
+                chart_of[np.asarray(atlas.get_mesh_chart(0, c).faces, dtype=np.int64)] = c
+            uv_source, faces1, chart_uv, count = merge_charts(vertices, faces, chart_of, candidate[1], faces1, chart_uv, crease_angle=crease_angle, max_stretch=merge)
+            candidate = (count, uv_source, faces1, chart_uv)
+        if best is None or candidate[0] < best[0]:
+            best = candidate
+    chart_count, uv_source, faces1, chart_uv = best
     chart_uv32 = np.ascontiguousarray(chart_uv, dtype=np.float32)
     chart_idx = np.ascontiguousarray(faces1, dtype=np.uint32)
 
@@ -224,16 +241,283 @@ def unwrap(
         if best is None or covered > best[0]:
             best = (covered, found[0] * scale, found[1], uvs)
     if best is None:
-        raise MeshError(f"--size {resolution}: xatlas could not pack the low mesh's {charts} charts into a {pack_res}x{pack_res} map; use a larger --size or fewer --faces")
+        raise MeshError(f"--size {resolution}: xatlas could not pack the low mesh's {chart_count} charts into a {pack_res}x{pack_res} map; use a larger --size or fewer --faces")
     _, tpu, packed, uvs = best
     vmap2, out_faces, _ = packed.get_mesh(0)
-    vmapping = np.asarray(vmap1, dtype=np.int64)[np.asarray(vmap2, dtype=np.int64)]
     tpu *= resolution / pack_res
     return Unwrapped(
-        source=source[vmapping],
+        source=uv_source[np.asarray(vmap2, dtype=np.int64)],
         faces=np.asarray(out_faces, dtype=np.int64).reshape(-1, 3),
         uvs=uvs,
-        charts=charts,
+        charts=chart_count,
         texels_per_unit=float(tpu),
         utilization=float(packed.utilization),
     )
+
+
+def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) int64 connected-component label of each of n nodes joined by the
+    edges (a, b), numbered in order of each component's lowest node."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    graph = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
+    labels = connected_components(graph, directed=False)[1]
+    # Renumber by first appearance, so that labels do not depend on scipy's.
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    return np.argsort(np.argsort(first))[inverse].astype(np.int64)
+
+
+def _local_frames(p: np.ndarray, f: np.ndarray):
+    """Each face's corners in its own plane, (F, 3, 2) (corner 0 at the
+    origin, corner 1 on +x), and its area (F,)."""
+    a = p[f[:, 0]]
+    e1, e2 = p[f[:, 1]] - a, p[f[:, 2]] - a
+    n = np.cross(e1, e2)
+    area2 = np.linalg.norm(n, axis=1)
+    l1 = np.linalg.norm(e1, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x = e1 / l1[:, None]
+        y = np.cross(n / area2[:, None], x)
+    q = np.zeros((len(f), 3, 2))
+    q[:, 1, 0] = l1
+    q[:, 2, 0] = np.einsum("ij,ij->i", e2, x)
+    q[:, 2, 1] = np.einsum("ij,ij->i", e2, y)
+    return q, 0.5 * area2
+
+
+def lscm(p: np.ndarray, f: np.ndarray) -> np.ndarray | None:
+    """Least-squares conformal map (Levy et al. 2002) of a connected patch.
+
+    p : (n, 3) float64 positions, f : (m, 3) int64 faces using all of them.
+    Returns (n, 2) float64 UVs (similar to the surface up to conformal
+    distortion, orientation not fixed) or None where the system is singular
+    (a patch joined by a vertex only, degenerate faces). One sparse solve:
+    Cauchy-Riemann per face, two vertices pinned (the extremes along the
+    bounding box's longest axis), normal equations solved by SuperLU."""
+    import warnings
+
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    n, m = len(p), len(f)
+    q, area = _local_frames(p, f)
+    if not (area > 0).all() or n < 3:
+        return None
+    # dU/dx + i dU/dy = 0 on a linear face: sum_j W_j U_j = 0 with W_j the
+    # complex edge opposite corner j, weighted by 1/sqrt(2 area).
+    w = (np.roll(q, -2, axis=1) - np.roll(q, -1, axis=1)) / np.sqrt(2 * area)[:, None, None]
+    a, b = w[:, :, 0].reshape(-1), w[:, :, 1].reshape(-1)
+    t = np.repeat(np.arange(m), 3)
+    j = f.reshape(-1)
+    rows = np.concatenate([t, t, t + m, t + m])
+    cols = np.concatenate([j, j + n, j, j + n])
+    matrix = sp.csr_matrix((np.concatenate([a, -b, b, a]), (rows, cols)), shape=(2 * m, 2 * n))
+    axis = int(np.argmax(np.ptp(p, axis=0)))
+    i0, i1 = int(np.argmin(p[:, axis])), int(np.argmax(p[:, axis]))
+    pin = np.array([i0, i1, i0 + n, i1 + n])
+    value = np.array([0.0, float(np.linalg.norm(p[i1] - p[i0])), 0.0, 0.0])
+    free = np.ones(2 * n, dtype=bool)
+    free[pin] = False
+    mf = matrix[:, free]
+    x = np.empty(2 * n)
+    x[pin] = value
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a singular system: NaNs, refused below
+        x[free] = spsolve((mf.T @ mf).tocsc(), -(mf.T @ (matrix[:, pin] @ value)))
+    uv = np.stack([x[:n], x[n:]], axis=1)
+    return uv if np.isfinite(uv).all() else None
+
+
+def _signed_areas(uv: np.ndarray, f: np.ndarray) -> np.ndarray:
+    e1, e2 = uv[f[:, 1]] - uv[f[:, 0]], uv[f[:, 2]] - uv[f[:, 0]]
+    return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+
+def stretch(p: np.ndarray, uv: np.ndarray, f: np.ndarray) -> tuple[float, float]:
+    """Sander et al.'s (2001) texture stretch of the map from ``uv`` (F
+    faces ``f``) to the surface ``p``: the area-weighted L2 norm and the
+    largest singular value over faces, with the UVs scaled to the surface's
+    area first, so 1.0 is an isometry (L2 is >= 1; a conformal map's L2
+    grows with its area distortion)."""
+    q, area = _local_frames(p, f)
+    duv = np.stack([uv[f[:, 1]] - uv[f[:, 0]], uv[f[:, 2]] - uv[f[:, 0]]], axis=2)
+    dq = np.stack([q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]], axis=2)
+    auv = np.abs(_signed_areas(uv, f))
+    ok = (area > 0) & (auv > 0)
+    scale = np.sqrt(area[ok].sum() / auv[ok].sum())
+    # The surface-to-UV Jacobian; the UV-to-surface one has the inverse
+    # singular values.
+    sv = np.linalg.svd(duv[ok] * scale @ np.linalg.inv(dq[ok]), compute_uv=False)
+    big, small = 1.0 / sv[:, 1], 1.0 / sv[:, 0]
+    l2 = np.sqrt(np.sum(area[ok] * (big**2 + small**2) / 2) / area[ok].sum())
+    return float(l2), float(big.max())
+
+
+def _boundary_crosses(uv: np.ndarray, f: np.ndarray) -> bool:
+    """Whether two border edges of a UV patch cross (properly: touching at a
+    point, as the two sides of a slit do, is not crossing)."""
+    e = np.stack([f, np.roll(f, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = np.sort(e, axis=1)
+    key = key[:, 0] * (int(f.max()) + 1) + key[:, 1]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    e = e[counts[inverse] == 1]
+    a, b = uv[e[:, 0]], uv[e[:, 1]]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    # Candidate pairs by bounding boxes, sweeping along u (sorted by lo).
+    order = np.argsort(lo[:, 0], kind="stable")
+    e, a, b, lo, hi = e[order], a[order], b[order], lo[order], hi[order]
+    reach = np.searchsorted(lo[:, 0], hi[:, 0], side="right")
+    count = reach - np.arange(len(e)) - 1
+    i = np.repeat(np.arange(len(e)), count)
+    j = i + 1 + (np.arange(len(i)) - np.repeat(np.cumsum(count) - count, count))
+    keep = (lo[i, 1] <= hi[j, 1]) & (lo[j, 1] <= hi[i, 1])
+    keep &= (e[i, 0] != e[j, 0]) & (e[i, 0] != e[j, 1]) & (e[i, 1] != e[j, 0]) & (e[i, 1] != e[j, 1])
+    i, j = i[keep], j[keep]
+
+    def orient(p, q, r):
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+
+    d1, d2 = orient(a[i], b[i], a[j]), orient(a[i], b[i], b[j])
+    d3, d4 = orient(a[j], b[j], a[i]), orient(a[j], b[j], b[i])
+    return bool(np.any((d1 * d2 < 0) & (d3 * d4 < 0)))
+
+
+class _Patches:
+    """Charts as face sets over a mesh whose faces join across non-crease
+    edges: flattening a union of them (:meth:`flatten`)."""
+
+    def __init__(self, vertices, faces, crease_angle):
+        self.vertices, self.faces = vertices, faces
+        # Adjacency by vertex index (copies of a vertex in the file stay
+        # seams), cut at creases: a merged chart never spans a hard edge.
+        across = edge_neighbours(vertices, faces, welded=np.arange(len(vertices)))
+        crease = (across >= 0) & crease_edges(vertices, faces, crease_angle)
+        join = (across >= 0) & ~crease
+        self.crease = crease
+        f, k = np.nonzero(join)
+        g = across[f, k]
+        va, vb = faces[f, k], faces[f, (k + 1) % 3]
+        ka = np.argmax(faces[g] == va[:, None], axis=1)
+        kb = np.argmax(faces[g] == vb[:, None], axis=1)
+        # A face pair across a joinable edge, and the corners it welds.
+        self.pair_f, self.pair_g = f, g
+        self.corner_a = np.concatenate([3 * f + k, 3 * f + (k + 1) % 3])
+        self.corner_b = np.concatenate([3 * g + ka, 3 * g + kb])
+        p = vertices[faces]
+        self.edge_length = np.linalg.norm(p[f, (k + 1) % 3] - p[f, k], axis=1)
+        self.area = 0.5 * np.linalg.norm(face_normals(vertices, faces), axis=1)
+
+    def flatten(self, members: np.ndarray, max_stretch: float):
+        """LSCM of the faces ``members`` (sorted), or None unless it is one
+        piece, unfolded without flips or border crossings, with L2 stretch
+        <= ``max_stretch``. Returns (corner vertex (M, 3), source (n,),
+        uv (n, 2) at the surface's scale)."""
+        inside = np.zeros(len(self.faces), dtype=bool)
+        inside[members] = True
+        local = np.full(3 * len(self.faces), -1, dtype=np.int64)
+        local[(3 * members[:, None] + np.arange(3)).reshape(-1)] = np.arange(3 * len(members))
+        link = np.concatenate([inside[self.pair_f] & inside[self.pair_g]] * 2)
+        corner = _components(3 * len(members), local[self.corner_a[link]], local[self.corner_b[link]])
+        corner = corner.reshape(-1, 3)
+        # Every crease edge on the chart's border, every edge on two faces at
+        # most: a crease that ends inside the chart, or a non-manifold edge
+        # the charts were joined around, refuses the union.
+        e = np.sort(np.stack([corner, np.roll(corner, -1, axis=1)], axis=2), axis=2).reshape(-1, 2)
+        _, inverse, counts = np.unique(e[:, 0] * (3 * len(members)) + e[:, 1], return_inverse=True, return_counts=True)
+        uses = counts[inverse.reshape(-1)].reshape(-1, 3)
+        if (uses > 2).any() or (self.crease[members] & (uses > 1)).any():
+            return None
+        n = int(corner.max()) + 1
+        source = np.empty(n, dtype=np.int64)
+        source[corner.reshape(-1)] = self.faces[members].reshape(-1)
+        uv = lscm(self.vertices[source], corner)
+        if uv is None:
+            return None
+        signed = _signed_areas(uv, corner)
+        if (signed < 0).sum() * 2 > len(signed):
+            uv[:, 0] = -uv[:, 0]  # LSCM's mirror image: flip it back
+            signed = -signed
+        if not (signed > 0).all() or _boundary_crosses(uv, corner):
+            return None
+        l2, _ = stretch(self.vertices[source], uv, corner)
+        if not l2 <= max_stretch:
+            return None
+        uv *= np.sqrt(self.area[members].sum() / signed.sum())
+        return corner, source, uv
+
+
+def merge_charts(vertices, faces, chart_of, uv_source, uv_faces, uv, *, crease_angle: float, max_stretch: float):
+    """Fewer charts: merge adjacent charts while the union still unfolds.
+
+    Greedy, in the order of the longest shared border relative to the
+    smaller chart's size (sqrt of its area), each union is re-flattened by
+    :func:`lscm` and kept if it is one piece with no flipped face, no
+    crossing border and Sander L2 stretch <= ``max_stretch``. Crease edges
+    (over ``crease_angle``) never join charts, so they stay seams.
+
+    chart_of : (F,) int64 chart of each face; uv_source (n,), uv_faces
+    (F, 3), uv (n, 2): the charts' UV mesh (input vertex of each UV vertex,
+    faces in the input order, UVs at the surface's scale). Returns the same
+    three for the merged charts, and the chart count.
+    """
+    import heapq
+
+    patches = _Patches(vertices, faces, crease_angle)
+    members = {c: np.flatnonzero(chart_of == c) for c in range(int(chart_of.max()) + 1)}
+    area = {c: float(patches.area[m].sum()) for c, m in members.items()}
+    ca, cb = chart_of[patches.pair_f], chart_of[patches.pair_g]
+    cross = ca < cb  # each chart pair once (the other side of the edge has ca > cb)
+    key, inverse = np.unique(np.stack([ca[cross], cb[cross]], axis=1), axis=0, return_inverse=True)
+    shared_length = np.bincount(inverse.reshape(-1), weights=patches.edge_length[cross], minlength=len(key))
+    border = {c: {} for c in members}
+    for (x, y), length in zip(key.tolist(), shared_length.tolist()):
+        border[x][y] = border[y][x] = length
+    version = dict.fromkeys(members, 0)
+    heap = []
+
+    def push(x, y):
+        x, y = min(x, y), max(x, y)
+        heapq.heappush(heap, (-border[x][y] / np.sqrt(min(area[x], area[y])), x, y, version[x], version[y]))
+
+    for x, y in key.tolist():
+        push(x, y)
+    flat = {}
+    while heap:
+        _, x, y, vx, vy = heapq.heappop(heap)
+        if x not in members or y not in members or version[x] != vx or version[y] != vy:
+            continue  # stale: one of the two changed since
+        union = np.sort(np.concatenate([members[x], members[y]]))
+        result = patches.flatten(union, max_stretch)
+        if result is None:
+            continue
+        members[x], area[x], flat[x] = union, area[x] + area[y], result
+        del members[y], area[y]
+        flat.pop(y, None)
+        for z, length in border.pop(y).items():
+            del border[z][y]
+            if z != x:
+                border[x][z] = border[z][x] = border[x].get(z, 0.0) + length
+        version[x] += 1
+        for z in sorted(border[x]):
+            push(x, z)
+    # The UV mesh: xatlas's vertices for the charts left as they were, new
+    # ones for the merged charts.
+    out_faces = uv_faces.copy()
+    kept = np.ones(len(uv_source), dtype=bool)
+    kept[uv_faces[np.concatenate([members[c] for c in flat] or [np.zeros(0, np.int64)])]] = False
+    renumber = np.cumsum(kept) - 1
+    pieces_source, pieces_uv = [uv_source[kept]], [uv[kept]]
+    out_faces = renumber[uv_faces]
+    offset = int(kept.sum())
+    # Side by side, right of xatlas's layout: the UV-mesh packer takes UV
+    # vertices at one position for one chart, so charts must not touch.
+    corner_u = (uv[kept, 0].max() if kept.any() else 0.0) + 1.0
+    for c in sorted(flat):
+        corner, source, chart_uv = flat[c]
+        out_faces[members[c]] = corner + offset
+        pieces_source.append(source)
+        pieces_uv.append(chart_uv - chart_uv.min(axis=0) + [corner_u, 0.0])
+        corner_u += np.ptp(chart_uv[:, 0]) + 1.0
+        offset += len(source)
+    return np.concatenate(pieces_source), out_faces, np.concatenate(pieces_uv), len(members)

@@ -132,7 +132,9 @@ def unwrap(
     """UV-unwrap a (low) mesh for a ``resolution``-square map with ``padding``
     texels between charts.
 
-    ``charts`` is a :data:`CHART_PRESETS` name, or a number: xatlas's
+    ``charts`` is a :data:`CHART_PRESETS` name ("auto": the fewest charts
+    after :func:`merge_charts`, bound :data:`MERGE_STRETCH`, overridden by
+    ``merge_stretch``), or a number: xatlas's
     ``max_cost`` (larger: fewer, larger, more distorted charts; xatlas's own
     default is 2), or a dict of xatlas ChartOptions fields (for experiments)."""
     import xatlas

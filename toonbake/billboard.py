@@ -2,62 +2,21 @@
 view (the paper's Fig. 7), single views, sheets of views and octahedral
 impostor atlases.
 
-Views
-    A view is an azimuth AZ and elevation EL in degrees, in the convention of
-    the light sweep (../docs/cli.md): with ``F = L(0, 0)`` (front),
-    ``R = L(90, 0)`` (right) and ``U`` the up axis,
-    ``L(AZ, EL) = cos EL (sin AZ R + cos AZ F) + sin EL U``, i.e.
-
-    * up = y: ``L = (cos E sin a, sin E, cos E cos a)``
-    * up = z: ``L = (cos E sin a, -cos E cos a, sin E)``
-
-    and for every up axis of :data:`toonbake.conventions.UP_AXES` with the
-    (R, U, F) of its up frame (the conventions' table: e.g. up = -x has
-    R = +y, F = +z).
-
-    The camera sits in direction ``L`` from the mesh's centre and looks at it.
-    Named views (:data:`NAMED_VIEWS`): front 0,0; right 90,0; back 180,0;
-    left 270,0; top 0,90; bottom 0,-90.
-
-Camera
-    Orthographic. The *centre* is that of the mesh's bounding sphere, taken
-    as the centre of the axis-aligned bounding box of the vertices the faces
-    use, with the radius of the farthest such vertex (deterministic, cheap,
-    and contains the mesh; see :func:`bounding_sphere`). The frame is square
-    and spans the sphere's diameter times ``1 + 2 margin``: the sphere's
-    outline sits ``margin`` diameters inside each image edge.
-
-    Image right is the azimuthal tangent ``cos AZ R - sin AZ F`` (horizontal,
-    perpendicular to the view) and image up is ``L x right``. Away from the
-    poles that is exactly "image right = camera right, image up = the up axis
-    projected onto the image plane". At EL = +-90 (top, bottom) the projection
-    vanishes and this is its limit as the elevation approaches the pole with
-    the azimuth held: the top view is what the front view becomes when the
-    camera rises over the object, the bottom view when it dips under it:
-
-    ============  ============  ==========================================
-    view          image right   image up
-    ============  ============  ==========================================
-    top, up=y     +x            -z (the back; the front is at the bottom)
-    bottom, up=y  +x            +z (the front is at the top)
-    top, up=z     +x            +y (the back; the front, -y, at the bottom)
-    bottom, up=z  +x            -y (the front is at the top)
-    ============  ============  ==========================================
-
-    which for up=z is Blender's top and bottom view. For every up axis the
-    top view has image right R and image up -F, the bottom view R and F. Another azimuth at the
-    pole turns the image about the view axis (``--view 90,90``: image right
-    = -z for up=y).
+Views and camera
+    Views (names or AZ,EL in the sweep's convention), the framing sphere and
+    the orthographic frame of each view are :mod:`toonbake.camera`'s: the
+    camera sits in direction ``L(AZ, EL)`` from the centre of the mesh's
+    bounding sphere (:func:`toonbake.camera.bounding_sphere`), the frame is
+    square and spans the sphere's diameter times ``1 + 2 margin``; image
+    right and up are as tabled there (top and bottom views included).
 
 Pixels
-    Pixel (column i, row j) of a ``size x size`` cell, row 0 at the top
-    (:mod:`toonbake.conventions`), has its centre at image-plane coordinates
-    ``x = (2 (i + 0.5) / size - 1) h``, ``y = (1 - 2 (j + 0.5) / size) h``
-    (h the half extent), along ``right`` and ``up``. Each sample's ray starts
-    on the plane ``2 r`` in front of the centre (outside the sphere) and
-    runs along ``-L`` through the whole sphere; the nearest hit counts.
-    ``samples = K`` casts K rays per pixel at
-    :func:`toonbake.raster.sample_offsets` (deterministic).
+    Each cell is a :class:`toonbake.camera.Cell`: pixel (column i, row j) of
+    a ``size x size`` cell, row 0 at the top, has its centre at image-plane
+    coordinates ``x = (2 (i + 0.5) / size - 1) h``,
+    ``y = (1 - 2 (j + 0.5) / size) h`` (h the half extent) along right and
+    up. :func:`toonbake.camera.trace_blocks` casts ``samples = K`` rays per
+    pixel; the nearest hit counts.
 
 Values
     RGB = (N + 1) / 2 of the normalised mean of the covered samples' normals
@@ -105,218 +64,46 @@ Octahedral impostors
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from toonbake.conventions import encode_normals, up_frame
-from toonbake.errors import BudgetError, OptionError
+from toonbake.camera import (  # noqa: F401 (the views, re-exported under billboard's names)
+    DEFAULT_MARGIN,
+    NAMED_VIEWS,
+    Frame,
+    MeshScene,
+    View,
+    _clean,
+    as_view,
+    axes,
+    block_bytes,
+    bounding_sphere,
+    make_frame,
+    parse_view,
+    parse_views,
+    view_angles,
+    view_basis,
+    view_direction,
+    trace_blocks,
+)
+from toonbake.camera import check_budget as _check_budget
+from toonbake.conventions import encode_normals
+from toonbake.errors import OptionError
+from toonbake.geometry import face_normals, interpolate_normals
 from toonbake.meshio import Mesh
 
-#: Frame margin each side, as a fraction of the bounding sphere's diameter.
-DEFAULT_MARGIN = 0.02
-#: Named views, as (azimuth, elevation) in degrees (../docs/cli.md).
-NAMED_VIEWS = {
-    "front": (0.0, 0.0),
-    "right": (90.0, 0.0),
-    "back": (180.0, 0.0),
-    "left": (270.0, 0.0),
-    "top": (0.0, 90.0),
-    "bottom": (0.0, -90.0),
-}
 #: Background texels: the encoded zero vector, alpha 0.
 BACKGROUND = (0.5, 0.5, 0.5, 0.0)
 BACK_FACES = ("flip", "keep")
-_BLOCK_RAYS = 1 << 18  # rays per block: bounds the temporaries (~300 B a ray)
 _BYTES_PER_RAY = 320
 _BYTES_PER_PIXEL = 80  # float32 RGBA sheet + the PNG quantisation temporaries (measured ~64 B)
 
-
-@dataclass(frozen=True)
-class View:
-    """A view direction: azimuth and elevation in degrees; ``name`` if it
-    was given by name."""
-
-    azimuth: float
-    elevation: float
-    name: str | None = None
-
-    @property
-    def label(self) -> str:
-        return self.name or f"{self.azimuth:g},{self.elevation:g}"
-
-
-def _check_angles(azimuth: float, elevation: float, option: str) -> None:
-    if not (math.isfinite(azimuth) and math.isfinite(elevation)):
-        raise OptionError(option, f"angles must be finite numbers of degrees, not {azimuth:g},{elevation:g}")
-    if not -90.0 <= elevation <= 90.0:
-        raise OptionError(option, f"elevation {elevation:g} is outside [-90, 90] degrees")
-
-
-def parse_view(text: str, *, option: str = "--view", separator: str = ",") -> View:
-    """A view name (:data:`NAMED_VIEWS`) or ``AZ<separator>EL`` in degrees.
-    OptionError naming ``option`` otherwise."""
-    word = str(text).strip()
-    if word.lower() in NAMED_VIEWS:
-        az, el = NAMED_VIEWS[word.lower()]
-        return View(az, el, word.lower())
-    parts = word.split(separator)
-    names = ", ".join(NAMED_VIEWS)
-    if len(parts) != 2:
-        raise OptionError(option, f"{text!r} is neither a view name ({names}) nor AZ{separator}EL in degrees")
-    try:
-        az, el = (float(p) for p in parts)
-    except ValueError:
-        raise OptionError(option, f"{text!r} is neither a view name ({names}) nor AZ{separator}EL in degrees") from None
-    _check_angles(az, el, option)
-    return View(az, el)
-
-
-def parse_views(text: str, *, option: str = "--views") -> list[View]:
-    """A comma-separated list of views, each a name or ``AZ:EL``."""
-    items = [t for t in str(text).split(",")]
-    if not items or any(not t.strip() for t in items):
-        raise OptionError(option, f"{text!r} is not a comma-separated list of views (names or AZ:EL)")
-    return [parse_view(t, option=option, separator=":") for t in items]
-
-
-def _sincos(degrees: float) -> tuple[float, float]:
-    """(sin, cos) of an angle in degrees, exact at multiples of 90 (named
-    views get exact axes, so their pixels are exactly symmetric)."""
-    turn = degrees % 360.0
-    if turn % 90.0 == 0.0:
-        return {0.0: (0.0, 1.0), 90.0: (1.0, 0.0), 180.0: (0.0, -1.0), 270.0: (-1.0, 0.0)}[turn]
-    r = math.radians(degrees)
-    return math.sin(r), math.cos(r)
-
-
-def axes(up: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(F, R, U) float64: the front L(0,0), right L(90,0) and up axes of the
-    up frame (:mod:`toonbake.conventions`, "Up axes")."""
-    right, upv, front = up_frame(up)
-    return front, right, upv
-
-
-def view_direction(azimuth: float, elevation: float, up: str = "y") -> np.ndarray:
-    """(3,) float64 unit L(AZ, EL): from the centre towards the camera."""
-    front, right, upv = axes(up)
-    sa, ca = _sincos(azimuth)
-    se, ce = _sincos(elevation)
-    return ce * (sa * right + ca * front) + se * upv
-
-
-def view_basis(azimuth: float, elevation: float, up: str = "y") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(direction, right, image_up), each (3,) float64 unit: direction points
-    from the centre to the camera; (right, image_up, direction) is a
-    right-handed orthonormal frame. See the module notes for the poles."""
-    front, right_axis, _ = axes(up)
-    sa, ca = _sincos(azimuth)
-    direction = view_direction(azimuth, elevation, up)
-    right = ca * right_axis - sa * front
-    return direction, right, np.cross(direction, right)
-
-
-def view_angles(direction, up: str = "y") -> tuple[float, float]:
-    """(azimuth in [0, 360), elevation) in degrees of a direction; azimuth 0
-    straight along the up axis."""
-    front, right, upv = axes(up)
-    d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d)
-    x, y = float(d @ right), float(d @ front)
-    elevation = math.degrees(math.asin(max(-1.0, min(1.0, float(d @ upv)))))
-    if math.hypot(x, y) < 1e-12:
-        return 0.0, (90.0 if elevation > 0 else -90.0)
-    return math.degrees(math.atan2(x, y)) % 360.0, elevation
-
-
-def as_view(view, up: str = "y") -> View:
-    """A :class:`View` from a View, a name or ``AZ,EL`` string, an
-    (azimuth, elevation) pair or a 3-vector direction."""
-    if isinstance(view, View):
-        return view
-    if isinstance(view, str):
-        return parse_view(view)
-    values = [float(v) for v in np.asarray(view, dtype=np.float64).reshape(-1)]
-    if len(values) == 2:
-        _check_angles(*values, "view")
-        return View(*values)
-    if len(values) == 3:
-        if not all(map(math.isfinite, values)) or math.hypot(*values) < 1e-12:
-            raise OptionError("view", f"{values} has no direction")
-        return View(*view_angles(values, up))
-    raise OptionError("view", f"{view!r} is not a view name, (azimuth, elevation) or a direction")
-
-
-def bounding_sphere(vertices: np.ndarray, faces: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-    """(centre (3,) float64, radius): the centre of the axis-aligned bounding
-    box of the vertices ``faces`` use (all if None) and the distance to the
-    farthest of them. Contains the mesh; at most sqrt(3) times the minimal
-    sphere's radius, usually within a few percent; deterministic."""
-    v = np.asarray(vertices, dtype=np.float64)
-    if faces is not None:
-        used = np.zeros(len(v), dtype=bool)
-        used[np.asarray(faces).reshape(-1)] = True
-        v = v[used]
-    centre = (v.min(axis=0) + v.max(axis=0)) * 0.5
-    radius = float(np.sqrt(np.max(np.sum((v - centre) ** 2, axis=1))))
-    return centre, radius
-
-
-@dataclass(frozen=True)
-class Camera:
-    """An orthographic camera framing a sphere.
-
-    centre : (3,) float64, the sphere's centre (looked at)
-    radius : the sphere's radius; half_extent : half the frame's width (mesh units)
-    direction, right, up : (3,) float64 unit (see :func:`view_basis`)
-    """
-
-    view: View
-    centre: np.ndarray
-    radius: float
-    half_extent: float
-    direction: np.ndarray
-    right: np.ndarray
-    up: np.ndarray
-
-    def plane_coordinates(self, px: np.ndarray, py: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-        """Continuous pixel coordinates (x right, y down; broadcastable
-        arrays) of a ``size x size`` cell to image-plane coordinates (a, b)
-        along right and up, mesh units: u = x / size, v = 1 - y / size
-        (:mod:`toonbake.conventions`), a = (2u - 1) h, b = (2v - 1) h."""
-        h = self.half_extent
-        return (2.0 * np.asarray(px) / size - 1.0) * h, (1.0 - 2.0 * np.asarray(py) / size) * h
-
-    def ray_origins(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """``(..., 3)`` origins, ``2 radius`` in front of the centre, of the
-        rays through image-plane points (a, b) (broadcastable); they run
-        along ``-direction`` for :attr:`ray_length`."""
-        base = self.centre + 2.0 * self.radius * self.direction
-        return base + np.asarray(a)[..., None] * self.right + np.asarray(b)[..., None] * self.up
-
-    @property
-    def ray_length(self) -> float:
-        return 4.0 * self.radius
-
-    def as_dict(self) -> dict:
-        return {
-            "azimuth": self.view.azimuth,
-            "elevation": self.view.elevation,
-            "name": self.view.name,
-            "direction": _clean(self.direction),
-            "right": _clean(self.right),
-            "up": _clean(self.up),
-        }
-
-
-def make_camera(view: View, centre: np.ndarray, radius: float, *, up: str = "y", margin: float = DEFAULT_MARGIN) -> Camera:
-    """The camera of ``view`` framing the sphere (centre, radius)."""
-    if not (math.isfinite(margin) and margin >= 0):
-        raise OptionError("--margin", f"must be 0 or more, not {margin:g}")
-    direction, right, image_up = view_basis(view.azimuth, view.elevation, up)
-    return Camera(view, np.asarray(centre, dtype=np.float64), float(radius), float(radius) * (1.0 + 2.0 * margin), direction, right, image_up)
+# A billboard's cameras are orthographic frames (kept here under the names
+# billboard callers know).
+Camera = Frame
+make_camera = make_frame
 
 
 def octahedral_direction(p, q) -> np.ndarray:
@@ -385,7 +172,7 @@ def estimate_bytes(pixels: int, samples: int, faces: int, vertices: int, *, row:
     """Upper estimate of a render's peak memory, before allocating any of it.
     ``row``: pixels in a row of a cell (a block holds at least one row)."""
     row = pixels if row is None else row
-    block = min(pixels * samples, max(_BLOCK_RAYS, row * samples)) * _BYTES_PER_RAY
+    block = block_bytes(pixels, row, samples, _BYTES_PER_RAY)
     mesh = faces * (72 + 24 + 12 + 96) + vertices * (24 + 12 + 24)
     return int(pixels * _BYTES_PER_PIXEL + block + mesh)
 
@@ -393,12 +180,7 @@ def estimate_bytes(pixels: int, samples: int, faces: int, vertices: int, *, row:
 def check_budget(width: int, height: int, samples: int, *, faces: int, vertices: int, max_memory: int) -> int:
     """BudgetError unless a ``width x height`` render fits ``max_memory`` bytes."""
     need = estimate_bytes(width * height, samples, faces, vertices, row=width)
-    if need > max_memory:
-        raise BudgetError(
-            f"--size: a {width} x {height} billboard with --samples {samples} needs about "
-            f"{need / 2**30:.1f} GiB, more than --max-memory {max_memory / 2**30:.1f} GiB"
-        )
-    return need
+    return _check_budget(need, max_memory, what="billboard", width=width, height=height, samples=samples)
 
 
 @dataclass(frozen=True)
@@ -424,51 +206,38 @@ class Sheet:
         return self.pixels[r * s : (r + 1) * s, c * s : (c + 1) * s]
 
 
-def _clean(v) -> list[float]:
-    """A vector for JSON: no -0.0, no 1e-17 noise from trigonometry."""
-    return [float(round(float(x), 15)) + 0.0 for x in np.asarray(v).reshape(-1)]
+def back_faces_of(mesh: Mesh, prim: np.ndarray, normals: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """(N,) bool: the back-face hits (module notes) among hits on triangles
+    ``prim`` (N,) with interpolated ``normals`` (N, 3), seen from
+    ``direction`` (3,) (towards the camera): the geometric normal, turned to
+    the interpolated normal's side, faces away from the camera."""
+    geometric = face_normals(mesh.vertices, mesh.faces[prim])
+    side = np.einsum("ij,ij->i", geometric, normals)
+    return side * (geometric @ direction) < 0
 
 
-def _render_cell(out: np.ndarray, camera: Camera, scene, corner_normals: np.ndarray, mesh: Mesh, *, size: int, samples: int, flip: bool, counts: dict) -> None:
-    """Render one view into ``out`` (size, size, 4) float32, block of rows by block."""
-    from toonbake.bake import hit_normals
-    from toonbake.geometry import face_normals
-    from toonbake.raster import sample_offsets
-
-    offsets = sample_offsets(samples)  # (K, 2), x right, y down, in [0, 1)
-    k = len(offsets)
-    rows_per_block = max(1, _BLOCK_RAYS // (size * k))
-    columns = np.arange(size, dtype=np.float64)
-    direction = np.broadcast_to(-camera.direction, (1, 3))
-    for r0 in range(0, size, rows_per_block):
-        r1 = min(size, r0 + rows_per_block)
-        rows = np.arange(r0, r1, dtype=np.float64)
-        # Separable: x varies along columns, y along rows; samples last.
-        a, b = camera.plane_coordinates(columns[None, :, None] + offsets[:, 0], rows[:, None, None] + offsets[:, 1], size)
-        origins = camera.ray_origins(a, b).reshape(-1, 3)
-        hits = scene.intersect(origins, np.broadcast_to(direction, origins.shape), camera.ray_length)
-        hit = hits.prim >= 0
-        prim = hits.prim[hit]
-        normals = hit_normals(corner_normals, prim, hits.u[hit], hits.v[hit])
-        # Back-face hit: the geometric normal, turned to the interpolated
-        # normal's side, faces away from the camera (see the module notes).
-        geometric = face_normals(mesh.vertices, mesh.faces[prim])
-        side = np.einsum("ij,ij->i", geometric, normals)
-        back = side * (geometric @ camera.direction) < 0
+def _render_cell(out: np.ndarray, frame: Frame, scene: MeshScene, *, size: int, samples: int, flip: bool, counts: dict) -> None:
+    """Render one view into ``out`` (size, size, 4) float32: trace, then the
+    normals at the hits, then the back-face rule, block of rows by block."""
+    for r0, r1, surface in trace_blocks(scene, frame.cell(size), samples=samples):
+        hit = surface.hit  # (rows, size, K)
+        prim = surface.prim[hit]
+        normals = interpolate_normals(scene.corner_normals, prim, (surface.u[hit], surface.v[hit]))
+        back = back_faces_of(scene.mesh, prim, normals, frame.direction)
         if flip:
             normals[back] = -normals[back]
-        counts["rays"] += len(origins)
+        counts["rays"] += hit.size
         counts["hits"] += int(hit.sum())
         counts["back_face_hits"] += int(back.sum())
-        sums = np.zeros((len(origins), 3))
+        sums = np.zeros(hit.shape + (3,))
         sums[hit] = normals
-        sums = sums.reshape(r1 - r0, size, k, 3).sum(axis=2)
-        covered = hit.reshape(r1 - r0, size, k).sum(axis=2)
+        sums = sums.sum(axis=2)
+        covered = hit.sum(axis=2)
         length = np.linalg.norm(sums, axis=-1, keepdims=True)
         unit = np.divide(sums, length, out=np.zeros_like(sums), where=length > 0)
         block = out[r0:r1]
         block[..., :3] = encode_normals(unit)
-        block[..., 3] = covered / k
+        block[..., 3] = covered / surface.samples
 
 
 def render_sheet(
@@ -486,13 +255,60 @@ def render_sheet(
     max_memory: int | None = None,
     progress=None,
 ) -> Sheet:
-    """Render ``views`` (anything :func:`as_view` takes) of ``mesh`` into one
-    sheet of ``size x size`` cells, ``columns`` per row (default: all in one
-    row). Where the mesh has no normals they are computed with
-    ``crease_angle`` (as the bake does). See the module notes."""
-    from toonbake.bake import high_corner_normals
-    from toonbake.rays import RayScene
+    """Render several views of a mesh into one sheet of billboards.
 
+    Each view is traced (:func:`toonbake.camera.trace_blocks`), the mesh's
+    normals are interpolated at the hits, then the back-face rule applies
+    (module notes).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The mesh; where it has no normals they are computed with
+        ``crease_angle`` degrees (as the bake does).
+    views : sequence
+        Anything :func:`toonbake.camera.as_view` takes: :class:`View`,
+        names, ``"AZ,EL"``, (azimuth, elevation) pairs or directions.
+    size : int
+        Width and height of each cell, pixels.
+    columns : int, optional
+        Cells per row (default: all in one row).
+    up : str
+        The mesh's up axis (:data:`toonbake.conventions.UP_AXES`).
+    margin : float
+        Frame margin each side, as a fraction of the bounding sphere's diameter.
+    samples : int
+        Rays per pixel (fractional alpha at the silhouette).
+    back_faces : {"flip", "keep"}
+        Store the normal of the side seen, or the mesh's own.
+    crease_angle : float
+        Degrees, for computed normals.
+    threads : int, optional
+        Ray-casting threads (default: the CPUs available).
+    max_memory : int, optional
+        BudgetError before anything is allocated if the render would need
+        more bytes than this.
+    progress : callable, optional
+        ``progress(stage)`` with a line of text per stage.
+
+    Returns
+    -------
+    Sheet
+        ``pixels`` ``(rows * size, columns * size, 4)`` float32, RGB =
+        (N + 1) / 2 of object-space normals, A = coverage; one camera per
+        cell; stats.
+
+    Examples
+    --------
+    >>> from toonbake.procedural import icosphere
+    >>> sheet = render_sheet(icosphere(3), ["front", "right", "top"], size=16, samples=4)
+    >>> sheet.pixels.shape, sheet.columns, sheet.rows
+    ((16, 48, 4), 3, 1)
+    >>> [camera.view.label for camera in sheet.cameras]
+    ['front', 'right', 'top']
+    >>> sheet.stats["rays"]["back_face_hits"]  # a closed sphere shows no inside
+    0
+    """
     say = progress or (lambda stage: None)
     axes(up)
     views = [as_view(v, up) for v in views]
@@ -516,11 +332,9 @@ def render_sheet(
     centre, radius = bounding_sphere(mesh.vertices, mesh.faces)
     cameras = [make_camera(v, centre, radius, up=up, margin=margin) for v in views]
     say("uploading the mesh to Embree")
-    scene = RayScene(mesh.vertices, mesh.faces, threads=threads)
-    seconds["scene"] = scene.upload_seconds + scene.commit_seconds
-    t1 = time.perf_counter()
-    corner_normals = high_corner_normals(mesh, crease_angle)
-    seconds["normals"] = time.perf_counter() - t1
+    scene = MeshScene(mesh, crease_angle=crease_angle, threads=threads)
+    seconds["scene"] = scene.rays.upload_seconds + scene.rays.commit_seconds
+    seconds["normals"] = scene.normals_seconds
 
     pixels = np.empty((rows * size, columns * size, 4), dtype=np.float32)
     pixels[...] = BACKGROUND
@@ -529,7 +343,7 @@ def render_sheet(
     sheet = Sheet(pixels, size, columns, rows, cameras, stats={}, seconds=seconds)
     for k, camera in enumerate(cameras):
         say(f"casting rays for view {k + 1} of {len(cameras)} ({camera.view.label})")
-        _render_cell(sheet.cell(k), camera, scene, corner_normals, mesh, size=size, samples=samples, flip=back_faces == "flip", counts=counts)
+        _render_cell(sheet.cell(k), camera, scene, size=size, samples=samples, flip=back_faces == "flip", counts=counts)
     seconds["rays"] = time.perf_counter() - t1
     seconds["total"] = time.perf_counter() - t0
 
@@ -538,7 +352,7 @@ def render_sheet(
         {
             "faces": int(len(mesh.faces)),
             "vertices": int(len(mesh.vertices)),
-            "normals": "file" if mesh.normals is not None else f"computed (crease angle {crease_angle:g} deg)",
+            "normals": scene.normals_source,
             "bounding_sphere": {"centre": _clean(centre), "radius": radius, "method": "bounding-box centre, farthest vertex"},
             "half_extent": cameras[0].half_extent,
             "rays": counts,
@@ -565,9 +379,39 @@ def render(
     crease_angle: float = 60.0,
     threads: int | None = None,
 ) -> np.ndarray:
-    """One view of ``mesh``: ``(size, size, 4)`` float32, RGB = (N + 1) / 2
-    (object space), A = coverage. ``view``: a :class:`View`, a name,
-    ``"AZ,EL"``, an (azimuth, elevation) pair or a direction towards the
-    camera."""
+    """One view of a mesh as a billboard: its object-space normals with alpha.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The mesh (normals computed with ``crease_angle`` where it has none).
+    view : View, str, pair or direction
+        A :class:`View`, a name, ``"AZ,EL"``, an (azimuth, elevation) pair or
+        a 3-vector towards the camera.
+    size : int
+        Width and height, pixels.
+    up, margin, samples, back_faces, crease_angle, threads
+        As for :func:`render_sheet`.
+
+    Returns
+    -------
+    (size, size, 4) float32
+        RGB = (N + 1) / 2 (object space), A = coverage; background
+        :data:`BACKGROUND`.
+
+    Examples
+    --------
+    The front of a unit sphere faces the camera: its centre pixel holds
+    N = (0, 0, 1), encoded (0.5, 0.5, 1), and a corner is background.
+
+    >>> from toonbake.procedural import icosphere
+    >>> image = render(icosphere(4), "front", size=9)
+    >>> image.shape, image.dtype
+    ((9, 9, 4), dtype('float32'))
+    >>> np.round(image[4, 4], 2)
+    array([0.5, 0.5, 1. , 1. ], dtype=float32)
+    >>> image[0, 0].tolist()
+    [0.5, 0.5, 0.5, 0.0]
+    """
     sheet = render_sheet(mesh, [view], size=size, up=up, margin=margin, samples=samples, back_faces=back_faces, crease_angle=crease_angle, threads=threads)
     return sheet.pixels

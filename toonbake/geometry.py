@@ -1,5 +1,6 @@
 """Pure array geometry: welding, face and vertex normals, crease-aware corner
-normals. Vertices (V, 3) float64, faces (F, 3) int64."""
+normals, barycentric interpolation. Vertices (V, 3) float64, faces (F, 3)
+int64."""
 
 from __future__ import annotations
 
@@ -121,6 +122,73 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     keep = np.einsum("ij,ij->i", fu[fa], fu[fb]) >= np.cos(np.radians(crease_angle))
     result[order] = _unit(_scatter_add(a[keep], fn[fb[keep]], len(order)))
     return result.reshape(n_faces, 3, 3)
+
+
+def shading_normals(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, crease_angle: float) -> np.ndarray:
+    """(F, 3, 3) float32 a mesh's normals per corner: its file's ``normals``
+    (V, 3), else :func:`corner_normals` with ``crease_angle``. float32 halves
+    the memory traffic of the per-hit lookup and is as precise as Embree's
+    float32 hits themselves."""
+    if normals is not None:
+        return np.asarray(normals).astype(np.float32)[faces]
+    return corner_normals(vertices, faces, crease_angle).astype(np.float32)
+
+
+def interpolate(corner_values: np.ndarray, triangle: np.ndarray, bary, *, dtype=None) -> np.ndarray:
+    """Per-corner values interpolated at points given by barycentrics.
+
+    Parameters
+    ----------
+    corner_values : (F, 3) or (F, 3, C) array
+        The values at each face's three corners (``Mesh.corners`` for
+        positions, ``uvs[faces]`` for texture coordinates, per-corner normals).
+        Per-corner rather than per-vertex + faces, so values that split at a
+        vertex (UV seams, creases) are interpolated as the face sees them.
+    triangle : (N,) int
+        The face of each point.
+    bary : pair of (N,) arrays, or (N, 2) array
+        Embree's barycentrics ``(u, v)``: the point is
+        ``(1 - u - v) p0 + u p1 + v p2``.
+    dtype : numpy dtype, optional
+        The arithmetic's precision; by default that of ``corner_values``
+        (float32 per-corner normals stay float32, as the bake computes
+        them). ``np.float64`` widens first (the preview's hit points and UVs).
+
+    Returns
+    -------
+    (N,) or (N, C) array of ``dtype``
+        ``c0 + u (c1 - c0) + v (c2 - c0)``: exact for a field linear over
+        each face, and written this one way so every caller gets the same
+        bits.
+
+    Examples
+    --------
+    >>> corners = np.array([[[0.0], [1.0], [2.0]]])  # f = x + 2 y on one face
+    >>> interpolate(corners, np.array([0, 0]), (np.array([0.25, 0.5]), np.array([0.5, 0.0])))
+    array([[1.25],
+           [0.5 ]])
+    """
+    c = np.asarray(corner_values)[triangle]
+    if dtype is not None:
+        c = c.astype(dtype)
+    if isinstance(bary, np.ndarray) and bary.ndim == 2:
+        u, v = bary[:, 0], bary[:, 1]
+    else:
+        u, v = bary
+    trailing = (1,) * (c.ndim - 2)  # broadcast u, v over the value's channels
+    u = np.asarray(u, dtype=c.dtype)
+    v = np.asarray(v, dtype=c.dtype)
+    u, v = u.reshape(u.shape + trailing), v.reshape(v.shape + trailing)
+    return c[:, 0] + u * (c[:, 1] - c[:, 0]) + v * (c[:, 2] - c[:, 0])
+
+
+def interpolate_normals(corner_normals: np.ndarray, triangle: np.ndarray, bary) -> np.ndarray:
+    """(N, 3) unit normals: per-corner normals (F, 3, 3) interpolated at
+    Embree's barycentrics (:func:`interpolate`, in their own dtype) and
+    normalised (a zero sum stays zero). The bake's and the billboard's hit
+    normals."""
+    n = interpolate(corner_normals, triangle, bary)
+    return n / np.maximum(np.sqrt(np.einsum("ij,ij->i", n, n)), 1e-30)[:, None]
 
 
 def boundary_edges(faces: np.ndarray) -> np.ndarray:

@@ -89,13 +89,13 @@ from toonbake.camera import (  # noqa: F401 (the views, re-exported under billbo
     trace_blocks,
 )
 from toonbake.camera import check_budget as _check_budget
-from toonbake.conventions import encode_normals
+from toonbake.conventions import NO_NORMAL, encode_normals
 from toonbake.errors import OptionError
 from toonbake.geometry import face_normals, interpolate_normals
 from toonbake.meshio import Mesh
 
 #: Background texels: the encoded zero vector, alpha 0.
-BACKGROUND = (0.5, 0.5, 0.5, 0.0)
+BACKGROUND = NO_NORMAL
 BACK_FACES = ("flip", "keep")
 _BYTES_PER_RAY = 320
 _BYTES_PER_PIXEL = 80  # float32 RGBA sheet + the PNG quantisation temporaries (measured ~64 B)

@@ -89,7 +89,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from toonbake.conventions import from_up_frame, up_frame
-from toonbake.errors import BudgetError, OptionError
+from toonbake.errors import BudgetError, MeshError, OptionError
 
 #: Frame margin each side, as a fraction of the bounding sphere's diameter.
 DEFAULT_MARGIN = 0.02
@@ -460,9 +460,7 @@ class Camera:
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if self.projection != "perspective":
             return np.broadcast_to(np.asarray(self.frame.direction, np.float32), points.shape).copy()
-        v = self.eye - points
-        length = np.linalg.norm(v, axis=-1, keepdims=True)
-        return np.divide(v, length, out=np.zeros_like(v), where=length > 0).astype(np.float32)
+        return unit(self.eye - points)
 
     def to_object(self, vector) -> np.ndarray:
         """A vector given in the camera's frame (x right, y up, z towards
@@ -625,6 +623,31 @@ class MeshScene:
     def trace(self, camera, *, samples: int = 1) -> Surface:
         """The nearest hit of every pixel sample of ``camera`` (:func:`trace`)."""
         return trace(self, camera, samples=samples)
+
+    def points(self, surface: Surface) -> np.ndarray:
+        """(H, W, K, 3) float64 hit points (zero on a miss)."""
+        return surface.interpolate(self.mesh.corners)
+
+    def normals(self, surface: Surface) -> tuple[np.ndarray, np.ndarray]:
+        """The mesh's normals interpolated at the hits, averaged over each
+        pixel's samples: ``(normals (H, W, 3) float32 unit, zero where
+        nothing was hit; coverage (H, W) float32)``."""
+        n = surface.interpolate(self.corner_normals)
+        n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-30)
+        return unit(n.sum(axis=2)), surface.coverage
+
+    def uvs(self, surface: Surface) -> np.ndarray:
+        """(H, W, K, 2) float64 texture coordinates at the hits."""
+        if self.mesh.uvs is None:
+            raise MeshError("the mesh has no texture coordinates (vt): render the low mesh the bake wrote (NAME.low.obj)")
+        return surface.interpolate(self.mesh.uvs[self.mesh.faces])
+
+
+def unit(n: np.ndarray) -> np.ndarray:
+    """``n`` (..., 3) normalised along its last axis, zero where it is
+    zero: float32 (a render's normal images)."""
+    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0).astype(np.float32)
 
 
 def _scene_and_mesh(scene_or_mesh):

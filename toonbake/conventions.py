@@ -50,6 +50,10 @@ from __future__ import annotations
 
 import numpy as np
 
+#: A texel or pixel with no normal: the encoded zero vector (0.5 grey) with
+#: alpha 0. A billboard's background, which ``shade`` recognises as such.
+NO_NORMAL = (0.5, 0.5, 0.5, 0.0)
+
 #: The up axes ``--up`` takes; ``y`` and ``z`` are also accepted, for +y and +z.
 UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
 

@@ -1,6 +1,8 @@
-"""Screen-space lines of a preview: outlines found in the rendered buffers
-(after Saito & Takahashi 1990, which the paper cites) and the mesh's crease
-edges drawn as lines.
+"""Screen-space lines of a traced view (a preview's, over
+:mod:`toonbake.camera`): outlines found in the rendered buffers (after Saito
+& Takahashi 1990, which the paper cites) and the mesh's crease edges drawn as
+lines. :func:`line_coverage` runs both passes on a camera's
+:class:`toonbake.camera.Surface`.
 
 Sample images
     Every pass runs on one *sample image* at a time: sample k of every pixel
@@ -253,3 +255,56 @@ def segment_coverage(p0: np.ndarray, p1: np.ndarray, shape: tuple[int, int], off
     value = np.clip(reach - distance, 0.0, 1.0).astype(np.float32)
     np.maximum.at(out, (cy, cx), value)
     return out
+
+
+def line_coverage(scene, camera, surface, lines: Lines) -> np.ndarray:
+    """Coverage of the outlines and crease lines (module notes) at every
+    pixel sample of a traced view: ``(H, W, K)`` float32 in [0, 1], each pass
+    run per sample image.
+
+    scene : :class:`toonbake.camera.MeshScene`; camera : the
+    :class:`toonbake.camera.Camera` traced; surface : its
+    :class:`toonbake.camera.Surface` (:func:`toonbake.camera.trace`)."""
+    from toonbake.raster import sample_offsets
+
+    offsets = sample_offsets(surface.samples)
+    out = np.zeros(surface.prim.shape, np.float32)
+    height, width = out.shape[:2]
+    welded, face_normals = scene.welded
+    pieces = visible_creases(scene, camera, lines.crease_angle) if lines.creases else None
+    for k, offset in enumerate(offsets):
+        if lines.outline:
+            one = surface.sample(k)
+            hit, prim = one.hit[:, :, 0], np.maximum(one.prim[:, :, 0], 0)
+            xy = np.stack(np.meshgrid(np.arange(width) + offset[0], np.arange(height) + offset[1]), axis=-1)
+            _, directions, _ = camera.rays(xy)
+            normals = one.interpolate(scene.corner_normals)[:, :, 0]
+            normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
+            marked = outline_pixels(
+                scene.points(one)[:, :, 0], face_normals[prim], normals, directions.reshape(height, width, 3), hit, welded[prim], radius=camera.frame.radius
+            )
+            out[:, :, k] = falloff(marked, lines.width)
+        if pieces is not None:
+            np.maximum(out[:, :, k], segment_coverage(*pieces, (height, width), offset, lines.width), out=out[:, :, k])
+    return out
+
+
+def visible_creases(scene, camera, angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """The visible parts of the mesh's crease edges in pixel coordinates:
+    ``(p0 (S, 2), p1 (S, 2))``, pieces at most a pixel long, each kept where
+    the camera's ray to its midpoint reaches it."""
+    edges = crease_edges(scene.mesh.vertices, scene.mesh.faces, angle)
+    if len(edges) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    ends = camera.project(edges.reshape(-1, 3)).reshape(-1, 2, 2)
+    pieces = np.maximum(1, np.ceil(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)).astype(np.int64))
+    edge = np.repeat(np.arange(len(edges)), pieces)
+    start = np.repeat(np.cumsum(pieces) - pieces, pieces)
+    f0 = ((np.arange(len(edge)) - start) / pieces[edge])[:, None]
+    f1 = f0 + 1.0 / pieces[edge][:, None]
+    a, b = edges[edge, 0], edges[edge, 1] - edges[edge, 0]
+    origins, directions, distance = camera.rays_to(a + 0.5 * (f0 + f1) * b)
+    slack = 1e-3 * camera.frame.radius  # Embree's float32 hits on the edge's own faces
+    hits = scene.rays.intersect(origins, directions, distance + slack)
+    keep = ~hits.hit | (hits.t >= distance - slack)
+    return camera.project(a[keep] + f0[keep] * b[keep]), camera.project(a[keep] + f1[keep] * b[keep])

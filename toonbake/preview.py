@@ -7,10 +7,11 @@ those give the hit's UV, and the UV a bilinear texture lookup. No second
 renderer, no lighting beyond the paper's shading.
 
 Camera
-    The views and framing are the billboard's (:mod:`toonbake.billboard`):
-    ``--view AZ,EL`` puts the camera in direction ``L(AZ, EL)`` of the sweep
-    formula from the centre of the bounding sphere, image right and up as
-    there. ``orthographic`` frames the sphere (radius times ``1 + 2 margin``)
+    :class:`toonbake.camera.Camera` (views, framing and rays are written
+    there, once, for billboards and previews): ``--view AZ,EL`` puts the
+    camera in direction ``L(AZ, EL)`` of the sweep formula from the centre of
+    the bounding sphere, image right and up as for a billboard.
+    ``orthographic`` frames the sphere (radius times ``1 + 2 margin``)
     exactly as a billboard does, across the *shorter* side of a ``W x H``
     image; pixels are square. ``perspective`` puts the eye at distance
     ``D = R / sin(fov / 2)`` (R the framed radius) so that the sphere's
@@ -18,6 +19,7 @@ Camera
     across the shorter side. Pixel (column i, row j) is sampled at
     ``(i + 0.5, j + 0.5)`` (:mod:`toonbake.conventions`), or at the
     :func:`toonbake.raster.sample_offsets` of the pixel with ``samples > 1``.
+    A render is :func:`toonbake.camera.trace`, then shading.
 
 Texture lookup
     ``UV = (1 - u - v) uv0 + u uv1 + v uv2`` of the hit triangle, then
@@ -59,7 +61,7 @@ Atlas shading (``--shading atlas``: "exactly as ``toonbake shade`` would")
 
 Mesh normals in atlas mode (the high mesh, and the low mesh without a map)
     The mesh's normals are interpolated at each hit as the bake does
-    (:func:`toonbake.bake.hit_normals`), averaged over a pixel's samples and
+    (:func:`toonbake.geometry.interpolate`), averaged over a pixel's samples and
     renormalised, into an object-space normal image with alpha = coverage.
     That image is shaded by the same two functions, so the ramp and light
     are the same; its edges are eqs. 1-2 on the rendered normal image
@@ -92,21 +94,33 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from toonbake import billboard, ramps
-from toonbake.conventions import decode_normals, encode_normals
-from toonbake.errors import BudgetError, ImageError, MeshError, OptionError
+from toonbake import outline, ramps
+from toonbake.camera import (  # noqa: F401 (the camera and trace, re-exported under preview's names)
+    DEFAULT_FOV,
+    PROJECTIONS,
+    BLOCK_RAYS as _BLOCK_RAYS,
+    Camera,
+    MeshScene,
+    Surface,
+    View,
+    as_view,
+    block_bytes,
+    check_projection,
+    framing_sphere,
+    make_camera,
+    unit as _unit,
+)
+from toonbake.camera import check_budget as _check_budget
+from toonbake.conventions import NO_NORMAL, decode_normals, encode_normals
+from toonbake.errors import ImageError, MeshError, OptionError
 from toonbake.meshio import Mesh
 from toonbake.outline import Lines
 from toonbake.ramps import Ramp
 
-PROJECTIONS = ("orthographic", "perspective")
 SHADINGS = ("fragment", "atlas")
-#: Full field of view across the shorter image side, degrees.
-DEFAULT_FOV = 35.0
 #: A three-quarter view from above: shows the form better than the front.
 DEFAULT_VIEW = "30,20"
 LIGHT_SPACES = ("object", "view")
-_BLOCK_RAYS = 1 << 18  # rays per block (bounds the ray temporaries)
 _BYTES_PER_SAMPLE = 16 + 48  # the kept hit (prim, u, v) + per-block temporaries
 _BYTES_PER_PIXEL = 4 * 4 * 8  # a handful of float32 RGBA / normal images per panel
 
@@ -127,302 +141,26 @@ def parse_size(text: str, *, option: str = "--size") -> tuple[int, int]:
     return width, height
 
 
-@dataclass(frozen=True)
-class Camera:
-    """An orbit camera looking at the bounding sphere's centre.
-
-    ``frame`` is the billboard camera of the view (centre, radius, basis,
-    ``half_extent`` = the framed radius); ``fov`` in degrees (perspective
-    only). ``eye`` (3,) is the perspective eye (None for orthographic).
-    """
-
-    frame: billboard.Camera
-    width: int
-    height: int
-    projection: str = "orthographic"
-    fov: float = DEFAULT_FOV
-
-    @property
-    def view(self) -> billboard.View:
-        return self.frame.view
-
-    @property
-    def distance(self) -> float:
-        """Eye distance from the centre (perspective)."""
-        return self.frame.half_extent / math.sin(math.radians(self.fov) / 2.0)
-
-    @property
-    def eye(self) -> np.ndarray | None:
-        if self.projection != "perspective":
-            return None
-        return self.frame.centre + self.distance * self.frame.direction
-
-    def plane(self, xy: np.ndarray) -> np.ndarray:
-        """Continuous pixel coordinates ``(..., 2)`` (x right, y down) to
-        image-plane coordinates ``(..., 2)`` along (right, up): mesh units
-        for orthographic, tangents of the angle off axis for perspective.
-        The shorter image side spans ``[-1, 1]`` times the half extent."""
-        xy = np.asarray(xy, dtype=np.float64)
-        half = 0.5 * min(self.width, self.height)
-        scale = self.frame.half_extent if self.projection == "orthographic" else math.tan(math.radians(self.fov) / 2.0)
-        out = np.empty(xy.shape, dtype=np.float64)
-        out[..., 0] = (xy[..., 0] - 0.5 * self.width) * (scale / half)
-        out[..., 1] = (0.5 * self.height - xy[..., 1]) * (scale / half)
-        return out
-
-    def rays(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """``(origins (N, 3), unit directions (N, 3), tfar)`` of the rays
-        through pixel coordinates ``xy`` ``(..., 2)``; the nearest hit within
-        ``tfar`` of the origin is what the pixel sees."""
-        plane = self.plane(xy).reshape(-1, 2)
-        frame = self.frame
-        if self.projection == "orthographic":
-            origins = frame.ray_origins(plane[:, 0], plane[:, 1])
-            directions = np.broadcast_to(-frame.direction, origins.shape)
-            return origins, directions, frame.ray_length
-        d = -frame.direction + plane[:, :1] * frame.right + plane[:, 1:2] * frame.up
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        origins = np.broadcast_to(self.eye, d.shape)
-        return origins, d, self.distance + frame.radius
-
-    def project(self, points: np.ndarray) -> np.ndarray:
-        """Object-space points ``(N, 3)`` to continuous pixel coordinates
-        ``(N, 2)`` (x right, y down): the inverse of :meth:`plane`."""
-        frame = self.frame
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        if self.projection == "orthographic":
-            rel = points - frame.centre
-            plane, scale = np.stack([rel @ frame.right, rel @ frame.up], axis=1), frame.half_extent
-        else:
-            rel = points - self.eye
-            plane = np.stack([rel @ frame.right, rel @ frame.up], axis=1) / -(rel @ frame.direction)[:, None]
-            scale = math.tan(math.radians(self.fov) / 2.0)
-        half = 0.5 * min(self.width, self.height)
-        return np.stack([plane[:, 0] * (half / scale) + 0.5 * self.width, 0.5 * self.height - plane[:, 1] * (half / scale)], axis=1)
-
-    def rays_to(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(origins (N, 3), unit directions (N, 3), distances (N,))`` of the
-        camera's rays that reach object-space ``points`` (N, 3)."""
-        frame = self.frame
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        if self.projection == "orthographic":
-            rel = points - frame.centre
-            origins = frame.ray_origins(rel @ frame.right, rel @ frame.up)
-            return origins, np.broadcast_to(-frame.direction, origins.shape), (origins - points) @ frame.direction
-        d = points - self.eye
-        t = np.linalg.norm(d, axis=1)
-        return np.broadcast_to(self.eye, d.shape), d / t[:, None], t
-
-    def to_object(self, vector) -> np.ndarray:
-        """A vector given in the camera's frame (x right, y up, z towards
-        the camera) in object space."""
-        x, y, z = np.asarray(vector, dtype=np.float64).reshape(3)
-        return x * self.frame.right + y * self.frame.up + z * self.frame.direction
-
-    def as_dict(self) -> dict:
-        d = self.frame.as_dict()
-        d.update({"projection": self.projection, "width": self.width, "height": self.height})
-        if self.projection == "perspective":
-            d["fov"] = self.fov
-            d["eye"] = [float(round(float(x), 15)) + 0.0 for x in self.eye]
-            d["distance"] = self.distance
-        else:
-            d["half_extent"] = self.frame.half_extent
-        return d
-
-
-def check_projection(projection: str, fov: float) -> None:
-    if projection not in PROJECTIONS:
-        raise OptionError("--projection", f"{projection!r} is not one of {', '.join(PROJECTIONS)}")
-    if not (math.isfinite(fov) and 0.0 < fov < 180.0):
-        raise OptionError("--fov", f"must be between 0 and 180 degrees, not {fov:g}")
-
-
-def framing_sphere(*meshes: Mesh) -> tuple[np.ndarray, float]:
-    """The bounding sphere (:func:`toonbake.billboard.bounding_sphere`) of
-    every vertex the meshes' faces use: one frame for a low mesh and the
-    high mesh it is compared with."""
-    used = []
-    for mesh in meshes:
-        mask = np.zeros(len(mesh.vertices), dtype=bool)
-        mask[mesh.faces.reshape(-1)] = True
-        used.append(mesh.vertices[mask])
-    return billboard.bounding_sphere(np.concatenate(used))
-
-
-def make_camera(
-    view,
-    sphere: tuple[np.ndarray, float],
-    *,
-    width: int,
-    height: int,
-    up: str = "y",
-    projection: str = "orthographic",
-    fov: float = DEFAULT_FOV,
-    margin: float = billboard.DEFAULT_MARGIN,
-) -> Camera:
-    """The camera of ``view`` (anything :func:`toonbake.billboard.as_view`
-    takes) framing ``sphere`` = (centre, radius) in a ``width x height`` image."""
-    check_projection(projection, fov)
-    if width < 1 or height < 1:
-        raise OptionError("--size", f"must be 1 or more pixels each way, not {width}x{height}")
-    billboard.axes(up)
-    centre, radius = sphere
-    frame = billboard.make_camera(billboard.as_view(view, up), centre, radius, up=up, margin=margin)
-    return Camera(frame, int(width), int(height), projection, float(fov))
-
-
-def turntable_views(view, frames: int, *, up: str = "y") -> list[billboard.View]:
+def turntable_views(view, frames: int, *, up: str = "y") -> list[View]:
     """``frames`` views around the up axis: frame k at azimuth
     ``AZ + 360 k / frames``, the elevation of ``view`` (frame 0 is ``view``)."""
     if not isinstance(frames, (int, np.integer)) or frames < 1:
         raise OptionError("--turntable", f"must be 1 or more frames, not {frames}")
-    first = billboard.as_view(view, up)
-    return [first] + [billboard.View(first.azimuth + 360.0 * k / frames, first.elevation) for k in range(1, frames)]
+    first = as_view(view, up)
+    return [first] + [View(first.azimuth + 360.0 * k / frames, first.elevation) for k in range(1, frames)]
 
 
 def estimate_bytes(width: int, height: int, samples: int, *, panels: int = 1) -> int:
     """Upper estimate of a render's peak memory (one view), before any of it
     is allocated."""
     pixels = width * height
-    block = min(pixels * samples, max(_BLOCK_RAYS, width * samples)) * 120
+    block = block_bytes(pixels, width, samples, 120)
     return int(pixels * samples * _BYTES_PER_SAMPLE * panels + pixels * _BYTES_PER_PIXEL * (panels + 2) + block)
 
 
 def check_budget(width: int, height: int, samples: int, *, panels: int, max_memory: int) -> int:
     need = estimate_bytes(width, height, samples, panels=panels)
-    if need > max_memory:
-        raise BudgetError(
-            f"--size: a {width} x {height} preview with --samples {samples} needs about "
-            f"{need / 2**30:.1f} GiB, more than --max-memory {max_memory / 2**30:.1f} GiB"
-        )
-    return need
-
-
-@dataclass(frozen=True, eq=False)
-class Surface:
-    """What the primary rays of one view hit: per pixel sample.
-
-    prim : (H, W, K) int64 triangle, -1 where the ray missed
-    u, v : (H, W, K) float32 barycentrics (point = (1-u-v) p0 + u p1 + v p2), 0 on a miss
-    t : (H, W, K) float32 distance along the ray, inf on a miss
-    """
-
-    prim: np.ndarray
-    u: np.ndarray
-    v: np.ndarray
-    t: np.ndarray
-
-    @property
-    def hit(self) -> np.ndarray:
-        return self.prim >= 0
-
-    @property
-    def samples(self) -> int:
-        return self.prim.shape[2]
-
-    @property
-    def coverage(self) -> np.ndarray:
-        """(H, W) float32 fraction of each pixel's samples that hit."""
-        return (self.hit.sum(axis=2) / np.float32(self.samples)).astype(np.float32)
-
-    def sample(self, k: int) -> "Surface":
-        """Sample k of every pixel: a one-sample surface (a sample image)."""
-        return Surface(*(a[:, :, k : k + 1] for a in (self.prim, self.u, self.v, self.t)))
-
-    def interpolate(self, corner_values: np.ndarray) -> np.ndarray:
-        """Per-corner values ``(F, 3, C)`` interpolated at every hit:
-        ``(H, W, K, C)`` float64, zero where the ray missed."""
-        corner_values = np.asarray(corner_values)
-        out = np.zeros(self.prim.shape + corner_values.shape[2:], dtype=np.float64)
-        hit = self.hit
-        c = corner_values[self.prim[hit]].astype(np.float64)
-        u = self.u[hit].astype(np.float64)[:, None]
-        v = self.v[hit].astype(np.float64)[:, None]
-        out[hit] = c[:, 0] + u * (c[:, 1] - c[:, 0]) + v * (c[:, 2] - c[:, 0])
-        return out
-
-
-class MeshScene:
-    """A mesh uploaded to Embree once, rendered from many cameras.
-
-    ``corner_normals`` (F, 3, 3) float32 are its normals per corner: the
-    file's, else computed with ``crease_angle`` (as the bake does)."""
-
-    def __init__(self, mesh: Mesh, *, crease_angle: float = 60.0, threads: int | None = None):
-        from toonbake.bake import high_corner_normals
-        from toonbake.rays import RayScene
-
-        self.mesh = mesh
-        self.rays = RayScene(mesh.vertices, mesh.faces, threads=threads)
-        self.corner_normals = high_corner_normals(mesh, crease_angle)
-        self.normals_source = "file" if mesh.normals is not None else f"computed (crease angle {crease_angle:g} deg)"
-        self._welded = None
-
-    @property
-    def welded(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(faces (F, 3) int64 welded vertex indices, unit face normals
-        (F, 3) float64)``: what the outline's depth test compares."""
-        if self._welded is None:
-            from toonbake.geometry import face_normals, weld
-
-            unique, index = weld(self.mesh.vertices)
-            faces = index[self.mesh.faces]
-            fn = face_normals(unique, faces)
-            self._welded = (faces, fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300))
-        return self._welded
-
-    def trace(self, camera: Camera, *, samples: int = 1) -> Surface:
-        """The nearest hit of every pixel sample of ``camera``."""
-        from toonbake.raster import sample_offsets
-
-        if not isinstance(samples, (int, np.integer)) or samples < 1:
-            raise OptionError("--samples", f"must be 1 or more, not {samples}")
-        offsets = sample_offsets(int(samples))
-        k = len(offsets)
-        width, height = camera.width, camera.height
-        prim = np.empty((height, width, k), np.int64)
-        u = np.empty((height, width, k), np.float32)
-        v = np.empty((height, width, k), np.float32)
-        t = np.empty((height, width, k), np.float32)
-        columns = np.arange(width, dtype=np.float64)
-        rows_per_block = max(1, _BLOCK_RAYS // (width * k))
-        for r0 in range(0, height, rows_per_block):
-            r1 = min(height, r0 + rows_per_block)
-            xy = np.empty((r1 - r0, width, k, 2))
-            xy[..., 0] = columns[None, :, None] + offsets[None, None, :, 0]
-            xy[..., 1] = np.arange(r0, r1, dtype=np.float64)[:, None, None] + offsets[None, None, :, 1]
-            origins, directions, tfar = camera.rays(xy)
-            hits = self.rays.intersect(origins, directions, tfar)
-            shape = (r1 - r0, width, k)
-            prim[r0:r1] = hits.prim.reshape(shape)
-            u[r0:r1] = hits.u.reshape(shape)
-            v[r0:r1] = hits.v.reshape(shape)
-            t[r0:r1] = hits.t.reshape(shape)
-        return Surface(prim, u, v, t)
-
-    def points(self, surface: Surface) -> np.ndarray:
-        """(H, W, K, 3) float64 hit points (zero on a miss)."""
-        return surface.interpolate(self.mesh.corners)
-
-    def normals(self, surface: Surface) -> tuple[np.ndarray, np.ndarray]:
-        """The mesh's normals interpolated at the hits, averaged over each
-        pixel's samples: ``(normals (H, W, 3) float32 unit, zero where
-        nothing was hit; coverage (H, W) float32)``."""
-        n = surface.interpolate(self.corner_normals)
-        n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-30)
-        return _unit(n.sum(axis=2)), surface.coverage
-
-    def uvs(self, surface: Surface) -> np.ndarray:
-        """(H, W, K, 2) float64 texture coordinates at the hits."""
-        if self.mesh.uvs is None:
-            raise MeshError("the mesh has no texture coordinates (vt): render the low mesh the bake wrote (NAME.low.obj)")
-        return surface.interpolate(self.mesh.uvs[self.mesh.faces])
-
-
-def _unit(n: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(n, axis=-1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0).astype(np.float32)
+    return _check_budget(need, max_memory, what="preview", width=width, height=height, samples=samples)
 
 
 def sample_bilinear(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -519,56 +257,10 @@ def _resolve(scene: MeshScene, camera: Camera, surface: Surface, colour: np.ndar
     return rgba
 
 
-def line_coverage(scene: MeshScene, camera: Camera, surface: Surface, lines: Lines) -> np.ndarray:
-    """Coverage of the outlines and crease lines (:mod:`toonbake.outline`)
-    at every pixel sample: ``(H, W, K)`` float32 in [0, 1], each pass run
-    per sample image."""
-    from toonbake import outline
-    from toonbake.raster import sample_offsets
-
-    offsets = sample_offsets(surface.samples)
-    out = np.zeros(surface.prim.shape, np.float32)
-    height, width = out.shape[:2]
-    welded, face_normals = scene.welded
-    pieces = _visible_creases(scene, camera, lines.crease_angle) if lines.creases else None
-    for k, offset in enumerate(offsets):
-        if lines.outline:
-            one = surface.sample(k)
-            hit, prim = one.hit[:, :, 0], np.maximum(one.prim[:, :, 0], 0)
-            xy = np.stack(np.meshgrid(np.arange(width) + offset[0], np.arange(height) + offset[1]), axis=-1)
-            _, directions, _ = camera.rays(xy)
-            normals = one.interpolate(scene.corner_normals)[:, :, 0]
-            normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
-            marked = outline.outline_pixels(
-                scene.points(one)[:, :, 0], face_normals[prim], normals, directions.reshape(height, width, 3), hit, welded[prim], radius=camera.frame.radius
-            )
-            out[:, :, k] = outline.falloff(marked, lines.width)
-        if pieces is not None:
-            np.maximum(out[:, :, k], outline.segment_coverage(*pieces, (height, width), offset, lines.width), out=out[:, :, k])
-    return out
-
-
-def _visible_creases(scene: MeshScene, camera: Camera, angle: float) -> tuple[np.ndarray, np.ndarray]:
-    """The visible parts of the mesh's crease edges in pixel coordinates:
-    ``(p0 (S, 2), p1 (S, 2))``, pieces at most a pixel long, each kept where
-    the camera's ray to its midpoint reaches it."""
-    from toonbake import outline
-
-    edges = outline.crease_edges(scene.mesh.vertices, scene.mesh.faces, angle)
-    if len(edges) == 0:
-        return np.zeros((0, 2)), np.zeros((0, 2))
-    ends = camera.project(edges.reshape(-1, 3)).reshape(-1, 2, 2)
-    pieces = np.maximum(1, np.ceil(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)).astype(np.int64))
-    edge = np.repeat(np.arange(len(edges)), pieces)
-    start = np.repeat(np.cumsum(pieces) - pieces, pieces)
-    f0 = ((np.arange(len(edge)) - start) / pieces[edge])[:, None]
-    f1 = f0 + 1.0 / pieces[edge][:, None]
-    a, b = edges[edge, 0], edges[edge, 1] - edges[edge, 0]
-    origins, directions, distance = camera.rays_to(a + 0.5 * (f0 + f1) * b)
-    slack = 1e-3 * camera.frame.radius  # Embree's float32 hits on the edge's own faces
-    hits = scene.rays.intersect(origins, directions, distance + slack)
-    keep = ~hits.hit | (hits.t >= distance - slack)
-    return camera.project(a[keep] + f0[keep] * b[keep]), camera.project(a[keep] + f1[keep] * b[keep])
+# The screen-space lines live in toonbake.outline (over the camera and its
+# trace); kept here under the names preview callers know.
+line_coverage = outline.line_coverage
+_visible_creases = outline.visible_creases
 
 
 def mapped_normals(surface: Surface, uv: np.ndarray, normal_map: np.ndarray) -> np.ndarray:
@@ -660,7 +352,7 @@ def normal_image(normals: np.ndarray, coverage: np.ndarray) -> np.ndarray:
     image = np.empty(normals.shape[:2] + (4,), np.float32)
     image[..., :3] = encode_normals(normals)
     image[..., 3] = coverage
-    image[coverage <= 0] = billboard.BACKGROUND
+    image[coverage <= 0] = NO_NORMAL
     return image
 
 
@@ -805,12 +497,8 @@ def _needs_view(style: Style) -> bool:
 
 def view_vectors(camera: Camera, points: np.ndarray) -> np.ndarray:
     """The unit vectors from object-space ``points`` ``(N, 3)`` towards the
-    camera: ``(N, 3)`` float32 (orthographic: the camera's direction;
-    perspective: normalize(eye - point))."""
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if camera.projection != "perspective":
-        return np.broadcast_to(np.asarray(camera.frame.direction, np.float32), points.shape).copy()
-    return _unit(camera.eye - points)
+    camera (:meth:`toonbake.camera.Camera.view_vectors`)."""
+    return camera.view_vectors(points)
 
 
 def render_fragment(

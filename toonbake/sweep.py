@@ -37,7 +37,7 @@ import re
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-from toonbake.conventions import from_up_frame
+from toonbake.camera import view_direction
 from toonbake.errors import OptionError
 from toonbake.shade import Prepared, save, shade_prepared
 
@@ -55,9 +55,10 @@ class SweepLight:
 
 
 def light_direction(azimuth: float, elevation: float, up: str = "y") -> tuple[float, float, float]:
-    """The unit light direction of cli.md's sweep formula (degrees)."""
-    a, e = math.radians(azimuth), math.radians(elevation)
-    return from_up_frame((math.cos(e) * math.sin(a), math.sin(e), math.cos(e) * math.cos(a)), up)
+    """The unit light direction of cli.md's sweep formula (degrees): the
+    view direction (:func:`toonbake.camera.view_direction`) with plain
+    sines and cosines, as the sidecars have always recorded them."""
+    return tuple(float(x) for x in view_direction(azimuth, elevation, up, snap=False))
 
 
 def front_view(up: str = "y") -> tuple[float, float, float]:

@@ -84,7 +84,8 @@ from toonbake.conventions import up_axis, up_frame
 from toonbake.errors import OptionError
 from toonbake.meshio import Mesh
 from toonbake.outline import Lines
-from toonbake.preview import Camera, Style
+from toonbake.camera import Camera
+from toonbake.preview import Style
 from toonbake.ramps import Ramp
 
 #: How the page samples the normal map per fragment (build_page's ``sampling``).
@@ -92,7 +93,7 @@ SAMPLINGS = ("smooth", "texel")
 
 #: Crease lines: an edge point is hidden where the mesh at the pixel under it
 #: lies in front of it by more than this fraction of the framing radius
-#: (preview's slack, :func:`toonbake.preview._visible_creases`).
+#: (preview's slack, :func:`toonbake.outline.visible_creases`).
 CREASE_SLACK = 1e-3
 
 #: Face tables are laid out in rows of this many texels.

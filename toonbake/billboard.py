@@ -83,10 +83,10 @@ from toonbake.camera import (  # noqa: F401 (the views, re-exported under billbo
     make_frame,
     parse_view,
     parse_views,
+    trace_blocks,
     view_angles,
     view_basis,
     view_direction,
-    trace_blocks,
 )
 from toonbake.camera import check_budget as _check_budget
 from toonbake.conventions import NO_NORMAL, encode_normals

@@ -96,9 +96,9 @@ import numpy as np
 
 from toonbake import outline, ramps
 from toonbake.camera import (  # noqa: F401 (the camera and trace, re-exported under preview's names)
+    BLOCK_RAYS as _BLOCK_RAYS,
     DEFAULT_FOV,
     PROJECTIONS,
-    BLOCK_RAYS as _BLOCK_RAYS,
     Camera,
     MeshScene,
     Surface,
@@ -514,11 +514,61 @@ def render_fragment(
     lines: Lines | None = None,
     grown: np.ndarray | None = None,
 ) -> Render:
-    """``--shading fragment``: eqs. 1-5 of ``normal_map`` per pixel sample
-    (:func:`fragment_shade`), or without a map the interpolated mesh
-    normals per sample (no map edges: ``lines`` give the lines). ``grown``:
-    :func:`grown_weight` of the map, computed here when None (pass it in to
-    reuse it across frames)."""
+    """A preview panel, ``--shading fragment``: trace, then shade each
+    pixel sample.
+
+    With a normal map, eqs. 1-5 of ``normal_map`` per pixel sample
+    (:func:`fragment_shade`); without one, the interpolated mesh normals
+    per sample (no map edges: ``lines`` give the lines).
+
+    Parameters
+    ----------
+    scene : MeshScene
+        The mesh (with UVs when ``normal_map`` is given), uploaded once.
+    camera : Camera
+        The view (:func:`toonbake.camera.make_camera`).
+    style : Style
+        Ramps, filter, edges and toon controls, as ``toonbake shade``'s.
+    light : light direction(s)
+        ``(x, y, z)`` or a list of ``(x, y, z[, intensity])``, object space.
+    normal_map : (h, w, 3|4) float32, optional
+        The bake's normal map, encoded as read.
+    silhouette : bool
+        The map is a billboard (its background is outlined).
+    samples : int
+        Rays per pixel (ignored when ``surface`` is given).
+    surface : Surface, optional
+        This camera's trace, when already made (:func:`toonbake.camera.trace`).
+    lines : Lines, optional
+        Outlines and crease lines drawn over the shading.
+    grown : (h, w, 4) float32, optional
+        :func:`grown_weight` of the map, computed here when None (pass it in
+        to reuse it across frames).
+
+    Returns
+    -------
+    Render
+        ``rgba`` (H, W, 4) float32 display RGB with straight alpha =
+        coverage, the normals it stands for, the coverage and the surface.
+
+    Examples
+    --------
+    A unit sphere lit from the camera, without lines: the centre takes the
+    ramp's lit colour, the corners are transparent.
+
+    >>> from toonbake import ramps
+    >>> from toonbake.camera import bounding_sphere, make_camera
+    >>> from toonbake.procedural import icosphere
+    >>> ball = icosphere(3)
+    >>> scene = MeshScene(ball)
+    >>> camera = make_camera("front", bounding_sphere(ball.vertices), width=8, height=6)
+    >>> style = Style(ramps.builtin("two-tone"), None)
+    >>> panel = render_fragment(scene, camera, style, (0.0, 0.0, 1.0))
+    >>> panel.rgba.shape, float(panel.rgba[3, 4, 3]), float(panel.rgba[0, 0, 3])
+    ((6, 8, 4), 1.0, 0.0)
+    >>> bool(np.allclose(panel.rgba[3, 4, :3], ramps.sample(style.ramp, np.ones(1))[0], atol=1e-6))
+    True
+    """
     surface = surface or scene.trace(camera, samples=samples)
     hit = surface.hit
     colour = np.zeros(hit.shape + (3,), np.float32)

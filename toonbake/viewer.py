@@ -40,10 +40,10 @@ Crease lines
     stage takes its max with the outline coverage, as preview does.
 
 Camera
-    The initial camera is :func:`toonbake.preview.make_camera`'s, passed to
+    The initial camera is :func:`toonbake.camera.make_camera`'s, passed to
     the page as the matrices of :func:`camera_matrices`, which project every
-    point to the pixel :meth:`toonbake.preview.Camera.project` gives it.
-    Dragging orbits (the same view basis, :func:`toonbake.billboard.view_basis`,
+    point to the pixel :meth:`toonbake.camera.Camera.project` gives it.
+    Dragging orbits (the same view basis, :func:`toonbake.camera.view_basis`,
     recomputed in JS), the wheel zooms (orthographic: the framed extent;
     perspective: the eye distance), shift-drag and the sliders move the
     light (azimuth and elevation about the mesh's up axis).

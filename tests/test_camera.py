@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toonbake import billboard, camera as cam, geometry, preview, sweep
+from toonbake import billboard, geometry, preview, sweep
+from toonbake import camera as cam
 from toonbake.errors import BudgetError, OptionError
 from toonbake.meshio import Mesh
 from toonbake.procedural import icosphere, quad

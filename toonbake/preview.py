@@ -95,8 +95,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from toonbake import outline, ramps
+from toonbake.camera import BLOCK_RAYS as _BLOCK_RAYS
 from toonbake.camera import (  # noqa: F401 (the camera and trace, re-exported under preview's names)
-    BLOCK_RAYS as _BLOCK_RAYS,
     DEFAULT_FOV,
     PROJECTIONS,
     Camera,
@@ -108,9 +108,9 @@ from toonbake.camera import (  # noqa: F401 (the camera and trace, re-exported u
     check_projection,
     framing_sphere,
     make_camera,
-    unit as _unit,
 )
 from toonbake.camera import check_budget as _check_budget
+from toonbake.camera import unit as _unit
 from toonbake.conventions import NO_NORMAL, decode_normals, encode_normals
 from toonbake.errors import ImageError, MeshError, OptionError
 from toonbake.meshio import Mesh

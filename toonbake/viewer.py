@@ -80,11 +80,11 @@ from importlib import resources
 import numpy as np
 
 from toonbake import outline as outline_module
+from toonbake.camera import Camera
 from toonbake.conventions import up_axis, up_frame
 from toonbake.errors import OptionError
 from toonbake.meshio import Mesh
 from toonbake.outline import Lines
-from toonbake.camera import Camera
 from toonbake.preview import Style
 from toonbake.ramps import Ramp
 

@@ -40,10 +40,10 @@ Crease lines
     stage takes its max with the outline coverage, as preview does.
 
 Camera
-    The initial camera is :func:`toonbake.preview.make_camera`'s, passed to
+    The initial camera is :func:`toonbake.camera.make_camera`'s, passed to
     the page as the matrices of :func:`camera_matrices`, which project every
-    point to the pixel :meth:`toonbake.preview.Camera.project` gives it.
-    Dragging orbits (the same view basis, :func:`toonbake.billboard.view_basis`,
+    point to the pixel :meth:`toonbake.camera.Camera.project` gives it.
+    Dragging orbits (the same view basis, :func:`toonbake.camera.view_basis`,
     recomputed in JS), the wheel zooms (orthographic: the framed extent;
     perspective: the eye distance), shift-drag and the sliders move the
     light (azimuth and elevation about the mesh's up axis).
@@ -80,11 +80,12 @@ from importlib import resources
 import numpy as np
 
 from toonbake import outline as outline_module
+from toonbake.camera import Camera
 from toonbake.conventions import up_axis, up_frame
 from toonbake.errors import OptionError
 from toonbake.meshio import Mesh
 from toonbake.outline import Lines
-from toonbake.preview import Camera, Style
+from toonbake.preview import Style
 from toonbake.ramps import Ramp
 
 #: How the page samples the normal map per fragment (build_page's ``sampling``).
@@ -92,7 +93,7 @@ SAMPLINGS = ("smooth", "texel")
 
 #: Crease lines: an edge point is hidden where the mesh at the pixel under it
 #: lies in front of it by more than this fraction of the framing radius
-#: (preview's slack, :func:`toonbake.preview._visible_creases`).
+#: (preview's slack, :func:`toonbake.outline.visible_creases`).
 CREASE_SLACK = 1e-3
 
 #: Face tables are laid out in rows of this many texels.

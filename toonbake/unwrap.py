@@ -126,17 +126,50 @@ def unwrap(
     ``charts`` is a :data:`CHART_PRESETS` name, or a number: xatlas's
     ``max_cost`` (larger: fewer, larger, more distorted charts; xatlas's own
     default is 2), or a dict of xatlas ChartOptions fields (for experiments)."""
+    return unwrap_objects(
+        [(vertices, faces)],
+        resolution=resolution,
+        padding=padding,
+        crease_angle=crease_angle,
+        max_stretch=max_stretch,
+        pack_tries=pack_tries,
+        search_steps=search_steps,
+        charts=charts,
+    )[0]
+
+
+def unwrap_objects(
+    objects,
+    *,
+    resolution: int,
+    padding: int,
+    crease_angle: float = 60.0,
+    max_stretch: float = 1.2,
+    pack_tries: int = 3,
+    search_steps: int = 8,
+    charts: str | float | dict = "xatlas",
+) -> list[Unwrapped]:
+    """UV-unwrap several meshes into one atlas (``bake --split objects``):
+    ``objects`` is a sequence of ``(vertices (V, 3), faces (F, 3))``. Each
+    is its own xatlas mesh (``Atlas.add_mesh``), so no chart spans two
+    objects even where they touch; the charts of all are packed together,
+    at one texel density, as :func:`unwrap` packs one mesh's. Returns one
+    :class:`Unwrapped` per object (its ``source`` indexes its own
+    vertices); ``charts``, ``texels_per_unit`` and ``utilization`` are the
+    whole atlas's."""
     import xatlas
 
-    vertices = np.asarray(vertices, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
-    area = 0.5 * np.linalg.norm(face_normals(vertices, faces), axis=1)
-    if not area.sum() > 0:
+    split, area = [], 0.0
+    for vertices, faces in objects:
+        vertices = np.asarray(vertices, dtype=np.float64)
+        faces = np.asarray(faces, dtype=np.int64)
+        area += float((0.5 * np.linalg.norm(face_normals(vertices, faces), axis=1)).sum())
+        positions, normals, split_faces, source = _split_at_creases(vertices, faces, crease_angle)
+        split.append(
+            (np.ascontiguousarray(positions, dtype=np.float32), np.ascontiguousarray(split_faces, dtype=np.uint32), np.ascontiguousarray(normals, dtype=np.float32), source)
+        )
+    if not area > 0:
         raise MeshError("cannot unwrap a mesh of zero area")
-    positions, normals, split_faces, source = _split_at_creases(vertices, faces, crease_angle)
-    positions32 = np.ascontiguousarray(positions, dtype=np.float32)
-    normals32 = np.ascontiguousarray(normals, dtype=np.float32)
-    indices = np.ascontiguousarray(split_faces, dtype=np.uint32)
 
     # 1. Charts, once: segmentation and parameterisation are the expensive
     # part (seconds at 20k faces) and do not depend on the packing scale.
@@ -147,7 +180,8 @@ def unwrap(
     atlas = None
     for fields in chart_options(charts):
         candidate = xatlas.Atlas()
-        candidate.add_mesh(positions32, indices, normals32)
+        for positions32, indices, normals32, _ in split:
+            candidate.add_mesh(positions32, indices, normals32)
         copts = xatlas.ChartOptions()
         for key, value in fields.items():
             setattr(copts, key, value)
@@ -155,12 +189,13 @@ def unwrap(
         if atlas is None or candidate.chart_count < atlas.chart_count:
             atlas = candidate
     charts = int(atlas.chart_count)
-    vmap1, faces1, uv1 = atlas.get_mesh(0)
-    faces1 = np.asarray(faces1, dtype=np.int64).reshape(-1, 3)
-    # Chart UVs in mesh units (xatlas normalised them by its atlas size).
-    chart_uv = np.asarray(uv1, dtype=np.float64) * [atlas.width, atlas.height] / atlas.texels_per_unit
-    chart_uv32 = np.ascontiguousarray(chart_uv, dtype=np.float32)
-    chart_idx = np.ascontiguousarray(faces1, dtype=np.uint32)
+    chart_meshes = []
+    for m in range(len(split)):
+        vmap1, faces1, uv1 = atlas.get_mesh(m)
+        faces1 = np.asarray(faces1, dtype=np.int64).reshape(-1, 3)
+        # Chart UVs in mesh units (xatlas normalised them by its atlas size).
+        chart_uv = np.asarray(uv1, dtype=np.float64) * [atlas.width, atlas.height] / atlas.texels_per_unit
+        chart_meshes.append((np.asarray(vmap1, dtype=np.int64), np.ascontiguousarray(chart_uv, dtype=np.float32), np.ascontiguousarray(faces1, dtype=np.uint32)))
 
     # Packing cost grows with the resolution (0.2 s a try at 2048^2); the
     # layout does not need texel precision beyond 1024, so larger maps are
@@ -170,7 +205,8 @@ def unwrap(
 
     def pack(tpu: float, variant: dict):
         packed = xatlas.Atlas()
-        packed.add_uv_mesh(chart_uv32, chart_idx)
+        for _, chart_uv32, chart_idx in chart_meshes:
+            packed.add_uv_mesh(chart_uv32, chart_idx)
         options = xatlas.PackOptions()
         options.resolution = pack_res
         options.padding = pack_pad
@@ -182,21 +218,21 @@ def unwrap(
         return packed
 
     def layout(packed):
-        """The packed UVs scaled to reach the map's edges (uniformly, then
-        the slack axis stretched by at most max_stretch), and that scale."""
-        _, _, uvs = packed.get_mesh(0)
-        uvs = np.asarray(uvs, dtype=np.float64) * [packed.width / pack_res, packed.height / pack_res]
-        extent = uvs.max(axis=0)
+        """The packed UVs of every object scaled to reach the map's edges
+        (uniformly, then the slack axis stretched by at most max_stretch),
+        and that scale."""
+        uvs = [np.asarray(packed.get_mesh(m)[2], dtype=np.float64) * [packed.width / pack_res, packed.height / pack_res] for m in range(len(chart_meshes))]
+        extent = np.max([u.max(axis=0) for u in uvs], axis=0)
         fill = max((1.0 - margin) / extent.max(), 1.0)
         stretch = np.clip((1.0 - margin) / (extent * fill), 1.0, max_stretch)
-        return uvs * (fill * stretch), fill * float(np.sqrt(stretch.prod()))
+        return [u * (fill * stretch) for u in uvs], fill * float(np.sqrt(stretch.prod()))
 
     # 2. Packing, repeatedly (cheap next to the charts): at scale s the charts
     # cover about area * s^2 texels, so s_max would fill the map and never
     # fits. Whether a scale fits is not monotonic (the packer is heuristic):
     # bisect, keep the largest fit seen, and do so for a few packer variants,
     # keeping the layout that covers most of the map (+2-4% measured).
-    s_max = float(np.sqrt(pack_res * pack_res / area.sum()))
+    s_max = float(np.sqrt(pack_res * pack_res / area))
     margin = 0.5 * pack_pad / pack_res
     best = None
     for variant in PACK_VARIANTS[: max(1, pack_tries)]:
@@ -219,21 +255,27 @@ def unwrap(
             continue
         uvs, scale = layout(found[1])
         # Chart area in map units: the covered fraction of the map.
-        c = uvs[np.asarray(found[1].get_mesh(0)[1], dtype=np.int64).reshape(-1, 3)]
-        covered = 0.5 * np.abs((c[:, 1, 0] - c[:, 0, 0]) * (c[:, 2, 1] - c[:, 0, 1]) - (c[:, 1, 1] - c[:, 0, 1]) * (c[:, 2, 0] - c[:, 0, 0])).sum()
+        covered = 0.0
+        for m, u in enumerate(uvs):
+            c = u[np.asarray(found[1].get_mesh(m)[1], dtype=np.int64).reshape(-1, 3)]
+            covered += 0.5 * np.abs((c[:, 1, 0] - c[:, 0, 0]) * (c[:, 2, 1] - c[:, 0, 1]) - (c[:, 1, 1] - c[:, 0, 1]) * (c[:, 2, 0] - c[:, 0, 0])).sum()
         if best is None or covered > best[0]:
             best = (covered, found[0] * scale, found[1], uvs)
     if best is None:
         raise MeshError(f"--size {resolution}: xatlas could not pack the low mesh's {charts} charts into a {pack_res}x{pack_res} map; use a larger --size or fewer --faces")
     _, tpu, packed, uvs = best
-    vmap2, out_faces, _ = packed.get_mesh(0)
-    vmapping = np.asarray(vmap1, dtype=np.int64)[np.asarray(vmap2, dtype=np.int64)]
     tpu *= resolution / pack_res
-    return Unwrapped(
-        source=source[vmapping],
-        faces=np.asarray(out_faces, dtype=np.int64).reshape(-1, 3),
-        uvs=uvs,
-        charts=charts,
-        texels_per_unit=float(tpu),
-        utilization=float(packed.utilization),
-    )
+    out = []
+    for m, (vmap1, _, _) in enumerate(chart_meshes):
+        vmap2, out_faces, _ = packed.get_mesh(m)
+        out.append(
+            Unwrapped(
+                source=split[m][3][vmap1[np.asarray(vmap2, dtype=np.int64)]],
+                faces=np.asarray(out_faces, dtype=np.int64).reshape(-1, 3),
+                uvs=uvs[m],
+                charts=charts,
+                texels_per_unit=float(tpu),
+                utilization=float(packed.utilization),
+            )
+        )
+    return out

@@ -113,6 +113,12 @@ def _charts(value):
     help="Pair the objects of --low with HIGH's by name (OBJ o/g, glTF nodes; _low/_lo/_high/_hi suffixes and case ignored): "
     "each low object's rays hit only its own high objects. Objects without a partner are an error.",
 )
+@click.option(
+    "--split",
+    type=click.Choice(["objects"]),
+    help="Without --low: decimate and unwrap each object of HIGH on its own (the face budget shared by face count), "
+    "pack all into one atlas, and bake each against itself only.",
+)
 @click.option("--cage", "cage_path", type=click.Path(dir_okay=False), help="Cast rays from this cage (the low mesh with moved vertices) towards the low surface.")
 @click.option("--faces", type=click.IntRange(min=1), help="Decimate HIGH to this many faces [default: 5% of HIGH, within 500..8000].")
 @click.option("--ratio", type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Decimate HIGH to this fraction of its faces.")
@@ -151,7 +157,7 @@ def _charts(value):
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, match, split, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -176,6 +182,8 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
         raise click.BadParameter("give --faces or --ratio, not both", param_hint="--faces/--ratio")
     if match and not low_path:
         raise click.BadParameter("pairs the objects of --low with HIGH's; give --low", param_hint="--match")
+    if split and low_path:
+        raise click.BadParameter("decimates and unwraps HIGH's objects; it does not apply with --low (use --match names)", param_hint="--split")
     if name is not None and (not name or os.sep in name or name in (".", "..")):
         raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
     extra = [p for p in (miss_mask, depfile) if p]
@@ -219,8 +227,6 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
     if match:
         from toonbake.groups import check_names
 
-        if tiles:
-            raise BakeError(f"--match names: --low {low_path} has UDIM tiles; bake groups take a low mesh in one tile")
         check_names(low_mesh, high_mesh)  # before the bake: it lists every object without a partner
     if cage_path:
         cage_mesh = load_mesh(cage_path)
@@ -250,6 +256,7 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
         curvature_radius=curvature_radius[0] if curvature_radius and not curvature_radius[1] else None,
         curvature_radius_fraction=curvature_radius[0] if curvature_radius and curvature_radius[1] else None,
         match=match,
+        split=split,
     )
     try:
         if tiles:

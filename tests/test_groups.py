@@ -145,3 +145,109 @@ def test_single_objects_pair_and_named_ones_do_not():
     assert [p.tolist() for p in match_names(("",), ("",))] == [[0]]
     with pytest.raises(MeshError, match="low 'x'"):
         match_names(("x",), ("",))
+
+
+# Two flat plates facing +z, B 0.1 above A (AO reaches 10% of the diagonal,
+# 0.14): baked together, B darkens A; in bake groups nothing occludes a flat
+# plate, so its AO is exactly 1.
+def _stacked_plates(tmp_path, a="A_high", b="B_high"):
+    return _write(tmp_path / "stack.obj", [(a, (*_grid(lambda x, y: 0 * x), None)), (b, (*_grid(lambda x, y: 0.1 + 0 * x), None))])
+
+
+def test_split_objects_bakes_each_object_against_itself(tmp_path):
+    high = load_mesh(_stacked_plates(tmp_path))
+    together = bake(high, settings=BakeSettings(size=64, faces=64, maps=("normals", "ao")))
+    result = bake(high, settings=BakeSettings(size=64, faces=64, maps=("normals", "ao"), split="objects"))
+    covered = result.normals[..., 3] > 0
+    ao_together = together.maps["ao"][..., 0][together.normals[..., 3] > 0]
+    assert (ao_together < 0.75).mean() > 0.3  # the test can fail: merged, A is occluded by B
+    assert np.array_equal(result.maps["ao"][..., 0][covered], np.ones(covered.sum(), np.float32))
+    low = result.low.mesh
+    assert low.groups == ("A_high", "B_high")
+    # each low object is its own plate, decimated on its own (the budget split evenly)
+    for k, z in enumerate((0.0, 0.1)):
+        assert np.allclose(low.vertices[low.faces[low.face_group == k]][..., 2], z)
+    groups = result.stats["groups"]
+    assert [(g["low"], g["high"]) for g in groups] == [("A_high", ["A_high"]), ("B_high", ["B_high"])]
+    assert [g["faces"]["high"] for g in groups] == [128, 128] and sum(g["faces"]["low"] for g in groups) == len(low.faces)
+    assert all(g["missed"] == 0 and g["texels"] > 0 for g in groups)
+    assert sum(g["texels"] for g in groups) >= covered.sum()  # a texel two charts touch counts for both
+    # one atlas: the two objects' charts never share a texel
+    assert result.stats["texels"]["overlap"] == 0
+
+
+def test_match_names_ao_sees_only_the_groups_objects(tmp_path):
+    high = load_mesh(_stacked_plates(tmp_path))
+    low = load_mesh(_write(tmp_path / "low.obj", [("a_low", _low(0.0, 0.0)), ("b_low", _low(0.1, 0.5))]))
+    settings = BakeSettings(size=32, maps=("ao",), max_distance=0.05)
+    grouped = bake(high, low=low, settings=BakeSettings(**{**settings.__dict__, "match": "names"}))
+    merged = bake(high, low=low, settings=settings)
+    left = np.broadcast_to((np.arange(32) + 0.5)[None, :] / 32 < 0.5, (32, 32))  # object A's half of the map
+    covered = merged.normals[..., 3] > 0
+    # The test can fail: merged, A lies under B, whose plane at h = 0.1 blocks
+    # the cosine-weighted directions within acos(h / d) of the normal, for
+    # AO distance d: 1 - (h / d)^2 of them (64 stratified rays: within 1/64).
+    expected = 1 - (0.1 / merged.stats["ao"]["distance"]) ** 2
+    assert abs(np.median(merged.maps["ao"][..., 0][covered & left]) - expected) < 1 / 64
+    assert np.array_equal(grouped.maps["ao"][..., 0][covered], np.ones(covered.sum(), np.float32))
+
+
+def test_split_budget_shares_faces_by_count():
+    from toonbake.groups import SPLIT_MIN_FACES, split_budget
+
+    # 100 x (100, 300, 5) / 405 = 24.7, 74.1, 1.2: floors 24, 74, 1, the one
+    # left over to the largest remainder; the small object keeps its 5.
+    assert split_budget([100, 300, 5], 100).tolist() == [25, 74, 5]
+    assert split_budget([1000, 1000], 40).tolist() == [SPLIT_MIN_FACES, SPLIT_MIN_FACES]
+    assert split_budget([30, 10], 20).tolist() == [SPLIT_MIN_FACES, 10]
+
+
+def test_cli_split_objects_writes_objects_and_rebakes(run, tmp_path):
+    high = _stacked_plates(tmp_path, "Lid", "Base")
+    out = tmp_path / "o"
+    r = run("bake", high, "--split", "objects", "--faces", "64", "--size", "32", "--out-dir", out)
+    assert r.code == 0, r
+    text = (out / "stack.low.obj").read_text()
+    assert [line for line in text.splitlines() if line.startswith("o ")] == ["o Lid", "o Base"]
+    assert load_mesh(out / "stack.low.obj").groups == ("Lid", "Base")
+    report = json.loads((out / "stack.bake.json").read_text())
+    assert [g["low"] for g in report["groups"]] == ["Lid", "Base"] and report["options"]["split"] == "objects"
+    # The low mesh written is the one baked: with --match names it bakes the same map.
+    again = tmp_path / "again"
+    r = run("bake", high, "--low", out / "stack.low.obj", "--match", "names", "--size", "32", "--out-dir", again)
+    assert r.code == 0, r
+    assert (again / "stack.normals.png").read_bytes() == (out / "stack.normals.png").read_bytes()
+    r = run("bake", high, "--split", "objects", "--low", out / "stack.low.obj", "--out-dir", again)
+    assert r.code == 2 and "--split" in r.err and "\n" not in r.err.strip()
+
+
+def test_match_names_with_udim_tiles(run, tmp_path, plates):
+    """Objects in tiles of their own and one object over two tiles: each
+    tile's map holds its faces' own objects, the report sums each group's
+    counts over its tiles."""
+    high, _ = plates
+    a = _low(0.0, 0.0)
+    b = _low(0.04, 1.0)  # tile 1002
+    v, f, uv = b
+    uv_b = uv.copy()
+    left = uv_b[f].mean(axis=1)[:, 0] < 1.25  # B's faces left of its middle go to tile 1012 (v + 1)
+    uv_b2 = np.concatenate([uv_b, uv_b + [0.0, 1.0]])
+    f2 = np.where(left[:, None], f + len(uv_b), f)
+    v2 = np.concatenate([v, v])
+    low = _write(tmp_path / "low_udim.obj", [("a_low", a), ("B_lo", (v2, f2, uv_b2))])
+    out = tmp_path / "o"
+    r = run("bake", high, "--low", low, "--match", "names", "--size", "32", "--max-distance", "0.15", "--out-dir", out)
+    assert r.code == 0, r
+    report = json.loads((out / "high.bake.json").read_text())
+    assert [t["tile"] for t in report["tiles"]] == [1001, 1002, 1012]
+    groups = {g["low"]: g for g in report["groups"]}
+    assert groups["a_low"]["missed"] == groups["B_lo"]["missed"] == 0
+    assert groups["a_low"]["texels"] + groups["B_lo"]["texels"] >= sum(t["texels"]["covered"] for t in report["tiles"])
+    from toonbake.imageio import read_image
+
+    for tile, own, other in ((1001, N_A, N_B), (1002, N_B, N_A), (1012, N_B, N_A)):
+        img = read_image(str(out / f"high.{tile}.normals.exr")).pixels
+        n = img[..., :3].astype(np.float64) * 2 - 1
+        covered = img[..., 3] > 0
+        assert covered.sum() > 20
+        assert ((n @ own)[covered] > (n @ other)[covered]).all()

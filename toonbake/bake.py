@@ -114,6 +114,7 @@ class BakeSettings:
     curvature_radius_fraction: float | None = None  # of the diagonal; None (and no radius): automatic
     seam_rings: int | None = None  # seam-aware gutter rings; None: conventions.seam_rings(size), at most padding
     match: str | None = None  # "names": rays of each low object hit only its high objects (toonbake.groups)
+    split: str | None = None  # "objects" (no low mesh): each object of high decimated, unwrapped and baked on its own (toonbake.groups)
 
 
 @dataclass(frozen=True)
@@ -205,6 +206,10 @@ def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int,
 def check_settings(settings: BakeSettings) -> tuple[str, ...]:
     """The maps to bake; OptionError for a bad map list or map option."""
     maps = parse_maps(settings.maps)
+    if settings.split not in (None, "objects"):
+        raise OptionError("--split", f"must be objects, not {settings.split!r}")
+    if settings.split is not None and settings.match is not None:
+        raise OptionError("--split", "pairs HIGH's objects with their own decimated copies; it does not combine with --match")
     if settings.green not in ("up", "down"):
         raise OptionError("--green", f"must be up (OpenGL) or down (DirectX), not {settings.green!r}")
     if not isinstance(settings.ao_rays, (int, np.integer)) or settings.ao_rays < 1:
@@ -232,6 +237,17 @@ def ray_normals(mesh: Mesh) -> np.ndarray:
     return geometry.vertex_normals(mesh.vertices, mesh.faces)
 
 
+def chart_gutter(settings: BakeSettings) -> int:
+    """Texels between charts in an unwrap for this bake."""
+    # A gutter of padding/4 texels between charts (at least 1): the dilation
+    # fills gutters from both sides, and wider gutters would cost coverage;
+    # but wide enough that the auto edge step's taps on either side of a
+    # gutter read their own chart's seam ring (a gutter texel belongs to the
+    # nearer chart), not the other chart's.
+    step = int(np.ceil(auto_edge_step(settings.size, settings.size))) if ring_count(settings) else 0
+    return max(1, settings.padding // 4, 2 * step)
+
+
 def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh:
     """Stage 1: the low mesh, with UVs and ray-direction normals."""
     from toonbake.simplify import decimate
@@ -239,6 +255,10 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
 
     if low is not None and low.uvs is not None:
         return LowMesh(mesh=low.replace(normals=ray_normals(low)), unwrapped=False)
+    if low is None and settings.split == "objects":
+        from toonbake.groups import split_low
+
+        return split_low(high, settings)
     if low is not None:
         # Unwrap the given mesh as it is: copies of a vertex (hard edges in
         # its file) are seams for xatlas, and keep their own normals.
@@ -246,14 +266,7 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
     else:
         vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings))
         normals = geometry.vertex_normals(vertices, faces)
-    # A gutter of padding/4 texels between charts (at least 1): the dilation
-    # fills gutters from both sides, and wider gutters would cost coverage;
-    # but wide enough that the auto edge step's taps on either side of a
-    # gutter read their own chart's seam ring (a gutter texel belongs to the
-    # nearer chart), not the other chart's.
-    step = int(np.ceil(auto_edge_step(settings.size, settings.size))) if ring_count(settings) else 0
-    gutter = max(1, settings.padding // 4, 2 * step)
-    uw = unwrap(vertices, faces, resolution=settings.size, padding=gutter, crease_angle=settings.crease_angle, charts=settings.charts)
+    uw = unwrap(vertices, faces, resolution=settings.size, padding=chart_gutter(settings), crease_angle=settings.crease_angle, charts=settings.charts)
     mesh = Mesh(vertices=vertices[uw.source], faces=uw.faces, normals=normals[uw.source], uvs=uw.uvs)
     if low is not None and low.face_group is not None and len(uw.faces) == len(low.faces):
         mesh = mesh.replace(groups=low.groups, face_group=low.face_group)  # xatlas keeps the face order
@@ -700,6 +713,8 @@ def bake(
     from toonbake.rays import RayScene
 
     maps = check_settings(settings)
+    if settings.split is not None and low is not None:
+        raise OptionError("--split", "decimates and unwraps HIGH's objects; it does not apply with --low (use --match names)")
     if "albedo" in maps:
         from toonbake.albedo import require_colour
 
@@ -754,13 +769,13 @@ def bake(
     if cage is not None:
         check_cage(lowmesh, cage)
     low_normals = ray_normals(lowmesh)
-    sampler = _MapSampler(maps, settings, high, lowmesh, extras, scene, diagonal)
     grouping = None
-    if settings.match is not None:
+    if settings.match is not None or settings.split is not None:
         from toonbake.groups import GroupScenes
 
-        grouping = GroupScenes(high, lowmesh, threads=settings.threads)
+        grouping = GroupScenes(high, lowmesh, threads=settings.threads, by_index=settings.split is not None)
         seconds["group_scenes"] = grouping.seconds
+    sampler = _MapSampler(maps, settings, high, lowmesh, extras, scene, diagonal, groups=grouping)
 
     say("casting rays and ambient occlusion rays" if "ao" in maps else "casting rays")
     n_texels = size * size
@@ -929,10 +944,11 @@ class _MapSampler:
     tangent (3), ao (1), curvature (1), height (1), position (3), albedo (4), each only
     when a map needs it (height also serves the distance map)."""
 
-    def __init__(self, maps, settings: BakeSettings, high: Mesh, low: Mesh, extras: dict, scene, diagonal: float):
+    def __init__(self, maps, settings: BakeSettings, high: Mesh, low: Mesh, extras: dict, scene, diagonal: float, groups=None):
         self.maps = maps
         self.settings = settings
         self.scene = scene
+        self.groups = groups  # bake groups: AO sees only the group's own high objects
         self.diagonal = diagonal
         self.seconds: dict[str, float] = {}
         wanted = set(maps) | ({"height"} if "distance" in maps else set())
@@ -990,9 +1006,11 @@ class _MapSampler:
             out[c, lay["tangent"]] = tangent_space_normals(self.frame, tri[c], bary[c], normals[c], green=self.settings.green)
             t = self._time("tangent", t)
         if "ao" in lay:
-            out[c, lay["ao"].start] = ao_module.occlusion(
-                self.scene, points, normals[c], geometric, ids[c], rays=self.settings.ao_rays, distance=self.ao_distance, offset=_AO_OFFSET * self.diagonal
-            )
+            ao_args = dict(rays=self.settings.ao_rays, distance=self.ao_distance, offset=_AO_OFFSET * self.diagonal)
+            if self.groups is None:
+                out[c, lay["ao"].start] = ao_module.occlusion(self.scene, points, normals[c], geometric, ids[c], **ao_args)
+            else:
+                out[c, lay["ao"].start] = self.groups.occlusion(prim[c], points, normals[c], geometric, ids[c], **ao_args)
             self.ao_rays_cast += len(ids[c]) * self.settings.ao_rays
             t = self._time("ao", t)
         if "curvature" in lay:
@@ -1101,6 +1119,7 @@ def settings_dict(settings: BakeSettings) -> dict:
     d = asdict(settings)
     d.pop("threads")
     d.pop("overlap")
-    if d["match"] is None:  # reports of bakes without it stay as they were
-        d.pop("match")
+    for key in ("match", "split"):
+        if d[key] is None:  # reports of bakes without it stay as they were
+            d.pop(key)
     return d

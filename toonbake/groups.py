@@ -14,7 +14,21 @@ error listing them all.
 The rays: one Embree scene per low object, of its high objects' faces
 (:class:`toonbake.rays.RayScene`), the hits' triangles mapped back to
 the whole high mesh's, so that everything after the casting (normals,
-maps) is the ungrouped bake's.
+maps) is the ungrouped bake's. Ambient occlusion (``--maps ao``) is cast
+in the same scenes: only the group's own high objects occlude it, as in
+Marmoset's and Substance's bake groups (an object's neighbour does not
+darken it; baked together, without groups, it does).
+
+``bake --split objects`` (no low mesh) makes the low mesh object by object
+(:func:`split_low`): each object of the high mesh is decimated on its own,
+all are unwrapped into one atlas (:func:`toonbake.unwrap.unwrap_objects`:
+no chart spans two objects), and each low object is baked against its own
+high object only (paired by index, not by name). The face budget
+(``--faces``, ``--ratio`` or the default) is shared in proportion to the
+objects' face counts, each object getting at least
+:data:`SPLIT_MIN_FACES` (or all its faces, if it has fewer), so a small
+object is not decimated away; the total may then exceed the budget by
+that minimum per object.
 """
 
 from __future__ import annotations
@@ -26,6 +40,8 @@ import numpy as np
 
 from toonbake.errors import MeshError
 
+#: Fewest faces an object of ``--split objects`` is decimated to.
+SPLIT_MIN_FACES = 24
 #: Suffixes taken off a name before pairing (case-insensitive).
 SUFFIXES = ("_low", "_lo", "_high", "_hi")
 _SUFFIX = re.compile(r"(?:" + "|".join(SUFFIXES) + r")$", re.IGNORECASE)
@@ -89,19 +105,32 @@ class GroupScenes:
     """The low objects' ray scenes and their counts for the report.
 
     high, low : :class:`toonbake.meshio.Mesh` (``low`` as baked, with its
-    ``face_group``). MeshError when the names do not pair."""
+    ``face_group``). MeshError when the names do not pair. ``by_index``:
+    low object k is high object k's (``--split objects``), whatever the
+    names."""
 
-    def __init__(self, high, low, *, threads=None):
+    def __init__(self, high, low, *, threads=None, by_index=False):
         t0 = time.perf_counter()
         self.low_names, self.low_group = _objects(low)
         self.high_names, high_group = _objects(high)
-        self.pairs = match_names(self.low_names, self.high_names)
+        if by_index:
+            if len(self.low_names) != len(self.high_names):
+                raise MeshError(f"--split objects: {len(self.low_names)} low objects for {len(self.high_names)} high ones")
+            self.pairs = [np.array([k], np.int64) for k in range(len(self.low_names))]
+        else:
+            self.pairs = match_names(self.low_names, self.high_names)
         self.scenes = []
         self.high_faces = []
-        for p in self.pairs:
+        # Each high face's scene (its first group's): the AO of a hit is cast
+        # in it. A high object in two groups (two low objects of one name)
+        # is the same faces in both scenes, so the choice changes nothing.
+        self.face_scene = np.full(len(high.faces), -1, np.int64)
+        for g, p in enumerate(self.pairs):
             subset = np.flatnonzero(np.isin(high_group, p)).astype(np.int64)
             self.scenes.append(_Subset(high.vertices, high.faces, subset, threads=threads))
             self.high_faces.append(len(subset))
+            free = subset[self.face_scene[subset] < 0]
+            self.face_scene[free] = g
         g = len(self.low_names)
         self.samples = np.zeros(g, np.int64)
         self.missed = np.zeros(g, np.int64)
@@ -148,6 +177,19 @@ class GroupScenes:
         wrong_side = np.sort(np.concatenate(wrong)) if wrong else np.zeros(0, np.int64)
         return SampleHits(prim, u, v, dist, normals[hit], cast=cast, rejected=rejected, wrong_side=wrong_side, seconds=seconds)
 
+    def occlusion(self, prim, points, normals, geometric, ids, **options):
+        """:func:`toonbake.ao.occlusion` at hits on the high triangles
+        ``prim`` (N,), each cast in its group's scene: other groups'
+        objects do not occlude. ``options``: rays, distance, offset."""
+        from toonbake.ao import occlusion
+
+        ao = np.ones(len(prim), np.float32)
+        scene = self.face_scene[prim]
+        for g in np.unique(scene):
+            sel = np.flatnonzero(scene == g)
+            ao[sel] = occlusion(self.scenes[g].scene, points[sel], normals[sel], geometric[sel], ids[sel], **options)
+        return ao
+
     def report(self) -> list[dict]:
         """The report's ``groups``: per low object, its high objects, faces,
         covered texels, chart samples and the samples that missed."""
@@ -166,3 +208,63 @@ class GroupScenes:
                 }
             )
         return out
+
+
+def split_budget(counts, total: int) -> np.ndarray:
+    """(K,) int64 faces for objects of ``counts`` (K,) faces sharing a
+    budget of ``total``: in proportion to their counts (largest remainders
+    rounded up, ties to the first), then at least ``SPLIT_MIN_FACES`` (at
+    most an object's own count)."""
+    counts = np.asarray(counts, dtype=np.int64)
+    exact = total * counts / max(int(counts.sum()), 1)
+    share = np.floor(exact).astype(np.int64)
+    rest = int(total - share.sum())
+    if rest > 0:
+        order = np.lexsort((np.arange(len(counts)), -(exact - share)))
+        share[order[:rest]] += 1
+    return np.minimum(np.maximum(share, SPLIT_MIN_FACES), counts)
+
+
+def split_low(high, settings):
+    """The low mesh of ``bake --split objects`` (see the module notes):
+    :class:`toonbake.bake.LowMesh` whose objects are ``high``'s, in order,
+    with its names and ``face_group``."""
+    from toonbake import geometry
+    from toonbake.bake import LowMesh, chart_gutter, target_faces
+    from toonbake.meshio import Mesh
+    from toonbake.simplify import decimate
+    from toonbake.unwrap import unwrap_objects
+
+    names, face_group = _objects(high)
+    # Welded (files split vertices at seams; the surface is what counts),
+    # without degenerate faces, each object's vertices its own.
+    unique, index = geometry.weld(high.vertices)
+    parts = []
+    for k in range(len(names)):
+        faces = index[high.faces[face_group == k]]
+        faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
+        used, faces = np.unique(faces, return_inverse=True)
+        parts.append((unique[used], faces.reshape(-1, 3)))
+    budget = split_budget([len(f) for _, f in parts], target_faces(len(high.faces), settings))
+    objects = []
+    for (vertices, faces), n in zip(parts, budget):
+        objects.append(decimate(vertices, faces, int(n)) if n < len(faces) else (vertices, faces))
+    unwrapped = unwrap_objects(objects, resolution=settings.size, padding=chart_gutter(settings), crease_angle=settings.crease_angle, charts=settings.charts)
+    vertices, faces, normals, uvs, base = [], [], [], [], 0
+    for (v, f), uw in zip(objects, unwrapped):
+        vertices.append(v[uw.source])
+        normals.append(geometry.vertex_normals(v, f)[uw.source])
+        uvs.append(uw.uvs)
+        faces.append(uw.faces + base)
+        base += len(uw.source)
+    counts = [len(uw.faces) for uw in unwrapped]
+    mesh = Mesh(
+        vertices=np.concatenate(vertices),
+        faces=np.concatenate(faces),
+        normals=np.concatenate(normals),
+        uvs=np.concatenate(uvs),
+        groups=names if high.groups is not None else None,
+        face_group=np.repeat(np.arange(len(names), dtype=np.int32), counts) if high.groups is not None else None,
+    )
+    first = unwrapped[0]
+    return LowMesh(mesh=mesh, unwrapped=True, charts=first.charts, texels_per_unit=first.texels_per_unit)

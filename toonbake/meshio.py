@@ -524,7 +524,8 @@ def _format_rows(prefix: str, values: np.ndarray) -> str:
 
 def write_obj(path: str | os.PathLike, mesh: Mesh, *, header: str = "") -> None:
     """Write a Wavefront OBJ with positions, UVs (vt) and normals (vn) sharing
-    one index per corner (``f a/a/a``), exactly and deterministically."""
+    one index per corner (``f a/a/a``), exactly and deterministically; a
+    mesh's objects (``groups``) as ``o`` lines before their faces."""
     parts = [f"# {line}" for line in header.splitlines()] if header else []
     parts.append(_format_rows("v", mesh.vertices))
     if mesh.uvs is not None:
@@ -544,7 +545,14 @@ def write_obj(path: str | os.PathLike, mesh: Mesh, *, header: str = "") -> None:
     else:
         face_fmt = "f %d %d %d"
         cols = idx
-    parts.append("\n".join(face_fmt % tuple(row) for row in cols.tolist()))
-    with open(path, "w", encoding="ascii", newline="\n") as fh:
+    lines = [face_fmt % tuple(row) for row in cols.tolist()]
+    if mesh.groups is not None and mesh.face_group is not None and len(mesh.face_group) == len(lines):
+        # The objects as ``o`` lines, one where the object changes (bake
+        # groups' low meshes keep their objects' faces together).
+        starts = np.flatnonzero(np.diff(mesh.face_group, prepend=-1))
+        for at, group in zip(starts[::-1].tolist(), mesh.face_group[starts[::-1]].tolist()):
+            lines.insert(at, "o " + " ".join(str(mesh.groups[group]).split()))
+    parts.append("\n".join(lines))
+    with open(path, "w", encoding="utf-8", newline="\n") as fh:
         fh.write("\n".join(p for p in parts if p))
         fh.write("\n")

@@ -123,7 +123,8 @@ _SAME = ("per_texel", "per_sample")  # settings, not counts: equal in every tile
 def combined_stats(results: dict) -> dict:
     """The report's statistics of a tiled bake, from ``{tile: BakeResult}``:
     counts (``texels``, ``samples``, ``rays``) summed over the tiles, the
-    rest as the first tile's, and ``tiles``: per tile, its own counts,
+    rest as the first tile's (bake ``groups`` with their counts summed),
+    and ``tiles``: per tile, its own counts,
     coverage and map info (each tile's PNG is scaled by its own)."""
     import copy
 
@@ -140,6 +141,10 @@ def combined_stats(results: dict) -> dict:
     stats["distance"]["hit_mean"] = float(np.dot(hits, means) / max(sum(hits), 1))
     stats["atlas"]["coverage"] = float(np.mean([r.stats["atlas"]["coverage"] for r in results.values()]))
     stats.pop("map_info", None)
+    if "groups" in stats:  # bake groups: each object's counts over the tiles it lies in
+        for g, group in enumerate(stats["groups"]):
+            for key in ("texels", "samples", "missed"):
+                group[key] = int(sum(r.stats["groups"][g][key] for r in results.values()))
     stats["tiles"] = [
         {"tile": int(t), **{k: r.stats[k] for k in _PER_TILE}, "coverage": r.stats["atlas"]["coverage"], "map_info": r.map_info}
         for t, r in results.items()

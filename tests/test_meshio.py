@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -291,3 +293,60 @@ def test_dae_index_list_with_a_non_integer_is_refused_at_once(tmp_path, token):
     with pytest.raises(MeshError, match=rf"{re.escape(str(path))}: .*<p> holds '{re.escape(token)}"):
         load_mesh(path)
     assert time.perf_counter() - start < 1.0
+
+
+# Axes and units as assimp reads them (kept: a COLLADA scene then agrees
+# with Blender's OBJ and glTF exports of it, which are Y up): COLLADA's
+# <up_axis> and FBX's axis settings are turned to Y up, COLLADA's <unit> to
+# metres; FBX's UnitScaleFactor is not applied (coordinates as stored).
+Y_UP_FROM = {"Z_UP": [[1, 0, 0], [0, 0, 1], [0, -1, 0]], "X_UP": [[0, -1, 0], [1, 0, 0], [0, 0, 1]]}
+
+
+@pytest.mark.parametrize("up", ["Z_UP", "X_UP"])
+def test_dae_up_axis_turns_the_scene_to_y_up(tmp_path, up):
+    m = _textured_sphere()
+    node = np.eye(4)
+    node[:3, :3] = _rotation(10, 20, 30) * [1.0, 2.0, 0.5]
+    node[:3, 3] = [1.0, 2.0, 3.0]
+    mesh_files.write_dae(tmp_path / "m.dae", m, matrix=node, up_axis=up)
+    turn = np.eye(4)
+    turn[:3, :3] = Y_UP_FROM[up]
+    world = turn @ node  # the up-axis turn is the scene root's, above the node
+    normals = m.normals @ np.linalg.inv(world[:3, :3])  # inverse transpose, row vectors
+    want = m.replace(vertices=m.vertices @ world[:3, :3].T + world[:3, 3], normals=normals / np.linalg.norm(normals, axis=1, keepdims=True))
+    write_obj(tmp_path / "m.obj", want)
+    # float32 storage and a float32 transform: a few float32 steps.
+    _same_corners(load_mesh(tmp_path / "m.dae"), load_mesh(tmp_path / "m.obj"), atol=4 * F32)
+
+
+def test_dae_unit_scales_to_metres_and_fbx_unit_scale_is_not_applied(tmp_path):
+    m = _textured_sphere()
+    mesh_files.write_dae(tmp_path / "m.dae", m)
+    text = (tmp_path / "m.dae").read_text().replace('meter="1"', 'meter="0.01"')
+    (tmp_path / "m.dae").write_text(text)
+    assert np.abs(load_mesh(tmp_path / "m.dae").corners - 0.01 * m.corners).max() <= 4 * F32 * 0.01 * np.pi
+    mesh_files.write_fbx(tmp_path / "m.fbx", m)
+    text = (tmp_path / "m.fbx").read_text().replace('"UnitScaleFactor", "double", "Number", "",1', '"UnitScaleFactor", "double", "Number", "",100')
+    (tmp_path / "m.fbx").write_text(text)
+    assert np.abs(load_mesh(tmp_path / "m.fbx").corners - m.corners).max() <= 4 * F32 * np.pi
+
+
+DATA = Path(__file__).parent / "data"
+
+
+def test_binary_fbx_from_blender_equals_blenders_data():
+    """tests/data/blender_ico.fbx is Blender's own binary FBX export of a
+    placed, scaled ico sphere with hard edges; blender_ico.obj the same
+    object's corners as Blender held them, in the FBX's axes and units
+    (bench/blender_fbx.py)."""
+    fbx = load_mesh(DATA / "blender_ico.fbx")
+    obj = load_mesh(DATA / "blender_ico.obj")
+    assert fbx.faces.shape == obj.faces.shape == (80, 3)
+    # Node transform applied in float32: within two float32 steps of the size.
+    assert np.abs(fbx.corners - obj.corners).max() <= 2 * F32 * np.abs(obj.vertices).max()
+    assert np.abs(fbx.normals[fbx.faces] - obj.normals[obj.faces]).max() <= 2 * F32
+    assert np.array_equal(fbx.uvs[fbx.faces].astype(np.float32), obj.uvs[obj.faces].astype(np.float32))  # stored, untouched
+    # Corners joined where position, normal and UV agree, and only there:
+    # the hard ring and the UV seams stay split.
+    rows = np.concatenate([obj.vertices, obj.normals, obj.uvs], axis=1).astype(np.float32)
+    assert len(fbx.vertices) == len(np.unique(rows, axis=0)) < len(obj.vertices)

@@ -24,6 +24,12 @@ trimesh's quirks with malformed files, handled here before it sees them:
   :func:`toonbake.gltf.check_document`, so the error says what is wrong
   rather than trimesh's IndexError or AssertionError.
 
+Axes and units of assimp's formats are assimp's: COLLADA's ``<up_axis>``
+(Z_UP, X_UP) and FBX's axis settings are turned to Y up and COLLADA's
+``<unit>`` scaled to metres (so a COLLADA scene is what Blender's OBJ and
+glTF exports of it hold: Y up, metres), while FBX's UnitScaleFactor is not
+applied (coordinates as stored: Blender's default FBX is in centimetres).
+
 assimp's, handled likewise:
 
 * A COLLADA index list (``<p>``, ``<v>``, ``<vcount>``) holding anything

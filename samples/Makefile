@@ -23,7 +23,7 @@ Q ?= --quiet
 
 B := $(BUILD)
 comma := ,
-MESHES := $(B)/bricks.obj $(B)/bricks-quad.obj $(B)/rock.obj $(B)/part.obj
+MESHES := $(B)/bricks.obj $(B)/bricks-quad.obj $(B)/rock.obj $(B)/part.obj $(B)/prop.obj $(B)/prop-low.obj $(B)/mossy.obj
 RAMPS := $(B)/ramp-sunset.png $(B)/ramp-packed.png
 SAMPLES := bricks rock part
 TOONS := two-tone three-tone cool-warm sunset packed
@@ -42,6 +42,13 @@ sweep_args = $(B)/$(1).normals.png -o $(B)/$(1)-sweep/$(1).%04d.png --frames $(F
 BRICKS_BAKE := $(call bake_args,bricks,--low $(B)/bricks-quad.obj --samples 4 --depfile $(B)/bricks.bake.d)
 ROCK_BAKE := $(call bake_args,rock)
 PART_BAKE := $(call bake_args,part,--faces 1500 --samples 4)
+# Bake groups: the prop's low objects (Slab_low, ...) each baked against
+# their own high objects only (Slab_high, ...), so the stone's rays do not
+# land on the crystal beside it. The mossy rock's own colours: an albedo map.
+# Both at half the map size: they are small in the README, and quick.
+HALF := $(shell echo $$(($(SIZE) / 2)))
+PROP_BAKE := $(B)/prop.obj --low $(B)/prop-low.obj --match names --out-dir $(B) --size $(HALF) --samples 2 --depfile $(B)/prop.bake.d
+MOSSY_BAKE := $(B)/mossy.obj --faces 3000 --maps normals$(comma)albedo --out-dir $(B) --size $(HALF)
 PART_BILLBOARD := $(B)/part.obj -o $(B)/part.front.png --view 20,25 --size $(SIZE) --samples 4
 ROCK_VIEWS := $(B)/rock.obj -o $(B)/rock.views.png --views front,right,back,left --size $(SIZE)
 ROCK_IMPOSTOR := $(B)/rock.obj -o $(B)/rock.impostor.png --octahedral 6 --size $(shell echo $$(($(SIZE) / 4)))
@@ -52,10 +59,11 @@ ROCK_IMPOSTOR := $(B)/rock.obj -o $(B)/rock.impostor.png --octahedral 6 --size $
 all: bakes toons sweeps billboards previews exports
 
 meshes: $(MESHES) $(RAMPS)
-bakes: $(call outputs,bake $(BRICKS_BAKE)) $(call outputs,bake $(ROCK_BAKE)) $(call outputs,bake $(PART_BAKE))
-toons: $(foreach s,$(SAMPLES),$(foreach t,$(TOONS),$(B)/$(s).$(t).png)) $(B)/bricks.thick.png
+bakes: $(call outputs,bake $(BRICKS_BAKE)) $(call outputs,bake $(ROCK_BAKE)) $(call outputs,bake $(PART_BAKE)) \
+	$(call outputs,bake $(PROP_BAKE)) $(call outputs,bake $(MOSSY_BAKE))
+toons: $(foreach s,$(SAMPLES),$(foreach t,$(TOONS),$(B)/$(s).$(t).png)) $(B)/bricks.thick.png $(B)/prop.three-tone.png $(B)/mossy.toon.png
 sweeps: $(foreach s,$(SAMPLES),$(B)/$(s).sweep.png)
-previews: $(B)/rock.preview.png $(B)/part.preview.png $(B)/bricks.preview.png $(B)/rock.turntable.png
+previews: $(B)/rock.preview.png $(B)/part.preview.png $(B)/bricks.preview.png $(B)/rock.turntable.png $(B)/prop.preview.png $(B)/mossy.preview.png
 exports: $(B)/rock.glb $(B)/part.glb $(B)/bricks.glb
 billboards: $(B)/part.front.two-tone.png $(B)/part.front.two-tone-b.png $(B)/rock.views.png $(B)/rock.impostor.png
 
@@ -72,12 +80,26 @@ $(call outputs,bake $(ROCK_BAKE)) &: $(B)/rock.obj
 $(call outputs,bake $(PART_BAKE)) &: $(B)/part.obj
 	$(TOONBAKE) bake $(PART_BAKE) $(Q)
 
+$(call outputs,bake $(PROP_BAKE)) &: $(B)/prop.obj $(B)/prop-low.obj
+	$(TOONBAKE) bake $(PROP_BAKE) $(Q)
+
+$(call outputs,bake $(MOSSY_BAKE)) &: $(B)/mossy.obj
+	$(TOONBAKE) bake $(MOSSY_BAKE) $(Q)
+
 # --- toon atlases: every sample with every ramp ----------------------------
 define toon_rule
 $(B)/$(1).$(2).png: $(B)/$(1).normals.png $(call ramp_dep,$(2))
 	$(TOONBAKE) shade $$< -o $$@ --ramp $(call ramp_arg,$(2)) --depfile $(B)/$(1).$(2).d $(Q)
 endef
 $(foreach s,$(SAMPLES),$(foreach t,$(TOONS),$(eval $(call toon_rule,$(s),$(t)))))
+
+# The prop's toon atlas; the mossy rock toon-shaded in its own colour (the
+# albedo map times the ramp, untinted).
+$(B)/prop.three-tone.png: $(B)/prop.normals.png
+	$(TOONBAKE) shade $< -o $@ --ramp three-tone $(Q)
+
+$(B)/mossy.toon.png: $(B)/mossy.normals.png $(B)/mossy.albedo.png
+	$(TOONBAKE) shade $< -o $@ --ramp three-tone --base-color 1,1,1 --albedo $(B)/mossy.albedo.png $(Q)
 
 # Thick outlines (the paper's Fig. 5): the same map, lines grown by 3 texels.
 $(B)/bricks.thick.png: $(B)/bricks.normals.png
@@ -126,6 +148,18 @@ $(eval $(call preview_rule,rock,30$(comma)20))
 $(eval $(call preview_rule,part,35$(comma)40))
 $(eval $(call preview_rule,bricks,0$(comma)0))
 
+# The prop beside its high objects; the mossy rock in its own colour.
+PROP_PREVIEW := $(B)/prop.low.obj -o $(B)/prop.preview.png --normal-map $(B)/prop.normals.png --ramp three-tone \
+	--compare $(B)/prop.obj --view 30,20 --size $(shell echo $$(($(SIZE) * 3 / 4)))x$(HALF) --samples 2 --background '\#eeeeee'
+MOSSY_PREVIEW := $(B)/mossy.low.obj -o $(B)/mossy.preview.png --normal-map $(B)/mossy.normals.png --albedo $(B)/mossy.albedo.png \
+	--ramp three-tone --base-color 1,1,1 --view 30,20 --size $(shell echo $$(($(SIZE) * 3 / 4)))x$(HALF) --samples 2 --background '\#eeeeee'
+
+$(call outputs,preview $(PROP_PREVIEW)) &: $(B)/prop.low.obj $(B)/prop.normals.png $(B)/prop.obj
+	$(TOONBAKE) preview $(PROP_PREVIEW) $(Q)
+
+$(call outputs,preview $(MOSSY_PREVIEW)) &: $(B)/mossy.low.obj $(B)/mossy.normals.png $(B)/mossy.albedo.png
+	$(TOONBAKE) preview $(MOSSY_PREVIEW) $(Q)
+
 $(call outputs,preview $(TURNTABLE)) &: $(B)/rock.low.obj $(B)/rock.three-tone.png
 	$(TOONBAKE) preview $(TURNTABLE) $(Q)
 
@@ -141,7 +175,8 @@ README_IMAGES := bricks.normals.png bricks.two-tone.png bricks.three-tone.png br
 	bricks.packed.png bricks.thick.png bricks.sweep.png rock.normals.png rock.sunset.png rock.sweep.png \
 	part.normals.png part.three-tone.png part.front.two-tone.png part.front.two-tone-b.png \
 	rock.views.png rock.impostor.png rock.preview.png rock.contact.png rock.turntable.png part.preview.png \
-	part.contact.png bricks.contact.png
+	part.contact.png bricks.contact.png prop.normals.png prop.three-tone.png prop.preview.png \
+	mossy.albedo.png mossy.toon.png mossy.preview.png
 BUNNY_IMAGES := $(if $(wildcard $(BUNNY)),bunny.side.png bunny.side.key.png bunny.side.rim.png bunny.impostor.png)
 
 $(B)/bunny.side.png $(B)/bunny.side.json &: $(BUNNY)

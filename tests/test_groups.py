@@ -251,3 +251,15 @@ def test_match_names_with_udim_tiles(run, tmp_path, plates):
         covered = img[..., 3] > 0
         assert covered.sum() > 20
         assert ((n @ own)[covered] > (n @ other)[covered]).all()
+
+
+def test_sample_prop_pairs_and_bakes_without_misses():
+    from toonbake import procedural
+    from toonbake.groups import check_names
+
+    high, low = procedural.prop(8, low_n=3)
+    assert high.groups == ("Slab_high", "Stone_high", "Crystal_high") and low.groups == ("Slab_low", "Stone_low", "Crystal_low")
+    assert np.array_equal(np.bincount(high.face_group), [12 * 8**2] * 3)
+    assert [p.tolist() for p in check_names(low, high)] == [[0], [1], [2]]
+    result = bake(high, low=low, settings=BakeSettings(size=64, match="names"))
+    assert all(g["missed"] == 0 for g in result.stats["groups"])

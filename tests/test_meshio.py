@@ -350,3 +350,12 @@ def test_binary_fbx_from_blender_equals_blenders_data():
     # the hard ring and the UV seams stay split.
     rows = np.concatenate([obj.vertices, obj.normals, obj.uvs], axis=1).astype(np.float32)
     assert len(fbx.vertices) == len(np.unique(rows, axis=0)) < len(obj.vertices)
+
+
+def test_obj_vertex_colours_round_trip_as_8_bit_srgb(tmp_path):
+    m = procedural.mossy_rock(6)
+    write_obj(tmp_path / "c.obj", m)
+    back = load_mesh(tmp_path / "c.obj")
+    # 8-bit sRGB in the file both ways: the same bytes, so the same linear values.
+    assert np.array_equal(back.colour.vertex, m.colour.vertex)
+    assert back.colour.vertex[:, :3].std(axis=0).min() > 0.01  # painted, not one colour

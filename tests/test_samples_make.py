@@ -1,5 +1,6 @@
 """The sample Makefile as a user's asset build would run it (small sizes)."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -54,6 +55,12 @@ def test_everything_builds(built):
         assert sorted(p.name for p in (b / f"{sample}-sweep").iterdir()) == [f"{sample}.{k:04d}.png" for k in range(4)] + [f"{sample}.sweep.json"]
     for name in ("part.front.png", "part.front.two-tone.png", "part.front.two-tone-b.png", "rock.views.png", "rock.impostor.png"):
         assert (b / name).is_file(), name
+    # The multi-object prop baked with bake groups, the mossy rock with its colour.
+    for name in ("prop.normals.png", "prop.three-tone.png", "prop.preview.png", "mossy.albedo.png", "mossy.albedo.exr", "mossy.toon.png", "mossy.preview.png"):
+        assert (b / name).is_file(), name
+    groups = json.loads((b / "prop.bake.json").read_text())["groups"]
+    assert [(g["low"], g["high"]) for g in groups] == [("Slab_low", ["Slab_high"]), ("Stone_low", ["Stone_high"]), ("Crystal_low", ["Crystal_high"])]
+    assert all(g["texels"] > 0 for g in groups)
     assert not [p for p in b.rglob(".*") if p.is_file()], "temporary files left behind"
 
 

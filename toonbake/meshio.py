@@ -531,9 +531,19 @@ def _format_rows(prefix: str, values: np.ndarray) -> str:
 def write_obj(path: str | os.PathLike, mesh: Mesh, *, header: str = "") -> None:
     """Write a Wavefront OBJ with positions, UVs (vt) and normals (vn) sharing
     one index per corner (``f a/a/a``), exactly and deterministically; a
-    mesh's objects (``groups``) as ``o`` lines before their faces."""
+    mesh's objects (``groups``) as ``o`` lines before their faces, its
+    vertex colours (8-bit sRGB) after the positions."""
     parts = [f"# {line}" for line in header.splitlines()] if header else []
-    parts.append(_format_rows("v", mesh.vertices))
+    colour = mesh.colour.vertex if mesh.colour is not None and mesh.colour.vertex is not None else None
+    if colour is not None and len(colour) == len(mesh.vertices):
+        # Vertex colours as OBJ's custom has them: ``v x y z r g b``, 8-bit
+        # sRGB values over 255 (read back as the same bytes).
+        from toonbake.imageio import linear_to_srgb
+
+        srgb = np.round(linear_to_srgb(colour[:, :3]).astype(np.float64) * 255) / 255
+        parts.append(_format_rows("v", np.concatenate([mesh.vertices, srgb], axis=1)))
+    else:
+        parts.append(_format_rows("v", mesh.vertices))
     if mesh.uvs is not None:
         parts.append(_format_rows("vt", mesh.uvs))
     if mesh.normals is not None:

@@ -265,3 +265,92 @@ def ramp_images() -> dict:
     edge_row[62:] = 1.0
     packed = np.stack([shade_row, edge_row])  # 2 x 64
     return {"sunset": sunset.astype(np.float32), "packed": packed.astype(np.float32)}
+
+
+def objects(parts: dict) -> Mesh:
+    """One mesh of several named objects (``{name: Mesh}``, in order): the
+    faces of each after the last, ``groups`` and ``face_group`` set."""
+    meshes = list(parts.values())
+    base = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    return Mesh(
+        vertices=np.concatenate([m.vertices for m in meshes]),
+        faces=np.concatenate([m.faces + b for m, b in zip(meshes, base)]),
+        groups=tuple(parts),
+        face_group=np.repeat(np.arange(len(meshes), dtype=np.int32), [len(m.faces) for m in meshes]),
+    )
+
+
+def _waves(dirs: np.ndarray, rng, octaves, amplitude: float) -> np.ndarray:
+    """(V,) a sum of random-phase spherical waves over unit ``dirs``, octave
+    k of frequency 2^(k+1) and amplitude ``amplitude`` / 1.8^k."""
+    out = np.zeros(len(dirs))
+    for octave in octaves:
+        for _ in range(4):
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            out += amplitude / 1.8**octave * np.sin(2.0 * 2**octave * (dirs @ axis) + rng.uniform(0, 2 * np.pi)) / 4
+    return out
+
+
+def _turn_z(points: np.ndarray, degrees: float) -> np.ndarray:
+    c, s = np.cos(np.radians(degrees)), np.sin(np.radians(degrees))
+    return points @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]).T
+
+
+def prop(n: int = 40, *, low_n: int = 6) -> tuple[Mesh, Mesh]:
+    """A small prop of three objects close together, y up: a stone slab, a
+    lumpy stone lying on it and a hexagonal crystal leaning beside the
+    stone. Returns ``(high, low)``: the high objects ``Slab_high``,
+    ``Stone_high``, ``Crystal_high`` are cube spheres of 12 n^2 faces with
+    their detail (tile grooves, lumps, the crystal's six facets); the low
+    ones ``Slab_low``, ``Stone_low``, ``Crystal_low`` cube spheres of
+    12 low_n^2 faces with the same overall forms and no detail, without UVs
+    (``bake --match names`` unwraps them)."""
+
+    def make(k: int, detail: bool) -> Mesh:
+        dirs, faces = cube_sphere(k)
+        rng = np.random.default_rng(11)
+        # Slab: a rounded pillow, tiles grooved into its top.
+        slab = dirs * [1.3, 0.16, 0.9]
+        if detail:
+            x, z = slab[:, 0], slab[:, 2]
+            # Grooves a few grid cells wide (0.07 each side): narrower ones alias into zigzags.
+            groove = np.maximum(_smoothstep(0.07, 0.0, np.abs(np.mod(x + 0.25, 0.5) - 0.25)), _smoothstep(0.07, 0.0, np.abs(np.mod(z + 0.25, 0.5) - 0.25)))
+            slab[:, 1] -= 0.03 * groove * _smoothstep(0.3, 0.8, dirs[:, 1])
+        slab += [0.0, 0.16, 0.0]
+        # Stone: lumps of low frequency (its form) and high (detail).
+        r = 1.0 + _waves(dirs, rng, range(2), 0.12)
+        lumps = _waves(dirs, rng, range(2, 6), 0.12)
+        stone = dirs * (r + (lumps if detail else 0.0))[:, None] * [0.5, 0.38, 0.45] + [-0.4, 0.62, 0.05]
+        # Crystal: a round spindle; its high version hexagonal in section.
+        radius = 0.17 * (1.0 - 0.75 * np.clip(dirs[:, 1], 0.0, None) ** 2)
+        if detail:
+            angle = np.arctan2(dirs[:, 2], dirs[:, 0])
+            radius = radius * np.cos(np.pi / 6) / np.cos(np.mod(angle, np.pi / 3) - np.pi / 6)
+        ring = np.hypot(dirs[:, 0], dirs[:, 2])
+        scale = np.where(ring > 0, radius / np.maximum(ring, 1e-12), 0.0)
+        crystal = np.stack([dirs[:, 0] * scale, 0.62 * dirs[:, 1], dirs[:, 2] * scale], axis=1)
+        crystal = _turn_z(crystal, -22.0) + [0.42, 0.86, -0.05]
+        suffix = "_high" if detail else "_low"
+        return objects({f"{name}{suffix}": Mesh(vertices=v, faces=faces) for name, v in (("Slab", slab), ("Stone", stone), ("Crystal", crystal))})
+
+    return make(n, True), make(low_n, False)
+
+
+def mossy_rock(n: int = 48, *, seed: int = 3) -> Mesh:
+    """A vertex-coloured rock (12 n^2 faces; the albedo sample): the lumpy
+    rock of :func:`noisy_rock`, painted grey-brown stone with darker strata
+    and moss on the faces that look up (y), mottled. Colours (``colour``)
+    are 8-bit sRGB values, as a PLY or OBJ file holds them."""
+    from toonbake.albedo import vertex_colour
+
+    rock = noisy_rock(n, seed=seed)
+    dirs = rock.vertices / np.linalg.norm(rock.vertices, axis=1)[:, None]
+    rng = np.random.default_rng(seed + 1)
+    mottle = 0.5 + _waves(dirs, rng, range(2, 5), 1.2)
+    stone = np.array([0.46, 0.42, 0.38]) + np.clip(mottle, 0.0, 1.0)[:, None] * [0.2, 0.18, 0.15]
+    stone *= (0.88 + 0.12 * np.sin(26.0 * rock.vertices[:, 1] + 3.0 * mottle))[:, None]  # strata
+    moss = _smoothstep(0.35, 0.6, dirs[:, 1] + 0.25 * (mottle - 0.5))[:, None]
+    srgb = stone * (1 - moss) + np.array([0.36, 0.5, 0.17]) * (0.85 + 0.3 * mottle[:, None]) * moss
+    srgb = np.round(np.clip(srgb, 0.0, 1.0) * 255) / 255
+    return rock.replace(colour=vertex_colour(srgb, linear=False))

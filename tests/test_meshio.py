@@ -336,13 +336,17 @@ DATA = Path(__file__).parent / "data"
 
 def test_binary_fbx_from_blender_equals_blenders_data():
     """tests/data/blender_ico.fbx is Blender's own binary FBX export of a
-    placed, scaled ico sphere with hard edges; blender_ico.obj the same
-    object's corners as Blender held them, in the FBX's axes and units
-    (bench/blender_fbx.py)."""
+    placed, scaled ico sphere with hard edges and a cube; blender_ico.obj
+    the same objects' corners as Blender held them, in the FBX's axes and
+    units (bench/blender_fbx.py)."""
     fbx = load_mesh(DATA / "blender_ico.fbx")
     obj = load_mesh(DATA / "blender_ico.obj")
-    assert fbx.faces.shape == obj.faces.shape == (80, 3)
-    # Node transform applied in float32: within two float32 steps of the size.
+    assert fbx.faces.shape == obj.faces.shape == (92, 3)
+    # The objects are the FBX's nodes (for bake groups), faces in order.
+    assert fbx.groups == obj.groups == ("Base", "Gem")
+    assert np.array_equal(fbx.face_group, obj.face_group)
+    # float32 coordinates, the node transform applied in float64: within
+    # two float32 steps of the size.
     assert np.abs(fbx.corners - obj.corners).max() <= 2 * F32 * np.abs(obj.vertices).max()
     assert np.abs(fbx.normals[fbx.faces] - obj.normals[obj.faces]).max() <= 2 * F32
     assert np.array_equal(fbx.uvs[fbx.faces].astype(np.float32), obj.uvs[obj.faces].astype(np.float32))  # stored, untouched

@@ -152,7 +152,9 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     if ext == ".dae":
         _check_collada_indices(path)
     if ext in ASSIMP_TYPES:
-        return _validated_arrays(path, *_load_assimp(path))
+        *arrays, groups = _load_assimp(path)
+        mesh = _validated_arrays(path, *arrays)
+        return mesh if groups is None else mesh.replace(groups=groups[0], face_group=groups[1])
     if ext == ".ply" and _ply_has_strips(path):
         return _validated_arrays(path, *_load_ply_strips(path))
     import trimesh
@@ -394,13 +396,16 @@ def _check_collada_indices(path: str) -> None:
 
 def _load_assimp(path: str):
     """(vertices (V, 3), faces (F, 3), normals (V, 3) or None, uvs (V, 2) or
-    None) of every triangle mesh of an assimp scene, in world space."""
+    None, groups) of every triangle mesh of an assimp scene, in world space;
+    ``groups`` is (node names, (F,) int32 each face's) with two or more
+    named nodes holding meshes, else None."""
     import assimp_py
 
-    # PreTransformVertices applies each node's transform to its meshes (the
-    # normals by the inverse transpose); no step that joins, generates,
-    # flips or smooths anything, so normals and UVs stay as the file has them.
-    flags = assimp_py.Process_Triangulate | assimp_py.Process_SortByPType | assimp_py.Process_PreTransformVertices | assimp_py.Process_ValidateDataStructure
+    # No step that joins, generates, flips or smooths anything, so normals
+    # and UVs stay as the file has them. The node transforms are applied
+    # here (assimp's PreTransformVertices would too, but it merges the
+    # nodes' meshes, and with them the objects bake groups pair).
+    flags = assimp_py.Process_Triangulate | assimp_py.Process_SortByPType | assimp_py.Process_ValidateDataStructure
     try:
         scene = assimp_py.import_file(path, flags)
     except Exception as exc:  # RuntimeError("Assimp error loading '<path>': <reason>")
@@ -413,17 +418,10 @@ def _load_assimp(path: str):
         raise MeshError(f"{path}: cannot read mesh ({reason[0]})") from None
     # The arrays are memoryviews into the scene's C memory, freed with the
     # scene: copy each before `scene` can go.
-    parts = []
-    for m in scene.meshes:
-        if m.num_faces == 0 or m.num_indices != 3 * m.num_faces:
-            continue  # points and lines (SortByPType puts them in meshes of their own)
-        v = np.frombuffer(m.vertices, dtype=np.float32).reshape(-1, 3).copy()
-        f = np.frombuffer(m.indices, dtype=np.uint32).reshape(-1, 3).astype(np.int64)
-        n = np.frombuffer(m.normals, dtype=np.float32).reshape(-1, 3).copy() if m.normals is not None and len(m.normals) else None
-        t = None
-        if m.texcoords and m.num_uv_components and m.num_uv_components[0] >= 2:
-            t = np.frombuffer(m.texcoords[0], dtype=np.float32).reshape(-1, m.num_uv_components[0])[:, :2].copy()
-        parts.append((v, f, n, t))
+    # A file's non-finite or huge transform makes NaN or inf quietly; the
+    # validation then names the file, once, without numpy's warnings.
+    with np.errstate(all="ignore"):
+        parts, names = _scene_parts(path, scene)
     del scene
     if not parts:
         raise MeshError(f"{path}: no mesh found in the file")
@@ -433,7 +431,46 @@ def _load_assimp(path: str):
     # A channel counts only when every mesh has it, as trimesh merges scenes.
     normals = np.concatenate([p[2] for p in parts]) if all(p[2] is not None for p in parts) else None
     uvs = np.concatenate([p[3] for p in parts]) if all(p[3] is not None for p in parts) else None
-    return _welded(vertices, faces, normals, uvs)
+    groups = None
+    unique = list(dict.fromkeys(names))  # node names in file order; a node's meshes are one object
+    if len(unique) >= 2:
+        groups = (tuple(unique), np.repeat(np.array([unique.index(n) for n in names], np.int32), [len(p[1]) for p in parts]))
+    return (*_welded(vertices, faces, normals, uvs), groups)
+
+
+def _scene_parts(path: str, scene):
+    """``(parts, names)``: (vertices, faces, normals or None, uvs or None)
+    of each triangle mesh of each node of an assimp scene, its node's world
+    transform applied, and the node's name."""
+    parts, names = [], []
+    meshes = scene.meshes
+    stack = [(scene.root_node, np.eye(4))]
+    while stack:  # depth first, children in file order
+        node, parent = stack.pop()
+        world = parent @ np.asarray(node.transformation, dtype=np.float64).reshape(4, 4)  # column vectors
+        for index in node.mesh_indices:
+            m = meshes[index]
+            if m.num_faces == 0 or m.num_indices != 3 * m.num_faces:
+                continue  # points and lines (SortByPType puts them in meshes of their own)
+            linear = world[:3, :3]
+            v = np.frombuffer(m.vertices, dtype=np.float32).reshape(-1, 3).astype(np.float64) @ linear.T + world[:3, 3]
+            f = np.frombuffer(m.indices, dtype=np.uint32).reshape(-1, 3).astype(np.int64)
+            n = None
+            if m.normals is not None and len(m.normals):
+                # Normals by the inverse transpose (renormalised with the rest
+                # in _validated_arrays).
+                try:
+                    inverse = np.linalg.inv(linear)
+                except np.linalg.LinAlgError:
+                    raise MeshError(f"{path}: cannot read mesh (node {str(node.name)!r} has a singular transform)") from None
+                n = np.frombuffer(m.normals, dtype=np.float32).reshape(-1, 3).astype(np.float64) @ inverse
+            t = None
+            if m.texcoords and m.num_uv_components and m.num_uv_components[0] >= 2:
+                t = np.frombuffer(m.texcoords[0], dtype=np.float32).reshape(-1, m.num_uv_components[0])[:, :2].copy()
+            parts.append((v, f, n, t))
+            names.append(str(node.name))
+        stack.extend((child, world) for child in reversed(node.children))
+    return parts, names
 
 
 def _welded(vertices, faces, normals, uvs):
@@ -445,7 +482,9 @@ def _welded(vertices, faces, normals, uvs):
     first occurrence's order is kept (deterministic, file order).
     """
     columns = [c for c in (vertices, normals, uvs) if c is not None]
-    keys = np.ascontiguousarray(np.concatenate(columns, axis=1), dtype=np.float32)
+    # In the arrays' own precision (float64 once a node transform is
+    # applied), so that no two distinct values are joined.
+    keys = np.ascontiguousarray(np.concatenate(columns, axis=1), dtype=np.result_type(*columns))
     # One opaque byte string per row: a 1-D unique, much faster than axis=0.
     keys = keys.view(np.dtype((np.void, keys.shape[1] * keys.itemsize))).reshape(-1)
     _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)

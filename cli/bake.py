@@ -110,7 +110,7 @@ def _charts(value):
 @click.option(
     "--match",
     type=click.Choice(["names"]),
-    help="Pair the objects of --low with HIGH's by name (OBJ o/g, glTF nodes; _low/_lo/_high/_hi suffixes and case ignored): "
+    help="Pair the objects of --low with HIGH's by name (OBJ o/g, glTF/FBX/DAE nodes; _low/_lo/_high/_hi suffixes and case ignored): "
     "each low object's rays hit only its own high objects. Objects without a partner are an error.",
 )
 @click.option(

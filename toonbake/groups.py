@@ -3,7 +3,7 @@ name (``bake --match names``), so that a low object's rays hit only its
 own high objects (a sphere inside a shell does not bake the shell).
 
 Names are the files' objects (:attr:`toonbake.meshio.Mesh.groups`: OBJ
-``o`` names, else ``g``; glTF node names). Two names pair when they are
+``o`` names, else ``g``; glTF, FBX, COLLADA and 3DS node names). Two names pair when they are
 equal once a suffix ``_low``, ``_lo``, ``_high`` or ``_hi`` is taken off
 and case is ignored: ``Rock_LOW`` pairs with ``rock_high`` and ``rock``. A
 mesh of one object is one object named ""; it pairs only with another

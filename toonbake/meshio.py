@@ -105,8 +105,9 @@ class Mesh:
     normals : (V, 3) float64 unit vectors from the file, or None
     uvs : (V, 2) float64 texture coordinates (OBJ convention, v up), or None
     colour : the file's vertex colours or base-colour texture, or None
-    groups : the names of the file's objects (OBJ ``o``, else ``g``; glTF
-        nodes), in order, when it has more than one; else None
+    groups : the names of the file's objects (OBJ ``o``, else ``g``; glTF,
+        FBX, COLLADA and 3DS nodes), in order, when it has more than one;
+        else None
     face_group : (F,) int32 each face's index into ``groups``, or None
     """
 

@@ -263,3 +263,11 @@ def test_sample_prop_pairs_and_bakes_without_misses():
     assert [p.tolist() for p in check_names(low, high)] == [[0], [1], [2]]
     result = bake(high, low=low, settings=BakeSettings(size=64, match="names"))
     assert all(g["missed"] == 0 for g in result.stats["groups"])
+
+
+def test_split_objects_refuses_an_object_without_faces(tmp_path):
+    v, f = _grid(lambda x, y: 0 * x, n=2)
+    degenerate = np.zeros((3, 3))  # three copies of one point: a face of no corners at all
+    high = _write(tmp_path / "h.obj", [("plate", (v, f, None)), ("dust", (degenerate, np.array([[0, 1, 2]]), None))])
+    with pytest.raises(MeshError, match="--split objects: object 'dust' has no faces"):
+        bake(load_mesh(high), settings=BakeSettings(size=32, faces=4, split="objects"))

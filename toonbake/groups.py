@@ -243,6 +243,8 @@ def split_low(high, settings):
     for k in range(len(names)):
         faces = index[high.faces[face_group == k]]
         faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
+        if len(faces) == 0:
+            raise MeshError(f"--split objects: object {names[k]!r} has no faces with three distinct corners")
         used, faces = np.unique(faces, return_inverse=True)
         parts.append((unique[used], faces.reshape(-1, 3)))
     budget = split_budget([len(f) for _, f in parts], target_faces(len(high.faces), settings))

@@ -163,6 +163,7 @@ class BakeSettings:
     curvature_radius_fraction: float | None = None  # of the diagonal; None (and no radius): automatic
     seam_rings: int | None = None  # seam-aware gutter rings; None: conventions.seam_rings(size), at most padding
     match: str | None = None  # "names": rays of each low object hit only its high objects (toonbake.groups)
+    split: str | None = None  # "objects" (no low mesh): each object of high decimated, unwrapped and baked on its own (toonbake.groups)
 
 
 @dataclass(frozen=True)
@@ -389,6 +390,10 @@ def check_settings(settings: BakeSettings) -> tuple[str, ...]:
     (every map's options are checked, asked for or not)."""
     maps = parse_maps(settings.maps)
     check_options(settings)
+    if settings.split not in (None, "objects"):
+        raise OptionError("split", f"must be objects, not {settings.split!r}")
+    if settings.split is not None and settings.match is not None:
+        raise OptionError("split", "pairs HIGH's objects with their own decimated copies; it does not combine with --match")
     return maps
 
 
@@ -409,6 +414,17 @@ def ray_normals(mesh: Mesh) -> np.ndarray:
     return geometry.vertex_normals(mesh.vertices, mesh.faces)
 
 
+def chart_gutter(settings: BakeSettings) -> int:
+    """Texels between charts in an unwrap for this bake."""
+    # A gutter of padding/4 texels between charts (at least 1): the dilation
+    # fills gutters from both sides, and wider gutters would cost coverage;
+    # but wide enough that the auto edge step's taps on either side of a
+    # gutter read their own chart's seam ring (a gutter texel belongs to the
+    # nearer chart), not the other chart's.
+    step = int(np.ceil(auto_edge_step(settings.size, settings.size))) if ring_count(settings) else 0
+    return max(1, settings.padding // 4, 2 * step)
+
+
 def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh:
     """Stage 1: the low mesh, with UVs and ray-direction normals."""
     from toonbake.simplify import decimate
@@ -416,6 +432,10 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
 
     if low is not None and low.uvs is not None:
         return LowMesh(mesh=low.replace(normals=ray_normals(low)), unwrapped=False)
+    if low is None and settings.split == "objects":
+        from toonbake.groups import split_low
+
+        return split_low(high, settings)
     if low is not None:
         # Unwrap the given mesh as it is: copies of a vertex (hard edges in
         # its file) are seams for xatlas, and keep their own normals.
@@ -423,14 +443,7 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
     else:
         vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings))
         normals = geometry.vertex_normals(vertices, faces)
-    # A gutter of padding/4 texels between charts (at least 1): the dilation
-    # fills gutters from both sides, and wider gutters would cost coverage;
-    # but wide enough that the auto edge step's taps on either side of a
-    # gutter read their own chart's seam ring (a gutter texel belongs to the
-    # nearer chart), not the other chart's.
-    step = int(np.ceil(auto_edge_step(settings.size, settings.size))) if ring_count(settings) else 0
-    gutter = max(1, settings.padding // 4, 2 * step)
-    uw = unwrap(vertices, faces, resolution=settings.size, padding=gutter, crease_angle=settings.crease_angle, charts=settings.charts)
+    uw = unwrap(vertices, faces, resolution=settings.size, padding=chart_gutter(settings), crease_angle=settings.crease_angle, charts=settings.charts)
     mesh = Mesh(vertices=vertices[uw.source], faces=uw.faces, normals=normals[uw.source], uvs=uw.uvs)
     if low is not None and low.face_group is not None and len(uw.faces) == len(low.faces):
         mesh = mesh.replace(groups=low.groups, face_group=low.face_group)  # xatlas keeps the face order
@@ -904,6 +917,8 @@ def bake(
     0.02
     """
     maps = check_settings(settings)
+    if settings.split is not None and low is not None:
+        raise OptionError("split", "decimates and unwraps HIGH's objects; it does not apply with --low (use --match names)")
     for name in maps:
         MAPS[name].check_high(high)
     say = progress or (lambda stage: None)
@@ -917,15 +932,15 @@ def bake(
         check_overlap(raster, settings, given=not prepared.unwrapped)
         if cage is not None:
             check_cage(lowmesh, cage)
-        inputs = BakeInputs(settings=settings, high=high, low=lowmesh, extras=extras, scene=scene, diagonal=diagonal)
-        needed = set(maps).union(sampled(maps))
-        instances = {name: MAPS[name](inputs) for name in MAPS if name in needed}
         grouping = None
-        if settings.match is not None:
+        if settings.match is not None or settings.split is not None:
             from toonbake.groups import GroupScenes
 
-            grouping = GroupScenes(high, lowmesh, threads=settings.threads)
+            grouping = GroupScenes(high, lowmesh, threads=settings.threads, by_index=settings.split is not None)
             watch.add("group_scenes", grouping.seconds)
+        inputs = BakeInputs(settings=settings, high=high, low=lowmesh, extras=extras, scene=scene, diagonal=diagonal, groups=grouping)
+        needed = set(maps).union(sampled(maps))
+        instances = {name: MAPS[name](inputs) for name in MAPS if name in needed}
         say(" and ".join(["casting rays"] + [MAPS[name].rays for name in maps if MAPS[name].rays]))
         samples = _MapSamples([instances[name] for name in sampled(maps)], high, watch)
         traced = _trace(raster, lowmesh, scene, corner_n, samples, watch, cage=cage, grouping=grouping, max_distance=max_distance, diagonal=diagonal)
@@ -1281,8 +1296,9 @@ def settings_dict(settings: BakeSettings) -> dict:
     d = asdict(settings)
     d.pop("threads")
     d.pop("overlap")
-    if d["match"] is None:  # reports of bakes without it stay as they were
-        d.pop("match")
+    for key in ("match", "split"):
+        if d[key] is None:  # reports of bakes without it stay as they were
+            d.pop(key)
     return d
 
 

@@ -68,6 +68,8 @@ class BakeInputs:
     extras : map name -> what its :meth:`Map.prepare_high` / :meth:`Map.prepare_low` returned
     scene : the :class:`toonbake.rays.RayScene` of ``high`` (for maps that cast rays)
     diagonal : the high mesh's bounding-box diagonal (mesh units)
+    groups : the bake groups' scenes (:class:`toonbake.groups.GroupScenes`) or
+        None; maps that cast rays of their own cast them in the hit's group
     """
 
     settings: object
@@ -76,6 +78,7 @@ class BakeInputs:
     extras: dict
     scene: object
     diagonal: float
+    groups: object = None
 
 
 @dataclass(frozen=True)
@@ -301,7 +304,10 @@ class AmbientOcclusion(Map):
 
         s = self.settings
         self.rays_cast += len(hits.ids) * s.ao_rays
-        return ao.occlusion(self.inputs.scene, hits.points, hits.normals, hits.geometric, hits.ids, rays=s.ao_rays, distance=self.distance, offset=AO_OFFSET * self.inputs.diagonal)
+        options = dict(rays=s.ao_rays, distance=self.distance, offset=AO_OFFSET * self.inputs.diagonal)
+        if self.inputs.groups is not None:  # bake groups: only the group's own high objects occlude
+            return self.inputs.groups.occlusion(hits.prim, hits.points, hits.normals, hits.geometric, hits.ids, **options)
+        return ao.occlusion(self.inputs.scene, hits.points, hits.normals, hits.geometric, hits.ids, **options)
 
     def image(self, texels, values):
         return _shape(texels.filled(values, 1.0), texels.size), {"rays": int(self.settings.ao_rays), "distance": float(self.distance)}

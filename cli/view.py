@@ -71,7 +71,7 @@ def view(low, output, normal_map, lights, light_space, view, up, size, projectio
     from toonbake import preview as pv
     from toonbake import ramps as ramp_module
     from toonbake import viewer
-    from toonbake.bake import high_corner_normals
+    from toonbake.geometry import shading_normals
     from toonbake.meshio import load_mesh
     from toonbake.outputs import OutputSet
 
@@ -105,7 +105,7 @@ def view(low, output, normal_map, lights, light_space, view, up, size, projectio
             first_lights,
             ramps=shade_ramps,
             toon=setup.toon(toon_maps),
-            corner_normals=high_corner_normals(mesh, crease_angle),
+            corner_normals=shading_normals(mesh.vertices, mesh.faces, mesh.normals, crease_angle),
             normal_map=pixels,
             silhouette=silhouette,
             lines=lines,

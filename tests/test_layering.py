@@ -73,3 +73,82 @@ def test_the_ruff_configuration_parses():
         pytest.skip("ruff is not installed (pip install '.[test]')")
     r = subprocess.run([ruff, "check", "--exit-zero", "--statistics", "toonbake/__init__.py"], cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+# The house (toonbake/__init__.py's module notes): stage modules, each what
+# one command does, over foundation modules that several stages share. A
+# stage imports foundations and its own parts, never another stage; a
+# foundation imports only foundations. A new module goes in one of these.
+FOUNDATIONS = {
+    "conventions", "errors",  # written once: image rows, UVs, encodings; the error types
+    "geometry", "camera", "rays", "raster", "tangent",  # mesh arrays, views and traces, Embree, UV rasters, MikkTSpace
+    "jit", "kernels", "dilate",  # numba and the compiled loops; gutter padding (bake and the glTF export pad)
+    "imageio", "textures", "animation", "outputs",  # images, the maps laid over a normal map, sheets/APNG/GIF, output sets
+    "meshio", "albedo", "gltf", "procedural",  # mesh files with their colours (meshio reads .glb through gltf), test meshes
+    "ramps", "toon", "outline",  # the paper's equations and toon controls, their ramps, screen-space lines
+}
+# Stage -> its modules. Parts of one stage import each other; that grouping
+# is the allow-list, one reason per part.
+STAGES = {
+    "bake": {
+        "bake",
+        "maps", "ao", "curvature",  # the maps as plug-ins, and the two whose samples need rays or the high mesh's curvature
+        "unwrap", "simplify",  # bake's "prepare the low mesh": decimate, then unwrap (groups does both per object)
+        "groups", "udim",  # --match names and UDIM tiles: bake() per group / per tile, and bake() asks them back
+        "bakefiles",  # write_bake: the files of a BakeResult
+    },
+    "shade": {"shade"},
+    "sweep": {"sweep"},
+    "billboard": {"billboard"},
+    "preview": {"preview"},
+    "view": {"viewer", "live"},  # live: the GLSL program's inputs, which only the viewer's page runs
+}
+# The public facade (toonbake.bake(...), toonbake.shade(...), ...): it may
+# import every stage, and nothing in the library imports it.
+FACADE = {"__init__", "api"}
+
+
+def library_imports(source: str, *, package: str = "toonbake") -> set[str]:
+    """The toonbake modules ``source`` imports, at module level or inside a
+    function (``from toonbake import x`` and ``from . import x`` count as
+    importing module x; ``from toonbake.x import y`` as importing x; the
+    package's own ``__version__`` is no module)."""
+    found = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom):
+            module = (node.module or "") if node.level == 0 else ".".join(filter(None, [package, node.module]))
+            parts = module.split(".")
+            if parts[0] != package:
+                continue
+            if len(parts) > 1:
+                found.add(parts[1])
+            else:
+                found.update(a.name for a in node.names if not a.name.startswith("__"))
+        elif isinstance(node, ast.Import):
+            found.update(a.name.split(".")[1] for a in node.names if a.name.startswith(package + "."))
+    return found
+
+
+def test_library_imports_sees_every_form_of_import():
+    source = (
+        "import numpy\nimport toonbake.a\nfrom toonbake import b, c as d\nfrom toonbake.e import f\nfrom . import g\n"
+        "from .h import i\nfrom toonbakery import j\nfrom toonbake import __version__\ndef later():\n    from toonbake.k import m\n    import toonbake.n.o\n"
+    )
+    assert library_imports(source) == {"a", "b", "c", "e", "g", "h", "k", "n"}
+
+
+def test_stage_modules_import_no_other_stage_and_foundations_no_stage():
+    modules = {p.stem: p for p in (ROOT / "toonbake").glob("*.py")}
+    stage_of = {part: stage for stage, parts in STAGES.items() for part in parts}
+    placed = [*FOUNDATIONS, *stage_of, *FACADE]
+    assert len(placed) == len(set(placed)), "a module is placed twice"
+    assert set(modules) == set(placed), f"place {sorted(set(modules) - set(placed))} in tests/test_layering.py (gone: {sorted(set(placed) - set(modules))})"
+    for name, path in sorted(modules.items()):
+        imported = library_imports(path.read_text()) - {name}
+        assert name in FACADE or not imported & FACADE, f"{name} imports the facade {sorted(imported & FACADE)}"
+        if name in FOUNDATIONS:
+            assert imported <= FOUNDATIONS, f"foundation {name} imports the stage module(s) {sorted(imported - FOUNDATIONS)}"
+        elif name in stage_of:
+            own = STAGES[stage_of[name]]
+            sideways = imported - FOUNDATIONS - own
+            assert not sideways, f"{name} (stage {stage_of[name]}) imports {sorted(sideways)} of another stage"

@@ -9,6 +9,20 @@ of pure array functions; each native backend is imported in one module only
 :mod:`toonbake.jit`,
 OpenImageIO in :mod:`toonbake.imageio`, trimesh in :mod:`toonbake.meshio`).
 
+The house
+    Stage modules, each what one command does, stand over foundation
+    modules they share, and never import one another: ``bake`` (with its
+    parts: ``maps``, ``ao``, ``curvature``, ``unwrap``, ``simplify``,
+    ``groups``, ``udim``, ``bakefiles``), ``shade``, ``sweep``,
+    ``billboard``, ``preview`` and ``viewer`` (with ``live``). The
+    foundations import no stage: :mod:`toonbake.geometry` (mesh arrays),
+    :mod:`toonbake.camera` (views, cameras, traces), :mod:`toonbake.imageio`
+    and :mod:`toonbake.meshio` (files), :mod:`toonbake.toon` (the paper's
+    equations and the toon controls every shading stage uses), and the
+    smaller ones (``rays``, ``raster``, ``tangent``, ``ramps``, ``outline``,
+    ...). :mod:`toonbake.api` and this package are the facade over the
+    stages. tests/test_layering.py lists each module's place and checks it.
+
 Public API
     The names of :data:`__all__` (the README's "Python API"): ``load_mesh``,
     ``bake`` with ``BakeSettings``, ``write_bake``, ``shade``, ``sweep``,

@@ -1,8 +1,8 @@
 """The paper's fragment program, live: the GLSL ES 3.00 sources shipped in
 ``toonbake/glsl`` and the textures and uniforms they need.
 
-``toon.glsl`` computes, per texel, what :func:`toonbake.shade.prepare` and
-:func:`toonbake.shade.shade_prepared` compute (eqs. 1-5, the atlas and
+``toon.glsl`` computes, per texel, what :func:`toonbake.toon.prepare` and
+:func:`toonbake.toon.shade_prepared` compute (eqs. 1-5, the atlas and
 billboard stencil rules, the edge step, nearest or linear ramps, edge
 colour, alpha) plus the toon controls (several lights with intensities,
 occlusion, albedo, shadow colour, specular and rim bands). ``quad.vert`` /
@@ -99,22 +99,22 @@ def stencil_texture(pixels: np.ndarray, *, silhouette: bool, seam_rings: int = 0
 
     1: the taps see the texel (covered, or in the ring); 0.5: seen by its
     neighbours but it draws no line itself (a ring texel whose window
-    reaches another chart, as :func:`toonbake.shade.prepare`); 0: unseen,
+    reaches another chart, as :func:`toonbake.toon.prepare`); 0: unseen,
     a copy of X. ``pixels`` ``(H, W, C)`` float32; ``edge_step`` in texels.
     """
-    from toonbake import shade
+    from toonbake import toon
 
     if silhouette or pixels.shape[2] < 4:
         return None
     alpha = np.nan_to_num(np.clip(pixels[:, :, 3], 0.0, 1.0), nan=0.0)
     covered = alpha > 0
-    ring = shade.seam_ring(covered, seam_rings)
+    ring = toon.seam_ring(covered, seam_rings)
     if ring is None:
         return None
     out = (covered | ring).astype(np.float32)
-    labels = shade._chart_labels(covered, ring)
+    labels = toon._chart_labels(covered, ring)
     if labels is not None:
-        out[ring & shade._mixed_windows(labels, shade._taps(float(edge_step)))] = 0.5
+        out[ring & toon._mixed_windows(labels, toon._taps(float(edge_step)))] = 0.5
     return out
 
 
@@ -158,14 +158,14 @@ def inputs(
     float32 (encoded, as read) shaded with ``style``
     (:class:`toonbake.preview.Style`; its ``seam_rings`` is the map's
     header's) lit by ``lights`` (one or several, each ``(x, y, z[, I])``:
-    :func:`toonbake.shade.light_list`; at most :data:`MAX_LIGHTS`), seen
-    from the ``view`` vector (default :data:`toonbake.shade.DEFAULT_VIEW`). ``albedo`` ``(h, w, 3|4)`` display RGB and
+    :func:`toonbake.toon.light_list`; at most :data:`MAX_LIGHTS`), seen
+    from the ``view`` vector (default :data:`toonbake.toon.DEFAULT_VIEW`). ``albedo`` ``(h, w, 3|4)`` display RGB and
     ``occlusion`` ``(h, w[, C])`` (channel 0) are sampled bilinearly at the
     texel centres. ``specular`` in (0, 1) and ``rim`` in (0, 1] turn the bands on.
     """
-    from toonbake import ramps, shade
+    from toonbake import ramps, toon
 
-    pixels = shade.check_normal_map(pixels)
+    pixels = toon.check_normal_map(pixels)
     ramps.check_filter(style.filter)
     for name, on in (("edge_width", style.edge_width > 0), ("despeckle", style.despeckle), ("merge_lines", style.merge_lines)):
         if on:
@@ -173,12 +173,12 @@ def inputs(
     ndl = style.ramp.ndl if style.ndl is None else style.ndl
     if ndl not in ramps.NDL_MAPPINGS:
         raise OptionError("ndl", f"{ndl!r} is not one of {', '.join(ramps.NDL_MAPPINGS)}")
-    step = shade.resolve_edge_step(style.edge_step, pixels.shape[:2])
-    directions, intensity = shade.light_list(lights)
+    step = toon.resolve_edge_step(style.edge_step, pixels.shape[:2])
+    directions, intensity = toon.light_list(lights)
     if len(directions) > MAX_LIGHTS:
         raise OptionError("light", f"the shader takes at most {MAX_LIGHTS} lights, not {len(directions)}")
-    v = shade.view_vector(shade.DEFAULT_VIEW if view is None else view)
-    shade.check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
+    v = toon.view_vector(toon.DEFAULT_VIEW if view is None else view)
+    toon.check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
 
     textures = {"u_normal_map": _rgba(pixels, "normal map") if pixels.shape[2] == 3 else np.ascontiguousarray(pixels[:, :, :4])}
     stencil = stencil_texture(pixels, silhouette=silhouette, seam_rings=style.seam_rings, edge_step=step)

@@ -53,7 +53,7 @@ Atlas shading (``--shading atlas``: "exactly as ``toonbake shade`` would")
     The paper's edges are a Laplacian over the *normal map's texels*
     (eqs. 1-2), so a pixel cannot be shaded from its looked-up normal alone.
     Live shading therefore shades the whole atlas in memory with
-    :func:`toonbake.shade.prepare` and :func:`toonbake.shade.shade_prepared`
+    :func:`toonbake.toon.prepare` and :func:`toonbake.toon.shade_prepared`
     (the same ramps, light, filter, edge ramp, width and colour as
     ``shade``) and textures the mesh with that atlas: a live preview equals
     a preview textured with ``shade``'s output, up to that file's
@@ -90,7 +90,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -115,7 +115,8 @@ from toonbake.conventions import NO_NORMAL, decode_normals, encode_normals
 from toonbake.errors import ImageError, MeshError, OptionError
 from toonbake.meshio import Mesh
 from toonbake.outline import Lines
-from toonbake.ramps import Ramp
+from toonbake.toon import DEFAULT_VIEW as ATLAS_VIEW
+from toonbake.toon import MIN_NORMAL_LENGTH, Style, light_list, light_vector, resolve_edge_step, seam_ring, toon_colour
 
 SHADINGS = ("fragment", "atlas")
 #: A three-quarter view from above: shows the form better than the front.
@@ -273,73 +274,6 @@ def mapped_normals(surface: Surface, uv: np.ndarray, normal_map: np.ndarray) -> 
     return _unit(n.sum(axis=2))
 
 
-@dataclass(frozen=True)
-class Style:
-    """The shading options of ``toonbake shade`` (:func:`toonbake.shade.prepare`
-    and :func:`toonbake.shade.shade_prepared` take them)."""
-
-    ramp: Ramp
-    edge_ramp: Ramp | None
-    filter: str = "nearest"
-    ndl: str | None = None
-    edge_width: float = 0.0
-    edge_color: tuple = (0.0, 0.0, 0.0)
-    edge_step: float | str = "auto"
-    seam_rings: int = 0  # the normal map's seam-aware gutter (its header's toonbake:seam_rings)
-    despeckle: bool = False
-    merge_lines: bool = False
-    jobs: int | None = None
-    # The toon controls (toonbake.shade module notes, "Toon controls"); the
-    # view vector is the camera's, per fragment. albedo (h, w, 3) display
-    # values and occlusion (h, w) float32 are textures sampled at the UVs.
-    shadow_color: tuple | None = None
-    specular: float | None = None
-    specular_color: tuple = (1.0, 1.0, 1.0)
-    rim: float | None = None
-    rim_color: tuple = (1.0, 1.0, 1.0)
-    albedo: np.ndarray | None = field(default=None, compare=False, repr=False)
-    occlusion: np.ndarray | None = field(default=None, compare=False, repr=False)
-
-    @property
-    def bands(self) -> dict:
-        """The light-independent toon controls as shade_prepared's keywords."""
-        return dict(
-            shadow_color=self.shadow_color,
-            specular=self.specular,
-            specular_color=self.specular_color,
-            rim=self.rim,
-            rim_color=self.rim_color,
-        )
-
-    def prepare(self, pixels: np.ndarray, *, silhouette: bool):
-        from toonbake import shade
-
-        return shade.prepare(
-            pixels,
-            edge_ramp=self.edge_ramp,
-            filter=self.filter,
-            silhouette=silhouette,
-            edge_width=self.edge_width,
-            edge_step=self.edge_step,
-            edge_color=self.edge_color,
-            seam_rings=self.seam_rings,
-            despeckle=self.despeckle,
-            merge_lines=self.merge_lines,
-            jobs=self.jobs,
-        )
-
-    def shade(self, prepared, light, *, view=None) -> np.ndarray:
-        """The atlas shaded as ``shade`` does; ``view`` its one view vector
-        (default (0, 0, 1)); the albedo and occlusion textures are the
-        atlas's own (resampled to its size)."""
-        from toonbake import shade
-
-        extra = dict(self.bands, albedo=self.albedo, occlusion=self.occlusion)
-        if view is not None:
-            extra["view"] = tuple(view)
-        return shade.shade_prepared(prepared, light, ramp=self.ramp, filter=self.filter, ndl=self.ndl, jobs=self.jobs, **extra)
-
-
 def shade_atlas(normal_map: np.ndarray, style: Style, light, *, silhouette: bool = False, view=None) -> np.ndarray:
     """``toonbake shade`` of a normal map, in memory: ``(h, w, 4)`` display
     RGB, straight alpha."""
@@ -376,18 +310,16 @@ def shade_normals(normals: np.ndarray, style: Style, light, *, view: np.ndarray 
     float32 (a zero normal takes the colour at N.L = 0).
 
     With several lights or the toon controls of ``style``
-    (:func:`toonbake.shade.toon_colour`): ``view`` ``(N, 3)`` unit vectors
+    (:func:`toonbake.toon.toon_colour`): ``view`` ``(N, 3)`` unit vectors
     towards the camera (or ``(3,)``; default (0, 0, 1)), ``albedo``
     ``(N, 3)`` and ``occlusion`` ``(N,)`` sampled at the fragments."""
-    from toonbake.shade import DEFAULT_VIEW, light_list, light_vector, toon_colour
-
     directions, intensities = light_list(light)
     bands = style.bands
     if len(intensities) != 1 or intensities[0] != 1.0 or albedo is not None or occlusion is not None or any(
         bands[k] is not None for k in ("shadow_color", "specular", "rim")
     ):
         normals = np.asarray(normals, dtype=np.float32)
-        view = DEFAULT_VIEW if view is None else np.asarray(view, np.float32)
+        view = ATLAS_VIEW if view is None else np.asarray(view, np.float32)
         return toon_colour(
             normals.T, directions, intensities, ramp=style.ramp, filter=style.filter, ndl=style.ndl,
             view=view if np.ndim(view) == 1 else np.ascontiguousarray(view.T), albedo=albedo, occlusion=occlusion, **bands,
@@ -417,12 +349,10 @@ def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, 
 
     normal_map : (h, w, 3|4) encoded, as read; uv : (N, 2) float64 the
     fragments' texture coordinates; grown : (h, w, 4) the grown edge weight
-    of ``--edge-width`` (:attr:`toonbake.shade.Prepared.factor`) or None.
+    of ``--edge-width`` (:attr:`toonbake.toon.Prepared.factor`) or None.
     Returns ``(colour (N, 3) float32 display values, normals (N, 3) float32
     unit, zero where the map has none)``.
     """
-    from toonbake.shade import MIN_NORMAL_LENGTH, resolve_edge_step, seam_ring
-
     pixels = np.asarray(normal_map, dtype=np.float32)
     if pixels.shape[2] == 3:
         pixels = np.concatenate([pixels, np.ones(pixels.shape[:2] + (1,), np.float32)], axis=2)
@@ -484,7 +414,7 @@ def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, 
 
 def grown_weight(normal_map: np.ndarray, style: Style, *, silhouette: bool = False) -> np.ndarray | None:
     """The atlas's edge weight grown by ``style.edge_width`` texels
-    (:func:`toonbake.shade.prepare`): ``(h, w, 4)`` float32 (W_R, W_G, W_B,
+    (:func:`toonbake.toon.prepare`): ``(h, w, 4)`` float32 (W_R, W_G, W_B,
     alpha), or None when there is no width to grow."""
     if style.edge_ramp is None or style.edge_width <= 0:
         return None

@@ -12,12 +12,12 @@ and for any up axis (:data:`toonbake.conventions.UP_AXES`)
 and signed, so y and z give exactly the values above.
 
 Each frame is exactly :func:`toonbake.shade.shade` with that light: the
-light-independent work (:func:`toonbake.shade.prepare`) is done once, each
+light-independent work (:func:`toonbake.toon.prepare`) is done once, each
 frame is a dot product and a ramp lookup, and frames are shaded and encoded
 on a thread pool (numpy and OpenImageIO's PNG and EXR writers release the
 GIL, so two frames go at once on two cores).
 
-Toon controls (:mod:`toonbake.shade` module notes, "Toon controls"): the
+Toon controls (:mod:`toonbake.toon` module notes, "Toon controls"): the
 moving light has intensity 1; ``fixed_lights`` (``sweep --light``, each
 ``X,Y,Z`` or ``X,Y,Z,I``) join every frame unchanged, so frame ``k`` is
 ``shade`` with the lights ``[L_k] + fixed_lights``. The view vector of the
@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from toonbake.camera import view_direction
 from toonbake.errors import OptionError
 from toonbake.imageio import write_shaded
-from toonbake.shade import Prepared, shade_prepared
+from toonbake.toon import Prepared, shade_prepared
 
 _FIELD = re.compile(r"%(%|0?\d*d)")
 
@@ -132,7 +132,7 @@ def render_frames(
     a list of None. ``progress(done, total)`` is called as frames finish.
     ``fixed_lights`` : lights (``X,Y,Z`` or ``X,Y,Z,I``) added to every
     frame's moving light; ``toon`` : the toon controls of
-    :func:`toonbake.shade.shade_prepared` (view, albedo, occlusion,
+    :func:`toonbake.toon.shade_prepared` (view, albedo, occlusion,
     shadow_color, specular, specular_color, rim, rim_color).
     """
     if len(paths) != len(lights):

@@ -85,8 +85,8 @@ from toonbake.conventions import up_axis, up_frame
 from toonbake.errors import OptionError
 from toonbake.meshio import Mesh
 from toonbake.outline import Lines
-from toonbake.preview import Style
 from toonbake.ramps import Ramp
+from toonbake.toon import Style, light_list
 
 #: How the page samples the normal map per fragment (build_page's ``sampling``).
 SAMPLINGS = ("smooth", "texel")
@@ -227,7 +227,7 @@ def build_page(
     camera : preview's camera (the initial view); style : preview's
     shading options (``style.ramp`` is ignored: ``ramps`` lists the picker's
     shade ramps, the first shown); light : one ``(x, y, z[, intensity])``
-    in object space or a list of up to 4 (:func:`toonbake.shade.light_list`;
+    in object space or a list of up to 4 (:func:`toonbake.toon.light_list`;
     the page moves the first); toon : the toon controls,
     :func:`toonbake.live.inputs`' keywords (shadow_color, specular,
     specular_color, rim, rim_color, albedo, occlusion);
@@ -282,8 +282,6 @@ def build_page(
         # program still wants its uniforms and a texture to bind.
         pixels = np.full((1, 1, 4), (0.5, 0.5, 1.0, 1.0), np.float32)
         map_size = None
-    from toonbake.shade import light_list
-
     directions, intensities = light_list(light)  # one light or several, with or without intensities
     lights = [tuple(d) + (float(i),) for d, i in zip(directions, intensities)]
     state = live.inputs(pixels, style, lights, silhouette=silhouette, **(toon or {}))

@@ -135,3 +135,15 @@ def test_export_glb_embeds_a_texture_file_as_is(tmp_path):
     check_document(document, binary)
     assert size == (tmp_path / "quad.glb").stat().st_size and texture.read_bytes() in binary
     assert document["meshes"][0]["name"] == "quad"
+
+
+def test_help_of_a_stage_opens_with_its_functions_numpydoc_docstring():
+    """``help(toonbake.bake)``: the function's Parameters/Returns/Examples
+    first (the examples run in tests/test_doctests.py), the module's notes after."""
+    import pydoc
+
+    text = pydoc.render_doc(toonbake.bake, renderer=pydoc.plaintext)
+    head = text[: text.index("The module")]
+    for section in ("Parameters\n", "Returns\n", "Examples\n", ">>> result = bake("):
+        assert section in head, section
+    assert "Stages (each a function over arrays" in text  # the module's own notes follow

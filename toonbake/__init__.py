@@ -119,6 +119,20 @@ class _CallableStage(types.ModuleType):
     def __call__(self, *args, **kwargs):
         return self.__wrapped__(*args, **kwargs)
 
+    @property
+    def __doc__(self):
+        """``help(toonbake.bake)`` opens with the function's numpydoc
+        docstring (what a caller of ``toonbake.bake(...)`` needs), then the
+        module's notes."""
+        import inspect
+
+        own = self.__dict__.get("__doc__") or ""
+        try:
+            call = inspect.cleandoc(self.__wrapped__.__doc__ or "")
+        except Exception:  # a broken import must not break help() itself
+            return own
+        return f"{call.rstrip()}\n\nThe module\n----------\n{own}" if call else own
+
 
 def _callable_stage(name: str) -> None:
     """Make the stage module ``name`` (being imported) callable."""

@@ -149,6 +149,9 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         return _validated_arrays(path, *_load_assimp(path))
     if ext == ".ply" and _ply_has_strips(path):
         return _validated_arrays(path, *_load_ply_strips(path))
+    fast = _load_fast(path, ext)
+    if fast is not None:
+        return fast
     import trimesh
 
     source = _source(path, ext)
@@ -187,6 +190,45 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     if groups is not None and len(groups[1]) == len(mesh.faces):
         mesh = mesh.replace(groups=groups[0], face_group=groups[1])
     return mesh
+
+
+def _load_fast(path: str, ext: str) -> Mesh | None:
+    """The mesh through :mod:`toonbake.fastload` (the very arrays the trimesh
+    path gives, without importing trimesh), or None when the file is not
+    of a form it reads: then trimesh reads it."""
+    from toonbake import fastload
+
+    if ext == ".ply":
+        arrays = fastload.read_ply(path)
+        return None if arrays is None else _validated_arrays(path, *arrays)
+    if ext != ".obj":
+        return None
+    with open(path, "rb") as fh:
+        data = fh.read()
+    arrays = fastload.read_obj(data)
+    if arrays is None:
+        return None
+    vertices, faces, normals, uvs, marks, in_file_order = arrays
+    mesh = _validated_arrays(path, vertices, faces, normals, uvs)
+    colour = _colour(path, None, mesh)  # no vertex colours: those files go through trimesh
+    if colour is not None:
+        mesh = mesh.replace(colour=colour)
+    groups = fastload.object_groups(data, marks, len(faces)) if in_file_order else "ask"
+    if groups == "ask" or (groups is not None and _repeated_across(mesh, groups[1])):
+        groups = _obj_groups(path, _source(path, ext), mesh) if marks else None
+    if groups is not None and len(groups[1]) == len(mesh.faces):
+        mesh = mesh.replace(groups=groups[0], face_group=groups[1])
+    return mesh
+
+
+def _repeated_across(mesh: Mesh, face_group: np.ndarray) -> bool:
+    """True when two faces of different objects have the same corners:
+    :func:`_obj_groups` then picks one of them by its own order, so only it
+    can say which."""
+    keys = _face_keys(mesh.corners)
+    order = np.argsort(keys, kind="stable")
+    keys, ids = keys[order], face_group[order]
+    return bool(np.any((keys[1:] == keys[:-1]) & (ids[1:] != ids[:-1])))
 
 
 def _scene_groups(scene) -> tuple[tuple[str, ...], np.ndarray] | None:

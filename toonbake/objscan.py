@@ -29,10 +29,15 @@ def scan(data, fill, counts, cols, v, vt, vn, slow_at, slow_to, corner_v, corner
     nv = nvt = nvn = nf = nc = nm = ns = 0
     while i < n:
         c = data[i]
-        if c == 10:  # blank line
+        line = i
+        if c == 10 or c == 32 or c == 9 or c == 13:
+            # blank or whitespace-only line; an indented one is not the fast path's
+            while i < n and (data[i] == 32 or data[i] == 9 or (data[i] == 13 and i + 1 < n and data[i + 1] == 10)):
+                i += 1
+            if i < n and data[i] != 10:
+                return -(line + 1)
             i += 1
             continue
-        line = i
         if c == 35:  # '#': a comment, any bytes
             while i < n and data[i] != 10:
                 i += 1

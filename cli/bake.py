@@ -144,6 +144,7 @@ def _charts(value):
 @click.option("--threads", type=click.IntRange(min=1, max=256), help="Ray-casting threads [default: the CPUs available].")
 @click.option("--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help="Refuse a bake estimated to need more memory than this.")
 @click.option("--maps", "maps", type=MapsType(), default="normals", show_default=True, help="Maps to bake, comma-separated: normals, tangent, ao, curvature, height, position, albedo, lines, misses, distance.")
+@click.option("--exr-half", is_flag=True, help="Write the EXR maps as half floats (lossless ZIP still; about 3x faster to write and much smaller, 11 bits of precision).")
 @click.option("--green", type=click.Choice(["up", "down"]), default="up", show_default=True, help="Tangent map: green channel up (OpenGL, Blender, Unity, glTF) or down (DirectX, Unreal).")
 @click.option("--ao-rays", type=click.IntRange(min=1, max=4096), default=64, show_default=True, help="AO map: occlusion rays per sample (cosine-weighted, stratified).")
 @click.option("--ao-distance", type=DistanceType(), default="10%", show_default=True, help="AO map: how far occluders count: mesh units, or N% of HIGH's bounding-box diagonal.")
@@ -151,7 +152,7 @@ def _charts(value):
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, exr_half, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -192,7 +193,7 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
     from toonbake.bake import BakeSettings, bake as run_bake, settings_dict
     from toonbake.conventions import SEAM_RINGS_ATTRIBUTE
     from toonbake.errors import BakeError
-    from toonbake.imageio import write_image
+    from toonbake.imageio import write_image, write_images
     from toonbake.meshio import load_mesh, write_obj
     from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
     from toonbake.tangent import write_tangents
@@ -283,9 +284,11 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
     options = settings_dict(settings)
     options["max_distance"] = stats["distance"]["max"]
     options["maps"] = list(maps)
+    options["exr"] = "half" if exr_half else "float"
     report = {"toonbake": __version__, "inputs": inputs, "options": options, "outputs": {k: os.path.basename(v) for k, v in paths.items()}}
     report.update(stats)
     with OutputSet() as out:
+        images = []  # written together: OpenImageIO compresses them in parallel
         for tile, tile_result in results.items():
             covered = tile_result.normals[..., 3] > 0
             missed = covered & (tile_result.miss_fraction >= 1)
@@ -295,11 +298,12 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
                 map_attrs = attrs if map_name == "normals" else {**attrs, **map_formats.attributes(map_name, info)}
                 if tile:
                     map_attrs = {**map_attrs, "toonbake:udim": str(tile)}
-                write_image(out.reserve(paths[f"{prefix}{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
+                images.append((out.reserve(paths[f"{prefix}{map_name}.exr"]), pixels, dict(dtype="half" if exr_half else "float", colorspace="linear", attributes=map_attrs)))
                 if f"{prefix}{map_name}.png" in paths:
                     png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
                     png_dtype, png_space = map_formats.png_type(map_name)
-                    write_image(out.reserve(paths[f"{prefix}{map_name}.png"]), png, dtype=png_dtype, colorspace=png_space, attributes=map_attrs)
+                    images.append((out.reserve(paths[f"{prefix}{map_name}.png"]), png, dict(dtype=png_dtype, colorspace=png_space, attributes=map_attrs)))
+        write_images(images)
         low_header = f"toonbake {__version__}: low mesh baked from {os.path.basename(high)}"
         write_obj(out.reserve(paths["low.obj"]), result.low.mesh, header=low_header)
         if result.tangents is not None:

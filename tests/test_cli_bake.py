@@ -197,3 +197,15 @@ def test_normals_facing_into_the_low_surface_are_counted_and_warned_about(run, t
     assert report["samples"]["wrong_side"] == report["samples"]["total"]
     r = run(*args, "--out-dir", tmp_path / "b", "-q")
     assert r.code == 0 and r.err == ""
+
+
+def test_exr_half_writes_half_floats_of_the_same_map(run, mesh_dir, tmp_path):
+    assert bake_relief(run, mesh_dir, tmp_path / "f").code == 0
+    r = bake_relief(run, mesh_dir, tmp_path / "h", "--exr-half")
+    assert r.code == 0, r.err
+    full, half = read_image(tmp_path / "f" / "relief.normals.exr"), read_image(tmp_path / "h" / "relief.normals.exr")
+    assert full.bits == 32 and half.bits == 16
+    assert np.abs(half.pixels - full.pixels).max() <= 2.0**-11  # values in [0, 1]: half's rounding
+    # The PNG does not change.
+    assert (tmp_path / "f" / "relief.normals.png").read_bytes() == (tmp_path / "h" / "relief.normals.png").read_bytes()
+    assert json.loads((tmp_path / "h" / "relief.bake.json").read_text())["options"]["exr"] == "half"

@@ -76,3 +76,60 @@ def test_libpng_own_error_line_becomes_the_reason(tmp_path, capfd):
     with pytest.raises(ImageError, match=r"n.png: cannot read image \(libpng error: "):
         read_image(path)
     assert capfd.readouterr().err == ""
+
+
+def _map(size=64):
+    rng = np.random.default_rng(3)
+    rgba = rng.uniform(size=(size, size, 4)).astype(np.float32)
+    rgba[..., 3] = rgba[..., 3] > 0.3
+    return rgba
+
+
+def test_parallel_writes_equal_serial_ones_byte_for_byte(tmp_path):
+    from toonbake.imageio import write_images
+
+    pixels = _map()
+    jobs = lambda d: [  # noqa: E731
+        (d / "m.exr", pixels, {"dtype": "float"}),
+        (d / "m.png", pixels, {"dtype": "uint16"}),
+        (d / "h.exr", pixels, {"dtype": "half", "attributes": {"toonbake:kind": "atlas"}}),
+    ]
+    for d in ("serial", "a", "b"):
+        (tmp_path / d).mkdir()
+    write_images(jobs(tmp_path / "serial"), threads=1)
+    write_images(jobs(tmp_path / "a"))
+    write_images(jobs(tmp_path / "b"))
+    for name in ("m.exr", "m.png", "h.exr"):
+        serial = (tmp_path / "serial" / name).read_bytes()
+        assert (tmp_path / "a" / name).read_bytes() == serial == (tmp_path / "b" / name).read_bytes()
+    back = read_image(tmp_path / "a" / "m.exr").pixels
+    assert np.array_equal(back, pixels)  # lossless float
+    half = read_image(tmp_path / "a" / "h.exr").pixels
+    assert np.abs(half - pixels).max() <= 2.0**-11  # half: 11 significant bits, values in [0, 1]
+
+
+def test_parallel_write_errors_are_raised_after_every_write(tmp_path):
+    from toonbake.imageio import write_images
+
+    pixels = _map(8)
+    with pytest.raises(ImageError, match="missing"):
+        write_images([(tmp_path / "missing" / "m.exr", pixels, {"dtype": "float"}), (tmp_path / "ok.png", pixels, {"dtype": "uint16"})])
+    assert (tmp_path / "ok.png").is_file()
+
+
+@pytest.mark.parametrize("compression", ["zips", "piz", "zip:1"])
+def test_exr_codecs_are_lossless_for_float(tmp_path, compression):
+    pixels = _map()
+    write_image(tmp_path / "m.exr", pixels, dtype="float", compression=compression)
+    assert np.array_equal(read_image(tmp_path / "m.exr").pixels, pixels)
+    assert read_image(tmp_path / "m.exr").attributes["compression"] == compression.split(":")[0]
+
+
+def test_png_zlib_level_changes_size_not_pixels(tmp_path):
+    pixels = np.tile(np.linspace(0, 1, 256, dtype=np.float32)[None, :, None], (64, 1, 4))
+    sizes = {}
+    for level in ("1", "9"):
+        write_image(tmp_path / f"{level}.png", pixels, dtype="uint16", compression=level)
+        sizes[level] = (tmp_path / f"{level}.png").stat().st_size
+        assert np.array_equal(read_image(tmp_path / f"{level}.png").pixels, read_image(tmp_path / "1.png").pixels)
+    assert sizes["9"] < sizes["1"]

@@ -46,6 +46,12 @@ PIXEL_TYPES = {
 }
 _MAXVAL = {"uint8": 255.0, "uint16": 65535.0}
 
+#: EXR codec: lossless ZIP (16-scanline blocks); bench/bench_io.py measures
+#: the others.
+EXR_COMPRESSION = "zip"
+#: PNG zlib level, with the "up" filter (bench/bench_io.py).
+PNG_LEVEL = 1
+
 #: Extensions toonbake writes, by what they hold.
 FORMATS = {".png": "png", ".exr": "openexr", ".tif": "tiff", ".tiff": "tiff"}
 
@@ -190,12 +196,16 @@ def write_image(
     colorspace: str = "linear",
     attributes: dict | None = None,
     format: str | None = None,
+    compression: str | None = None,
 ) -> None:
     """Write ``pixels`` (float32 ``(H, W, C)``, values as they are to be
     stored) to ``path``. ``dtype`` is one of :data:`PIXEL_TYPES`;
     ``colorspace`` (``"srgb"`` or ``"linear"``) only tags the file: encode
     with :func:`linear_to_srgb` first where needed. ``format`` defaults to the
-    one implied by the path's extension. Alpha is stored straight."""
+    one implied by the path's extension. Alpha is stored straight.
+    ``compression``: the EXR codec (``"zip"``, ``"zips"``, ``"piz"``, ...,
+    optionally ``"zip:LEVEL"``) or the PNG zlib level (``"1"`` to ``"9"``);
+    None for :data:`EXR_COMPRESSION` / :data:`PNG_LEVEL`."""
     path = os.fspath(path)
     pixels = np.asarray(pixels)
     if pixels.ndim == 2:
@@ -213,14 +223,14 @@ def write_image(
         spec.channelnames = ("R", "G", "B", "A")
         spec.alpha_channel = 3
     if fmt == "openexr":
-        spec.attribute("compression", "zip")
+        spec.attribute("compression", compression or EXR_COMPRESSION)
         spec.attribute("DateTime", "")
     if fmt == "png":
         # libpng's adaptive filtering at zlib level 6 spends ~3 s on a 2048^2
         # 16-bit map; the "up" filter at level 1 takes ~0.8 s and, on smooth
         # maps, compresses as well or better.
         spec.attribute("png:filter", 32)
-        spec.attribute("png:compressionLevel", 1)
+        spec.attribute("png:compressionLevel", int(compression or PNG_LEVEL))
     for key, value in sorted((attributes or {}).items()):
         spec.attribute(key, str(value))
     out = oiio.ImageOutput.create(fmt)
@@ -236,6 +246,28 @@ def write_image(
         closed = out.close()
     if not closed:
         raise ImageError(f"{path}: cannot finish writing ({out.geterror()})")
+
+
+def write_images(jobs, *, threads: int | None = None) -> None:
+    """Write several images at once: ``jobs`` is a sequence of ``(path,
+    pixels, options)``, ``options`` the keyword arguments of
+    :func:`write_image`. OpenImageIO releases the GIL while it compresses,
+    so an EXR and a PNG of one map are written in the time of the slower
+    one. Each file is exactly what :func:`write_image` writes (compression
+    is deterministic); the first error (in ``jobs`` order) is raised after
+    every write has finished.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    jobs = list(jobs)
+    if len(jobs) < 2 or threads == 1:
+        for path, pixels, options in jobs:
+            write_image(path, pixels, **options)
+        return
+    with ThreadPoolExecutor(max_workers=min(len(jobs), threads or os.cpu_count() or 1)) as pool:
+        futures = [pool.submit(write_image, path, pixels, **options) for path, pixels, options in jobs]
+    for f in futures:
+        f.result()
 
 
 def linear_to_srgb(x: np.ndarray) -> np.ndarray:

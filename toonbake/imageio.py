@@ -46,9 +46,11 @@ PIXEL_TYPES = {
 }
 _MAXVAL = {"uint8": 255.0, "uint16": 65535.0}
 
-#: EXR codec: lossless ZIP (16-scanline blocks); bench/bench_io.py measures
-#: the others.
-EXR_COMPRESSION = "zip"
+#: EXR codec: lossless ZIP (16-scanline blocks) at zlib level 1, which
+#: bench/bench_io.py measured 17-25% faster than the default level (4) for
+#: the same size within 1% on a 2048^2 float normal map; zips, piz and rle
+#: are slower or larger (half floats are ``dtype="half"``).
+EXR_COMPRESSION = "zip:1"
 #: PNG zlib level, with the "up" filter (bench/bench_io.py).
 PNG_LEVEL = 1
 
@@ -228,7 +230,9 @@ def write_image(
     if fmt == "png":
         # libpng's adaptive filtering at zlib level 6 spends ~3 s on a 2048^2
         # 16-bit map; the "up" filter at level 1 takes ~0.8 s and, on smooth
-        # maps, compresses as well or better.
+        # maps, compresses as well or better. Level 1 is the knee
+        # (bench/bench_io.py): level 3 takes twice as long for a file 5%
+        # smaller, 6 four times as long for 18% smaller.
         spec.attribute("png:filter", 32)
         spec.attribute("png:compressionLevel", int(compression or PNG_LEVEL))
     for key, value in sorted((attributes or {}).items()):

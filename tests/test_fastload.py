@@ -115,7 +115,11 @@ def test_numbers_are_parsed_as_numpy_parses_them():
             sign = rng.choice(["", "-", "+"])
             tokens.append(f"{sign}{mantissa[:point]}.{mantissa[point:]}e{exp}")
             tokens.append(f"{sign}{mantissa}")
-    tokens += [repr(float(x)) for x in rng.normal(size=200)]
+    # What repr writes (17 digits: the 128-bit exact path), its neighbours
+    # one ulp away, float32 values widened, over ten decades.
+    x = 10 ** rng.uniform(-6, 4, 4000) * rng.choice([-1, 1], 4000)
+    x = np.concatenate([x, np.nextafter(x, np.inf), x.astype(np.float32).astype(np.float64)])
+    tokens += [repr(float(t)) for t in x] + [f"{t:.18e}" for t in x[:1000]]
     rows = [tokens[i : i + 3] for i in range(0, len(tokens) - len(tokens) % 3, 3)]
     want = np.array([[float(t) for t in r] for r in rows])
     # One degenerate face per row keeps every row, in order (the unmerge

@@ -6,6 +6,8 @@ the rest to numpy. Kept apart so that reading a PLY does not import numba.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from toonbake.jit import kernel
@@ -15,6 +17,99 @@ KIND_V, KIND_VT, KIND_VN, KIND_F, KIND_O, KIND_G, KIND_MTL = range(7)
 
 #: 10**k for k in 0..22: all exactly representable as float64.
 POW10 = np.array([10.0**k for k in range(23)], dtype=np.float64)
+
+
+_LOW32 = np.uint64(0xFFFFFFFF)
+_HIDDEN = 1 << 52
+
+
+@kernel
+def _mul64(a, b):
+    """The 128-bit product of two uint64: (high, low) words."""
+    a0, a1 = a & _LOW32, a >> np.uint64(32)
+    b0, b1 = b & _LOW32, b >> np.uint64(32)
+    p00, p01, p10, p11 = a0 * b0, a0 * b1, a1 * b0, a1 * b1
+    mid = (p00 >> np.uint64(32)) + (p01 & _LOW32) + (p10 & _LOW32)
+    low = (p00 & _LOW32) | (mid << np.uint64(32))
+    high = p11 + (p01 >> np.uint64(32)) + (p10 >> np.uint64(32)) + (mid >> np.uint64(32))
+    return high, low
+
+
+@kernel
+def _compare_shifted(m, shift, q_high, q_low):
+    """Sign of (m << shift) - q for uint64 m, 1 <= shift, q a 128-bit
+    (high, low); 2 when m << shift does not fit in 128 bits."""
+    bits = 0
+    x = m
+    while x:
+        x >>= np.uint64(1)
+        bits += 1
+    if bits + shift > 128:
+        return 2
+    if shift >= 64:
+        high, low = m << np.uint64(shift - 64), np.uint64(0)
+    else:
+        high, low = m >> np.uint64(64 - shift), m << np.uint64(shift)
+    if high != q_high:
+        return 1 if high > q_high else -1
+    if low != q_low:
+        return 1 if low > q_low else -1
+    return 0
+
+
+@kernel
+def decimal(mant, sig, e10, pow10):
+    """(exact, value): the float64 nearest to ``mant * 10**e10`` (ties to
+    even, as strtod), or exact False when this cannot say for sure (numpy
+    then parses the token).
+
+    Up to 15 digits with a power of ten within 1e22: one IEEE operation on
+    two exact doubles, correctly rounded (Clinger's fast path). 16 to 18
+    digits over 10**1 to 10**19 (what ``repr`` writes for coordinates
+    between about 1e-4 and 1e3): a first guess ``M * 2**E`` one ulp or so
+    away, moved until the decimal lies between its two midpoints, each
+    comparison ``mant * 2**(1-E)`` against ``(2M+-1) * 10**d`` done exactly
+    in 128-bit integers.
+    """
+    if mant == 0:
+        return True, 0.0
+    if sig <= 15 and -22 <= e10 <= 22:
+        if e10 >= 0:
+            return True, np.float64(mant) * pow10[e10]
+        return True, np.float64(mant) / pow10[-e10]
+    if sig > 18 or e10 >= 0 or e10 < -19:
+        return False, 0.0
+    d = -e10
+    p = np.uint64(1)
+    for _ in range(d):
+        p *= np.uint64(10)
+    m = np.uint64(mant)
+    f, k = math.frexp(np.float64(mant) / pow10[d])
+    big = np.int64(f * 9007199254740992.0)  # f * 2**53: the 53-bit significand
+    e = k - 53
+    for _ in range(4):
+        if big < _HIDDEN or big >= 2 * _HIDDEN or 1 - e < 1:
+            return False, 0.0
+        if big == _HIDDEN:
+            return False, 0.0  # the lower neighbour is finer-spaced: leave it to numpy
+        up_h, up_l = _mul64(np.uint64(2 * big + 1), p)
+        c = _compare_shifted(m, 1 - e, up_h, up_l)
+        if c == 2:
+            return False, 0.0
+        if c > 0 or (c == 0 and big % 2 == 1):
+            big += 1
+            if big == 2 * _HIDDEN:
+                big, e = _HIDDEN, e + 1
+            continue
+        if c == 0:
+            return True, math.ldexp(np.float64(big), e)
+        dn_h, dn_l = _mul64(np.uint64(2 * big - 1), p)
+        c = _compare_shifted(m, 1 - e, dn_h, dn_l)
+        if c < 0 or (c == 0 and big % 2 == 1):
+            big -= 1
+            continue
+        return True, math.ldexp(np.float64(big), e)
+    return False, 0.0
 
 
 @kernel
@@ -224,16 +319,10 @@ def scan(data, fill, counts, cols, v, vt, vn, slow_at, slow_to, corner_v, corner
             if i < n and not (data[i] == 32 or data[i] == 9 or data[i] == 10 or data[i] == 13):
                 return -(line + 1)
             e10 = exp + scale
-            fast = sig <= 15 and (mant == 0 or (-22 <= e10 <= 22))
+            fast, value = decimal(mant, sig, e10, pow10)
             if fill and count < width:
                 at = row * width + count
                 if fast:
-                    if mant == 0:
-                        value = 0.0
-                    elif e10 >= 0:
-                        value = np.float64(mant) * pow10[e10]
-                    else:
-                        value = np.float64(mant) / pow10[-e10]
                     if neg:
                         value = -value
                     if kind == KIND_V:

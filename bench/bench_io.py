@@ -146,21 +146,23 @@ def bench_write(tmp, sizes, repeat):
         exr, png = os.path.join(tmp, "m.exr"), os.path.join(tmp, "m.png")
         floor = best(lambda: write_image(exr, pixels, dtype="float", compression="none"), repeat)
         floor_size = os.path.getsize(exr)
-        print(f"\n{size}^2: floor (uncompressed float EXR) {floor:.3f} s, {floor_size / 1e6:.1f} MB")
+        print(flush=True)
+        print(f"{size}^2: floor (uncompressed float EXR) {floor:.3f} s, {floor_size / 1e6:.1f} MB")
         print(f"{'file':24} {'s':>6} {'/floor':>6} {'MB':>6} {'size':>5}")
-        for codec in ("zip", "zip:1", "zip:4", "zips", "piz", "rle"):
+        for codec in ("zip:1", "zip", "zip:4", "zips", "piz", "rle"):
             t = best(lambda: write_image(exr, pixels, dtype="float", compression=codec), repeat)
-            print(f"{'EXR float ' + codec:24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}")
+            print(f"{'EXR float ' + codec:24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}", flush=True)
         for codec in ("zip", "piz", "dwaa"):
             t = best(lambda: write_image(exr, pixels, dtype="half", compression=codec), repeat)
-            print(f"{'EXR half ' + codec + (' (lossy)' if codec == 'dwaa' else ''):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}")
-        for level in range(1, 10):
+            print(f"{'EXR half ' + codec + (' (lossy)' if codec == 'dwaa' else ''):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}", flush=True)
+        # Every level at the first size; the slow top levels only there.
+        for level in range(1, 10) if size == sizes[0] else (1, 2, 3, 4, 6):
             t = best(lambda: write_image(png, pixels, dtype="uint16", compression=str(level)), repeat)
-            print(f"{'PNG16 zlib ' + str(level):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(png) / 1e6:6.1f} {os.path.getsize(png) / floor_size:5.2f}")
+            print(f"{'PNG16 zlib ' + str(level):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(png) / 1e6:6.1f} {os.path.getsize(png) / floor_size:5.2f}", flush=True)
         pair = [(exr, pixels, {"dtype": "float"}), (png, pixels, {"dtype": "uint16"})]
         serial = best(lambda: write_images(pair, threads=1), repeat)
         parallel = best(lambda: write_images(pair), repeat)
-        print(f"pair EXR zip + PNG16 level {1}: serial {serial:.3f} s ({serial / floor:.2f} floor), parallel {parallel:.3f} s ({parallel / floor:.2f} floor), speedup {serial / parallel:.2f}")
+        print(f"pair EXR zip:1 + PNG16 level 1: serial {serial:.3f} s ({serial / floor:.2f} floor), parallel {parallel:.3f} s ({parallel / floor:.2f} floor), speedup {serial / parallel:.2f}")
 
 
 def main():

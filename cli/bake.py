@@ -115,6 +115,14 @@ def _charts(value):
 )
 @click.option("--cage", "cage_path", type=click.Path(dir_okay=False), help="Cast rays from this cage (the low mesh with moved vertices) towards the low surface.")
 @click.option("--faces", type=click.IntRange(min=1), help="Decimate HIGH to this many faces [default: 5% of HIGH, within 500..8000].")
+@click.option(
+    "--decimator",
+    type=click.Choice(["fast-simplification", "meshoptimizer"]),
+    default="fast-simplification",
+    show_default=True,
+    help="Quadric decimation of HIGH (no --low): meshoptimizer is 3-4x faster and closer to large sculpts "
+    "(bench/bench_decimate.py), fast-simplification keeps small CAD features better.",
+)
 @click.option("--ratio", type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Decimate HIGH to this fraction of its faces.")
 @click.option("--size", type=click.IntRange(min=1, max=65536), default=1024, show_default=True, help="Map width and height in texels.")
 @click.option("--samples", type=click.IntRange(min=1, max=256), default=1, show_default=True, help="Stratified samples per texel (anti-aliasing).")
@@ -152,7 +160,7 @@ def _charts(value):
 @click.option("--depfile", type=click.Path(dir_okay=False), help="Write a Make dependency file naming every input of the outputs.")
 @click.option("--print-outputs", is_flag=True, help="Print the files this command would write, one per line, and exit.")
 @common_options
-def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, exr_half, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, match, cage_path, faces, decimator, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, exr_half, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -251,6 +259,7 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
         curvature_radius=curvature_radius[0] if curvature_radius and not curvature_radius[1] else None,
         curvature_radius_fraction=curvature_radius[0] if curvature_radius and curvature_radius[1] else None,
         match=match,
+        decimator=decimator,
     )
     try:
         if tiles:

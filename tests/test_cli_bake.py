@@ -209,3 +209,18 @@ def test_exr_half_writes_half_floats_of_the_same_map(run, mesh_dir, tmp_path):
     # The PNG does not change.
     assert (tmp_path / "f" / "relief.normals.png").read_bytes() == (tmp_path / "h" / "relief.normals.png").read_bytes()
     assert json.loads((tmp_path / "h" / "relief.bake.json").read_text())["options"]["exr"] == "half"
+
+
+def test_decimator_meshoptimizer_bakes_the_automatic_path(run, mesh_dir, tmp_path):
+    pytest.importorskip("meshoptimizer")
+    r = run("bake", mesh_dir / "relief.obj", "--faces", 300, "--decimator", "meshoptimizer", "--size", 32, "--out-dir", tmp_path, "-q", "--allow-misses")
+    assert r.code == 0, r.err
+    report = json.loads((tmp_path / "relief.bake.json").read_text())
+    assert report["options"]["decimator"] == "meshoptimizer"
+    assert abs(report["faces"]["low"] - 300) <= 6
+    # meshoptimizer keeps a subset of the input vertices: every low vertex is a high one.
+    low, high = load_mesh(tmp_path / "relief.low.obj"), load_mesh(mesh_dir / "relief.obj")
+    high_rows = {tuple(v) for v in high.vertices.tolist()}
+    assert all(tuple(v) in high_rows for v in low.vertices.tolist())
+    r = run("bake", mesh_dir / "relief.obj", "--decimator", "nope", "--out-dir", tmp_path / "x")
+    assert r.code == 2 and "--decimator" in r.err

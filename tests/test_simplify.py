@@ -27,3 +27,14 @@ def test_unknown_decimator_is_a_value_error_naming_the_choices():
     s = procedural.icosphere(2)
     with pytest.raises(ValueError, match="fast-simplification, meshoptimizer"):
         decimate(s.vertices, s.faces, 50, decimator="nope")
+
+
+def test_missing_meshoptimizer_is_an_option_error(monkeypatch):
+    import sys
+
+    from toonbake.errors import OptionError
+
+    monkeypatch.setitem(sys.modules, "meshoptimizer", None)  # import fails
+    s = procedural.icosphere(2)
+    with pytest.raises(OptionError, match="--decimator: meshoptimizer needs"):
+        decimate(s.vertices, s.faces, 50, decimator="meshoptimizer")

@@ -114,6 +114,7 @@ class BakeSettings:
     curvature_radius_fraction: float | None = None  # of the diagonal; None (and no radius): automatic
     seam_rings: int | None = None  # seam-aware gutter rings; None: conventions.seam_rings(size), at most padding
     match: str | None = None  # "names": rays of each low object hit only its high objects (toonbake.groups)
+    decimator: str = "fast-simplification"  # toonbake.simplify.DECIMATORS (no --low)
 
 
 @dataclass(frozen=True)
@@ -244,7 +245,7 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
         # its file) are seams for xatlas, and keep their own normals.
         vertices, faces, normals = low.vertices, low.faces, ray_normals(low)
     else:
-        vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings))
+        vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings), decimator=settings.decimator)
         normals = geometry.vertex_normals(vertices, faces)
     # A gutter of padding/4 texels between charts (at least 1): the dilation
     # fills gutters from both sides, and wider gutters would cost coverage;
@@ -1103,4 +1104,6 @@ def settings_dict(settings: BakeSettings) -> dict:
     d.pop("overlap")
     if d["match"] is None:  # reports of bakes without it stay as they were
         d.pop("match")
+    if d["decimator"] == BakeSettings.decimator:  # likewise
+        d.pop("decimator")
     return d

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from toonbake.errors import MeshError
+from toonbake.errors import MeshError, OptionError
 from toonbake.geometry import weld
 
 #: The decimators :func:`decimate` offers, the default first.
@@ -54,7 +54,10 @@ def _meshoptimizer(points: np.ndarray, tris: np.ndarray, face_count: int):
     """meshoptimizer's simplifier: it keeps input vertices, so the output
     positions are the float64 input ones. ``target_error`` 1 (the whole
     extent) lets the face count alone stop it."""
-    import meshoptimizer
+    try:
+        import meshoptimizer
+    except ImportError:
+        raise OptionError("--decimator", "meshoptimizer needs the meshoptimizer package (pip install 'toonbake[meshoptimizer]'; it builds from source)") from None
 
     indices = np.ascontiguousarray(tris, dtype=np.uint32).reshape(-1)
     positions = np.ascontiguousarray(points, dtype=np.float32)

@@ -46,10 +46,11 @@ PIXEL_TYPES = {
 }
 _MAXVAL = {"uint8": 255.0, "uint16": 65535.0}
 
-#: EXR codec: lossless ZIP (16-scanline blocks) at zlib level 1, which
-#: bench/bench_io.py measured 17-25% faster than the default level (4) for
-#: the same size within 1% on a 2048^2 float normal map; zips, piz and rle
-#: are slower or larger (half floats are ``dtype="half"``).
+#: EXR codec: lossless ZIP (16-scanline blocks) at zlib level 1: on a
+#: 2048^2 float normal map (bench/bench_io.py, a shared machine) as fast as
+#: the default level or faster in every run (17% in the median of four
+#: alternating runs), its file 1% smaller; zips, piz and rle are slower or
+#: larger (half floats are ``dtype="half"``).
 EXR_COMPRESSION = "zip:1"
 #: PNG zlib level, with the "up" filter (bench/bench_io.py).
 PNG_LEVEL = 1

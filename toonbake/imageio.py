@@ -231,9 +231,10 @@ def write_image(
     if fmt == "png":
         # libpng's adaptive filtering at zlib level 6 spends ~3 s on a 2048^2
         # 16-bit map; the "up" filter at level 1 takes ~0.8 s and, on smooth
-        # maps, compresses as well or better. Level 1 is the knee
-        # (bench/bench_io.py): level 3 takes twice as long for a file 5%
-        # smaller, 6 four times as long for 18% smaller.
+        # maps, compresses as well or better. Level 1 kept (bench/bench_io.py
+        # on a shared machine): levels 2-4 were within run-to-run noise of it
+        # at 2048^2 (4: 14% smaller) but up to 2.3x slower at 4096^2; 5 and
+        # up take 2-15x as long for at most 18% smaller files.
         spec.attribute("png:filter", 32)
         spec.attribute("png:compressionLevel", int(compression or PNG_LEVEL))
     for key, value in sorted((attributes or {}).items()):

@@ -124,6 +124,14 @@ def _charts(value):
 )
 @click.option("--cage", "cage_path", type=click.Path(dir_okay=False), help="Cast rays from this cage (the low mesh with moved vertices) towards the low surface.")
 @click.option("--faces", type=click.IntRange(min=1), help="Decimate HIGH to this many faces [default: 5% of HIGH, within 500..8000].")
+@click.option(
+    "--decimator",
+    type=click.Choice(["fast-simplification", "meshoptimizer"]),
+    default="fast-simplification",
+    show_default=True,
+    help="Quadric decimation of HIGH (no --low): meshoptimizer is 3-4x faster and closer to large sculpts "
+    "(bench/bench_decimate.py), fast-simplification keeps small CAD features better.",
+)
 @click.option("--ratio", type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Decimate HIGH to this fraction of its faces.")
 @click.option("--size", type=click.IntRange(min=1, max=65536), default=1024, show_default=True, help="Map width and height in texels.")
 @samples_option("Stratified samples per texel (anti-aliasing).")
@@ -153,6 +161,7 @@ def _charts(value):
 @threads_option
 @max_memory_option("a bake")
 @click.option("--maps", "maps", type=MapsType(), default="normals", show_default=True, help=maps_help())
+@click.option("--exr-half", is_flag=True, help="Write the EXR maps as half floats (lossless ZIP still; about 3x faster to write and much smaller, 11 bits of precision).")
 @click.option("--green", type=click.Choice(["up", "down"]), default="up", show_default=True, help="Tangent map: green channel up (OpenGL, Blender, Unity, glTF) or down (DirectX, Unreal).")
 @click.option("--ao-rays", type=click.IntRange(min=1, max=4096), default=64, show_default=True, help="AO map: occlusion rays per sample (cosine-weighted, stratified).")
 @click.option("--ao-distance", type=DistanceType(), default="10%", show_default=True, help="AO map: how far occluders count: mesh units, or N% of HIGH's bounding-box diagonal.")
@@ -160,7 +169,7 @@ def _charts(value):
 @depfile_option()
 @print_outputs_option()
 @common_options
-def bake(high, low_path, match, split, cage_path, faces, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(high, low_path, match, split, cage_path, faces, decimator, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, exr_half, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -271,6 +280,7 @@ def bake(high, low_path, match, split, cage_path, faces, ratio, size, samples, p
         curvature_radius_fraction=curvature_radius[0] if curvature_radius and curvature_radius[1] else None,
         match=match,
         split=split,
+        decimator=decimator,
     )
     try:
         if tiles:
@@ -296,6 +306,7 @@ def bake(high, low_path, match, split, cage_path, faces, ratio, size, samples, p
         depfile=depfile,
         seconds=seconds,
         started=t_total,
+        exr_half=exr_half,
     )
     if not quiet:
         _summary(report, size, maps, tiles, os.path.join(out_dir, report["outputs"][f"{tiles[0]}.{maps[0]}.exr" if tiles else f"{maps[0]}.exr"]))

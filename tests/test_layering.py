@@ -84,7 +84,7 @@ FOUNDATIONS = {
     "geometry", "camera", "rays", "raster", "tangent",  # mesh arrays, views and traces, Embree, UV rasters, MikkTSpace
     "jit", "kernels", "dilate",  # numba and the compiled loops; gutter padding (bake and the glTF export pad)
     "imageio", "textures", "animation", "outputs",  # images, the maps laid over a normal map, sheets/APNG/GIF, output sets
-    "meshio", "albedo", "gltf", "procedural",  # mesh files with their colours (meshio reads .glb through gltf), test meshes
+    "meshio", "fastload", "objscan", "albedo", "gltf", "procedural",  # mesh files (the compiled OBJ scanner, fast PLY) with their colours (meshio reads .glb through gltf), test meshes
     "ramps", "toon", "outline",  # the paper's equations and toon controls, their ramps, screen-space lines
 }
 # Stage -> its modules. Parts of one stage import each other; that grouping

@@ -164,6 +164,7 @@ class BakeSettings:
     seam_rings: int | None = None  # seam-aware gutter rings; None: conventions.seam_rings(size), at most padding
     match: str | None = None  # "names": rays of each low object hit only its high objects (toonbake.groups)
     split: str | None = None  # "objects" (no low mesh): each object of high decimated, unwrapped and baked on its own (toonbake.groups)
+    decimator: str = "fast-simplification"  # toonbake.simplify.DECIMATORS (no --low)
 
 
 @dataclass(frozen=True)
@@ -441,7 +442,7 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
         # its file) are seams for xatlas, and keep their own normals.
         vertices, faces, normals = low.vertices, low.faces, ray_normals(low)
     else:
-        vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings))
+        vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings), decimator=settings.decimator)
         normals = geometry.vertex_normals(vertices, faces)
     uw = unwrap(vertices, faces, resolution=settings.size, padding=chart_gutter(settings), crease_angle=settings.crease_angle, charts=settings.charts)
     mesh = Mesh(vertices=vertices[uw.source], faces=uw.faces, normals=normals[uw.source], uvs=uw.uvs)
@@ -1299,6 +1300,8 @@ def settings_dict(settings: BakeSettings) -> dict:
     for key in ("match", "split"):
         if d[key] is None:  # reports of bakes without it stay as they were
             d.pop(key)
+    if d["decimator"] == BakeSettings.decimator:  # likewise
+        d.pop("decimator")
     return d
 
 

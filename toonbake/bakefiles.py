@@ -48,6 +48,7 @@ def write_bake(
     depfile: str | os.PathLike | None = None,
     seconds: dict | None = None,
     started: float | None = None,
+    exr_half: bool = False,
 ) -> dict:
     """Write a bake's files into ``out_dir`` as ``NAME.*`` and return its report.
 
@@ -67,6 +68,9 @@ def write_bake(
         ``{"high": path, "low": path, "cage": path}`` of the mesh files used
         (None or missing: not recorded); the report records each path and
         its SHA-256, and the depfile lists them.
+    exr_half : bool, default False
+        Write the EXR maps as half floats (still lossless ZIP of the halves;
+        11 significant bits) instead of float32.
     miss_mask : str or path, optional
         Also write this PNG of each texel's missed-sample fraction (8-bit).
     depfile : str or path, optional
@@ -107,7 +111,7 @@ def write_bake(
     from toonbake import __version__, udim
     from toonbake.bake import BakeResult, settings_dict
     from toonbake.conventions import SEAM_RINGS_ATTRIBUTE
-    from toonbake.imageio import write_image
+    from toonbake.imageio import write_image, write_images
     from toonbake.meshio import write_obj
     from toonbake.outputs import OutputSet, depfile_text, file_sha256, write_json
     from toonbake.tangent import write_tangents
@@ -132,6 +136,7 @@ def write_bake(
     options = settings_dict(settings)
     options["max_distance"] = stats["distance"]["max"]
     options["maps"] = list(maps)
+    options["exr"] = "half" if exr_half else "float"
     report = {
         "toonbake": __version__,
         "inputs": {k: {"path": p, "sha256": file_sha256(p)} for k, p in given.items()},
@@ -140,6 +145,7 @@ def write_bake(
     }
     report.update(stats)
     with OutputSet() as out:
+        images = []  # written together: OpenImageIO compresses them in parallel
         for tile, tile_result in results.items():
             covered = tile_result.normals[..., 3] > 0
             missed = covered & (tile_result.miss_fraction >= 1)
@@ -149,11 +155,12 @@ def write_bake(
                 map_attrs = attrs if map_name == "normals" else {**attrs, **map_formats.attributes(map_name, info)}
                 if tile:
                     map_attrs = {**map_attrs, "toonbake:udim": str(tile)}
-                write_image(out.reserve(paths[f"{prefix}{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
+                images.append((out.reserve(paths[f"{prefix}{map_name}.exr"]), pixels, dict(dtype="half" if exr_half else "float", colorspace="linear", attributes=map_attrs)))
                 if f"{prefix}{map_name}.png" in paths:
                     png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
                     png_dtype, png_space = map_formats.png_type(map_name)
-                    write_image(out.reserve(paths[f"{prefix}{map_name}.png"]), png, dtype=png_dtype, colorspace=png_space, attributes=map_attrs)
+                    images.append((out.reserve(paths[f"{prefix}{map_name}.png"]), png, dict(dtype=png_dtype, colorspace=png_space, attributes=map_attrs)))
+        write_images(images)
         source = f"baked from {os.path.basename(given['high'])}" if "high" in given else "baked"
         write_obj(out.reserve(paths["low.obj"]), first.low.mesh, header=f"toonbake {__version__}: low mesh {source}")
         if first.tangents is not None:

@@ -192,3 +192,71 @@ def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path):
     subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True)
     out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True).stdout
     assert "data loaded" in out and "data saved" not in out
+
+
+def raster_fields(r):
+    return {f: getattr(r, f) for f in ("texel", "triangle", "bary", "covered", "sample_id", "centre_covered", "overlap_texels", "overlap_pair", "chart_samples")}
+
+
+def seam_fields(s):
+    return {f: getattr(s, f) for f in ("texel", "triangle", "bary", "ring", "sample_id", "crease", "root", "root_bary")}
+
+
+def assert_same(got, want):
+    for name, a in want.items():
+        b = got[name]
+        if isinstance(a, np.ndarray):
+            assert b.dtype == a.dtype and b.shape == a.shape, name
+            assert np.array_equal(b, a), name  # bit for bit, order included
+        else:
+            assert b == a, name
+
+
+@pytest.fixture(scope="module")
+def unwrapped():
+    from toonbake.unwrap import unwrap
+
+    sphere = procedural.icosphere(3)
+    uw = unwrap(sphere.vertices, sphere.faces, resolution=256, padding=2)
+    return sphere.vertices[uw.source], uw.faces, uw.uvs
+
+
+@pytest.mark.parametrize("size,samples", [(96, 1), (200, 4), (128, 3)])
+def test_rasterize_is_the_numpy_form_on_a_real_atlas(unwrapped, size, samples):
+    import raster_numpy
+
+    from toonbake import geometry
+    from toonbake.raster import rasterize_seams
+
+    vertices, faces, uvs = unwrapped
+    border = geometry.boundary_edges(faces)
+    got = rasterize(uvs[faces], size, size, samples=samples, border=border)
+    want = raster_numpy.rasterize(uvs[faces], size, size, samples=samples, border=border)
+    assert_same(raster_fields(got), raster_fields(want))
+    assert len(got.texel) > size * size // 3
+    # The seam-aware gutter rasterises unfolded triangles with owners.
+    seams = rasterize_seams(vertices, faces, uvs, got, rings=2, samples=samples)
+    assert_same(seam_fields(seams), seam_fields(raster_numpy.rasterize_seams(vertices, faces, uvs, want, rings=2, samples=samples)))
+    assert len(seams.texel)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rasterize_is_the_numpy_form_on_overlapping_and_degenerate_triangles(seed):
+    # Random triangles overlap everywhere (deepest-wins and first_wins ties),
+    # some leave the map, some are slivers or have no area.
+    import raster_numpy
+
+    rng = np.random.default_rng(seed)
+    n = 60
+    centre = rng.uniform(-0.1, 1.1, size=(n, 1, 2))
+    corners = centre + rng.normal(scale=rng.uniform(0.002, 0.2, size=(n, 1, 1)), size=(n, 3, 2))
+    corners[::7, 2] = corners[::7, 1]  # zero area
+    corners[3::11] = np.round(corners[3::11] * 32) / 32  # on texel lines: exact ties
+    border = rng.uniform(size=(n, 3)) < 0.3
+    size = int(rng.integers(20, 90))
+    for samples in (1, 2, 4):
+        for first_wins in (False, True):
+            got = rasterize(corners, size, size + 3, samples=samples, border=border, first_wins=first_wins)
+            want = raster_numpy.rasterize(corners, size, size + 3, samples=samples, border=border, first_wins=first_wins)
+            assert_same(raster_fields(got), raster_fields(want))
+            assert got.overlap_texels > 0

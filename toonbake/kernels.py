@@ -240,3 +240,208 @@ def row_nearest(column, target, rows, max_distance, nearest):
                 l += 1
             if target[r, c] and (max_distance < 0 or np.sqrt(np.float64(d1)) <= max_distance):
                 nearest[r * width + c] = feat[g[l]] * width + g[l]
+
+
+# UV rasterisation (raster.py). The numpy form expanded every (triangle,
+# row) span into per-candidate arrays, per sample point, and sorted the
+# claimed-twice keys; these walk the spans in place. The arithmetic is the
+# numpy form's, term by term, so samples, barycentrics and the owner of a
+# shared sample are the same to the last bit.
+
+@kernel
+def row_spans(p, height, width, tri, row, c0, c1, ok):
+    """For pixel-space triangles ``p`` (T, 3, 2) float64: each of their
+    (triangle, row) pairs in order (``tri``, ``row`` preallocated to the sum
+    of the row counts) and the first/last column the triangle touches in
+    that row; ``ok[j]`` False where it touches none inside the map."""
+    j = 0
+    for t in range(len(p)):
+        ymin = min(p[t, 0, 1], min(p[t, 1, 1], p[t, 2, 1]))
+        ymax = max(p[t, 0, 1], max(p[t, 1, 1], p[t, 2, 1]))
+        r0 = np.int64(min(max(np.floor(ymin), 0.0), height - 1.0))
+        r1 = max(np.int64(min(max(np.ceil(ymax) - 1.0, 0.0), height - 1.0)), r0)
+        for r in range(r0, r1 + 1):
+            lo = np.float64(r)
+            hi = r + 1.0
+            xmin = np.inf
+            xmax = -np.inf
+            for k in range(3):
+                y = p[t, k, 1]
+                if y >= lo and y <= hi:
+                    xmin = min(xmin, p[t, k, 0])
+                    xmax = max(xmax, p[t, k, 0])
+            for k in range(3):
+                ax, ay = p[t, k, 0], p[t, k, 1]
+                bx, by = p[t, (k + 1) % 3, 0], p[t, (k + 1) % 3, 1]
+                dy = by - ay
+                if dy == 0:
+                    continue
+                for c in (lo, hi):
+                    s = (c - ay) / dy
+                    if s >= 0 and s <= 1:
+                        x = ax + s * (bx - ax)
+                        xmin = min(xmin, x)
+                        xmax = max(xmax, x)
+            tri[j] = t
+            row[j] = r
+            good = np.isfinite(xmin)
+            if good:
+                f0 = np.floor(xmin)
+                f1 = max(np.ceil(xmax) - 1.0, f0)
+                good = f1 >= 0 and f0 <= width - 1
+                c0[j] = np.int64(min(max(f0, 0.0), width - 1.0))
+                c1[j] = np.int64(min(max(f1, 0.0), width - 1.0))
+            ok[j] = good
+            j += 1
+
+
+@kernel
+def _plane_b(coef, t, x, y):
+    b1 = coef[t, 0, 0] * x + coef[t, 0, 1] * y + coef[t, 0, 2]
+    b2 = coef[t, 1, 0] * x + coef[t, 1, 1] * y + coef[t, 1, 2]
+    return b1, b2
+
+
+@kernel
+def _rank(b1, b2, first_wins, overlap_depth):
+    depth = min(min(1.0 - b1 - b2, b1), b2)
+    if first_wins and depth > overlap_depth:
+        return np.inf
+    return depth
+
+
+@kernel
+def claim_samples(tri, row, c0, c1, coef, offsets, width, own_label, texel_label, first_wins, overlap_depth, winner, shared):
+    """First pass of :func:`toonbake.raster.rasterize`: ``winner[key]`` (-1
+    before) the triangle owning each claimed sample key ``texel * k + sid``
+    (the deepest, by ``_rank``; ties: the lower triangle), ``shared[key]``
+    whether two or more claimed it. Returns (claimed keys, claims on shared
+    keys, candidates with no point inside: an upper bound of edge texels)."""
+    k = len(offsets)
+    owned = len(own_label) > 0
+    keys = 0
+    involved = 0
+    unclaimed = 0
+    for j in range(len(tri)):
+        t = tri[j]
+        r = row[j]
+        base = r * width
+        for c in range(c0[j], c1[j] + 1):
+            texel = base + c
+            if owned and texel_label[texel] != own_label[t]:
+                continue
+            claimed = False
+            for sid in range(k):
+                b1, b2 = _plane_b(coef, t, c + offsets[sid, 0], r + offsets[sid, 1])
+                if not (b1 >= -1e-12 and b2 >= -1e-12 and b1 + b2 <= 1.0 + 1e-12):
+                    continue
+                claimed = True
+                key = texel * k + sid
+                w = winner[key]
+                if w < 0:
+                    winner[key] = t
+                    keys += 1
+                    continue
+                if not shared[key]:
+                    shared[key] = True
+                    involved += 1
+                involved += 1
+                o1, o2 = _plane_b(coef, w, c + offsets[sid, 0], r + offsets[sid, 1])
+                mine = _rank(b1, b2, first_wins, overlap_depth)
+                theirs = _rank(o1, o2, first_wins, overlap_depth)
+                if mine > theirs or (mine == theirs and t < w):
+                    winner[key] = t
+            if not claimed:
+                unclaimed += 1
+    return keys, involved, unclaimed
+
+
+@kernel
+def emit_samples(tri, row, c0, c1, cuts, coef, offsets, width, own_label, texel_label, winner, shared,
+                 key_out, tri_out, b1_out, b2_out, inv_key, inv_tri, inv_depth, touch_texel, touch_tri):
+    """Second pass: the owned samples in the numpy form's order (chunks of
+    spans ``cuts``, in each the sample points one after another, spans in
+    order), with their plane barycentrics b1, b2 (float64); the claims on
+    shared keys (key, triangle, depth), and the candidates none of whose
+    points is inside whose texel has no sample at all. Returns the number
+    of those last."""
+    k = len(offsets)
+    owned = len(own_label) > 0
+    n = 0
+    m = 0
+    e = 0
+    for q in range(len(cuts) - 1):
+        for sid in range(k):
+            for j in range(cuts[q], cuts[q + 1]):
+                t = tri[j]
+                r = row[j]
+                base = r * width
+                for c in range(c0[j], c1[j] + 1):
+                    texel = base + c
+                    if owned and texel_label[texel] != own_label[t]:
+                        continue
+                    if sid == 0:  # (edge candidates in any order: they are sorted later)
+                        empty = True
+                        for s in range(k):
+                            if winner[texel * k + s] >= 0:
+                                empty = False
+                                break
+                        if empty:
+                            touch_texel[e] = texel
+                            touch_tri[e] = t
+                            e += 1
+                            continue
+                    key = texel * k + sid
+                    w = winner[key]
+                    if w < 0:
+                        continue
+                    if w != t and not shared[key]:
+                        continue
+                    b1, b2 = _plane_b(coef, t, c + offsets[sid, 0], r + offsets[sid, 1])
+                    if not (b1 >= -1e-12 and b2 >= -1e-12 and b1 + b2 <= 1.0 + 1e-12):
+                        continue
+                    if shared[key]:
+                        inv_key[m] = key
+                        inv_tri[m] = t
+                        inv_depth[m] = min(min(1.0 - b1 - b2, b1), b2)
+                        m += 1
+                    if w == t:
+                        key_out[n] = key
+                        tri_out[n] = t
+                        b1_out[n] = b1
+                        b2_out[n] = b2
+                        n += 1
+    return e
+
+
+@kernel
+def centres_inside(p, tri, row, c0, c1, width, mask):
+    """``mask[texel]`` True where the texel's centre is inside triangle
+    ``p[tri[j]]`` of a span (the barycentric test of raster._barycentric)."""
+    for j in range(len(tri)):
+        t = tri[j]
+        r = row[j]
+        x0, y0 = p[t, 0, 0], p[t, 0, 1]
+        e0x, e0y = p[t, 1, 0] - x0, p[t, 1, 1] - y0
+        e1x, e1y = p[t, 2, 0] - x0, p[t, 2, 1] - y0
+        det = e0x * e1y - e0y * e1x
+        for c in range(c0[j], c1[j] + 1):
+            dx = (c + 0.5) - x0
+            dy = (r + 0.5) - y0
+            b1 = (dx * e1y - dy * e1x) / det
+            b2 = (e0x * dy - e0y * dx) / det
+            if min(min(1.0 - b1 - b2, b1), b2) >= -1e-12:
+                mask[r * width + c] = True
+
+
+@kernel
+def near_border(triangle, bary, border, floor, out):
+    """``out[i]``: sample i lies closer to a flagged ``border`` edge of its
+    triangle than that edge's ``floor`` (edge k, opposite corner k+2)."""
+    for i in range(len(triangle)):
+        t = triangle[i]
+        close = False
+        for k in range(3):
+            if border[t, k] and bary[i, (k + 2) % 3] < floor[t, k]:
+                close = True
+        out[i] = close

@@ -22,16 +22,18 @@ the true surface value rather than a dilated neighbour's:
 
 Candidates come from scanlines: for each triangle and texel row the exact
 x-extent of the triangle within the row, so slivers cost what they cover,
-not their bounding box. Everything is vectorised in chunks of triangles.
+not their bounding box. The spans are walked by compiled loops
+(:mod:`toonbake.kernels`): one pass finds each sample's owner, a second
+lists the samples, with no per-candidate temporaries.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from toonbake import kernels
 from toonbake.conventions import ring_owners, uv_to_pixel
 
 _CHUNK = 1 << 19  # candidate sample points per chunk (bounds memory, balances threads)
@@ -120,37 +122,20 @@ def sample_offsets(samples: int) -> np.ndarray:
 def _row_spans(p: np.ndarray, height: int, width: int):
     """For triangles ``p`` (T, 3, 2) in pixel coordinates: every (triangle,
     row) pair and the first/last texel column the triangle touches in it."""
+    if not len(p):
+        e = np.zeros(0, np.int64)
+        return e, e, e, e
     ymin = p[:, :, 1].min(axis=1)
     ymax = p[:, :, 1].max(axis=1)
     r0 = np.clip(np.floor(ymin), 0, height - 1).astype(np.int64)
-    r1 = np.clip(np.ceil(ymax) - 1, 0, height - 1).astype(np.int64)
-    r1 = np.maximum(r1, r0)
-    nrows = r1 - r0 + 1
-    tri = np.repeat(np.arange(len(p)), nrows)
-    row = np.repeat(r0, nrows) + (np.arange(len(tri)) - np.repeat(np.cumsum(nrows) - nrows, nrows))
-    q = p[tri]  # (R, 3, 2)
-    lo_y, hi_y = row.astype(np.float64), row + 1.0
-    xs = [q[:, :, 0]]
-    inside = [(q[:, :, 1] >= lo_y[:, None]) & (q[:, :, 1] <= hi_y[:, None])]
-    a, b = q, np.roll(q, -1, axis=1)  # the three edges a -> b
-    dy = b[:, :, 1] - a[:, :, 1]
-    safe = np.where(dy == 0, 1.0, dy)
-    for c in (lo_y, hi_y):
-        t = (c[:, None] - a[:, :, 1]) / safe
-        xs.append(a[:, :, 0] + t * (b[:, :, 0] - a[:, :, 0]))
-        inside.append((dy != 0) & (t >= 0) & (t <= 1))
-    xs = np.concatenate(xs, axis=1)
-    ok = np.concatenate(inside, axis=1)
-    xmin = np.where(ok, xs, np.inf).min(axis=1)
-    xmax = np.where(ok, xs, -np.inf).max(axis=1)
-    has = np.isfinite(xmin)
-    c0 = np.floor(xmin[has])
-    c1 = np.maximum(np.ceil(xmax[has]) - 1, c0)
-    keep = (c1 >= 0) & (c0 <= width - 1)
-    tri, row = tri[has][keep], row[has][keep]
-    c0 = np.clip(c0[keep], 0, width - 1).astype(np.int64)
-    c1 = np.clip(c1[keep], 0, width - 1).astype(np.int64)
-    return tri, row, c0, c1
+    r1 = np.maximum(np.clip(np.ceil(ymax) - 1, 0, height - 1).astype(np.int64), r0)
+    n = int((r1 - r0 + 1).sum())
+    tri, row, c0, c1 = (np.empty(n, np.int64) for _ in range(4))
+    ok = np.empty(n, bool)
+    # The exact x-extent within each row: the corners inside the row and
+    # the edges' crossings of its two bounding lines (compiled: one pass).
+    kernels.row_spans(np.ascontiguousarray(p, dtype=np.float64), height, width, tri, row, c0, c1, ok)
+    return tri[ok], row[ok], c0[ok], c1[ok]
 
 
 def _narrow_spans(tri, row, c0, c1, allowed):
@@ -165,14 +150,6 @@ def _narrow_spans(tri, row, c0, c1, allowed):
     keep = hi > lo
     lo, hi, base = lo[keep], hi[keep], base[keep]
     return tri[keep], row[keep], pos[lo] - base, pos[hi - 1] - base
-
-
-def _expand(tri, row, c0, c1):
-    n = c1 - c0 + 1
-    t = np.repeat(tri, n)
-    r = np.repeat(row, n)
-    c = np.repeat(c0, n) + (np.arange(len(t)) - np.repeat(np.cumsum(n) - n, n))
-    return t, r, c
 
 
 def _barycentric(p: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -293,81 +270,52 @@ def rasterize(
     tri = valid[tri]
     if owners is not None:
         tri, row, c0, c1 = _narrow_spans(tri, row, c0, c1, np.asarray(owners[1]).reshape(height, width) >= 0)
-    per_span = (c1 - c0 + 1) * k
-    bounds = np.searchsorted(np.cumsum(per_span), np.arange(_CHUNK, per_span.sum() + _CHUNK, _CHUNK))
-    starts = np.r_[0, bounds[:-1] + 1] if len(bounds) else np.array([0])
     coef = np.zeros((len(p_all), 2, 3))
     coef[valid] = _plane_coefficients(p_all[valid])
     if owners is not None:
         own_label = np.asarray(owners[0], dtype=np.int64)
         texel_label = np.asarray(owners[1], dtype=np.int64).reshape(-1)
-
-    def chunk(span):
-        s0, s1 = span
-        t, r, c = _expand(tri[s0:s1], row[s0:s1], c0[s0:s1], c1[s0:s1])
-        texel = r * width + c
-        if owners is not None:
-            mine = texel_label[texel] == own_label[t]
-            t, r, c, texel = t[mine], r[mine], c[mine], texel[mine]
-        cf = coef[t]  # (N, 2, 3)
-        claimed = np.zeros(len(t), dtype=bool)
-        found = []
-        for sid in range(k):
-            x = c + offsets[sid, 0]
-            y = r + offsets[sid, 1]
-            b1 = cf[:, 0, 0] * x + cf[:, 0, 1] * y + cf[:, 0, 2]
-            b2 = cf[:, 1, 0] * x + cf[:, 1, 1] * y + cf[:, 1, 2]
-            ok = (b1 >= -1e-12) & (b2 >= -1e-12) & (b1 + b2 <= 1.0 + 1e-12)
-            claimed |= ok
-            inside = np.flatnonzero(ok)
-            found.append((texel[inside] * k + sid, t[inside], b1[inside], b2[inside]))
-        # Candidates none of whose sample points fell inside: their texel may
-        # still need an edge sample (decided once every chunk is done).
-        return found, (texel[~claimed], t[~claimed])
-
-    spans = [(a, b) for a, b in zip(starts, np.r_[bounds[:-1] + 1, len(tri)] if len(bounds) else [len(tri)]) if b > a]
-    # numpy releases the GIL in these array operations: chunks run on threads
-    # (results in chunk order, so the output does not depend on scheduling).
-    if threads > 1 and len(spans) > 1:
-        with ThreadPoolExecutor(threads) as pool:
-            results = list(pool.map(chunk, spans))
     else:
-        results = [chunk(sp) for sp in spans]
-    keys = [f[0] for found, _ in results for f in found]
-    tris = [f[1] for found, _ in results for f in found]
-    b1s = [f[2] for found, _ in results for f in found]
-    b2s = [f[3] for found, _ in results for f in found]
-    touch = [t for _, t in results]
-
-    key = np.concatenate(keys) if keys else np.zeros(0, np.int64)
-    t_in = np.concatenate(tris) if tris else np.zeros(0, np.int64)
-    b1 = np.concatenate(b1s) if b1s else np.zeros(0)
-    b2 = np.concatenate(b2s) if b2s else np.zeros(0)
-    depth = np.minimum(np.minimum(1.0 - b1 - b2, b1), b2)
-    # first_wins: where two faces overlap (a sample strictly inside both:
-    # mirrored halves), the lower face index wins outright, not the deeper:
-    # their depths are equal but for rounding, which would mix the halves
-    # texel by texel. On shared edges (depth 0 in one) the deeper still wins.
-    rank = np.where(depth > OVERLAP_DEPTH, np.inf, depth) if first_wins else depth
-    keep, involved = _unique_owner(key, t_in, rank, width * height * k)
-    overlap_texels, overlap_pair = _overlaps(key[involved], t_in[involved], depth[involved], k)
-    key, t_in = key[keep], t_in[keep]
-    b_in = np.empty((len(keep), 3), dtype=np.float32)
-    b_in[:, 1] = b1[keep]
-    b_in[:, 2] = b2[keep]
-    b_in[:, 0] = 1.0 - b1[keep] - b2[keep]
+        own_label = texel_label = np.zeros(0, np.int64)
+    n_texels = width * height
+    # Two passes over the spans: the first finds each sample key's owner
+    # (the deepest triangle, ties the lowest: independent of the order),
+    # the second lists the owned samples in the order the chunked numpy
+    # form listed them (chunks of about _CHUNK candidate points, in each the
+    # sample points one after another), so the output is the same array.
+    winner = np.full(n_texels * k, -1, np.int32)
+    shared = np.zeros(n_texels * k, bool)
+    n_keys, n_involved, n_unclaimed = kernels.claim_samples(tri, row, c0, c1, coef, offsets, width, own_label, texel_label, first_wins, OVERLAP_DEPTH, winner, shared)
+    per_span = (c1 - c0 + 1) * k
+    bounds = np.searchsorted(np.cumsum(per_span), np.arange(_CHUNK, per_span.sum() + _CHUNK, _CHUNK))
+    cuts = np.r_[0, bounds[:-1] + 1, len(tri)] if len(bounds) else np.array([0, len(tri)])
+    key = np.empty(n_keys, np.int64)
+    t_in = np.empty(n_keys, np.int32)
+    b1 = np.empty(n_keys)
+    b2 = np.empty(n_keys)
+    inv_key = np.empty(n_involved, np.int64)
+    inv_tri = np.empty(n_involved, np.int32)
+    inv_depth = np.empty(n_involved)
+    touch_texel = np.empty(n_unclaimed, np.int64)
+    touch_tri = np.empty(n_unclaimed, np.int32)
+    n_touch = kernels.emit_samples(tri, row, c0, c1, cuts.astype(np.int64), coef, offsets, width, own_label, texel_label, winner, shared,
+                                   key, t_in, b1, b2, inv_key, inv_tri, inv_depth, touch_texel, touch_tri)
+    del winner, shared
+    overlap_texels, overlap_pair = _overlaps(inv_key, inv_tri.astype(np.int64), inv_depth, k)
+    b_in = np.empty((n_keys, 3), dtype=np.float32)
+    b_in[:, 1] = b1
+    b_in[:, 2] = b2
+    b_in[:, 0] = 1.0 - b1 - b2
+    del b1, b2
     texel_in = key // k
 
-    n_texels = width * height
-    has_sample = np.zeros(n_texels, dtype=bool)
-    has_sample[texel_in] = True
-    centre_covered = int(has_sample.sum()) if k == 1 else _count_centres(p_all, valid, width, height)
+    if k == 1:
+        centre_covered = n_keys
+    else:
+        centre_covered = int(rasterize_centres(p_all[valid], width, height).sum())
 
     # Texels overlapped by a triangle but with no sample point inside any.
-    touch_texel = np.concatenate([x[0] for x in touch]) if touch else np.zeros(0, np.int64)
-    touch_tri = np.concatenate([x[1] for x in touch]) if touch else np.zeros(0, np.int64)
-    edge = ~has_sample[touch_texel]
-    touch_texel, touch_tri = touch_texel[edge], touch_tri[edge]
+    touch_texel, touch_tri = touch_texel[:n_touch], touch_tri[:n_touch]
     if len(touch_texel):
         centre = np.stack([touch_texel % width + 0.5, touch_texel // width + 0.5], axis=1).astype(np.float64)
         b_edge, dist = _closest_barycentric(p_all[touch_tri], centre)
@@ -378,20 +326,17 @@ def rasterize(
 
     texel = np.concatenate([texel_in, touch_texel])
     sample_id = np.concatenate([key % k, np.full(len(touch_texel), -1)]).astype(np.int16)
+    del key, texel_in
     triangle = np.concatenate([t_in, touch_tri]).astype(np.int32)
     bary = np.concatenate([b_in, b_edge.astype(np.float32) if len(touch_texel) else np.zeros((0, 3), np.float32)])
     if border is not None:
         border = np.asarray(border, dtype=bool)
-        near = np.flatnonzero(border[triangle].any(axis=1))
+        floor = _inset_floors(p_all, border, BORDER_INSET)
+        close = np.empty(len(triangle), bool)
+        kernels.near_border(triangle, bary, border, floor, close)
+        near = np.flatnonzero(close)
         if len(near):
-            # Only samples within the inset of a flagged edge move: find them
-            # from per-triangle floors before gathering their triangles.
-            floor = _inset_floors(p_all, border, BORDER_INSET)
-            tri_near = triangle[near]
-            close = np.zeros(len(near), dtype=bool)
-            for k in range(3):
-                close |= bary[near, (k + 2) % 3] < floor[tri_near, k]
-            near = near[close]
+            # Only samples within the inset of a flagged edge move.
             bary[near] = _inset_from_border(p_all[triangle[near]], bary[near], border[triangle[near]], BORDER_INSET)
     covered = np.zeros(n_texels, dtype=bool)
     covered[texel] = True
@@ -425,43 +370,12 @@ def _overlaps(key, tri, depth, k):
     return int(len(np.unique(key[twice] // k))), (int(tri[first]), int(tri[first + 1]))
 
 
-def _unique_owner(key, tri, depth, n_keys):
-    """Indices keeping one entry per sample key: where several triangles claim
-    a sample (a shared edge, overlapping UVs) the one it lies deepest in, then
-    the lowest triangle index. Only the rare claimed-twice keys are sorted.
-    Returns the kept indices and those of the claimed-twice entries."""
-    if n_keys <= 1 << 26:
-        counts = np.bincount(key, minlength=n_keys)
-        shared = counts[key] > 1
-    else:
-        order = np.argsort(key, kind="stable")
-        sk = key[order]
-        dup = np.r_[False, sk[1:] == sk[:-1]] | np.r_[sk[1:] == sk[:-1], False]
-        shared = np.zeros(len(key), dtype=bool)
-        shared[order[dup]] = True
-    involved = np.flatnonzero(shared)
-    keep = ~shared
-    if len(involved):
-        sub = involved[np.lexsort((tri[involved], -depth[involved], key[involved]))]
-        first = np.r_[True, key[sub][1:] != key[sub][:-1]]
-        keep[sub[first]] = True
-    return np.flatnonzero(keep), involved
-
-
-def _count_centres(p_all, valid, width, height) -> int:
-    """Number of texels whose centre is inside some triangle (for reports)."""
-    return int(rasterize_centres(p_all[valid], width, height).sum())
-
-
 def rasterize_centres(p: np.ndarray, width: int, height: int) -> np.ndarray:
     """(H, W) bool: texel centres inside any of the pixel-space triangles ``p``."""
+    p = np.ascontiguousarray(p, dtype=np.float64)
     tri, row, c0, c1 = _row_spans(p, height, width)
     mask = np.zeros(width * height, dtype=bool)
-    for s in range(0, len(tri), 1 << 18):
-        t, r, c = _expand(tri[s : s + (1 << 18)], row[s : s + (1 << 18)], c0[s : s + (1 << 18)], c1[s : s + (1 << 18)])
-        bary = _barycentric(p[t], np.stack([c + 0.5, r + 0.5], axis=1).astype(np.float64))
-        inside = bary.min(axis=1) >= -1e-12
-        mask[(r * width + c)[inside]] = True
+    kernels.centres_inside(p, tri, row, c0, c1, width, mask)
     return mask.reshape(height, width)
 
 

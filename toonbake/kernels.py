@@ -358,10 +358,11 @@ def claim_samples(tri, row, c0, c1, coef, offsets, width, own_label, texel_label
 
 @kernel
 def emit_samples(tri, row, c0, c1, cuts, coef, offsets, width, own_label, texel_label, winner, shared,
-                 key_out, tri_out, b1_out, b2_out, inv_key, inv_tri, inv_depth, touch_texel, touch_tri):
+                 texel_out, sid_out, tri_out, bary_out, inv_key, inv_tri, inv_depth, touch_texel, touch_tri):
     """Second pass: the owned samples in the numpy form's order (chunks of
     spans ``cuts``, in each the sample points one after another, spans in
-    order), with their plane barycentrics b1, b2 (float64); the claims on
+    order): texel, sub-sample point, triangle, barycentrics (float32 of the
+    float64 plane values, b0 = 1 - b1 - b2 before rounding); the claims on
     shared keys (key, triangle, depth), and the candidates none of whose
     points is inside whose texel has no sample at all. Returns the number
     of those last."""
@@ -406,10 +407,12 @@ def emit_samples(tri, row, c0, c1, cuts, coef, offsets, width, own_label, texel_
                         inv_depth[m] = min(min(1.0 - b1 - b2, b1), b2)
                         m += 1
                     if w == t:
-                        key_out[n] = key
+                        texel_out[n] = texel
+                        sid_out[n] = sid
                         tri_out[n] = t
-                        b1_out[n] = b1
-                        b2_out[n] = b2
+                        bary_out[n, 0] = np.float32(1.0 - b1 - b2)
+                        bary_out[n, 1] = np.float32(b1)
+                        bary_out[n, 2] = np.float32(b2)
                         n += 1
     return e
 
@@ -445,3 +448,63 @@ def near_border(triangle, bary, border, floor, out):
             if border[t, k] and bary[i, (k + 2) % 3] < floor[t, k]:
                 close = True
         out[i] = close
+
+
+@kernel(parallel=True)
+def square_dilate(mask, radius, out):
+    """``out`` (H, W) bool: some ``mask`` texel within ``radius`` rows and
+    columns (scipy's maximum_filter of size 2 radius + 1, constant 0
+    outside). Rows first by a running count, then columns."""
+    height, width = mask.shape
+    rows = np.zeros((height, width), np.bool_)
+    for r in prange(height):
+        count = 0
+        for c in range(min(radius, width)):
+            count += mask[r, c]
+        for c in range(width):
+            if c + radius < width:
+                count += mask[r, c + radius]
+            if c - radius - 1 >= 0:
+                count -= mask[r, c - radius - 1]
+            rows[r, c] = count > 0
+    block = 256
+    for b in prange((width + block - 1) // block):
+        c0 = b * block
+        c1 = min(c0 + block, width)
+        count = np.zeros(c1 - c0, np.int64)
+        for r in range(min(radius, height)):
+            for c in range(c0, c1):
+                count[c - c0] += rows[r, c]
+        for r in range(height):
+            for c in range(c0, c1):
+                if r + radius < height:
+                    count[c - c0] += rows[r + radius, c]
+                if r - radius - 1 >= 0:
+                    count[c - c0] -= rows[r - radius - 1, c]
+                out[r, c] = count[c - c0] > 0
+
+
+@kernel
+def sample_labels(texel, triangle, sample_id, chart, label, points):
+    """``label[texel[i]] = chart[triangle[i]] + 1`` (the last sample's, as a
+    numpy assignment leaves it) and ``points[texel[i]]`` the count of true
+    sub-sample points (``sample_id >= 0``)."""
+    for i in range(len(texel)):
+        t = texel[i]
+        label[t] = chart[triangle[i]] + 1
+        if sample_id[i] >= 0:
+            points[t] += 1
+
+
+@kernel
+def seam_owners(ring, ring_label, covered, points, n_points, label, out):
+    """The texel owners of the seam rasterisation (flat): a ring texel its
+    ring owner's chart (``ring_label - 1``), a chart texel with fewer than
+    ``n_points`` own points its chart (``label - 1``), others -1."""
+    for t in range(len(out)):
+        if ring[t]:
+            out[t] = ring_label[t] - 1
+        elif covered[t] and points[t] < n_points:
+            out[t] = label[t] - 1
+        else:
+            out[t] = -1

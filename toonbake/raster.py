@@ -273,10 +273,10 @@ def rasterize(
     coef = np.zeros((len(p_all), 2, 3))
     coef[valid] = _plane_coefficients(p_all[valid])
     if owners is not None:
-        own_label = np.asarray(owners[0], dtype=np.int64)
-        texel_label = np.asarray(owners[1], dtype=np.int64).reshape(-1)
+        own_label = np.asarray(owners[0], dtype=np.int32)
+        texel_label = np.asarray(owners[1], dtype=np.int32).reshape(-1)
     else:
-        own_label = texel_label = np.zeros(0, np.int64)
+        own_label = texel_label = np.zeros(0, np.int32)
     n_texels = width * height
     # Two passes over the spans: the first finds each sample key's owner
     # (the deepest triangle, ties the lowest: independent of the order),
@@ -289,25 +289,22 @@ def rasterize(
     per_span = (c1 - c0 + 1) * k
     bounds = np.searchsorted(np.cumsum(per_span), np.arange(_CHUNK, per_span.sum() + _CHUNK, _CHUNK))
     cuts = np.r_[0, bounds[:-1] + 1, len(tri)] if len(bounds) else np.array([0, len(tri)])
-    key = np.empty(n_keys, np.int64)
-    t_in = np.empty(n_keys, np.int32)
-    b1 = np.empty(n_keys)
-    b2 = np.empty(n_keys)
+    # The samples, and room after them for the edge samples (at most one a
+    # candidate texel with no point inside).
+    total = n_keys + n_unclaimed
+    texel = np.empty(total, np.int64)
+    sample_id = np.empty(total, np.int16)
+    triangle = np.empty(total, np.int32)
+    bary = np.empty((total, 3), np.float32)
     inv_key = np.empty(n_involved, np.int64)
     inv_tri = np.empty(n_involved, np.int32)
     inv_depth = np.empty(n_involved)
     touch_texel = np.empty(n_unclaimed, np.int64)
     touch_tri = np.empty(n_unclaimed, np.int32)
     n_touch = kernels.emit_samples(tri, row, c0, c1, cuts.astype(np.int64), coef, offsets, width, own_label, texel_label, winner, shared,
-                                   key, t_in, b1, b2, inv_key, inv_tri, inv_depth, touch_texel, touch_tri)
+                                   texel, sample_id, triangle, bary, inv_key, inv_tri, inv_depth, touch_texel, touch_tri)
     del winner, shared
     overlap_texels, overlap_pair = _overlaps(inv_key, inv_tri.astype(np.int64), inv_depth, k)
-    b_in = np.empty((n_keys, 3), dtype=np.float32)
-    b_in[:, 1] = b1
-    b_in[:, 2] = b2
-    b_in[:, 0] = 1.0 - b1 - b2
-    del b1, b2
-    texel_in = key // k
 
     if k == 1:
         centre_covered = n_keys
@@ -323,12 +320,13 @@ def rasterize(
         touch_texel, touch_tri, b_edge = touch_texel[order], touch_tri[order], b_edge[order]
         first = np.r_[True, touch_texel[1:] != touch_texel[:-1]]
         touch_texel, touch_tri, b_edge = touch_texel[first], touch_tri[first], b_edge[first]
-
-    texel = np.concatenate([texel_in, touch_texel])
-    sample_id = np.concatenate([key % k, np.full(len(touch_texel), -1)]).astype(np.int16)
-    del key, texel_in
-    triangle = np.concatenate([t_in, touch_tri]).astype(np.int32)
-    bary = np.concatenate([b_in, b_edge.astype(np.float32) if len(touch_texel) else np.zeros((0, 3), np.float32)])
+    n = n_keys + len(touch_texel)
+    texel[n_keys:n] = touch_texel
+    sample_id[n_keys:n] = -1
+    triangle[n_keys:n] = touch_tri
+    if len(touch_texel):
+        bary[n_keys:n] = b_edge
+    texel, sample_id, triangle, bary = texel[:n], sample_id[:n], triangle[:n], bary[:n]
     if border is not None:
         border = np.asarray(border, dtype=bool)
         floor = _inset_floors(p_all, border, BORDER_INSET)
@@ -492,8 +490,6 @@ def rasterize_seams(
     sliver a fan about a curved vertex leaves open) get no sample and are
     padded as before.
     """
-    from scipy import ndimage
-
     from toonbake import geometry
 
     height, width = raster.height, raster.width
@@ -561,20 +557,23 @@ def rasterize_seams(
     crease = np.einsum("ij,ij->i", fn[root], fn[other]) < np.cos(np.radians(crease_angle))
 
     covered = raster.covered
-    window = 2 * rings + 1
-    ring = ndimage.maximum_filter(covered, size=window, mode="constant") & ~covered
-    label = np.zeros(covered.size, dtype=np.int64)
-    label[raster.texel] = chart[raster.triangle] + 1
+    ring = np.empty_like(covered)
+    kernels.square_dilate(covered, rings, ring)
+    ring &= ~covered
+    label = np.zeros(covered.size, dtype=np.int32)
+    points = np.zeros(covered.size, dtype=np.int32)
+    # Chart texels the chart only partly covers (fewer true sub-sample
+    # points than the stencil's) take the points outside it from the
+    # continuation too, so every texel is sampled where the stencil assumes
+    # it is, not pulled to the chart's side.
+    kernels.sample_labels(raster.texel, raster.triangle, raster.sample_id, chart.astype(np.int32), label, points)
     label = label.reshape(height, width)
     # Each ring texel belongs to the chart nearest it (the rule shade's
     # stencil uses too); labels here are chart + 1, 0 for none.
-    owner = ring_owners(label, ring) - 1
-    # Chart texels the chart only partly covers take the points outside it
-    # from the continuation too, so every texel is sampled where the stencil
-    # assumes it is (its sub-sample points), not pulled to the chart's side.
-    points = np.bincount(raster.texel[raster.sample_id >= 0], minlength=covered.size).reshape(height, width)
-    partial = covered & (points < len(sample_offsets(samples)))
-    owner = np.where(ring, owner, np.where(partial, label - 1, -1))
+    owner = np.empty(covered.size, np.int32)
+    kernels.seam_owners(ring.reshape(-1), ring_owners(label, ring).reshape(-1), covered.reshape(-1), points, len(sample_offsets(samples)), label.reshape(-1), owner)
+    del label, points
+    owner = owner.reshape(height, width)
     # Edge 0 of an unfolded triangle is the edge it was unfolded across: the
     # chart's border for the first step (its samples move onto the
     # neighbour's side, as border samples do), an edge inside the fan after

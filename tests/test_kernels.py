@@ -260,3 +260,35 @@ def test_rasterize_is_the_numpy_form_on_overlapping_and_degenerate_triangles(see
             want = raster_numpy.rasterize(corners, size, size + 3, samples=samples, border=border, first_wins=first_wins)
             assert_same(raster_fields(got), raster_fields(want))
             assert got.overlap_texels > 0
+
+
+def test_the_normal_map_from_the_sums_is_the_numpy_form():
+    from toonbake import kernels
+    from toonbake.conventions import encode_normals
+
+    rng = np.random.default_rng(3)
+    t = 5000
+    sums = rng.normal(size=(t, 3)) * rng.uniform(0, 40, size=(t, 1))
+    counts = rng.integers(0, 5, size=t) * (rng.uniform(size=t) < 0.8)
+    sums[counts == 0] = 0
+    sums[:3] = [[1e-200, 0, 0], [0, 0, 0], [3, 4, 12]]
+    hit = counts > 0
+    source = rng.integers(0, t, size=t)
+    covered = rng.uniform(size=t) < 0.6
+    # As _pad wrote it in numpy.
+    length = np.linalg.norm(sums, axis=1)
+    unit = np.where(hit[:, None], sums / np.maximum(length, 1e-300)[:, None], 0.0)
+    want = np.empty((t, 4), np.float32)
+    want[:, :3] = encode_normals(unit[source])
+    want[:, 3] = covered
+    got = np.empty((t, 4), np.float32)
+    kernels.encode_filled_normals(sums, hit, source, covered, got)
+    assert np.array_equal(got, want)
+    rows = np.empty((100, 3))
+    kernels.unit_rows(sums, hit, source[:100], rows)
+    assert np.array_equal(rows, unit[source[:100]])
+    sample_count = counts + rng.integers(0, 3, size=t)
+    want_miss = np.where(sample_count > 0, 1.0 - counts / np.maximum(sample_count, 1), 0.0).astype(np.float32)
+    got_miss = np.empty(t, np.float32)
+    kernels.miss_fractions(sample_count, counts, got_miss)
+    assert np.array_equal(got_miss, want_miss)

@@ -45,7 +45,6 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from toonbake import geometry, kernels
-from toonbake.conventions import encode_normals
 from toonbake.dilate import nearest_known
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.maps import AO_OFFSET, MAPS, BakeInputs, Hits, Texels, check_options, parse_maps, sampled
@@ -1097,13 +1096,14 @@ class _Padded:
     """Stage 6: the normal map and the maps' texel values, missed texels
     and gutters filled.
 
-    unit : (T, 3) float64 unit normals per texel (0 where nothing hit)
-    image : (H, W, 3) float64 the filled normals; rgba : (H, W, 4) float32 the normal map
+    source : (T,) the texel each texel's normal comes from (:func:`fill_sources`);
+    hit : (T,) bool texels with a hit; rgba : (H, W, 4) float32 the normal map
     where : (n,) flat indices of the chart and padded texels
     values : map name -> (n, channels) float32 at ``where``
     """
 
-    image: np.ndarray
+    source: np.ndarray
+    hit: np.ndarray
     rgba: np.ndarray
     miss_fraction: np.ndarray
     where: np.ndarray
@@ -1120,8 +1120,6 @@ def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names) -> _Pa
     (``names``) are gathered with."""
     size = settings.size
     hit_texel = traced.counts > 0
-    length = np.linalg.norm(traced.sums, axis=1)
-    unit = np.where(hit_texel[:, None], traced.sums / np.maximum(length, 1e-300)[:, None], 0.0)
     texel_missed = raster.covered.reshape(-1) & ~hit_texel
     # Seam texels that hit hold the surface across the seam; they pad the
     # rest of the gutter as chart texels do.
@@ -1130,16 +1128,15 @@ def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names) -> _Pa
     # Missed chart texels take the nearest chart texel that hit (a seam
     # texel is another part of the surface), the gutter the nearest known one.
     source, padded = fill_sources(hit_texel.reshape(size, size) & raster.covered, known, texel_missed.reshape(size, size), settings.padding)
-    image = unit[source].reshape(size, size, 3)
     # The maps' texel values where charts and padding are, padded by the same fills.
     where = np.flatnonzero((known | padded).reshape(-1))
     values = samples.texel_values(traced.channel_sums, traced.counts, hit_texel, source[where], names) if names else {}
+    # The normal map straight from the sums (no whole-map float64 normals).
     rgba = np.empty((size, size, 4), dtype=np.float32)
-    rgba[..., :3] = encode_normals(image)
-    rgba[..., 3] = raster.covered
-    sample_count = raster.samples_per_texel
-    miss_fraction = np.where(sample_count > 0, 1.0 - traced.counts.reshape(size, size) / np.maximum(sample_count, 1), 0.0).astype(np.float32)
-    return _Padded(image=image, rgba=rgba, miss_fraction=miss_fraction, where=where, values=values, missed=texel_missed, padded=padded, seam=seam)
+    kernels.encode_filled_normals(traced.sums, hit_texel, source, raster.covered.reshape(-1), rgba.reshape(-1, 4))
+    miss_fraction = np.empty((size, size), np.float32)
+    kernels.miss_fractions(raster.samples_per_texel.reshape(-1), traced.counts, miss_fraction.reshape(-1))
+    return _Padded(source=source, hit=hit_texel, rgba=rgba, miss_fraction=miss_fraction, where=where, values=values, missed=texel_missed, padded=padded, seam=seam)
 
 
 def _statistics(high, prepared, raster, traced, padded, settings, maps, map_info, max_distance, *, cage, grouping, instances) -> BakeStats:
@@ -1149,7 +1146,9 @@ def _statistics(high, prepared, raster, traced, padded, settings, maps, map_info
     # Covered texels whose final normal (filled ones too) faces into the low
     # surface, against the mean low normal of their samples.
     inside = covered.nonzero()[0]
-    backfacing = int((np.einsum("ij,ji->i", padded.image.reshape(-1, 3)[inside], traced.low_sums[:, inside]) < 0).sum())
+    final = np.empty((len(inside), 3))
+    kernels.unit_rows(traced.sums, padded.hit, padded.source[inside], final)
+    backfacing = int((np.einsum("ij,ji->i", final, traced.low_sums[:, inside]) < 0).sum())
     sections = {}
     for name in maps:
         sections.update(instances[name].report())

@@ -508,3 +508,47 @@ def seam_owners(ring, ring_label, covered, points, n_points, label, out):
             out[t] = label[t] - 1
         else:
             out[t] = -1
+
+
+# The normal map from the per-texel sums (bake._pad): the numpy form made
+# the unit normals, gathered them by the fill index and encoded them, three
+# whole-map float64 (T, 3) arrays and their temporaries; this writes the
+# float32 RGBA in one pass, the same arithmetic (|s| as ((x x + y y) + z z),
+# as numpy's norm sums, s / max(|s|, 1e-300), then (n + 1) / 2 rounded once).
+
+@kernel
+def _unit(sums, hit, s, k):
+    if not hit[s]:
+        return 0.0
+    x, y, z = sums[s, 0], sums[s, 1], sums[s, 2]
+    length = np.sqrt(x * x + y * y + z * z)
+    return sums[s, k] / max(length, 1e-300)
+
+
+@kernel(parallel=True)
+def encode_filled_normals(sums, hit, source, covered, rgba):
+    """``rgba`` (T, 4) float32: RGB the encoded unit normal of texel
+    ``source[t]``'s sums (T, 3) float64 (0 where it has no hit: grey), A
+    ``covered[t]``."""
+    for t in prange(len(source)):
+        s = source[t]
+        for k in range(3):
+            rgba[t, k] = np.float32((_unit(sums, hit, s, k) + 1.0) * 0.5)
+        rgba[t, 3] = np.float32(covered[t])
+
+
+@kernel
+def unit_rows(sums, hit, source, out):
+    """``out[i]`` (n, 3) float64 the unit normal of texel ``source[i]``."""
+    for i in range(len(source)):
+        for k in range(3):
+            out[i, k] = _unit(sums, hit, source[i], k)
+
+
+@kernel
+def miss_fractions(sample_count, counts, out):
+    """``out[t]`` float32 ``1 - counts / sample_count`` (0 where a texel has
+    no samples)."""
+    for t in range(len(out)):
+        n = sample_count[t]
+        out[t] = np.float32(1.0 - counts[t] / max(n, 1)) if n > 0 else np.float32(0.0)

@@ -279,17 +279,21 @@ def bake(high, low_path, match, cage_path, faces, ratio, size, samples, padding,
     finally:
         progress.close()
 
-    report = write_bake(
-        results,
-        out_dir,
-        stem,
-        settings=settings,
-        inputs={"high": high, "low": low_path, "cage": cage_path},
-        miss_mask=miss_mask,
-        depfile=depfile,
-        seconds=seconds,
-        started=t_total,
-    )
+    try:
+        report = write_bake(
+            results,
+            out_dir,
+            stem,
+            settings=settings,
+            inputs={"high": high, "low": low_path, "cage": cage_path},
+            miss_mask=miss_mask,
+            depfile=depfile,
+            seconds=seconds,
+            started=t_total,
+            progress=progress,
+        )
+    finally:
+        progress.close()
     if not quiet:
         _summary(report, size, maps, tiles, os.path.join(out_dir, report["outputs"][f"{tiles[0]}.{maps[0]}.exr" if tiles else f"{maps[0]}.exr"]))
 

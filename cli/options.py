@@ -600,34 +600,88 @@ def human_bytes(n: float) -> str:
 class Progress:
     """Stage messages on stderr, only when stderr is a terminal and not --quiet.
 
-    The library calls ``progress(stage)`` as each stage starts. A stage is
-    announced only once it has run for about a second (a timer thread), so
-    quick commands print nothing.
+    The library calls ``progress(stage)`` as each stage starts, and
+    ``progress(stage, done=d, total=n)`` as a long one advances (rays,
+    writing). A stage is announced only once it has run for ``delay``
+    seconds (a timer thread), so quick commands print nothing; a stage with
+    counts is then one line redrawn in place (at most every ``interval``
+    seconds): percent done and the time left at the rate so far.
+    ``stream``: where to write instead of stderr (tests).
     """
 
-    def __init__(self, quiet: bool):
-        self.enabled = not quiet and sys.stderr.isatty()
+    def __init__(self, quiet: bool, *, delay: float | None = None, interval: float = 0.25, stream=None):
+        self._stream = stream
+        self.enabled = not quiet and (stream if stream is not None else sys.stderr).isatty()
+        if delay is None:  # $TOONBAKE_PROGRESS_DELAY: seconds before a stage shows (tests on a pty set 0)
+            delay = float(os.environ.get("TOONBAKE_PROGRESS_DELAY", 1.0))
+        self._delay, self._interval = delay, interval
+        self._lock = threading.Lock()
         self._timer: threading.Timer | None = None
         self._stage: str | None = None
         self._since = 0.0
         self._shown = False
+        self._count: tuple[int, int] | None = None
+        self._drawn = 0.0  # when the counted line was last drawn
+        self._width = 0  # characters of the open counted line (0: none open)
 
-    def __call__(self, stage: str) -> None:
+    def __call__(self, stage: str, done: int | None = None, total: int | None = None) -> None:
         if not self.enabled:
             return
-        self.close()
-        self._stage, self._since, self._shown = stage, time.monotonic(), False
-        self._timer = threading.Timer(1.0, self._show)
-        self._timer.daemon = True
-        self._timer.start()
+        if done is None or stage != self._stage:
+            self.close()
+            self._stage, self._since, self._shown, self._count = stage, time.monotonic(), False, None
+            if self._delay <= 0:
+                self._show()
+            else:
+                self._timer = threading.Timer(self._delay, self._show)
+                self._timer.daemon = True
+                self._timer.start()
+        if done is not None and total:
+            with self._lock:
+                self._count = (done, total)
+                if self._shown and time.monotonic() - self._drawn >= self._interval:
+                    self._draw()
+
+    def _echo(self, text: str, nl: bool = True) -> None:
+        if self._stream is not None:
+            click.echo(text, file=self._stream, nl=nl)
+        else:
+            click.echo(text, err=True, nl=nl)
 
     def _show(self) -> None:
-        self._shown = True
-        click.echo(f"toonbake: {self._stage} ...", err=True)
+        # The stage's one line, left open: counts and "done" redraw it.
+        with self._lock:
+            self._shown = True
+            if self._count is not None:
+                self._draw()
+            else:
+                line = f"toonbake: {self._stage} ..."
+                self._echo(line, nl=False)
+                self._width = len(line)
+
+    def _draw(self) -> None:
+        done, total = self._count
+        elapsed = time.monotonic() - self._since
+        line = f"toonbake: {self._stage} {100 * done / total:3.0f}%"
+        if 0 < done < total:
+            line += f", ETA {_duration(elapsed * (total - done) / done)}"
+        self._echo("\r" + line.ljust(self._width), nl=False)
+        self._width = len(line)
+        self._drawn = time.monotonic()
 
     def close(self) -> None:
         if self._timer is not None:
             self._timer.cancel()
+        with self._lock:
             if self._shown:
-                click.echo(f"toonbake: {self._stage} done ({time.monotonic() - self._since:.1f} s)", err=True)
-        self._timer = None
+                line = f"toonbake: {self._stage} done ({time.monotonic() - self._since:.1f} s)"
+                self._echo(("\r" + line.ljust(self._width)) if self._width else line)
+            self._timer = None
+            self._shown = False
+            self._width = 0
+
+
+def _duration(seconds: float) -> str:
+    """``12 s``, ``3 min 20 s``: an ETA rounded as a person reads it."""
+    seconds = int(round(seconds))
+    return f"{seconds} s" if seconds < 60 else f"{seconds // 60} min {seconds % 60:02d} s"

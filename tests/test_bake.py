@@ -360,3 +360,24 @@ def test_typed_statistics_are_the_report(relief):
     assert s.rays.missed == s.samples.missed == 0
     assert r.stats["ao"]["rays_cast"] == 4 * 256
     assert r.stats["map_info"] == r.map_info and s.maps == ("normals", "ao")
+
+
+def test_progress_callbacks_old_and_new():
+    # progress(stage) callbacks of old hear each stage once; those taking
+    # done/total also hear the ray blocks advance, up to every sample.
+    high = procedural.icosphere(3)
+    low = procedural.icosphere(2)
+    from toonbake.unwrap import unwrap
+
+    uw = unwrap(low.vertices, low.faces, resolution=128, padding=2)
+    low = Mesh(vertices=low.vertices[uw.source], faces=uw.faces, uvs=uw.uvs)
+    old, new = [], []
+    settings = BakeSettings(size=128, max_distance=0.2)
+    first = bake(high, low=low, settings=settings, progress=lambda stage: old.append(stage))
+    second = bake(high, low=low, settings=settings, progress=lambda stage, done=None, total=None: new.append((stage, done, total)))
+    assert np.array_equal(first.normals, second.normals)
+    assert "casting rays" in old and "padding" in old and len(set(old)) == len(old)
+    assert [s for s, d, _ in new if d is None] == old
+    counts = [(d, t) for s, d, t in new if s == "casting rays" and d is not None]
+    assert counts and counts[-1][0] == counts[-1][1] > 0
+    assert all(a[0] < b[0] for a, b in zip(counts, counts[1:]))

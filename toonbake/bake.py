@@ -33,6 +33,7 @@ would not overlap it) and computes what it needs of the high mesh alone
 
 from __future__ import annotations
 
+import inspect
 import multiprocessing
 import os
 import signal
@@ -834,6 +835,23 @@ def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     return geometry.corner_normals(high.vertices, high.faces, crease_angle).astype(np.float32)
 
 
+
+def stage_reporter(progress):
+    """``say(stage, done=None, total=None)`` over a ``progress`` callback:
+    every call goes to one that takes ``done`` and ``total`` (or
+    ``**kwargs``); one of the older form, ``progress(stage)``, hears of
+    each stage as it starts only. None: a callback that does nothing."""
+    if progress is None:
+        return lambda stage, done=None, total=None: None
+    try:
+        params = inspect.signature(progress).parameters.values()
+    except (TypeError, ValueError):  # builtins without a signature
+        params = ()
+    if any(p.name == "done" or p.kind is p.VAR_KEYWORD for p in params):
+        return progress
+    return lambda stage, done=None, total=None: progress(stage) if done is None else None
+
+
 def bake(
     high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None, tile: int | None = None, scene=None
 ) -> BakeResult:
@@ -859,7 +877,10 @@ def bake(
     settings : BakeSettings
         Every option of the bake.
     progress : callable, optional
-        Called with the name of each stage as it starts (a str).
+        Called with the name of each stage as it starts (a str). A callable
+        that takes ``done`` and ``total`` keywords (or ``**kwargs``) is also
+        called as long stages advance, ``progress(stage, done=d, total=n)``
+        (:func:`stage_reporter`).
     tile : int, optional
         Bake only the faces in this UDIM tile (:func:`toonbake.udim.bake_tiles`
         loops over them).
@@ -905,7 +926,7 @@ def bake(
     maps = check_settings(settings)
     for name in maps:
         MAPS[name].check_high(high)
-    say = progress or (lambda stage: None)
+    say = stage_reporter(progress)
     check_budget(settings.size, settings.samples, high, settings.max_memory, maps)
     diagonal = float(np.linalg.norm(high.vertices.max(axis=0) - high.vertices.min(axis=0)))
     max_distance = settings.max_distance if settings.max_distance is not None else settings.max_distance_fraction * diagonal
@@ -925,9 +946,11 @@ def bake(
 
             grouping = GroupScenes(high, lowmesh, threads=settings.threads)
             watch.add("group_scenes", grouping.seconds)
-        say(" and ".join(["casting rays"] + [MAPS[name].rays for name in maps if MAPS[name].rays]))
+        casting = " and ".join(["casting rays"] + [MAPS[name].rays for name in maps if MAPS[name].rays])
+        say(casting)
         samples = _MapSamples([instances[name] for name in sampled(maps)], high, watch)
-        traced = _trace(raster, lowmesh, scene, corner_n, samples, watch, cage=cage, grouping=grouping, max_distance=max_distance, diagonal=diagonal)
+        advance = lambda done, total: say(casting, done=done, total=total)  # noqa: E731
+        traced = _trace(raster, lowmesh, scene, corner_n, samples, watch, cage=cage, grouping=grouping, max_distance=max_distance, diagonal=diagonal, advance=advance)
         _check_misses(traced, settings, max_distance)
         say("padding")
         with watch("padding"):
@@ -1027,11 +1050,12 @@ class _Traced:
     seam_missed: int = 0
 
 
-def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, max_distance, diagonal) -> _Traced:
+def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, max_distance, diagonal, advance=None) -> _Traced:
     """Stages 3-5 over blocks of samples: the search rays
     (:func:`sample_rays`), their hits (:func:`nearest_hits`, or each bake
     group's), and the hits' normals and maps' values summed per texel
-    (:func:`accumulate`). ``rays`` are the seconds of the ray casting alone."""
+    (:func:`accumulate`). ``rays`` are the seconds of the ray casting alone.
+    ``advance(done, total)`` is called after each block (samples done)."""
     n_texels = raster.covered.size
     low_normals = ray_normals(lowmesh)
     out = _Traced(
@@ -1071,6 +1095,8 @@ def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, 
         watch.add("normals", -chosen.seconds)
         if samples.channels:
             accumulate_channels(out.channel_sums, texel, samples.sample(chosen, rays, raster, block, s))
+        if advance is not None:
+            advance(min(s + _BLOCK_SAMPLES, len(raster.texel)), len(raster.texel))
     if distances:
         out.distances = np.concatenate(distances)
     return out

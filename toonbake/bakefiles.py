@@ -10,6 +10,7 @@ and writes nothing.
 
 from __future__ import annotations
 
+import itertools
 import os
 import time
 
@@ -48,6 +49,7 @@ def write_bake(
     depfile: str | os.PathLike | None = None,
     seconds: dict | None = None,
     started: float | None = None,
+    progress=None,
 ) -> dict:
     """Write a bake's files into ``out_dir`` as ``NAME.*`` and return its report.
 
@@ -77,6 +79,9 @@ def write_bake(
     started : float, optional
         ``time.perf_counter()`` when the work began, for the report's
         ``seconds.total`` [default: the sum of the stages].
+    progress : callable, optional
+        As :func:`toonbake.bake.bake`'s: ``"writing"``, and with ``done`` /
+        ``total`` images written when it takes them.
 
     Returns
     -------
@@ -105,7 +110,7 @@ def write_bake(
     256
     """
     from toonbake import __version__, udim
-    from toonbake.bake import BakeResult, settings_dict
+    from toonbake.bake import BakeResult, settings_dict, stage_reporter
     from toonbake.conventions import SEAM_RINGS_ATTRIBUTE
     from toonbake.imageio import write_image
     from toonbake.meshio import write_obj
@@ -139,6 +144,10 @@ def write_bake(
         "outputs": {k: os.path.basename(v) for k, v in paths.items()},
     }
     report.update(stats)
+    say = stage_reporter(progress)
+    images = [path for key, path in paths.items() if key.endswith((".exr", ".png"))]
+    written = itertools.count(1)
+    say("writing")
     with OutputSet() as out:
         for tile, tile_result in results.items():
             covered = tile_result.normals[..., 3] > 0
@@ -150,10 +159,12 @@ def write_bake(
                 if tile:
                     map_attrs = {**map_attrs, "toonbake:udim": str(tile)}
                 write_image(out.reserve(paths[f"{prefix}{map_name}.exr"]), pixels, dtype="float", colorspace="linear", attributes=map_attrs)
+                say("writing", done=next(written), total=len(images))
                 if f"{prefix}{map_name}.png" in paths:
                     png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
                     png_dtype, png_space = map_formats.png_type(map_name)
                     write_image(out.reserve(paths[f"{prefix}{map_name}.png"]), png, dtype=png_dtype, colorspace=png_space, attributes=map_attrs)
+                    say("writing", done=next(written), total=len(images))
         source = f"baked from {os.path.basename(given['high'])}" if "high" in given else "baked"
         write_obj(out.reserve(paths["low.obj"]), first.low.mesh, header=f"toonbake {__version__}: low mesh {source}")
         if first.tangents is not None:

@@ -6,6 +6,7 @@ bodies as they were written in numpy."""
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -292,3 +293,43 @@ def test_the_normal_map_from_the_sums_is_the_numpy_form():
     got_miss = np.empty(t, np.float32)
     kernels.miss_fractions(sample_count, counts, got_miss)
     assert np.array_equal(got_miss, want_miss)
+
+
+@pytest.mark.slow
+def test_a_read_only_install_caches_its_kernels_in_the_user_cache(tmp_path):
+    """A copy of the package where nothing can be written beside the source
+    (site-packages installed read-only) still bakes; numba keeps the
+    kernels in its user-wide cache ($XDG_CACHE_HOME/numba here), and a
+    second process loads them instead of compiling."""
+    import shutil
+
+    import toonbake
+
+    site = tmp_path / "site"
+    shutil.copytree(os.path.dirname(toonbake.__file__), site / "toonbake", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for root, dirs, _ in os.walk(site / "toonbake"):
+        if os.geteuid() == 0:  # root writes through permissions: a file where the cache folder would go
+            (Path(root) / "__pycache__").write_text("")
+        os.chmod(root, 0o555)
+    cache = tmp_path / "cache"
+    code = (
+        "import toonbake, numpy as np; from toonbake import procedural; from toonbake.bake import BakeSettings, bake\n"
+        "high = procedural.heightfield(lambda x, y: 0.02 * np.sin(6 * x), lambda x, y: (0.12 * np.cos(6 * x), 0.0 * y), 16)\n"
+        "r = bake(high, low=procedural.quad(), settings=BakeSettings(size=64, max_distance=0.2))\n"
+        "print('FILE', toonbake.__file__, float(r.normals[..., 3].mean()))"
+    )
+    env = dict(os.environ, PYTHONPATH=str(site), XDG_CACHE_HOME=str(cache), NUMBA_DEBUG_CACHE="1", PYTHONDONTWRITEBYTECODE="1")
+    env.pop("NUMBA_CACHE_DIR", None)
+    try:
+        first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=tmp_path)
+        assert first.returncode == 0, first.stderr[-2000:]
+        second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=tmp_path)
+        assert second.returncode == 0, second.stderr[-2000:]
+    finally:
+        for root, _, _ in os.walk(site):
+            os.chmod(root, 0o755)
+    assert f"FILE {site / 'toonbake' / '__init__.py'}" in first.stdout
+    assert "data saved" in first.stdout and str(cache / "numba") in first.stdout
+    assert list((cache / "numba").rglob("*.nbi"))
+    assert "data loaded" in second.stdout and "data saved" not in second.stdout
+    assert first.stdout.splitlines()[-1] == second.stdout.splitlines()[-1]

@@ -289,10 +289,12 @@ def test_the_normal_map_from_the_sums_is_the_numpy_form():
     kernels.unit_rows(sums, hit, source[:100], rows)
     assert np.array_equal(rows, unit[source[:100]])
     sample_count = counts + rng.integers(0, 3, size=t)
-    want_miss = np.where(sample_count > 0, 1.0 - counts / np.maximum(sample_count, 1), 0.0).astype(np.float32)
-    got_miss = np.empty(t, np.float32)
-    kernels.miss_fractions(sample_count, counts, got_miss)
+    texel = rng.permutation(np.repeat(np.arange(t), sample_count))
+    want_miss = np.where(sample_count > 0, 1.0 - counts / np.maximum(np.bincount(texel, minlength=t), 1), 0.0).astype(np.float32)
+    got_miss = np.zeros(t, np.float32)
+    kernels.miss_fractions(texel, counts, got_miss)
     assert np.array_equal(got_miss, want_miss)
+    assert (got_miss[(counts == 0) & (sample_count > 0)] == 1).all() and (got_miss[sample_count == 0] == 0).all()
 
 
 @pytest.mark.slow

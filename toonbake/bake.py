@@ -41,7 +41,7 @@ import sys
 import time
 import traceback
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -952,6 +952,8 @@ def bake(
         advance = lambda done, total: say(casting, done=done, total=total)  # noqa: E731
         traced = _trace(raster, lowmesh, scene, corner_n, samples, watch, cage=cage, grouping=grouping, max_distance=max_distance, diagonal=diagonal, advance=advance)
         _check_misses(traced, settings, max_distance)
+        # The samples are traced: free them (the rest reads the coverage).
+        raster = replace(raster, texel=raster.texel[:0], triangle=raster.triangle[:0], bary=raster.bary[:0], sample_id=None, basis=None)
         say("padding")
         with watch("padding"):
             padded = _pad(traced, raster, samples, settings, [name for name in maps if name in samples.layout])
@@ -1035,6 +1037,9 @@ class _Traced:
     low_sums : (3, T) float32 the samples' low normals
     channel_sums : (C, T) float64 the maps' per-sample values (channel-major)
     distances : (N_hit,) float64 |distance| of each hit to the low surface
+    miss_fraction : (T,) float32 the fraction of each texel's samples that
+        found no surface (0 without samples); sample_count : chart and seam
+        samples traced
     """
 
     sums: np.ndarray
@@ -1048,6 +1053,8 @@ class _Traced:
     wrong_side: int = 0
     missed: int = 0
     seam_missed: int = 0
+    miss_fraction: np.ndarray | None = None
+    sample_count: int = 0
 
 
 def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, max_distance, diagonal, advance=None) -> _Traced:
@@ -1099,6 +1106,10 @@ def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, 
             advance(min(s + _BLOCK_SAMPLES, len(raster.texel)), len(raster.texel))
     if distances:
         out.distances = np.concatenate(distances)
+    # Counted here, where the samples are: the later stages do without them.
+    out.miss_fraction = np.zeros(n_texels, np.float32)
+    kernels.miss_fractions(raster.texel, out.counts, out.miss_fraction)
+    out.sample_count = len(raster.texel)
     return out
 
 
@@ -1160,8 +1171,7 @@ def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names) -> _Pa
     # The normal map straight from the sums (no whole-map float64 normals).
     rgba = np.empty((size, size, 4), dtype=np.float32)
     kernels.encode_filled_normals(traced.sums, hit_texel, source, raster.covered.reshape(-1), rgba.reshape(-1, 4))
-    miss_fraction = np.empty((size, size), np.float32)
-    kernels.miss_fractions(raster.samples_per_texel.reshape(-1), traced.counts, miss_fraction.reshape(-1))
+    miss_fraction = traced.miss_fraction.reshape(size, size)
     return _Padded(source=source, hit=hit_texel, rgba=rgba, miss_fraction=miss_fraction, where=where, values=values, missed=texel_missed, padded=padded, seam=seam)
 
 
@@ -1197,7 +1207,7 @@ def _statistics(high, prepared, raster, traced, padded, settings, maps, map_info
             total=int(traced.samples_total),
             missed=int(traced.missed),
             wrong_side=int(traced.wrong_side),
-            seam=int(len(raster.texel) - traced.samples_total),
+            seam=int(traced.sample_count - traced.samples_total),
             seam_missed=int(traced.seam_missed),
         ),
         rays=RayStats(cast=int(traced.cast), missed=int(traced.missed), per_sample=1 if cage is not None else 2, rejected=int(traced.rejected)),

@@ -450,14 +450,16 @@ def near_border(triangle, bary, border, floor, out):
         out[i] = close
 
 
-@kernel(parallel=True)
+@kernel
 def square_dilate(mask, radius, out):
     """``out`` (H, W) bool: some ``mask`` texel within ``radius`` rows and
     columns (scipy's maximum_filter of size 2 radius + 1, constant 0
-    outside). Rows first by a running count, then columns."""
+    outside). Rows first by a running count, then columns. One thread: it
+    runs in the bake's forked low-mesh process, where numba's thread pool,
+    started in the parent, must not be used."""
     height, width = mask.shape
     rows = np.zeros((height, width), np.bool_)
-    for r in prange(height):
+    for r in range(height):
         count = 0
         for c in range(min(radius, width)):
             count += mask[r, c]
@@ -468,7 +470,7 @@ def square_dilate(mask, radius, out):
                 count -= mask[r, c - radius - 1]
             rows[r, c] = count > 0
     block = 256
-    for b in prange((width + block - 1) // block):
+    for b in range((width + block - 1) // block):
         c0 = b * block
         c1 = min(c0 + block, width)
         count = np.zeros(c1 - c0, np.int64)
@@ -546,9 +548,12 @@ def unit_rows(sums, hit, source, out):
 
 
 @kernel
-def miss_fractions(sample_count, counts, out):
-    """``out[t]`` float32 ``1 - counts / sample_count`` (0 where a texel has
-    no samples)."""
+def miss_fractions(texel, counts, out):
+    """``out[t]`` float32 ``1 - counts[t] / n`` for the n samples
+    ``texel[i] == t`` (0 where a texel has none): counted in ``out`` (zeros;
+    exact in float32 far beyond any sample count), then turned in place."""
+    for i in range(len(texel)):
+        out[texel[i]] += 1
     for t in range(len(out)):
-        n = sample_count[t]
-        out[t] = np.float32(1.0 - counts[t] / max(n, 1)) if n > 0 else np.float32(0.0)
+        n = out[t]
+        out[t] = np.float32(1.0 - counts[t] / max(n, np.float32(1.0))) if n > 0 else np.float32(0.0)

@@ -381,3 +381,43 @@ def test_progress_callbacks_old_and_new():
     counts = [(d, t) for s, d, t in new if s == "casting rays" and d is not None]
     assert counts and counts[-1][0] == counts[-1][1] > 0
     assert all(a[0] < b[0] for a, b in zip(counts, counts[1:]))
+
+
+MEMORY_PROBE = """
+import resource, sys
+import numpy as np
+from toonbake import procedural
+from toonbake.bake import BakeSettings, bake, estimate_bytes
+from toonbake.meshio import Mesh
+from toonbake.unwrap import unwrap
+
+s = procedural.icosphere(5)
+n = s.vertices
+high = Mesh(vertices=n * (1 + 0.02 * np.sin(20 * n[:, 0]) * np.sin(20 * n[:, 1]))[:, None], faces=s.faces)
+l = procedural.icosphere(3)
+uw = unwrap(l.vertices, l.faces, resolution=2048, padding=4)
+low = Mesh(vertices=l.vertices[uw.source], faces=uw.faces, uvs=uw.uvs)
+bake(high, low=low, settings=BakeSettings(size=64))  # numba's kernels loaded, as in any bake
+for size in (1024, 2048):  # increasing: ru_maxrss is the peak so far
+    with open("/proc/self/statm") as f:
+        base = int(f.read().split()[1]) * 4096
+    bake(high, low=low, settings=BakeSettings(size=size))
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base
+    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024 - base
+    print(size, own, child, estimate_bytes(size, 1, len(high.faces), len(high.vertices)))
+"""
+
+
+def test_the_memory_estimate_bounds_the_measured_peak():
+    # --max-memory refuses by estimate_bytes: it must not be below what a
+    # default bake takes (the process's peak over its memory before the
+    # bake, and the forked low-mesh process's), nor far above it.
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", MEMORY_PROBE], capture_output=True, text=True, check=True, timeout=600).stdout
+    rows = [list(map(int, line.split())) for line in out.split("\n") if line.strip()]
+    assert [r[0] for r in rows] == [1024, 2048]
+    for size, own, child, estimate in rows:
+        assert own <= estimate and child <= estimate, (size, own, child, estimate)
+        assert estimate < 3 * own, (size, own, estimate)  # an upper bound, not a refusal of bakes that fit

@@ -36,8 +36,10 @@ from __future__ import annotations
 import inspect
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
+import tempfile
 import time
 import traceback
 from contextlib import contextmanager
@@ -537,10 +539,10 @@ def _prepare_and_rasterize(high, low, settings, tile=None):
     return prepared, raster, extras, watch.seconds
 
 
-def _child_main(conn, fn, args):
+def _child_main(conn, fn, args, spill=None):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent ends us on Ctrl-C
     try:
-        conn.send(("ok", fn(*args)))
+        conn.send(("ok", _spilled(fn(*args), spill)))
     except BaseException as exc:  # report everything, the parent re-raises
         try:
             conn.send(("error", exc))
@@ -551,13 +553,53 @@ def _child_main(conn, fn, args):
         os._exit(0)
 
 
+def _spilled(value, spill):
+    """``value`` pickled with its arrays' bytes out of band (pickle protocol
+    5) in the shared-memory file ``spill``: a pipe moves the raster's
+    hundreds of MB at a few hundred MB/s through 64 KiB writes, a tmpfs
+    file at memory speed, and the parent maps it instead of copying."""
+    if spill is None:
+        return value
+    buffers = []
+    data = pickle.dumps(value, protocol=5, buffer_callback=buffers.append)
+    sizes = []
+    with os.fdopen(os.dup(spill.fileno()), "wb") as fh:
+        for b in buffers:
+            raw = b.raw()
+            fh.write(raw)
+            sizes.append(raw.nbytes)
+    return _Spilled(data, sizes)
+
+
+@dataclass(frozen=True)
+class _Spilled:
+    data: bytes
+    sizes: list
+
+    def load(self, spill):
+        # Read back into memory of our own (at memory speed), so the file's
+        # pages go when it is closed and each array is freed on its own.
+        buffers = []
+        with os.fdopen(os.dup(spill.fileno()), "rb") as fh:
+            fh.seek(0)  # (the child's writes moved the offset both share)
+            for size in self.sizes:
+                b = np.empty(size, np.uint8)
+                fh.readinto(memoryview(b))
+                buffers.append(memoryview(b))
+        return pickle.loads(self.data, buffers=buffers)
+
+
 class _Beside:
     """Run ``fn(*args)`` in a forked child while the caller works on."""
 
     def __init__(self, fn, args):
         ctx = multiprocessing.get_context("fork")
         self._recv, send = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_child_main, args=(send, fn, args), daemon=True)
+        try:  # the result's arrays come back through shared memory, where there is some
+            self._spill = tempfile.TemporaryFile(dir="/dev/shm") if os.path.isdir("/dev/shm") else None
+        except OSError:
+            self._spill = None
+        self._proc = ctx.Process(target=_child_main, args=(send, fn, args, self._spill), daemon=True)
         self._proc.start()
         send.close()
 
@@ -569,13 +611,23 @@ class _Beside:
         finally:
             self._proc.join()
         if status == "error":
+            self._close()
             raise value
+        if isinstance(value, _Spilled):
+            value = value.load(self._spill)
+        self._close()
         return value
+
+    def _close(self):
+        if self._spill is not None:
+            self._spill.close()  # the maps stay valid; the file goes with the last
+            self._spill = None
 
     def cancel(self):
         if self._proc.is_alive():
             self._proc.kill()
         self._proc.join()
+        self._close()
 
 
 @dataclass(frozen=True)

@@ -256,6 +256,10 @@ def rasterize(
     overlapping UVs, with ``first_wins`` the lowest index of those wins
     (mirrored halves then bake from one side, not texel by texel from
     either). Such texels are counted in :attr:`Raster.overlap_texels`.
+
+    ``threads`` is accepted as before and unused: the compiled passes run
+    on one thread (they must list the samples in one order, and the bake
+    rasterises in a forked process, where numba's threads must not run).
     """
     uv_corners = np.asarray(uv_corners, dtype=np.float64)
     p_all = uv_to_pixel(uv_corners, width, height)

@@ -1,0 +1,71 @@
+"""Peak memory of the bake beside `--max-memory`'s estimate.
+
+    python bench/bench_memory.py [--sizes 1024,2048,4096,8192] [--faces 5000]
+
+The bumpy pair of bench/bench_bake.py (a ~330k-face bumpy icosphere, its
+own decimated and unwrapped low mesh, as `--low` bakes it), one fresh
+process per map size: the process's peak RSS (ru_maxrss) over its RSS
+before the bake, the forked low-mesh process's, the whole-process peak,
+the estimate (toonbake.bake.estimate_bytes) and the bake's seconds. The
+estimate must be at least both peaks over the baseline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+PROBE = """
+import json, resource, sys, time
+from toonbake.bake import BakeSettings, bake, estimate_bytes
+from toonbake.meshio import load_mesh
+high, low, size = load_mesh(sys.argv[1]), load_mesh(sys.argv[2]), int(sys.argv[3])
+with open("/proc/self/statm") as f:
+    base = int(f.read().split()[1]) * 4096
+t0 = time.perf_counter()
+r = bake(high, low=low, settings=BakeSettings(size=size))
+seconds = time.perf_counter() - t0
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
+print(json.dumps(dict(size=size, base=base, peak=peak, own=peak - base, child=child - base, seconds=seconds,
+                      estimate=estimate_bytes(size, 1, len(high.faces), len(high.vertices)), stages=r.seconds)))
+"""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="1024,2048,4096,8192")
+    parser.add_argument("--faces", type=int, default=5000, help="faces of the low mesh")
+    parser.add_argument("--subdivisions", type=int, default=7, help="of the bumpy icosphere (7: 328k faces)")
+    args = parser.parse_args()
+    sys.path.insert(0, os.path.dirname(__file__))
+    from bench_bake import bumpy_sphere
+
+    from toonbake.bake import BakeSettings, bake
+    from toonbake.meshio import write_obj
+
+    mib = 1 << 20
+    with tempfile.TemporaryDirectory() as tmp:
+        high_path, low_path = os.path.join(tmp, "high.obj"), os.path.join(tmp, "low.obj")
+        high = bumpy_sphere(args.subdivisions)
+        write_obj(high_path, high)
+        low = bake(high, settings=BakeSettings(size=512, faces=args.faces)).low.mesh
+        write_obj(low_path, low)
+        print(f"{'size':>5} {'base MiB':>9} {'bake MiB':>9} {'child MiB':>9} {'peak MiB':>9} {'estimate':>9} {'est/bake':>8} {'bake s':>7}")
+        for size in map(int, args.sizes.split(",")):
+            out = subprocess.run([sys.executable, "-c", PROBE, high_path, low_path, str(size)], capture_output=True, text=True)
+            if out.returncode:
+                print(f"{size:5d} failed: {out.stderr.strip().splitlines()[-1]}")
+                continue
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+            print(f"{size:5d} {r['base'] / mib:9.0f} {r['own'] / mib:9.0f} {r['child'] / mib:9.0f} {r['peak'] / mib:9.0f} {r['estimate'] / mib:9.0f} "
+                  f"{r['estimate'] / max(r['own'], r['child']):8.2f} {r['seconds']:7.1f}", flush=True)
+            print("      stages: " + ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items()), flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -527,12 +527,12 @@ def _unit(sums, hit, s, k):
     return sums[s, k] / max(length, 1e-300)
 
 
-@kernel(parallel=True)
+@kernel
 def encode_filled_normals(sums, hit, source, covered, rgba):
     """``rgba`` (T, 4) float32: RGB the encoded unit normal of texel
     ``source[t]``'s sums (T, 3) float64 (0 where it has no hit: grey), A
     ``covered[t]``."""
-    for t in prange(len(source)):
+    for t in range(len(source)):
         s = source[t]
         for k in range(3):
             rgba[t, k] = np.float32((_unit(sums, hit, s, k) + 1.0) * 0.5)

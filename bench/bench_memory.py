@@ -23,11 +23,11 @@ PROBE = """
 import json, resource, sys, time
 from toonbake.bake import BakeSettings, bake, estimate_bytes
 from toonbake.meshio import load_mesh
-high, low, size = load_mesh(sys.argv[1]), load_mesh(sys.argv[2]), int(sys.argv[3])
+high, low, size, budget = load_mesh(sys.argv[1]), load_mesh(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
 with open("/proc/self/statm") as f:
     base = int(f.read().split()[1]) * 4096
 t0 = time.perf_counter()
-r = bake(high, low=low, settings=BakeSettings(size=size))
+r = bake(high, low=low, settings=BakeSettings(size=size, **({"max_memory": int(budget * 2**30)} if budget else {})))
 seconds = time.perf_counter() - t0
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
@@ -41,6 +41,7 @@ def main() -> None:
     parser.add_argument("--sizes", default="1024,2048,4096,8192")
     parser.add_argument("--faces", type=int, default=5000, help="faces of the low mesh")
     parser.add_argument("--subdivisions", type=int, default=7, help="of the bumpy icosphere (7: 328k faces)")
+    parser.add_argument("--max-memory-gib", type=float, default=0, help="--max-memory for the bakes [default: the bake's]")
     args = parser.parse_args()
     sys.path.insert(0, os.path.dirname(__file__))
     from bench_bake import bumpy_sphere
@@ -57,7 +58,7 @@ def main() -> None:
         write_obj(low_path, low)
         print(f"{'size':>5} {'base MiB':>9} {'bake MiB':>9} {'child MiB':>9} {'peak MiB':>9} {'estimate':>9} {'est/bake':>8} {'bake s':>7}")
         for size in map(int, args.sizes.split(",")):
-            out = subprocess.run([sys.executable, "-c", PROBE, high_path, low_path, str(size)], capture_output=True, text=True)
+            out = subprocess.run([sys.executable, "-c", PROBE, high_path, low_path, str(size), str(args.max_memory_gib)], capture_output=True, text=True)
             if out.returncode:
                 print(f"{size:5d} failed: {out.stderr.strip().splitlines()[-1]}")
                 continue

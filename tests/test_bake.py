@@ -397,7 +397,9 @@ high = Mesh(vertices=n * (1 + 0.02 * np.sin(20 * n[:, 0]) * np.sin(20 * n[:, 1])
 l = procedural.icosphere(3)
 uw = unwrap(l.vertices, l.faces, resolution=2048, padding=4)
 low = Mesh(vertices=l.vertices[uw.source], faces=uw.faces, uvs=uw.uvs)
-bake(high, low=low, settings=BakeSettings(size=64))  # numba's kernels loaded, as in any bake
+# numba's kernels compiled (on a cold cache: not measured) and loaded, as
+# in any bake; big enough to run every stage (gutter fill, seams).
+bake(high, low=low, settings=BakeSettings(size=256))
 for size in (1024, 2048):  # increasing: ru_maxrss is the peak so far
     with open("/proc/self/statm") as f:
         base = int(f.read().split()[1]) * 4096

@@ -296,18 +296,22 @@ def bake(high, low_path, match, split, cage_path, faces, decimator, ratio, size,
     finally:
         progress.close()
 
-    report = write_bake(
-        results,
-        out_dir,
-        stem,
-        settings=settings,
-        inputs={"high": high, "low": low_path, "cage": cage_path},
-        miss_mask=miss_mask,
-        depfile=depfile,
-        seconds=seconds,
-        started=t_total,
-        exr_half=exr_half,
-    )
+    try:
+        report = write_bake(
+            results,
+            out_dir,
+            stem,
+            settings=settings,
+            inputs={"high": high, "low": low_path, "cage": cage_path},
+            miss_mask=miss_mask,
+            depfile=depfile,
+            seconds=seconds,
+            started=t_total,
+            exr_half=exr_half,
+            progress=progress,
+        )
+    finally:
+        progress.close()
     if not quiet:
         _summary(report, size, maps, tiles, os.path.join(out_dir, report["outputs"][f"{tiles[0]}.{maps[0]}.exr" if tiles else f"{maps[0]}.exr"]))
 

@@ -360,3 +360,66 @@ def test_typed_statistics_are_the_report(relief):
     assert s.rays.missed == s.samples.missed == 0
     assert r.stats["ao"]["rays_cast"] == 4 * 256
     assert r.stats["map_info"] == r.map_info and s.maps == ("normals", "ao")
+
+
+def test_progress_callbacks_old_and_new():
+    # progress(stage) callbacks of old hear each stage once; those taking
+    # done/total also hear the ray blocks advance, up to every sample.
+    high = procedural.icosphere(3)
+    low = procedural.icosphere(2)
+    from toonbake.unwrap import unwrap
+
+    uw = unwrap(low.vertices, low.faces, resolution=128, padding=2)
+    low = Mesh(vertices=low.vertices[uw.source], faces=uw.faces, uvs=uw.uvs)
+    old, new = [], []
+    settings = BakeSettings(size=128, max_distance=0.2)
+    first = bake(high, low=low, settings=settings, progress=lambda stage: old.append(stage))
+    second = bake(high, low=low, settings=settings, progress=lambda stage, done=None, total=None: new.append((stage, done, total)))
+    assert np.array_equal(first.normals, second.normals)
+    assert "casting rays" in old and "padding" in old and len(set(old)) == len(old)
+    assert [s for s, d, _ in new if d is None] == old
+    counts = [(d, t) for s, d, t in new if s == "casting rays" and d is not None]
+    assert counts and counts[-1][0] == counts[-1][1] > 0
+    assert all(a[0] < b[0] for a, b in zip(counts, counts[1:]))
+
+
+MEMORY_PROBE = """
+import resource, sys
+import numpy as np
+from toonbake import procedural
+from toonbake.bake import BakeSettings, bake, estimate_bytes
+from toonbake.meshio import Mesh
+from toonbake.unwrap import unwrap
+
+s = procedural.icosphere(5)
+n = s.vertices
+high = Mesh(vertices=n * (1 + 0.02 * np.sin(20 * n[:, 0]) * np.sin(20 * n[:, 1]))[:, None], faces=s.faces)
+l = procedural.icosphere(3)
+uw = unwrap(l.vertices, l.faces, resolution=2048, padding=4)
+low = Mesh(vertices=l.vertices[uw.source], faces=uw.faces, uvs=uw.uvs)
+# numba's kernels compiled (on a cold cache: not measured) and loaded, as
+# in any bake; big enough to run every stage (gutter fill, seams).
+bake(high, low=low, settings=BakeSettings(size=256))
+for size in (1024, 2048):  # increasing: ru_maxrss is the peak so far
+    with open("/proc/self/statm") as f:
+        base = int(f.read().split()[1]) * 4096
+    bake(high, low=low, settings=BakeSettings(size=size))
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base
+    child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024 - base
+    print(size, own, child, estimate_bytes(size, 1, len(high.faces), len(high.vertices)))
+"""
+
+
+def test_the_memory_estimate_bounds_the_measured_peak():
+    # --max-memory refuses by estimate_bytes: it must not be below what a
+    # default bake takes (the process's peak over its memory before the
+    # bake, and the forked low-mesh process's), nor far above it.
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", MEMORY_PROBE], capture_output=True, text=True, check=True, timeout=600).stdout
+    rows = [list(map(int, line.split())) for line in out.split("\n") if line.strip()]
+    assert [r[0] for r in rows] == [1024, 2048]
+    for size, own, child, estimate in rows:
+        assert own <= estimate and child <= estimate, (size, own, child, estimate)
+        assert estimate < 3 * own, (size, own, estimate)  # an upper bound, not a refusal of bakes that fit

@@ -6,6 +6,7 @@ bodies as they were written in numpy."""
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -192,3 +193,145 @@ def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path):
     subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True)
     out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True).stdout
     assert "data loaded" in out and "data saved" not in out
+
+
+def raster_fields(r):
+    return {f: getattr(r, f) for f in ("texel", "triangle", "bary", "covered", "sample_id", "centre_covered", "overlap_texels", "overlap_pair", "chart_samples")}
+
+
+def seam_fields(s):
+    return {f: getattr(s, f) for f in ("texel", "triangle", "bary", "ring", "sample_id", "crease", "root", "root_bary")}
+
+
+def assert_same(got, want):
+    for name, a in want.items():
+        b = got[name]
+        if isinstance(a, np.ndarray):
+            assert b.dtype == a.dtype and b.shape == a.shape, name
+            assert np.array_equal(b, a), name  # bit for bit, order included
+        else:
+            assert b == a, name
+
+
+@pytest.fixture(scope="module")
+def unwrapped():
+    from toonbake.unwrap import unwrap
+
+    sphere = procedural.icosphere(3)
+    uw = unwrap(sphere.vertices, sphere.faces, resolution=256, padding=2)
+    return sphere.vertices[uw.source], uw.faces, uw.uvs
+
+
+@pytest.mark.parametrize("size,samples", [(96, 1), (200, 4), (128, 3)])
+def test_rasterize_is_the_numpy_form_on_a_real_atlas(unwrapped, size, samples):
+    import raster_numpy
+
+    from toonbake import geometry
+    from toonbake.raster import rasterize_seams
+
+    vertices, faces, uvs = unwrapped
+    border = geometry.boundary_edges(faces)
+    got = rasterize(uvs[faces], size, size, samples=samples, border=border)
+    want = raster_numpy.rasterize(uvs[faces], size, size, samples=samples, border=border)
+    assert_same(raster_fields(got), raster_fields(want))
+    assert len(got.texel) > size * size // 3
+    # The seam-aware gutter rasterises unfolded triangles with owners.
+    seams = rasterize_seams(vertices, faces, uvs, got, rings=2, samples=samples)
+    assert_same(seam_fields(seams), seam_fields(raster_numpy.rasterize_seams(vertices, faces, uvs, want, rings=2, samples=samples)))
+    assert len(seams.texel)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rasterize_is_the_numpy_form_on_overlapping_and_degenerate_triangles(seed):
+    # Random triangles overlap everywhere (deepest-wins and first_wins ties),
+    # some leave the map, some are slivers or have no area.
+    import raster_numpy
+
+    rng = np.random.default_rng(seed)
+    n = 60
+    centre = rng.uniform(-0.1, 1.1, size=(n, 1, 2))
+    corners = centre + rng.normal(scale=rng.uniform(0.002, 0.2, size=(n, 1, 1)), size=(n, 3, 2))
+    corners[::7, 2] = corners[::7, 1]  # zero area
+    corners[3::11] = np.round(corners[3::11] * 32) / 32  # on texel lines: exact ties
+    border = rng.uniform(size=(n, 3)) < 0.3
+    size = int(rng.integers(20, 90))
+    for samples in (1, 2, 4):
+        for first_wins in (False, True):
+            got = rasterize(corners, size, size + 3, samples=samples, border=border, first_wins=first_wins)
+            want = raster_numpy.rasterize(corners, size, size + 3, samples=samples, border=border, first_wins=first_wins)
+            assert_same(raster_fields(got), raster_fields(want))
+            assert got.overlap_texels > 0
+
+
+def test_the_normal_map_from_the_sums_is_the_numpy_form():
+    from toonbake import kernels
+    from toonbake.conventions import encode_normals
+
+    rng = np.random.default_rng(3)
+    t = 5000
+    sums = rng.normal(size=(t, 3)) * rng.uniform(0, 40, size=(t, 1))
+    counts = rng.integers(0, 5, size=t) * (rng.uniform(size=t) < 0.8)
+    sums[counts == 0] = 0
+    sums[:3] = [[1e-200, 0, 0], [0, 0, 0], [3, 4, 12]]
+    hit = counts > 0
+    source = rng.integers(0, t, size=t)
+    covered = rng.uniform(size=t) < 0.6
+    # As _pad wrote it in numpy.
+    length = np.linalg.norm(sums, axis=1)
+    unit = np.where(hit[:, None], sums / np.maximum(length, 1e-300)[:, None], 0.0)
+    want = np.empty((t, 4), np.float32)
+    want[:, :3] = encode_normals(unit[source])
+    want[:, 3] = covered
+    got = np.empty((t, 4), np.float32)
+    kernels.encode_filled_normals(sums, hit, source, covered, got)
+    assert np.array_equal(got, want)
+    rows = np.empty((100, 3))
+    kernels.unit_rows(sums, hit, source[:100], rows)
+    assert np.array_equal(rows, unit[source[:100]])
+    sample_count = counts + rng.integers(0, 3, size=t)
+    texel = rng.permutation(np.repeat(np.arange(t), sample_count))
+    want_miss = np.where(sample_count > 0, 1.0 - counts / np.maximum(np.bincount(texel, minlength=t), 1), 0.0).astype(np.float32)
+    got_miss = np.zeros(t, np.float32)
+    kernels.miss_fractions(texel, counts, got_miss)
+    assert np.array_equal(got_miss, want_miss)
+    assert (got_miss[(counts == 0) & (sample_count > 0)] == 1).all() and (got_miss[sample_count == 0] == 0).all()
+
+
+@pytest.mark.slow
+def test_a_read_only_install_caches_its_kernels_in_the_user_cache(tmp_path):
+    """A copy of the package where nothing can be written beside the source
+    (site-packages installed read-only) still bakes; numba keeps the
+    kernels in its user-wide cache ($XDG_CACHE_HOME/numba here), and a
+    second process loads them instead of compiling."""
+    import shutil
+
+    import toonbake
+
+    site = tmp_path / "site"
+    shutil.copytree(os.path.dirname(toonbake.__file__), site / "toonbake", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for root, dirs, _ in os.walk(site / "toonbake"):
+        if os.geteuid() == 0:  # root writes through permissions: a file where the cache folder would go
+            (Path(root) / "__pycache__").write_text("")
+        os.chmod(root, 0o555)
+    cache = tmp_path / "cache"
+    code = (
+        "import toonbake, numpy as np; from toonbake import procedural; from toonbake.bake import BakeSettings, bake\n"
+        "high = procedural.heightfield(lambda x, y: 0.02 * np.sin(6 * x), lambda x, y: (0.12 * np.cos(6 * x), 0.0 * y), 16)\n"
+        "r = bake(high, low=procedural.quad(), settings=BakeSettings(size=64, max_distance=0.2))\n"
+        "print('FILE', toonbake.__file__, float(r.normals[..., 3].mean()))"
+    )
+    env = dict(os.environ, PYTHONPATH=str(site), XDG_CACHE_HOME=str(cache), NUMBA_DEBUG_CACHE="1", PYTHONDONTWRITEBYTECODE="1")
+    env.pop("NUMBA_CACHE_DIR", None)
+    try:
+        first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=tmp_path)
+        assert first.returncode == 0, first.stderr[-2000:]
+        second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=tmp_path)
+        assert second.returncode == 0, second.stderr[-2000:]
+    finally:
+        for root, _, _ in os.walk(site):
+            os.chmod(root, 0o755)
+    assert f"FILE {site / 'toonbake' / '__init__.py'}" in first.stdout
+    assert "data saved" in first.stdout and str(cache / "numba") in first.stdout
+    assert list((cache / "numba").rglob("*.nbi"))
+    assert "data loaded" in second.stdout and "data saved" not in second.stdout
+    assert first.stdout.splitlines()[-1] == second.stdout.splitlines()[-1]

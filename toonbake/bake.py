@@ -33,19 +33,21 @@ would not overlap it) and computes what it needs of the high mesh alone
 
 from __future__ import annotations
 
+import inspect
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
+import tempfile
 import time
 import traceback
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from toonbake import geometry, kernels
-from toonbake.conventions import encode_normals
 from toonbake.dilate import nearest_known
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.maps import AO_OFFSET, MAPS, BakeInputs, Hits, Texels, check_options, parse_maps, sampled
@@ -551,10 +553,10 @@ def _prepare_and_rasterize(high, low, settings, tile=None):
     return prepared, raster, extras, watch.seconds
 
 
-def _child_main(conn, fn, args):
+def _child_main(conn, fn, args, spill=None):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent ends us on Ctrl-C
     try:
-        conn.send(("ok", fn(*args)))
+        conn.send(("ok", _spilled(fn(*args), spill)))
     except BaseException as exc:  # report everything, the parent re-raises
         try:
             conn.send(("error", exc))
@@ -565,13 +567,53 @@ def _child_main(conn, fn, args):
         os._exit(0)
 
 
+def _spilled(value, spill):
+    """``value`` pickled with its arrays' bytes out of band (pickle protocol
+    5) in the shared-memory file ``spill``: a pipe moves the raster's
+    hundreds of MB at a few hundred MB/s through 64 KiB writes, a tmpfs
+    file at memory speed, and the parent maps it instead of copying."""
+    if spill is None:
+        return value
+    buffers = []
+    data = pickle.dumps(value, protocol=5, buffer_callback=buffers.append)
+    sizes = []
+    with os.fdopen(os.dup(spill.fileno()), "wb") as fh:
+        for b in buffers:
+            raw = b.raw()
+            fh.write(raw)
+            sizes.append(raw.nbytes)
+    return _Spilled(data, sizes)
+
+
+@dataclass(frozen=True)
+class _Spilled:
+    data: bytes
+    sizes: list
+
+    def load(self, spill):
+        # Read back into memory of our own (at memory speed), so the file's
+        # pages go when it is closed and each array is freed on its own.
+        buffers = []
+        with os.fdopen(os.dup(spill.fileno()), "rb") as fh:
+            fh.seek(0)  # (the child's writes moved the offset both share)
+            for size in self.sizes:
+                b = np.empty(size, np.uint8)
+                fh.readinto(memoryview(b))
+                buffers.append(memoryview(b))
+        return pickle.loads(self.data, buffers=buffers)
+
+
 class _Beside:
     """Run ``fn(*args)`` in a forked child while the caller works on."""
 
     def __init__(self, fn, args):
         ctx = multiprocessing.get_context("fork")
         self._recv, send = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_child_main, args=(send, fn, args), daemon=True)
+        try:  # the result's arrays come back through shared memory, where there is some
+            self._spill = tempfile.TemporaryFile(dir="/dev/shm") if os.path.isdir("/dev/shm") else None
+        except OSError:
+            self._spill = None
+        self._proc = ctx.Process(target=_child_main, args=(send, fn, args, self._spill), daemon=True)
         self._proc.start()
         send.close()
 
@@ -583,13 +625,23 @@ class _Beside:
         finally:
             self._proc.join()
         if status == "error":
+            self._close()
             raise value
+        if isinstance(value, _Spilled):
+            value = value.load(self._spill)
+        self._close()
         return value
+
+    def _close(self):
+        if self._spill is not None:
+            self._spill.close()  # the maps stay valid; the file goes with the last
+            self._spill = None
 
     def cancel(self):
         if self._proc.is_alive():
             self._proc.kill()
         self._proc.join()
+        self._close()
 
 
 @dataclass(frozen=True)
@@ -849,6 +901,23 @@ def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     return geometry.corner_normals(high.vertices, high.faces, crease_angle).astype(np.float32)
 
 
+
+def stage_reporter(progress):
+    """``say(stage, done=None, total=None)`` over a ``progress`` callback:
+    every call goes to one that takes ``done`` and ``total`` (or
+    ``**kwargs``); one of the older form, ``progress(stage)``, hears of
+    each stage as it starts only. None: a callback that does nothing."""
+    if progress is None:
+        return lambda stage, done=None, total=None: None
+    try:
+        params = inspect.signature(progress).parameters.values()
+    except (TypeError, ValueError):  # builtins without a signature
+        params = ()
+    if any(p.name == "done" or p.kind is p.VAR_KEYWORD for p in params):
+        return progress
+    return lambda stage, done=None, total=None: progress(stage) if done is None else None
+
+
 def bake(
     high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None, tile: int | None = None, scene=None
 ) -> BakeResult:
@@ -874,7 +943,10 @@ def bake(
     settings : BakeSettings
         Every option of the bake.
     progress : callable, optional
-        Called with the name of each stage as it starts (a str).
+        Called with the name of each stage as it starts (a str). A callable
+        that takes ``done`` and ``total`` keywords (or ``**kwargs``) is also
+        called as long stages advance, ``progress(stage, done=d, total=n)``
+        (:func:`stage_reporter`).
     tile : int, optional
         Bake only the faces in this UDIM tile (:func:`toonbake.udim.bake_tiles`
         loops over them).
@@ -922,7 +994,7 @@ def bake(
         raise OptionError("split", "decimates and unwraps HIGH's objects; it does not apply with --low (use --match names)")
     for name in maps:
         MAPS[name].check_high(high)
-    say = progress or (lambda stage: None)
+    say = stage_reporter(progress)
     check_budget(settings.size, settings.samples, high, settings.max_memory, maps)
     diagonal = float(np.linalg.norm(high.vertices.max(axis=0) - high.vertices.min(axis=0)))
     max_distance = settings.max_distance if settings.max_distance is not None else settings.max_distance_fraction * diagonal
@@ -942,10 +1014,14 @@ def bake(
         inputs = BakeInputs(settings=settings, high=high, low=lowmesh, extras=extras, scene=scene, diagonal=diagonal, groups=grouping)
         needed = set(maps).union(sampled(maps))
         instances = {name: MAPS[name](inputs) for name in MAPS if name in needed}
-        say(" and ".join(["casting rays"] + [MAPS[name].rays for name in maps if MAPS[name].rays]))
+        casting = " and ".join(["casting rays"] + [MAPS[name].rays for name in maps if MAPS[name].rays])
+        say(casting)
         samples = _MapSamples([instances[name] for name in sampled(maps)], high, watch)
-        traced = _trace(raster, lowmesh, scene, corner_n, samples, watch, cage=cage, grouping=grouping, max_distance=max_distance, diagonal=diagonal)
+        advance = lambda done, total: say(casting, done=done, total=total)  # noqa: E731
+        traced = _trace(raster, lowmesh, scene, corner_n, samples, watch, cage=cage, grouping=grouping, max_distance=max_distance, diagonal=diagonal, advance=advance)
         _check_misses(traced, settings, max_distance)
+        # The samples are traced: free them (the rest reads the coverage).
+        raster = replace(raster, texel=raster.texel[:0], triangle=raster.triangle[:0], bary=raster.bary[:0], sample_id=None, basis=None)
         say("padding")
         with watch("padding"):
             padded = _pad(traced, raster, samples, settings, [name for name in maps if name in samples.layout])
@@ -1029,6 +1105,9 @@ class _Traced:
     low_sums : (3, T) float32 the samples' low normals
     channel_sums : (C, T) float64 the maps' per-sample values (channel-major)
     distances : (N_hit,) float64 |distance| of each hit to the low surface
+    miss_fraction : (T,) float32 the fraction of each texel's samples that
+        found no surface (0 without samples); sample_count : chart and seam
+        samples traced
     """
 
     sums: np.ndarray
@@ -1042,13 +1121,16 @@ class _Traced:
     wrong_side: int = 0
     missed: int = 0
     seam_missed: int = 0
+    miss_fraction: np.ndarray | None = None
+    sample_count: int = 0
 
 
-def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, max_distance, diagonal) -> _Traced:
+def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, max_distance, diagonal, advance=None) -> _Traced:
     """Stages 3-5 over blocks of samples: the search rays
     (:func:`sample_rays`), their hits (:func:`nearest_hits`, or each bake
     group's), and the hits' normals and maps' values summed per texel
-    (:func:`accumulate`). ``rays`` are the seconds of the ray casting alone."""
+    (:func:`accumulate`). ``rays`` are the seconds of the ray casting alone.
+    ``advance(done, total)`` is called after each block (samples done)."""
     n_texels = raster.covered.size
     low_normals = ray_normals(lowmesh)
     out = _Traced(
@@ -1088,8 +1170,14 @@ def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, 
         watch.add("normals", -chosen.seconds)
         if samples.channels:
             accumulate_channels(out.channel_sums, texel, samples.sample(chosen, rays, raster, block, s))
+        if advance is not None:
+            advance(min(s + _BLOCK_SAMPLES, len(raster.texel)), len(raster.texel))
     if distances:
         out.distances = np.concatenate(distances)
+    # Counted here, where the samples are: the later stages do without them.
+    out.miss_fraction = np.zeros(n_texels, np.float32)
+    kernels.miss_fractions(raster.texel, out.counts, out.miss_fraction)
+    out.sample_count = len(raster.texel)
     return out
 
 
@@ -1113,13 +1201,14 @@ class _Padded:
     """Stage 6: the normal map and the maps' texel values, missed texels
     and gutters filled.
 
-    unit : (T, 3) float64 unit normals per texel (0 where nothing hit)
-    image : (H, W, 3) float64 the filled normals; rgba : (H, W, 4) float32 the normal map
+    source : (T,) the texel each texel's normal comes from (:func:`fill_sources`);
+    hit : (T,) bool texels with a hit; rgba : (H, W, 4) float32 the normal map
     where : (n,) flat indices of the chart and padded texels
     values : map name -> (n, channels) float32 at ``where``
     """
 
-    image: np.ndarray
+    source: np.ndarray
+    hit: np.ndarray
     rgba: np.ndarray
     miss_fraction: np.ndarray
     where: np.ndarray
@@ -1136,8 +1225,6 @@ def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names) -> _Pa
     (``names``) are gathered with."""
     size = settings.size
     hit_texel = traced.counts > 0
-    length = np.linalg.norm(traced.sums, axis=1)
-    unit = np.where(hit_texel[:, None], traced.sums / np.maximum(length, 1e-300)[:, None], 0.0)
     texel_missed = raster.covered.reshape(-1) & ~hit_texel
     # Seam texels that hit hold the surface across the seam; they pad the
     # rest of the gutter as chart texels do.
@@ -1146,16 +1233,14 @@ def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names) -> _Pa
     # Missed chart texels take the nearest chart texel that hit (a seam
     # texel is another part of the surface), the gutter the nearest known one.
     source, padded = fill_sources(hit_texel.reshape(size, size) & raster.covered, known, texel_missed.reshape(size, size), settings.padding)
-    image = unit[source].reshape(size, size, 3)
     # The maps' texel values where charts and padding are, padded by the same fills.
     where = np.flatnonzero((known | padded).reshape(-1))
     values = samples.texel_values(traced.channel_sums, traced.counts, hit_texel, source[where], names) if names else {}
+    # The normal map straight from the sums (no whole-map float64 normals).
     rgba = np.empty((size, size, 4), dtype=np.float32)
-    rgba[..., :3] = encode_normals(image)
-    rgba[..., 3] = raster.covered
-    sample_count = raster.samples_per_texel
-    miss_fraction = np.where(sample_count > 0, 1.0 - traced.counts.reshape(size, size) / np.maximum(sample_count, 1), 0.0).astype(np.float32)
-    return _Padded(image=image, rgba=rgba, miss_fraction=miss_fraction, where=where, values=values, missed=texel_missed, padded=padded, seam=seam)
+    kernels.encode_filled_normals(traced.sums, hit_texel, source, raster.covered.reshape(-1), rgba.reshape(-1, 4))
+    miss_fraction = traced.miss_fraction.reshape(size, size)
+    return _Padded(source=source, hit=hit_texel, rgba=rgba, miss_fraction=miss_fraction, where=where, values=values, missed=texel_missed, padded=padded, seam=seam)
 
 
 def _statistics(high, prepared, raster, traced, padded, settings, maps, map_info, max_distance, *, cage, grouping, instances) -> BakeStats:
@@ -1165,7 +1250,9 @@ def _statistics(high, prepared, raster, traced, padded, settings, maps, map_info
     # Covered texels whose final normal (filled ones too) faces into the low
     # surface, against the mean low normal of their samples.
     inside = covered.nonzero()[0]
-    backfacing = int((np.einsum("ij,ji->i", padded.image.reshape(-1, 3)[inside], traced.low_sums[:, inside]) < 0).sum())
+    final = np.empty((len(inside), 3))
+    kernels.unit_rows(traced.sums, padded.hit, padded.source[inside], final)
+    backfacing = int((np.einsum("ij,ji->i", final, traced.low_sums[:, inside]) < 0).sum())
     sections = {}
     for name in maps:
         sections.update(instances[name].report())
@@ -1188,7 +1275,7 @@ def _statistics(high, prepared, raster, traced, padded, settings, maps, map_info
             total=int(traced.samples_total),
             missed=int(traced.missed),
             wrong_side=int(traced.wrong_side),
-            seam=int(len(raster.texel) - traced.samples_total),
+            seam=int(traced.sample_count - traced.samples_total),
             seam_missed=int(traced.seam_missed),
         ),
         rays=RayStats(cast=int(traced.cast), missed=int(traced.missed), per_sample=1 if cage is not None else 2, rejected=int(traced.rejected)),

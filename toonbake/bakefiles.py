@@ -49,6 +49,7 @@ def write_bake(
     seconds: dict | None = None,
     started: float | None = None,
     exr_half: bool = False,
+    progress=None,
 ) -> dict:
     """Write a bake's files into ``out_dir`` as ``NAME.*`` and return its report.
 
@@ -81,6 +82,9 @@ def write_bake(
     started : float, optional
         ``time.perf_counter()`` when the work began, for the report's
         ``seconds.total`` [default: the sum of the stages].
+    progress : callable, optional
+        As :func:`toonbake.bake.bake`'s: ``"writing"``, and with ``done`` /
+        ``total`` images written when it takes them.
 
     Returns
     -------
@@ -109,7 +113,7 @@ def write_bake(
     256
     """
     from toonbake import __version__, udim
-    from toonbake.bake import BakeResult, settings_dict
+    from toonbake.bake import BakeResult, settings_dict, stage_reporter
     from toonbake.conventions import SEAM_RINGS_ATTRIBUTE
     from toonbake.imageio import write_image, write_images
     from toonbake.meshio import write_obj
@@ -144,6 +148,8 @@ def write_bake(
         "outputs": {k: os.path.basename(v) for k, v in paths.items()},
     }
     report.update(stats)
+    say = stage_reporter(progress)
+    say("writing")
     with OutputSet() as out:
         images = []  # written together: OpenImageIO compresses them in parallel
         for tile, tile_result in results.items():
@@ -160,7 +166,7 @@ def write_bake(
                     png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
                     png_dtype, png_space = map_formats.png_type(map_name)
                     images.append((out.reserve(paths[f"{prefix}{map_name}.png"]), png, dict(dtype=png_dtype, colorspace=png_space, attributes=map_attrs)))
-        write_images(images)
+        write_images(images, done=lambda n, total: say("writing", done=n, total=total))
         source = f"baked from {os.path.basename(given['high'])}" if "high" in given else "baked"
         write_obj(out.reserve(paths["low.obj"]), first.low.mesh, header=f"toonbake {__version__}: low mesh {source}")
         if first.tangents is not None:

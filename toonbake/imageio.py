@@ -309,24 +309,29 @@ def write_image(
         raise ImageError(f"{path}: cannot finish writing ({out.geterror()})")
 
 
-def write_images(jobs, *, threads: int | None = None) -> None:
+def write_images(jobs, *, threads: int | None = None, done=None) -> None:
     """Write several images at once: ``jobs`` is a sequence of ``(path,
     pixels, options)``, ``options`` the keyword arguments of
     :func:`write_image`. OpenImageIO releases the GIL while it compresses,
     so an EXR and a PNG of one map are written in the time of the slower
     one. Each file is exactly what :func:`write_image` writes (compression
     is deterministic); the first error (in ``jobs`` order) is raised after
-    every write has finished.
+    every write has finished. ``done(n, total)``, if given, is called (in
+    this thread) as the n-th image is finished, for progress.
     """
-    from concurrent.futures import ThreadPoolExecutor
+    from concurrent.futures import ThreadPoolExecutor, as_completed
 
     jobs = list(jobs)
+    report = done or (lambda n, total: None)
     if len(jobs) < 2 or threads == 1:
-        for path, pixels, options in jobs:
+        for n, (path, pixels, options) in enumerate(jobs, 1):
             write_image(path, pixels, **options)
+            report(n, len(jobs))
         return
     with ThreadPoolExecutor(max_workers=min(len(jobs), threads or os.cpu_count() or 1)) as pool:
         futures = [pool.submit(write_image, path, pixels, **options) for path, pixels, options in jobs]
+        for n, _ in enumerate(as_completed(futures), 1):
+            report(n, len(jobs))
     for f in futures:
         f.result()
 

@@ -22,16 +22,18 @@ the true surface value rather than a dilated neighbour's:
 
 Candidates come from scanlines: for each triangle and texel row the exact
 x-extent of the triangle within the row, so slivers cost what they cover,
-not their bounding box. Everything is vectorised in chunks of triangles.
+not their bounding box. The spans are walked by compiled loops
+(:mod:`toonbake.kernels`): one pass finds each sample's owner, a second
+lists the samples, with no per-candidate temporaries.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from toonbake import kernels
 from toonbake.conventions import ring_owners, uv_to_pixel
 
 _CHUNK = 1 << 19  # candidate sample points per chunk (bounds memory, balances threads)
@@ -120,37 +122,20 @@ def sample_offsets(samples: int) -> np.ndarray:
 def _row_spans(p: np.ndarray, height: int, width: int):
     """For triangles ``p`` (T, 3, 2) in pixel coordinates: every (triangle,
     row) pair and the first/last texel column the triangle touches in it."""
+    if not len(p):
+        e = np.zeros(0, np.int64)
+        return e, e, e, e
     ymin = p[:, :, 1].min(axis=1)
     ymax = p[:, :, 1].max(axis=1)
     r0 = np.clip(np.floor(ymin), 0, height - 1).astype(np.int64)
-    r1 = np.clip(np.ceil(ymax) - 1, 0, height - 1).astype(np.int64)
-    r1 = np.maximum(r1, r0)
-    nrows = r1 - r0 + 1
-    tri = np.repeat(np.arange(len(p)), nrows)
-    row = np.repeat(r0, nrows) + (np.arange(len(tri)) - np.repeat(np.cumsum(nrows) - nrows, nrows))
-    q = p[tri]  # (R, 3, 2)
-    lo_y, hi_y = row.astype(np.float64), row + 1.0
-    xs = [q[:, :, 0]]
-    inside = [(q[:, :, 1] >= lo_y[:, None]) & (q[:, :, 1] <= hi_y[:, None])]
-    a, b = q, np.roll(q, -1, axis=1)  # the three edges a -> b
-    dy = b[:, :, 1] - a[:, :, 1]
-    safe = np.where(dy == 0, 1.0, dy)
-    for c in (lo_y, hi_y):
-        t = (c[:, None] - a[:, :, 1]) / safe
-        xs.append(a[:, :, 0] + t * (b[:, :, 0] - a[:, :, 0]))
-        inside.append((dy != 0) & (t >= 0) & (t <= 1))
-    xs = np.concatenate(xs, axis=1)
-    ok = np.concatenate(inside, axis=1)
-    xmin = np.where(ok, xs, np.inf).min(axis=1)
-    xmax = np.where(ok, xs, -np.inf).max(axis=1)
-    has = np.isfinite(xmin)
-    c0 = np.floor(xmin[has])
-    c1 = np.maximum(np.ceil(xmax[has]) - 1, c0)
-    keep = (c1 >= 0) & (c0 <= width - 1)
-    tri, row = tri[has][keep], row[has][keep]
-    c0 = np.clip(c0[keep], 0, width - 1).astype(np.int64)
-    c1 = np.clip(c1[keep], 0, width - 1).astype(np.int64)
-    return tri, row, c0, c1
+    r1 = np.maximum(np.clip(np.ceil(ymax) - 1, 0, height - 1).astype(np.int64), r0)
+    n = int((r1 - r0 + 1).sum())
+    tri, row, c0, c1 = (np.empty(n, np.int64) for _ in range(4))
+    ok = np.empty(n, bool)
+    # The exact x-extent within each row: the corners inside the row and
+    # the edges' crossings of its two bounding lines (compiled: one pass).
+    kernels.row_spans(np.ascontiguousarray(p, dtype=np.float64), height, width, tri, row, c0, c1, ok)
+    return tri[ok], row[ok], c0[ok], c1[ok]
 
 
 def _narrow_spans(tri, row, c0, c1, allowed):
@@ -165,14 +150,6 @@ def _narrow_spans(tri, row, c0, c1, allowed):
     keep = hi > lo
     lo, hi, base = lo[keep], hi[keep], base[keep]
     return tri[keep], row[keep], pos[lo] - base, pos[hi - 1] - base
-
-
-def _expand(tri, row, c0, c1):
-    n = c1 - c0 + 1
-    t = np.repeat(tri, n)
-    r = np.repeat(row, n)
-    c = np.repeat(c0, n) + (np.arange(len(t)) - np.repeat(np.cumsum(n) - n, n))
-    return t, r, c
 
 
 def _barycentric(p: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -279,6 +256,10 @@ def rasterize(
     overlapping UVs, with ``first_wins`` the lowest index of those wins
     (mirrored halves then bake from one side, not texel by texel from
     either). Such texels are counted in :attr:`Raster.overlap_texels`.
+
+    ``threads`` is accepted as before and unused: the compiled passes run
+    on one thread (they must list the samples in one order, and the bake
+    rasterises in a forked process, where numba's threads must not run).
     """
     uv_corners = np.asarray(uv_corners, dtype=np.float64)
     p_all = uv_to_pixel(uv_corners, width, height)
@@ -293,81 +274,49 @@ def rasterize(
     tri = valid[tri]
     if owners is not None:
         tri, row, c0, c1 = _narrow_spans(tri, row, c0, c1, np.asarray(owners[1]).reshape(height, width) >= 0)
-    per_span = (c1 - c0 + 1) * k
-    bounds = np.searchsorted(np.cumsum(per_span), np.arange(_CHUNK, per_span.sum() + _CHUNK, _CHUNK))
-    starts = np.r_[0, bounds[:-1] + 1] if len(bounds) else np.array([0])
     coef = np.zeros((len(p_all), 2, 3))
     coef[valid] = _plane_coefficients(p_all[valid])
     if owners is not None:
-        own_label = np.asarray(owners[0], dtype=np.int64)
-        texel_label = np.asarray(owners[1], dtype=np.int64).reshape(-1)
-
-    def chunk(span):
-        s0, s1 = span
-        t, r, c = _expand(tri[s0:s1], row[s0:s1], c0[s0:s1], c1[s0:s1])
-        texel = r * width + c
-        if owners is not None:
-            mine = texel_label[texel] == own_label[t]
-            t, r, c, texel = t[mine], r[mine], c[mine], texel[mine]
-        cf = coef[t]  # (N, 2, 3)
-        claimed = np.zeros(len(t), dtype=bool)
-        found = []
-        for sid in range(k):
-            x = c + offsets[sid, 0]
-            y = r + offsets[sid, 1]
-            b1 = cf[:, 0, 0] * x + cf[:, 0, 1] * y + cf[:, 0, 2]
-            b2 = cf[:, 1, 0] * x + cf[:, 1, 1] * y + cf[:, 1, 2]
-            ok = (b1 >= -1e-12) & (b2 >= -1e-12) & (b1 + b2 <= 1.0 + 1e-12)
-            claimed |= ok
-            inside = np.flatnonzero(ok)
-            found.append((texel[inside] * k + sid, t[inside], b1[inside], b2[inside]))
-        # Candidates none of whose sample points fell inside: their texel may
-        # still need an edge sample (decided once every chunk is done).
-        return found, (texel[~claimed], t[~claimed])
-
-    spans = [(a, b) for a, b in zip(starts, np.r_[bounds[:-1] + 1, len(tri)] if len(bounds) else [len(tri)]) if b > a]
-    # numpy releases the GIL in these array operations: chunks run on threads
-    # (results in chunk order, so the output does not depend on scheduling).
-    if threads > 1 and len(spans) > 1:
-        with ThreadPoolExecutor(threads) as pool:
-            results = list(pool.map(chunk, spans))
+        own_label = np.asarray(owners[0], dtype=np.int32)
+        texel_label = np.asarray(owners[1], dtype=np.int32).reshape(-1)
     else:
-        results = [chunk(sp) for sp in spans]
-    keys = [f[0] for found, _ in results for f in found]
-    tris = [f[1] for found, _ in results for f in found]
-    b1s = [f[2] for found, _ in results for f in found]
-    b2s = [f[3] for found, _ in results for f in found]
-    touch = [t for _, t in results]
-
-    key = np.concatenate(keys) if keys else np.zeros(0, np.int64)
-    t_in = np.concatenate(tris) if tris else np.zeros(0, np.int64)
-    b1 = np.concatenate(b1s) if b1s else np.zeros(0)
-    b2 = np.concatenate(b2s) if b2s else np.zeros(0)
-    depth = np.minimum(np.minimum(1.0 - b1 - b2, b1), b2)
-    # first_wins: where two faces overlap (a sample strictly inside both:
-    # mirrored halves), the lower face index wins outright, not the deeper:
-    # their depths are equal but for rounding, which would mix the halves
-    # texel by texel. On shared edges (depth 0 in one) the deeper still wins.
-    rank = np.where(depth > OVERLAP_DEPTH, np.inf, depth) if first_wins else depth
-    keep, involved = _unique_owner(key, t_in, rank, width * height * k)
-    overlap_texels, overlap_pair = _overlaps(key[involved], t_in[involved], depth[involved], k)
-    key, t_in = key[keep], t_in[keep]
-    b_in = np.empty((len(keep), 3), dtype=np.float32)
-    b_in[:, 1] = b1[keep]
-    b_in[:, 2] = b2[keep]
-    b_in[:, 0] = 1.0 - b1[keep] - b2[keep]
-    texel_in = key // k
-
+        own_label = texel_label = np.zeros(0, np.int32)
     n_texels = width * height
-    has_sample = np.zeros(n_texels, dtype=bool)
-    has_sample[texel_in] = True
-    centre_covered = int(has_sample.sum()) if k == 1 else _count_centres(p_all, valid, width, height)
+    # Two passes over the spans: the first finds each sample key's owner
+    # (the deepest triangle, ties the lowest: independent of the order),
+    # the second lists the owned samples in the order the chunked numpy
+    # form listed them (chunks of about _CHUNK candidate points, in each the
+    # sample points one after another), so the output is the same array.
+    winner = np.full(n_texels * k, -1, np.int32)
+    shared = np.zeros(n_texels * k, bool)
+    n_keys, n_involved, n_unclaimed = kernels.claim_samples(tri, row, c0, c1, coef, offsets, width, own_label, texel_label, first_wins, OVERLAP_DEPTH, winner, shared)
+    per_span = (c1 - c0 + 1) * k
+    bounds = np.searchsorted(np.cumsum(per_span), np.arange(_CHUNK, per_span.sum() + _CHUNK, _CHUNK))
+    cuts = np.r_[0, bounds[:-1] + 1, len(tri)] if len(bounds) else np.array([0, len(tri)])
+    # The samples, and room after them for the edge samples (at most one a
+    # candidate texel with no point inside).
+    total = n_keys + n_unclaimed
+    texel = np.empty(total, np.int64)
+    sample_id = np.empty(total, np.int16)
+    triangle = np.empty(total, np.int32)
+    bary = np.empty((total, 3), np.float32)
+    inv_key = np.empty(n_involved, np.int64)
+    inv_tri = np.empty(n_involved, np.int32)
+    inv_depth = np.empty(n_involved)
+    touch_texel = np.empty(n_unclaimed, np.int64)
+    touch_tri = np.empty(n_unclaimed, np.int32)
+    n_touch = kernels.emit_samples(tri, row, c0, c1, cuts.astype(np.int64), coef, offsets, width, own_label, texel_label, winner, shared,
+                                   texel, sample_id, triangle, bary, inv_key, inv_tri, inv_depth, touch_texel, touch_tri)
+    del winner, shared
+    overlap_texels, overlap_pair = _overlaps(inv_key, inv_tri.astype(np.int64), inv_depth, k)
+
+    if k == 1:
+        centre_covered = n_keys
+    else:
+        centre_covered = int(rasterize_centres(p_all[valid], width, height).sum())
 
     # Texels overlapped by a triangle but with no sample point inside any.
-    touch_texel = np.concatenate([x[0] for x in touch]) if touch else np.zeros(0, np.int64)
-    touch_tri = np.concatenate([x[1] for x in touch]) if touch else np.zeros(0, np.int64)
-    edge = ~has_sample[touch_texel]
-    touch_texel, touch_tri = touch_texel[edge], touch_tri[edge]
+    touch_texel, touch_tri = touch_texel[:n_touch], touch_tri[:n_touch]
     if len(touch_texel):
         centre = np.stack([touch_texel % width + 0.5, touch_texel // width + 0.5], axis=1).astype(np.float64)
         b_edge, dist = _closest_barycentric(p_all[touch_tri], centre)
@@ -375,23 +324,21 @@ def rasterize(
         touch_texel, touch_tri, b_edge = touch_texel[order], touch_tri[order], b_edge[order]
         first = np.r_[True, touch_texel[1:] != touch_texel[:-1]]
         touch_texel, touch_tri, b_edge = touch_texel[first], touch_tri[first], b_edge[first]
-
-    texel = np.concatenate([texel_in, touch_texel])
-    sample_id = np.concatenate([key % k, np.full(len(touch_texel), -1)]).astype(np.int16)
-    triangle = np.concatenate([t_in, touch_tri]).astype(np.int32)
-    bary = np.concatenate([b_in, b_edge.astype(np.float32) if len(touch_texel) else np.zeros((0, 3), np.float32)])
+    n = n_keys + len(touch_texel)
+    texel[n_keys:n] = touch_texel
+    sample_id[n_keys:n] = -1
+    triangle[n_keys:n] = touch_tri
+    if len(touch_texel):
+        bary[n_keys:n] = b_edge
+    texel, sample_id, triangle, bary = texel[:n], sample_id[:n], triangle[:n], bary[:n]
     if border is not None:
         border = np.asarray(border, dtype=bool)
-        near = np.flatnonzero(border[triangle].any(axis=1))
+        floor = _inset_floors(p_all, border, BORDER_INSET)
+        close = np.empty(len(triangle), bool)
+        kernels.near_border(triangle, bary, border, floor, close)
+        near = np.flatnonzero(close)
         if len(near):
-            # Only samples within the inset of a flagged edge move: find them
-            # from per-triangle floors before gathering their triangles.
-            floor = _inset_floors(p_all, border, BORDER_INSET)
-            tri_near = triangle[near]
-            close = np.zeros(len(near), dtype=bool)
-            for k in range(3):
-                close |= bary[near, (k + 2) % 3] < floor[tri_near, k]
-            near = near[close]
+            # Only samples within the inset of a flagged edge move.
             bary[near] = _inset_from_border(p_all[triangle[near]], bary[near], border[triangle[near]], BORDER_INSET)
     covered = np.zeros(n_texels, dtype=bool)
     covered[texel] = True
@@ -425,43 +372,12 @@ def _overlaps(key, tri, depth, k):
     return int(len(np.unique(key[twice] // k))), (int(tri[first]), int(tri[first + 1]))
 
 
-def _unique_owner(key, tri, depth, n_keys):
-    """Indices keeping one entry per sample key: where several triangles claim
-    a sample (a shared edge, overlapping UVs) the one it lies deepest in, then
-    the lowest triangle index. Only the rare claimed-twice keys are sorted.
-    Returns the kept indices and those of the claimed-twice entries."""
-    if n_keys <= 1 << 26:
-        counts = np.bincount(key, minlength=n_keys)
-        shared = counts[key] > 1
-    else:
-        order = np.argsort(key, kind="stable")
-        sk = key[order]
-        dup = np.r_[False, sk[1:] == sk[:-1]] | np.r_[sk[1:] == sk[:-1], False]
-        shared = np.zeros(len(key), dtype=bool)
-        shared[order[dup]] = True
-    involved = np.flatnonzero(shared)
-    keep = ~shared
-    if len(involved):
-        sub = involved[np.lexsort((tri[involved], -depth[involved], key[involved]))]
-        first = np.r_[True, key[sub][1:] != key[sub][:-1]]
-        keep[sub[first]] = True
-    return np.flatnonzero(keep), involved
-
-
-def _count_centres(p_all, valid, width, height) -> int:
-    """Number of texels whose centre is inside some triangle (for reports)."""
-    return int(rasterize_centres(p_all[valid], width, height).sum())
-
-
 def rasterize_centres(p: np.ndarray, width: int, height: int) -> np.ndarray:
     """(H, W) bool: texel centres inside any of the pixel-space triangles ``p``."""
+    p = np.ascontiguousarray(p, dtype=np.float64)
     tri, row, c0, c1 = _row_spans(p, height, width)
     mask = np.zeros(width * height, dtype=bool)
-    for s in range(0, len(tri), 1 << 18):
-        t, r, c = _expand(tri[s : s + (1 << 18)], row[s : s + (1 << 18)], c0[s : s + (1 << 18)], c1[s : s + (1 << 18)])
-        bary = _barycentric(p[t], np.stack([c + 0.5, r + 0.5], axis=1).astype(np.float64))
-        inside = bary.min(axis=1) >= -1e-12
-        mask[(r * width + c)[inside]] = True
+    kernels.centres_inside(p, tri, row, c0, c1, width, mask)
     return mask.reshape(height, width)
 
 
@@ -578,8 +494,6 @@ def rasterize_seams(
     sliver a fan about a curved vertex leaves open) get no sample and are
     padded as before.
     """
-    from scipy import ndimage
-
     from toonbake import geometry
 
     height, width = raster.height, raster.width
@@ -647,20 +561,23 @@ def rasterize_seams(
     crease = np.einsum("ij,ij->i", fn[root], fn[other]) < np.cos(np.radians(crease_angle))
 
     covered = raster.covered
-    window = 2 * rings + 1
-    ring = ndimage.maximum_filter(covered, size=window, mode="constant") & ~covered
-    label = np.zeros(covered.size, dtype=np.int64)
-    label[raster.texel] = chart[raster.triangle] + 1
+    ring = np.empty_like(covered)
+    kernels.square_dilate(covered, rings, ring)
+    ring &= ~covered
+    label = np.zeros(covered.size, dtype=np.int32)
+    points = np.zeros(covered.size, dtype=np.int32)
+    # Chart texels the chart only partly covers (fewer true sub-sample
+    # points than the stencil's) take the points outside it from the
+    # continuation too, so every texel is sampled where the stencil assumes
+    # it is, not pulled to the chart's side.
+    kernels.sample_labels(raster.texel, raster.triangle, raster.sample_id, chart.astype(np.int32), label, points)
     label = label.reshape(height, width)
     # Each ring texel belongs to the chart nearest it (the rule shade's
     # stencil uses too); labels here are chart + 1, 0 for none.
-    owner = ring_owners(label, ring) - 1
-    # Chart texels the chart only partly covers take the points outside it
-    # from the continuation too, so every texel is sampled where the stencil
-    # assumes it is (its sub-sample points), not pulled to the chart's side.
-    points = np.bincount(raster.texel[raster.sample_id >= 0], minlength=covered.size).reshape(height, width)
-    partial = covered & (points < len(sample_offsets(samples)))
-    owner = np.where(ring, owner, np.where(partial, label - 1, -1))
+    owner = np.empty(covered.size, np.int32)
+    kernels.seam_owners(ring.reshape(-1), ring_owners(label, ring).reshape(-1), covered.reshape(-1), points, len(sample_offsets(samples)), label.reshape(-1), owner)
+    del label, points
+    owner = owner.reshape(height, width)
     # Edge 0 of an unfolded triangle is the edge it was unfolded across: the
     # chart's border for the first step (its samples move onto the
     # neighbour's side, as border samples do), an edge inside the fan after

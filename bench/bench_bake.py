@@ -24,7 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from toonbake import procedural
-from toonbake.bake import BakeSettings, bake, ray_normals, sample_rays, _BLOCK_SAMPLES
+from toonbake.bake import _BLOCK_SAMPLES, BakeSettings, bake, ray_normals, sample_rays
 from toonbake.meshio import Mesh, load_mesh, write_obj
 from toonbake.raster import rasterize
 from toonbake.rays import default_threads
@@ -95,10 +95,20 @@ def run_case(name, high, size, faces, threads, tmp, repeat=1, low=None):
     diagonal = float(np.linalg.norm(loaded.vertices.max(0) - loaded.vertices.min(0)))
     normals = ray_normals(low)
     rays_list = [
-        sample_rays(low, normals, raster.triangle[s : s + _BLOCK_SAMPLES], raster.bary[s : s + _BLOCK_SAMPLES], max_distance=result.stats["distance"]["max"], diagonal=diagonal)
+        sample_rays(
+            low,
+            normals,
+            raster.triangle[s : s + _BLOCK_SAMPLES],
+            raster.bary[s : s + _BLOCK_SAMPLES],
+            max_distance=result.stats["distance"]["max"],
+            diagonal=diagonal,
+        )
         for s in range(0, len(raster.texel), _BLOCK_SAMPLES)
     ]
-    floor = min((raw_floor(loaded, rays_list, threads) for _ in range(repeat)), key=lambda f: f["upload"] + f["commit"] + f["rays"])
+    floor = min(
+        (raw_floor(loaded, rays_list, threads) for _ in range(repeat)),
+        key=lambda f: f["upload"] + f["commit"] + f["rays"],
+    )
     # The floor casts each sample's first rays; the bake also casts again past wrong-side hits.
     cast = result.stats["rays"]["cast"]
     assert floor["count"] == result.stats["rays"]["per_sample"] * result.stats["samples"]["total"] <= cast
@@ -136,7 +146,12 @@ def main() -> None:
     if args.quick:
         cases = [("sphere-s5", 5, 512, 2000), ("s5 --low", 5, 512, None)]
     else:
-        cases = [("sphere-s8-2048", 8, 2048, 8000), ("sphere-s7-1024", 7, 1024, 5000), ("sphere-s7-2048", 7, 2048, 5000), ("s7-2048 --low", 7, 2048, None)]
+        cases = [
+            ("sphere-s8-2048", 8, 2048, 8000),
+            ("sphere-s7-1024", 7, 1024, 5000),
+            ("sphere-s7-2048", 7, 2048, 5000),
+            ("s7-2048 --low", 7, 2048, None),
+        ]
     results = []
     meshes = {}
     previous = None
@@ -151,10 +166,14 @@ def main() -> None:
             results.append(r)
             print(json.dumps(r), flush=True)
     print()
-    print(f"{'case':18} {'faces':>9} {'size':>5} {'load':>6} {'bake':>6} {'write':>6} {'Mray/s':>7} {'raw':>7} {'rays/raw':>8} {'bake/floor':>10} {'+write':>7}")
+    print(
+        f"{'case':18} {'faces':>9} {'size':>5} {'load':>6} {'bake':>6} {'write':>6} {'Mray/s':>7} {'raw':>7} {'rays/raw':>8} {'bake/floor':>10} {'+write':>7}"
+    )
     for r in results:
-        print(f"{r['case']:18} {r['high_faces']:9d} {r['size']:5d} {r['load_obj_s']:6.2f} {r['bake_s']:6.2f} {r['write_s']:6.2f} "
-              f"{r['mrays_per_s']:7.2f} {r['raw_mrays_per_s']:7.2f} {r['ray_phase_vs_raw']:8.2f} {r['bake_vs_floor']:10.2f} {r['bake_and_write_vs_floor']:7.2f}")
+        print(
+            f"{r['case']:18} {r['high_faces']:9d} {r['size']:5d} {r['load_obj_s']:6.2f} {r['bake_s']:6.2f} {r['write_s']:6.2f} "
+            f"{r['mrays_per_s']:7.2f} {r['raw_mrays_per_s']:7.2f} {r['ray_phase_vs_raw']:8.2f} {r['bake_vs_floor']:10.2f} {r['bake_and_write_vs_floor']:7.2f}"
+        )
     print("targets: rays/raw >= 0.85; bake/floor <= 1.5 (floor = bare embreex upload + commit + the same rays)")
     if args.json:
         with open(args.json, "w") as fh:

@@ -30,6 +30,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from bench_bake import bumpy_sphere  # noqa: E402
+
 from toonbake.meshio import write_obj  # noqa: E402
 
 
@@ -61,34 +62,93 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         high = os.path.join(tmp, "high.obj")
         write_obj(high, bumpy_sphere(7))
-        subprocess.run([*toonbake, "bake", high, "--faces", "5000", "--size", "2048", "--out-dir", os.path.join(tmp, "made"), "--name", "pair", "--quiet"], check=True)
+        subprocess.run(
+            [
+                *toonbake,
+                "bake",
+                high,
+                "--faces",
+                "5000",
+                "--size",
+                "2048",
+                "--out-dir",
+                os.path.join(tmp, "made"),
+                "--name",
+                "pair",
+                "--quiet",
+            ],
+            check=True,
+        )
         low = os.path.join(tmp, "made", "pair.low.obj")
         for size in [int(s) for s in args.sizes.split(",")]:
             ours, theirs, stages = [], [], []
             out = os.path.join(tmp, f"out{size}")
             for _ in range(args.repeat):
-                ours.append(timed([*toonbake, "bake", high, "--low", low, "--size", str(size), "--out-dir", out, "--name", "b", "--quiet"]))
+                ours.append(
+                    timed(
+                        [
+                            *toonbake,
+                            "bake",
+                            high,
+                            "--low",
+                            low,
+                            "--size",
+                            str(size),
+                            "--out-dir",
+                            out,
+                            "--name",
+                            "b",
+                            "--quiet",
+                        ]
+                    )
+                )
                 with open(os.path.join(out, "b.bake.json")) as fh:
                     stages.append(json.load(fh)["seconds"])
                 if size <= args.blender_max_size:
-                    theirs.append(timed([args.blender_python, reference, "bake", high, low, os.path.join(tmp, "blender.exr"), "--size", str(size), "--space", "OBJECT", "--extrusion", "0.05"]))
+                    theirs.append(
+                        timed(
+                            [
+                                args.blender_python,
+                                reference,
+                                "bake",
+                                high,
+                                low,
+                                os.path.join(tmp, "blender.exr"),
+                                "--size",
+                                str(size),
+                                "--space",
+                                "OBJECT",
+                                "--extrusion",
+                                "0.05",
+                            ]
+                        )
+                    )
             t_ours = statistics.median(s for s, _ in ours)
             row = {
                 "size": size,
                 "toonbake_s": round(t_ours, 2),
                 "toonbake_runs_s": [round(s, 2) for s, _ in ours],
                 "toonbake_peak_gib": round(max(m for _, m in ours), 2),
-                "stages_s": {k: round(v, 2) for k, v in sorted(stages, key=lambda d: d["total"])[len(stages) // 2].items()},
+                "stages_s": {
+                    k: round(v, 2) for k, v in sorted(stages, key=lambda d: d["total"])[len(stages) // 2].items()
+                },
             }
             if theirs:
                 t_theirs = statistics.median(s for s, _ in theirs)
-                row.update(blender_s=round(t_theirs, 2), blender_runs_s=[round(s, 2) for s, _ in theirs], blender_peak_gib=round(max(m for _, m in theirs), 2), ratio=round(t_ours / t_theirs, 3))
+                row.update(
+                    blender_s=round(t_theirs, 2),
+                    blender_runs_s=[round(s, 2) for s, _ in theirs],
+                    blender_peak_gib=round(max(m for _, m in theirs), 2),
+                    ratio=round(t_ours / t_theirs, 3),
+                )
             rows.append(row)
             print(json.dumps(row), flush=True)
     print()
     print(f"{'map':>6} {'toonbake s':>10} {'Blender s':>9} {'ratio':>6} {'toonbake GiB':>12} {'Blender GiB':>11}")
     for r in rows:
-        print(f"{r['size']:>6} {r['toonbake_s']:>10.2f} {r.get('blender_s', float('nan')):>9.2f} {r.get('ratio', float('nan')):>6.2f} {r['toonbake_peak_gib']:>12.2f} {r.get('blender_peak_gib', float('nan')):>11.2f}")
+        print(
+            f"{r['size']:>6} {r['toonbake_s']:>10.2f} {r.get('blender_s', float('nan')):>9.2f} {r.get('ratio', float('nan')):>6.2f} {r['toonbake_peak_gib']:>12.2f} {r.get('blender_peak_gib', float('nan')):>11.2f}"
+        )
     print("target: ratio <= 0.5 at 2048 and 4096 (whole process, median of alternating runs)")
     if args.json:
         with open(args.json, "w") as fh:

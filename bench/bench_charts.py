@@ -89,7 +89,12 @@ def measure(vertices, faces, uw, size: int) -> dict:
     # scale: the packing's uniform scale is not distortion.
     chart = _charts(uw.faces, len(uw.uvs))
     corners = np.arange(3 * len(q)).reshape(-1, 3)
-    l2 = np.array([stretch(p[chart == c].reshape(-1, 3), q[chart == c].reshape(-1, 2), corners[: (chart == c).sum()]) for c in range(int(chart.max()) + 1)])
+    l2 = np.array(
+        [
+            stretch(p[chart == c].reshape(-1, 3), q[chart == c].reshape(-1, 2), corners[: (chart == c).sum()])
+            for c in range(int(chart.max()) + 1)
+        ]
+    )
     weight = np.bincount(chart, weights=area3d)
     log_ratio = np.log(area_uv[ok] / area3d[ok]) - np.log(area_uv.sum() / area3d.sum())
     return {
@@ -125,14 +130,18 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     settings = [c if not c.replace(".", "", 1).isdigit() else float(c) for c in args.charts.split(",")]
     pad = gutter(args.size)
-    print(f"{'mesh':16} {'faces':>5} {'charts':>8} {'n':>4} {'seam':>6} {'cover':>6} {'stretch':>7} {'L2':>6} {'Linf':>6} {'crease':>6} {'s':>5}")
+    print(
+        f"{'mesh':16} {'faces':>5} {'charts':>8} {'n':>4} {'seam':>6} {'cover':>6} {'stretch':>7} {'L2':>6} {'Linf':>6} {'crease':>6} {'s':>5}"
+    )
     for name in args.meshes.split(","):
         high = high_mesh(name)
         if high is None:
             print(f"{name:16} (missing)")
             continue
         seen = set()
-        for target in (target_faces(len(high.faces), BakeSettings()) if n == "default" else int(n) for n in args.faces.split(",")):
+        for target in (
+            target_faces(len(high.faces), BakeSettings()) if n == "default" else int(n) for n in args.faces.split(",")
+        ):
             if min(target, len(high.faces)) in seen:
                 continue  # already low (suzanne): one row set
             seen.add(min(target, len(high.faces)))
@@ -142,9 +151,14 @@ def main(argv=None) -> None:
                 vertices, faces = high.vertices, high.faces  # already low (suzanne)
             for charts in settings:
                 t0 = time.perf_counter()
-                uw = unwrap(vertices, faces, resolution=args.size, padding=pad, crease_angle=CREASE_ANGLE, charts=charts)
+                uw = unwrap(
+                    vertices, faces, resolution=args.size, padding=pad, crease_angle=CREASE_ANGLE, charts=charts
+                )
                 m = measure(vertices, faces, uw, args.size)
-                print(f"{name:16} {len(faces):5d} {str(charts):>8} {m['charts']:4d} {m['seam']:6.3f} {m['cover']:6.3f} {m['stretch']:7.3f} {m['l2']:6.3f} {m['linf']:6.2f} {m['crease']:6.3f} {time.perf_counter() - t0:5.1f}", flush=True)
+                print(
+                    f"{name:16} {len(faces):5d} {str(charts):>8} {m['charts']:4d} {m['seam']:6.3f} {m['cover']:6.3f} {m['stretch']:7.3f} {m['l2']:6.3f} {m['linf']:6.2f} {m['crease']:6.3f} {time.perf_counter() - t0:5.1f}",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

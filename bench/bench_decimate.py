@@ -138,13 +138,23 @@ def main():
     parser.add_argument("--repeat", type=int, default=2)
     args = parser.parse_args()
     cases = []
-    names = ["suzanne.obj", "spot.obj"] if args.quick else ["fandisk.obj", "homer.obj", "rocker-arm.obj", "spot.obj", "stanford-bunny.obj"]
+    names = (
+        ["suzanne.obj", "spot.obj"]
+        if args.quick
+        else ["fandisk.obj", "homer.obj", "rocker-arm.obj", "spot.obj", "stanford-bunny.obj"]
+    )
     for name in names:
         path = os.path.join(SHARED, name)
         if os.path.isfile(path):
             m = load_mesh(path)
             cases.append((name, m, max(200, len(m.faces) // 10)))
-    cases.append(("bumpy s5 (20k)" if args.quick else "bumpy s7 (328k)", bumpy_sphere(5 if args.quick else 7), 2000 if args.quick else 5000))
+    cases.append(
+        (
+            "bumpy s5 (20k)" if args.quick else "bumpy s7 (328k)",
+            bumpy_sphere(5 if args.quick else 7),
+            2000 if args.quick else 5000,
+        )
+    )
     if not args.quick:
         cases.append(("bumpy s8 (1.3M)", bumpy_sphere(8), 8000))
     rows = []
@@ -162,10 +172,16 @@ def main():
             rows.append((name, len(high.faces), decimator, len(f), seconds, *h, *e))
             print(rows[-1], flush=True)
     print()
-    print(f"{'mesh':18} {'faces':>8} {'decimator':20} {'low':>6} {'s':>6} {'H hi->lo':>9} {'H lo->hi':>9} {'mean hl':>8} {'mean lh':>8} {'deg mean':>8} {'deg p99':>8} {'missed':>6}")
+    print(
+        f"{'mesh':18} {'faces':>8} {'decimator':20} {'low':>6} {'s':>6} {'H hi->lo':>9} {'H lo->hi':>9} {'mean hl':>8} {'mean lh':>8} {'deg mean':>8} {'deg p99':>8} {'missed':>6}"
+    )
     for r in rows:
-        print(f"{r[0]:18} {r[1]:8d} {r[2]:20} {r[3]:6d} {r[4]:6.3f} {r[5]:9.5f} {r[6]:9.5f} {r[7]:8.5f} {r[8]:8.5f} {r[9]:8.3f} {r[10]:8.3f} {r[11]:6d}")
-    print(f"H: Hausdorff distance / bounding-box diagonal ({args.samples} samples a side); deg: baked normal vs the high mesh's at the closest point, {args.size}^2")
+        print(
+            f"{r[0]:18} {r[1]:8d} {r[2]:20} {r[3]:6d} {r[4]:6.3f} {r[5]:9.5f} {r[6]:9.5f} {r[7]:8.5f} {r[8]:8.5f} {r[9]:8.3f} {r[10]:8.3f} {r[11]:6d}"
+        )
+    print(
+        f"H: Hausdorff distance / bounding-box diagonal ({args.samples} samples a side); deg: baked normal vs the high mesh's at the closest point, {args.size}^2"
+    )
 
 
 if __name__ == "__main__":

@@ -61,11 +61,11 @@ def blender_style_obj(mesh, path):
     rows = np.stack([f + 1, vt_idx.reshape(-1, 3) + 1, f + 1], -1).reshape(-1, 9)
     with open(path, "w") as fh:
         fh.write("# blender-style\nmtllib none.mtl\no Sphere\n")
-        fh.write("".join("v %.6f %.6f %.6f\n" % tuple(r) for r in v.tolist()))
-        fh.write("".join("vn %.4f %.4f %.4f\n" % tuple(r) for r in n.tolist()))
-        fh.write("".join("vt %.6f %.6f\n" % tuple(r) for r in key.tolist()))
-        fh.write("s 0\n")
-        fh.write("".join("f %d/%d/%d %d/%d/%d %d/%d/%d\n" % tuple(r) for r in rows.tolist()))
+        fh.write("".join("v %.6f %.6f %.6f\n" % tuple(r) for r in v.tolist()))  # noqa: UP031
+        fh.write("".join("vn %.4f %.4f %.4f\n" % tuple(r) for r in n.tolist()))  # noqa: UP031
+        fh.write("".join("vt %.6f %.6f\n" % tuple(r) for r in key.tolist()))  # noqa: UP031
+        fh.write("s 0\n")  # noqa: UP031
+        fh.write("".join("f %d/%d/%d %d/%d/%d %d/%d/%d\n" % tuple(r) for r in rows.tolist()))  # noqa: UP031
 
 
 def trimesh_path(path):
@@ -89,7 +89,12 @@ print(time.perf_counter() - t0)
 
 
 def cold(path, which, repeat):
-    runs = [float(subprocess.run([sys.executable, "-c", COLD, path, which], check=True, capture_output=True, text=True).stdout) for _ in range(repeat)]
+    runs = [
+        float(
+            subprocess.run([sys.executable, "-c", COLD, path, which], check=True, capture_output=True, text=True).stdout
+        )
+        for _ in range(repeat)
+    ]
     return min(runs)
 
 
@@ -110,7 +115,8 @@ def bench_load(tmp, subdivisions, repeat):
             fast = meshio.load_mesh(path)
             old = trimesh_path(path)
             same = all(
-                (getattr(fast, k) is None and getattr(old, k) is None) or np.array_equal(getattr(fast, k), getattr(old, k))
+                (getattr(fast, k) is None and getattr(old, k) is None)
+                or np.array_equal(getattr(fast, k), getattr(old, k))
                 for k in ("vertices", "faces", "normals", "uvs", "face_group")
             )
             floor = best(lambda: np.fromfile(path, dtype=np.uint8), repeat)
@@ -120,9 +126,13 @@ def bench_load(tmp, subdivisions, repeat):
             rows.append((name, len(mesh.faces), os.path.getsize(path) / 1e6, floor, t_fast, t_old, c_fast, c_old, same))
             print(f"  {rows[-1]}", flush=True)
     print()
-    print(f"{'file':20} {'faces':>8} {'MB':>6} {'floor':>6} {'fast':>6} {'trimesh':>7} {'speedup':>7} {'fast/floor':>10} | {'cold fast':>9} {'cold trimesh':>12} {'speedup':>7} same")
+    print(
+        f"{'file':20} {'faces':>8} {'MB':>6} {'floor':>6} {'fast':>6} {'trimesh':>7} {'speedup':>7} {'fast/floor':>10} | {'cold fast':>9} {'cold trimesh':>12} {'speedup':>7} same"
+    )
     for name, faces, mb, floor, t_fast, t_old, c_fast, c_old, same in rows:
-        print(f"{name:20} {faces:8d} {mb:6.1f} {floor:6.3f} {t_fast:6.3f} {t_old:7.3f} {t_old / t_fast:7.1f} {t_fast / floor:10.1f} | {c_fast:9.2f} {c_old:12.2f} {c_old / c_fast:7.1f} {same}")
+        print(
+            f"{name:20} {faces:8d} {mb:6.1f} {floor:6.3f} {t_fast:6.3f} {t_old:7.3f} {t_old / t_fast:7.1f} {t_fast / floor:10.1f} | {c_fast:9.2f} {c_old:12.2f} {c_old / c_fast:7.1f} {same}"
+        )
     print("floor: np.fromfile of the same bytes; cold: a fresh process, imports included (best of --repeat)")
 
 
@@ -151,18 +161,29 @@ def bench_write(tmp, sizes, repeat):
         print(f"{'file':24} {'s':>6} {'/floor':>6} {'MB':>6} {'size':>5}")
         for codec in ("zip:1", "zip", "zip:4", "zips", "piz", "rle"):
             t = best(lambda: write_image(exr, pixels, dtype="float", compression=codec), repeat)
-            print(f"{'EXR float ' + codec:24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}", flush=True)
+            print(
+                f"{'EXR float ' + codec:24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}",
+                flush=True,
+            )
         for codec in ("zip", "piz", "dwaa"):
             t = best(lambda: write_image(exr, pixels, dtype="half", compression=codec), repeat)
-            print(f"{'EXR half ' + codec + (' (lossy)' if codec == 'dwaa' else ''):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}", flush=True)
+            print(
+                f"{'EXR half ' + codec + (' (lossy)' if codec == 'dwaa' else ''):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}",
+                flush=True,
+            )
         # Every level at the first size; the slow top levels only there.
         for level in range(1, 10) if size == sizes[0] else (1, 2, 3, 4, 6):
             t = best(lambda: write_image(png, pixels, dtype="uint16", compression=str(level)), repeat)
-            print(f"{'PNG16 zlib ' + str(level):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(png) / 1e6:6.1f} {os.path.getsize(png) / floor_size:5.2f}", flush=True)
+            print(
+                f"{'PNG16 zlib ' + str(level):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(png) / 1e6:6.1f} {os.path.getsize(png) / floor_size:5.2f}",
+                flush=True,
+            )
         pair = [(exr, pixels, {"dtype": "float"}), (png, pixels, {"dtype": "uint16"})]
         serial = best(lambda: write_images(pair, threads=1), repeat)
         parallel = best(lambda: write_images(pair), repeat)
-        print(f"pair EXR zip:1 + PNG16 level 1: serial {serial:.3f} s ({serial / floor:.2f} floor), parallel {parallel:.3f} s ({parallel / floor:.2f} floor), speedup {serial / parallel:.2f}")
+        print(
+            f"pair EXR zip:1 + PNG16 level 1: serial {serial:.3f} s ({serial / floor:.2f} floor), parallel {parallel:.3f} s ({parallel / floor:.2f} floor), speedup {serial / parallel:.2f}"
+        )
 
 
 def main():

@@ -31,6 +31,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from bench_bake import bumpy_sphere  # noqa: E402
+
 from toonbake import ao as ao_module  # noqa: E402
 from toonbake.bake import (  # noqa: E402
     _AO_OFFSET,
@@ -69,9 +70,18 @@ def ao_floor(high, result, settings, samples, threads):
     diagonal = float(np.linalg.norm(high.vertices.max(0) - high.vertices.min(0)))
     take = slice(0, min(samples, len(raster.texel)))
     scene = RayScene(high.vertices, high.faces, threads=threads)
-    rays = sample_rays(low, ray_normals(low), raster.triangle[take], raster.bary[take], max_distance=result.stats["distance"]["max"], diagonal=diagonal)
+    rays = sample_rays(
+        low,
+        ray_normals(low),
+        raster.triangle[take],
+        raster.bary[take],
+        max_distance=result.stats["distance"]["max"],
+        diagonal=diagonal,
+    )
     hits = scene.intersect(rays.origins, rays.directions, rays.tfar)
-    chosen = nearest_hits(rays, hits, scene, high_corner_normals(high, settings.crease_angle), step=_SIDE_STEP * diagonal)
+    chosen = nearest_hits(
+        rays, hits, scene, high_corner_normals(high, settings.crease_angle), step=_SIDE_STEP * diagonal
+    )
     prim, u, v, normals = chosen.prim, chosen.u, chosen.v, chosen.normals
     hit = prim >= 0
     points, geometric = hit_points(high.vertices.astype(np.float32)[high.faces], prim[hit], u[hit], v[hit])
@@ -89,12 +99,17 @@ def ao_floor(high, result, settings, samples, threads):
 
     g = geometric * np.where(np.einsum("ij,ij->i", geometric, normals) < 0, -1.0, 1.0).astype(np.float32)[:, None]
     origins = np.repeat((points + np.float32(offset) * g).astype(np.float32), k, axis=0)
-    dirs = ao_module.directions(normals, ids, ao_module.base_points(k)).reshape(-1, 3)  # the same function, outside the timing
+    dirs = ao_module.directions(normals, ids, ao_module.base_points(k)).reshape(
+        -1, 3
+    )  # the same function, outside the timing
     bare = rtcore_scene.EmbreeScene()
     TriangleMesh(bare, np.ascontiguousarray(high.vertices, np.float32), np.ascontiguousarray(high.faces, np.int32))
     bare.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32), dists=np.zeros(1, np.float32))
     chunk = 1 << 16
-    chunks = [(origins[a : a + chunk], dirs[a : a + chunk], np.full(len(origins[a : a + chunk]), distance, np.float32)) for a in range(0, len(origins), chunk)]
+    chunks = [
+        (origins[a : a + chunk], dirs[a : a + chunk], np.full(len(origins[a : a + chunk]), distance, np.float32))
+        for a in range(0, len(origins), chunk)
+    ]
     t0 = time.perf_counter()
     with ThreadPoolExecutor(threads) as pool:
         raw_hits = list(pool.map(lambda c: bare.run(c[0], c[1], dists=c[2], query="OCCLUDED"), chunks))
@@ -130,7 +145,9 @@ def run_case(name, high, size, faces, threads, repeat, ao_rays, ao_samples):
             "extra_pct": round(100 * (t - t_normals) / t_normals, 1),
             "own_s": round(own + shared, 3),
             "own_pct": round(100 * (own + shared) / t_normals, 1),
-            "stages_s": {k: round(v, 3) for k, v in r.seconds.items() if k.startswith("map_") or k in OWN_STAGES + ("padding",)},
+            "stages_s": {
+                k: round(v, 3) for k, v in r.seconds.items() if k.startswith("map_") or k in OWN_STAGES + ("padding",)
+            },
         }
         if m == "ao":
             entry["ao_rays"] = r.stats["ao"]["rays_cast"]
@@ -157,7 +174,11 @@ def main() -> None:
     parser.add_argument("--ao-samples", type=int, default=60_000, help="samples occluded for the AO floor")
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args()
-    cases = [("sphere-s5-512", 5, 512, 2000)] if args.quick else [("sphere-s7-1024", 7, 1024, 5000), ("sphere-s8-2048", 8, 2048, 8000)]
+    cases = (
+        [("sphere-s5-512", 5, 512, 2000)]
+        if args.quick
+        else [("sphere-s7-1024", 7, 1024, 5000), ("sphere-s8-2048", 8, 2048, 8000)]
+    )
     results = []
     meshes = {}
     for name, sub, size, faces in cases:
@@ -167,13 +188,19 @@ def main() -> None:
         print(json.dumps(r), flush=True)
     print()
     for r in results:
-        print(f"{r['case']}: {r['high_faces']} faces, {r['size']}^2, normals only {r['normals_s']:.2f} s, all maps {r['all_maps_s']:.2f} s")
+        print(
+            f"{r['case']}: {r['high_faces']} faces, {r['size']}^2, normals only {r['normals_s']:.2f} s, all maps {r['all_maps_s']:.2f} s"
+        )
         print(f"  {'map':11} {'whole bake':>18} {'its own stages':>20}")
         for m, e in r["maps"].items():
             note = f"  AO {e['ao_mrays_per_s']:.2f} Mrays/s over {e['ao_rays']} rays" if m == "ao" else ""
-            print(f"  +{m:10} {e['extra_s']:+8.3f} s {e['extra_pct']:+6.1f}%  {e['own_s']:+8.3f} s {e['own_pct']:+6.1f}%{note}")
+            print(
+                f"  +{m:10} {e['extra_s']:+8.3f} s {e['extra_pct']:+6.1f}%  {e['own_s']:+8.3f} s {e['own_pct']:+6.1f}%{note}"
+            )
         f = r["ao_floor"]
-        print(f"  AO pass vs raw embreex occlusion ({f['rays']} rays): {f['pipeline_mrays_per_s']:.2f} vs {f['raw_mrays_per_s']:.2f} Mrays/s = {f['pipeline_vs_raw']:.2f}")
+        print(
+            f"  AO pass vs raw embreex occlusion ({f['rays']} rays): {f['pipeline_mrays_per_s']:.2f} vs {f['raw_mrays_per_s']:.2f} Mrays/s = {f['pipeline_vs_raw']:.2f}"
+        )
     print("targets: every map but ao < +20%; AO pass >= 0.85 of raw occlusion")
     if args.json:
         with open(args.json, "w") as fh:

@@ -41,7 +41,9 @@ def main() -> None:
     parser.add_argument("--sizes", default="1024,2048,4096,8192")
     parser.add_argument("--faces", type=int, default=5000, help="faces of the low mesh")
     parser.add_argument("--subdivisions", type=int, default=7, help="of the bumpy icosphere (7: 328k faces)")
-    parser.add_argument("--max-memory-gib", type=float, default=0, help="--max-memory for the bakes [default: the bake's]")
+    parser.add_argument(
+        "--max-memory-gib", type=float, default=0, help="--max-memory for the bakes [default: the bake's]"
+    )
     args = parser.parse_args()
     sys.path.insert(0, os.path.dirname(__file__))
     from bench_bake import bumpy_sphere
@@ -56,15 +58,24 @@ def main() -> None:
         write_obj(high_path, high)
         low = bake(high, settings=BakeSettings(size=512, faces=args.faces)).low.mesh
         write_obj(low_path, low)
-        print(f"{'size':>5} {'base MiB':>9} {'bake MiB':>9} {'child MiB':>9} {'peak MiB':>9} {'estimate':>9} {'est/bake':>8} {'bake s':>7}")
+        print(
+            f"{'size':>5} {'base MiB':>9} {'bake MiB':>9} {'child MiB':>9} {'peak MiB':>9} {'estimate':>9} {'est/bake':>8} {'bake s':>7}"
+        )
         for size in map(int, args.sizes.split(",")):
-            out = subprocess.run([sys.executable, "-c", PROBE, high_path, low_path, str(size), str(args.max_memory_gib)], capture_output=True, text=True)
+            out = subprocess.run(
+                [sys.executable, "-c", PROBE, high_path, low_path, str(size), str(args.max_memory_gib)],
+                capture_output=True,
+                text=True,
+            )
             if out.returncode:
                 print(f"{size:5d} failed: {out.stderr.strip().splitlines()[-1]}")
                 continue
             r = json.loads(out.stdout.strip().splitlines()[-1])
-            print(f"{size:5d} {r['base'] / mib:9.0f} {r['own'] / mib:9.0f} {r['child'] / mib:9.0f} {r['peak'] / mib:9.0f} {r['estimate'] / mib:9.0f} "
-                  f"{r['estimate'] / max(r['own'], r['child']):8.2f} {r['seconds']:7.1f}", flush=True)
+            print(
+                f"{size:5d} {r['base'] / mib:9.0f} {r['own'] / mib:9.0f} {r['child'] / mib:9.0f} {r['peak'] / mib:9.0f} {r['estimate'] / mib:9.0f} "
+                f"{r['estimate'] / max(r['own'], r['child']):8.2f} {r['seconds']:7.1f}",
+                flush=True,
+            )
             print("      stages: " + ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items()), flush=True)
 
 

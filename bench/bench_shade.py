@@ -113,7 +113,16 @@ def sweep_case(tmp: str, size: int, frames: int, repeat: int) -> dict:
     process_seconds = best(lambda: subprocess.run(exe + args, check=True), repeat)
     with_previews = best(
         lambda: subprocess.run(
-            exe + args + ["--sheet", os.path.join(tmp, "s.png"), "--gif", os.path.join(tmp, "a.gif"), "--apng", os.path.join(tmp, "a.png")],
+            exe
+            + args
+            + [
+                "--sheet",
+                os.path.join(tmp, "s.png"),
+                "--gif",
+                os.path.join(tmp, "a.gif"),
+                "--apng",
+                os.path.join(tmp, "a.png"),
+            ],
             check=True,
         ),
         repeat,
@@ -124,7 +133,14 @@ def sweep_case(tmp: str, size: int, frames: int, repeat: int) -> dict:
     def floor():
         read_image(path)
         with ThreadPoolExecutor(threads) as pool:
-            list(pool.map(lambda k: write_image(os.path.join(tmp, f"floor{k}.png"), images[k], dtype="uint8", colorspace="srgb"), range(frames)))
+            list(
+                pool.map(
+                    lambda k: write_image(
+                        os.path.join(tmp, f"floor{k}.png"), images[k], dtype="uint8", colorspace="srgb"
+                    ),
+                    range(frames),
+                )
+            )
 
     floor_seconds = best(floor, repeat)
     return {
@@ -150,7 +166,9 @@ def main() -> None:
         w = sweep_case(tmp, small, frames, repeat)
         s = shade_case(tmp, big, 3 * repeat)
     f = s["floor"]
-    print(f"shade, {big}^2 atlas (brick relief, gutters); floor = read {f['read']:.3f} s + 8-bit PNG write {f['write_png']:.3f} s = {f['total']:.3f} s")
+    print(
+        f"shade, {big}^2 atlas (brick relief, gutters); floor = read {f['read']:.3f} s + 8-bit PNG write {f['write_png']:.3f} s = {f['total']:.3f} s"
+    )
     print(f"  {'filter':8} {'prepare':>9} {'frame':>9} {'shade':>9}   shade/floor  frame/floor")
     for filter in ramps.FILTERS:
         r = s[filter]
@@ -159,7 +177,9 @@ def main() -> None:
             f"   {r['shade'] / f['total']:10.2f}x {r['frame'] / f['total']:11.2f}x"
         )
     print(f"  (imageio.write_shaded of that frame, the encode excluded above: {f['encode']:.3f} s)")
-    print(f"sweep, {w['frames']} frames of {small}^2, {w['threads']} threads; floor = read + {w['frames']} PNG writes = {w['floor']:.3f} s")
+    print(
+        f"sweep, {w['frames']} frames of {small}^2, {w['threads']} threads; floor = read + {w['frames']} PNG writes = {w['floor']:.3f} s"
+    )
     for key, label in (
         ("sweep_in_process", "in-process"),
         ("sweep_process", "fresh process"),

@@ -30,6 +30,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 from bench_bake import bumpy_sphere  # noqa: E402
+
 from toonbake.conventions import uv_to_pixel  # noqa: E402
 from toonbake.geometry import boundary_edges, vertex_normals  # noqa: E402
 from toonbake.imageio import read_image  # noqa: E402
@@ -44,7 +45,16 @@ def angles(a, b):
 
 
 def stats(err):
-    return {k: round(float(v), 4) for k, v in (("mean", err.mean()), ("median", np.median(err)), ("p95", np.percentile(err, 95)), ("p99", np.percentile(err, 99)), ("max", err.max()))}
+    return {
+        k: round(float(v), 4)
+        for k, v in (
+            ("mean", err.mean()),
+            ("median", np.median(err)),
+            ("p95", np.percentile(err, 95)),
+            ("p99", np.percentile(err, 99)),
+            ("max", err.max()),
+        )
+    }
 
 
 def interior_texels(low, size):
@@ -80,8 +90,22 @@ def main() -> None:
     high_path = os.path.join(tmp, "bumpy.obj")
     write_obj(high_path, high)
     subprocess.run(
-        [sys.executable, "-m", "toonbake_cli.main", "bake", high_path, "--faces", str(args.faces), "--size", str(args.size),
-         "--maps", "normals,tangent", "--out-dir", tmp, "-q"],  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "toonbake_cli.main",
+            "bake",
+            high_path,
+            "--faces",
+            str(args.faces),
+            "--size",
+            str(args.size),
+            "--maps",
+            "normals,tangent",
+            "--out-dir",
+            tmp,
+            "-q",
+        ],  # fmt: skip
         check=True,
     )
     low_path = os.path.join(tmp, "bumpy.low.obj")
@@ -94,8 +118,22 @@ def main() -> None:
     for space in ("TANGENT", "OBJECT"):
         exr = os.path.join(tmp, f"blender.{space.lower()}.exr")
         subprocess.run(
-            [args.blender_python, os.path.join(HERE, "blender_reference.py"), "bake", high_path, low_path, exr, "--size", str(args.size),
-             "--space", space, "--extrusion", str(extrusion), "--max-ray-distance", str(2 * extrusion)],  # fmt: skip
+            [
+                args.blender_python,
+                os.path.join(HERE, "blender_reference.py"),
+                "bake",
+                high_path,
+                low_path,
+                exr,
+                "--size",
+                str(args.size),
+                "--space",
+                space,
+                "--extrusion",
+                str(extrusion),
+                "--max-ray-distance",
+                str(2 * extrusion),
+            ],  # fmt: skip
             check=True,
             capture_output=True,
         )
@@ -115,7 +153,11 @@ def main() -> None:
         "tangent_deg_all_centres": stats(angles(ours_t[inside], out["TANGENT"][inside])),
         # Blender's tangent map against its own object map, decoded in
         # toonbake's basis: how much of the difference is the basis.
-        "tangent_vs_object_gap_deg": stats(np.abs(angles(ours_t[interior], out["TANGENT"][interior]) - angles(ours_o[interior], out["OBJECT"][interior]))),
+        "tangent_vs_object_gap_deg": stats(
+            np.abs(
+                angles(ours_t[interior], out["TANGENT"][interior]) - angles(ours_o[interior], out["OBJECT"][interior])
+            )
+        ),
     }
     print(json.dumps(report, indent=2))
     if args.json:

@@ -54,9 +54,17 @@ def main() -> None:
     bpy.ops.object.select_all(action="SELECT")
     bpy.context.view_layer.update()
     os.makedirs(OUT, exist_ok=True)
-    bpy.ops.export_scene.fbx(filepath=os.path.join(OUT, "blender_ico.fbx"), use_selection=True, object_types={"MESH"}, bake_anim=False, add_leaf_bones=False)
+    bpy.ops.export_scene.fbx(
+        filepath=os.path.join(OUT, "blender_ico.fbx"),
+        use_selection=True,
+        object_types={"MESH"},
+        bake_anim=False,
+        add_leaf_bones=False,
+    )
 
-    lines = ["# Blender's data of blender_ico.fbx (bench/blender_fbx.py): world space, Y up, centimetres, one vertex per corner"]
+    lines = [
+        "# Blender's data of blender_ico.fbx (bench/blender_fbx.py): world space, Y up, centimetres, one vertex per corner"
+    ]
     faces, start = [], 0
     for obj in sorted(bpy.context.scene.objects, key=lambda o: o.name):
         rows, corner_faces = corners(obj)

@@ -23,6 +23,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
 from tangent_meshes import MESHES, unwrapped_sphere  # noqa: E402
+
 from toonbake.meshio import load_mesh, write_obj  # noqa: E402
 
 
@@ -39,11 +40,20 @@ def main() -> None:
             write_obj(obj, make())
             mesh = load_mesh(obj)  # exactly what the file holds
             answer = os.path.join(tmp, f"{name}.npz")
-            subprocess.run([args.blender_python, os.path.join(HERE, "blender_reference.py"), "tangents", obj, answer], check=True, capture_output=True)
+            subprocess.run(
+                [args.blender_python, os.path.join(HERE, "blender_reference.py"), "tangents", obj, answer],
+                check=True,
+                capture_output=True,
+            )
             b = np.load(answer)
             assert np.abs(b["position"] - mesh.vertices[mesh.faces]).max() < 1e-6, name
             assert np.abs(b["uv"] - mesh.uvs[mesh.faces]).max() < 1e-6, name
-            for key, value in (("vertices", mesh.vertices), ("faces", mesh.faces), ("normals", mesh.normals), ("uvs", mesh.uvs)):
+            for key, value in (
+                ("vertices", mesh.vertices),
+                ("faces", mesh.faces),
+                ("normals", mesh.normals),
+                ("uvs", mesh.uvs),
+            ):
                 arrays[f"{name}/{key}"] = value
             arrays[f"{name}/tangent"] = b["tangent"]
             arrays[f"{name}/sign"] = b["sign"]

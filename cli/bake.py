@@ -35,7 +35,9 @@ class DistanceType(click.ParamType):
         text = str(value).strip()
         match = re.fullmatch(r"([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)(%?)", text)
         if not match or float(match.group(1)) <= 0:
-            self.fail(f"{value!r} is not a positive distance (e.g. 0.05) or percentage of the diagonal (e.g. 4%)", param, ctx)
+            self.fail(
+                f"{value!r} is not a positive distance (e.g. 0.05) or percentage of the diagonal (e.g. 4%)", param, ctx
+            )
         return (float(match.group(1)) / (100.0 if match.group(2) else 1.0), bool(match.group(2)))
 
 
@@ -109,7 +111,12 @@ def _charts(value):
 
 @command()
 @click.argument("high", type=click.Path(dir_okay=False))
-@click.option("--low", "low_path", type=click.Path(dir_okay=False), help="Bake onto this low mesh (its UVs are kept; unwrapped if it has none).")
+@click.option(
+    "--low",
+    "low_path",
+    type=click.Path(dir_okay=False),
+    help="Bake onto this low mesh (its UVs are kept; unwrapped if it has none).",
+)
 @click.option(
     "--match",
     type=click.Choice(["names"]),
@@ -122,8 +129,17 @@ def _charts(value):
     help="Without --low: decimate and unwrap each object of HIGH on its own (the face budget shared by face count), "
     "pack all into one atlas, and bake each against itself only.",
 )
-@click.option("--cage", "cage_path", type=click.Path(dir_okay=False), help="Cast rays from this cage (the low mesh with moved vertices) towards the low surface.")
-@click.option("--faces", type=click.IntRange(min=1), help="Decimate HIGH to this many faces [default: 5% of HIGH, within 500..8000].")
+@click.option(
+    "--cage",
+    "cage_path",
+    type=click.Path(dir_okay=False),
+    help="Cast rays from this cage (the low mesh with moved vertices) towards the low surface.",
+)
+@click.option(
+    "--faces",
+    type=click.IntRange(min=1),
+    help="Decimate HIGH to this many faces [default: 5% of HIGH, within 500..8000].",
+)
 @click.option(
     "--decimator",
     type=click.Choice(["fast-simplification", "meshoptimizer"]),
@@ -132,10 +148,26 @@ def _charts(value):
     help="Quadric decimation of HIGH (no --low): meshoptimizer is 3-4x faster and closer to large sculpts "
     "(bench/bench_decimate.py), fast-simplification keeps small CAD features better.",
 )
-@click.option("--ratio", type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Decimate HIGH to this fraction of its faces.")
-@click.option("--size", type=click.IntRange(min=1, max=65536), default=1024, show_default=True, help="Map width and height in texels.")
+@click.option(
+    "--ratio",
+    type=click.FloatRange(0, 1, min_open=True, max_open=True),
+    help="Decimate HIGH to this fraction of its faces.",
+)
+@click.option(
+    "--size",
+    type=click.IntRange(min=1, max=65536),
+    default=1024,
+    show_default=True,
+    help="Map width and height in texels.",
+)
 @samples_option("Stratified samples per texel (anti-aliasing).")
-@click.option("--padding", type=click.IntRange(min=0, max=1024), default=8, show_default=True, help="Texels of gutter padding around the charts.")
+@click.option(
+    "--padding",
+    type=click.IntRange(min=0, max=1024),
+    default=8,
+    show_default=True,
+    help="Texels of gutter padding around the charts.",
+)
 @click.option(
     "--seam-rings",
     type=click.IntRange(min=0, max=64),
@@ -144,32 +176,125 @@ def _charts(value):
     help="Rings of gutter holding the surface continued across each chart's border, so lines see the seam "
     "(at most --padding; 0: plain padding) [default: max(2, ceil(size/1024))].",
 )
-@click.option("--max-distance", type=DistanceType(), default="4%", show_default=True, help="Ray search distance each side of the low surface: mesh units, or N% of HIGH's bounding-box diagonal.")
-@click.option("--max-miss", type=FractionType(), default="1%", show_default=True, help="Fail if more texel samples than this find no surface.")
-@click.option("--allow-misses", is_flag=True, help="Write the map even past --max-miss (missed texels are filled from neighbours).")
+@click.option(
+    "--max-distance",
+    type=DistanceType(),
+    default="4%",
+    show_default=True,
+    help="Ray search distance each side of the low surface: mesh units, or N% of HIGH's bounding-box diagonal.",
+)
+@click.option(
+    "--max-miss",
+    type=FractionType(),
+    default="1%",
+    show_default=True,
+    help="Fail if more texel samples than this find no surface.",
+)
+@click.option(
+    "--allow-misses",
+    is_flag=True,
+    help="Write the map even past --max-miss (missed texels are filled from neighbours).",
+)
 @click.option(
     "--allow-overlap",
     is_flag=True,
     help="Bake a --low whose faces share UV space (mirrored halves): where faces overlap, the face first in the file wins "
     "(all maps, tangent too). Without it, UVs overlapping on more than 0.1% of the covered texels are an error.",
 )
-@click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
-@crease_angle_option("Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")
-@click.option("--charts", default="xatlas", show_default=True, callback=lambda ctx, param, value: _charts(value), help="Unwrapping (no UVs in the low mesh): xatlas (its defaults), grown (10-45% fewer charts on scans, more UV stretch), fewer (tries more chart options, slower), auto (xatlas's charts merged while they unfold with Sander L2 stretch <= 1.1: half the charts or fewer on scans, but 1-11 points less map coverage, so not the default), or a number: xatlas's chart max_cost (larger: fewer charts). Creases are seams whichever.")
-@click.option("--out-dir", type=click.Path(file_okay=False), default=".", show_default=True, help="Folder for the outputs (created if missing).")
+@click.option(
+    "--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction."
+)
+@crease_angle_option(
+    "Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together."
+)
+@click.option(
+    "--charts",
+    default="xatlas",
+    show_default=True,
+    callback=lambda ctx, param, value: _charts(value),
+    help="Unwrapping (no UVs in the low mesh): xatlas (its defaults), grown (10-45% fewer charts on scans, more UV stretch), fewer (tries more chart options, slower), auto (xatlas's charts merged while they unfold with Sander L2 stretch <= 1.1: half the charts or fewer on scans, but 1-11 points less map coverage, so not the default), or a number: xatlas's chart max_cost (larger: fewer charts). Creases are seams whichever.",
+)
+@click.option(
+    "--out-dir",
+    type=click.Path(file_okay=False),
+    default=".",
+    show_default=True,
+    help="Folder for the outputs (created if missing).",
+)
 @click.option("--name", help="Output name stem [default: HIGH's file stem].")
 @threads_option
 @max_memory_option("a bake")
 @click.option("--maps", "maps", type=MapsType(), default="normals", show_default=True, help=maps_help())
-@click.option("--exr-half", is_flag=True, help="Write the EXR maps as half floats (lossless ZIP still; about 3x faster to write and much smaller, 11 bits of precision).")
-@click.option("--green", type=click.Choice(["up", "down"]), default="up", show_default=True, help="Tangent map: green channel up (OpenGL, Blender, Unity, glTF) or down (DirectX, Unreal).")
-@click.option("--ao-rays", type=click.IntRange(min=1, max=4096), default=64, show_default=True, help="AO map: occlusion rays per sample (cosine-weighted, stratified).")
-@click.option("--ao-distance", type=DistanceType(), default="10%", show_default=True, help="AO map: how far occluders count: mesh units, or N% of HIGH's bounding-box diagonal.")
-@click.option("--curvature-radius", type=RadiusType(), default="auto", show_default=True, help="Curvature map: radius of curvature (mesh units or N%) that maps to 0 and 1; auto: the 99th percentile of |H|.")
+@click.option(
+    "--exr-half",
+    is_flag=True,
+    help="Write the EXR maps as half floats (lossless ZIP still; about 3x faster to write and much smaller, 11 bits of precision).",
+)
+@click.option(
+    "--green",
+    type=click.Choice(["up", "down"]),
+    default="up",
+    show_default=True,
+    help="Tangent map: green channel up (OpenGL, Blender, Unity, glTF) or down (DirectX, Unreal).",
+)
+@click.option(
+    "--ao-rays",
+    type=click.IntRange(min=1, max=4096),
+    default=64,
+    show_default=True,
+    help="AO map: occlusion rays per sample (cosine-weighted, stratified).",
+)
+@click.option(
+    "--ao-distance",
+    type=DistanceType(),
+    default="10%",
+    show_default=True,
+    help="AO map: how far occluders count: mesh units, or N% of HIGH's bounding-box diagonal.",
+)
+@click.option(
+    "--curvature-radius",
+    type=RadiusType(),
+    default="auto",
+    show_default=True,
+    help="Curvature map: radius of curvature (mesh units or N%) that maps to 0 and 1; auto: the 99th percentile of |H|.",
+)
 @depfile_option()
 @print_outputs_option()
 @common_options
-def bake(high, low_path, match, split, cage_path, faces, decimator, ratio, size, samples, padding, seam_rings, max_distance, max_miss, allow_misses, allow_overlap, miss_mask, crease_angle, charts, out_dir, name, threads, max_memory, maps, exr_half, green, ao_rays, ao_distance, curvature_radius, depfile, print_outputs, quiet):
+def bake(
+    high,
+    low_path,
+    match,
+    split,
+    cage_path,
+    faces,
+    decimator,
+    ratio,
+    size,
+    samples,
+    padding,
+    seam_rings,
+    max_distance,
+    max_miss,
+    allow_misses,
+    allow_overlap,
+    miss_mask,
+    crease_angle,
+    charts,
+    out_dir,
+    name,
+    threads,
+    max_memory,
+    maps,
+    exr_half,
+    green,
+    ao_rays,
+    ao_distance,
+    curvature_radius,
+    depfile,
+    print_outputs,
+    quiet,
+):
     """Bake an object-space normal map of HIGH onto a low-poly mesh.
 
     Without --low, HIGH is simplified by quadric decimation and unwrapped with
@@ -186,15 +311,22 @@ def bake(high, low_path, match, split, cage_path, faces, decimator, ratio, size,
     ctx = click.get_current_context()
     for option, needs in MAP_OPTIONS.items():
         if ctx.get_parameter_source(option) is not click.core.ParameterSource.DEFAULT and needs not in maps:
-            raise click.BadParameter(f"applies to the {needs} map, which --maps does not ask for", param_hint=flag_for(ctx.command, option))
+            raise click.BadParameter(
+                f"applies to the {needs} map, which --maps does not ask for", param_hint=flag_for(ctx.command, option)
+            )
     if low_path and (faces is not None or ratio is not None):
-        raise click.BadParameter("--faces and --ratio decimate HIGH; they do not apply with --low", param_hint="--faces/--ratio")
+        raise click.BadParameter(
+            "--faces and --ratio decimate HIGH; they do not apply with --low", param_hint="--faces/--ratio"
+        )
     if faces is not None and ratio is not None:
         raise click.BadParameter("give --faces or --ratio, not both", param_hint="--faces/--ratio")
     if match and not low_path:
         raise click.BadParameter("pairs the objects of --low with HIGH's; give --low", param_hint="--match")
     if split and low_path:
-        raise click.BadParameter("decimates and unwraps HIGH's objects; it does not apply with --low (use --match names)", param_hint="--split")
+        raise click.BadParameter(
+            "decimates and unwraps HIGH's objects; it does not apply with --low (use --match names)",
+            param_hint="--split",
+        )
     if name is not None and (not name or os.sep in name or name in (".", "..")):
         raise click.BadParameter(f"{name!r} is not a file name stem", param_hint="--name")
 
@@ -313,7 +445,13 @@ def bake(high, low_path, match, split, cage_path, faces, decimator, ratio, size,
     finally:
         progress.close()
     if not quiet:
-        _summary(report, size, maps, tiles, os.path.join(out_dir, report["outputs"][f"{tiles[0]}.{maps[0]}.exr" if tiles else f"{maps[0]}.exr"]))
+        _summary(
+            report,
+            size,
+            maps,
+            tiles,
+            os.path.join(out_dir, report["outputs"][f"{tiles[0]}.{maps[0]}.exr" if tiles else f"{maps[0]}.exr"]),
+        )
 
 
 def _summary(s: dict, size: int, maps, tiles, first: str) -> None:
@@ -355,5 +493,7 @@ def _udim_tiles(low_path, miss_mask, low_mesh=None):
     if not is_tiled(tiles):
         return None
     if miss_mask:
-        raise click.BadParameter("writes one map; with UDIM tiles use --maps misses (one map per tile)", param_hint="--miss-mask")
+        raise click.BadParameter(
+            "writes one map; with UDIM tiles use --maps misses (one map per tile)", param_hint="--miss-mask"
+        )
     return [int(t) for t in np.unique(tiles)]

@@ -54,15 +54,54 @@ def _rounded(x: float) -> float:
 
 @command("billboard")
 @click.argument("high", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, metavar="OUT", help="Output normal map: .png (16-bit RGBA, linear) or .exr (float).")
-@click.option("--view", "view_list", type=VIEW, multiple=True, help="View: front, right, back, left, top, bottom, or AZ,EL in degrees (the sweep's angles). Repeat for a row of views [default: front].")
-@click.option("--views", type=ViewListType(), help="A row of views in one sheet, left to right: names or AZ:EL, comma-separated (e.g. front,right,back,left).")
-@click.option("--octahedral", type=click.IntRange(min=3, max=64), metavar="N", help="An N x N full-octahedral impostor atlas (cell directions in the JSON).")
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    metavar="OUT",
+    help="Output normal map: .png (16-bit RGBA, linear) or .exr (float).",
+)
+@click.option(
+    "--view",
+    "view_list",
+    type=VIEW,
+    multiple=True,
+    help="View: front, right, back, left, top, bottom, or AZ,EL in degrees (the sweep's angles). Repeat for a row of views [default: front].",
+)
+@click.option(
+    "--views",
+    type=ViewListType(),
+    help="A row of views in one sheet, left to right: names or AZ:EL, comma-separated (e.g. front,right,back,left).",
+)
+@click.option(
+    "--octahedral",
+    type=click.IntRange(min=3, max=64),
+    metavar="N",
+    help="An N x N full-octahedral impostor atlas (cell directions in the JSON).",
+)
 @up_option("The mesh's up axis, +x, -x, +y, -y, +z or -z (y and z mean +y and +z; as for sweep).")
-@click.option("--size", type=click.IntRange(min=1), default=512, show_default=True, help="Width and height of each view, in pixels.")
-@click.option("--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True, help="Space around the bounding sphere each side, as a fraction of its diameter.")
+@click.option(
+    "--size",
+    type=click.IntRange(min=1),
+    default=512,
+    show_default=True,
+    help="Width and height of each view, in pixels.",
+)
+@click.option(
+    "--margin",
+    type=click.FloatRange(0, 1),
+    default=0.02,
+    show_default=True,
+    help="Space around the bounding sphere each side, as a fraction of its diameter.",
+)
 @samples_option("Rays per pixel (anti-aliased silhouette: fractional alpha).")
-@click.option("--back-faces", type=click.Choice(["flip", "keep"]), default="flip", show_default=True, help="Where a ray meets the inside of an open mesh: store the normal of the side seen, or the mesh's.")
+@click.option(
+    "--back-faces",
+    type=click.Choice(["flip", "keep"]),
+    default="flip",
+    show_default=True,
+    help="Where a ray meets the inside of an open mesh: store the normal of the side seen, or the mesh's.",
+)
 @crease_angle_option("Where HIGH has no normals they are computed, not smoothed across edges sharper than this.")
 @json_option("The JSON sidecar (cameras, cells) [default: OUT with .json].")
 @threads_option
@@ -70,7 +109,25 @@ def _rounded(x: float) -> float:
 @depfile_option("Write a Make dependency file naming the input of the outputs.")
 @print_outputs_option()
 @common_options
-def billboard(high, output, view_list, views, octahedral, up, size, margin, samples, back_faces, crease_angle, json_path, threads, max_memory, depfile, print_outputs, quiet):
+def billboard(
+    high,
+    output,
+    view_list,
+    views,
+    octahedral,
+    up,
+    size,
+    margin,
+    samples,
+    back_faces,
+    crease_angle,
+    json_path,
+    threads,
+    max_memory,
+    depfile,
+    print_outputs,
+    quiet,
+):
     """Render an object-space normal map with alpha of HIGH seen from a view.
 
     Orthographic, framing HIGH's bounding sphere; RGB = (N+1)/2 in HIGH's own
@@ -83,7 +140,9 @@ def billboard(high, output, view_list, views, octahedral, up, size, margin, samp
     """
     ext = os.path.splitext(output)[1].lower()
     if ext not in IMAGE_TYPES:
-        raise click.BadParameter(f"{output}: unknown image extension {ext or '(none)'!r}; use .png or .exr", param_hint="-o")
+        raise click.BadParameter(
+            f"{output}: unknown image extension {ext or '(none)'!r}; use .png or .exr", param_hint="-o"
+        )
     given = [name for name, value in (("--view", view_list), ("--views", views), ("--octahedral", octahedral)) if value]
     if len(given) > 1:
         raise click.BadParameter("give one of --view, --views and --octahedral", param_hint="/".join(given))
@@ -100,8 +159,7 @@ def billboard(high, output, view_list, views, octahedral, up, size, margin, samp
         click.echo("\n".join(plan.outputs))
         return
 
-    from toonbake import __version__
-    from toonbake import billboard as bb
+    from toonbake import __version__, billboard as bb
     from toonbake.imageio import write_image
     from toonbake.meshio import load_mesh
 

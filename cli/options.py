@@ -254,9 +254,7 @@ def quiet_option(f):
 
 
 def debug_option(f):
-    return click.option(
-        "--debug", is_flag=True, expose_value=False, help="Show the Python traceback of a failure."
-    )(f)
+    return click.option("--debug", is_flag=True, expose_value=False, help="Show the Python traceback of a failure.")(f)
 
 
 def common_options(f):
@@ -272,7 +270,11 @@ def up_option(help: str):
 def max_memory_option(what: str):
     """``--max-memory SIZE``; ``what`` is "a bake" or "a render"."""
     return click.option(
-        "--max-memory", type=BYTE_SIZE, default="8G", show_default=True, help=f"Refuse {what} estimated to need more memory than this."
+        "--max-memory",
+        type=BYTE_SIZE,
+        default="8G",
+        show_default=True,
+        help=f"Refuse {what} estimated to need more memory than this.",
     )
 
 
@@ -313,13 +315,32 @@ def animation_options(*, needs: str | None = None, columns_help: str):
     lead = f"With {needs}: a" if needs else "Also write a"
     return stack(
         click.option(
-            "--sheet", metavar="FILE.png", default=None, callback=extension_check(".png"),
-            help=f"With {needs}: all frames in one grid." if needs else "Also write all frames in one grid (contact sheet).",
+            "--sheet",
+            metavar="FILE.png",
+            default=None,
+            callback=extension_check(".png"),
+            help=f"With {needs}: all frames in one grid."
+            if needs
+            else "Also write all frames in one grid (contact sheet).",
         ),
         click.option("--columns", type=click.IntRange(min=1), default=None, help=columns_help),
-        click.option("--apng", metavar="FILE", default=None, callback=extension_check(".png", ".apng"), help=f"{lead} looping animated PNG."),
-        click.option("--gif", metavar="FILE", default=None, callback=extension_check(".gif"), help=f"{lead} looping GIF."),
-        click.option("--fps", type=click.FloatRange(min=0, min_open=True), default=12.0, show_default=True, help="Frame rate of --apng and --gif."),
+        click.option(
+            "--apng",
+            metavar="FILE",
+            default=None,
+            callback=extension_check(".png", ".apng"),
+            help=f"{lead} looping animated PNG.",
+        ),
+        click.option(
+            "--gif", metavar="FILE", default=None, callback=extension_check(".gif"), help=f"{lead} looping GIF."
+        ),
+        click.option(
+            "--fps",
+            type=click.FloatRange(min=0, min_open=True),
+            default=12.0,
+            show_default=True,
+            help="Frame rate of --apng and --gif.",
+        ),
         click.option(
             "--preview-size",
             type=click.IntRange(min=0),
@@ -346,7 +367,10 @@ def camera_options(*, page: bool = False):
             + ").",
         ),
         click.option(
-            "--view", type=VIEW, default="30,20", show_default=True,
+            "--view",
+            type=VIEW,
+            default="30,20",
+            show_default=True,
             help=f"{first} direction: front, right, back, left, top, bottom, or AZ,EL in degrees (as billboard and sweep).",
         ),
         up_option(
@@ -357,7 +381,10 @@ def camera_options(*, page: bool = False):
             "default light turn with it."
         ),
         click.option(
-            "--size", type=SIZE, default="512x512", show_default=True,
+            "--size",
+            type=SIZE,
+            default="512x512",
+            show_default=True,
             help="Canvas width and height in pixels." if page else "Image width and height in pixels (per panel).",
         ),
         click.option(
@@ -368,11 +395,17 @@ def camera_options(*, page: bool = False):
             help="Orthographic (framing as billboard) or perspective.",
         ),
         click.option(
-            "--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True), default=35.0, show_default=True,
+            "--fov",
+            type=click.FloatRange(0, 180, min_open=True, max_open=True),
+            default=35.0,
+            show_default=True,
             help="Perspective: full field of view across the shorter image side, degrees.",
         ),
         click.option(
-            "--margin", type=click.FloatRange(0, 1), default=0.02, show_default=True,
+            "--margin",
+            type=click.FloatRange(0, 1),
+            default=0.02,
+            show_default=True,
             help="Space around the bounding sphere each side, as a fraction of its diameter.",
         ),
         click.option("--background", type=COLOR, default=None, help="Opaque background colour [default: transparent]."),
@@ -389,19 +422,32 @@ def line_options(*, page: bool = False):
             "--crease-lines draws the edges sharper than this."
         ),
         click.option(
-            "--outline-width", type=click.FloatRange(0, 64, min_open=True), default=1.5, show_default=True, metavar="PX",
+            "--outline-width",
+            type=click.FloatRange(0, 64, min_open=True),
+            default=1.5,
+            show_default=True,
+            metavar="PX",
             help="Width of the outlines and crease lines, screen pixels (anti-aliased).",
         ),
-        click.option("--outline-color", type=COLOR, default=None, help="Colour of the outlines and crease lines [default: black]."),
         click.option(
-            "--no-outline", is_flag=True,
-            help="Start with the screen-space outlines off (the page can turn them on)." if page
+            "--outline-color",
+            type=COLOR,
+            default=None,
+            help="Colour of the outlines and crease lines [default: black].",
+        ),
+        click.option(
+            "--no-outline",
+            is_flag=True,
+            help="Start with the screen-space outlines off (the page can turn them on)."
+            if page
             else "No screen-space outlines (silhouettes, depth and normal discontinuities).",
         ),
         click.option(
-            "--crease-lines", is_flag=True,
+            "--crease-lines",
+            is_flag=True,
             help="Start with the mesh's edges sharper than --crease-angle drawn as lines where visible (the page can turn them off and on)."
-            if page else "Also draw the mesh's edges sharper than --crease-angle as lines (the visible parts).",
+            if page
+            else "Also draw the mesh's edges sharper than --crease-angle as lines (the visible parts).",
         ),
     )
 
@@ -470,7 +516,9 @@ def toon_options(f):
             help="Specular band: C = --specular-color where max over the lights of N.H > T, "
             "H = normalize(L + V) [default: none].",
         ),
-        click.option("--specular-color", type=COLOR, default=None, help="Colour of the specular band [default: white]."),
+        click.option(
+            "--specular-color", type=COLOR, default=None, help="Colour of the specular band [default: white]."
+        ),
         click.option(
             "--rim",
             type=click.FloatRange(0, 1, min_open=True),
@@ -513,7 +561,10 @@ def shading_options(f):
             "or n x 2 (row 0 shade, row 1 edge weights), used as stored (display values).",
         ),
         click.option(
-            "--base-color", type=COLOR, default=None, help="Colour the built-in ramps are tinted with [default: #e8b27d]."
+            "--base-color",
+            type=COLOR,
+            default=None,
+            help="Colour the built-in ramps are tinted with [default: #e8b27d].",
         ),
         click.option(
             "--ndl",
@@ -529,7 +580,9 @@ def shading_options(f):
             show_default=True,
             help="Ramp sampling (nearest texel, or GPU-style linear).",
         ),
-        click.option("--edge-ramp", metavar="FILE", default=None, help="Edge weight ramp image, n x 1, sampled at 1 - M."),
+        click.option(
+            "--edge-ramp", metavar="FILE", default=None, help="Edge weight ramp image, n x 1, sampled at 1 - M."
+        ),
         click.option(
             "--edge-threshold",
             type=float,

@@ -54,24 +54,123 @@ def _label(path: str) -> str:
 
 @command("preview")
 @click.argument("low", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, metavar="OUT", help="Image: .png (sRGB) or .exr (linear); with --turntable a frame PATTERN like out/rock.%04d.png.")
-@click.option("--texture", "textures", multiple=True, metavar="TOON.png", help="Texture the mesh with this toon atlas (as `shade` writes it). Repeat for more variants in the contact sheet; OUT shows the first.")
-@click.option("--normal-map", metavar="MAP", default=None, help="The bake's normal map: shaded live exactly as `shade` would (without --texture), and the normals --compare measures.")
-@lights_option("Light direction (and intensity I > 0, default 1) for live shading, as `shade --light`; repeatable", default_text=f"{','.join(map(str, DEFAULT_LIGHT))} in the --up frame (right, up, front): 0.3,-1,0.6 for z")
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    metavar="OUT",
+    help="Image: .png (sRGB) or .exr (linear); with --turntable a frame PATTERN like out/rock.%04d.png.",
+)
+@click.option(
+    "--texture",
+    "textures",
+    multiple=True,
+    metavar="TOON.png",
+    help="Texture the mesh with this toon atlas (as `shade` writes it). Repeat for more variants in the contact sheet; OUT shows the first.",
+)
+@click.option(
+    "--normal-map",
+    metavar="MAP",
+    default=None,
+    help="The bake's normal map: shaded live exactly as `shade` would (without --texture), and the normals --compare measures.",
+)
+@lights_option(
+    "Light direction (and intensity I > 0, default 1) for live shading, as `shade --light`; repeatable",
+    default_text=f"{','.join(map(str, DEFAULT_LIGHT))} in the --up frame (right, up, front): 0.3,-1,0.6 for z",
+)
 @camera_options()
 @samples_option("Rays per pixel (anti-aliasing).", maximum=64)
-@click.option("--compare", "high", type=click.Path(dir_okay=False), default=None, metavar="HIGH", help="Render HIGH beside it, shaded alike from its own normals, and report the mean angle between the two renders' normals.")
-@click.option("--difference", metavar="FILE.png", default=None, callback=extension_check(".png"), help="With --compare: also write the per-pixel angle as a heat map (white 0 to red at --difference-max).")
-@click.option("--difference-max", type=click.FloatRange(0, min_open=True), default=10.0, show_default=True, help="Degrees shown full red in --difference.")
-@click.option("--turntable", type=click.IntRange(min=1), default=None, metavar="N", help="N frames around the up axis (azimuth AZ + 360 k / N), files named by the -o PATTERN.")
-@animation_options(needs="--turntable", columns_help="Columns of --sheet and --contact-sheet [default: ceil(sqrt(count))].")
-@click.option("--contact-sheet", metavar="FILE.png", default=None, callback=extension_check(".png"), help="High, low with the normal map, and each --texture in one labelled image (the --view).")
+@click.option(
+    "--compare",
+    "high",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="HIGH",
+    help="Render HIGH beside it, shaded alike from its own normals, and report the mean angle between the two renders' normals.",
+)
+@click.option(
+    "--difference",
+    metavar="FILE.png",
+    default=None,
+    callback=extension_check(".png"),
+    help="With --compare: also write the per-pixel angle as a heat map (white 0 to red at --difference-max).",
+)
+@click.option(
+    "--difference-max",
+    type=click.FloatRange(0, min_open=True),
+    default=10.0,
+    show_default=True,
+    help="Degrees shown full red in --difference.",
+)
+@click.option(
+    "--turntable",
+    type=click.IntRange(min=1),
+    default=None,
+    metavar="N",
+    help="N frames around the up axis (azimuth AZ + 360 k / N), files named by the -o PATTERN.",
+)
+@animation_options(
+    needs="--turntable", columns_help="Columns of --sheet and --contact-sheet [default: ceil(sqrt(count))]."
+)
+@click.option(
+    "--contact-sheet",
+    metavar="FILE.png",
+    default=None,
+    callback=extension_check(".png"),
+    help="High, low with the normal map, and each --texture in one labelled image (the --view).",
+)
 @json_option("Sidecar [default: OUT with .json, or PATTERN's stem + .preview.json].")
-@click.option("--shading", "shading_mode", type=click.Choice(["fragment", "atlas"]), default="fragment", show_default=True, help="fragment: the paper's eqs. 1-5 per screen sample (band edges smooth at any magnification); atlas: shade the whole map as `shade` does, then texture the mesh with it.")
+@click.option(
+    "--shading",
+    "shading_mode",
+    type=click.Choice(["fragment", "atlas"]),
+    default="fragment",
+    show_default=True,
+    help="fragment: the paper's eqs. 1-5 per screen sample (band edges smooth at any magnification); atlas: shade the whole map as `shade` does, then texture the mesh with it.",
+)
 @line_options()
 @max_memory_option("a render")
 @shading_options
-def preview(low, output, textures, normal_map, lights, light_space, view, up, size, projection, fov, margin, background, samples, high, crease_angle, difference, difference_max, turntable, sheet, columns, apng, gif, fps, preview_size, contact_sheet, json_path, shading_mode, outline_width, outline_color, no_outline, crease_lines, max_memory, quiet, bits, depfile, print_outputs, **options):
+def preview(
+    low,
+    output,
+    textures,
+    normal_map,
+    lights,
+    light_space,
+    view,
+    up,
+    size,
+    projection,
+    fov,
+    margin,
+    background,
+    samples,
+    high,
+    crease_angle,
+    difference,
+    difference_max,
+    turntable,
+    sheet,
+    columns,
+    apng,
+    gif,
+    fps,
+    preview_size,
+    contact_sheet,
+    json_path,
+    shading_mode,
+    outline_width,
+    outline_color,
+    no_outline,
+    crease_lines,
+    max_memory,
+    quiet,
+    bits,
+    depfile,
+    print_outputs,
+    **options,
+):
     """Render the low mesh LOW (NAME.low.obj) textured with a toon atlas, or
     with its normal map shaded live, from an orbit camera.
 
@@ -85,8 +184,7 @@ def preview(low, output, textures, normal_map, lights, light_space, view, up, si
     inputs and, with --compare, the similarity figure (also printed on
     stderr unless --quiet).
     """
-    from toonbake import animation, imageio
-    from toonbake import sweep as sweeping
+    from toonbake import animation, imageio, sweep as sweeping
     from toonbake.outputs import OutputPlan
 
     setup = Shading.from_options(options)
@@ -122,8 +220,7 @@ def preview(low, output, textures, normal_map, lights, light_space, view, up, si
         click.echo("\n".join(plan.outputs))
         return
 
-    from toonbake import __version__
-    from toonbake import preview as pv
+    from toonbake import __version__, preview as pv
     from toonbake.meshio import load_mesh
     from toonbake.outputs import OutputSet, write_json
 
@@ -155,7 +252,13 @@ def preview(low, output, textures, normal_map, lights, light_space, view, up, si
             albedo=None if setup.albedo is None else imageio.read_albedo(setup.albedo, None),
             occlusion=None if setup.occlusion is None else imageio.read_occlusion(setup.occlusion, None),
         )
-        lines = pv.Lines(width=outline_width, color=outline_color or (0.0, 0.0, 0.0), outline=not no_outline, creases=crease_lines, crease_angle=crease_angle)
+        lines = pv.Lines(
+            width=outline_width,
+            color=outline_color or (0.0, 0.0, 0.0),
+            outline=not no_outline,
+            creases=crease_lines,
+            crease_angle=crease_angle,
+        )
         fragment = shading_mode == "fragment"
         prepared = grown = None
         if map_pixels is not None:
@@ -171,7 +274,9 @@ def preview(low, output, textures, normal_map, lights, light_space, view, up, si
 
         progress("uploading meshes to Embree")
         low_scene = pv.MeshScene(low_mesh, crease_angle=crease_angle, threads=setup.jobs)
-        high_scene = pv.MeshScene(high_mesh, crease_angle=crease_angle, threads=setup.jobs) if high_mesh is not None else None
+        high_scene = (
+            pv.MeshScene(high_mesh, crease_angle=crease_angle, threads=setup.jobs) if high_mesh is not None else None
+        )
         sphere = pv.framing_sphere(*[m for m in (low_mesh, high_mesh) if m is not None])
         views = pv.turntable_views(view, frames, up=up)
         factor = animation.preview_factor((height, width * panels), preview_size)
@@ -184,23 +289,54 @@ def preview(low, output, textures, normal_map, lights, light_space, view, up, si
             tmp_frames = [out.reserve(p) for p in frame_paths]
             for k, frame_view in enumerate(views):
                 progress(f"rendering frame {k + 1} of {frames}" if turntable else "rendering")
-                camera = pv.make_camera(frame_view, sphere, width=width, height=height, up=up, projection=projection, fov=fov, margin=margin)
-                frame_light = [tuple(camera.to_object(one[:3])) + tuple(one[3:]) for one in light] if light_space == "view" else list(light)
+                camera = pv.make_camera(
+                    frame_view, sphere, width=width, height=height, up=up, projection=projection, fov=fov, margin=margin
+                )
+                frame_light = (
+                    [tuple(camera.to_object(one[:3])) + tuple(one[3:]) for one in light]
+                    if light_space == "view"
+                    else list(light)
+                )
                 surface = low_scene.trace(camera, samples=samples)
                 live = None
                 if map_pixels is not None and (not textures or (contact_sheet and k == 0)):
                     if fragment:
-                        live = pv.render_fragment(low_scene, camera, style, frame_light, normal_map=map_pixels, silhouette=silhouette, surface=surface, lines=lines, grown=grown)
+                        live = pv.render_fragment(
+                            low_scene,
+                            camera,
+                            style,
+                            frame_light,
+                            normal_map=map_pixels,
+                            silhouette=silhouette,
+                            surface=surface,
+                            lines=lines,
+                            grown=grown,
+                        )
                     else:
-                        live = pv.render_texture(low_scene, camera, style.shade(prepared, frame_light, view=tuple(camera.frame.direction)), normal_map=map_pixels, surface=surface, lines=lines)
+                        live = pv.render_texture(
+                            low_scene,
+                            camera,
+                            style.shade(prepared, frame_light, view=tuple(camera.frame.direction)),
+                            normal_map=map_pixels,
+                            surface=surface,
+                            lines=lines,
+                        )
                 if textures:
-                    low_render = pv.render_texture(low_scene, camera, atlases[0], normal_map=map_pixels, surface=surface, lines=lines)
+                    low_render = pv.render_texture(
+                        low_scene, camera, atlases[0], normal_map=map_pixels, surface=surface, lines=lines
+                    )
                 elif live is not None:
                     low_render = live
                 else:
                     low_render = shade_mesh(low_scene, camera, frame_light, surface)
                 images = [low_render.rgba]
-                record = {"index": k, "file": sweeping.relative_path(frame_paths[k], os.path.dirname(os.path.abspath(json_path))), "light": [float(x) for x in frame_light[0][:3]], "lights": shading_lights(frame_light), "camera": camera.as_dict()}
+                record = {
+                    "index": k,
+                    "file": sweeping.relative_path(frame_paths[k], os.path.dirname(os.path.abspath(json_path))),
+                    "light": [float(x) for x in frame_light[0][:3]],
+                    "lights": shading_lights(frame_light),
+                    "camera": camera.as_dict(),
+                }
                 high_render = None
                 if high_scene is not None:
                     high_render = shade_mesh(high_scene, camera, frame_light, high_scene.trace(camera, samples=samples))
@@ -222,7 +358,11 @@ def preview(low, output, textures, normal_map, lights, light_space, view, up, si
                     if live is not None:
                         sheet_panels.append((f"low + normal map ({choice.shade.name})", live.rgba))
                     for path, atlas_pixels in zip(textures, atlases):
-                        render = low_render if path == textures[0] else pv.render_texture(low_scene, camera, atlas_pixels, surface=surface, lines=lines)
+                        render = (
+                            low_render
+                            if path == textures[0]
+                            else pv.render_texture(low_scene, camera, atlas_pixels, surface=surface, lines=lines)
+                        )
                         sheet_panels.append((_label(path), render.rgba))
                     if live is None and not textures:
                         sheet_panels.append((f"low: mesh normals ({choice.shade.name})", low_render.rgba))
@@ -242,7 +382,9 @@ def preview(low, output, textures, normal_map, lights, light_space, view, up, si
                 labels = [label for label, _ in sheet_panels]
                 cells = [pv.composite(rgba, background) for _, rgba in sheet_panels]
                 strip = background if background is not None else (1.0, 1.0, 1.0)
-                imageio.write_shaded(out.reserve(contact_sheet), animation.labelled_sheet(cells, labels, columns, color=strip), bits=8)
+                imageio.write_shaded(
+                    out.reserve(contact_sheet), animation.labelled_sheet(cells, labels, columns, color=strip), bits=8
+                )
             if difference:
                 imageio.write_shaded(out.reserve(difference), difference_pixels, bits=8)
 
@@ -287,7 +429,11 @@ def preview(low, output, textures, normal_map, lights, light_space, view, up, si
                     "mode": shading_mode,
                     "edge_step": setup.edge_step,
                     "live": (
-                        ("eqs. 1-5 per screen sample, bilinear taps of the normal map" if fragment else "the normal map shaded in memory as `toonbake shade`, then looked up")
+                        (
+                            "eqs. 1-5 per screen sample, bilinear taps of the normal map"
+                            if fragment
+                            else "the normal map shaded in memory as `toonbake shade`, then looked up"
+                        )
                         if normal_map
                         else None
                     ),
@@ -300,7 +446,9 @@ def preview(low, output, textures, normal_map, lights, light_space, view, up, si
                     "color": list(lines.color),
                 },
                 "frames": records,
-                "turntable": {"count": frames, "azimuth": views[0].azimuth, "elevation": views[0].elevation} if turntable else None,
+                "turntable": {"count": frames, "azimuth": views[0].azimuth, "elevation": views[0].elevation}
+                if turntable
+                else None,
                 "previews": {
                     "sheet": sweeping.relative_path(sheet, folder),
                     "apng": sweeping.relative_path(apng, folder),

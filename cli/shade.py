@@ -19,7 +19,9 @@ from toonbake_cli.shading import Shading, read_line_maps
 
 @command("shade")
 @click.argument("normals", metavar="NORMALS")
-@click.option("-o", "--output", "output", required=True, metavar="OUT", help="Output image: .png (sRGB) or .exr (linear).")
+@click.option(
+    "-o", "--output", "output", required=True, metavar="OUT", help="Output image: .png (sRGB) or .exr (linear)."
+)
 @lights_option(
     "Light direction in the normal map's (object) space, normalised, and its intensity I > 0 (default 1). "
     "Repeat for several lights: t = clamp(sum of I clamp(N.L)) (or of I (1 + N.L)/2 with --ndl half).",
@@ -74,7 +76,10 @@ def shade(
     from toonbake.outputs import OutputPlan, OutputSet
 
     ctx = click.get_current_context()
-    if curvature_path is None and ctx.get_parameter_source("curvature_threshold") is not click.core.ParameterSource.DEFAULT:
+    if (
+        curvature_path is None
+        and ctx.get_parameter_source("curvature_threshold") is not click.core.ParameterSource.DEFAULT
+    ):
         raise click.BadParameter("applies to --curvature, which is not given", param_hint="--curvature-threshold")
     setup = Shading.from_options(options)
     bits = imageio.shaded_bits(output, None if bits is None else int(bits), param="output")
@@ -98,7 +103,9 @@ def shade(
         toon = setup.toon(setup.read_toon_maps(pixels.shape[:2], progress), view_vector)
         progress("shading")
         prepared = setup.prepare(pixels, choice, silhouette, seam_rings=rings, **lines)
-        rgba = shading.shade_prepared(prepared, light, ramp=choice.shade, filter=setup.filter, ndl=setup.ndl, jobs=setup.jobs, **toon)
+        rgba = shading.shade_prepared(
+            prepared, light, ramp=choice.shade, filter=setup.filter, ndl=setup.ndl, jobs=setup.jobs, **toon
+        )
         progress(f"writing {output}")
         with OutputSet() as out:
             imageio.write_shaded(out.reserve(output), rgba, bits=bits)
@@ -107,4 +114,7 @@ def shade(
         progress.close()
     if not quiet:
         height, width = rgba.shape[:2]
-        click.echo(f"toonbake: wrote {output} ({width} x {height}; {setup.describe(choice, silhouette, (height, width), rings)})", err=True)
+        click.echo(
+            f"toonbake: wrote {output} ({width} x {height}; {setup.describe(choice, silhouette, (height, width), rings)})",
+            err=True,
+        )

@@ -40,7 +40,7 @@ class Shading:
     occlusion: str | None = None
 
     @classmethod
-    def from_options(cls, options: dict) -> "Shading":
+    def from_options(cls, options: dict) -> Shading:
         command = click.get_current_context().command
         if options["no_edges"]:
             for name in ("edge_width", "edge_color", "despeckle", "merge_lines"):
@@ -48,7 +48,9 @@ class Shading:
                     raise click.BadParameter("contradicts --no-edges", param_hint=flag_for(command, name))
         for colour, band in (("specular_color", "specular"), ("rim_color", "rim")):
             if options[colour] is not None and options[band] is None:
-                raise click.BadParameter(f"applies to {flag_for(command, band)}, which is not given", param_hint=flag_for(command, colour))
+                raise click.BadParameter(
+                    f"applies to {flag_for(command, band)}, which is not given", param_hint=flag_for(command, colour)
+                )
         return cls(
             shadow_color=options["shadow_color"],
             specular=options["specular"],
@@ -97,7 +99,6 @@ class Shading:
         pixels, attributes = imageio.read_normal_map(normals_path)
         silhouette = self.silhouette if self.silhouette is not None else shade.detect_silhouette(pixels, attributes)
         return choice, pixels, silhouette, shade.header_seam_rings(attributes, source=normals_path)
-
 
     def prepare(self, pixels, choice, silhouette: bool, *, seam_rings: int = 0, **lines):
         """:func:`toonbake.shade.prepare` with these options; ``lines``:
@@ -188,7 +189,9 @@ class Shading:
         record = {}
         if lights is not None:
             directions, intensities = light_list(lights) if len(lights) else ([], [])
-            record["lights"] = [{"direction": [float(c) for c in d], "intensity": float(i)} for d, i in zip(directions, intensities)]
+            record["lights"] = [
+                {"direction": [float(c) for c in d], "intensity": float(i)} for d, i in zip(directions, intensities)
+            ]
         record.update(
             view_vector=None if view is None else [float(c) for c in view],
             shadow_color=None if self.shadow_color is None else list(self.shadow_color),
@@ -210,7 +213,9 @@ class Shading:
         edges = "no edges" if choice.edge is None else f"edges {choice.edge.name}"
         step = shade.resolve_edge_step(self.edge_step, shape)
         rings = f", {seam_rings} seam rings" if seam_rings and not silhouette else ""
-        return f"ramp {choice.shade.name}, {edges}, edge step {step:g}, silhouette {'on' if silhouette else 'off'}{rings}"
+        return (
+            f"ramp {choice.shade.name}, {edges}, edge step {step:g}, silhouette {'on' if silhouette else 'off'}{rings}"
+        )
 
 
 def read_line_maps(shape: tuple[int, int], progress, *, curvature=None, line_mask=None) -> dict:

@@ -25,10 +25,17 @@ from toonbake_cli.shading import Shading, read_line_maps
 @command("sweep")
 @click.argument("normals", metavar="NORMALS")
 @click.option(
-    "-o", "--output", "pattern", required=True, metavar="PATTERN", help="Frame files with a frame field: out/rock.%04d.png."
+    "-o",
+    "--output",
+    "pattern",
+    required=True,
+    metavar="PATTERN",
+    help="Frame files with a frame field: out/rock.%04d.png.",
 )
 @click.option("--frames", type=click.IntRange(min=1), default=36, show_default=True, help="Number of frames.")
-@click.option("--elevation", type=click.FloatRange(-90, 90), default=30.0, show_default=True, help="Light elevation, degrees.")
+@click.option(
+    "--elevation", type=click.FloatRange(-90, 90), default=30.0, show_default=True, help="Light elevation, degrees."
+)
 @click.option("--start-azimuth", type=float, default=0.0, show_default=True, help="Azimuth of frame 0, degrees.")
 @up_option("The axis the light circles: +x, -x, +y, -y, +z or -z (y and z mean +y and +z).")
 @animation_options(columns_help="Sheet columns [default: ceil(sqrt(frames))].")

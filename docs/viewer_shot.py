@@ -32,12 +32,47 @@ def main() -> None:
         sys.exit(f"docs/viewer_shot.py: {why}")
     with tempfile.TemporaryDirectory() as work:
         name = os.path.splitext(os.path.basename(options.mesh))[0]
-        subprocess.run(["toonbake", "bake", options.mesh, "--faces", "3000", "--size", "1024", "--samples", "4", "--out-dir", work, "-q"], check=True)
+        subprocess.run(
+            [
+                "toonbake",
+                "bake",
+                options.mesh,
+                "--faces",
+                "3000",
+                "--size",
+                "1024",
+                "--samples",
+                "4",
+                "--out-dir",
+                work,
+                "-q",
+            ],
+            check=True,
+        )
         page_path = os.path.join(work, f"{name}.html")
         subprocess.run(
-            ["toonbake", "view", os.path.join(work, f"{name}.low.obj"), "--normal-map", os.path.join(work, f"{name}.normals.png"),
-             "--ramp", "three-tone", "--ramp", "two-tone", "--ramp", "cool-warm", "--view", "30,15", "--size", "560x480",
-             "--background", "#ffffff", "-o", page_path, "-q"],
+            [
+                "toonbake",
+                "view",
+                os.path.join(work, f"{name}.low.obj"),
+                "--normal-map",
+                os.path.join(work, f"{name}.normals.png"),
+                "--ramp",
+                "three-tone",
+                "--ramp",
+                "two-tone",
+                "--ramp",
+                "cool-warm",
+                "--view",
+                "30,15",
+                "--size",
+                "560x480",
+                "--background",
+                "#ffffff",
+                "-o",
+                page_path,
+                "-q",
+            ],
             check=True,
         )
         p, b = browser.launch()

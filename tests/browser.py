@@ -64,7 +64,9 @@ def open_page(browser, url: str, *, width: int = 800, height: int = 600, timeout
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.toonbake_errors = errors
     page.goto(url)
-    page.wait_for_function("document.documentElement.dataset.ready === '1' || window.__toonbakeError", timeout=timeout_ms)
+    page.wait_for_function(
+        "document.documentElement.dataset.ready === '1' || window.__toonbakeError", timeout=timeout_ms
+    )
     failure = page.evaluate("window.__toonbakeError || null")
     if failure or errors:
         raise RuntimeError(f"page failed: {failure or errors}")

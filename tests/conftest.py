@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toonbake.meshio import write_obj
 from toonbake import procedural
+from toonbake.meshio import write_obj
 
 #: ../shared/meshes beside the checkout, as CI has it (a user's clone may not).
 SHARED_MESHES = Path(__file__).resolve().parents[1].parent / "shared" / "meshes"

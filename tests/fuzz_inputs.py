@@ -18,10 +18,42 @@ import numpy as np
 #: Replacement numbers: huge, negative, NaN, infinite, denormal, off-by-one
 #: at the integer widths the parsers use.
 NASTY_NUMBERS = [
-    "1e308", "-1e308", "1e400", "-1e400", "nan", "NaN", "-nan", "inf", "-inf", "-1", "0", "-0",
-    "2147483647", "-2147483648", "4294967295", "4294967296", "99999999999999999999", "1e-320", "3.4e38", "1.5",
+    "1e308",
+    "-1e308",
+    "1e400",
+    "-1e400",
+    "nan",
+    "NaN",
+    "-nan",
+    "inf",
+    "-inf",
+    "-1",
+    "0",
+    "-0",
+    "2147483647",
+    "-2147483648",
+    "4294967295",
+    "4294967296",
+    "99999999999999999999",
+    "1e-320",
+    "3.4e38",
+    "1.5",
 ]
-NASTY_INTS = ["0", "-1", "-999999", "1", "2", "7", "65535", "2147483647", "4294967295", "99999999999", "-2147483648", "1e3", "x"]
+NASTY_INTS = [
+    "0",
+    "-1",
+    "-999999",
+    "1",
+    "2",
+    "7",
+    "65535",
+    "2147483647",
+    "4294967295",
+    "99999999999",
+    "-2147483648",
+    "1e3",
+    "x",
+]
 
 
 # --- seed files -----------------------------------------------------------
@@ -185,10 +217,18 @@ def seeds() -> dict[str, bytes]:
 
 
 EXTENSIONS = {
-    "obj": ".obj", "ply_ascii": ".ply", "ply_binary": ".ply", "stl_ascii": ".stl", "stl_binary": ".stl",
-    "glb": ".glb", "png16": ".png", "png8": ".png", "exr": ".exr",
+    "obj": ".obj",
+    "ply_ascii": ".ply",
+    "ply_binary": ".ply",
+    "stl_ascii": ".stl",
+    "stl_binary": ".stl",
+    "glb": ".glb",
+    "png16": ".png",
+    "png8": ".png",
+    "exr": ".exr",
     # Last, so the random streams of the kinds before them stay as they were.
-    "fbx": ".fbx", "dae": ".dae",
+    "fbx": ".fbx",
+    "dae": ".dae",
 }
 
 
@@ -253,7 +293,9 @@ def nasty_floats(data: bytes, rng, *, start: int, stop: int) -> bytes:
 
 
 def nasty_uint32(rng) -> int:
-    return int(rng.choice([0, 1, 2, 3, 31, 32, 33, 1000, 65535, 2**31 - 1, 2**31, 2**32 - 1, int(rng.integers(0, 2**32))]))
+    return int(
+        rng.choice([0, 1, 2, 3, 31, 32, 33, 1000, 65535, 2**31 - 1, 2**31, 2**32 - 1, int(rng.integers(0, 2**32))])
+    )
 
 
 # --- format-aware mutators ------------------------------------------------
@@ -265,6 +307,7 @@ def obj_bad_indices(data: bytes, rng) -> bytes:
 
 def ply_wrong_counts(data: bytes, rng) -> bytes:
     """An ``element vertex|face N`` count changed (the body is left alone)."""
+
     def swap(m):
         return m.group(1) + NASTY_INTS[int(rng.integers(0, len(NASTY_INTS)))].encode()
 
@@ -469,7 +512,9 @@ def exr_windows(data: bytes, rng) -> bytes:
     b = bytearray(data)
     for _ in range(int(rng.integers(1, 3))):
         slot = pos + 4 * int(rng.integers(0, 4))
-        b[slot : slot + 4] = struct.pack("<i", int(rng.choice([-(2**31), -70000, -1, 0, 1, 15, 16, 17, 70000, 2**31 - 1])))
+        b[slot : slot + 4] = struct.pack(
+            "<i", int(rng.choice([-(2**31), -70000, -1, 0, 1, 15, 16, 17, 70000, 2**31 - 1]))
+        )
     return bytes(b)
 
 
@@ -528,7 +573,11 @@ def fbx_properties(data: bytes, rng) -> bytes:
     """A ``P:`` property's or a mapping's value changed: too few values,
     a string for a number, an unknown mapping or reference type."""
     lines = _lines(data)
-    props = [i for i, line in enumerate(lines) if line.lstrip().startswith((b"P: ", b"MappingInformationType", b"ReferenceInformationType", b"C: "))]
+    props = [
+        i
+        for i, line in enumerate(lines)
+        if line.lstrip().startswith((b"P: ", b"MappingInformationType", b"ReferenceInformationType", b"C: "))
+    ]
     i = props[int(rng.integers(0, len(props)))]
     line = lines[i]
     choice = int(rng.integers(0, 4))

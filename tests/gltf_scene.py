@@ -25,7 +25,9 @@ def _h(x, y):
 
 
 def _h_grad(x, y):
-    return 0.05 * np.pi * np.cos(np.pi * x) * np.sin(2 * np.pi * y), 0.05 * 2 * np.pi * np.sin(np.pi * x) * np.cos(2 * np.pi * y)
+    return 0.05 * np.pi * np.cos(np.pi * x) * np.sin(2 * np.pi * y), 0.05 * 2 * np.pi * np.sin(np.pi * x) * np.cos(
+        2 * np.pi * y
+    )
 
 
 def _g_grad(x, y):
@@ -64,7 +66,12 @@ def mirrored_relief() -> Mesh:
         faces.append(np.stack([a, b, c], -1).reshape(-1, 3))
         faces.append(np.stack([a, c, d], -1).reshape(-1, 3))
         offset += (g + 1) * w
-    return Mesh(vertices=np.concatenate(verts), faces=np.concatenate(faces), normals=np.concatenate(normals), uvs=np.concatenate(uvs))
+    return Mesh(
+        vertices=np.concatenate(verts),
+        faces=np.concatenate(faces),
+        normals=np.concatenate(normals),
+        uvs=np.concatenate(uvs),
+    )
 
 
 def surface_xy(u, v):

@@ -23,7 +23,9 @@ def validate(*paths) -> list[dict]:
         pytest.skip("node is not installed (the glTF-Validator runs in node)")
     if not (NODE_DIR / "node_modules" / "gltf-validator").is_dir():
         pytest.skip(f"gltf-validator is not installed in {NODE_DIR} (npm install --prefix tests/node)")
-    done = subprocess.run([node, str(SCRIPT), *map(str, paths)], capture_output=True, text=True, timeout=120, check=False)
+    done = subprocess.run(
+        [node, str(SCRIPT), *map(str, paths)], capture_output=True, text=True, timeout=120, check=False
+    )
     assert done.returncode == 0, done.stderr
     reports = [json.loads(line) for line in done.stdout.splitlines()]
     assert len(reports) == len(paths)

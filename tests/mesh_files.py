@@ -135,7 +135,9 @@ def write_ply_strips(path, vertices, strips, *, normals=None, uvs=None):
     """ASCII PLY whose faces are a ``tristrips`` element (one list property
     ``vertex_indices`` per strip, -1 restarting it), as VRML-era scanners and
     the Stanford tools write them."""
-    props = ["x", "y", "z"] + (["nx", "ny", "nz"] if normals is not None else []) + (["s", "t"] if uvs is not None else [])
+    props = (
+        ["x", "y", "z"] + (["nx", "ny", "nz"] if normals is not None else []) + (["s", "t"] if uvs is not None else [])
+    )
     columns = [np.asarray(vertices, dtype=np.float64)]
     columns += [np.asarray(c, dtype=np.float64) for c in (normals, uvs) if c is not None]
     rows = np.concatenate(columns, axis=1)

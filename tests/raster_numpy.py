@@ -268,7 +268,15 @@ def rasterize_centres(p: np.ndarray, width: int, height: int) -> np.ndarray:
 
 
 def rasterize_seams(
-    vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, raster: Raster, *, rings: int, samples: int = 1, crease_angle: float = 60.0, threads: int = 2
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    uvs: np.ndarray,
+    raster: Raster,
+    *,
+    rings: int,
+    samples: int = 1,
+    crease_angle: float = 60.0,
+    threads: int = 2,
 ) -> SeamSamples:
     """The seam-aware gutter (../docs/method.md): samples for the gutter
     texels within ``rings`` texels (Chebyshev: the ``2 rings + 1`` window) of
@@ -329,7 +337,13 @@ def rasterize_seams(
         uv, corners, other, owner_chart, root = uv[ok], corners[ok], other[ok], owner_chart[ok], root[ok]
         if not len(other):
             break
-        uv_list.append(uv), corner_list.append(corners), tri_list.append(other), owner_list.append(owner_chart), root_list.append(root)
+        (
+            uv_list.append(uv),
+            corner_list.append(corners),
+            tri_list.append(other),
+            owner_list.append(owner_chart),
+            root_list.append(root),
+        )
         rows = np.arange(len(other))
         own_uv = np.empty((len(other), 3, 2))
         for j in range(3):
@@ -337,7 +351,9 @@ def rasterize_seams(
         far = corners[:, 2]
         if pivot is None:  # both ends of the border edge start a fan
             pivot_corner = np.concatenate([corners[:, 0], corners[:, 1]])
-            other, far, own_uv, owner_chart, root = (np.concatenate([a, a]) for a in (other, far, own_uv, owner_chart, root))
+            other, far, own_uv, owner_chart, root = (
+                np.concatenate([a, a]) for a in (other, far, own_uv, owner_chart, root)
+            )
         else:
             pivot_corner = np.argmax(wf[other] == pivot[ok][:, None], axis=1)
         pivot = wf[other, pivot_corner]
@@ -386,4 +402,13 @@ def rasterize_seams(
     inst = seams.triangle
     point = np.einsum("nk,nkj->nj", seams.bary.astype(np.float64), uv[inst])
     root_bary = _barycentric(uvs[faces[root[inst]]], point).astype(np.float32)
-    return SeamSamples(seams.texel, other[inst].astype(np.int32), bary, ring, seams.sample_id, crease[inst], root[inst].astype(np.int32), root_bary)
+    return SeamSamples(
+        seams.texel,
+        other[inst].astype(np.int32),
+        bary,
+        ring,
+        seams.sample_id,
+        crease[inst],
+        root[inst].astype(np.int32),
+        root_bary,
+    )

@@ -4,9 +4,8 @@ colours) at each hit, and :mod:`toonbake.albedo`."""
 import json
 
 import numpy as np
-import pytest
-
 from conftest import assert_same_outputs, files_in
+
 from toonbake import procedural
 from toonbake.albedo import sample_bilinear, texture_image
 from toonbake.gltf import glb_bytes, png_bytes
@@ -127,7 +126,9 @@ def test_ply_vertex_colours_interpolate_at_the_hits(run, tmp_path):
 
     sphere = procedural.icosphere(3)
     c = sphere.vertices
-    colours = np.rint(np.clip(np.stack([0.5 + 0.5 * c[:, 0], 0.5 + 0.5 * c[:, 1] * c[:, 2], 0.5 - 0.4 * c[:, 2]], 1), 0, 1) * 255)
+    colours = np.rint(
+        np.clip(np.stack([0.5 + 0.5 * c[:, 0], 0.5 + 0.5 * c[:, 1] * c[:, 2], 0.5 - 0.4 * c[:, 2]], 1), 0, 1) * 255
+    )
     tm = trimesh.Trimesh(sphere.vertices, sphere.faces, process=False)
     tm.visual.vertex_colors = np.concatenate([colours, np.full((len(c), 1), 255)], axis=1).astype(np.uint8)
     ply = tmp_path / "ball.ply"
@@ -154,7 +155,9 @@ def test_obj_vertex_colours_are_loaded(tmp_path):
     path = tmp_path / "tri.obj"
     path.write_text("v 0 0 0 1 0 0\nv 1 0 0 0 0.5 0\nv 0 1 0 0 0 1\nf 1 2 3\n")
     colour = load_mesh(path).colour
-    np.testing.assert_allclose(colour.vertex[:, :3], srgb_to_linear(np.array([[1, 0, 0], [0, 128 / 255, 0], [0, 0, 1]])), atol=1e-6)
+    np.testing.assert_allclose(
+        colour.vertex[:, :3], srgb_to_linear(np.array([[1, 0, 0], [0, 128 / 255, 0], [0, 0, 1]])), atol=1e-6
+    )
 
 
 def test_no_colour_source_is_a_one_line_error_naming_the_file(run, mesh_dir, tmp_path):
@@ -173,7 +176,22 @@ def test_missing_texture_is_reported_when_albedo_is_asked(run, mesh_dir, tmp_pat
     r = bake(run, high, mesh_dir / "quad.obj", tmp_path / "out")
     assert r.code == 1 and r.err.count("\n") == 1
     assert f"{high}: base-colour texture" in r.err and "wood.png: no such file" in r.err
-    assert run("bake", high, "--low", mesh_dir / "quad.obj", "--size", 8, "--max-distance", 0.05, "--out-dir", tmp_path / "n", "-q").code == 0
+    assert (
+        run(
+            "bake",
+            high,
+            "--low",
+            mesh_dir / "quad.obj",
+            "--size",
+            8,
+            "--max-distance",
+            0.05,
+            "--out-dir",
+            tmp_path / "n",
+            "-q",
+        ).code
+        == 0
+    )
 
 
 def test_albedo_reruns_are_byte_identical_and_shade_takes_the_png(run, mesh_dir, tmp_path):

@@ -105,5 +105,7 @@ def test_cosine_directions_are_unit_and_in_the_upper_hemisphere():
 
 def test_an_empty_batch_is_empty():
     empty = np.zeros((0, 3))
-    out = ao.occlusion(scene_of(square(1.0, 0.0)), empty, empty, empty, np.zeros(0, np.int64), rays=8, distance=1.0, offset=1e-5)
+    out = ao.occlusion(
+        scene_of(square(1.0, 0.0)), empty, empty, empty, np.zeros(0, np.int64), rays=8, distance=1.0, offset=1e-5
+    )
     assert out.shape == (0,)

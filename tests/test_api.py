@@ -35,10 +35,28 @@ def test_every_exported_name_resolves_and_is_listed():
     for name in toonbake.__all__:
         assert getattr(toonbake, name) is not None
         assert name in dir(toonbake)
-    expected = {"load_mesh", "bake", "BakeSettings", "shade", "sweep", "billboard", "preview", "export_glb", "read_image", "write_image", "write_shaded", "ramps"}
+    expected = {
+        "load_mesh",
+        "bake",
+        "BakeSettings",
+        "shade",
+        "sweep",
+        "billboard",
+        "preview",
+        "export_glb",
+        "read_image",
+        "write_image",
+        "write_shaded",
+        "ramps",
+    }
     assert expected <= set(toonbake.__all__)
     assert ("write_bake" in toonbake.__all__) == (importlib.util.find_spec("toonbake.bakefiles") is not None)
-    star = subprocess.run([sys.executable, "-c", "from toonbake import *; print(callable(shade), ramps.__name__)"], capture_output=True, text=True, check=True)
+    star = subprocess.run(
+        [sys.executable, "-c", "from toonbake import *; print(callable(shade), ramps.__name__)"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert star.stdout.split() == ["True", "toonbake.ramps"]
     with pytest.raises(AttributeError, match="no attribute 'nonesuch'"):
         toonbake.nonesuch  # noqa: B018
@@ -78,7 +96,9 @@ def test_the_array_function_takes_a_ramp_name():
     """shade.shade and shade_prepared took only Ramp objects (a name raised AttributeError)."""
     flat = np.tile(np.float32([0.5, 0.5, 1.0, 1.0]), (6, 6, 1))
     by_name = toonbake.shade.shade(flat, (0, 0, 1), ramp="three-tone", edge_ramp=None)
-    assert np.array_equal(by_name, toonbake.shade.shade(flat, (0, 0, 1), ramp=ramps.builtin("three-tone"), edge_ramp=None))
+    assert np.array_equal(
+        by_name, toonbake.shade.shade(flat, (0, 0, 1), ramp=ramps.builtin("three-tone"), edge_ramp=None)
+    )
     with pytest.raises(OptionError, match="unknown ramp 'pastel'"):
         toonbake.shade.shade(flat, (0, 0, 1), ramp="pastel", edge_ramp=None)
 
@@ -107,7 +127,10 @@ def test_billboard_of_a_path_equals_the_command(run, tmp_path):
     from toonbake.meshio import write_obj
 
     write_obj(tmp_path / "ball.obj", procedural.icosphere(2))
-    assert run("billboard", tmp_path / "ball.obj", "-o", tmp_path / "cli.exr", "--view", "30,10", "--size", 24, "-q").code == 0
+    assert (
+        run("billboard", tmp_path / "ball.obj", "-o", tmp_path / "cli.exr", "--view", "30,10", "--size", 24, "-q").code
+        == 0
+    )
     cli = read_image(tmp_path / "cli.exr").pixels
     api = toonbake.billboard(tmp_path / "ball.obj", "30,10", size=24)
     np.testing.assert_array_equal(api, cli)  # the command's EXR is float: nothing is rounded
@@ -122,7 +145,9 @@ def test_preview_of_a_flat_map_on_a_quad():
     # The unit quad spans 16 / (sqrt(2) (1 + 2 margin)) = 10.9 px of the
     # framing sphere's diameter: at least 9 x 9 pixels lie wholly inside it.
     assert full.sum() >= 81
-    np.testing.assert_array_equal(rgba[full][:, :3], np.broadcast_to(ramps.builtin("two-tone").values[-1], (full.sum(), 3)))
+    np.testing.assert_array_equal(
+        rgba[full][:, :3], np.broadcast_to(ramps.builtin("two-tone").values[-1], (full.sum(), 3))
+    )
 
 
 def test_export_glb_embeds_a_texture_file_as_is(tmp_path):

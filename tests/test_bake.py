@@ -1,14 +1,12 @@
 import numpy as np
 import pytest
-
 from conftest import angle_deg, grid_interpolate
+
 from toonbake import procedural
-from toonbake.bake import BakeSettings, bake, target_faces, estimate_bytes, texel_samples
+from toonbake.bake import BakeSettings, bake, estimate_bytes, target_faces, texel_samples
 from toonbake.conventions import texel_centers_uv
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.meshio import Mesh
-from toonbake.geometry import boundary_edges
-from toonbake.raster import rasterize
 
 
 def expected_relief_normals(relief: Mesh, uv: np.ndarray) -> np.ndarray:
@@ -217,9 +215,18 @@ def test_a_cage_ray_passes_over_the_back_of_a_sheet():
     back = procedural.quad(z=0.03)
     back = back.replace(faces=back.faces[:, ::-1], normals=-back.normals)
     front = procedural.quad(z=0.01)
-    high = Mesh(vertices=np.concatenate([back.vertices, front.vertices]), faces=np.concatenate([back.faces, front.faces + 4]), normals=np.concatenate([back.normals, front.normals]))
+    high = Mesh(
+        vertices=np.concatenate([back.vertices, front.vertices]),
+        faces=np.concatenate([back.faces, front.faces + 4]),
+        normals=np.concatenate([back.normals, front.normals]),
+    )
     low = procedural.quad()
-    result = bake(high, low=low, cage=low.replace(vertices=low.vertices + [0, 0, 0.05]), settings=BakeSettings(size=8, max_distance=0.05))
+    result = bake(
+        high,
+        low=low,
+        cage=low.replace(vertices=low.vertices + [0, 0, 0.05]),
+        settings=BakeSettings(size=8, max_distance=0.05),
+    )
     assert np.allclose(decoded(result), [0, 0, 1], atol=1e-6)
     assert result.stats["rays"]["rejected"] == 64 and result.stats["rays"]["cast"] == 128
 
@@ -243,7 +250,9 @@ def revolve(profile: np.ndarray, segments: int) -> Mesh:
 
     r, z = profile[1:-1, 0], profile[1:-1, 1]
     a = 2 * np.pi * np.arange(segments) / segments
-    ring = np.stack([np.outer(r, np.cos(a)), np.outer(r, np.sin(a)), np.repeat(z[:, None], segments, 1)], -1).reshape(-1, 3)
+    ring = np.stack([np.outer(r, np.cos(a)), np.outer(r, np.sin(a)), np.repeat(z[:, None], segments, 1)], -1).reshape(
+        -1, 3
+    )
     v = np.concatenate([[[0, 0, profile[0, 1]]], ring, [[0, 0, profile[-1, 1]]]])
     j = np.arange(segments)
     jn = (j + 1) % segments
@@ -351,9 +360,26 @@ def test_stopwatch_sums_each_stage_in_the_order_stages_finish(monkeypatch):
 def test_typed_statistics_are_the_report(relief):
     """``stats`` is ``statistics.to_dict()``: the report's sections, in the
     report's order, and counts that agree with the images."""
-    r = bake(relief, low=procedural.quad(), settings=BakeSettings(size=16, max_distance=0.2, maps=("normals", "ao"), ao_rays=4))
+    r = bake(
+        relief,
+        low=procedural.quad(),
+        settings=BakeSettings(size=16, max_distance=0.2, maps=("normals", "ao"), ao_rays=4),
+    )
     assert r.stats == r.statistics.to_dict()
-    assert list(r.stats) == ["faces", "vertices", "texels", "seam_rings", "samples", "rays", "distance", "atlas", "normals", "maps", "map_info", "ao"]
+    assert list(r.stats) == [
+        "faces",
+        "vertices",
+        "texels",
+        "seam_rings",
+        "samples",
+        "rays",
+        "distance",
+        "atlas",
+        "normals",
+        "maps",
+        "map_info",
+        "ao",
+    ]
     s = r.statistics
     assert s.texels.total == 256 and s.texels.covered == int((r.normals[..., 3] > 0).sum()) == 256
     assert s.samples.total == 256 and s.rays.cast == 2 * 256 + s.rays.rejected
@@ -374,7 +400,9 @@ def test_progress_callbacks_old_and_new():
     old, new = [], []
     settings = BakeSettings(size=128, max_distance=0.2)
     first = bake(high, low=low, settings=settings, progress=lambda stage: old.append(stage))
-    second = bake(high, low=low, settings=settings, progress=lambda stage, done=None, total=None: new.append((stage, done, total)))
+    second = bake(
+        high, low=low, settings=settings, progress=lambda stage, done=None, total=None: new.append((stage, done, total))
+    )
     assert np.array_equal(first.normals, second.normals)
     assert "casting rays" in old and "padding" in old and len(set(old)) == len(old)
     assert [s for s, d, _ in new if d is None] == old
@@ -417,7 +445,9 @@ def test_the_memory_estimate_bounds_the_measured_peak():
     import subprocess
     import sys
 
-    out = subprocess.run([sys.executable, "-c", MEMORY_PROBE], capture_output=True, text=True, check=True, timeout=600).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", MEMORY_PROBE], capture_output=True, text=True, check=True, timeout=600
+    ).stdout
     rows = [list(map(int, line.split())) for line in out.split("\n") if line.strip()]
     assert [r[0] for r in rows] == [1024, 2048]
     for size, own, child, estimate in rows:

@@ -6,10 +6,9 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import angle_deg, shared_mesh
-from toonbake import billboard as bb
-from toonbake import procedural
+
+from toonbake import billboard as bb, procedural
 from toonbake.conventions import decode_normals
 from toonbake.errors import BudgetError, OptionError
 from toonbake.meshio import Mesh, load_mesh
@@ -64,13 +63,22 @@ def test_view_basis_is_the_sweep_formula_and_a_right_handed_frame(az, el, up):
 @pytest.mark.parametrize("up", ["y", "z"])
 @pytest.mark.parametrize("name", list(bb.NAMED_VIEWS))
 def test_named_views_equal_their_angles(name, up):
-    az, el = {"front": (0, 0), "right": (90, 0), "back": (180, 0), "left": (270, 0), "top": (0, 90), "bottom": (0, -90)}[name]
+    az, el = {
+        "front": (0, 0),
+        "right": (90, 0),
+        "back": (180, 0),
+        "left": (270, 0),
+        "top": (0, 90),
+        "bottom": (0, -90),
+    }[name]
     view = bb.parse_view(name)
     assert (view.azimuth, view.elevation, view.name) == (az, el, name)
     assert bb.parse_view(name.upper()).name == name
     angles = bb.parse_view(f"{az},{el}")
     assert angles.name is None
-    for a, b in zip(bb.view_basis(view.azimuth, view.elevation, up), bb.view_basis(angles.azimuth, angles.elevation, up)):
+    for a, b in zip(
+        bb.view_basis(view.azimuth, view.elevation, up), bb.view_basis(angles.azimuth, angles.elevation, up)
+    ):
         np.testing.assert_array_equal(a, b)
     # Named views have exact axes (no 6e-17 from cos 90).
     for v in bb.view_basis(az, el, up):
@@ -321,7 +329,9 @@ def test_back_faces_flip_to_the_side_seen_or_keep_the_mesh_normal():
         front = bb.render(quad, "front", size=16, back_faces=back_faces)
         back = bb.render(quad, "back", size=16, back_faces=back_faces)
         covered = front[..., 3] > 0
-        assert covered.sum() == 100 and np.array_equal(covered, back[..., 3] > 0)  # 1 x 1 in a 16 px frame of 1.04 sqrt(2)
+        assert covered.sum() == 100 and np.array_equal(
+            covered, back[..., 3] > 0
+        )  # 1 x 1 in a 16 px frame of 1.04 sqrt(2)
         np.testing.assert_allclose(normals_of(front)[covered], [[0, 0, 1]] * covered.sum(), atol=1e-6)
         np.testing.assert_allclose(normals_of(back)[covered], [expect_back] * covered.sum(), atol=1e-6)
     # Smooth normals leaning away at a closed mesh's silhouette are not flipped:
@@ -381,7 +391,9 @@ def test_budget_refuses_before_allocating(sphere):
     assert bb.check_budget(256, 256, 1, faces=len(sphere.faces), vertices=len(sphere.vertices), max_memory=1 << 30) > 0
 
 
-@pytest.mark.parametrize("bad", [dict(size=0), dict(samples=0), dict(up="x"), dict(back_faces="both"), dict(margin=-0.1)])
+@pytest.mark.parametrize(
+    "bad", [dict(size=0), dict(samples=0), dict(up="x"), dict(back_faces="both"), dict(margin=-0.1)]
+)
 def test_bad_arguments_name_the_option(sphere, bad):
     kwargs = dict(size=8)
     kwargs.update(bad)
@@ -419,7 +431,11 @@ def test_bunny_coverage_matches_a_direct_embree_visibility_test(bunny, az, el):
     image_up = np.cross(d, right)
     x, y = plane_grid(size, radius * (1 + 2 * margin))
     origins = centre + 3 * radius * d + x.reshape(-1, 1) * right + y.reshape(-1, 1) * image_up
-    visible = RayScene(bunny.vertices, bunny.faces).occluded(origins, np.tile(-d, (len(origins), 1)), 6 * radius).reshape(size, size)
+    visible = (
+        RayScene(bunny.vertices, bunny.faces)
+        .occluded(origins, np.tile(-d, (len(origins), 1)), 6 * radius)
+        .reshape(size, size)
+    )
 
     covered = image[..., 3] > 0
     assert 0.15 < covered.mean() < 0.6

@@ -1,6 +1,7 @@
 import numpy as np
 from browser import canvas_pixels, open_page
 
+
 def test_webgl2_renders_a_colour(browser, tmp_path):
     page_html = """<!doctype html><canvas width=64 height=32></canvas><script>
     const gl = document.querySelector('canvas').getContext('webgl2', {preserveDrawingBuffer: true});

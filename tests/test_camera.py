@@ -10,8 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toonbake import billboard, geometry, preview, sweep
-from toonbake import camera as cam
+from toonbake import billboard, camera as cam, geometry, preview, sweep
 from toonbake.errors import BudgetError, OptionError
 from toonbake.meshio import Mesh
 from toonbake.procedural import icosphere, quad
@@ -100,7 +99,9 @@ def test_orthographic_rays_are_parallel_and_perspective_rays_meet_at_the_eye():
     np.testing.assert_allclose(origins, np.broadcast_to(persp.eye, (35, 3)), atol=0)
     np.testing.assert_allclose(np.linalg.norm(directions, axis=1), 1.0, atol=1e-15)
     # The eye sits where the framed sphere's silhouette fills the fov.
-    assert np.linalg.norm(persp.eye - sphere[0]) == pytest.approx(frame.half_extent / math.sin(math.radians(20.0)), rel=1e-14)
+    assert np.linalg.norm(persp.eye - sphere[0]) == pytest.approx(
+        frame.half_extent / math.sin(math.radians(20.0)), rel=1e-14
+    )
     assert tfar == pytest.approx(persp.distance + sphere[1], rel=1e-15)
     centre_ray = persp.rays(np.array([[3.5, 2.5]]))[1][0]
     np.testing.assert_allclose(centre_ray, -frame.direction, atol=1e-15)
@@ -108,7 +109,9 @@ def test_orthographic_rays_are_parallel_and_perspective_rays_meet_at_the_eye():
     # Perspective rays diverge: the corner rays are the half diagonal off the axis.
     corner = persp.rays(np.array([[0.0, 0.0]]))[1][0]
     tan = math.tan(math.radians(20.0))
-    assert math.degrees(math.acos(corner @ -frame.direction)) == pytest.approx(math.degrees(math.atan(tan * math.hypot(7, 5) / 5)), rel=1e-12)
+    assert math.degrees(math.acos(corner @ -frame.direction)) == pytest.approx(
+        math.degrees(math.atan(tan * math.hypot(7, 5) / 5)), rel=1e-12
+    )
 
 
 def test_a_cell_is_the_square_orthographic_camera():
@@ -158,7 +161,9 @@ def test_trace_a_sphere_hits_within_the_polyhedron_with_radial_normals(projectio
     # The convex polyhedron lies between its insphere (radius: the nearest
     # face plane) and the unit sphere, so every hit does too.
     fn = geometry.face_normals(ball.vertices, ball.faces)
-    inner = np.min(np.einsum("ij,ij->i", fn / np.linalg.norm(fn, axis=1, keepdims=True), ball.vertices[ball.faces[:, 0]]))
+    inner = np.min(
+        np.einsum("ij,ij->i", fn / np.linalg.norm(fn, axis=1, keepdims=True), ball.vertices[ball.faces[:, 0]])
+    )
     assert 0.99 < inner < 1
     r = np.linalg.norm(points[hit], axis=1)
     assert r.max() <= 1 + 1e-6 and r.min() >= inner - 1e-6
@@ -180,7 +185,11 @@ def test_trace_a_sphere_hits_within_the_polyhedron_with_radial_normals(projectio
     cosine = np.einsum("ij,ij->i", normals[hit], points[hit] / r[:, None])
     assert cosine.min() > math.cos(math.radians(0.5))
     # Rays whose closest approach to the centre passes outside the unit sphere miss.
-    closest = np.linalg.norm(camera.rays(xy)[0] - camera.rays(xy)[1] * np.einsum("ij,ij->i", camera.rays(xy)[0], camera.rays(xy)[1])[:, None], axis=1)
+    closest = np.linalg.norm(
+        camera.rays(xy)[0]
+        - camera.rays(xy)[1] * np.einsum("ij,ij->i", camera.rays(xy)[0], camera.rays(xy)[1])[:, None],
+        axis=1,
+    )
     assert not np.any(hit.reshape(-1)[closest > 1.0 + 1e-6])
     assert np.all(hit.reshape(-1)[closest < 0.99])
     np.testing.assert_array_equal(coverage, hit.astype(np.float32))
@@ -214,11 +223,16 @@ def test_interpolate_is_exact_on_a_linear_field():
     u, v = rng.random(500), rng.random(500)
     points = geometry.interpolate(vertices[faces], tri, (u, v))
     np.testing.assert_allclose(geometry.interpolate(corner_values, tri, (u, v)), field(points), atol=1e-12)
-    np.testing.assert_array_equal(geometry.interpolate(corner_values, tri, np.stack([u, v], axis=1)), geometry.interpolate(corner_values, tri, (u, v)))
+    np.testing.assert_array_equal(
+        geometry.interpolate(corner_values, tri, np.stack([u, v], axis=1)),
+        geometry.interpolate(corner_values, tri, (u, v)),
+    )
     # The corners themselves (c0 exactly; c0 + (c1 - c0) to rounding), and scalar (F, 3) values.
     for k, (uu, vv) in enumerate([(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)]):
         at = geometry.interpolate(corner_values, tri, (np.full(500, uu), np.full(500, vv)))
-        np.testing.assert_allclose(at, corner_values[tri, k], rtol=0, atol=0 if k == 0 else 1e-15 * np.abs(corner_values).max())
+        np.testing.assert_allclose(
+            at, corner_values[tri, k], rtol=0, atol=0 if k == 0 else 1e-15 * np.abs(corner_values).max()
+        )
     scalars = corner_values[..., 0]
     np.testing.assert_allclose(geometry.interpolate(scalars, tri, (u, v)), field(points)[:, 0], atol=1e-12)
     # The arithmetic's dtype: the values' own, or the one asked for.
@@ -229,7 +243,9 @@ def test_interpolate_is_exact_on_a_linear_field():
 
 def test_interpolate_normals_are_unit_and_zero_stays_zero():
     corner = np.array([[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]], [[1.0, 0, 0], [-1.0, 0, 0], [0, 0, 0]]], np.float32)
-    n = geometry.interpolate_normals(corner, np.array([0, 1]), (np.array([1 / 3, 0.5], np.float32), np.array([1 / 3, 0.0], np.float32)))
+    n = geometry.interpolate_normals(
+        corner, np.array([0, 1]), (np.array([1 / 3, 0.5], np.float32), np.array([1 / 3, 0.0], np.float32))
+    )
     assert n.dtype == np.float32
     np.testing.assert_allclose(n[0], np.full(3, 1 / math.sqrt(3)), atol=1e-7)
     np.testing.assert_array_equal(n[1], 0.0)
@@ -239,7 +255,10 @@ def test_budgets_share_one_block_rule_and_one_message():
     assert cam.block_bytes(10, 10, 1, 8) == 80  # never more than the image
     assert cam.block_bytes(1 << 30, 10, 1, 8) == cam.BLOCK_RAYS * 8
     assert cam.block_bytes(1 << 30, 1 << 20, 4, 8) == (1 << 22) * 8  # at least one row
-    with pytest.raises(BudgetError, match=r"^--size: a 640 x 480 preview with --samples 4 needs about 2\.0 GiB, more than --max-memory 1\.0 GiB$"):
+    with pytest.raises(
+        BudgetError,
+        match=r"^--size: a 640 x 480 preview with --samples 4 needs about 2\.0 GiB, more than --max-memory 1\.0 GiB$",
+    ):
         cam.check_budget(2 << 30, 1 << 30, what="preview", width=640, height=480, samples=4)
     assert cam.check_budget(5, 5, what="billboard", width=1, height=1, samples=1) == 5
 

@@ -2,8 +2,8 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import assert_same_outputs, files_in
+
 from toonbake.imageio import read_image
 from toonbake.meshio import load_mesh
 from toonbake.outputs import file_sha256
@@ -12,7 +12,20 @@ OUTPUTS = ["relief.bake.json", "relief.low.obj", "relief.normals.exr", "relief.n
 
 
 def bake_relief(run, mesh_dir, out, *extra):
-    return run("bake", mesh_dir / "relief.obj", "--low", mesh_dir / "quad.obj", "--size", 32, "--max-distance", 0.2, "--out-dir", out, "-q", *extra)
+    return run(
+        "bake",
+        mesh_dir / "relief.obj",
+        "--low",
+        mesh_dir / "quad.obj",
+        "--size",
+        32,
+        "--max-distance",
+        0.2,
+        "--out-dir",
+        out,
+        "-q",
+        *extra,
+    )
 
 
 def test_bake_writes_the_four_outputs_consistently(run, mesh_dir, tmp_path):
@@ -48,7 +61,19 @@ def test_texel_position_matches_its_uv(run, mesh_dir, tmp_path):
 
     ramp = procedural.heightfield(lambda x, y: 0.02 * np.sin(3 * x), lambda x, y: (0.06 * np.cos(3 * x), 0 * y), 64)
     write_obj(tmp_path / "ramp.obj", ramp)
-    r = run("bake", tmp_path / "ramp.obj", "--low", mesh_dir / "quad.obj", "--size", 16, "--max-distance", 0.2, "--out-dir", tmp_path / "o", "-q")
+    r = run(
+        "bake",
+        tmp_path / "ramp.obj",
+        "--low",
+        mesh_dir / "quad.obj",
+        "--size",
+        16,
+        "--max-distance",
+        0.2,
+        "--out-dir",
+        tmp_path / "o",
+        "-q",
+    )
     assert r.code == 0, r.err
     n = read_image(tmp_path / "o" / "ramp.normals.exr").pixels[..., :3] * 2 - 1
     u = (np.arange(16) + 0.5) / 16
@@ -59,7 +84,20 @@ def test_texel_position_matches_its_uv(run, mesh_dir, tmp_path):
 
 def test_two_runs_give_byte_identical_outputs(run, mesh_dir, tmp_path):
     for d in ("a", "b"):
-        r = run("bake", mesh_dir / "relief.obj", "--faces", 300, "--size", 32, "--samples", 4, "--out-dir", tmp_path / d, "-q", "--allow-misses")
+        r = run(
+            "bake",
+            mesh_dir / "relief.obj",
+            "--faces",
+            300,
+            "--size",
+            32,
+            "--samples",
+            4,
+            "--out-dir",
+            tmp_path / d,
+            "-q",
+            "--allow-misses",
+        )
         assert r.code == 0, r.err
     assert_same_outputs(tmp_path / "a", tmp_path / "b", OUTPUTS)
 
@@ -67,7 +105,9 @@ def test_two_runs_give_byte_identical_outputs(run, mesh_dir, tmp_path):
 def test_print_outputs_and_depfile(run, mesh_dir, tmp_path):
     r = run("bake", mesh_dir / "relief.obj", "--out-dir", tmp_path / "x", "--name", "rock", "--print-outputs")
     assert r.code == 0
-    assert r.out.splitlines() == [str(tmp_path / "x" / f"rock.{s}") for s in ("normals.exr", "normals.png", "low.obj", "bake.json")]
+    assert r.out.splitlines() == [
+        str(tmp_path / "x" / f"rock.{s}") for s in ("normals.exr", "normals.png", "low.obj", "bake.json")
+    ]
     assert not (tmp_path / "x").exists()
     dep = tmp_path / "rock.d"
     r = bake_relief(run, mesh_dir, tmp_path / "o", "--depfile", dep, "--name", "rock")
@@ -126,7 +166,10 @@ def bad_files(tmp_path, mesh_dir):
         p.write_text(text)
         paths[name] = str(p)
     ply = tmp_path / "truncated.ply"
-    ply.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\nproperty float z\nelement face 50\nproperty list uchar int vertex_indices\nend_header\n" + b"\0" * 40)
+    ply.write_bytes(
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\nproperty float z\nelement face 50\nproperty list uchar int vertex_indices\nend_header\n"
+        + b"\0" * 40
+    )
     paths["truncated"] = str(ply)
     fbx = tmp_path / "broken.fbx"  # a binary FBX header, then nothing that parses
     fbx.write_bytes(b"Kaydara FBX Binary  \x00\x1a\x00\xe8\x1c\x00\x00" + b"\xff" * 40)
@@ -213,7 +256,20 @@ def test_exr_half_writes_half_floats_of_the_same_map(run, mesh_dir, tmp_path):
 
 def test_decimator_meshoptimizer_bakes_the_automatic_path(run, mesh_dir, tmp_path):
     pytest.importorskip("meshoptimizer")
-    r = run("bake", mesh_dir / "relief.obj", "--faces", 300, "--decimator", "meshoptimizer", "--size", 32, "--out-dir", tmp_path, "-q", "--allow-misses")
+    r = run(
+        "bake",
+        mesh_dir / "relief.obj",
+        "--faces",
+        300,
+        "--decimator",
+        "meshoptimizer",
+        "--size",
+        32,
+        "--out-dir",
+        tmp_path,
+        "-q",
+        "--allow-misses",
+    )
     assert r.code == 0, r.err
     report = json.loads((tmp_path / "relief.bake.json").read_text())
     assert report["options"]["decimator"] == "meshoptimizer"

@@ -5,11 +5,10 @@ import json
 
 import numpy as np
 import pytest
+from conftest import files_in
 from scipy import ndimage
 
-from conftest import files_in
-from toonbake import billboard as bb
-from toonbake import procedural
+from toonbake import billboard as bb, procedural
 from toonbake.imageio import read_image
 from toonbake.meshio import load_mesh, write_obj
 
@@ -84,7 +83,21 @@ def test_two_runs_give_byte_identical_outputs(run, blob_obj, tmp_path):
     for k in range(2):
         folder = tmp_path / f"run{k}"
         for ext in ("png", "exr"):
-            assert run("billboard", blob_obj, "-o", folder / f"b.{ext}", "--views", "front,10:30", "--size", 40, "--samples", 3).code == 0
+            assert (
+                run(
+                    "billboard",
+                    blob_obj,
+                    "-o",
+                    folder / f"b.{ext}",
+                    "--views",
+                    "front,10:30",
+                    "--size",
+                    40,
+                    "--samples",
+                    3,
+                ).code
+                == 0
+            )
         digests.append({name: (folder / name).read_bytes() for name in files_in(folder)})
     assert digests[0].keys() == {"b.png", "b.exr", "b.json"}
     assert digests[0] == digests[1]
@@ -102,7 +115,18 @@ def test_views_make_a_row_equal_to_single_views(run, blob_obj, tmp_path):
     for k, name in enumerate(["front", "right", "back", "left"]):
         np.testing.assert_array_equal(sheet[:, 24 * k : 24 * (k + 1)], bb.render(mesh, name, size=24))
     # --view repeated is the same sheet.
-    assert run("billboard", blob_obj, "-o", tmp_path / "again.exr", *sum((["--view", v] for v in ["front", "90,0", "back", "270,0"]), []), "--size", 24).code == 0
+    assert (
+        run(
+            "billboard",
+            blob_obj,
+            "-o",
+            tmp_path / "again.exr",
+            *sum((["--view", v] for v in ["front", "90,0", "back", "270,0"]), []),
+            "--size",
+            24,
+        ).code
+        == 0
+    )
     np.testing.assert_array_equal(read_image(tmp_path / "again.exr").pixels, sheet)
 
 
@@ -113,7 +137,10 @@ def test_octahedral_atlas_and_its_cell_directions(run, blob_obj, tmp_path):
     image = read_image(tmp_path / "octa.exr")
     assert image.pixels.shape == (n * size, n * size, 4) and image.attributes["toonbake:layout"] == "octahedral"
     report = json.loads((tmp_path / "octa.json").read_text())
-    assert report["layout"]["kind"] == "octahedral" and (report["layout"]["columns"], report["layout"]["rows"]) == (n, n)
+    assert report["layout"]["kind"] == "octahedral" and (report["layout"]["columns"], report["layout"]["rows"]) == (
+        n,
+        n,
+    )
     cells = report["cells"]
     assert len(cells) == n * n
     mesh = load_mesh(blob_obj)
@@ -122,7 +149,9 @@ def test_octahedral_atlas_and_its_cell_directions(run, blob_obj, tmp_path):
         assert abs(np.linalg.norm(d) - 1) < 1e-12
         p, q = cell["octahedral"]
         assert (p, q) == (2 * cell["column"] / (n - 1) - 1, 1 - 2 * cell["row"] / (n - 1))
-        np.testing.assert_allclose(d, bb.octahedral_direction(p, q) @ np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]]), atol=1e-12)
+        np.testing.assert_allclose(
+            d, bb.octahedral_direction(p, q) @ np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]]), atol=1e-12
+        )
         np.testing.assert_allclose(d, bb.view_direction(cell["azimuth"], cell["elevation"]), atol=1e-9)
     by_grid = {(c["column"], c["row"]): c for c in cells}
     assert by_grid[2, 2]["name"] == "top" and by_grid[2, 4]["name"] == "front" and by_grid[0, 0]["name"] == "bottom"
@@ -263,6 +292,20 @@ def test_help_lists_the_command_and_its_options(run):
     assert r.code == 0 and "billboard" in r.out
     r = run("billboard", "--help")
     assert r.code == 0
-    for option in ["--view", "--views", "--octahedral", "--up", "--size", "--margin", "--samples", "--back-faces", "--json", "--max-memory", "--depfile", "--print-outputs", "--quiet"]:
+    for option in [
+        "--view",
+        "--views",
+        "--octahedral",
+        "--up",
+        "--size",
+        "--margin",
+        "--samples",
+        "--back-faces",
+        "--json",
+        "--max-memory",
+        "--depfile",
+        "--print-outputs",
+        "--quiet",
+    ]:
         assert option in r.out
     assert "-z (top)" in " ".join(r.out.split())

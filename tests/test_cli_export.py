@@ -3,8 +3,8 @@ read back by trimesh and by our own chunk parser; bad input."""
 
 import numpy as np
 import pytest
-
 from conftest import cli, files_in
+
 from toonbake import gltf, procedural
 from toonbake.imageio import write_image
 from toonbake.meshio import load_mesh, write_obj
@@ -32,7 +32,9 @@ def test_export_writes_a_glb_that_reads_back_with_the_right_texture(run, baked, 
 
     doc, binary = gltf.read_glb(out.read_bytes())
     prim = doc["meshes"][0]["primitives"][0]
-    np.testing.assert_array_equal(gltf.accessor_array(doc, binary, prim["attributes"]["POSITION"]), low.vertices.astype(np.float32))
+    np.testing.assert_array_equal(
+        gltf.accessor_array(doc, binary, prim["attributes"]["POSITION"]), low.vertices.astype(np.float32)
+    )
     uv = gltf.accessor_array(doc, binary, prim["attributes"]["TEXCOORD_0"])
     np.testing.assert_array_equal(uv, np.stack([low.uvs[:, 0], 1.0 - low.uvs[:, 1]], axis=1).astype(np.float32))
     np.testing.assert_allclose(gltf.accessor_array(doc, binary, prim["attributes"]["NORMAL"]), low.normals, atol=1e-7)
@@ -50,12 +52,26 @@ def test_export_writes_a_glb_that_reads_back_with_the_right_texture(run, baked, 
     texture = np.asarray(geometry.visual.material.baseColorTexture.convert("RGBA"), dtype=np.float32) / 255
     from toonbake.imageio import read_image
 
-    np.testing.assert_array_equal(np.rint(texture * 255), np.rint(read_image(baked / "rock.three-tone.png").pixels * 255))
+    np.testing.assert_array_equal(
+        np.rint(texture * 255), np.rint(read_image(baked / "rock.three-tone.png").pixels * 255)
+    )
 
 
 def test_normal_map_is_embedded_as_an_object_space_extra(run, baked, tmp_path):
     out = tmp_path / "rock.glb"
-    r = run("export", baked / "rock.low.obj", "--texture", baked / "rock.three-tone.png", "--normal-map", baked / "rock.normals.png", "-o", out, "--name", "boulder", "-q")
+    r = run(
+        "export",
+        baked / "rock.low.obj",
+        "--texture",
+        baked / "rock.three-tone.png",
+        "--normal-map",
+        baked / "rock.normals.png",
+        "-o",
+        out,
+        "--name",
+        "boulder",
+        "-q",
+    )
     assert r.code == 0 and r.err == ""
     doc, binary = gltf.read_glb(out.read_bytes())
     material = doc["materials"][0]
@@ -67,7 +83,18 @@ def test_normal_map_is_embedded_as_an_object_space_extra(run, baked, tmp_path):
 
 
 def test_two_exports_are_byte_identical_and_depfile(run, baked, tmp_path):
-    args = [baked / "rock.low.obj", "--texture", baked / "rock.three-tone.png", "--normal-map", baked / "rock.normals.png", "--alpha-mode", "mask", "--up", "z", "-q"]
+    args = [
+        baked / "rock.low.obj",
+        "--texture",
+        baked / "rock.three-tone.png",
+        "--normal-map",
+        baked / "rock.normals.png",
+        "--alpha-mode",
+        "mask",
+        "--up",
+        "z",
+        "-q",
+    ]
     assert run("export", *args, "-o", tmp_path / "a.glb", "--depfile", tmp_path / "a.d").code == 0
     assert run("export", *args, "-o", tmp_path / "b.glb").code == 0
     assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
@@ -151,6 +178,7 @@ def _normal_texture(path):
 
 def test_tangent_from_the_baked_tangent_map_and_from_the_object_space_map(run, baked_tangent, tmp_path):
     from conftest import angle_deg
+
     from toonbake.conventions import decode_normals
     from toonbake.tangent import read_tangents
 
@@ -159,7 +187,18 @@ def test_tangent_from_the_baked_tangent_map_and_from_the_object_space_map(run, b
     r = run(*base, "--normals", d / "rock.tangent.png", "-o", tmp_path / "baked.glb")
     assert r.code == 0, r.err
     assert "tangent-space normalTexture (as baked) and TANGENT" in r.err and r.err.count("\n") == 1
-    r = run(*base, "--normals", d / "rock.normals.png", "--material", "pbr", "-o", tmp_path / "converted.glb", "--depfile", tmp_path / "c.d", "-q")
+    r = run(
+        *base,
+        "--normals",
+        d / "rock.normals.png",
+        "--material",
+        "pbr",
+        "-o",
+        tmp_path / "converted.glb",
+        "--depfile",
+        tmp_path / "c.d",
+        "-q",
+    )
     assert r.code == 0 and r.err == ""
     assert str(d / "rock.normals.png") in (tmp_path / "c.d").read_text()
     assert_clean(tmp_path / "baked.glb", tmp_path / "converted.glb")
@@ -179,7 +218,16 @@ def test_tangent_from_the_baked_tangent_map_and_from_the_object_space_map(run, b
 
 def test_tangent_exports_are_byte_identical(run, baked_tangent, tmp_path):
     d = baked_tangent
-    args = [d / "rock.low.obj", "--texture", d / "rock.toon.png", "--normal-map", "tangent", "--normals", d / "rock.normals.png", "-q"]
+    args = [
+        d / "rock.low.obj",
+        "--texture",
+        d / "rock.toon.png",
+        "--normal-map",
+        "tangent",
+        "--normals",
+        d / "rock.normals.png",
+        "-q",
+    ]
     assert run("export", *args, "-o", tmp_path / "a.glb").code == 0
     assert run("export", *args, "-o", tmp_path / "b.glb").code == 0
     assert (tmp_path / "a.glb").read_bytes() == (tmp_path / "b.glb").read_bytes()
@@ -190,9 +238,18 @@ def test_tangent_exports_are_byte_identical(run, baked_tangent, tmp_path):
     [
         (["--normal-map", "tangent"], "--normal-map tangent needs --normals"),
         (["--normals", "D/rock.normals.png"], "--normals is the map of --normal-map tangent"),
-        (["--normal-map", "tangent", "--normals", "D/rock.tangent.png", "--tangents", "D/none.txt"], "none.txt: no such file"),
-        (["--normal-map", "tangent", "--normals", "D/rock.normals.png", "--tangents", "D/rock.low.tangents.txt"], "its tangents are computed on LOW"),
-        (["--normal-map", "tangent", "--normals", "D/rock.tangent.png", "--tangents", "D/short.txt"], "tangents for 401 vertices"),
+        (
+            ["--normal-map", "tangent", "--normals", "D/rock.tangent.png", "--tangents", "D/none.txt"],
+            "none.txt: no such file",
+        ),
+        (
+            ["--normal-map", "tangent", "--normals", "D/rock.normals.png", "--tangents", "D/rock.low.tangents.txt"],
+            "its tangents are computed on LOW",
+        ),
+        (
+            ["--normal-map", "tangent", "--normals", "D/rock.tangent.png", "--tangents", "D/short.txt"],
+            "tangents for 401 vertices",
+        ),
         (["--normal-map", "tangent", "--normals", "D/down.png"], "green-down tangent map"),
         (["--rim", "0.3"], "--rim is an MToon parameter: it needs --material mtoon"),
         (["--material", "mtoon", "--ramp", "no-such-ramp"], "no-such-ramp"),
@@ -207,7 +264,13 @@ def test_tangent_bad_input(run, baked_tangent, tmp_path, args, message):
     if not (d / "short.txt").exists():
         write_tangents(str(d / "short.txt"), read_tangents(d / "rock.low.tangents.txt")[:5])
         image = read_image(d / "rock.tangent.png")
-        write_image(d / "down.png", image.pixels, dtype="uint16", colorspace="linear", attributes={"toonbake:map": "tangent", "toonbake:tangent_green": "down"})
+        write_image(
+            d / "down.png",
+            image.pixels,
+            dtype="uint16",
+            colorspace="linear",
+            attributes={"toonbake:map": "tangent", "toonbake:tangent_green": "down"},
+        )
     resolved = [str(a).replace("D/", f"{d}/") for a in args]
     r = run("export", d / "rock.low.obj", "--texture", d / "rock.toon.png", *resolved, "-o", tmp_path / "x.glb")
     assert r.code in (1, 2) and r.err.startswith("toonbake: error: ") and r.err.count("\n") == 1, r.err
@@ -217,14 +280,30 @@ def test_tangent_bad_input(run, baked_tangent, tmp_path, args, message):
 
 def test_export_mtoon_from_a_ramp_file(run, baked, tmp_path):
     from gltf_validate import assert_clean
+
     from toonbake.imageio import srgb_to_linear
 
     ramp = np.zeros((1, 8, 3), np.float32)
     ramp[0, :2] = (0.2, 0.3, 0.6)  # dark end: t < 2/8
     ramp[0, 2:] = (1.0, 0.9, 0.8)
     write_image(tmp_path / "ramp.png", ramp, dtype="uint8", colorspace="srgb")
-    args = [baked / "rock.low.obj", "--texture", baked / "rock.three-tone.png", "--material", "mtoon", "--ramp", tmp_path / "ramp.png",
-            "--rim", "0.2", "--rim-color", "#ffeecc", "--outline-width", "0.01", "--outline-color", "#102030"]
+    args = [
+        baked / "rock.low.obj",
+        "--texture",
+        baked / "rock.three-tone.png",
+        "--material",
+        "mtoon",
+        "--ramp",
+        tmp_path / "ramp.png",
+        "--rim",
+        "0.2",
+        "--rim-color",
+        "#ffeecc",
+        "--outline-width",
+        "0.01",
+        "--outline-color",
+        "#102030",
+    ]
     r = run("export", *args, "-o", tmp_path / "a.glb", "--depfile", tmp_path / "a.d")
     assert r.code == 0 and "MToon from ramp ramp.png" in r.err, r.err
     assert str(tmp_path / "ramp.png") in (tmp_path / "a.d").read_text()

@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import assert_same_outputs, files_in
+
 from toonbake.imageio import read_image
 from toonbake.meshio import load_mesh
 from toonbake.tangent import read_tangents, vertex_tangents
@@ -40,7 +40,16 @@ def baked(tmp_path_factory, mesh_dir):
 
 def test_every_map_is_written_as_exr_and_16_bit_png(baked):
     assert files_in(baked) == FILES
-    channels = {"normals": 4, "tangent": 4, "ao": 1, "curvature": 1, "height": 1, "position": 4, "misses": 1, "distance": 1}
+    channels = {
+        "normals": 4,
+        "tangent": 4,
+        "ao": 1,
+        "curvature": 1,
+        "height": 1,
+        "position": 4,
+        "misses": 1,
+        "distance": 1,
+    }
     for name, c in channels.items():
         exr = read_image(baked / f"relief.{name}.exr")
         assert exr.pixels.shape == (32, 32, c) and exr.bits == 32, name
@@ -63,11 +72,15 @@ def test_report_records_the_maps(baked):
     assert report["maps"] == ALL.split(",") and report["options"]["maps"] == ALL.split(",")
     info = report["map_info"]
     height = read_image(baked / "relief.height.exr").pixels
-    assert info["height"]["min"] == pytest.approx(float(height.min())) and info["height"]["max"] == pytest.approx(float(height.max()))
+    assert info["height"]["min"] == pytest.approx(float(height.min())) and info["height"]["max"] == pytest.approx(
+        float(height.max())
+    )
     assert info["tangent"] == {"basis": "MikkTSpace", "green": "up"}
     assert info["ao"]["rays"] == 16 and report["ao"]["rays_cast"] == 16 * report["samples"]["total"]
     assert info["curvature"]["radius"] > 0
-    assert {"map_tangent", "map_ao", "map_curvature", "map_height", "map_position", "tangents", "curvature"} <= set(report["seconds"])
+    assert {"map_tangent", "map_ao", "map_curvature", "map_height", "map_position", "tangents", "curvature"} <= set(
+        report["seconds"]
+    )
     assert set(report["outputs"]) == {f.split(".", 1)[1] for f in FILES}
     exr = read_image(baked / "relief.curvature.exr")
     assert float(exr.attributes["toonbake:curvature_radius"]) == info["curvature"]["radius"]
@@ -86,10 +99,15 @@ def test_outputs_are_byte_identical_between_runs(run, mesh_dir, tmp_path):
 
 
 def test_print_outputs_lists_the_maps_and_the_depfile_names_them(run, mesh_dir, tmp_path):
-    r = run("bake", mesh_dir / "relief.obj", "--out-dir", tmp_path / "x", "--maps", "ao,position,normals", "--print-outputs")
+    r = run(
+        "bake", mesh_dir / "relief.obj", "--out-dir", tmp_path / "x", "--maps", "ao,position,normals", "--print-outputs"
+    )
     assert r.code == 0
     stem = tmp_path / "x" / "relief"
-    assert r.out.splitlines() == [f"{stem}.{s}" for s in ("normals.exr", "normals.png", "ao.exr", "ao.png", "position.exr", "low.obj", "bake.json")]
+    assert r.out.splitlines() == [
+        f"{stem}.{s}"
+        for s in ("normals.exr", "normals.png", "ao.exr", "ao.png", "position.exr", "low.obj", "bake.json")
+    ]
     r = bake_maps(run, mesh_dir, tmp_path / "o", "--depfile", tmp_path / "d.d", maps="height,tangent")
     assert r.code == 0, r.err
     targets = (tmp_path / "d.d").read_text().split(":")[0].split()
@@ -110,7 +128,20 @@ def test_green_down_flips_the_tangent_maps_green(run, mesh_dir, tmp_path, baked)
 
 
 def test_stderr_summary_names_the_maps_and_ao_throughput(run, mesh_dir, tmp_path):
-    r = run("bake", mesh_dir / "relief.obj", "--low", mesh_dir / "quad.obj", "--size", 16, "--max-distance", 0.2, "--out-dir", tmp_path, "--maps", "ao,height")
+    r = run(
+        "bake",
+        mesh_dir / "relief.obj",
+        "--low",
+        mesh_dir / "quad.obj",
+        "--size",
+        16,
+        "--max-distance",
+        0.2,
+        "--out-dir",
+        tmp_path,
+        "--maps",
+        "ao,height",
+    )
     assert r.code == 0 and r.out == ""
     assert "maps ao,height" in r.err and "Mrays/s" in r.err and "relief.ao.exr" in r.err
 
@@ -133,7 +164,19 @@ BAD = [
 @pytest.mark.parametrize("args,code,message", BAD, ids=[" ".join(a) for a, _, _ in BAD])
 def test_bad_map_options_one_line_error_and_nothing_written(run, mesh_dir, tmp_path, args, code, message):
     out = tmp_path / "out"
-    r = run("bake", mesh_dir / "relief.obj", "--low", mesh_dir / "quad.obj", "--size", 8, "--max-distance", 0.2, "--out-dir", out, *args)
+    r = run(
+        "bake",
+        mesh_dir / "relief.obj",
+        "--low",
+        mesh_dir / "quad.obj",
+        "--size",
+        8,
+        "--max-distance",
+        0.2,
+        "--out-dir",
+        out,
+        *args,
+    )
     assert r.code == code, r.err
     lines = r.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("toonbake: error: ") and message in lines[0], r.err
@@ -154,10 +197,36 @@ def test_shade_draws_crease_lines_from_the_curvature_map(run, baked, tmp_path):
     normals, curvature = baked / "relief.normals.png", baked / "relief.curvature.png"
     plain, lined, only = (tmp_path / f"{n}.png" for n in ("plain", "lined", "only"))
     assert run("shade", normals, "-o", plain, "-q").code == 0
-    r = run("shade", normals, "-o", lined, "-q", "--curvature", curvature, "--curvature-threshold", 0.6, "--depfile", tmp_path / "s.d")
+    r = run(
+        "shade",
+        normals,
+        "-o",
+        lined,
+        "-q",
+        "--curvature",
+        curvature,
+        "--curvature-threshold",
+        0.6,
+        "--depfile",
+        tmp_path / "s.d",
+    )
     assert r.code == 0, r.err
     assert str(curvature) in (tmp_path / "s.d").read_text()
-    assert run("shade", normals, "-o", only, "-q", "--no-edges", "--curvature", baked / "relief.curvature.exr", "--curvature-threshold", 0.6).code == 0
+    assert (
+        run(
+            "shade",
+            normals,
+            "-o",
+            only,
+            "-q",
+            "--no-edges",
+            "--curvature",
+            baked / "relief.curvature.exr",
+            "--curvature-threshold",
+            0.6,
+        ).code
+        == 0
+    )
     c = read_image(curvature).pixels[..., 0]
     lines = np.abs(2 * c - 1) > 0.6
     assert lines.any() and not lines.all()

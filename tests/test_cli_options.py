@@ -116,9 +116,23 @@ def test_the_cli_bake_draws_progress_on_a_pty(tmp_path):
 
     write_obj(tmp_path / "high.obj", procedural.icosphere(4))
     primary, secondary = pty.openpty()
-    cmd = [sys.executable, "-c", "from toonbake_cli.main import main; main()", "bake", str(tmp_path / "high.obj"), "--faces", "300", "--size", "256", "--out-dir", str(tmp_path)]
+    cmd = [
+        sys.executable,
+        "-c",
+        "from toonbake_cli.main import main; main()",
+        "bake",
+        str(tmp_path / "high.obj"),
+        "--faces",
+        "300",
+        "--size",
+        "256",
+        "--out-dir",
+        str(tmp_path),
+    ]
     env = dict(os.environ, TOONBAKE_PROGRESS_DELAY="0")
-    proc = subprocess.run(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=secondary, env=env, timeout=300)
+    proc = subprocess.run(
+        cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=secondary, env=env, timeout=300
+    )
     os.close(secondary)
     out = b""
     while True:

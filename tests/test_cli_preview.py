@@ -5,12 +5,11 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import cli, files_in
-from toonbake import animation
+
+from toonbake import animation, procedural
 from toonbake.imageio import read_image
 from toonbake.meshio import Mesh, write_obj
-from toonbake import procedural
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +38,11 @@ def test_texture_preview_writes_the_image_and_a_sidecar(run, baked, tmp_path):
     assert report["kind"] == "preview" and report["image"]["low"] == "texture"
     assert report["inputs"]["textures"][0]["path"] == str(baked / "ball.three-tone.png")
     (frame,) = report["frames"]
-    assert frame["file"] == "ball.preview.png" and frame["camera"]["azimuth"] == 30.0 and frame["camera"]["elevation"] == 20.0
+    assert (
+        frame["file"] == "ball.preview.png"
+        and frame["camera"]["azimuth"] == 30.0
+        and frame["camera"]["elevation"] == 20.0
+    )
     assert "compare" not in report
 
 
@@ -48,8 +51,22 @@ def test_live_shading_equals_a_preview_of_shades_output(run, baked, tmp_path):
     with the same options (up to that 8-bit file's rounding)."""
     options = ["--ramp", "three-tone", "--edge-threshold", "0.01", "--edge-width", "1", "--light", "-0.5,0.4,1"]
     assert run("shade", baked / "ball.normals.png", "-o", tmp_path / "toon.png", *options).code == 0
-    common = [baked / "ball.low.obj", "--size", "64x48", "--view", "200,-10", "--projection", "perspective", "--shading", "atlas", "-q"]
-    assert run("preview", *common, "--normal-map", baked / "ball.normals.png", *options, "-o", tmp_path / "live.png").code == 0
+    common = [
+        baked / "ball.low.obj",
+        "--size",
+        "64x48",
+        "--view",
+        "200,-10",
+        "--projection",
+        "perspective",
+        "--shading",
+        "atlas",
+        "-q",
+    ]
+    assert (
+        run("preview", *common, "--normal-map", baked / "ball.normals.png", *options, "-o", tmp_path / "live.png").code
+        == 0
+    )
     assert run("preview", *common, "--texture", tmp_path / "toon.png", "-o", tmp_path / "file.png").code == 0
     live = read_image(tmp_path / "live.png").pixels
     textured = read_image(tmp_path / "file.png").pixels
@@ -59,7 +76,20 @@ def test_live_shading_equals_a_preview_of_shades_output(run, baked, tmp_path):
 
 def test_compare_reports_the_figure_on_stderr_and_in_the_sidecar(run, baked, tmp_path):
     out = tmp_path / "cmp.png"
-    r = run("preview", baked / "ball.low.obj", "--normal-map", baked / "ball.normals.png", "--compare", baked / "ball.obj", "-o", out, "--size", "64x64", "--difference", tmp_path / "diff.png")
+    r = run(
+        "preview",
+        baked / "ball.low.obj",
+        "--normal-map",
+        baked / "ball.normals.png",
+        "--compare",
+        baked / "ball.obj",
+        "-o",
+        out,
+        "--size",
+        "64x64",
+        "--difference",
+        tmp_path / "diff.png",
+    )
     assert r.code == 0, r.err
     lines = r.err.splitlines()
     assert len(lines) == 2 and "normals differ from" in lines[1] and "(normal map)" in lines[1]
@@ -68,11 +98,23 @@ def test_compare_reports_the_figure_on_stderr_and_in_the_sidecar(run, baked, tmp
     assert figure["low_normals"] == "normal map" and figure["pixels"] > 1500
     assert 0 < figure["mean_deg"] < 0.6  # the sphere: near zero
     assert f"{figure['mean_deg']:.3f} deg" in lines[1]
-    assert report["frames"][0]["compare"] == {k: figure[k] for k in ("pixels", "mean_deg", "median_deg", "p95_deg", "max_deg")}
+    assert report["frames"][0]["compare"] == {
+        k: figure[k] for k in ("pixels", "mean_deg", "median_deg", "p95_deg", "max_deg")
+    }
     assert read_image(out).pixels.shape == (64, 128, 4)  # low | high
     assert read_image(tmp_path / "diff.png").pixels.shape == (64, 64, 4)
 
-    r = run("preview", baked / "ball.low.obj", "--compare", baked / "ball.obj", "-o", tmp_path / "bare.png", "--size", "64x64", "-q")
+    r = run(
+        "preview",
+        baked / "ball.low.obj",
+        "--compare",
+        baked / "ball.obj",
+        "-o",
+        tmp_path / "bare.png",
+        "--size",
+        "64x64",
+        "-q",
+    )
     assert r.code == 0 and r.err == ""
     bare = json.loads((tmp_path / "bare.json").read_text())["compare"]
     assert bare["low_normals"].startswith("low mesh normals") and bare["mean_deg"] > 2 * figure["mean_deg"]
@@ -83,8 +125,25 @@ def test_turntable_frames_sheet_and_apng(run, baked, tmp_path):
 
     pattern = tmp_path / "spin" / "ball.%03d.png"
     r = run(
-        "preview", baked / "ball.low.obj", "--texture", baked / "ball.cool-warm.png", "-o", pattern, "--turntable", 6,
-        "--size", "24x20", "--sheet", tmp_path / "sheet.png", "--columns", 3, "--apng", tmp_path / "spin.apng", "--background", "#336699", "-q",
+        "preview",
+        baked / "ball.low.obj",
+        "--texture",
+        baked / "ball.cool-warm.png",
+        "-o",
+        pattern,
+        "--turntable",
+        6,
+        "--size",
+        "24x20",
+        "--sheet",
+        tmp_path / "sheet.png",
+        "--columns",
+        3,
+        "--apng",
+        tmp_path / "spin.apng",
+        "--background",
+        "#336699",
+        "-q",
     )
     assert r.code == 0, r.err
     assert files_in(tmp_path / "spin") == [f"ball.{k:03d}.png" for k in range(6)] + ["ball.preview.json"]
@@ -103,7 +162,19 @@ def test_turntable_frames_sheet_and_apng(run, baked, tmp_path):
 def test_view_space_light_follows_the_camera(run, baked, tmp_path):
     """A headlight (0,0,1 in the camera's frame): every turntable frame
     shows the same lit centre; an object-space light does not."""
-    args = [baked / "ball.low.obj", "--normal-map", baked / "ball.normals.png", "--turntable", 4, "--size", "32x32", "--ramp", "cool-warm", "--no-edges", "-q"]
+    args = [
+        baked / "ball.low.obj",
+        "--normal-map",
+        baked / "ball.normals.png",
+        "--turntable",
+        4,
+        "--size",
+        "32x32",
+        "--ramp",
+        "cool-warm",
+        "--no-edges",
+        "-q",
+    ]
     assert run("preview", *args, "--light", "0,0,1", "--light-space", "view", "-o", tmp_path / "head.%d.png").code == 0
     assert run("preview", *args, "--light", "0,0,1", "-o", tmp_path / "fixed.%d.png").code == 0
     head = [read_image(tmp_path / f"head.{k}.png").pixels[16, 16] for k in range(4)]
@@ -116,34 +187,84 @@ def test_view_space_light_follows_the_camera(run, baked, tmp_path):
 
 def test_contact_sheet_has_a_labelled_cell_per_variant(run, baked, tmp_path):
     r = run(
-        "preview", baked / "ball.low.obj", "-o", tmp_path / "p.png", "--size", "48x32", "-q",
-        "--normal-map", baked / "ball.normals.png", "--compare", baked / "ball.obj",
-        "--texture", baked / "ball.three-tone.png", "--texture", baked / "ball.cool-warm.png",
-        "--contact-sheet", tmp_path / "sheet.png",
+        "preview",
+        baked / "ball.low.obj",
+        "-o",
+        tmp_path / "p.png",
+        "--size",
+        "48x32",
+        "-q",
+        "--normal-map",
+        baked / "ball.normals.png",
+        "--compare",
+        baked / "ball.obj",
+        "--texture",
+        baked / "ball.three-tone.png",
+        "--texture",
+        baked / "ball.cool-warm.png",
+        "--contact-sheet",
+        tmp_path / "sheet.png",
     )
     assert r.code == 0, r.err
     sheet = read_image(tmp_path / "sheet.png").pixels
     cell = 32 + animation.LABEL_HEIGHT
     assert sheet.shape == (2 * cell, 2 * 48, 4)  # high, low + map, two toons: 2 x 2
     report = json.loads((tmp_path / "p.json").read_text())
-    assert report["previews"]["contact_sheet_panels"] == ["high: ball.obj", "low + normal map (two-tone)", "ball.three-tone.png", "ball.cool-warm.png"]
+    assert report["previews"]["contact_sheet_panels"] == [
+        "high: ball.obj",
+        "low + normal map (two-tone)",
+        "ball.three-tone.png",
+        "ball.cool-warm.png",
+    ]
     strip = sheet[: animation.LABEL_HEIGHT, :48]
     assert np.all(strip[..., 3] == 1) and (strip[..., 0] < 0.5).any()  # a label is drawn
-    r = run("preview", baked / "ball.low.obj", "-o", tmp_path / "q.png", "--size", "16", "--columns", 1, "-q",
-            "--texture", baked / "ball.three-tone.png", "--texture", baked / "ball.cool-warm.png", "--contact-sheet", tmp_path / "col.png")
+    r = run(
+        "preview",
+        baked / "ball.low.obj",
+        "-o",
+        tmp_path / "q.png",
+        "--size",
+        "16",
+        "--columns",
+        1,
+        "-q",
+        "--texture",
+        baked / "ball.three-tone.png",
+        "--texture",
+        baked / "ball.cool-warm.png",
+        "--contact-sheet",
+        tmp_path / "col.png",
+    )
     assert r.code == 0, r.err
     assert read_image(tmp_path / "col.png").pixels.shape == (2 * (16 + animation.LABEL_HEIGHT), 16, 4)
 
 
 def test_two_runs_are_byte_identical(run, baked, tmp_path):
     args = [
-        baked / "ball.low.obj", "--normal-map", baked / "ball.normals.png", "--compare", baked / "ball.obj", "--size", "40x32",
-        "--samples", 4, "--turntable", 3, "--sheet", "SHEET", "--contact-sheet", "CONTACT", "-q",
+        baked / "ball.low.obj",
+        "--normal-map",
+        baked / "ball.normals.png",
+        "--compare",
+        baked / "ball.obj",
+        "--size",
+        "40x32",
+        "--samples",
+        4,
+        "--turntable",
+        3,
+        "--sheet",
+        "SHEET",
+        "--contact-sheet",
+        "CONTACT",
+        "-q",
     ]
     outputs = []
     for k in range(2):
         folder = tmp_path / f"run{k}"
-        resolved = [str(a).replace("SHEET", str(folder / "sheet.png")).replace("CONTACT", str(folder / "contact.png")) for a in args]
+        resolved = [
+            str(a).replace("SHEET", str(folder / "sheet.png")).replace("CONTACT", str(folder / "contact.png"))
+            for a in args
+        ]
         assert run("preview", *resolved, "-o", folder / "f.%02d.png").code == 0
         outputs.append({name: (folder / name).read_bytes() for name in files_in(folder)})
     assert outputs[0].keys() == outputs[1].keys() and len(outputs[0]) == 6
@@ -151,8 +272,27 @@ def test_two_runs_are_byte_identical(run, baked, tmp_path):
 
 
 def test_print_outputs_and_depfile(run, baked, tmp_path):
-    args = [baked / "ball.low.obj", "--normal-map", baked / "ball.normals.png", "--texture", baked / "ball.three-tone.png", "--compare", baked / "ball.obj",
-            "-o", tmp_path / "t.%d.png", "--turntable", 2, "--apng", tmp_path / "t.apng", "--contact-sheet", tmp_path / "c.png", "--depfile", tmp_path / "t.d", "--size", "16"]
+    args = [
+        baked / "ball.low.obj",
+        "--normal-map",
+        baked / "ball.normals.png",
+        "--texture",
+        baked / "ball.three-tone.png",
+        "--compare",
+        baked / "ball.obj",
+        "-o",
+        tmp_path / "t.%d.png",
+        "--turntable",
+        2,
+        "--apng",
+        tmp_path / "t.apng",
+        "--contact-sheet",
+        tmp_path / "c.png",
+        "--depfile",
+        tmp_path / "t.d",
+        "--size",
+        "16",
+    ]
     r = run("preview", *args, "--print-outputs")
     listed = [str(tmp_path / n) for n in ("t.0.png", "t.1.png", "t.preview.json", "t.apng", "c.png", "t.d")]
     assert r.code == 0 and r.out.splitlines() == listed
@@ -200,7 +340,10 @@ def test_bad_input_one_line_error_nothing_written(run, baked, tmp_path, args, co
     out = tmp_path / "out"
     out.mkdir()
     low = baked / "ball.low.obj"
-    resolved = [str(a).replace("OUT", str(out)).replace("LOW", str(low)).replace("TEX", str(baked / "ball.three-tone.png")) for a in args]
+    resolved = [
+        str(a).replace("OUT", str(out)).replace("LOW", str(low)).replace("TEX", str(baked / "ball.three-tone.png"))
+        for a in args
+    ]
     if "-o" not in resolved:
         resolved += ["-o", str(out / "p.png")]
     r = run("preview", low, "--size", "16", *resolved)
@@ -237,7 +380,20 @@ def test_a_failed_or_interrupted_turntable_leaves_nothing_behind(run, baked, tmp
     out = tmp_path / "out"
     out.mkdir()
     (out / "f.1.png").write_bytes(b"old frame")
-    r = run("preview", baked / "ball.low.obj", "--texture", baked / "ball.three-tone.png", "-o", out / "f.%d.png", "--turntable", 5, "--size", "16", "--sheet", out / "s.png")
+    r = run(
+        "preview",
+        baked / "ball.low.obj",
+        "--texture",
+        baked / "ball.three-tone.png",
+        "-o",
+        out / "f.%d.png",
+        "--turntable",
+        5,
+        "--size",
+        "16",
+        "--sheet",
+        out / "s.png",
+    )
     assert r.code == (130 if error is KeyboardInterrupt else 1), r
     assert r.err.strip().count("\n") == 0 and "toonbake: error: " in r.err
     assert len(calls) == 3 and files_in(out) == ["f.1.png"] and (out / "f.1.png").read_bytes() == b"old frame"
@@ -258,13 +414,31 @@ def ring_darkness(path, size):
 def test_outlines_on_by_default_and_off_with_no_outline(run, baked, tmp_path, shading):
     """The sphere, orthographic, --no-edges, outline width 2: its
     silhouette ring is dark; with --no-outline it is not."""
-    args = [baked / "ball.obj", "--size", "96", "--no-edges", "--shading", shading, "--background", "#ffffff", "--samples", 4, "-q"]
+    args = [
+        baked / "ball.obj",
+        "--size",
+        "96",
+        "--no-edges",
+        "--shading",
+        shading,
+        "--background",
+        "#ffffff",
+        "--samples",
+        4,
+        "-q",
+    ]
     assert run("preview", *args, "--outline-width", 2, "-o", tmp_path / "lined.png").code == 0
     assert run("preview", *args, "--no-outline", "-o", tmp_path / "plain.png").code == 0
     assert ring_darkness(tmp_path / "lined.png", 96) >= 0.98
     assert ring_darkness(tmp_path / "plain.png", 96) < 0.02
     report = json.loads((tmp_path / "lined.json").read_text())
-    assert report["lines"] == {"outline": True, "creases": False, "crease_angle": None, "width": 2.0, "color": [0.0, 0.0, 0.0]}
+    assert report["lines"] == {
+        "outline": True,
+        "creases": False,
+        "crease_angle": None,
+        "width": 2.0,
+        "color": [0.0, 0.0, 0.0],
+    }
     assert report["shading"]["mode"] == shading
 
 
@@ -272,10 +446,28 @@ def test_atlas_without_outlines_is_todays_preview(run, baked, tmp_path):
     """--shading atlas --no-outline: the atlas shaded as `shade` and looked
     up, nothing drawn over it."""
     from toonbake import preview as pv, ramps
-    from toonbake.meshio import load_mesh
     from toonbake.imageio import read_normal_map
+    from toonbake.meshio import load_mesh
 
-    assert run("preview", baked / "ball.low.obj", "--normal-map", baked / "ball.normals.png", "--size", "48", "--shading", "atlas", "--no-outline", "--bits", "16", "-o", tmp_path / "a.png", "-q").code == 0
+    assert (
+        run(
+            "preview",
+            baked / "ball.low.obj",
+            "--normal-map",
+            baked / "ball.normals.png",
+            "--size",
+            "48",
+            "--shading",
+            "atlas",
+            "--no-outline",
+            "--bits",
+            "16",
+            "-o",
+            tmp_path / "a.png",
+            "-q",
+        ).code
+        == 0
+    )
     mesh = load_mesh(baked / "ball.low.obj")
     pixels, _ = read_normal_map(baked / "ball.normals.png")
     choice = ramps.choose("two-tone")
@@ -291,7 +483,19 @@ def test_crease_lines_and_outline_colour(run, tmp_path):
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
     faces = np.array([f for a, b, c, d in quads for f in ((a, b, c), (a, c, d))], np.int64)
     write_obj(tmp_path / "cube.obj", Mesh(vertices=corners, faces=faces))
-    r = run("preview", tmp_path / "cube.obj", "--size", "64", "--crease-lines", "--no-outline", "--outline-color", "#ff0000", "-o", tmp_path / "c.png", "-q")
+    r = run(
+        "preview",
+        tmp_path / "cube.obj",
+        "--size",
+        "64",
+        "--crease-lines",
+        "--no-outline",
+        "--outline-color",
+        "#ff0000",
+        "-o",
+        tmp_path / "c.png",
+        "-q",
+    )
     assert r.code == 0, r.err
     pixels = read_image(tmp_path / "c.png").pixels
     red = (pixels[..., 0] > 0.9) & (pixels[..., 1] < 0.2) & (pixels[..., 3] > 0.9)
@@ -306,7 +510,22 @@ def test_toon_controls_are_recorded_and_bad_ones_write_nothing(run, baked, tmp_p
     write_image(albedo, np.full((4, 4, 3), 0.5, np.float32), dtype="uint8", colorspace="srgb")
     out, dep = tmp_path / "p.png", tmp_path / "p.d"
     args = ["preview", baked / "ball.low.obj", "--normal-map", baked / "ball.normals.png", "--size", "40x30"]
-    r = run(*args, "-o", out, "--light", "0,0,1,0.5", "--light", "1,0,0", "--rim", "0.3", "--albedo", albedo, "--depfile", dep, "-q")
+    r = run(
+        *args,
+        "-o",
+        out,
+        "--light",
+        "0,0,1,0.5",
+        "--light",
+        "1,0,0",
+        "--rim",
+        "0.3",
+        "--albedo",
+        albedo,
+        "--depfile",
+        dep,
+        "-q",
+    )
     assert r.code == 0, r.err
     sidecar = json.loads((tmp_path / "p.json").read_text())
     assert [l["intensity"] for l in sidecar["frames"][0]["lights"]] == [0.5, 1.0]

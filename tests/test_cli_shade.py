@@ -3,9 +3,9 @@ baked maps, bad input."""
 
 import numpy as np
 import pytest
-
 from conftest import files_in
 from test_shade import TILT, _seam_atlas, crease_map, flat_map, quantize8, reference
+
 from toonbake import imageio, procedural, ramps, shade
 from toonbake.imageio import read_image, srgb_to_linear, write_image
 from toonbake.meshio import write_obj
@@ -81,7 +81,9 @@ def test_ramp_file_with_nearest_gives_ramp_texels_times_w(run, tmp_path):
     write_image(tmp_path / "ramp.png", ramp_bytes.astype(np.float32) / 255, dtype="uint8", colorspace="srgb")
     pixels = crease_map()
     normals = normal_map(tmp_path / "n.png", pixels, dtype="uint8", kind=None)  # an ordinary 8-bit PNG
-    r = run("shade", normals, "-o", tmp_path / "out.png", "--ramp", tmp_path / "ramp.png", "--light", "0.2,-0.3,1", "-q")
+    r = run(
+        "shade", normals, "-o", tmp_path / "out.png", "--ramp", tmp_path / "ramp.png", "--light", "0.2,-0.3,1", "-q"
+    )
     assert r.code == 0, r.err
     got = np.rint(read_image(tmp_path / "out.png").pixels * 255)
     shade_values = ramp_bytes[0].astype(np.float64) / 255
@@ -260,8 +262,16 @@ def bad(tmp_path):
         (["--view-vector", "0,0,0"], 2, "'--view-vector': '0,0,0' is a zero vector"),
         (["--albedo", "{d}/missing.png"], 1, "{d}/missing.png: no such file"),
         (["--albedo", "{d}/text.png"], 1, "{d}/text.png: cannot read image"),
-        (["--albedo", "{d}/tall.png"], 1, "{d}/tall.png: albedo map is 8 x 3, the normal map 30 x 24: not the same aspect ratio"),
-        (["--occlusion", "{d}/tall.png"], 1, "{d}/tall.png: occlusion map is 8 x 3, the normal map 30 x 24: not the same aspect ratio"),
+        (
+            ["--albedo", "{d}/tall.png"],
+            1,
+            "{d}/tall.png: albedo map is 8 x 3, the normal map 30 x 24: not the same aspect ratio",
+        ),
+        (
+            ["--occlusion", "{d}/tall.png"],
+            1,
+            "{d}/tall.png: occlusion map is 8 x 3, the normal map 30 x 24: not the same aspect ratio",
+        ),
         (["--occlusion", "{d}/missing.png"], 1, "{d}/missing.png: no such file"),
         (["--occlusion", "{d}/out.png"], 2, "-o: {d}/out.png is the --occlusion map"),
     ],
@@ -321,7 +331,10 @@ def test_seam_rings_come_from_the_header(run, tmp_path, ext, dtype):
     read = read_image(path).pixels
     np.testing.assert_array_equal(got, np.rint(library(path, seam_rings=2) * 255))
     assert (got[rows, a1, :3] == 0).all() and (got[rows, b0, :3] == 0).all()  # the seam's lines, ring texels included
-    assert not np.array_equal(got, np.rint(shade.shade(read, (0.3, 0.6, 1.0), ramp=ramps.builtin("two-tone"), edge_ramp=ramps.step_edge()) * 255))
+    assert not np.array_equal(
+        got,
+        np.rint(shade.shade(read, (0.3, 0.6, 1.0), ramp=ramps.builtin("two-tone"), edge_ramp=ramps.step_edge()) * 255),
+    )
 
 
 def test_edge_step_despeckle_and_line_mask(run, atlas, tmp_path):
@@ -353,9 +366,33 @@ def test_toon_controls_equal_the_library(run, atlas, tmp_path):
     write_image(ao, ao_pixels, dtype="uint8")
     out, dep = tmp_path / "toon.png", tmp_path / "toon.d"
     r = run(
-        "shade", atlas, "-o", out, "--bits", 16, "--light", "0.3,0.6,1", "--light", "-1,0.2,0.3,0.5",
-        "--view-vector", "0.2,0,1", "--shadow-color", "#3040a0", "--specular", "0.9", "--specular-color", "#ffff00",
-        "--rim", "0.35", "--albedo", albedo, "--occlusion", ao, "--depfile", dep, "-q",
+        "shade",
+        atlas,
+        "-o",
+        out,
+        "--bits",
+        16,
+        "--light",
+        "0.3,0.6,1",
+        "--light",
+        "-1,0.2,0.3,0.5",
+        "--view-vector",
+        "0.2,0,1",
+        "--shadow-color",
+        "#3040a0",
+        "--specular",
+        "0.9",
+        "--specular-color",
+        "#ffff00",
+        "--rim",
+        "0.35",
+        "--albedo",
+        albedo,
+        "--occlusion",
+        ao,
+        "--depfile",
+        dep,
+        "-q",
     )
     assert r.code == 0, r.err
     expected = library(

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from PIL import Image
-
 from conftest import files_in
+from PIL import Image
 from test_cli_shade import normal_map
 from test_shade import crease_map
+
 from toonbake.imageio import read_image, write_image
 from toonbake.outputs import depfile_text
 
@@ -33,8 +33,24 @@ def light(azimuth, elevation, up):
 def test_every_frame_equals_shade_with_the_formulas_light(run, normals, tmp_path, up):
     out = tmp_path / "out"
     r = run(
-        "sweep", normals, "-o", out / "rock.%03d.png", "--frames", 6, "--elevation", 20, "--start-azimuth", 15,
-        "--up", up, "--ramp", "three-tone", "--filter", "linear", "--bits", 16,
+        "sweep",
+        normals,
+        "-o",
+        out / "rock.%03d.png",
+        "--frames",
+        6,
+        "--elevation",
+        20,
+        "--start-azimuth",
+        15,
+        "--up",
+        up,
+        "--ramp",
+        "three-tone",
+        "--filter",
+        "linear",
+        "--bits",
+        16,
     )
     assert r.code == 0, r.err
     assert r.out == "" and r.err.startswith("toonbake: wrote 6 frames")
@@ -48,16 +64,46 @@ def test_every_frame_equals_shade_with_the_formulas_light(run, normals, tmp_path
         np.testing.assert_allclose(frame["light"], light(15 + 60 * k, 20, up), atol=1e-15)
         vector = ",".join(repr(c) for c in frame["light"])
         one = tmp_path / f"shade{k}.png"
-        r = run("shade", normals, "-o", one, "--light", vector, "--ramp", "three-tone", "--filter", "linear", "--bits", 16, "-q")
+        r = run(
+            "shade",
+            normals,
+            "-o",
+            one,
+            "--light",
+            vector,
+            "--ramp",
+            "three-tone",
+            "--filter",
+            "linear",
+            "--bits",
+            16,
+            "-q",
+        )
         assert r.code == 0, r.err
         assert one.read_bytes() == (out / frame["file"]).read_bytes()
 
 
 def test_sheet_apng_gif(run, normals, tmp_path):
     r = run(
-        "sweep", normals, "-o", tmp_path / "f.%d.png", "--frames", 5, "--sheet", tmp_path / "sheet.png",
-        "--columns", 2, "--apng", tmp_path / "anim.png", "--gif", tmp_path / "anim.gif", "--fps", 10,
-        "--preview-size", 12, "-q",
+        "sweep",
+        normals,
+        "-o",
+        tmp_path / "f.%d.png",
+        "--frames",
+        5,
+        "--sheet",
+        tmp_path / "sheet.png",
+        "--columns",
+        2,
+        "--apng",
+        tmp_path / "anim.png",
+        "--gif",
+        tmp_path / "anim.gif",
+        "--fps",
+        10,
+        "--preview-size",
+        12,
+        "-q",
     )
     assert r.code == 0, r.err
     frames = [read_image(tmp_path / f"f.{k}.png").pixels for k in range(5)]
@@ -80,11 +126,21 @@ def test_sheet_apng_gif(run, normals, tmp_path):
             durations.append(animated.info["duration"])
         assert sum(durations) == 500 and set(durations) <= {100, 200, 300, 400}
     previews = json.loads((tmp_path / "f.sweep.json").read_text())["previews"]
-    assert previews == {"sheet": "sheet.png", "columns": 2, "apng": "anim.png", "gif": "anim.gif", "fps": 10.0, "preview_factor": 2}
+    assert previews == {
+        "sheet": "sheet.png",
+        "columns": 2,
+        "apng": "anim.png",
+        "gif": "anim.gif",
+        "fps": 10.0,
+        "preview_factor": 2,
+    }
 
 
 def test_exr_frames(run, normals, tmp_path):
-    assert run("sweep", normals, "-o", tmp_path / "f%02d.exr", "--frames", 2, "--json", tmp_path / "s.json", "-q").code == 0
+    assert (
+        run("sweep", normals, "-o", tmp_path / "f%02d.exr", "--frames", 2, "--json", tmp_path / "s.json", "-q").code
+        == 0
+    )
     assert files_in(tmp_path) == ["f00.exr", "f01.exr", "rock.normals.png", "s.json"]
     assert read_image(tmp_path / "f01.exr").attributes["oiio:ColorSpace"] == "lin_rec709_scene"
 
@@ -92,8 +148,19 @@ def test_exr_frames(run, normals, tmp_path):
 def test_two_runs_are_byte_identical(run, normals, tmp_path):
     for d in (tmp_path / "1", tmp_path / "2"):
         r = run(
-            "sweep", normals, "-o", d / "f%d.png", "--frames", 4, "--sheet", d / "s.png", "--apng", d / "a.png",
-            "--gif", d / "a.gif", "-q",
+            "sweep",
+            normals,
+            "-o",
+            d / "f%d.png",
+            "--frames",
+            4,
+            "--sheet",
+            d / "s.png",
+            "--apng",
+            d / "a.png",
+            "--gif",
+            d / "a.gif",
+            "-q",
         )
         assert r.code == 0, r.err
     one, two = files_in(tmp_path / "1"), files_in(tmp_path / "2")
@@ -105,7 +172,18 @@ def test_two_runs_are_byte_identical(run, normals, tmp_path):
 def test_print_outputs_and_depfile(run, normals, tmp_path):
     ramp = tmp_path / "ramp.png"
     write_image(ramp, np.full((2, 4, 3), 0.5, np.float32), dtype="uint8")
-    args = ["-o", tmp_path / "o" / "f%d.png", "--frames", 3, "--gif", tmp_path / "o" / "a.gif", "--ramp", ramp, "--depfile", tmp_path / "o" / "f.d"]
+    args = [
+        "-o",
+        tmp_path / "o" / "f%d.png",
+        "--frames",
+        3,
+        "--gif",
+        tmp_path / "o" / "a.gif",
+        "--ramp",
+        ramp,
+        "--depfile",
+        tmp_path / "o" / "f.d",
+    ]
     r = run("sweep", normals, *args, "--print-outputs")
     expected = [str(tmp_path / "o" / n) for n in ("f0.png", "f1.png", "f2.png", "f.sweep.json", "a.gif", "f.d")]
     assert r.code == 0 and r.out.splitlines() == expected
@@ -161,7 +239,11 @@ def test_an_interrupted_sweep_leaves_no_frame_behind(run, normals, tmp_path, mon
         (["--rim-color", "#ff0000"], 2, "--rim-color: applies to --rim, which is not given"),
         (["--view-vector", "0,0,0"], 2, "'--view-vector'"),
         (["--albedo", "{d}/none.png"], 1, "none.png: no such file"),
-        (["--occlusion", "{d}/small.png"], 1, "small.png: occlusion map is 3 x 2, the normal map 24 x 20: not the same aspect ratio"),
+        (
+            ["--occlusion", "{d}/small.png"],
+            1,
+            "small.png: occlusion map is 3 x 2, the normal map 24 x 20: not the same aspect ratio",
+        ),
         (["NORMALS={d}/missing.png"], 1, "missing.png: no such file"),
         (["--edge-step", "0"], 2, "'--edge-step': '0' is not a positive number of texels"),
         (["--edge-step", "abc"], 2, "--edge-step"),
@@ -215,10 +297,33 @@ def test_fixed_lights_and_bands_each_frame_equals_shade(run, normals, tmp_path, 
     ao = tmp_path / "ao.png"
     write_image(ao, np.full((20, 24, 1), 0.6, np.float32), dtype="uint8")
     out = tmp_path / "out"
-    toon = ["--specular", "0.8", "--rim", "0.3", "--rim-color", "#00ffff", "--shadow-color", "#404080", "--occlusion", str(ao)]
+    toon = [
+        "--specular",
+        "0.8",
+        "--rim",
+        "0.3",
+        "--rim-color",
+        "#00ffff",
+        "--shadow-color",
+        "#404080",
+        "--occlusion",
+        str(ao),
+    ]
     r = run(
-        "sweep", normals, "-o", out / "f.%02d.png", "--frames", 3, "--up", up, "--light", "-1,0,1,0.5",
-        "--depfile", out / "f.d", "-q", *toon,
+        "sweep",
+        normals,
+        "-o",
+        out / "f.%02d.png",
+        "--frames",
+        3,
+        "--up",
+        up,
+        "--light",
+        "-1,0,1,0.5",
+        "--depfile",
+        out / "f.d",
+        "-q",
+        *toon,
     )
     assert r.code == 0, r.err
     sidecar = json.loads((out / "f.sweep.json").read_text())
@@ -233,7 +338,9 @@ def test_fixed_lights_and_bands_each_frame_equals_shade(run, normals, tmp_path, 
         vector = ",".join(repr(c) for c in frame["light"])
         one = tmp_path / "one.png"
         view = ",".join(repr(c) for c in front)
-        r = run("shade", normals, "-o", one, "--light", vector, "--light", "-1,0,1,0.5", "--view-vector", view, "-q", *toon)
+        r = run(
+            "shade", normals, "-o", one, "--light", vector, "--light", "-1,0,1,0.5", "--view-vector", view, "-q", *toon
+        )
         assert r.code == 0, r.err
         assert one.read_bytes() == (out / frame["file"]).read_bytes()
     if up == "z":

@@ -1,6 +1,7 @@
 """``toonbake view`` options: bad ones exit 2 with one line and write nothing."""
 
 import pytest
+
 from toonbake import procedural
 from toonbake.meshio import write_obj
 
@@ -75,8 +76,27 @@ def test_crease_lines_ship_the_edges_sharper_than_the_angle(run, tmp_path, angle
 
     cube = trimesh.creation.box()
     write_obj(tmp_path / "cube.obj", Mesh(vertices=cube.vertices, faces=cube.faces))
-    assert run("view", tmp_path / "cube.obj", "-o", tmp_path / "on.html", "--size", "64x48", "--crease-lines", "--crease-angle", angle, "-q").code == 0
-    assert run("view", tmp_path / "cube.obj", "-o", tmp_path / "off.html", "--size", "64x48", "--crease-angle", angle, "-q").code == 0
+    assert (
+        run(
+            "view",
+            tmp_path / "cube.obj",
+            "-o",
+            tmp_path / "on.html",
+            "--size",
+            "64x48",
+            "--crease-lines",
+            "--crease-angle",
+            angle,
+            "-q",
+        ).code
+        == 0
+    )
+    assert (
+        run(
+            "view", tmp_path / "cube.obj", "-o", tmp_path / "off.html", "--size", "64x48", "--crease-angle", angle, "-q"
+        ).code
+        == 0
+    )
     on, off = _config(tmp_path / "on.html"), _config(tmp_path / "off.html")
     assert on["creases"]["count"] == off["creases"]["count"] == count
     assert on["creases"]["on"] and not off["creases"]["on"]

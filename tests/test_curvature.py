@@ -11,7 +11,10 @@ def cylinder(radius: float, around: int, rings: int, length: float) -> tuple[np.
     """An open cylinder about z, faces wound counter-clockwise seen from outside."""
     angle = np.arange(around) * 2 * np.pi / around
     z = np.linspace(0.0, length, rings + 1)
-    vertices = np.stack([np.tile(radius * np.cos(angle), rings + 1), np.tile(radius * np.sin(angle), rings + 1), np.repeat(z, around)], axis=1)
+    vertices = np.stack(
+        [np.tile(radius * np.cos(angle), rings + 1), np.tile(radius * np.sin(angle), rings + 1), np.repeat(z, around)],
+        axis=1,
+    )
     j, i = np.meshgrid(np.arange(rings), np.arange(around), indexing="ij")
     p = (j * around + i).ravel()
     q = (j * around + (i + 1) % around).ravel()
@@ -62,7 +65,9 @@ def test_seam_copies_of_a_vertex_share_its_value():
 def test_encode_maps_the_radius_to_the_ends():
     h = np.array([-4.0, -0.5, 0.0, 0.5, 4.0])
     np.testing.assert_array_equal(curvature.encode(h, 1.0), np.float32([0.0, 0.25, 0.5, 0.75, 1.0]))
-    np.testing.assert_array_equal(curvature.encode(h, 2.0), np.float32([0.0, 0.0, 0.5, 1.0, 1.0]))  # a radius of 0.5 or less saturates
+    np.testing.assert_array_equal(
+        curvature.encode(h, 2.0), np.float32([0.0, 0.0, 0.5, 1.0, 1.0])
+    )  # a radius of 0.5 or less saturates
     assert curvature.encode(h, 2.0).dtype == np.float32
 
 

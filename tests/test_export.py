@@ -106,13 +106,20 @@ def test_normal_map_goes_into_extras_not_normal_texture(png, normals_png):
     assert "normalTexture" not in material
     entry = material["extras"]["toonbake"]
     assert entry["objectSpaceNormalTexture"] == {"index": 1, "texCoord": 0}
-    assert "object-space" in entry["objectSpaceNormalEncoding"] and "not a glTF tangent-space" in entry["objectSpaceNormalEncoding"]
+    assert (
+        "object-space" in entry["objectSpaceNormalEncoding"]
+        and "not a glTF tangent-space" in entry["objectSpaceNormalEncoding"]
+    )
     image = doc["images"][doc["textures"][1]["source"]]
     assert gltf.view_bytes(doc, binary, image["bufferView"]) == normals_png.read_bytes()
 
 
 def test_options_alpha_up_double_sided(png):
-    doc, _ = gltf.read_glb(gltf.glb_bytes(uv_sphere_mesh(), png.read_bytes(), alpha_mode="mask", alpha_cutoff=0.25, up="z", double_sided=True))
+    doc, _ = gltf.read_glb(
+        gltf.glb_bytes(
+            uv_sphere_mesh(), png.read_bytes(), alpha_mode="mask", alpha_cutoff=0.25, up="z", double_sided=True
+        )
+    )
     material = doc["materials"][0]
     assert material["alphaMode"] == "MASK" and material["alphaCutoff"] == 0.25 and material["doubleSided"] is True
     x, y, z, w = doc["nodes"][0]["rotation"]
@@ -176,7 +183,13 @@ from gltf_validate import assert_clean, validate
 def _tangent_glb(material="pbr", **kwargs):
     mesh = gltf_scene.mirrored_relief()
     split, tangents, pixels = gltf.object_to_tangent_map(mesh, gltf_scene.object_map(128))
-    return split, tangents, gltf.glb_bytes(split, _white_png(), normal_texture=gltf.png_bytes(pixels), tangents=tangents, material=material, **kwargs)
+    return (
+        split,
+        tangents,
+        gltf.glb_bytes(
+            split, _white_png(), normal_texture=gltf.png_bytes(pixels), tangents=tangents, material=material, **kwargs
+        ),
+    )
 
 
 def _white_png():
@@ -224,7 +237,11 @@ def test_the_validator_finds_a_broken_file(png, tmp_path):
     doc["accessors"][0]["max"] = [9.0, 9.0, 9.0]
     text = json.dumps(doc).encode()
     text += b" " * ((-len(text)) % 4)
-    data = struct.pack("<III", 0x46546C67, 2, 28 + len(text) + len(binary)) + struct.pack("<II", len(text), 0x4E4F534A) + text
+    data = (
+        struct.pack("<III", 0x46546C67, 2, 28 + len(text) + len(binary))
+        + struct.pack("<II", len(text), 0x4E4F534A)
+        + text
+    )
     data += struct.pack("<II", len(binary), 0x004E4942) + binary
     (tmp_path / "broken.glb").write_bytes(data)
     (report,) = validate(tmp_path / "broken.glb")
@@ -277,7 +294,9 @@ def test_tangent_texture_round_trips_by_gltf_rules():
     split, tangents, data = _tangent_glb()
     doc, binary = gltf.read_glb(data)
     prim = doc["meshes"][0]["primitives"][0]
-    assert doc["materials"][0]["normalTexture"] == {"index": 1, "texCoord": 0} and "extensions" not in doc["materials"][0]
+    assert (
+        doc["materials"][0]["normalTexture"] == {"index": 1, "texCoord": 0} and "extensions" not in doc["materials"][0]
+    )
     assert "extensionsUsed" not in doc
     written = gltf.accessor_array(doc, binary, prim["attributes"]["TANGENT"])
     np.testing.assert_allclose(written, tangents, atol=1e-7)
@@ -313,8 +332,13 @@ def _full_mtoon():
     from toonbake import ramps
 
     return gltf.mtoon_from_ramp(
-        ramps.three_tone(), shadow_color=(0.5, 0.5, 1.0), rim=0.3, rim_color=(1.0, 0.5, 0.0),
-        outline_mode="screenCoordinates", outline_width=0.004, outline_color=(0.2, 0.1, 0.0),
+        ramps.three_tone(),
+        shadow_color=(0.5, 0.5, 1.0),
+        rim=0.3,
+        rim_color=(1.0, 0.5, 0.0),
+        outline_mode="screenCoordinates",
+        outline_width=0.004,
+        outline_color=(0.2, 0.1, 0.0),
     )
 
 
@@ -329,7 +353,9 @@ def test_mtoon_material_extension(png):
     ext = mat["extensions"]["VRMC_materials_mtoon"]
     ramp = ramps.two_tone()
     np.testing.assert_allclose(ext["shadeColorFactor"], srgb_to_linear(ramp.values[0]), atol=1e-7)
-    np.testing.assert_allclose(mat["pbrMetallicRoughness"]["baseColorFactor"][:3], srgb_to_linear(ramp.values[-1]), atol=1e-7)
+    np.testing.assert_allclose(
+        mat["pbrMetallicRoughness"]["baseColorFactor"][:3], srgb_to_linear(ramp.values[-1]), atol=1e-7
+    )
     assert mat["pbrMetallicRoughness"]["baseColorTexture"]["index"] == ext["shadeMultiplyTexture"]["index"] == 0
     assert ext["specVersion"] == "1.0"
     # two-tone steps at t = 1/1024: MToon's band is centred there, one texel wide.

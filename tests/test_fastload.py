@@ -18,7 +18,10 @@ FAST = {
     "triangles": QUAD + "f 1 2 3\nf 1 3 4\nf 1 2 5\n",
     "uv corners": QUAD + UVS + "f 1/5 2/4 3/3\nf 1/1 3/3 4/4\nf 1/2 2/2 5/5\n",
     "normal corners": QUAD + NORMALS + "f 1//3 2//2 3//1\nf 1//1 3//1 4//2\n",
-    "separate v/vt/vn indices": QUAD + UVS + NORMALS + "f 1/5/1 2/4/2 3/3/3\nf 1/1/3 3/3/3 4/4/1\nf 4/2/2 3/1/1 5/5/1\n",
+    "separate v/vt/vn indices": QUAD
+    + UVS
+    + NORMALS
+    + "f 1/5/1 2/4/2 3/3/3\nf 1/1/3 3/3/3 4/4/1\nf 4/2/2 3/1/1 5/5/1\n",
     "a position split by two uvs": QUAD + UVS + "f 1/1 2/2 3/3\nf 1/5 3/3 4/4\n",
     "negative indices": QUAD + UVS + "f -5/-5 -4/-4 -3/-3\nf -5/-1 -3/-3 -2/-2\n",
     "all quads": QUAD + UVS + "f 1/1 2/2 3/3 4/4\nf 5/5 4/4 3/3 2/2\n",
@@ -124,7 +127,9 @@ def test_numbers_are_parsed_as_numpy_parses_them():
     want = np.array([[float(t) for t in r] for r in rows])
     # One degenerate face per row keeps every row, in order (the unmerge
     # keeps referenced vertices only).
-    text = "".join(f"v {' '.join(r)}\n" for r in rows) + "".join(f"f {i + 1} {i + 1} {i + 1}\n" for i in range(len(rows)))
+    text = "".join(f"v {' '.join(r)}\n" for r in rows) + "".join(
+        f"f {i + 1} {i + 1} {i + 1}\n" for i in range(len(rows))
+    )
     vertices = fastload.read_obj(text.encode())[0]
     assert vertices.tobytes() == want.tobytes()
 
@@ -137,7 +142,7 @@ def test_binary_ply_equals_the_trimesh_path(tmp_path, monkeypatch):
     m = procedural.icosphere(2)
     tm = trimesh.Trimesh(m.vertices, m.faces, process=False)
     tm.export(tmp_path / "plain.ply")
-    tm.vertex_normals  # computed: the export then stores them
+    _ = tm.vertex_normals  # computed: the export then stores them
     tm.export(tmp_path / "normals.ply")
     for name in ("plain.ply", "normals.ply"):
         assert fastload.read_ply(str(tmp_path / name)) is not None
@@ -148,10 +153,14 @@ def test_binary_ply_equals_the_trimesh_path(tmp_path, monkeypatch):
 
 
 def test_ply_of_polygons_or_extra_properties_goes_to_trimesh(tmp_path):
-    head = "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+    head = (
+        "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+    )
     v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], "<f4").tobytes()
     quad = head + "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
-    (tmp_path / "quad.ply").write_bytes(quad.encode() + v + np.array([4], "u1").tobytes() + np.array([0, 1, 2, 3], "<i4").tobytes())
+    (tmp_path / "quad.ply").write_bytes(
+        quad.encode() + v + np.array([4], "u1").tobytes() + np.array([0, 1, 2, 3], "<i4").tobytes()
+    )
     assert fastload.read_ply(str(tmp_path / "quad.ply")) is None
     coloured = head.replace("property float z\n", "property float z\nproperty uchar red\n")
     (tmp_path / "c.ply").write_bytes(coloured.encode() + b"element face 0\nend_header\n")

@@ -17,10 +17,10 @@ from __future__ import annotations
 import time
 import warnings
 
-import pytest
-
 import fuzz_inputs as fz
+import pytest
 from conftest import files_in
+
 from toonbake import procedural
 from toonbake.meshio import write_obj
 
@@ -81,7 +81,17 @@ def command_line(command: str, path, corpus_root, out):
         "export": ["export", path, "--texture", corpus_root / "texture.png", "-o", out / "x.glb", "-q"],
         "shade": ["shade", path, "-o", out / "x.png", "-q"],
         "shade-exr": ["shade", path, "-o", out / "x.exr", "--ramp", "cool-warm", "-q"],
-        "preview": ["preview", corpus_root / "quad.obj", "--normal-map", path, "--size", "16x16", "-o", out / "x.png", "-q"],
+        "preview": [
+            "preview",
+            corpus_root / "quad.obj",
+            "--normal-map",
+            path,
+            "--size",
+            "16x16",
+            "-o",
+            out / "x.png",
+            "-q",
+        ],
     }[command]
 
 

@@ -19,7 +19,9 @@ def test_weld_and_split_vertices_share_normals():
     assert len(unique) == len(s.vertices) and np.array_equal(unique[index], v)
     n = vertex_normals(v, f)
     assert np.array_equal(n[: len(s.vertices)], n[len(s.vertices) :])
-    assert np.degrees(np.arccos(np.clip(np.sum(n[: len(s.vertices)] * s.normals, 1), -1, 1))).max() < 2.0  # area weighting on a coarse icosphere
+    assert (
+        np.degrees(np.arccos(np.clip(np.sum(n[: len(s.vertices)] * s.normals, 1), -1, 1))).max() < 2.0
+    )  # area weighting on a coarse icosphere
 
 
 def test_corner_normals_keep_creases_sharp_and_smooth_surfaces_smooth():

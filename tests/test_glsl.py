@@ -91,7 +91,9 @@ def _texture(array: np.ndarray) -> dict:
     return {"w": a.shape[1], "h": a.shape[0], "data": base64.b64encode(a.tobytes()).decode()}
 
 
-def render(browser, tmp_path, cases: list[live.Live], *, frag: str | None = None, extra: list[dict] | None = None) -> list[np.ndarray]:
+def render(
+    browser, tmp_path, cases: list[live.Live], *, frag: str | None = None, extra: list[dict] | None = None
+) -> list[np.ndarray]:
     """Each case drawn by quad.vert/quad.frag (or the fragment shader
     ``frag``) into an RGBA8 framebuffer of the map's size (or of the case's
     ``u_uvs`` texture in ``extra``, name -> float32 (H, W, 4), bound to
@@ -119,7 +121,9 @@ def render(browser, tmp_path, cases: list[live.Live], *, frag: str | None = None
     out = page.evaluate("window.__results")
     page.close()
     return [
-        np.frombuffer(base64.b64decode(b), np.uint8).reshape((more.get("u_uvs") if "u_uvs" in more else c.textures["u_normal_map"]).shape[:2] + (4,))
+        np.frombuffer(base64.b64decode(b), np.uint8).reshape(
+            (more.get("u_uvs") if "u_uvs" in more else c.textures["u_normal_map"]).shape[:2] + (4,)
+        )
         for b, c, more in zip(out, cases, extra)
     ]
 
@@ -237,7 +241,9 @@ def test_shader_equals_shade(browser, tmp_path, atlas_map):
                 step = (1.0, 1.5, 2.0)[(i + j) % 3]
                 ramp, edge = make()
                 colour = (0.1, 0.05, 0.3) if (i + j) % 2 else (0.0, 0.0, 0.0)
-                style = Style(ramp=ramp, edge_ramp=edge, filter=filter, edge_step=step, seam_rings=seam, edge_color=colour, jobs=1)
+                style = Style(
+                    ramp=ramp, edge_ramp=edge, filter=filter, edge_step=step, seam_rings=seam, edge_color=colour, jobs=1
+                )
                 cases.append(live.inputs(pixels, style, LIGHT, silhouette=silhouette))
                 wants.append(reference(pixels, style, LIGHT, silhouette=silhouette))
                 names.append(f"{ramp_name}/{filter}/{map_name}/S={step:g}")
@@ -245,7 +251,11 @@ def test_shader_equals_shade(browser, tmp_path, atlas_map):
     scores = {name: agreement(g, w) for name, g, w in zip(names, got, wants)}
     exact = min(float(np.mean(np.all(g == w, axis=2))) for g, w in zip(got, wants))
     worst = max(int(np.abs(g.astype(int) - w.astype(int)).max()) for g, w in zip(got, wants))
-    print("glsl == shade:", {k: round(v, 5) for k, v in scores.items()}, f"identical bytes >= {exact:.5f}, max diff {worst}/255")
+    print(
+        "glsl == shade:",
+        {k: round(v, 5) for k, v in scores.items()},
+        f"identical bytes >= {exact:.5f}, max diff {worst}/255",
+    )
     # The maps have lines and bands to get wrong (no vacuous agreement).
     for w in wants:
         assert len(np.unique(w.reshape(-1, 4), axis=0)) >= 3
@@ -273,14 +283,33 @@ def test_export_shader_writes_the_sources(run, tmp_path):
     mesh = procedural.quad()
     write_obj(tmp_path / "q.low.obj", mesh)
     write_image(str(tmp_path / "t.png"), np.full((8, 8, 3), 0.5, np.float32), dtype="uint8", colorspace="srgb")
-    r = run("export", tmp_path / "q.low.obj", "--texture", tmp_path / "t.png", "-o", tmp_path / "q.glb", "--shader", tmp_path / "glsl")
+    r = run(
+        "export",
+        tmp_path / "q.low.obj",
+        "--texture",
+        tmp_path / "t.png",
+        "-o",
+        tmp_path / "q.glb",
+        "--shader",
+        tmp_path / "glsl",
+    )
     assert r.code == 0, r.err
     written = sorted(p.name for p in (tmp_path / "glsl").iterdir())
     assert written == sorted(live.SOURCES)
     for name, text in live.shader_files().items():
         assert (tmp_path / "glsl" / name).read_text(encoding="utf-8") == text
     assert "ShaderMaterial" in (tmp_path / "glsl" / "USAGE.md").read_text()
-    r = run("export", tmp_path / "q.low.obj", "--texture", tmp_path / "t.png", "-o", tmp_path / "q.glb", "--shader", tmp_path / "g2", "--print-outputs")
+    r = run(
+        "export",
+        tmp_path / "q.low.obj",
+        "--texture",
+        tmp_path / "t.png",
+        "-o",
+        tmp_path / "q.glb",
+        "--shader",
+        tmp_path / "g2",
+        "--print-outputs",
+    )
     assert r.code == 0 and len(r.out.split()) == 1 + len(live.SOURCES)
 
 
@@ -295,22 +324,49 @@ def test_toon_controls_equal_shade(browser, tmp_path, atlas_map):
     occlusion = to_8bit(0.4 + 0.6 * np.cos(3 * x[::2, ::2]) * np.cos(2 * y[::2, ::2]))
     cases = [
         # (map, silhouette, rings, style options, lights, controls)
-        (billboard_map(), True, 0, dict(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), edge_step=1.0),
-         [(0.4, 0.5, 0.77), (-0.6, 0.2, 0.3, 0.6)],
-         dict(shadow_color=(0.5, 0.4, 0.9), specular=0.9, specular_color=(1.0, 0.95, 0.8), rim=0.3, rim_color=(0.9, 0.9, 1.0))),
-        (atlas, False, rings, dict(ramp=ramps.cool_warm(), edge_ramp=ramps.step_edge(), filter="linear", edge_step=1.5),
-         [(0.3, 0.8, 0.5, 0.7), (-0.5, -0.2, 0.8, 0.5), (0.0, -1.0, 0.1, 0.3)],
-         dict(albedo=albedo, occlusion=occlusion, shadow_color=(0.6, 0.5, 0.8), view=(0.2, 0.3, 0.93))),
-        (bumpy_map(), False, 0, dict(ramp=ramps.two_tone(), edge_ramp=ramps.step_edge(), edge_step=2.0, edge_color=(0.2, 0.0, 0.1)),
-         [(0.1, 0.2, 0.97), (0.8, 0.0, 0.6, 1.5)],
-         dict(specular=0.97, rim=0.2, view=(0.3, 0.2, 0.93), occlusion=occlusion[:48, :48], albedo=albedo[:96, :96])),
+        (
+            billboard_map(),
+            True,
+            0,
+            dict(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), edge_step=1.0),
+            [(0.4, 0.5, 0.77), (-0.6, 0.2, 0.3, 0.6)],
+            dict(
+                shadow_color=(0.5, 0.4, 0.9),
+                specular=0.9,
+                specular_color=(1.0, 0.95, 0.8),
+                rim=0.3,
+                rim_color=(0.9, 0.9, 1.0),
+            ),
+        ),
+        (
+            atlas,
+            False,
+            rings,
+            dict(ramp=ramps.cool_warm(), edge_ramp=ramps.step_edge(), filter="linear", edge_step=1.5),
+            [(0.3, 0.8, 0.5, 0.7), (-0.5, -0.2, 0.8, 0.5), (0.0, -1.0, 0.1, 0.3)],
+            dict(albedo=albedo, occlusion=occlusion, shadow_color=(0.6, 0.5, 0.8), view=(0.2, 0.3, 0.93)),
+        ),
+        (
+            bumpy_map(),
+            False,
+            0,
+            dict(ramp=ramps.two_tone(), edge_ramp=ramps.step_edge(), edge_step=2.0, edge_color=(0.2, 0.0, 0.1)),
+            [(0.1, 0.2, 0.97), (0.8, 0.0, 0.6, 1.5)],
+            dict(specular=0.97, rim=0.2, view=(0.3, 0.2, 0.93), occlusion=occlusion[:48, :48], albedo=albedo[:96, :96]),
+        ),
     ]
     inputs, wants = [], []
     for pixels, silhouette, seam, options, lights, controls in cases:
         style = Style(seam_rings=seam, jobs=1, **options)
         inputs.append(live.inputs(pixels, style, lights, silhouette=silhouette, **controls))
         prepared = style.prepare(pixels, silhouette=silhouette)
-        wants.append(quantised(shade.shade_prepared(prepared, lights, ramp=style.ramp, filter=style.filter, ndl=style.ndl, jobs=1, **controls)))
+        wants.append(
+            quantised(
+                shade.shade_prepared(
+                    prepared, lights, ramp=style.ramp, filter=style.filter, ndl=style.ndl, jobs=1, **controls
+                )
+            )
+        )
     got = render(browser, tmp_path, inputs)
     scores = [agreement(g, want) for g, want in zip(got, wants)]
     print("glsl == shade, toon controls:", [round(s, 5) for s in scores])
@@ -325,7 +381,9 @@ def _three_build():
     import os
     from pathlib import Path
 
-    folder = Path(os.environ.get("TOONBAKE_THREE") or Path(__file__).parent / "node" / "node_modules" / "three" / "build")
+    folder = Path(
+        os.environ.get("TOONBAKE_THREE") or Path(__file__).parent / "node" / "node_modules" / "three" / "build"
+    )
     if not (folder / "three.module.js").is_file():
         pytest.skip(f"no three.js at {folder} (npm ci --prefix tests/node)")
     return folder
@@ -370,7 +428,7 @@ try {
   if (gl.getError()) throw new Error('gl error');
   document.documentElement.dataset.ready = '1';
 } catch (e) { window.__toonbakeError = String(e && e.stack || e); }
-""" % (json.dumps(tex), json.dumps(inputs.uniforms), json.dumps(live.source("toon.glsl")), snippet)
+""" % (json.dumps(tex), json.dumps(inputs.uniforms), json.dumps(live.source("toon.glsl")), snippet)  # noqa: UP031 (the page is JavaScript: braces everywhere)
     html = f"<!doctype html><canvas width={pixels.shape[1]} height={pixels.shape[0]}></canvas><script type=module src=page.js></script>"
     files = {"index.html": (html, "text/html"), "page.js": (page_js, "text/javascript")}
     context = browser.new_context(viewport={"width": 128, "height": 128})
@@ -453,15 +511,67 @@ def test_smooth_equals_preview_fragment(browser, tmp_path, atlas_map):
     view = (0.2, 0.3, 0.93)
     cases = {
         # name: (map, silhouette, rings, style options, lights, controls)
-        "atlas/two-tone/nearest/S=1": (atlas, False, rings, dict(ramp=ramps.two_tone(), edge_ramp=ramps.step_edge(), edge_step=1.0), LIGHT, {}),
-        "atlas/three-tone/linear/S=1.5": (atlas, False, rings, dict(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), filter="linear", edge_step=1.5, edge_color=(0.1, 0.05, 0.3)), LIGHT, {}),
-        "atlas/cool-warm/controls/S=2": (atlas, False, rings, dict(ramp=ramps.cool_warm(), edge_ramp=ramps.step_edge(0.02), edge_step=2.0),
+        "atlas/two-tone/nearest/S=1": (
+            atlas,
+            False,
+            rings,
+            dict(ramp=ramps.two_tone(), edge_ramp=ramps.step_edge(), edge_step=1.0),
+            LIGHT,
+            {},
+        ),
+        "atlas/three-tone/linear/S=1.5": (
+            atlas,
+            False,
+            rings,
+            dict(
+                ramp=ramps.three_tone(),
+                edge_ramp=ramps.step_edge(),
+                filter="linear",
+                edge_step=1.5,
+                edge_color=(0.1, 0.05, 0.3),
+            ),
+            LIGHT,
+            {},
+        ),
+        "atlas/cool-warm/controls/S=2": (
+            atlas,
+            False,
+            rings,
+            dict(ramp=ramps.cool_warm(), edge_ramp=ramps.step_edge(0.02), edge_step=2.0),
             [(0.3, 0.8, 0.5, 0.7), (-0.5, -0.2, 0.8, 0.5)],
-            dict(albedo=albedo, occlusion=occlusion, shadow_color=(0.6, 0.5, 0.8), specular=0.95, rim=0.3, rim_color=(0.9, 0.9, 1.0))),
-        "billboard/packed/nearest/S=1": (billboard_map(), True, 0, dict(zip(("ramp", "edge_ramp"), packed_ramp()), edge_step=1.0), LIGHT, {}),
-        "billboard/three-tone/controls/S=2": (billboard_map(), True, 0, dict(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), edge_step=2.0),
-            [(0.4, 0.5, 0.77), (-0.6, 0.2, 0.3, 0.6)], dict(shadow_color=(0.5, 0.4, 0.9), specular=0.9, specular_color=(1.0, 0.95, 0.8), rim=0.3)),
-        "covered/two-tone/linear/S=1.5": (bumpy_map(), False, 0, dict(ramp=ramps.two_tone(), edge_ramp=ramps.step_edge(), filter="linear", edge_step=1.5), LIGHT, {}),
+            dict(
+                albedo=albedo,
+                occlusion=occlusion,
+                shadow_color=(0.6, 0.5, 0.8),
+                specular=0.95,
+                rim=0.3,
+                rim_color=(0.9, 0.9, 1.0),
+            ),
+        ),
+        "billboard/packed/nearest/S=1": (
+            billboard_map(),
+            True,
+            0,
+            dict(zip(("ramp", "edge_ramp"), packed_ramp()), edge_step=1.0),
+            LIGHT,
+            {},
+        ),
+        "billboard/three-tone/controls/S=2": (
+            billboard_map(),
+            True,
+            0,
+            dict(ramp=ramps.three_tone(), edge_ramp=ramps.step_edge(), edge_step=2.0),
+            [(0.4, 0.5, 0.77), (-0.6, 0.2, 0.3, 0.6)],
+            dict(shadow_color=(0.5, 0.4, 0.9), specular=0.9, specular_color=(1.0, 0.95, 0.8), rim=0.3),
+        ),
+        "covered/two-tone/linear/S=1.5": (
+            bumpy_map(),
+            False,
+            0,
+            dict(ramp=ramps.two_tone(), edge_ramp=ramps.step_edge(), filter="linear", edge_step=1.5),
+            LIGHT,
+            {},
+        ),
     }
     inputs, extra, wants = [], [], []
     for k, (pixels, silhouette, seam, options, lights, controls) in enumerate(cases.values()):
@@ -473,7 +583,14 @@ def test_smooth_equals_preview_fragment(browser, tmp_path, atlas_map):
         uvs = np.zeros(uv.shape[:2] + (4,), np.float32)
         uvs[..., :2] = uv
         extra.append({"u_uvs": uvs})
-        colour, _ = pv.fragment_shade(pixels, uv.reshape(-1, 2), style, lights, silhouette=silhouette, view=np.asarray(view, np.float32) / np.linalg.norm(view))
+        colour, _ = pv.fragment_shade(
+            pixels,
+            uv.reshape(-1, 2),
+            style,
+            lights,
+            silhouette=silhouette,
+            view=np.asarray(view, np.float32) / np.linalg.norm(view),
+        )
         wants.append(quantised(colour.reshape(uv.shape[:2] + (3,))))
     got = render(browser, tmp_path, inputs, frag=SMOOTH_FRAG, extra=extra)
     scores, random, centres, worst = {}, {}, {}, {}
@@ -485,9 +602,16 @@ def test_smooth_equals_preview_fragment(browser, tmp_path, atlas_map):
         worst[name] = int(diff[:rows].max())
         # The samples see bands and lines (no vacuous agreement).
         assert len(np.unique(want.reshape(-1, 3), axis=0)) >= 3, name
-    print("glsl toon_smooth == preview fragment_shade, within 2/255:", {k: round(v, 5) for k, v in scores.items()},
-          "random UVs:", {k: round(v, 5) for k, v in random.items()}, "max diff there /255:", worst,
-          "texel centres:", {k: round(v, 5) for k, v in centres.items()})
+    print(
+        "glsl toon_smooth == preview fragment_shade, within 2/255:",
+        {k: round(v, 5) for k, v in scores.items()},
+        "random UVs:",
+        {k: round(v, 5) for k, v in random.items()},
+        "max diff there /255:",
+        worst,
+        "texel centres:",
+        {k: round(v, 5) for k, v in centres.items()},
+    )
     assert min(scores.values()) >= SMOOTH_REQUIRED, scores
     # Off the texel-centre lines the lookup is continuous: float32 vs numpy's
     # float64 positions change nothing visible. At a texel centre next to

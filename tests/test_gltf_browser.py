@@ -13,12 +13,11 @@ from __future__ import annotations
 import base64
 from pathlib import Path
 
+import gltf_scene
 import numpy as np
 import pytest
-
-import gltf_scene
 from browser import open_page, serve
-from conftest import cli
+
 from toonbake import gltf
 from toonbake.conventions import decode_normals
 from toonbake.imageio import write_image
@@ -112,7 +111,21 @@ def test_three_shades_the_tangent_glb_like_the_object_space_map(browser, served,
     write_obj(root / "plate.low.obj", mesh)
     write_image(root / "object.png", gltf_scene.object_map(SIZE), dtype="uint16", colorspace="linear")
     write_image(root / "toon.png", np.ones((4, 4, 4), np.float32), dtype="uint8", colorspace="srgb")
-    r = run("export", root / "plate.low.obj", "--texture", root / "toon.png", "--normal-map", "tangent", "--normals", root / "object.png", "--material", "pbr", "-o", root / "asset.glb", "-q")
+    r = run(
+        "export",
+        root / "plate.low.obj",
+        "--texture",
+        root / "toon.png",
+        "--normal-map",
+        "tangent",
+        "--normals",
+        root / "object.png",
+        "--material",
+        "pbr",
+        "-o",
+        root / "asset.glb",
+        "-q",
+    )
     assert r.code == 0, r.err
     # The negative control: the same file with every bitangent sign flipped.
     doc, binary = gltf.read_glb((root / "asset.glb").read_bytes())
@@ -123,7 +136,13 @@ def test_three_shades_the_tangent_glb_like_the_object_space_map(browser, served,
     split = mesh  # no vertex of this mesh needs a copy
     assert len(tangents) == len(mesh.vertices)
     (root / "flipped.glb").write_bytes(
-        gltf.glb_bytes(split, (root / "toon.png").read_bytes(), normal_texture=gltf.view_bytes(doc, binary, doc["images"][1]["bufferView"]), tangents=flipped, material="pbr")
+        gltf.glb_bytes(
+            split,
+            (root / "toon.png").read_bytes(),
+            normal_texture=gltf.view_bytes(doc, binary, doc["images"][1]["bufferView"]),
+            tangents=flipped,
+            material="pbr",
+        )
     )
     (root / "page.html").write_text(PAGE % {"size": SIZE})
     page = open_page(browser, f"{url}/page.html", width=SIZE, height=SIZE, timeout_ms=120000)
@@ -135,7 +154,9 @@ def test_three_shades_the_tangent_glb_like_the_object_space_map(browser, served,
     angles, covered = _angles(_pixels(result["shaded"]), _pixels(result["expected"]))
     assert covered.sum() > 0.95 * (SIZE - 4) ** 2
     mean = float(angles.mean())
-    print(f"three.js tangent GLB vs object-space map: mean {mean:.3f} deg, p99 {np.percentile(angles, 99):.3f} deg over {covered.sum()} px")
+    print(
+        f"three.js tangent GLB vs object-space map: mean {mean:.3f} deg, p99 {np.percentile(angles, 99):.3f} deg over {covered.sum()} px"
+    )
     assert mean < 1.0
     wrong, _ = _angles(_pixels(out["flipped"]["shaded"]), _pixels(out["flipped"]["expected"]))
     print(f"  with the bitangent signs flipped: mean {wrong.mean():.3f} deg")

@@ -51,10 +51,13 @@ def _low(z, u0):
 
 @pytest.fixture
 def plates(tmp_path):
-    high = _write(tmp_path / "high.obj", [
-        ("A_high", (*_grid(lambda x, y: -0.1 + SLOPE * x), None)),
-        ("b_HI", (*_grid(lambda x, y: 0.04 + SLOPE * y), None)),
-    ])
+    high = _write(
+        tmp_path / "high.obj",
+        [
+            ("A_high", (*_grid(lambda x, y: -0.1 + SLOPE * x), None)),
+            ("b_HI", (*_grid(lambda x, y: 0.04 + SLOPE * y), None)),
+        ],
+    )
     low = _write(tmp_path / "low.obj", [("a_low", _low(0.0, 0.0)), ("B_lo", _low(0.04, 0.5))])
     return high, low
 
@@ -133,7 +136,9 @@ def test_glb_named_nodes(tmp_path):
     h = load_mesh(path)
     assert sorted(h.groups) == ["A_high", "B_high"]
     low = _write(tmp_path / "low.obj", [("a_low", _low(0.0, 0.0)), ("b_low", _low(0.04, 0.5))])
-    result = bake(h, low=load_mesh(low), settings=BakeSettings(size=64, max_distance=0.15, allow_misses=True, match="names"))
+    result = bake(
+        h, low=load_mesh(low), settings=BakeSettings(size=64, max_distance=0.15, allow_misses=True, match="names")
+    )
     a, b = _share_right(result, 64)
     assert a > 0.999 and b > 0.999
 
@@ -151,7 +156,9 @@ def test_single_objects_pair_and_named_ones_do_not():
 # 0.14): baked together, B darkens A; in bake groups nothing occludes a flat
 # plate, so its AO is exactly 1.
 def _stacked_plates(tmp_path, a="A_high", b="B_high"):
-    return _write(tmp_path / "stack.obj", [(a, (*_grid(lambda x, y: 0 * x), None)), (b, (*_grid(lambda x, y: 0.1 + 0 * x), None))])
+    return _write(
+        tmp_path / "stack.obj", [(a, (*_grid(lambda x, y: 0 * x), None)), (b, (*_grid(lambda x, y: 0.1 + 0 * x), None))]
+    )
 
 
 def test_split_objects_bakes_each_object_against_itself(tmp_path):
@@ -169,7 +176,9 @@ def test_split_objects_bakes_each_object_against_itself(tmp_path):
         assert np.allclose(low.vertices[low.faces[low.face_group == k]][..., 2], z)
     groups = result.stats["groups"]
     assert [(g["low"], g["high"]) for g in groups] == [("A_high", ["A_high"]), ("B_high", ["B_high"])]
-    assert [g["faces"]["high"] for g in groups] == [128, 128] and sum(g["faces"]["low"] for g in groups) == len(low.faces)
+    assert [g["faces"]["high"] for g in groups] == [128, 128] and sum(g["faces"]["low"] for g in groups) == len(
+        low.faces
+    )
     assert all(g["missed"] == 0 and g["texels"] > 0 for g in groups)
     assert sum(g["texels"] for g in groups) >= covered.sum()  # a texel two charts touch counts for both
     # one atlas: the two objects' charts never share a texel
@@ -258,7 +267,11 @@ def test_sample_prop_pairs_and_bakes_without_misses():
     from toonbake.groups import check_names
 
     high, low = procedural.prop(8, low_n=3)
-    assert high.groups == ("Slab_high", "Stone_high", "Crystal_high") and low.groups == ("Slab_low", "Stone_low", "Crystal_low")
+    assert high.groups == ("Slab_high", "Stone_high", "Crystal_high") and low.groups == (
+        "Slab_low",
+        "Stone_low",
+        "Crystal_low",
+    )
     assert np.array_equal(np.bincount(high.face_group), [12 * 8**2] * 3)
     assert [p.tolist() for p in check_names(low, high)] == [[0], [1], [2]]
     result = bake(high, low=low, settings=BakeSettings(size=64, match="names"))

@@ -5,7 +5,10 @@ from toonbake.errors import ImageError, OptionError
 from toonbake.imageio import for_storage, linear_to_srgb, read_image, shaded_bits, srgb_to_linear, write_image
 
 
-@pytest.mark.parametrize("ext,dtype,tol", [("png", "uint16", 0.5 / 65535), ("png", "uint8", 0.5 / 255), ("exr", "float", 0), ("exr", "half", 1e-3)])
+@pytest.mark.parametrize(
+    "ext,dtype,tol",
+    [("png", "uint16", 0.5 / 65535), ("png", "uint8", 0.5 / 255), ("exr", "float", 0), ("exr", "half", 1e-3)],
+)
 def test_round_trip_keeps_straight_alpha(tmp_path, ext, dtype, tol):
     rng = np.random.default_rng(0)
     px = rng.uniform(size=(5, 7, 4)).astype(np.float32)
@@ -70,7 +73,9 @@ def test_libpng_own_error_line_becomes_the_reason(tmp_path, capfd):
     length = struct.unpack_from(">I", data, pos)[0]
     payload = bytearray(data[pos + 8 : pos + 8 + length])
     payload[2] ^= 0xFF
-    chunk = struct.pack(">I", length) + b"IDAT" + bytes(payload) + struct.pack(">I", zlib.crc32(b"IDAT" + bytes(payload)))
+    chunk = (
+        struct.pack(">I", length) + b"IDAT" + bytes(payload) + struct.pack(">I", zlib.crc32(b"IDAT" + bytes(payload)))
+    )
     path.write_bytes(data[:pos] + chunk + data[pos + 12 + length :])
     capfd.readouterr()
     with pytest.raises(ImageError, match=r"n.png: cannot read image \(libpng error: "):
@@ -89,7 +94,9 @@ def test_shaded_bits(path, bits, expected):
     assert shaded_bits(path, bits) == expected
 
 
-@pytest.mark.parametrize("path, bits, option", [("a.jpg", None, "path"), ("a", None, "path"), ("a.png", 32, "bits"), ("a.exr", 8, "bits")])
+@pytest.mark.parametrize(
+    "path, bits, option", [("a.jpg", None, "path"), ("a", None, "path"), ("a.png", 32, "bits"), ("a.exr", 8, "bits")]
+)
 def test_shaded_bits_rejects(path, bits, option):
     with pytest.raises(OptionError, match=f"^{option}:"):
         shaded_bits(path, bits)
@@ -140,7 +147,12 @@ def test_parallel_write_errors_are_raised_after_every_write(tmp_path):
 
     pixels = _map(8)
     with pytest.raises(ImageError, match="missing"):
-        write_images([(tmp_path / "missing" / "m.exr", pixels, {"dtype": "float"}), (tmp_path / "ok.png", pixels, {"dtype": "uint16"})])
+        write_images(
+            [
+                (tmp_path / "missing" / "m.exr", pixels, {"dtype": "float"}),
+                (tmp_path / "ok.png", pixels, {"dtype": "uint16"}),
+            ]
+        )
     assert (tmp_path / "ok.png").is_file()
 
 

@@ -82,7 +82,9 @@ def test_nearest_known_fills_only_the_band():
     known[30, 30] = True
     index, mask = nearest_known(known, ~known, 2)
     r, c = np.nonzero(mask)
-    assert np.all((r - 30) ** 2 + (c - 30) ** 2 <= 4) and mask.sum() == 12  # 13 texels of a radius-2 disc, less the centre
+    assert (
+        np.all((r - 30) ** 2 + (c - 30) ** 2 <= 4) and mask.sum() == 12
+    )  # 13 texels of a radius-2 disc, less the centre
     assert np.all(index == 30 * 64 + 30)
     assert not nearest_known(np.zeros((4, 4), bool), np.ones((4, 4), bool))[1].any()
 
@@ -153,7 +155,9 @@ def test_hit_interpolation_and_accumulation_are_the_numpy_forms(pair):
 
     scalars = rng.normal(size=(len(high.faces), 3)).astype(np.float32)
     s = scalars[prim]
-    assert np.array_equal(bake.hit_scalars(scalars, prim, u, v), s[:, 0] + u * (s[:, 1] - s[:, 0]) + v * (s[:, 2] - s[:, 0]))
+    assert np.array_equal(
+        bake.hit_scalars(scalars, prim, u, v), s[:, 0] + u * (s[:, 1] - s[:, 0]) + v * (s[:, 2] - s[:, 0])
+    )
 
     texel = rng.integers(0, 300, m)
     sums, counts = np.zeros((300, 3)), np.zeros(300, np.int64)
@@ -176,7 +180,9 @@ def test_nearest_hits_picks_the_nearer_ray_ties_outwards():
     corner = np.zeros((10, 3, 3), np.float32)
     corner[..., 2] = 1.0  # every hit faces +z
     side = np.tile(np.float32([0, 0, 1]), (4, 1))
-    rays = bake.SampleRays(np.zeros((8, 3), np.float32), np.zeros((8, 3), np.float32), np.ones(8, np.float32), True, 0.0, side)
+    rays = bake.SampleRays(
+        np.zeros((8, 3), np.float32), np.zeros((8, 3), np.float32), np.ones(8, np.float32), True, 0.0, side
+    )
     got = bake.nearest_hits(rays, Hits, None, corner, step=1e-5)
     # Sample 0: a tie goes outwards; 1: the inward hit is nearer; 2: no hit; 3: only outwards.
     assert got.prim.tolist() == [4, 9, -1, 2]
@@ -196,7 +202,20 @@ def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path):
 
 
 def raster_fields(r):
-    return {f: getattr(r, f) for f in ("texel", "triangle", "bary", "covered", "sample_id", "centre_covered", "overlap_texels", "overlap_pair", "chart_samples")}
+    return {
+        f: getattr(r, f)
+        for f in (
+            "texel",
+            "triangle",
+            "bary",
+            "covered",
+            "sample_id",
+            "centre_covered",
+            "overlap_texels",
+            "overlap_pair",
+            "chart_samples",
+        )
+    }
 
 
 def seam_fields(s):
@@ -237,7 +256,10 @@ def test_rasterize_is_the_numpy_form_on_a_real_atlas(unwrapped, size, samples):
     assert len(got.texel) > size * size // 3
     # The seam-aware gutter rasterises unfolded triangles with owners.
     seams = rasterize_seams(vertices, faces, uvs, got, rings=2, samples=samples)
-    assert_same(seam_fields(seams), seam_fields(raster_numpy.rasterize_seams(vertices, faces, uvs, want, rings=2, samples=samples)))
+    assert_same(
+        seam_fields(seams),
+        seam_fields(raster_numpy.rasterize_seams(vertices, faces, uvs, want, rings=2, samples=samples)),
+    )
     assert len(seams.texel)
 
 
@@ -258,7 +280,9 @@ def test_rasterize_is_the_numpy_form_on_overlapping_and_degenerate_triangles(see
     for samples in (1, 2, 4):
         for first_wins in (False, True):
             got = rasterize(corners, size, size + 3, samples=samples, border=border, first_wins=first_wins)
-            want = raster_numpy.rasterize(corners, size, size + 3, samples=samples, border=border, first_wins=first_wins)
+            want = raster_numpy.rasterize(
+                corners, size, size + 3, samples=samples, border=border, first_wins=first_wins
+            )
             assert_same(raster_fields(got), raster_fields(want))
             assert got.overlap_texels > 0
 
@@ -290,7 +314,9 @@ def test_the_normal_map_from_the_sums_is_the_numpy_form():
     assert np.array_equal(rows, unit[source[:100]])
     sample_count = counts + rng.integers(0, 3, size=t)
     texel = rng.permutation(np.repeat(np.arange(t), sample_count))
-    want_miss = np.where(sample_count > 0, 1.0 - counts / np.maximum(np.bincount(texel, minlength=t), 1), 0.0).astype(np.float32)
+    want_miss = np.where(sample_count > 0, 1.0 - counts / np.maximum(np.bincount(texel, minlength=t), 1), 0.0).astype(
+        np.float32
+    )
     got_miss = np.zeros(t, np.float32)
     kernels.miss_fractions(texel, counts, got_miss)
     assert np.array_equal(got_miss, want_miss)
@@ -308,8 +334,10 @@ def test_a_read_only_install_caches_its_kernels_in_the_user_cache(tmp_path):
     import toonbake
 
     site = tmp_path / "site"
-    shutil.copytree(os.path.dirname(toonbake.__file__), site / "toonbake", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    for root, dirs, _ in os.walk(site / "toonbake"):
+    shutil.copytree(
+        os.path.dirname(toonbake.__file__), site / "toonbake", ignore=shutil.ignore_patterns("__pycache__", "*.pyc")
+    )
+    for root, _dirs, _files in os.walk(site / "toonbake"):
         if os.geteuid() == 0:  # root writes through permissions: a file where the cache folder would go
             (Path(root) / "__pycache__").write_text("")
         os.chmod(root, 0o555)
@@ -320,7 +348,9 @@ def test_a_read_only_install_caches_its_kernels_in_the_user_cache(tmp_path):
         "r = bake(high, low=procedural.quad(), settings=BakeSettings(size=64, max_distance=0.2))\n"
         "print('FILE', toonbake.__file__, float(r.normals[..., 3].mean()))"
     )
-    env = dict(os.environ, PYTHONPATH=str(site), XDG_CACHE_HOME=str(cache), NUMBA_DEBUG_CACHE="1", PYTHONDONTWRITEBYTECODE="1")
+    env = dict(
+        os.environ, PYTHONPATH=str(site), XDG_CACHE_HOME=str(cache), NUMBA_DEBUG_CACHE="1", PYTHONDONTWRITEBYTECODE="1"
+    )
     env.pop("NUMBA_CACHE_DIR", None)
     try:
         first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=tmp_path)

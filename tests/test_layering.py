@@ -4,7 +4,17 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BACKENDS = {"embreex": "rays.py", "xatlas": "unwrap.py", "OpenImageIO": "imageio.py", "trimesh": "meshio.py", "assimp_py": "meshio.py", "plyfile": "meshio.py", "fast_simplification": "simplify.py", "numba": "jit.py", "click": None}
+BACKENDS = {
+    "embreex": "rays.py",
+    "xatlas": "unwrap.py",
+    "OpenImageIO": "imageio.py",
+    "trimesh": "meshio.py",
+    "assimp_py": "meshio.py",
+    "plyfile": "meshio.py",
+    "fast_simplification": "simplify.py",
+    "numba": "jit.py",
+    "click": None,
+}
 
 
 def imports(path):
@@ -60,9 +70,9 @@ def test_cli_command_modules_do_not_import_each_other():
         assert imported <= helpers, path.name
 
 
-def test_the_ruff_configuration_parses():
-    """pyproject's [tool.ruff] is valid for the ruff the test extra pins (the
-    findings themselves are fixed in a commit of their own, not here)."""
+def test_the_code_is_ruff_clean_and_formatted():
+    """pyproject's [tool.ruff]: ``ruff check`` finds nothing and ``ruff
+    format`` would change nothing (applied once, in a commit of its own)."""
     import shutil
     import subprocess
 
@@ -71,8 +81,9 @@ def test_the_ruff_configuration_parses():
     ruff = shutil.which("ruff")
     if ruff is None:
         pytest.skip("ruff is not installed (pip install '.[test]')")
-    r = subprocess.run([ruff, "check", "--exit-zero", "--statistics", "toonbake/__init__.py"], cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+    for args in (["check", "--quiet", "."], ["format", "--check", "--quiet", "."]):
+        r = subprocess.run([ruff, *args], cwd=ROOT, capture_output=True, text=True)
+        assert r.returncode == 0, f"ruff {' '.join(args)}:\n{r.stdout}{r.stderr}"
 
 
 # The house (toonbake/__init__.py's module notes): stage modules, each what
@@ -80,21 +91,42 @@ def test_the_ruff_configuration_parses():
 # stage imports foundations and its own parts, never another stage; a
 # foundation imports only foundations. A new module goes in one of these.
 FOUNDATIONS = {
-    "conventions", "errors",  # written once: image rows, UVs, encodings; the error types
-    "geometry", "camera", "rays", "raster", "tangent",  # mesh arrays, views and traces, Embree, UV rasters, MikkTSpace
-    "jit", "kernels", "dilate",  # numba and the compiled loops; gutter padding (bake and the glTF export pad)
-    "imageio", "textures", "animation", "outputs",  # images, the maps laid over a normal map, sheets/APNG/GIF, output sets
-    "meshio", "fastload", "objscan", "albedo", "gltf", "procedural",  # mesh files (the compiled OBJ scanner, fast PLY) with their colours (meshio reads .glb through gltf), test meshes
-    "ramps", "toon", "outline",  # the paper's equations and toon controls, their ramps, screen-space lines
+    "conventions",
+    "errors",  # written once: image rows, UVs, encodings; the error types
+    "geometry",
+    "camera",
+    "rays",
+    "raster",
+    "tangent",  # mesh arrays, views and traces, Embree, UV rasters, MikkTSpace
+    "jit",
+    "kernels",
+    "dilate",  # numba and the compiled loops; gutter padding (bake and the glTF export pad)
+    "imageio",
+    "textures",
+    "animation",
+    "outputs",  # images, the maps laid over a normal map, sheets/APNG/GIF, output sets
+    "meshio",
+    "fastload",
+    "objscan",
+    "albedo",
+    "gltf",
+    "procedural",  # mesh files (the compiled OBJ scanner, fast PLY) with their colours (meshio reads .glb through gltf), test meshes
+    "ramps",
+    "toon",
+    "outline",  # the paper's equations and toon controls, their ramps, screen-space lines
 }
 # Stage -> its modules. Parts of one stage import each other; that grouping
 # is the allow-list, one reason per part.
 STAGES = {
     "bake": {
         "bake",
-        "maps", "ao", "curvature",  # the maps as plug-ins, and the two whose samples need rays or the high mesh's curvature
-        "unwrap", "simplify",  # bake's "prepare the low mesh": decimate, then unwrap (groups does both per object)
-        "groups", "udim",  # --match names and UDIM tiles: bake() per group / per tile, and bake() asks them back
+        "maps",
+        "ao",
+        "curvature",  # the maps as plug-ins, and the two whose samples need rays or the high mesh's curvature
+        "unwrap",
+        "simplify",  # bake's "prepare the low mesh": decimate, then unwrap (groups does both per object)
+        "groups",
+        "udim",  # --match names and UDIM tiles: bake() per group / per tile, and bake() asks them back
         "bakefiles",  # write_bake: the files of a BakeResult
     },
     "shade": {"shade"},
@@ -142,12 +174,16 @@ def test_stage_modules_import_no_other_stage_and_foundations_no_stage():
     stage_of = {part: stage for stage, parts in STAGES.items() for part in parts}
     placed = [*FOUNDATIONS, *stage_of, *FACADE]
     assert len(placed) == len(set(placed)), "a module is placed twice"
-    assert set(modules) == set(placed), f"place {sorted(set(modules) - set(placed))} in tests/test_layering.py (gone: {sorted(set(placed) - set(modules))})"
+    assert set(modules) == set(placed), (
+        f"place {sorted(set(modules) - set(placed))} in tests/test_layering.py (gone: {sorted(set(placed) - set(modules))})"
+    )
     for name, path in sorted(modules.items()):
         imported = library_imports(path.read_text()) - {name}
         assert name in FACADE or not imported & FACADE, f"{name} imports the facade {sorted(imported & FACADE)}"
         if name in FOUNDATIONS:
-            assert imported <= FOUNDATIONS, f"foundation {name} imports the stage module(s) {sorted(imported - FOUNDATIONS)}"
+            assert imported <= FOUNDATIONS, (
+                f"foundation {name} imports the stage module(s) {sorted(imported - FOUNDATIONS)}"
+            )
         elif name in stage_of:
             own = STAGES[stage_of[name]]
             sideways = imported - FOUNDATIONS - own

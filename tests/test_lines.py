@@ -66,8 +66,11 @@ def folds(width: float = 0.0015, slope: float = 1.0, xs=(0.3, 0.7), ys=(0.45,)) 
     z = sum slope w log cosh((t - c) / w) along x = c and y = c (the
     surface turns by 2 atan(slope) across about 3 w). The grid is fine only
     across the folds, with analytic normals, so a 4096^2 bake resolves them."""
+
     def axis(centres):
-        return np.unique(np.concatenate([np.linspace(0, 1, 101)] + [c + np.linspace(-5 * width, 5 * width, 81) for c in centres]))
+        return np.unique(
+            np.concatenate([np.linspace(0, 1, 101)] + [c + np.linspace(-5 * width, 5 * width, 81) for c in centres])
+        )
 
     def profile(t, centres):
         h = sum(slope * width * np.log(np.cosh((t - c) / width)) for c in centres)

@@ -32,7 +32,9 @@ build/ball.toon.png: build/ball.normals.png
 
 def make(folder, *args):
     tool = f"{sys.executable} -m toonbake_cli.main"
-    r = subprocess.run(["make", "-C", str(folder), f"TOONBAKE={tool}", *args], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        ["make", "-C", str(folder), f"TOONBAKE={tool}", *args], capture_output=True, text=True, timeout=120
+    )
     assert r.returncode == 0, f"make failed:\n{r.stdout}\n{r.stderr}"
     return [line for line in r.stdout.splitlines() if "toonbake_cli.main" in line]
 
@@ -46,7 +48,11 @@ def age(folder, seconds=100):
 
 
 def test_a_small_build_is_incremental(tmp_path):
-    relief = procedural.heightfield(lambda x, y: 0.05 * np.sin(6 * x) * np.sin(6 * y), lambda x, y: (0.3 * np.cos(6 * x) * np.sin(6 * y), 0.3 * np.sin(6 * x) * np.cos(6 * y)), 16)
+    relief = procedural.heightfield(
+        lambda x, y: 0.05 * np.sin(6 * x) * np.sin(6 * y),
+        lambda x, y: (0.3 * np.cos(6 * x) * np.sin(6 * y), 0.3 * np.sin(6 * x) * np.cos(6 * y)),
+        16,
+    )
     write_obj(tmp_path / "relief.obj", relief)
     write_obj(tmp_path / "quad.obj", procedural.quad())
     write_image(tmp_path / "ramp.png", np.float32([[[0.2, 0.1, 0.3], [0.5, 0.4, 0.3], [0.9, 0.8, 0.6]]]), dtype="uint8")

@@ -3,8 +3,8 @@ an analytic truth."""
 
 import numpy as np
 import pytest
-
 from conftest import angle_deg, grid_interpolate, relief_gradient
+
 from toonbake import procedural
 from toonbake.bake import BakeSettings, bake
 from toonbake.conventions import texel_centers_uv
@@ -39,7 +39,11 @@ def plane(x0, x1, y0, y1, z, up=True) -> Mesh:
 
 @pytest.fixture(scope="module")
 def relief_maps(relief):
-    return bake(relief, low=procedural.quad(), settings=BakeSettings(size=48, max_distance=0.2, maps=ALL, ao_rays=16, curvature_radius=0.1))
+    return bake(
+        relief,
+        low=procedural.quad(),
+        settings=BakeSettings(size=48, max_distance=0.2, maps=ALL, ao_rays=16, curvature_radius=0.1),
+    )
 
 
 # --- tangent ------------------------------------------------------------------------
@@ -80,7 +84,9 @@ def test_a_rotated_copy_gives_the_same_tangent_map(relief):
     # float32 rays and hits in other coordinates: agreement to ~1e-6.
     assert np.abs(a.maps["tangent"] - b.maps["tangent"]).max() < 2e-5
     assert np.abs(a.maps["normals"] - b.maps["normals"]).max() > 0.1  # object space turns
-    assert np.allclose(b.tangents[:, :3], a.tangents[:, :3] @ r.T) and np.array_equal(a.tangents[:, 3], b.tangents[:, 3])
+    assert np.allclose(b.tangents[:, :3], a.tangents[:, :3] @ r.T) and np.array_equal(
+        a.tangents[:, 3], b.tangents[:, 3]
+    )
 
 
 def test_tangent_map_on_an_unwrapped_sphere_decodes_to_the_object_map():
@@ -113,7 +119,11 @@ def test_tangent_map_on_an_unwrapped_sphere_decodes_to_the_object_map():
 
 def test_ao_of_an_open_plane_is_one():
     high = plane(-2, 3, -2, 3, 0.0)
-    r = bake(high, low=procedural.quad(), settings=BakeSettings(size=16, max_distance=0.1, maps=("ao",), ao_rays=64, ao_distance=5.0))
+    r = bake(
+        high,
+        low=procedural.quad(),
+        settings=BakeSettings(size=16, max_distance=0.1, maps=("ao",), ao_rays=64, ao_distance=5.0),
+    )
     assert r.maps["ao"].shape == (16, 16, 1)
     assert np.all(r.maps["ao"] == 1.0)
     assert r.stats["ao"]["rays_cast"] == 16 * 16 * 64
@@ -124,7 +134,11 @@ def test_ao_between_parallel_plates_is_the_analytic_value():
     cos(theta) > h/D are blocked, a cosine-weighted fraction 1 - (h/D)^2."""
     h, d, k = 0.3, 0.6, 64
     high = join(plane(-3, 4, -3, 4, 0.0), plane(-3, 4, -3, 4, h, up=False))
-    r = bake(high, low=procedural.quad(), settings=BakeSettings(size=32, max_distance=0.1, maps=("ao",), ao_rays=k, ao_distance=d))
+    r = bake(
+        high,
+        low=procedural.quad(),
+        settings=BakeSettings(size=32, max_distance=0.1, maps=("ao",), ao_rays=k, ao_distance=d),
+    )
     ao = r.maps["ao"][..., 0].astype(np.float64)
     truth = (h / d) ** 2
     # The k directions have k distinct elevations: each texel's estimate is
@@ -166,7 +180,11 @@ def test_ao_inside_an_open_box_matches_the_view_factors():
         parts.append(Mesh(vertices=w, faces=f, normals=vertex_normals(w, f)))
     high = join(*parts)
     size, k = 24, 256
-    r = bake(high, low=procedural.quad(), settings=BakeSettings(size=size, max_distance=0.05, maps=("ao",), ao_rays=k, ao_distance=10.0))
+    r = bake(
+        high,
+        low=procedural.quad(),
+        settings=BakeSettings(size=size, max_distance=0.05, maps=("ao",), ao_rays=k, ao_distance=10.0),
+    )
     uv = texel_centers_uv(size, size).reshape(-1, 2)
     p = np.column_stack([uv, np.zeros(len(uv))])
     truth = 1 - sum(polygon_view_factor(p, np.array([0, 0, 1.0]), w) for w in walls)
@@ -238,7 +256,11 @@ def test_curvature_radius_automatic_spans_the_map(relief):
     assert info["radius_source"].startswith("auto")
     c = r.maps["curvature"]
     assert c.min() == 0.0 and c.max() == 1.0  # the 99th percentile of |H| saturates
-    assert np.isclose(np.median(np.abs(c - 0.5)), 0.5 * np.median(np.abs(relief_mean_curvature(*texel_centers_uv(32, 32).reshape(-1, 2).T))) * info["radius"], rtol=0.05)
+    assert np.isclose(
+        np.median(np.abs(c - 0.5)),
+        0.5 * np.median(np.abs(relief_mean_curvature(*texel_centers_uv(32, 32).reshape(-1, 2).T))) * info["radius"],
+        rtol=0.05,
+    )
 
 
 # --- height, position, diagnostics --------------------------------------------------------
@@ -273,7 +295,13 @@ def test_height_is_signed_from_the_low_surface_and_alike_with_a_cage(relief):
 
 def test_misses_and_distance_show_what_the_search_found(relief):
     low = procedural.quad().replace(vertices=procedural.quad().vertices * [2, 1, 1])  # half beyond the relief
-    r = bake(relief, low=low, settings=BakeSettings(size=32, max_distance=0.2, allow_misses=True, maps=("normals", "misses", "distance", "height")))
+    r = bake(
+        relief,
+        low=low,
+        settings=BakeSettings(
+            size=32, max_distance=0.2, allow_misses=True, maps=("normals", "misses", "distance", "height")
+        ),
+    )
     m = r.maps["misses"][..., 0]
     assert np.all(m[:, 16:] == 1) and np.all(m[:, :16] == 0)
     d = r.maps["distance"][..., 0]
@@ -362,7 +390,9 @@ def test_curvature_lines_join_the_edges():
 def wedge(top: float = 0.0) -> Mesh:
     """A closed prism over [0, 1]^2: top z = ``top``, bottom z = top - (0.1 + 0.2 x);
     outward winding (normals computed, flat: every edge is sharper than 60 deg)."""
-    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, -0.1], [1, 0, -0.3], [1, 1, -0.3], [0, 1, -0.1]], float)
+    v = np.array(
+        [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, -0.1], [1, 0, -0.3], [1, 1, -0.3], [0, 1, -0.1]], float
+    )
     v[:, 2] += top
     quads = [(0, 1, 2, 3), (4, 7, 6, 5), (0, 4, 5, 1), (1, 5, 6, 2), (2, 6, 7, 3), (3, 7, 4, 0)]
     f = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
@@ -371,7 +401,11 @@ def wedge(top: float = 0.0) -> Mesh:
 
 def test_thickness_of_a_wedge_is_its_depth_at_each_texel():
     n = 32
-    r = bake(wedge(), low=procedural.quad(z=0.02), settings=BakeSettings(size=n, max_distance=0.1, maps=("normals", "thickness")))
+    r = bake(
+        wedge(),
+        low=procedural.quad(z=0.02),
+        settings=BakeSettings(size=n, max_distance=0.1, maps=("normals", "thickness")),
+    )
     t = r.maps["thickness"][..., 0]
     x = texel_centers_uv(n, n)[..., 0]
     # float32 rays over a mesh of size ~1: hits good to ~1e-7; the ray's
@@ -396,7 +430,21 @@ def test_thickness_from_the_cli_is_written_like_any_map(run, tmp_path):
 
     write_obj(tmp_path / "wedge.obj", wedge())
     write_obj(tmp_path / "quad.obj", procedural.quad(z=0.02))
-    r = run("bake", tmp_path / "wedge.obj", "--low", tmp_path / "quad.obj", "--size", 8, "--max-distance", 0.1, "--maps", "thickness", "--out-dir", tmp_path, "-q")
+    r = run(
+        "bake",
+        tmp_path / "wedge.obj",
+        "--low",
+        tmp_path / "quad.obj",
+        "--size",
+        8,
+        "--max-distance",
+        0.1,
+        "--maps",
+        "thickness",
+        "--out-dir",
+        tmp_path,
+        "-q",
+    )
     assert r.code == 0, r.err
     exr = read_image(tmp_path / "wedge.thickness.exr").pixels[..., 0]
     assert np.abs(exr - (0.1 + 0.2 * texel_centers_uv(8, 8)[..., 0])).max() < 1e-6
@@ -430,7 +478,13 @@ def test_parse_maps_orders_dedupes_and_names_the_option():
 def test_file_suffixes_skip_the_png_of_exr_only_maps():
     from toonbake.maps import file_suffixes
 
-    assert file_suffixes(("normals", "position", "ao")) == ["normals.exr", "normals.png", "position.exr", "ao.exr", "ao.png"]
+    assert file_suffixes(("normals", "position", "ao")) == [
+        "normals.exr",
+        "normals.png",
+        "position.exr",
+        "ao.exr",
+        "ao.png",
+    ]
     assert file_suffixes(()) == []
 
 
@@ -446,7 +500,9 @@ def test_png_pixels_of_value_maps_are_the_exr_clipped():
 
     pixels = np.float32([[[-0.5, 0.25, 1.5, 1.0]]])
     for name in ("normals", "tangent", "ao", "curvature", "lines"):
-        np.testing.assert_array_equal(png_pixels(name, pixels, {}, np.ones((1, 1), bool)), np.float32([[[0.0, 0.25, 1.0, 1.0]]]))
+        np.testing.assert_array_equal(
+            png_pixels(name, pixels, {}, np.ones((1, 1), bool)), np.float32([[[0.0, 0.25, 1.0, 1.0]]])
+        )
     with pytest.raises(ValueError, match="EXR only"):
         png_pixels("position", pixels, {}, np.ones((1, 1), bool))
 
@@ -456,7 +512,9 @@ def test_png_pixels_of_the_height_map_centre_zero_at_the_scale():
     from toonbake.maps import png_pixels
 
     h = np.float32([-4.0, -2.0, 0.0, 1.0, 2.0, 3.0]).reshape(1, 6, 1)
-    np.testing.assert_array_equal(png_pixels("height", h, {"scale": 2.0}, np.ones((1, 6), bool))[0, :, 0], [0.0, 0.0, 0.5, 0.75, 1.0, 1.0])
+    np.testing.assert_array_equal(
+        png_pixels("height", h, {"scale": 2.0}, np.ones((1, 6), bool))[0, :, 0], [0.0, 0.0, 0.5, 0.75, 1.0, 1.0]
+    )
 
 
 def test_png_pixels_of_the_albedo_are_srgb_with_straight_alpha():

@@ -1,14 +1,13 @@
 from pathlib import Path
 
+import mesh_files
 import numpy as np
 import pytest
-
 from conftest import shared_mesh
+
 from toonbake import procedural
 from toonbake.errors import MeshError
 from toonbake.meshio import load_mesh, strip_triangles, write_obj
-
-import mesh_files
 
 
 def test_obj_round_trip_is_exact(tmp_path):
@@ -40,7 +39,11 @@ def test_other_formats_load_the_same_surface(tmp_path, ext):
     tm.export(tmp_path / f"s.{ext}")
     back = load_mesh(tmp_path / f"s.{ext}")
     assert len(back.faces) == len(m.faces)
-    assert np.allclose(np.sort(back.vertices[back.faces].reshape(-1, 3), axis=0), np.sort(m.vertices[m.faces].reshape(-1, 3), axis=0), atol=1e-6)
+    assert np.allclose(
+        np.sort(back.vertices[back.faces].reshape(-1, 3), axis=0),
+        np.sort(m.vertices[m.faces].reshape(-1, 3), axis=0),
+        atol=1e-6,
+    )
 
 
 def test_gltf_scene_is_merged_in_world_space(tmp_path):
@@ -48,7 +51,10 @@ def test_gltf_scene_is_merged_in_world_space(tmp_path):
 
     m = procedural.icosphere(1)
     scene = trimesh.Scene()
-    scene.add_geometry(trimesh.Trimesh(m.vertices, m.faces, process=False), transform=trimesh.transformations.translation_matrix([3, 0, 0]))
+    scene.add_geometry(
+        trimesh.Trimesh(m.vertices, m.faces, process=False),
+        transform=trimesh.transformations.translation_matrix([3, 0, 0]),
+    )
     scene.add_geometry(trimesh.Trimesh(m.vertices, m.faces, process=False))
     scene.export(tmp_path / "scene.glb")
     back = load_mesh(tmp_path / "scene.glb")
@@ -113,7 +119,9 @@ def test_malformed_files_give_mesh_errors_that_say_why(tmp_path):
     # A binary STL whose size does not match its triangle count.
     stl = tmp_path / "short.stl"
     stl.write_bytes(b"\0" * 80 + struct.pack("<I", 3) + b"\0" * 100)
-    with pytest.raises(MeshError, match=r"short.stl: not an STL file .* 184 bytes where the 3 triangles its header declares need 234"):
+    with pytest.raises(
+        MeshError, match=r"short.stl: not an STL file .* 184 bytes where the 3 triangles its header declares need 234"
+    ):
         load_mesh(stl)
     # Latin-1 bytes in an OBJ comment are not the geometry's business.
     write_obj(tmp_path / "q.obj", quad)
@@ -147,7 +155,9 @@ def test_glb_references_out_of_range_are_mesh_errors(tmp_path):
     text += b" " * (-len(text) % 4)
     body = struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(binary), 0x004E4942) + binary
     (tmp_path / "ref.glb").write_bytes(struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body)
-    with pytest.raises(MeshError, match=r"ref.glb: glTF meshes\[0\].primitives\[0\].indices is 99, not an integer in \[0, "):
+    with pytest.raises(
+        MeshError, match=r"ref.glb: glTF meshes\[0\].primitives\[0\].indices is 99, not an integer in \[0, "
+    ):
         load_mesh(tmp_path / "ref.glb")
 
 
@@ -222,11 +232,14 @@ def test_dae_node_matrix_is_applied(tmp_path):
     "data,message",
     [
         (b"Kaydara FBX Binary  \x00\x1a\x00\xe8\x1c\x00\x00" + b"\xff" * 40, "cannot read mesh"),
-        (b"; FBX 7.4.0 project file\nObjects:  {\n\tGeometry: 1, \"Geometry::\", \"Mesh\" {\n", "cannot read mesh"),
+        (b'; FBX 7.4.0 project file\nObjects:  {\n\tGeometry: 1, "Geometry::", "Mesh" {\n', "cannot read mesh"),
         (b"; FBX 7.4.0 project file\nObjects:  {\n}\n", "cannot read mesh"),
         # No mesh: assimp fails without a reason of its own (and may repeat
         # an earlier file's), so only the file name and one line are certain.
-        (b"; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n\tFBXHeaderVersion: 1003\n\tFBXVersion: 7400\n}\nObjects:  {\n}\nConnections:  {\n}\n", None),
+        (
+            b"; FBX 7.4.0 project file\nFBXHeaderExtension:  {\n\tFBXHeaderVersion: 1003\n\tFBXVersion: 7400\n}\nObjects:  {\n}\nConnections:  {\n}\n",
+            None,
+        ),
     ],
 )
 def test_broken_fbx_raises_a_mesh_error_naming_the_file(tmp_path, data, message):
@@ -313,7 +326,10 @@ def test_dae_up_axis_turns_the_scene_to_y_up(tmp_path, up):
     turn[:3, :3] = Y_UP_FROM[up]
     world = turn @ node  # the up-axis turn is the scene root's, above the node
     normals = m.normals @ np.linalg.inv(world[:3, :3])  # inverse transpose, row vectors
-    want = m.replace(vertices=m.vertices @ world[:3, :3].T + world[:3, 3], normals=normals / np.linalg.norm(normals, axis=1, keepdims=True))
+    want = m.replace(
+        vertices=m.vertices @ world[:3, :3].T + world[:3, 3],
+        normals=normals / np.linalg.norm(normals, axis=1, keepdims=True),
+    )
     write_obj(tmp_path / "m.obj", want)
     # float32 storage and a float32 transform: a few float32 steps.
     _same_corners(load_mesh(tmp_path / "m.dae"), load_mesh(tmp_path / "m.obj"), atol=4 * F32)
@@ -326,7 +342,11 @@ def test_dae_unit_scales_to_metres_and_fbx_unit_scale_is_not_applied(tmp_path):
     (tmp_path / "m.dae").write_text(text)
     assert np.abs(load_mesh(tmp_path / "m.dae").corners - 0.01 * m.corners).max() <= 4 * F32 * 0.01 * np.pi
     mesh_files.write_fbx(tmp_path / "m.fbx", m)
-    text = (tmp_path / "m.fbx").read_text().replace('"UnitScaleFactor", "double", "Number", "",1', '"UnitScaleFactor", "double", "Number", "",100')
+    text = (
+        (tmp_path / "m.fbx")
+        .read_text()
+        .replace('"UnitScaleFactor", "double", "Number", "",1', '"UnitScaleFactor", "double", "Number", "",100')
+    )
     (tmp_path / "m.fbx").write_text(text)
     assert np.abs(load_mesh(tmp_path / "m.fbx").corners - m.corners).max() <= 4 * F32 * np.pi
 
@@ -349,7 +369,9 @@ def test_binary_fbx_from_blender_equals_blenders_data():
     # two float32 steps of the size.
     assert np.abs(fbx.corners - obj.corners).max() <= 2 * F32 * np.abs(obj.vertices).max()
     assert np.abs(fbx.normals[fbx.faces] - obj.normals[obj.faces]).max() <= 2 * F32
-    assert np.array_equal(fbx.uvs[fbx.faces].astype(np.float32), obj.uvs[obj.faces].astype(np.float32))  # stored, untouched
+    assert np.array_equal(
+        fbx.uvs[fbx.faces].astype(np.float32), obj.uvs[obj.faces].astype(np.float32)
+    )  # stored, untouched
     # Corners joined where position, normal and UV agree, and only there:
     # the hard ring and the UV seams stay split.
     rows = np.concatenate([obj.vertices, obj.normals, obj.uvs], axis=1).astype(np.float32)

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from browser import open_page, serve
+
 from toonbake import gltf, procedural, ramps
 from toonbake.imageio import write_image
 from toonbake.meshio import write_obj
@@ -91,11 +91,14 @@ try {
 </script></body></html>"""
 
 
-
 @pytest.fixture
 def served(tmp_path):
     """A loopback http server on tmp_path (three.js and three-vrm linked in); its URL."""
-    for package in ("three/build/three.module.js", "@pixiv/three-vrm/lib/three-vrm.module.js", "@pixiv/three-vrm-materials-v0compat/lib/three-vrm-materials-v0compat.module.js"):
+    for package in (
+        "three/build/three.module.js",
+        "@pixiv/three-vrm/lib/three-vrm.module.js",
+        "@pixiv/three-vrm-materials-v0compat/lib/three-vrm-materials-v0compat.module.js",
+    ):
         if not (NODE / package).is_file():
             pytest.skip(f"{package} not installed in {NODE} (npm ci --prefix tests/node)")
     (tmp_path / "three").symlink_to(NODE / "three", target_is_directory=True)
@@ -116,7 +119,18 @@ def test_three_vrm_loads_toonbakes_mtoon_and_shades_the_sphere(browser, served, 
     write_image(root / "white.png", np.ones((4, 4, 4), np.float32), dtype="uint8", colorspace="srgb")
     base = [root / "ball.low.obj", "--texture", root / "white.png", "--material", "mtoon", "-q"]
     assert run("export", *base, "-o", root / "plain.glb").code == 0
-    full = ["--ramp", "three-tone", "--rim", "0.3", "--rim-color", "#ffd0a0", "--outline-width", "0.02", "--outline-color", "#203040"]
+    full = [
+        "--ramp",
+        "three-tone",
+        "--rim",
+        "0.3",
+        "--rim-color",
+        "#ffd0a0",
+        "--outline-width",
+        "0.02",
+        "--outline-color",
+        "#203040",
+    ]
     r = run("export", *base, *full, "-o", root / "full.glb")
     assert r.code == 0, r.err
     (root / "page.html").write_text(PAGE % {"size": SIZE})
@@ -133,13 +147,27 @@ def test_three_vrm_loads_toonbakes_mtoon_and_shades_the_sphere(browser, served, 
         # three keeps JSON numbers as they are (colours: linear in, linear working space).
         assert got["shadeColorFactor"] == ext["shadeColorFactor"]
         assert got["litFactor"] == mat["pbrMetallicRoughness"]["baseColorFactor"][:3]
-        assert got["shadingShiftFactor"] == ext["shadingShiftFactor"] and got["shadingToonyFactor"] == ext["shadingToonyFactor"]
+        assert (
+            got["shadingShiftFactor"] == ext["shadingShiftFactor"]
+            and got["shadingToonyFactor"] == ext["shadingToonyFactor"]
+        )
         assert (got["count"], got["outline"]) == ((2, [False, True]) if outlined else (1, [False]))
         if outlined:
-            for key in ("parametricRimColorFactor", "parametricRimFresnelPowerFactor", "parametricRimLiftFactor", "rimLightingMixFactor",
-                        "outlineWidthMode", "outlineWidthFactor", "outlineColorFactor", "outlineLightingMixFactor"):
+            for key in (
+                "parametricRimColorFactor",
+                "parametricRimFresnelPowerFactor",
+                "parametricRimLiftFactor",
+                "rimLightingMixFactor",
+                "outlineWidthMode",
+                "outlineWidthFactor",
+                "outlineColorFactor",
+                "outlineLightingMixFactor",
+            ):
                 assert got[key] == ext[key], key
-    print("three-vrm MToonMaterial of full.glb:", json.dumps({k: out["full"][k] for k in ("shadingShiftFactor", "shadingToonyFactor", "outlineWidthMode")}))
+    print(
+        "three-vrm MToonMaterial of full.glb:",
+        json.dumps({k: out["full"][k] for k in ("shadingShiftFactor", "shadingToonyFactor", "outlineWidthMode")}),
+    )
 
     pixels = np.frombuffer(base64.b64decode(out["pixels"]), np.uint8).reshape(SIZE, SIZE, 4)[::-1].astype(int)
     two = ramps.two_tone()
@@ -153,4 +181,6 @@ def test_three_vrm_loads_toonbakes_mtoon_and_shades_the_sphere(browser, served, 
         assert np.abs(at(x) - lit).max() <= 2, (x, at(x), lit)
     for x in (-0.3, -0.6, -0.9):  # N.L < 0: the shade colour (the ramp's dark end)
         assert np.abs(at(x) - dark).max() <= 2, (x, at(x), dark)
-    print(f"three-vrm frame: lit {at(0.6).tolist()} (ramp {lit.tolist()}), shade {at(-0.6).tolist()} (ramp {dark.tolist()})")
+    print(
+        f"three-vrm frame: lit {at(0.6).tolist()} (ramp {lit.tolist()}), shade {at(-0.6).tolist()} (ramp {dark.tolist()})"
+    )

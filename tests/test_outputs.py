@@ -3,8 +3,8 @@ import hashlib
 import os
 
 import pytest
-
 from conftest import files_in
+
 from toonbake import outputs
 from toonbake.errors import OptionError
 from toonbake.outputs import OutputPlan, OutputSet, depfile_text
@@ -90,7 +90,10 @@ def test_plan_digest_is_the_files_sha256(tmp_path):
     (tmp_path / "a.bin").write_bytes(b"toonbake")
     plan = OutputPlan()
     assert plan.digest(None) is None
-    assert plan.digest(tmp_path / "a.bin") == {"path": str(tmp_path / "a.bin"), "sha256": hashlib.sha256(b"toonbake").hexdigest()}
+    assert plan.digest(tmp_path / "a.bin") == {
+        "path": str(tmp_path / "a.bin"),
+        "sha256": hashlib.sha256(b"toonbake").hexdigest(),
+    }
 
 
 def test_plan_docstring_example_runs():

@@ -15,7 +15,12 @@ def grid(cells=8):
     g = np.linspace(0.0, 1.0, cells + 1)
     x, y = (a.ravel() for a in np.meshgrid(g, g))
     v = np.stack([x, y, np.zeros_like(x)], axis=1)
-    return Mesh(vertices=v, faces=procedural.grid_faces(cells, cells), normals=np.tile([0.0, 0.0, 1.0], (len(v), 1)), uvs=v[:, :2].copy())
+    return Mesh(
+        vertices=v,
+        faces=procedural.grid_faces(cells, cells),
+        normals=np.tile([0.0, 0.0, 1.0], (len(v), 1)),
+        uvs=v[:, :2].copy(),
+    )
 
 
 def half(cells=8):
@@ -24,7 +29,12 @@ def half(cells=8):
     h = np.linspace(0.0, 1.0, cells + 1)
     x, y = (a.ravel() for a in np.meshgrid(g, h))
     v = np.stack([x, y, np.zeros_like(x)], axis=1)
-    return Mesh(vertices=v, faces=procedural.grid_faces(cells // 2, cells), normals=np.tile([0.0, 0.0, 1.0], (len(v), 1)), uvs=np.stack([2 * x, y], axis=1))
+    return Mesh(
+        vertices=v,
+        faces=procedural.grid_faces(cells // 2, cells),
+        normals=np.tile([0.0, 0.0, 1.0], (len(v), 1)),
+        uvs=np.stack([2 * x, y], axis=1),
+    )
 
 
 def mirrored(cells=8):
@@ -97,10 +107,27 @@ def test_cli_overlap_error_and_allow_overlap(run, mesh_dir, tmp_path):
 
     write_obj(tmp_path / "mirrored.obj", mirrored(8))
     out = tmp_path / "out"
-    args = ("bake", mesh_dir / "relief.obj", "--low", tmp_path / "mirrored.obj", "--size", 32, "--max-distance", 0.2, "--out-dir", out, "-q")
+    args = (
+        "bake",
+        mesh_dir / "relief.obj",
+        "--low",
+        tmp_path / "mirrored.obj",
+        "--size",
+        32,
+        "--max-distance",
+        0.2,
+        "--out-dir",
+        out,
+        "-q",
+    )
     r = run(*args)
     assert r.code == 1 and r.err.count("\n") == 1
-    assert r.err.startswith(f"toonbake: error: --low {tmp_path / 'mirrored.obj'}: overlapping UVs: 1024 of 1024 covered texels (100.00%)") and "faces" in r.err
+    assert (
+        r.err.startswith(
+            f"toonbake: error: --low {tmp_path / 'mirrored.obj'}: overlapping UVs: 1024 of 1024 covered texels (100.00%)"
+        )
+        and "faces" in r.err
+    )
     assert not out.exists() or not any(out.iterdir())
     r = run(*args, "--allow-overlap")
     assert r.code == 0, r.err
@@ -120,7 +147,9 @@ def test_allow_overlap_tangent_map_is_the_first_halfs(relief):
     f = len(m.faces) // 2
     swapped = m.replace(faces=np.concatenate([m.faces[f:], m.faces[:f]]))
     right = bake(relief, low=swapped, settings=settings)
-    right_alone = bake(relief, low=Mesh(vertices=m.vertices, faces=m.faces[f:], normals=m.normals, uvs=m.uvs), settings=settings)
+    right_alone = bake(
+        relief, low=Mesh(vertices=m.vertices, faces=m.faces[f:], normals=m.normals, uvs=m.uvs), settings=settings
+    )
     assert np.abs(right.maps["tangent"] - right_alone.maps["tangent"]).max() < 1e-6
     assert np.abs(right.maps["tangent"] - alone.maps["tangent"]).max() > 0.01
 
@@ -129,7 +158,9 @@ def two_tiles(cells=8):
     """The grid's left half in UDIM tile 1001 (u = 2x), its right half in
     tile 1002 (u = 2x, in [1, 2]); the halves do not share vertices (a seam)."""
     left = half(cells)
-    right = Mesh(vertices=left.vertices + [0.5, 0, 0], faces=left.faces, normals=left.normals, uvs=left.uvs + [1.0, 0.0])
+    right = Mesh(
+        vertices=left.vertices + [0.5, 0, 0], faces=left.faces, normals=left.normals, uvs=left.uvs + [1.0, 0.0]
+    )
     n = len(left.vertices)
     both = Mesh(
         vertices=np.concatenate([left.vertices, right.vertices]),
@@ -144,7 +175,10 @@ def lopsided():
     """A relief that differs between the grid's halves (the shared relief
     repeats every half unit in x)."""
     h = lambda x, y: 0.04 * np.sin(2 * np.pi * 1.5 * x) * np.cos(2 * np.pi * y)
-    g = lambda x, y: (0.04 * 3 * np.pi * np.cos(3 * np.pi * x) * np.cos(2 * np.pi * y), -0.04 * 2 * np.pi * np.sin(3 * np.pi * x) * np.sin(2 * np.pi * y))
+    g = lambda x, y: (
+        0.04 * 3 * np.pi * np.cos(3 * np.pi * x) * np.cos(2 * np.pi * y),
+        -0.04 * 2 * np.pi * np.sin(3 * np.pi * x) * np.sin(2 * np.pi * y),
+    )
     return procedural.heightfield(h, g, 96)
 
 
@@ -182,7 +216,10 @@ def test_tile_numbers_and_the_out_of_range_errors():
     assert face_tiles(np.array([[1.0, 0.0], [2.0, 0.0], [1.0, 1.0]]), faces)[0] == 1002  # corners on tile borders
     # With another tile in use, a face across a tile border is an error.
     two = np.array([[0, 1, 2], [3, 4, 5]])
-    with pytest.raises(MeshError, match=r"^--low: face 0 straddles UDIM tiles \(corners at u,v = 0\.5,0\.1; 1\.3,0\.1; 0\.5,0\.9; 1 of 2 faces straddle\)"):
+    with pytest.raises(
+        MeshError,
+        match=r"^--low: face 0 straddles UDIM tiles \(corners at u,v = 0\.5,0\.1; 1\.3,0\.1; 0\.5,0\.9; 1 of 2 faces straddle\)",
+    ):
         face_tiles(np.concatenate([tri + [0.4, 0], tri + [2, 0]]), two)
     # Within tile 1001 alone a small overhang is cropped as before (spot's UVs reach u = -0.05).
     assert list(face_tiles(tri + [0.4, 0], faces)) == [1001]
@@ -204,11 +241,33 @@ def test_cli_udim_writes_one_map_per_tile_and_records_them(run, tmp_path):
     write_obj(tmp_path / "tiles.obj", both)
     write_obj(tmp_path / "left.obj", left)
     out = tmp_path / "out"
-    args = ("bake", tmp_path / "high.obj", "--low", tmp_path / "tiles.obj", "--size", 32, "--max-distance", 0.2, "--out-dir", out, "--name", "t", "-q")
+    args = (
+        "bake",
+        tmp_path / "high.obj",
+        "--low",
+        tmp_path / "tiles.obj",
+        "--size",
+        32,
+        "--max-distance",
+        0.2,
+        "--out-dir",
+        out,
+        "--name",
+        "t",
+        "-q",
+    )
     r = run(*args, "--print-outputs", "--depfile", out / "t.d")
     assert r.code == 0, r.err
     listed = r.out.split()
-    names = ["t.1001.normals.exr", "t.1001.normals.png", "t.1002.normals.exr", "t.1002.normals.png", "t.low.obj", "t.bake.json", "t.d"]
+    names = [
+        "t.1001.normals.exr",
+        "t.1001.normals.png",
+        "t.1002.normals.exr",
+        "t.1002.normals.png",
+        "t.low.obj",
+        "t.bake.json",
+        "t.d",
+    ]
     assert [p.rsplit("/", 1)[1] for p in listed] == names
     r = run(*args, "--depfile", out / "t.d")
     assert r.code == 0, r.err
@@ -220,7 +279,21 @@ def test_cli_udim_writes_one_map_per_tile_and_records_them(run, tmp_path):
     dep = (out / "t.d").read_text()
     assert "t.1001.normals.png" in dep and "t.1002.normals.exr" in dep
     # Tile 1001 is the left half baked alone.
-    r = run("bake", tmp_path / "high.obj", "--low", tmp_path / "left.obj", "--size", 32, "--max-distance", 0.2, "--out-dir", tmp_path / "alone", "--name", "t", "-q")
+    r = run(
+        "bake",
+        tmp_path / "high.obj",
+        "--low",
+        tmp_path / "left.obj",
+        "--size",
+        32,
+        "--max-distance",
+        0.2,
+        "--out-dir",
+        tmp_path / "alone",
+        "--name",
+        "t",
+        "-q",
+    )
     assert r.code == 0, r.err
     a = read_image(out / "t.1001.normals.exr")
     b = read_image(tmp_path / "alone" / "t.normals.exr")
@@ -243,7 +316,9 @@ def test_cli_out_of_range_uvs_one_line_errors(run, mesh_dir, tmp_path, shift, me
     write_obj(tmp_path / "bad.obj", both.replace(uvs=both.uvs + shift))
     out = tmp_path / "out"
     for extra in ((), ("--print-outputs",)):
-        r = run("bake", mesh_dir / "relief.obj", "--low", tmp_path / "bad.obj", "--size", 16, "--out-dir", out, "-q", *extra)
+        r = run(
+            "bake", mesh_dir / "relief.obj", "--low", tmp_path / "bad.obj", "--size", 16, "--out-dir", out, "-q", *extra
+        )
         assert r.code == 1 and r.err.count("\n") == 1 and "Traceback" not in r.err, r.err
         assert r.err.startswith("toonbake: error: " + message.replace("--low", f"--low {tmp_path / 'bad.obj'}")), r.err
         assert not out.exists()
@@ -280,4 +355,9 @@ def test_a_few_texels_under_two_faces_are_not_an_error_but_counted(relief):
 def test_print_outputs_before_the_low_mesh_exists(run, mesh_dir, tmp_path):
     # Makefiles ask for a rule's outputs before its --low is made.
     r = run("bake", mesh_dir / "relief.obj", "--low", tmp_path / "later.obj", "--out-dir", tmp_path, "--print-outputs")
-    assert r.code == 0 and [p.rsplit("/", 1)[1] for p in r.out.split()] == ["relief.normals.exr", "relief.normals.png", "relief.low.obj", "relief.bake.json"]
+    assert r.code == 0 and [p.rsplit("/", 1)[1] for p in r.out.split()] == [
+        "relief.normals.exr",
+        "relief.normals.png",
+        "relief.low.obj",
+        "relief.bake.json",
+    ]

@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import shared_mesh
+
 from toonbake import animation, billboard, preview as pv, procedural, ramps
 from toonbake.bake import BakeSettings, bake
 from toonbake.conventions import decode_normals
@@ -73,7 +73,9 @@ def test_perspective_frames_the_bounding_sphere(fov):
     """The eye sits at R / sin(fov/2): rays along the frame's shorter edges
     graze the sphere."""
     centre, radius = np.array([1.0, 2.0, 3.0]), 2.0
-    camera = pv.make_camera("right", (centre, radius), width=30, height=20, projection="perspective", fov=fov, margin=0.0)
+    camera = pv.make_camera(
+        "right", (centre, radius), width=30, height=20, projection="perspective", fov=fov, margin=0.0
+    )
     assert camera.distance == pytest.approx(radius / math.sin(math.radians(fov) / 2))
     np.testing.assert_allclose(camera.eye, centre + camera.distance * np.array([1.0, 0.0, 0.0]))
     origins, directions, tfar = camera.rays(np.array([[15.0, 0.0], [15.0, 20.0], [0.0, 10.0]]))
@@ -251,9 +253,19 @@ def test_live_shading_is_the_shade_modules_output(sphere_bake):
     from toonbake import shade
 
     _, _, normal_map = sphere_bake
-    style = pv.Style(ramps.builtin("three-tone"), ramps.step_edge(0.02), filter="linear", edge_width=1.5, edge_color=(0.2, 0.1, 0.0))
+    style = pv.Style(
+        ramps.builtin("three-tone"), ramps.step_edge(0.02), filter="linear", edge_width=1.5, edge_color=(0.2, 0.1, 0.0)
+    )
     got = pv.shade_atlas(normal_map, style, LIGHT)
-    expected = shade.shade(normal_map, LIGHT, ramp=style.ramp, edge_ramp=style.edge_ramp, filter="linear", edge_width=1.5, edge_color=(0.2, 0.1, 0.0))
+    expected = shade.shade(
+        normal_map,
+        LIGHT,
+        ramp=style.ramp,
+        edge_ramp=style.edge_ramp,
+        filter="linear",
+        edge_width=1.5,
+        edge_color=(0.2, 0.1, 0.0),
+    )
     np.testing.assert_array_equal(got, expected)
 
 
@@ -328,7 +340,7 @@ def test_labelled_sheet_dimensions_and_labels():
     sheet = animation.labelled_sheet(frames, [f"panel {k}" for k in range(5)])
     h = 20 + animation.LABEL_HEIGHT
     assert sheet.shape == (2 * h, 3 * 40, 4)
-    strip = sheet[:animation.LABEL_HEIGHT, :40]
+    strip = sheet[: animation.LABEL_HEIGHT, :40]
     assert np.all(strip[..., 3] == 1) and (strip[..., 0] < 0.5).sum() > 20  # black text on white
     np.testing.assert_array_equal(sheet[h - 20 : h, 40:80], frames[1])
     assert np.all(sheet[h:, 80:] == 0)  # the empty cell
@@ -410,6 +422,7 @@ def test_fragment_equals_shade_at_texel_centres_and_near_it_between():
     exactly (edges included); between them it is shade's atlas looked up
     bilinearly, up to interpolation where the map is smooth."""
     from conftest import relief_gradient
+
     from toonbake import shade
 
     size = 48
@@ -422,7 +435,9 @@ def test_fragment_equals_shade_at_texel_centres_and_near_it_between():
     pixels = np.ones((size, size, 4), np.float32)
     pixels[..., :3] = (n + 1) / 2
     style = pv.Style(ramps.builtin("three-tone"), ramps.step_edge(0.03), filter="nearest", edge_color=(0.2, 0.0, 0.4))
-    expected = shade.shade(pixels, LIGHT, ramp=style.ramp, edge_ramp=style.edge_ramp, filter="nearest", edge_color=(0.2, 0.0, 0.4))
+    expected = shade.shade(
+        pixels, LIGHT, ramp=style.ramp, edge_ramp=style.edge_ramp, filter="nearest", edge_color=(0.2, 0.0, 0.4)
+    )
     colour, normals = pv.fragment_shade(pixels, np.stack([u, v], axis=-1).reshape(-1, 2), style, LIGHT)
     np.testing.assert_allclose(colour, expected[..., :3].reshape(-1, 3), atol=1e-5)
     assert np.isclose(expected[..., 0], 0.2).sum() > size // 2  # the crease draws a line
@@ -433,7 +448,9 @@ def test_fragment_equals_shade_at_texel_centres_and_near_it_between():
     camera = quad_camera(100)
     render = pv.render_fragment(scene, camera, smooth, LIGHT, normal_map=pixels)
     uv = scene.uvs(render.surface)[:, :, 0]
-    looked_up = pv.sample_bilinear(shade.shade(pixels, LIGHT, ramp=smooth.ramp, edge_ramp=smooth.edge_ramp, filter="linear"), uv)
+    looked_up = pv.sample_bilinear(
+        shade.shade(pixels, LIGHT, ramp=smooth.ramp, edge_ramp=smooth.edge_ramp, filter="linear"), uv
+    )
     inside = (render.coverage >= 1) & (uv[..., 0] < 0.45)  # the relief half, away from the crease
     difference = np.abs(render.rgba[..., :3] - looked_up[..., :3]).max(axis=-1)[inside]
     assert inside.sum() > 3000 and difference.mean() < 2e-3 and difference.max() < 1e-2  # measured 4e-4, 2e-3
@@ -469,7 +486,9 @@ def test_the_silhouette_ring_is_dark(samples):
     mesh = procedural.icosphere(4)
     scene = pv.MeshScene(mesh)
     camera = pv.make_camera("30,20", pv.framing_sphere(mesh), width=96, height=96)
-    render = pv.render_fragment(scene, camera, style_for("two-tone", edges=False), LIGHT, samples=samples, lines=pv.Lines(width=2.0))
+    render = pv.render_fragment(
+        scene, camera, style_for("two-tone", edges=False), LIGHT, samples=samples, lines=pv.Lines(width=2.0)
+    )
     ring = ring_pixels(camera)
     over_white = pv.composite(render.rgba, (1.0, 1.0, 1.0))[..., :3].max(axis=-1)
     assert ring.sum() > 0.9 * 2 * math.pi * 46 and (over_white[ring] < 0.3).mean() >= 0.98
@@ -560,7 +579,9 @@ def test_depth_outline_of_a_box_in_front_of_a_wall():
 
     wall = cube((0.0, 0.0, -2.0), 1.0)
     box = cube((0.0, 0.0, 0.0), 0.3)
-    wall_slant = wall.vertices @ np.array([[1, 0, 0], [0, math.cos(1.2), -math.sin(1.2)], [0, math.sin(1.2), math.cos(1.2)]]).T
+    wall_slant = (
+        wall.vertices @ np.array([[1, 0, 0], [0, math.cos(1.2), -math.sin(1.2)], [0, math.sin(1.2), math.cos(1.2)]]).T
+    )
     for walls in (wall.vertices, wall_slant):
         mesh = Mesh(np.concatenate([walls, box.vertices]), np.concatenate([wall.faces, box.faces + 8]))
         scene = pv.MeshScene(mesh)
@@ -625,7 +646,9 @@ def test_fragment_rim_follows_the_view_vector_per_fragment(sphere_bake):
     high, low, normal_map = sphere_bake
     style = pv.Style(ramps.builtin("two-tone"), None, rim=0.5, rim_color=MAGENTA)
     scene = pv.MeshScene(low)
-    camera = pv.make_camera("30,20", pv.framing_sphere(low, high), width=96, height=96, projection="perspective", fov=60)
+    camera = pv.make_camera(
+        "30,20", pv.framing_sphere(low, high), width=96, height=96, projection="perspective", fov=60
+    )
     render = pv.render_fragment(scene, camera, style, LIGHT, normal_map=normal_map)
     rim = np.all(render.rgba[..., :3] == np.float32(MAGENTA), axis=2)
     normal, hit, _ = analytic_sphere(camera)

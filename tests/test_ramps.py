@@ -12,7 +12,17 @@ FOUR = ramps.Ramp(np.array([0.0, 0.25, 0.5, 1.0]))
 
 @pytest.mark.parametrize(
     "t, expected",
-    [(-0.5, 0.0), (0.0, 0.0), (0.2499, 0.0), (0.25, 0.25), (0.5, 0.5), (0.7499, 0.5), (0.75, 1.0), (1.0, 1.0), (1.5, 1.0)],
+    [
+        (-0.5, 0.0),
+        (0.0, 0.0),
+        (0.2499, 0.0),
+        (0.25, 0.25),
+        (0.5, 0.5),
+        (0.7499, 0.5),
+        (0.75, 1.0),
+        (1.0, 1.0),
+        (1.5, 1.0),
+    ],
 )
 def test_nearest_is_texel_floor_t_n_clamped(t, expected):
     assert ramps.sample(FOUR, np.array([t]), filter="nearest")[0, 0] == expected

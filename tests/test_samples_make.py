@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from conftest import assert_same_outputs
 
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
@@ -52,16 +51,47 @@ def built(tmp_path_factory):
 def test_everything_builds(built):
     b = built / "build"
     for sample in ("bricks", "rock", "part"):
-        for suffix in ("normals.exr", "normals.png", "low.obj", "bake.json", "two-tone.png", "cool-warm.png", "sunset.png", "packed.png", "sweep.png", "sweep.apng"):
+        for suffix in (
+            "normals.exr",
+            "normals.png",
+            "low.obj",
+            "bake.json",
+            "two-tone.png",
+            "cool-warm.png",
+            "sunset.png",
+            "packed.png",
+            "sweep.png",
+            "sweep.apng",
+        ):
             assert (b / f"{sample}.{suffix}").is_file(), f"{sample}.{suffix}"
-        assert sorted(p.name for p in (b / f"{sample}-sweep").iterdir()) == [f"{sample}.{k:04d}.png" for k in range(4)] + [f"{sample}.sweep.json"]
-    for name in ("part.front.png", "part.front.two-tone.png", "part.front.two-tone-b.png", "rock.views.png", "rock.impostor.png"):
+        assert sorted(p.name for p in (b / f"{sample}-sweep").iterdir()) == [
+            f"{sample}.{k:04d}.png" for k in range(4)
+        ] + [f"{sample}.sweep.json"]
+    for name in (
+        "part.front.png",
+        "part.front.two-tone.png",
+        "part.front.two-tone-b.png",
+        "rock.views.png",
+        "rock.impostor.png",
+    ):
         assert (b / name).is_file(), name
     # The multi-object prop baked with bake groups, the mossy rock with its colour.
-    for name in ("prop.normals.png", "prop.three-tone.png", "prop.preview.png", "mossy.albedo.png", "mossy.albedo.exr", "mossy.toon.png", "mossy.preview.png"):
+    for name in (
+        "prop.normals.png",
+        "prop.three-tone.png",
+        "prop.preview.png",
+        "mossy.albedo.png",
+        "mossy.albedo.exr",
+        "mossy.toon.png",
+        "mossy.preview.png",
+    ):
         assert (b / name).is_file(), name
     groups = json.loads((b / "prop.bake.json").read_text())["groups"]
-    assert [(g["low"], g["high"]) for g in groups] == [("Slab_low", ["Slab_high"]), ("Stone_low", ["Stone_high"]), ("Crystal_low", ["Crystal_high"])]
+    assert [(g["low"], g["high"]) for g in groups] == [
+        ("Slab_low", ["Slab_high"]),
+        ("Stone_low", ["Stone_high"]),
+        ("Crystal_low", ["Crystal_high"]),
+    ]
     assert all(g["texels"] > 0 for g in groups)
     assert not [p for p in b.rglob(".*") if p.is_file()], "temporary files left behind"
 
@@ -80,7 +110,20 @@ def test_touching_a_ramp_rebuilds_only_what_depends_on_it(built):
     t = max(p.stat().st_mtime for p in b.rglob("*")) + 10  # newer than every output
     os.utime(ramp, (t, t))
     # A dry run says the same and stops (no restart loop on included depfiles).
-    dry = subprocess.run(["make", "-n", "-C", str(built), f"TOONBAKE={sys.executable} -m toonbake_cli.main", f"PYTHON={sys.executable}", *SMALL], capture_output=True, text=True, timeout=60)
+    dry = subprocess.run(
+        [
+            "make",
+            "-n",
+            "-C",
+            str(built),
+            f"TOONBAKE={sys.executable} -m toonbake_cli.main",
+            f"PYTHON={sys.executable}",
+            *SMALL,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     before = snapshot(b)
     r = make(built)
     ran = commands(r.stdout)

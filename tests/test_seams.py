@@ -5,8 +5,8 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import angle_deg, cli
+
 from toonbake import geometry, procedural
 from toonbake.bake import BakeSettings, bake
 from toonbake.conventions import SEAM_RINGS_ATTRIBUTE, pixel_to_uv, seam_rings
@@ -204,6 +204,20 @@ def test_the_cli_records_the_rings_in_the_header_and_the_report(tmp_path):
     assert report["seam_rings"] == 2 and report["texels"]["seam"] > 0
     for ext in ("exr", "png"):
         assert read_image(tmp_path / f"box.normals.{ext}").attributes[SEAM_RINGS_ATTRIBUTE] in ("2", 2)
-    cli("bake", tmp_path / "box.obj", "--size", "128", "--faces", "600", "--seam-rings", "0", "--name", "plain", "--out-dir", tmp_path, "--quiet")
+    cli(
+        "bake",
+        tmp_path / "box.obj",
+        "--size",
+        "128",
+        "--faces",
+        "600",
+        "--seam-rings",
+        "0",
+        "--name",
+        "plain",
+        "--out-dir",
+        tmp_path,
+        "--quiet",
+    )
     report = json.loads((tmp_path / "plain.bake.json").read_text())
     assert report["seam_rings"] == 0 and report["texels"]["seam"] == 0

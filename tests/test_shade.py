@@ -38,7 +38,9 @@ def crease_map(height=14, width=17, alpha=None):
     pyramid = (np.abs(x - cx) < 3) & (np.abs(y - cy) < 3)
     dx, dy = x - cx, y - cy
     facet = np.where(
-        (np.abs(dx) > np.abs(dy))[..., None], np.sign(dx)[..., None] * [0.7, 0.0, 0.0], np.sign(dy)[..., None] * [0.0, -0.7, 0.0]
+        (np.abs(dx) > np.abs(dy))[..., None],
+        np.sign(dx)[..., None] * [0.7, 0.0, 0.0],
+        np.sign(dy)[..., None] * [0.0, -0.7, 0.0],
     )
     facet[..., 2] = 0.7
     n[pyramid] = facet[pyramid]
@@ -372,7 +374,9 @@ def test_threads_do_not_change_a_bit():
     pixels = np.tile(crease_map(), (20, 12, 1))  # 280 x 204: several bands
     pixels[5:40, 30:90, 3] = 0
     kwargs = dict(ramp=SHADE_RAMP, edge_ramp=EDGE_RAMP, filter="linear", silhouette=True, edge_width=2)
-    np.testing.assert_array_equal(shade.shade(pixels, LIGHT, jobs=1, **kwargs), shade.shade(pixels, LIGHT, jobs=3, **kwargs))
+    np.testing.assert_array_equal(
+        shade.shade(pixels, LIGHT, jobs=1, **kwargs), shade.shade(pixels, LIGHT, jobs=3, **kwargs)
+    )
 
 
 # --- inputs and outputs -------------------------------------------------------------
@@ -494,7 +498,10 @@ def upsample2(pixels):
     height, width = pixels.shape[:2]
     y, x = np.meshgrid((np.arange(2 * height) + 0.5) / 2 - 0.5, (np.arange(2 * width) + 0.5) / 2 - 0.5, indexing="ij")
     out = np.ones((2 * height, 2 * width, 4), np.float32)
-    n = np.stack([ndimage.map_coordinates(pixels[..., c].astype(np.float64), [y, x], order=1, mode="nearest") for c in range(3)], -1)
+    n = np.stack(
+        [ndimage.map_coordinates(pixels[..., c].astype(np.float64), [y, x], order=1, mode="nearest") for c in range(3)],
+        -1,
+    )
     out[..., :3] = encode(2 * n - 1)
     return out
 
@@ -563,7 +570,10 @@ def _seam_atlas(across, rings=2, gap=6):
     pixels[..., :3] = rng.random(pixels.shape[:2] + (3,))
     a0, a1, b0, b1, c0 = 2, 10, 10 + gap, 18 + gap, 10 + 2 * rings + 1
     rows, ringed = slice(2, 10), slice(2 - rings, 10 + rings)
-    for own, other, cols, seam in (("a", "b", slice(a0, a1), slice(a1, a1 + rings)), ("b", "a", slice(b0, b1), slice(b0 - rings, b0))):
+    for own, other, cols, seam in (
+        ("a", "b", slice(a0, a1), slice(a1, a1 + rings)),
+        ("b", "a", slice(b0, b1), slice(b0 - rings, b0)),
+    ):
         pixels[ringed, cols.start - rings : cols.stop + rings, :3] = encode(across(own))
         pixels[ringed, seam, :3] = encode(across(other))
         pixels[rows, cols, 3] = 1
@@ -645,14 +655,17 @@ def test_seam_rings_leave_billboards_and_ringless_maps_alone():
     pixels, _ = _seam_atlas(lambda side: normal[side])
     for silhouette in (False, True):
         plain = shade.prepare(pixels, edge_ramp=EDGE_RAMP, silhouette=silhouette, edge_width=1)
-        ringed = shade.prepare(pixels, edge_ramp=EDGE_RAMP, silhouette=silhouette, edge_width=1, seam_rings=0 if not silhouette else 3)
+        ringed = shade.prepare(
+            pixels, edge_ramp=EDGE_RAMP, silhouette=silhouette, edge_width=1, seam_rings=0 if not silhouette else 3
+        )
         np.testing.assert_array_equal(plain.factor, ringed.factor)
     with pytest.raises(InputError, match="seam rings"):
         shade.prepare(pixels, edge_ramp=EDGE_RAMP, seam_rings=-1)
 
 
 @pytest.mark.parametrize(
-    "attributes, rings", [({}, 0), ({"toonbake:seam_rings": "3"}, 3), ({"toonbake:seam_rings": 2}, 2), ({"toonbake:seam_rings": "0"}, 0)]
+    "attributes, rings",
+    [({}, 0), ({"toonbake:seam_rings": "3"}, 3), ({"toonbake:seam_rings": 2}, 2), ({"toonbake:seam_rings": "0"}, 0)],
 )
 def test_header_seam_rings(attributes, rings):
     assert shade.header_seam_rings(attributes) == rings
@@ -668,8 +681,18 @@ def test_threads_do_not_change_a_bit_at_any_step():
     pixels = np.tile(crease_map(), (20, 12, 1))
     pixels[5:40, 30:90, 3] = 0
     for step in (2.0, 1.5):
-        kwargs = dict(ramp=SHADE_RAMP, edge_ramp=EDGE_RAMP, filter="linear", edge_width=2, edge_step=step, seam_rings=2, despeckle=True)
-        np.testing.assert_array_equal(shade.shade(pixels, LIGHT, jobs=1, **kwargs), shade.shade(pixels, LIGHT, jobs=3, **kwargs))
+        kwargs = dict(
+            ramp=SHADE_RAMP,
+            edge_ramp=EDGE_RAMP,
+            filter="linear",
+            edge_width=2,
+            edge_step=step,
+            seam_rings=2,
+            despeckle=True,
+        )
+        np.testing.assert_array_equal(
+            shade.shade(pixels, LIGHT, jobs=1, **kwargs), shade.shade(pixels, LIGHT, jobs=3, **kwargs)
+        )
 
 
 # --- despeckle and line masks ------------------------------------------------------------
@@ -827,7 +850,9 @@ def unit(v):
 )
 def test_specular_highlight_centre_is_the_n_equals_h_point(light, view):
     pixels, inside = sphere_map()
-    out = shade.shade(pixels, light, ramp=ramps.two_tone(), edge_ramp=None, specular=0.995, specular_color=MAGENTA, view=view)
+    out = shade.shade(
+        pixels, light, ramp=ramps.two_tone(), edge_ramp=None, specular=0.995, specular_color=MAGENTA, view=view
+    )
     band = np.all(out[..., :3] == np.float32(MAGENTA), axis=2) & inside
     assert 20 < band.sum() < 2000
     ys, xs = np.nonzero(band)
@@ -844,7 +869,9 @@ def test_rim_band_inner_edge_is_n_dot_v_equals_w(width, tilt):
     pixels, inside = sphere_map()
     a = math.radians(tilt)
     view = (math.sin(a), 0.0, math.cos(a))
-    out = shade.shade(pixels, (0.3, 0.6, 1.0), ramp=ramps.two_tone(), edge_ramp=None, rim=width, rim_color=CYAN, view=view)
+    out = shade.shade(
+        pixels, (0.3, 0.6, 1.0), ramp=ramps.two_tone(), edge_ramp=None, rim=width, rim_color=CYAN, view=view
+    )
     rim = np.all(out[..., :3] == np.float32(CYAN), axis=2) & inside
     row = rim[n // 2]  # v = 0: N = (sin b, 0, cos b), N.V = cos(b - a)
     centre = n // 2

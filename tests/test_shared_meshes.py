@@ -11,12 +11,12 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import angle_deg, shared_mesh
+
 from toonbake.bake import BakeSettings, high_corner_normals, ray_normals, texel_samples
+from toonbake.geometry import boundary_edges
 from toonbake.imageio import read_image
 from toonbake.meshio import load_mesh
-from toonbake.geometry import boundary_edges
 from toonbake.raster import rasterize
 
 
@@ -38,7 +38,11 @@ def brute_force_normals(high, corner_n, origins, dirs, max_distance):
             v = f * (q @ dd)
             t = f * np.einsum("ij,ij->i", e2, q)
             k = np.flatnonzero(ok & (u >= -1e-9) & (v >= -1e-9) & (u + v <= 1 + 1e-9) & (t >= 0) & (t <= max_distance))
-            n = (1 - u[k] - v[k])[:, None] * corner_n[k, 0] + u[k][:, None] * corner_n[k, 1] + v[k][:, None] * corner_n[k, 2]
+            n = (
+                (1 - u[k] - v[k])[:, None] * corner_n[k, 0]
+                + u[k][:, None] * corner_n[k, 1]
+                + v[k][:, None] * corner_n[k, 2]
+            )
             ts.append(t[k])
             ns.append(n / np.linalg.norm(n, axis=1)[:, None])
         t, n = np.concatenate(ts), np.concatenate(ns)
@@ -49,6 +53,8 @@ def brute_force_normals(high, corner_n, origins, dirs, max_distance):
             pool = np.flatnonzero(right) if right.any() else np.arange(len(t))
             out[i] = n[pool[np.argmin(t[pool])]]
     return out
+
+
 def check_against_brute_force(out, name, high, count=150):
     report = json.loads((out / f"{name}.bake.json").read_text())
     low = load_mesh(out / f"{name}.low.obj")

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 from PIL import Image
-
 from test_shade import SHADE_RAMP, crease_map
+
 from toonbake import animation, ramps, shade, sweep
 from toonbake.errors import OptionError
 from toonbake.imageio import read_image, write_shaded
@@ -66,8 +66,10 @@ def test_every_frame_equals_shade_with_its_light(tmp_path, up, jobs):
     previews = sweep.render_frames(
         prepared, lights, paths, ramp=SHADE_RAMP, filter="linear", bits=16, preview=lambda rgba: rgba, jobs=jobs
     )
-    for k, light in enumerate(lights):
-        alone = shade.shade(pixels, formula(-20.0 + 72.0 * k, 35.0, up), ramp=SHADE_RAMP, edge_ramp=edge, filter="linear")
+    for k, _light in enumerate(lights):
+        alone = shade.shade(
+            pixels, formula(-20.0 + 72.0 * k, 35.0, up), ramp=SHADE_RAMP, edge_ramp=edge, filter="linear"
+        )
         np.testing.assert_array_equal(previews[k], alone)
         write_shaded(str(tmp_path / "alone.png"), alone, bits=16)
         assert (tmp_path / "alone.png").read_bytes() == (tmp_path / f"f{k}.png").read_bytes()

@@ -3,8 +3,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from tangent_meshes import MESHES, mirrored
+
 from toonbake import procedural
 from toonbake.errors import MeshError
 from toonbake.geometry import vertex_normals
@@ -65,7 +65,15 @@ def reference_mikktspace(v, f, n, uv):
     for c in range(len(pos)):
         key = (pos[c].tobytes(), nrm[c].tobytes(), tex[c].tobytes())
         vid[c] = ident.setdefault(key, c)
-    tris = [t for t in range(len(f)) if not (np.array_equal(pos[3 * t], pos[3 * t + 1]) or np.array_equal(pos[3 * t], pos[3 * t + 2]) or np.array_equal(pos[3 * t + 1], pos[3 * t + 2]))]
+    tris = [
+        t
+        for t in range(len(f))
+        if not (
+            np.array_equal(pos[3 * t], pos[3 * t + 1])
+            or np.array_equal(pos[3 * t], pos[3 * t + 2])
+            or np.array_equal(pos[3 * t + 1], pos[3 * t + 2])
+        )
+    ]
     degen = [t for t in range(len(f)) if t not in set(tris)]
     T = len(tris)
     verts = [[vid[3 * t + i] for i in range(3)] for t in tris]
@@ -88,14 +96,22 @@ def reference_mikktspace(v, f, n, uv):
         orient.append(o)
         gwa.append(any_)
     neighbour = [[-1] * 3 for _ in range(T)]
-    entries = sorted(((min(verts[t][i], verts[t][(i + 1) % 3]), max(verts[t][i], verts[t][(i + 1) % 3])), t, i) for t in range(T) for i in range(3))
+    entries = sorted(
+        ((min(verts[t][i], verts[t][(i + 1) % 3]), max(verts[t][i], verts[t][(i + 1) % 3])), t, i)
+        for t in range(T)
+        for i in range(3)
+    )
     for x, (key, ta, ia) in enumerate(entries):
         if neighbour[ta][ia] >= 0:
             continue
         for key_b, tb, ib in entries[x + 1 :]:
             if key_b != key:
                 break
-            if neighbour[tb][ib] < 0 and verts[ta][ia] == verts[tb][(ib + 1) % 3] and verts[ta][(ia + 1) % 3] == verts[tb][ib]:
+            if (
+                neighbour[tb][ib] < 0
+                and verts[ta][ia] == verts[tb][(ib + 1) % 3]
+                and verts[ta][(ia + 1) % 3] == verts[tb][ib]
+            ):
                 neighbour[ta][ia], neighbour[tb][ib] = tb, ta
                 break
     group = [[-1] * 3 for _ in range(T)]
@@ -166,7 +182,11 @@ def random_mesh(seed):
     """A jittered relief with random UV flips, collapsed UVs, a degenerate
     triangle, and shared UVs along random seams: every path of the code."""
     rng = np.random.default_rng(seed)
-    m = procedural.heightfield(lambda x, y: 0.1 * np.sin(4 * x + seed) * y, lambda x, y: (0.4 * np.cos(4 * x + seed) * y, 0.1 * np.sin(4 * x + seed)), 6)
+    m = procedural.heightfield(
+        lambda x, y: 0.1 * np.sin(4 * x + seed) * y,
+        lambda x, y: (0.4 * np.cos(4 * x + seed) * y, 0.1 * np.sin(4 * x + seed)),
+        6,
+    )
     v = m.vertices + rng.normal(scale=0.01, size=m.vertices.shape)
     uv = m.uvs + rng.normal(scale=0.02, size=m.uvs.shape)
     flip = rng.random(len(uv)) < 0.15
@@ -192,7 +212,11 @@ def test_vectorised_equals_the_literal_reference(seed):
 @pytest.mark.parametrize("name", sorted(MESHES))
 def test_literal_reference_on_the_rule_meshes(name):
     m = MESHES[name]()
-    assert np.allclose(corner_tangents(m.vertices, m.faces, m.normals, m.uvs), reference_mikktspace(m.vertices, m.faces, m.normals, m.uvs), atol=1e-9)
+    assert np.allclose(
+        corner_tangents(m.vertices, m.faces, m.normals, m.uvs),
+        reference_mikktspace(m.vertices, m.faces, m.normals, m.uvs),
+        atol=1e-9,
+    )
 
 
 # --- analytic cases ---------------------------------------------------------------

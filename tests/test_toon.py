@@ -8,7 +8,17 @@ from toonbake import preview, ramps, shade, sweep, toon, viewer
 
 
 def test_the_stages_names_are_toons_own_objects():
-    for name in ("prepare", "shade_prepared", "light_list", "toon_colour", "seam_ring", "resolve_edge_step", "Prepared", "DEFAULT_VIEW", "WHITE"):
+    for name in (
+        "prepare",
+        "shade_prepared",
+        "light_list",
+        "toon_colour",
+        "seam_ring",
+        "resolve_edge_step",
+        "Prepared",
+        "DEFAULT_VIEW",
+        "WHITE",
+    ):
         assert getattr(shade, name) is getattr(toon, name), name
     assert preview.Style is toon.Style and viewer.Style is toon.Style
     assert sweep.shade_prepared is toon.shade_prepared

@@ -102,7 +102,9 @@ def test_cli_charts_option(run, mesh_dir, tmp_path):
     charts = {}
     for setting in ("xatlas", "1000"):
         out = tmp_path / setting
-        r = run("bake", mesh_dir / "sphere.obj", "--faces", 600, "--size", 64, "--charts", setting, "--out-dir", out, "-q")
+        r = run(
+            "bake", mesh_dir / "sphere.obj", "--faces", 600, "--size", 64, "--charts", setting, "--out-dir", out, "-q"
+        )
         assert r.code == 0, r.err
         charts[setting] = json.loads((out / "sphere.bake.json").read_text())["atlas"]["charts"]
     assert charts["1000"] < charts["xatlas"]

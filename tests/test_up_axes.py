@@ -9,10 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from toonbake import billboard as bb
-from toonbake import procedural
-from toonbake import sweep as sweeping
-from toonbake.conventions import UP_AXES, decode_normals, from_up_frame, up_axis, up_frame
+from toonbake import billboard as bb, procedural, sweep as sweeping
+from toonbake.conventions import UP_AXES, from_up_frame, up_axis, up_frame
 from toonbake.errors import OptionError
 from toonbake.meshio import Mesh
 
@@ -69,7 +67,16 @@ def test_y_and_z_are_the_frames_they_always_were():
 
 
 def test_spellings():
-    assert [up_axis(u) for u in ("y", "+y", "z", "+z", "+x", "-x", "-y", "-z")] == ["y", "y", "z", "z", "+x", "-x", "-y", "-z"]
+    assert [up_axis(u) for u in ("y", "+y", "z", "+z", "+x", "-x", "-y", "-z")] == [
+        "y",
+        "y",
+        "z",
+        "z",
+        "+x",
+        "-x",
+        "-y",
+        "-z",
+    ]
     for bad in ("x", "w", "", "+w", "Y", "++y", None):
         with pytest.raises(OptionError, match="up"):
             up_axis(bad)
@@ -96,14 +103,24 @@ def test_the_sweep_circles_the_up_axis(up):
     assert sweeping.front_view(up) == tuple(front)
     # Always the y formula turned: L(a, E) = Q L_y(a, E).
     for az, el in ((20, 30), (250, -60)):
-        np.testing.assert_allclose(sweeping.light_direction(az, el, up), turn(up) @ sweeping.light_direction(az, el, "y"), atol=0)
+        np.testing.assert_allclose(
+            sweeping.light_direction(az, el, up), turn(up) @ sweeping.light_direction(az, el, "y"), atol=0
+        )
 
 
 def test_the_sweep_keeps_cli_md_formulas_to_the_bit():
     for az, el in ((0, 30), (10, 30), (123.4, -17), (350, 89)):
         a, e = math.radians(az), math.radians(el)
-        assert sweeping.light_direction(az, el, "y") == (math.cos(e) * math.sin(a), math.sin(e), math.cos(e) * math.cos(a))
-        assert sweeping.light_direction(az, el, "z") == (math.cos(e) * math.sin(a), -math.cos(e) * math.cos(a), math.sin(e))
+        assert sweeping.light_direction(az, el, "y") == (
+            math.cos(e) * math.sin(a),
+            math.sin(e),
+            math.cos(e) * math.cos(a),
+        )
+        assert sweeping.light_direction(az, el, "z") == (
+            math.cos(e) * math.sin(a),
+            -math.cos(e) * math.cos(a),
+            math.sin(e),
+        )
 
 
 # ---------------------------------------------------------------- billboard
@@ -116,7 +133,9 @@ def test_view_frames_turn_with_the_up_axis(up):
         for a, b in zip(bb.view_basis(az, el, up), bb.view_basis(az, el, "y")):
             np.testing.assert_array_equal(a, q @ b)
         direction = bb.view_direction(az, el, up)
-        assert bb.view_angles(direction, up) == pytest.approx(bb.view_angles(bb.view_direction(az, el, "y"), "y"), abs=1e-9)
+        assert bb.view_angles(direction, up) == pytest.approx(
+            bb.view_angles(bb.view_direction(az, el, "y"), "y"), abs=1e-9
+        )
 
 
 @pytest.mark.parametrize("up", UP_AXES)
@@ -192,10 +211,26 @@ def test_preview_defaults_turn_with_the_up_axis(run, lumpy_files, tmp_path, up):
 
 
 def test_preview_light_space_view_keeps_the_default_in_the_camera_frame(run, lumpy_files, tmp_path):
-    r = run("preview", lumpy_files / "lumpy-x.obj", "-o", tmp_path / "v.png", "--size", "16", "--up", "-x", "--light-space", "view", "-q")
+    r = run(
+        "preview",
+        lumpy_files / "lumpy-x.obj",
+        "-o",
+        tmp_path / "v.png",
+        "--size",
+        "16",
+        "--up",
+        "-x",
+        "--light-space",
+        "view",
+        "-q",
+    )
     assert r.code == 0, r.err
     (frame,) = json.loads((tmp_path / "v.json").read_text())["frames"]
-    expected = 0.3 * np.array(frame["camera"]["right"]) + 0.6 * np.array(frame["camera"]["up"]) + np.array(frame["camera"]["direction"])
+    expected = (
+        0.3 * np.array(frame["camera"]["right"])
+        + 0.6 * np.array(frame["camera"]["up"])
+        + np.array(frame["camera"]["direction"])
+    )
     np.testing.assert_allclose(frame["light"], expected, atol=1e-12)
 
 
@@ -203,13 +238,27 @@ def test_preview_light_space_view_keeps_the_default_in_the_camera_frame(run, lum
 def test_billboard_cli_of_the_turned_mesh(run, lumpy_files, tmp_path, up):
     from toonbake.imageio import read_image
 
-    r = run("billboard", lumpy_files / f"lumpy{up}.obj", "-o", tmp_path / "b.png", "--view", "30,20", "--size", "32", "--up", up, "-q")
+    r = run(
+        "billboard",
+        lumpy_files / f"lumpy{up}.obj",
+        "-o",
+        tmp_path / "b.png",
+        "--view",
+        "30,20",
+        "--size",
+        "32",
+        "--up",
+        up,
+        "-q",
+    )
     assert r.code == 0, r.err
     report = json.loads((tmp_path / "b.json").read_text())
     assert report["camera"]["up"] == up
     image = read_image(tmp_path / "b.png")
     assert image.attributes["toonbake:up"] == up
-    r = run("billboard", lumpy_files / "lumpy+y.obj", "-o", tmp_path / "ref.png", "--view", "30,20", "--size", "32", "-q")
+    r = run(
+        "billboard", lumpy_files / "lumpy+y.obj", "-o", tmp_path / "ref.png", "--view", "30,20", "--size", "32", "-q"
+    )
     reference = read_image(tmp_path / "ref.png")
     np.testing.assert_array_equal(reference.pixels[..., 3], image.pixels[..., 3])
 
@@ -219,7 +268,18 @@ def test_plus_y_writes_the_bytes_of_y(run, lumpy_files, tmp_path, command):
     for up in ("y", "+y"):
         (tmp_path / up).mkdir()
         extra = ["--view", "front"] if command == "billboard" else []
-        r = run(command, lumpy_files / "lumpy+y.obj", "-o", tmp_path / up / "out.png", "--size", "16", "--up", up, *extra, "-q")
+        r = run(
+            command,
+            lumpy_files / "lumpy+y.obj",
+            "-o",
+            tmp_path / up / "out.png",
+            "--size",
+            "16",
+            "--up",
+            up,
+            *extra,
+            "-q",
+        )
         assert r.code == 0, r.err
     for name in ("out.png", "out.json"):
         assert (tmp_path / "y" / name).read_bytes() == (tmp_path / "+y" / name).read_bytes()
@@ -230,10 +290,24 @@ def test_sweep_about_minus_x(run, tmp_path):
     from toonbake.imageio import write_image
 
     normals = np.zeros((8, 8, 4), np.float32)
-    normals[..., :3] = ((np.array(up_frame("-x")[1]) + 1) / 2)  # every texel faces -x
+    normals[..., :3] = (np.array(up_frame("-x")[1]) + 1) / 2  # every texel faces -x
     normals[..., 3] = 1
     write_image(tmp_path / "n.exr", normals, dtype="half", colorspace="linear")
-    r = run("sweep", tmp_path / "n.exr", "-o", tmp_path / "f.%d.exr", "--frames", 2, "--elevation", 90, "--up", "-x", "--ramp", "two-tone", "-q")
+    r = run(
+        "sweep",
+        tmp_path / "n.exr",
+        "-o",
+        tmp_path / "f.%d.exr",
+        "--frames",
+        2,
+        "--elevation",
+        90,
+        "--up",
+        "-x",
+        "--ramp",
+        "two-tone",
+        "-q",
+    )
     assert r.code == 0, r.err
     r = run("shade", tmp_path / "n.exr", "-o", tmp_path / "lit.exr", "--light", "-1,0,0", "--ramp", "two-tone", "-q")
     assert r.code == 0, r.err

@@ -10,8 +10,7 @@ from browser import canvas_pixels, open_page
 from conftest import cli
 from scipy import ndimage
 
-from toonbake import preview as pv
-from toonbake import procedural, viewer
+from toonbake import preview as pv, procedural, viewer
 from toonbake.imageio import read_image
 from toonbake.meshio import load_mesh, write_obj
 
@@ -22,7 +21,20 @@ def box(tmp_path_factory):
     d = tmp_path_factory.mktemp("view")
     write_obj(d / "box.obj", procedural.relief_box(48))
     cli("bake", d / "box.obj", "--faces", 300, "--size", 256, "--out-dir", d, "-q")
-    common = [d / "box.low.obj", "--normal-map", d / "box.normals.exr", "--view", "30,20", "--size", "800x600", "--light", "0.8,0.5,0.3", "--background", "1,1,1", "-q"]
+    common = [
+        d / "box.low.obj",
+        "--normal-map",
+        d / "box.normals.exr",
+        "--view",
+        "30,20",
+        "--size",
+        "800x600",
+        "--light",
+        "0.8,0.5,0.3",
+        "--background",
+        "1,1,1",
+        "-q",
+    ]
     cli("view", *common, "-o", d / "box.html")
     cli("preview", *common, "--shading", "fragment", "-o", d / "box.png")
     return d
@@ -38,10 +50,28 @@ def test_camera_matrices_project_as_preview_does(projection):
 
 
 def test_page_is_deterministic_and_self_contained(box, tmp_path):
-    cli("view", box / "box.low.obj", "--normal-map", box / "box.normals.exr", "--size", "800x600", "--view", "30,20", "--light", "0.8,0.5,0.3", "--background", "1,1,1", "-o", tmp_path / "again.html", "-q")
+    cli(
+        "view",
+        box / "box.low.obj",
+        "--normal-map",
+        box / "box.normals.exr",
+        "--size",
+        "800x600",
+        "--view",
+        "30,20",
+        "--light",
+        "0.8,0.5,0.3",
+        "--background",
+        "1,1,1",
+        "-o",
+        tmp_path / "again.html",
+        "-q",
+    )
     text = (box / "box.html").read_text()
     assert (tmp_path / "again.html").read_text() == text
-    assert "http://" not in text.replace("http://www.w3.org", "") and "https://" not in text and "<script src" not in text
+    assert (
+        "http://" not in text.replace("http://www.w3.org", "") and "https://" not in text and "<script src" not in text
+    )
 
 
 def test_page_loads_offline_and_matches_preview(browser, box):
@@ -77,15 +107,41 @@ def _agreement(gl, preview_png, low):
 def test_toon_controls_match_preview(browser, box, tmp_path):
     """Two lights, specular and rim bands: the page == preview --shading
     fragment within 4/255 on >= 97% of the covered pixels."""
-    common = [box / "box.low.obj", "--normal-map", box / "box.normals.exr", "--view", "30,20", "--size", "800x600", "--background", "1,1,1", "-q",
-              "--light", "0.8,0.5,0.3", "--light", "-0.6,0.3,0.5,0.6", "--specular", "0.93", "--specular-color", "1,0.95,0.7", "--rim", "0.25", "--rim-color", "0.7,0.8,1"]
+    common = [
+        box / "box.low.obj",
+        "--normal-map",
+        box / "box.normals.exr",
+        "--view",
+        "30,20",
+        "--size",
+        "800x600",
+        "--background",
+        "1,1,1",
+        "-q",
+        "--light",
+        "0.8,0.5,0.3",
+        "--light",
+        "-0.6,0.3,0.5,0.6",
+        "--specular",
+        "0.93",
+        "--specular-color",
+        "1,0.95,0.7",
+        "--rim",
+        "0.25",
+        "--rim-color",
+        "0.7,0.8,1",
+    ]
     cli("view", *common, "-o", tmp_path / "controls.html")
     cli("preview", *common, "--shading", "fragment", "-o", tmp_path / "controls.png")
     ref = read_image(tmp_path / "controls.png").pixels[..., :3]
     # The bands show: the specular and rim colours are in preview's image.
     for colour in ((1, 0.95, 0.7), (0.7, 0.8, 1)):
         assert (np.abs(ref - np.array(colour)).max(-1) < 1 / 255).sum() > 200, colour
-    share, count = _agreement(canvas_pixels(open_page(browser, (tmp_path / "controls.html").as_uri()), "#view"), tmp_path / "controls.png", box / "box.low.obj")
+    share, count = _agreement(
+        canvas_pixels(open_page(browser, (tmp_path / "controls.html").as_uri()), "#view"),
+        tmp_path / "controls.png",
+        box / "box.low.obj",
+    )
     print(f"view vs preview, two lights + specular + rim: {share:.4f} of {count} covered pixels within 4/255")
     assert count > 80000 and share >= 0.97
 
@@ -130,8 +186,29 @@ def test_toon_controls_and_lights_reach_the_page(browser, box, tmp_path):
     """--rim 1 paints every lit fragment the rim colour (N.V < 1 off the exact
     facing point); two lights give two entries of u_lights."""
     out = tmp_path / "rim.html"
-    cli("view", box / "box.low.obj", "--normal-map", box / "box.normals.exr", "--size", "160x120", "--background", "1,1,1", "--no-outline", "--no-edges",
-        "--rim", "1", "--rim-color", "1,0,0", "--light", "0,1,0", "--light", "1,0,0,0.5", "-o", out, "-q")
+    cli(
+        "view",
+        box / "box.low.obj",
+        "--normal-map",
+        box / "box.normals.exr",
+        "--size",
+        "160x120",
+        "--background",
+        "1,1,1",
+        "--no-outline",
+        "--no-edges",
+        "--rim",
+        "1",
+        "--rim-color",
+        "1,0,0",
+        "--light",
+        "0,1,0",
+        "--light",
+        "1,0,0,0.5",
+        "-o",
+        out,
+        "-q",
+    )
     config = json.loads(out.read_text().split('id="config">', 1)[1].split("</script>", 1)[0])
     assert config["uniforms"]["u_light_count"][1] == 2 and config["uniforms"]["u_light_intensity"][1][:2] == [1.0, 0.5]
     px = canvas_pixels(open_page(browser, out.as_uri()), "#view").astype(int)
@@ -162,22 +239,55 @@ def test_texel_sampling_and_no_map(browser, box, tmp_path):
     base = [box / "box.low.obj", "--view", "30,20", "--size", "800x600", "--background", "1,1,1", "-q"]
     textured = base + ["--normal-map", box / "box.normals.exr", "--light", "0.8,0.5,0.3"]
     cli("view", *textured, "--sampling", "texel", "-o", tmp_path / "texel.html")
-    share, _ = _agreement(canvas_pixels(open_page(browser, (tmp_path / "texel.html").as_uri()), "#view"), box / "box.png", box / "box.low.obj")
+    share, _ = _agreement(
+        canvas_pixels(open_page(browser, (tmp_path / "texel.html").as_uri()), "#view"),
+        box / "box.png",
+        box / "box.low.obj",
+    )
     print(f"view --sampling texel vs preview: {share:.4f}")
     assert 0.97 <= share < 0.999
-    plain = base + ["--light", "0.8,0.5,0.3", "--light", "-0.6,0.3,0.5,0.6", "--specular", "0.9", "--rim", "0.3", "--rim-color", "0.7,0.8,1", "--shadow-color", "0.5,0.5,0.9"]
+    plain = base + [
+        "--light",
+        "0.8,0.5,0.3",
+        "--light",
+        "-0.6,0.3,0.5,0.6",
+        "--specular",
+        "0.9",
+        "--rim",
+        "0.3",
+        "--rim-color",
+        "0.7,0.8,1",
+        "--shadow-color",
+        "0.5,0.5,0.9",
+    ]
     cli("view", *plain, "-o", tmp_path / "plain.html")
     cli("preview", *plain, "--shading", "fragment", "-o", tmp_path / "plain.png")
     ref = read_image(tmp_path / "plain.png").pixels[..., :3]
     assert (np.abs(ref - np.array((0.7, 0.8, 1))).max(-1) < 1 / 255).sum() > 200
-    share, count = _agreement(canvas_pixels(open_page(browser, (tmp_path / "plain.html").as_uri()), "#view"), tmp_path / "plain.png", box / "box.low.obj")
+    share, count = _agreement(
+        canvas_pixels(open_page(browser, (tmp_path / "plain.html").as_uri()), "#view"),
+        tmp_path / "plain.png",
+        box / "box.low.obj",
+    )
     print(f"view vs preview without a map, two lights + controls: {share:.4f} of {count}")
     assert count > 80000 and share >= 0.97
 
 
 # Crease lines (issue 12): small renders, no map edges, lights from the camera so every
 # visible face is lit (no shade is darker than half), black lines.
-CREASE_COMMON = ["--no-edges", "--size", "320x240", "--background", "1,1,1", "--light-space", "view", "--light", "0,0,1", "--no-outline", "-q"]
+CREASE_COMMON = [
+    "--no-edges",
+    "--size",
+    "320x240",
+    "--background",
+    "1,1,1",
+    "--light-space",
+    "view",
+    "--light",
+    "0,0,1",
+    "--no-outline",
+    "-q",
+]
 
 
 @pytest.fixture(scope="module")
@@ -240,7 +350,12 @@ def _crease_agreement(page_dark, preview_dark):
     ],
 )
 def test_crease_lines_agree_with_preview(browser, creases, tmp_path, mesh, extra):
-    args = [creases / f"{mesh}.obj"] + (["--normal-map", creases / "cube.normals.exr"] if mesh == "cube" else []) + CREASE_COMMON + extra
+    args = (
+        [creases / f"{mesh}.obj"]
+        + (["--normal-map", creases / "cube.normals.exr"] if mesh == "cube" else [])
+        + CREASE_COMMON
+        + extra
+    )
     if mesh == "cube":
         args[0] = creases / "cube.low.obj"
     # Dark pixels are lines, not shade (but for a few silhouette pixels
@@ -255,7 +370,9 @@ def test_crease_lines_agree_with_preview(browser, creases, tmp_path, mesh, extra
     page_rgb = canvas_pixels(_page_of(browser, tmp_path / "lines.html"), "#view")[..., :3].astype(int)
     preview_rgb = (read_image(tmp_path / "lines.png").pixels[..., :3] * 255 + 0.5).astype(int)
     close = float((np.abs(page_rgb - preview_rgb).max(-1)[around] <= 8).mean())
-    print(f"crease lines {mesh} {' '.join(extra)}: {ref.sum()} preview line pixels, {drawn:.4f} dark in the page; {extra_share:.4f} of the page's within 1 px of preview's; {close:.4f} of {around.sum()} pixels around them within 8/255")
+    print(
+        f"crease lines {mesh} {' '.join(extra)}: {ref.sum()} preview line pixels, {drawn:.4f} dark in the page; {extra_share:.4f} of the page's within 1 px of preview's; {close:.4f} of {around.sum()} pixels around them within 8/255"
+    )
     assert ref.sum() > 800 and drawn >= 0.9 and extra_share >= 0.9 and close >= 0.99
 
 
@@ -264,11 +381,20 @@ def test_crease_lines_follow_the_camera_and_toggle(browser, creases, tmp_path):
     (the light moved to the new camera, as preview's view-space light); the
     page's checkbox turns them off and on."""
     args = [creases / "two.obj"] + CREASE_COMMON + ["--view", "30,20"]
-    ref = _preview_dark(tmp_path, [creases / "two.obj"] + CREASE_COMMON + ["--view", "130,-25", "--crease-lines"], "orbit")
-    got, page = _view_dark(browser, tmp_path, args + ["--crease-lines"], "orbit",
-                           "() => { const s = window.__toonbake.state; s.az = 130; s.el = -25; s.moved = true; window.__toonbake.setLight(130, -25); }")
+    ref = _preview_dark(
+        tmp_path, [creases / "two.obj"] + CREASE_COMMON + ["--view", "130,-25", "--crease-lines"], "orbit"
+    )
+    got, page = _view_dark(
+        browser,
+        tmp_path,
+        args + ["--crease-lines"],
+        "orbit",
+        "() => { const s = window.__toonbake.state; s.az = 130; s.el = -25; s.moved = true; window.__toonbake.setLight(130, -25); }",
+    )
     drawn, extra_share = _crease_agreement(got, ref)
-    print(f"crease lines after orbiting to 130,-25: {drawn:.4f} of {ref.sum()} dark in the page, {extra_share:.4f} within 1 px")
+    print(
+        f"crease lines after orbiting to 130,-25: {drawn:.4f} of {ref.sum()} dark in the page, {extra_share:.4f} within 1 px"
+    )
     assert ref.sum() > 800 and drawn >= 0.9 and extra_share >= 0.9
     page.evaluate("() => document.getElementById('creases').click()")
     page.evaluate("() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")

@@ -80,7 +80,10 @@ _CALLS = {
 
 # Only what this installation holds, so ``from toonbake import *`` works (a
 # spec lookup per module is a directory listing, not an import).
-__all__ = ["__version__", *sorted(name for name, (module, _) in _EXPORTS.items() if importlib.util.find_spec(module) is not None)]
+__all__ = [
+    "__version__",
+    *sorted(name for name, (module, _) in _EXPORTS.items() if importlib.util.find_spec(module) is not None),
+]
 
 
 def __getattr__(name: str):
@@ -93,7 +96,9 @@ def __getattr__(name: str):
     except ModuleNotFoundError as exc:
         if exc.name != module:
             raise
-        raise AttributeError(f"toonbake.{name} needs the module {module}, which this installation of toonbake lacks") from None
+        raise AttributeError(
+            f"toonbake.{name} needs the module {module}, which this installation of toonbake lacks"
+        ) from None
     if attribute is not None:
         value = getattr(value, attribute)
         globals()[name] = value  # once; the import binds a module's name itself

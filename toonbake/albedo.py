@@ -79,7 +79,11 @@ def texture_image(colour: Colour) -> np.ndarray:
     from toonbake.imageio import read_image, read_image_bytes
 
     try:
-        image = read_image(colour.texture) if colour.texture_data is None else read_image_bytes(colour.texture_data, source=colour.texture)
+        image = (
+            read_image(colour.texture)
+            if colour.texture_data is None
+            else read_image_bytes(colour.texture_data, source=colour.texture)
+        )
     except ImageError as exc:
         raise MeshError(f"{colour.origin}: base-colour texture {exc}") from None
     rgba = texture_rgba(image.pixels, linear=not colour.srgb and _is_linear(image, colour.texture))
@@ -88,7 +92,9 @@ def texture_image(colour: Colour) -> np.ndarray:
     return rgba
 
 
-def texture_colour(mesh_path: str, texture: str, data: bytes | None = None, *, factor=None, srgb: bool = False) -> Colour:
+def texture_colour(
+    mesh_path: str, texture: str, data: bytes | None = None, *, factor=None, srgb: bool = False
+) -> Colour:
     """Colour naming a texture file ``texture`` (or its bytes ``data``,
     named ``texture``) that the mesh file ``mesh_path`` names. ``srgb``:
     sRGB whatever the file's tag says (glTF's base colour is sRGB by the
@@ -144,7 +150,9 @@ def obj_texture(path: str) -> Colour | None:
     if not textured:
         return None
     if len(used) > 1:
-        return Colour(problem=f"{path}: uses {len(used)} materials ({', '.join(used[:3])}{', ...' if len(used) > 3 else ''}); the albedo map takes one textured material")
+        return Colour(
+            problem=f"{path}: uses {len(used)} materials ({', '.join(used[:3])}{', ...' if len(used) > 3 else ''}); the albedo map takes one textured material"
+        )
     return texture_colour(path, textures[textured[0]])
 
 
@@ -178,7 +186,9 @@ def gltf_texture(path: str) -> Colour | None:
     for OBJ (:func:`obj_texture`); UV set 0 only (the one trimesh loads)."""
     document, binary = _gltf_document(path)
     materials = document.get("materials") or []
-    used = sorted({p["material"] for m in document.get("meshes") or [] for p in m.get("primitives") or [] if "material" in p})
+    used = sorted(
+        {p["material"] for m in document.get("meshes") or [] for p in m.get("primitives") or [] if "material" in p}
+    )
     pbr = {i: materials[i].get("pbrMetallicRoughness") or {} for i in used}
     textured = [i for i in used if "baseColorTexture" in pbr[i]]
     if not textured:
@@ -187,7 +197,9 @@ def gltf_texture(path: str) -> Colour | None:
         return Colour(problem=f"{path}: uses {len(used)} materials; the albedo map takes one textured material")
     info = pbr[textured[0]]["baseColorTexture"]
     if info.get("texCoord", 0) != 0:
-        return Colour(problem=f"{path}: its baseColorTexture uses TEXCOORD_{info['texCoord']}; the albedo map reads TEXCOORD_0")
+        return Colour(
+            problem=f"{path}: its baseColorTexture uses TEXCOORD_{info['texCoord']}; the albedo map reads TEXCOORD_0"
+        )
     image = document["images"][document["textures"][info["index"]]["source"]]
     factor = pbr[textured[0]].get("baseColorFactor")
     if "bufferView" in image:
@@ -197,7 +209,9 @@ def gltf_texture(path: str) -> Colour | None:
         return texture_colour(path, name, view_bytes(document, binary, image["bufferView"]), factor=factor, srgb=True)
     uri = image["uri"]
     if uri.startswith("data:"):
-        return texture_colour(path, f"{os.path.basename(path)} (data URI)", _uri_bytes(path, uri), factor=factor, srgb=True)
+        return texture_colour(
+            path, f"{os.path.basename(path)} (data URI)", _uri_bytes(path, uri), factor=factor, srgb=True
+        )
     from urllib.parse import unquote
 
     return texture_colour(path, os.path.join(os.path.dirname(path), unquote(uri)), factor=factor, srgb=True)
@@ -210,7 +224,9 @@ def require_colour(mesh: Mesh, what: str) -> None:
     if colour is not None and colour.problem:
         raise MeshError(colour.problem)
     if colour is None or (colour.vertex is None and colour.texture is None):
-        raise MeshError(f"{what}: has no colour for --maps albedo (no vertex colours, no base-colour texture: OBJ map_Kd, glTF baseColorTexture)")
+        raise MeshError(
+            f"{what}: has no colour for --maps albedo (no vertex colours, no base-colour texture: OBJ map_Kd, glTF baseColorTexture)"
+        )
     if colour.texture_data is None and colour.texture is not None and not os.path.isfile(colour.texture):
         # Checked before the bake starts; a texture that exists but cannot
         # be decoded fails when the bake reads it (texture_image).

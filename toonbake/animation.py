@@ -124,7 +124,9 @@ def label_strip(text: str, width: int, *, height: int = LABEL_HEIGHT, color=(1.0
     return strip
 
 
-def labelled_sheet(frames: list[np.ndarray], labels: list[str], columns: int | None = None, *, color=(1.0, 1.0, 1.0)) -> np.ndarray:
+def labelled_sheet(
+    frames: list[np.ndarray], labels: list[str], columns: int | None = None, *, color=(1.0, 1.0, 1.0)
+) -> np.ndarray:
     """A contact sheet whose cells carry a label strip above each frame:
     cells of ``(H + LABEL_HEIGHT) x W``, laid out as :func:`contact_sheet`.
     Frames all have one shape ``(H, W, 4)``."""
@@ -134,7 +136,10 @@ def labelled_sheet(frames: list[np.ndarray], labels: list[str], columns: int | N
     if len(shapes) != 1:
         raise ValueError(f"frames of different shapes: {sorted(shapes)}")
     width = frames[0].shape[1]
-    cells = [np.concatenate([label_strip(t, width, color=color), np.asarray(f, np.float32)], axis=0) for f, t in zip(frames, labels)]
+    cells = [
+        np.concatenate([label_strip(t, width, color=color), np.asarray(f, np.float32)], axis=0)
+        for f, t in zip(frames, labels)
+    ]
     return contact_sheet(cells, columns)
 
 

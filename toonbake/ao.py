@@ -136,7 +136,17 @@ def directions(normals: np.ndarray, ids: np.ndarray, base: np.ndarray, table: np
     return np.matmul(table[row], frame)
 
 
-def occlusion(scene, points: np.ndarray, normals: np.ndarray, geometric: np.ndarray, ids: np.ndarray, *, rays: int, distance: float, offset: float) -> np.ndarray:
+def occlusion(
+    scene,
+    points: np.ndarray,
+    normals: np.ndarray,
+    geometric: np.ndarray,
+    ids: np.ndarray,
+    *,
+    rays: int,
+    distance: float,
+    offset: float,
+) -> np.ndarray:
     """Ambient occlusion at ``points`` (N, 3) with unit shading ``normals``
     and unit ``geometric`` normals (N, 3) of the surface hit, for samples
     ``ids`` (N,) (see the module notes).

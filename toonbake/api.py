@@ -71,7 +71,11 @@ def _ramps(ramp, edge_ramp, *, base_color, edge_threshold, no_edges):
             from toonbake.errors import OptionError
 
             raise OptionError("edge_ramp", "contradicts --no-edges")
-        edge = edge_ramp if isinstance(edge_ramp, ramps.Ramp) else ramps.Ramp(np.asarray(edge_ramp, np.float32), name="edge ramp")
+        edge = (
+            edge_ramp
+            if isinstance(edge_ramp, ramps.Ramp)
+            else ramps.Ramp(np.asarray(edge_ramp, np.float32), name="edge ramp")
+        )
     return shade_ramp, edge
 
 
@@ -310,7 +314,17 @@ def billboard(
     from toonbake import billboard as billboards
 
     margin = billboards.DEFAULT_MARGIN if margin is None else margin
-    return billboards.render(_mesh(mesh), view, size=size, up=up, margin=margin, samples=samples, back_faces=back_faces, crease_angle=crease_angle, threads=threads)
+    return billboards.render(
+        _mesh(mesh),
+        view,
+        size=size,
+        up=up,
+        margin=margin,
+        samples=samples,
+        back_faces=back_faces,
+        crease_angle=crease_angle,
+        threads=threads,
+    )
 
 
 def preview(
@@ -394,8 +408,12 @@ def preview(
     look = previews.Style(shade_ramp, edge, seam_rings=seam_rings or 0, **style)
     shading.light_list(light)
     scene = previews.MeshScene(mesh, crease_angle=crease_angle)
-    camera = previews.make_camera(view, previews.framing_sphere(mesh), width=int(width), height=int(height), up=up, projection=projection, fov=fov)
-    render = previews.render_fragment(scene, camera, look, light, normal_map=pixels, silhouette=bool(silhouette), samples=samples)
+    camera = previews.make_camera(
+        view, previews.framing_sphere(mesh), width=int(width), height=int(height), up=up, projection=projection, fov=fov
+    )
+    render = previews.render_fragment(
+        scene, camera, look, light, normal_map=pixels, silhouette=bool(silhouette), samples=samples
+    )
     return render.rgba
 
 
@@ -424,7 +442,9 @@ def _image_bytes(image, *, normal_map: bool, option: str) -> bytes:
             return fh.read()
 
 
-def export_glb(path, low, texture, *, normal_map=None, material: str = "unlit", up: str = "y", name: str | None = None, **options) -> int:
+def export_glb(
+    path, low, texture, *, normal_map=None, material: str = "unlit", up: str = "y", name: str | None = None, **options
+) -> int:
     """Write a GLB of the low mesh textured with its toon atlas, as
     ``toonbake export`` does (object-space maps; :mod:`toonbake.gltf`).
 

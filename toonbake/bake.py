@@ -48,11 +48,11 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from toonbake import geometry, kernels
+from toonbake.conventions import auto_edge_step, seam_rings
 from toonbake.dilate import nearest_known
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.maps import AO_OFFSET, MAPS, BakeInputs, Hits, Texels, check_options, parse_maps, sampled
 from toonbake.meshio import Mesh
-from toonbake.conventions import auto_edge_step, seam_rings
 from toonbake.raster import rasterize, rasterize_seams, with_seams
 
 #: Default search distance, as a fraction of the high mesh's bounding-box diagonal.
@@ -165,7 +165,9 @@ class BakeSettings:
     curvature_radius_fraction: float | None = None  # of the diagonal; None (and no radius): automatic
     seam_rings: int | None = None  # seam-aware gutter rings; None: conventions.seam_rings(size), at most padding
     match: str | None = None  # "names": rays of each low object hit only its high objects (toonbake.groups)
-    split: str | None = None  # "objects" (no low mesh): each object of high decimated, unwrapped and baked on its own (toonbake.groups)
+    split: str | None = (
+        None  # "objects" (no low mesh): each object of high decimated, unwrapped and baked on its own (toonbake.groups)
+    )
     decimator: str = "fast-simplification"  # toonbake.simplify.DECIMATORS (no --low)
 
 
@@ -358,7 +360,10 @@ def target_faces(high_faces: int, settings: BakeSettings) -> int:
         if n >= high_faces:
             n = high_faces // 4
     if option and n >= high_faces:
-        raise OptionError(option, f"asks for {n} faces, but the high mesh has only {high_faces}; pass --low to bake onto a mesh of your own")
+        raise OptionError(
+            option,
+            f"asks for {n} faces, but the high mesh has only {high_faces}; pass --low to bake onto a mesh of your own",
+        )
     if n < 4:
         raise OptionError(option or "faces", f"a low mesh of {n} faces is too small (the high mesh has {high_faces})")
     return n
@@ -396,7 +401,9 @@ def check_settings(settings: BakeSettings) -> tuple[str, ...]:
     if settings.split not in (None, "objects"):
         raise OptionError("split", f"must be objects, not {settings.split!r}")
     if settings.split is not None and settings.match is not None:
-        raise OptionError("split", "pairs HIGH's objects with their own decimated copies; it does not combine with --match")
+        raise OptionError(
+            "split", "pairs HIGH's objects with their own decimated copies; it does not combine with --match"
+        )
     return maps
 
 
@@ -444,9 +451,18 @@ def prepare_low(high: Mesh, low: Mesh | None, settings: BakeSettings) -> LowMesh
         # its file) are seams for xatlas, and keep their own normals.
         vertices, faces, normals = low.vertices, low.faces, ray_normals(low)
     else:
-        vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings), decimator=settings.decimator)
+        vertices, faces = decimate(
+            high.vertices, high.faces, target_faces(len(high.faces), settings), decimator=settings.decimator
+        )
         normals = geometry.vertex_normals(vertices, faces)
-    uw = unwrap(vertices, faces, resolution=settings.size, padding=chart_gutter(settings), crease_angle=settings.crease_angle, charts=settings.charts)
+    uw = unwrap(
+        vertices,
+        faces,
+        resolution=settings.size,
+        padding=chart_gutter(settings),
+        crease_angle=settings.crease_angle,
+        charts=settings.charts,
+    )
     mesh = Mesh(vertices=vertices[uw.source], faces=uw.faces, normals=normals[uw.source], uvs=uw.uvs)
     if low is not None and low.face_group is not None and len(uw.faces) == len(low.faces):
         mesh = mesh.replace(groups=low.groups, face_group=low.face_group)  # xatlas keeps the face order
@@ -479,7 +495,9 @@ def check_overlap(raster, settings: BakeSettings, *, given: bool = True) -> None
 def check_cage(low: Mesh, cage: Mesh) -> None:
     """A cage must have the low mesh's faces, vertex for vertex."""
     if len(cage.faces) != len(low.faces):
-        raise MeshError(f"--cage: has {len(cage.faces)} faces, the low mesh {len(low.faces)}; it must be a copy of the low mesh with moved vertices")
+        raise MeshError(
+            f"--cage: has {len(cage.faces)} faces, the low mesh {len(low.faces)}; it must be a copy of the low mesh with moved vertices"
+        )
     wl = geometry.weld(low.vertices)[1][low.faces].reshape(-1)
     wc = geometry.weld(cage.vertices)[1][cage.faces].reshape(-1)
     pairs = np.unique(np.stack([wl, wc], axis=1), axis=0)
@@ -500,11 +518,26 @@ def texel_samples(low: Mesh, settings: BakeSettings, seconds: dict | None = None
 
         uvs = tile_uvs(low.uvs, low.faces, tile)
     t0 = time.perf_counter()
-    raster = rasterize(uvs[low.faces], settings.size, settings.size, samples=settings.samples, border=geometry.boundary_edges(low.faces), first_wins=settings.allow_overlap)
+    raster = rasterize(
+        uvs[low.faces],
+        settings.size,
+        settings.size,
+        samples=settings.samples,
+        border=geometry.boundary_edges(low.faces),
+        first_wins=settings.allow_overlap,
+    )
     t1 = time.perf_counter()
     rings = ring_count(settings)
     if rings:
-        seams = rasterize_seams(low.vertices, low.faces, uvs, raster, rings=rings, samples=settings.samples, crease_angle=settings.crease_angle)
+        seams = rasterize_seams(
+            low.vertices,
+            low.faces,
+            uvs,
+            raster,
+            rings=rings,
+            samples=settings.samples,
+            crease_angle=settings.crease_angle,
+        )
         raster = with_seams(raster, seams)
     if seconds is not None:
         seconds["raster"] = t1 - t0
@@ -549,7 +582,9 @@ def _prepare_and_rasterize(high, low, settings, tile=None):
         if data is not None:
             extras[name] = data
     if mesh is not prepared.mesh:  # copies of vertices, faces in their order: the raster stays valid
-        prepared = LowMesh(mesh=mesh, unwrapped=prepared.unwrapped, charts=prepared.charts, texels_per_unit=prepared.texels_per_unit)
+        prepared = LowMesh(
+            mesh=mesh, unwrapped=prepared.unwrapped, charts=prepared.charts, texels_per_unit=prepared.texels_per_unit
+        )
     return prepared, raster, extras, watch.seconds
 
 
@@ -695,7 +730,16 @@ def _corner_sum(values: np.ndarray, faces: np.ndarray, b: np.ndarray) -> np.ndar
     return out
 
 
-def sample_rays(low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.ndarray, *, max_distance: float, diagonal: float, cage: Mesh | None = None) -> SampleRays:
+def sample_rays(
+    low: Mesh,
+    low_normals: np.ndarray,
+    tri: np.ndarray,
+    bary: np.ndarray,
+    *,
+    max_distance: float,
+    diagonal: float,
+    cage: Mesh | None = None,
+) -> SampleRays:
     """Stage 3a: the search rays of samples (triangle ``tri`` (N,), ``bary`` (N, 3)).
 
     Computed in float32, the precision Embree works in (positions to ~1e-7 of
@@ -707,7 +751,9 @@ def sample_rays(low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.nd
     point = np.empty((n, 3), np.float32)
     normal = np.empty((n, 3), np.float32)
     length = np.empty(n, np.float32)
-    kernels.corner_points_normals(low.vertices.astype(np.float32), low_normals.astype(np.float32), low.faces, tri, b, point, normal, length)
+    kernels.corner_points_normals(
+        low.vertices.astype(np.float32), low_normals.astype(np.float32), low.faces, tri, b, point, normal, length
+    )
     bad = length < 1e-12
     if bad.any():  # normals cancelling out: fall back to the face normal
         fn = geometry.face_normals(low.vertices, low.faces[tri[bad]]).astype(np.float32)
@@ -719,15 +765,32 @@ def sample_rays(low: Mesh, low_normals: np.ndarray, tri: np.ndarray, bary: np.nd
         span = point - start
         reach = np.linalg.norm(span, axis=1)
         direction = np.where((reach > 1e-12 * diagonal)[:, None], span / np.maximum(reach, 1e-30)[:, None], -normal)
-        return SampleRays(start, direction, (reach + max_distance).astype(np.float32), two_sided=False, offset=0.0, normal=normal, reach=reach)
+        return SampleRays(
+            start,
+            direction,
+            (reach + max_distance).astype(np.float32),
+            two_sided=False,
+            offset=0.0,
+            normal=normal,
+            reach=reach,
+        )
     eps = np.float32(_ORIGIN_OFFSET * diagonal)
     origins = np.empty((2 * n, 3), dtype=np.float32)
     directions = np.empty((2 * n, 3), dtype=np.float32)
     kernels.two_sided_rays(point, normal, length, eps, origins, directions)
-    return SampleRays(origins, directions, np.full(2 * n, max_distance + eps, dtype=np.float32), two_sided=True, offset=float(eps), normal=directions[:n])
+    return SampleRays(
+        origins,
+        directions,
+        np.full(2 * n, max_distance + eps, dtype=np.float32),
+        two_sided=True,
+        offset=float(eps),
+        normal=directions[:n],
+    )
 
 
-def nearest_hits(rays: SampleRays, hits, scene, corner_normals: np.ndarray, *, step: float, rounds: int = _SIDE_ROUNDS) -> SampleHits:
+def nearest_hits(
+    rays: SampleRays, hits, scene, corner_normals: np.ndarray, *, step: float, rounds: int = _SIDE_ROUNDS
+) -> SampleHits:
     """Stage 3b: per sample, the right-side hit nearest the low surface.
 
     ``hits`` are the rays' first hits (:meth:`toonbake.rays.RayScene.intersect`),
@@ -798,7 +861,11 @@ def nearest_hits(rays: SampleRays, hits, scene, corner_normals: np.ndarray, *, s
             if go.any():
                 rg = r[go]
                 t0 = time.perf_counter()
-                more = scene.intersect(rays.origins[rg] + rays.directions[rg] * start[go, None].astype(np.float32), rays.directions[rg], limit[go])
+                more = scene.intersect(
+                    rays.origins[rg] + rays.directions[rg] * start[go, None].astype(np.float32),
+                    rays.directions[rg],
+                    limit[go],
+                )
                 seconds += time.perf_counter() - t0
                 cast += len(rg)
                 a = tuple(x[go] for x in np.nonzero(again))
@@ -812,7 +879,12 @@ def nearest_hits(rays: SampleRays, hits, scene, corner_normals: np.ndarray, *, s
         right = np.isfinite(best[j, m])
         wrong_side = wrong[~right]
         take, jr = wrong[right], j[right]
-        prim[take], u[take], v[take], dist[take] = cp[jr, m[right]], cu[jr, m[right]], cv[jr, m[right]], ct[jr, m[right]]
+        prim[take], u[take], v[take], dist[take] = (
+            cp[jr, m[right]],
+            cu[jr, m[right]],
+            cv[jr, m[right]],
+            ct[jr, m[right]],
+        )
         ray[take] = cr[jr, m[right]]
         where = np.searchsorted(np.flatnonzero(hit), take)
         normals[where] = cn[jr, m[right]]
@@ -826,7 +898,9 @@ def hit_normals(high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray
     (``prim >= 0``; ``u``, ``v`` Embree's barycentrics)."""
     dtype = high_corner_normals.dtype
     out = np.empty((len(prim), 3), dtype)
-    kernels.interpolate_unit(high_corner_normals, np.asarray(prim), np.asarray(u, dtype), np.asarray(v, dtype), dtype.type(1e-30), out)
+    kernels.interpolate_unit(
+        high_corner_normals, np.asarray(prim), np.asarray(u, dtype), np.asarray(v, dtype), dtype.type(1e-30), out
+    )
     return out
 
 
@@ -858,12 +932,16 @@ def signed_distance(rays: SampleRays, dist: np.ndarray) -> np.ndarray:
     return rays.reach - dist
 
 
-def hit_points(high_corner_points: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def hit_points(
+    high_corner_points: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Hit points (N, 3) float32 on the high mesh, and the unit geometric
     normals (N, 3) float32 of the triangles hit (their winding's side)."""
     point = np.empty((len(prim), 3), np.float32)
     g = np.empty((len(prim), 3), np.float32)
-    kernels.interpolate_points(np.asarray(high_corner_points, np.float32), np.asarray(prim), np.asarray(u), np.asarray(v), point, g)
+    kernels.interpolate_points(
+        np.asarray(high_corner_points, np.float32), np.asarray(prim), np.asarray(u), np.asarray(v), point, g
+    )
     return point, g
 
 
@@ -875,7 +953,9 @@ def hit_scalars(corner_values: np.ndarray, prim: np.ndarray, u: np.ndarray, v: n
     return out
 
 
-def fill_sources(hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, padding: int) -> tuple[np.ndarray, np.ndarray]:
+def fill_sources(
+    hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, padding: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Stage 6 as an index: for each texel (flat, (T,) int64) the texel whose
     value it takes: texels whose samples all missed the nearest texel that
     hit, then gutter texels within ``padding`` the nearest chart texel, the
@@ -901,7 +981,6 @@ def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     return geometry.corner_normals(high.vertices, high.faces, crease_angle).astype(np.float32)
 
 
-
 def stage_reporter(progress):
     """``say(stage, done=None, total=None)`` over a ``progress`` callback:
     every call goes to one that takes ``done`` and ``total`` (or
@@ -919,7 +998,14 @@ def stage_reporter(progress):
 
 
 def bake(
-    high: Mesh, *, low: Mesh | None = None, cage: Mesh | None = None, settings: BakeSettings = BakeSettings(), progress=None, tile: int | None = None, scene=None
+    high: Mesh,
+    *,
+    low: Mesh | None = None,
+    cage: Mesh | None = None,
+    settings: BakeSettings = BakeSettings(),
+    progress=None,
+    tile: int | None = None,
+    scene=None,
 ) -> BakeResult:
     """Bake the object-space normal map of ``high`` onto ``low`` (or onto
     ``high`` decimated and unwrapped), and the other maps of ``settings.maps``.
@@ -991,16 +1077,22 @@ def bake(
     """
     maps = check_settings(settings)
     if settings.split is not None and low is not None:
-        raise OptionError("split", "decimates and unwraps HIGH's objects; it does not apply with --low (use --match names)")
+        raise OptionError(
+            "split", "decimates and unwraps HIGH's objects; it does not apply with --low (use --match names)"
+        )
     for name in maps:
         MAPS[name].check_high(high)
     say = stage_reporter(progress)
     check_budget(settings.size, settings.samples, high, settings.max_memory, maps)
     diagonal = float(np.linalg.norm(high.vertices.max(axis=0) - high.vertices.min(axis=0)))
-    max_distance = settings.max_distance if settings.max_distance is not None else settings.max_distance_fraction * diagonal
+    max_distance = (
+        settings.max_distance if settings.max_distance is not None else settings.max_distance_fraction * diagonal
+    )
     watch = Stopwatch()
     with watch("bake"):
-        prepared, raster, extras, scene, corner_n = _prepare(high, low, settings, maps, watch, say, tile=tile, scene=scene)
+        prepared, raster, extras, scene, corner_n = _prepare(
+            high, low, settings, maps, watch, say, tile=tile, scene=scene
+        )
         lowmesh = prepared.mesh
         check_overlap(raster, settings, given=not prepared.unwrapped)
         if cage is not None:
@@ -1011,17 +1103,38 @@ def bake(
 
             grouping = GroupScenes(high, lowmesh, threads=settings.threads, by_index=settings.split is not None)
             watch.add("group_scenes", grouping.seconds)
-        inputs = BakeInputs(settings=settings, high=high, low=lowmesh, extras=extras, scene=scene, diagonal=diagonal, groups=grouping)
+        inputs = BakeInputs(
+            settings=settings, high=high, low=lowmesh, extras=extras, scene=scene, diagonal=diagonal, groups=grouping
+        )
         needed = set(maps).union(sampled(maps))
         instances = {name: MAPS[name](inputs) for name in MAPS if name in needed}
         casting = " and ".join(["casting rays"] + [MAPS[name].rays for name in maps if MAPS[name].rays])
         say(casting)
         samples = _MapSamples([instances[name] for name in sampled(maps)], high, watch)
         advance = lambda done, total: say(casting, done=done, total=total)  # noqa: E731
-        traced = _trace(raster, lowmesh, scene, corner_n, samples, watch, cage=cage, grouping=grouping, max_distance=max_distance, diagonal=diagonal, advance=advance)
+        traced = _trace(
+            raster,
+            lowmesh,
+            scene,
+            corner_n,
+            samples,
+            watch,
+            cage=cage,
+            grouping=grouping,
+            max_distance=max_distance,
+            diagonal=diagonal,
+            advance=advance,
+        )
         _check_misses(traced, settings, max_distance)
         # The samples are traced: free them (the rest reads the coverage).
-        raster = replace(raster, texel=raster.texel[:0], triangle=raster.triangle[:0], bary=raster.bary[:0], sample_id=None, basis=None)
+        raster = replace(
+            raster,
+            texel=raster.texel[:0],
+            triangle=raster.triangle[:0],
+            bary=raster.bary[:0],
+            sample_id=None,
+            basis=None,
+        )
         say("padding")
         with watch("padding"):
             padded = _pad(traced, raster, samples, settings, [name for name in maps if name in samples.layout])
@@ -1041,7 +1154,20 @@ def bake(
             baked, map_info = {}, {}
             for name in maps:
                 baked[name], map_info[name] = instances[name].image(texels, padded.values.get(name))
-    statistics = _statistics(high, prepared, raster, traced, padded, settings, maps, map_info, max_distance, cage=cage, grouping=grouping, instances=instances)
+    statistics = _statistics(
+        high,
+        prepared,
+        raster,
+        traced,
+        padded,
+        settings,
+        maps,
+        map_info,
+        max_distance,
+        cage=cage,
+        grouping=grouping,
+        instances=instances,
+    )
     return BakeResult(
         normals=padded.rgba,
         low=prepared,
@@ -1125,7 +1251,9 @@ class _Traced:
     sample_count: int = 0
 
 
-def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, max_distance, diagonal, advance=None) -> _Traced:
+def _trace(
+    raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, max_distance, diagonal, advance=None
+) -> _Traced:
     """Stages 3-5 over blocks of samples: the search rays
     (:func:`sample_rays`), their hits (:func:`nearest_hits`, or each bake
     group's), and the hits' normals and maps' values summed per texel
@@ -1146,14 +1274,29 @@ def _trace(raster, lowmesh, scene, corner_n, samples, watch, *, cage, grouping, 
     for s in range(0, len(raster.texel), _BLOCK_SAMPLES):
         block = slice(s, s + _BLOCK_SAMPLES)
         with watch("ray_setup"):
-            rays = sample_rays(lowmesh, low_normals, raster.triangle[block], raster.bary[block], max_distance=max_distance, diagonal=diagonal, cage=cage)
+            rays = sample_rays(
+                lowmesh,
+                low_normals,
+                raster.triangle[block],
+                raster.bary[block],
+                max_distance=max_distance,
+                diagonal=diagonal,
+                cage=cage,
+            )
         with watch("rays"):
             hits = scene.intersect(rays.origins, rays.directions, rays.tfar) if grouping is None else None
         with watch("normals"):
             if grouping is None:
                 chosen = nearest_hits(rays, hits, scene, corner_n, step=step)
             else:  # each low object's samples against its own high objects
-                chosen = grouping.nearest_hits(rays, raster.triangle[block], corner_n, step=step, chart=raster.chart_samples - s, texel=raster.texel[block])
+                chosen = grouping.nearest_hits(
+                    rays,
+                    raster.triangle[block],
+                    corner_n,
+                    step=step,
+                    chart=raster.chart_samples - s,
+                    texel=raster.texel[block],
+                )
             hit = chosen.prim >= 0
             out.cast += len(rays.origins) + chosen.cast
             out.rejected += chosen.rejected
@@ -1232,7 +1375,9 @@ def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names) -> _Pa
     known = raster.covered | seam
     # Missed chart texels take the nearest chart texel that hit (a seam
     # texel is another part of the surface), the gutter the nearest known one.
-    source, padded = fill_sources(hit_texel.reshape(size, size) & raster.covered, known, texel_missed.reshape(size, size), settings.padding)
+    source, padded = fill_sources(
+        hit_texel.reshape(size, size) & raster.covered, known, texel_missed.reshape(size, size), settings.padding
+    )
     # The maps' texel values where charts and padding are, padded by the same fills.
     where = np.flatnonzero((known | padded).reshape(-1))
     values = samples.texel_values(traced.channel_sums, traced.counts, hit_texel, source[where], names) if names else {}
@@ -1240,10 +1385,22 @@ def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names) -> _Pa
     rgba = np.empty((size, size, 4), dtype=np.float32)
     kernels.encode_filled_normals(traced.sums, hit_texel, source, raster.covered.reshape(-1), rgba.reshape(-1, 4))
     miss_fraction = traced.miss_fraction.reshape(size, size)
-    return _Padded(source=source, hit=hit_texel, rgba=rgba, miss_fraction=miss_fraction, where=where, values=values, missed=texel_missed, padded=padded, seam=seam)
+    return _Padded(
+        source=source,
+        hit=hit_texel,
+        rgba=rgba,
+        miss_fraction=miss_fraction,
+        where=where,
+        values=values,
+        missed=texel_missed,
+        padded=padded,
+        seam=seam,
+    )
 
 
-def _statistics(high, prepared, raster, traced, padded, settings, maps, map_info, max_distance, *, cage, grouping, instances) -> BakeStats:
+def _statistics(
+    high, prepared, raster, traced, padded, settings, maps, map_info, max_distance, *, cage, grouping, instances
+) -> BakeStats:
     lowmesh = prepared.mesh
     covered = raster.covered.reshape(-1)
     distances = traced.distances
@@ -1278,7 +1435,12 @@ def _statistics(high, prepared, raster, traced, padded, settings, maps, map_info
             seam=int(traced.sample_count - traced.samples_total),
             seam_missed=int(traced.seam_missed),
         ),
-        rays=RayStats(cast=int(traced.cast), missed=int(traced.missed), per_sample=1 if cage is not None else 2, rejected=int(traced.rejected)),
+        rays=RayStats(
+            cast=int(traced.cast),
+            missed=int(traced.missed),
+            per_sample=1 if cage is not None else 2,
+            rejected=int(traced.rejected),
+        ),
         distance=DistanceStats(
             max=float(max_distance),
             hit_mean=float(distances.mean()) if len(distances) else 0.0,
@@ -1360,7 +1522,9 @@ class _MapSamples:
         """Map name -> its (channels, T) rows of the channel-major texel sums."""
         return {name: channel_sums[sl] for name, sl in self.layout.items()}
 
-    def texel_values(self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray, names) -> dict:
+    def texel_values(
+        self, sums: np.ndarray, counts: np.ndarray, hit_texel: np.ndarray, source: np.ndarray, names
+    ) -> dict:
         """Each of the maps ``names``' float32 values (n, channels) at n
         texels that take their value from the texels ``source`` (n,)
         (stage 6): from the channel-major sums (channels, T) by each map's

@@ -161,11 +161,27 @@ def write_bake(
                 map_attrs = attrs if map_name == "normals" else {**attrs, **map_formats.attributes(map_name, info)}
                 if tile:
                     map_attrs = {**map_attrs, "toonbake:udim": str(tile)}
-                images.append((out.reserve(paths[f"{prefix}{map_name}.exr"]), pixels, dict(dtype="half" if exr_half else "float", colorspace="linear", attributes=map_attrs)))
+                images.append(
+                    (
+                        out.reserve(paths[f"{prefix}{map_name}.exr"]),
+                        pixels,
+                        dict(dtype="half" if exr_half else "float", colorspace="linear", attributes=map_attrs),
+                    )
+                )
                 if f"{prefix}{map_name}.png" in paths:
-                    png = pixels if map_name == "normals" else map_formats.png_pixels(map_name, pixels, info, covered, missed)
+                    png = (
+                        pixels
+                        if map_name == "normals"
+                        else map_formats.png_pixels(map_name, pixels, info, covered, missed)
+                    )
                     png_dtype, png_space = map_formats.png_type(map_name)
-                    images.append((out.reserve(paths[f"{prefix}{map_name}.png"]), png, dict(dtype=png_dtype, colorspace=png_space, attributes=map_attrs)))
+                    images.append(
+                        (
+                            out.reserve(paths[f"{prefix}{map_name}.png"]),
+                            png,
+                            dict(dtype=png_dtype, colorspace=png_space, attributes=map_attrs),
+                        )
+                    )
         write_images(images, done=lambda n, total: say("writing", done=n, total=total))
         source = f"baked from {os.path.basename(given['high'])}" if "high" in given else "baked"
         write_obj(out.reserve(paths["low.obj"]), first.low.mesh, header=f"toonbake {__version__}: low mesh {source}")

@@ -80,6 +80,7 @@ from toonbake.camera import (  # noqa: F401 (the views, re-exported under billbo
     axes,
     block_bytes,
     bounding_sphere,
+    check_budget as _check_budget,
     make_frame,
     parse_view,
     parse_views,
@@ -88,7 +89,6 @@ from toonbake.camera import (  # noqa: F401 (the views, re-exported under billbo
     view_basis,
     view_direction,
 )
-from toonbake.camera import check_budget as _check_budget
 from toonbake.conventions import NO_NORMAL, encode_normals
 from toonbake.errors import OptionError
 from toonbake.geometry import face_normals, interpolate_normals
@@ -216,7 +216,9 @@ def back_faces_of(mesh: Mesh, prim: np.ndarray, normals: np.ndarray, direction: 
     return side * (geometric @ direction) < 0
 
 
-def _render_cell(out: np.ndarray, frame: Frame, scene: MeshScene, *, size: int, samples: int, flip: bool, counts: dict) -> None:
+def _render_cell(
+    out: np.ndarray, frame: Frame, scene: MeshScene, *, size: int, samples: int, flip: bool, counts: dict
+) -> None:
     """Render one view into ``out`` (size, size, 4) float32: trace, then the
     normals at the hits, then the back-face rule, block of rows by block."""
     for r0, r1, surface in trace_blocks(scene, frame.cell(size), samples=samples):
@@ -325,7 +327,14 @@ def render_sheet(
         raise OptionError("columns", f"must be 1 or more, not {columns}")
     rows = -(-len(views) // columns)
     if max_memory is not None:
-        check_budget(columns * size, rows * size, samples, faces=len(mesh.faces), vertices=len(mesh.vertices), max_memory=max_memory)
+        check_budget(
+            columns * size,
+            rows * size,
+            samples,
+            faces=len(mesh.faces),
+            vertices=len(mesh.vertices),
+            max_memory=max_memory,
+        )
 
     seconds = {}
     t0 = time.perf_counter()
@@ -353,7 +362,11 @@ def render_sheet(
             "faces": int(len(mesh.faces)),
             "vertices": int(len(mesh.vertices)),
             "normals": scene.normals_source,
-            "bounding_sphere": {"centre": _clean(centre), "radius": radius, "method": "bounding-box centre, farthest vertex"},
+            "bounding_sphere": {
+                "centre": _clean(centre),
+                "radius": radius,
+                "method": "bounding-box centre, farthest vertex",
+            },
             "half_extent": cameras[0].half_extent,
             "rays": counts,
             "pixels": {
@@ -413,7 +426,17 @@ def render(
     >>> image[0, 0].tolist()
     [0.5, 0.5, 0.5, 0.0]
     """
-    sheet = render_sheet(mesh, [view], size=size, up=up, margin=margin, samples=samples, back_faces=back_faces, crease_angle=crease_angle, threads=threads)
+    sheet = render_sheet(
+        mesh,
+        [view],
+        size=size,
+        up=up,
+        margin=margin,
+        samples=samples,
+        back_faces=back_faces,
+        crease_angle=crease_angle,
+        threads=threads,
+    )
     return sheet.pixels
 
 

@@ -303,7 +303,7 @@ class Frame:
     def ray_length(self) -> float:
         return 4.0 * self.radius
 
-    def cell(self, size: int) -> "Cell":
+    def cell(self, size: int) -> Cell:
         """This frame as a ``size x size`` orthographic cell."""
         return Cell(self, int(size))
 
@@ -323,11 +323,21 @@ def check_margin(margin: float) -> None:
         raise OptionError("margin", f"must be 0 or more, not {margin:g}")
 
 
-def make_frame(view: View, centre: np.ndarray, radius: float, *, up: str = "y", margin: float = DEFAULT_MARGIN) -> Frame:
+def make_frame(
+    view: View, centre: np.ndarray, radius: float, *, up: str = "y", margin: float = DEFAULT_MARGIN
+) -> Frame:
     """The frame of ``view`` around the sphere (centre, radius)."""
     check_margin(margin)
     direction, right, image_up = view_basis(view.azimuth, view.elevation, up)
-    return Frame(view, np.asarray(centre, dtype=np.float64), float(radius), float(radius) * (1.0 + 2.0 * margin), direction, right, image_up)
+    return Frame(
+        view,
+        np.asarray(centre, dtype=np.float64),
+        float(radius),
+        float(radius) * (1.0 + 2.0 * margin),
+        direction,
+        right,
+        image_up,
+    )
 
 
 # -- cameras -----------------------------------------------------------------
@@ -438,7 +448,9 @@ class Camera:
             plane = np.stack([rel @ frame.right, rel @ frame.up], axis=1) / -(rel @ frame.direction)[:, None]
             scale = math.tan(math.radians(self.fov) / 2.0)
         half = 0.5 * min(self.width, self.height)
-        return np.stack([plane[:, 0] * (half / scale) + 0.5 * self.width, 0.5 * self.height - plane[:, 1] * (half / scale)], axis=1)
+        return np.stack(
+            [plane[:, 0] * (half / scale) + 0.5 * self.width, 0.5 * self.height - plane[:, 1] * (half / scale)], axis=1
+        )
 
     def rays_to(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(origins (N, 3), unit directions (N, 3), distances (N,))`` of the
@@ -554,7 +566,9 @@ class Surface:
     @property
     def barycentrics(self) -> np.ndarray:
         """(H, W, K, 3) float32 ``(1 - u - v, u, v)``, zero on a miss."""
-        return np.where(self.hit[..., None], np.stack([1.0 - self.u - self.v, self.u, self.v], axis=-1), 0).astype(np.float32)
+        return np.where(self.hit[..., None], np.stack([1.0 - self.u - self.v, self.u, self.v], axis=-1), 0).astype(
+            np.float32
+        )
 
     @property
     def samples(self) -> int:
@@ -565,7 +579,7 @@ class Surface:
         """(H, W) float32 fraction of each pixel's samples that hit."""
         return (self.hit.sum(axis=2) / np.float32(self.samples)).astype(np.float32)
 
-    def sample(self, k: int) -> "Surface":
+    def sample(self, k: int) -> Surface:
         """Sample k of every pixel: a one-sample surface (a sample image)."""
         return Surface(*(a[:, :, k : k + 1] for a in (self.prim, self.u, self.v, self.t)), mesh=self.mesh)
 
@@ -639,7 +653,9 @@ class MeshScene:
     def uvs(self, surface: Surface) -> np.ndarray:
         """(H, W, K, 2) float64 texture coordinates at the hits."""
         if self.mesh.uvs is None:
-            raise MeshError("the mesh has no texture coordinates (vt): render the low mesh the bake wrote (NAME.low.obj)")
+            raise MeshError(
+                "the mesh has no texture coordinates (vt): render the low mesh the bake wrote (NAME.low.obj)"
+            )
         return surface.interpolate(self.mesh.uvs[self.mesh.faces])
 
 
@@ -684,7 +700,13 @@ def trace_blocks(scene_or_mesh, camera, *, samples: int = 1):
         origins, directions, tfar = camera.rays(xy)
         hits = rays.intersect(origins, directions, tfar)
         shape = (r1 - r0, width, k)
-        yield r0, r1, Surface(hits.prim.reshape(shape), hits.u.reshape(shape), hits.v.reshape(shape), hits.t.reshape(shape), mesh=mesh)
+        yield (
+            r0,
+            r1,
+            Surface(
+                hits.prim.reshape(shape), hits.u.reshape(shape), hits.v.reshape(shape), hits.t.reshape(shape), mesh=mesh
+            ),
+        )
 
 
 def trace(scene_or_mesh, camera, *, samples: int = 1) -> Surface:

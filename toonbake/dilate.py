@@ -12,7 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def fill_nearest(values: np.ndarray, known: np.ndarray, *, max_distance: float | None = None, where: np.ndarray | None = None):
+def fill_nearest(
+    values: np.ndarray, known: np.ndarray, *, max_distance: float | None = None, where: np.ndarray | None = None
+):
     """Copy of ``values`` (H, W, C) whose unknown texels take the value of the
     nearest ``known`` (H, W) texel.
 
@@ -31,7 +33,9 @@ def fill_nearest(values: np.ndarray, known: np.ndarray, *, max_distance: float |
     return out, mask
 
 
-def nearest_known(known: np.ndarray, target: np.ndarray, max_distance: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def nearest_known(
+    known: np.ndarray, target: np.ndarray, max_distance: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The nearest ``known`` (H, W) texel of each ``target`` texel (within
     ``max_distance`` texels when given): ``(index (n,) int64 flat indices of
     those known texels, mask (H, W) of the n target texels that have one,
@@ -51,6 +55,8 @@ def nearest_known(known: np.ndarray, target: np.ndarray, max_distance: float | N
     column = np.empty((height, width), np.int32)
     kernels.column_nearest(known, reach, column)
     nearest = np.full(height * width, -1, np.int32)  # flat indices: below 2^31 texels
-    kernels.row_nearest(column, target, rows.astype(np.int64), -1.0 if max_distance is None else float(max_distance), nearest)
+    kernels.row_nearest(
+        column, target, rows.astype(np.int64), -1.0 if max_distance is None else float(max_distance), nearest
+    )
     mask = nearest >= 0
     return nearest[mask].astype(np.int64), mask.reshape(height, width)

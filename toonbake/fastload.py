@@ -76,13 +76,43 @@ def read_obj(data: bytes):
 def _read_obj(data: bytes):
     if b"\\\n" in data or b"\\\r\n" in data:
         raise _Unusual("line continuation")
-    from toonbake.objscan import KIND_MTL, KIND_O, KIND_V, KIND_VN, KIND_VT, POW10 as _POW10, scan as _scan, slow_text as _slow_text
+    from toonbake.objscan import (
+        KIND_MTL,
+        KIND_O,
+        KIND_V,
+        KIND_VN,
+        KIND_VT,
+        POW10 as _POW10,
+        scan as _scan,
+        slow_text as _slow_text,
+    )
 
     buf = np.frombuffer(data, dtype=np.uint8)
     counts = np.zeros(7, np.int64)
     cols = np.zeros(4, np.int64)
     empty_f, empty_i = np.empty(0, np.float64), np.empty(0, np.int64)
-    if _scan(buf, False, counts, cols, empty_f, empty_f, empty_f, empty_i, empty_i, empty_i, empty_i, empty_i, empty_i, empty_i, empty_i, empty_i, _POW10) != 0:
+    if (
+        _scan(
+            buf,
+            False,
+            counts,
+            cols,
+            empty_f,
+            empty_f,
+            empty_f,
+            empty_i,
+            empty_i,
+            empty_i,
+            empty_i,
+            empty_i,
+            empty_i,
+            empty_i,
+            empty_i,
+            empty_i,
+            _POW10,
+        )
+        != 0
+    ):
         raise _Unusual("syntax")
     nv, nvt, nvn, nf, nc, nm, ns = (int(x) for x in counts)
     if nf == 0 or nv == 0:
@@ -98,7 +128,23 @@ def _read_obj(data: bytes):
     face_len = np.zeros(nf, np.int64)
     marks_at, marks_faces, marks_kind = np.zeros(nm, np.int64), np.zeros(nm, np.int64), np.zeros(nm, np.int64)
     cols[:] = (cv, ct, cn, form)
-    _scan(buf, True, counts, cols, v, vt, vn, slow_at, slow_to, *corner, face_len, marks_at, marks_faces, marks_kind, _POW10)
+    _scan(
+        buf,
+        True,
+        counts,
+        cols,
+        v,
+        vt,
+        vn,
+        slow_at,
+        slow_to,
+        *corner,
+        face_len,
+        marks_at,
+        marks_faces,
+        marks_kind,
+        _POW10,
+    )
     if ns:
         values = _numbers(_slow_text(buf, slow_at))
         if len(values) != ns:
@@ -279,8 +325,16 @@ def object_groups(data: bytes, marks, faces: int):
 
 
 _PLY_TYPES = {
-    b"float": "<f4", b"float32": "<f4", b"double": "<f8", b"float64": "<f8",
-    b"uchar": "u1", b"uint8": "u1", b"int": "<i4", b"int32": "<i4", b"uint": "<u4", b"uint32": "<u4",
+    b"float": "<f4",
+    b"float32": "<f4",
+    b"double": "<f8",
+    b"float64": "<f8",
+    b"uchar": "u1",
+    b"uint8": "u1",
+    b"int": "<i4",
+    b"int32": "<i4",
+    b"uint": "<u4",
+    b"uint32": "<u4",
 }
 
 
@@ -316,7 +370,12 @@ def read_ply(path: str):
         return None
     if sorted(names) not in (sorted([b"x", b"y", b"z"]), sorted([b"x", b"y", b"z", b"nx", b"ny", b"nz"])):
         return None
-    if len(fprops) != 1 or len(fprops[0]) != 4 or fprops[0][0] != b"list" or fprops[0][3] not in (b"vertex_indices", b"vertex_index"):
+    if (
+        len(fprops) != 1
+        or len(fprops[0]) != 4
+        or fprops[0][0] != b"list"
+        or fprops[0][3] not in (b"vertex_indices", b"vertex_index")
+    ):
         return None
     count_type, index_type = _PLY_TYPES.get(fprops[0][1]), _PLY_TYPES.get(fprops[0][2])
     if count_type is None or index_type is None or "f" in count_type or "f" in index_type:
@@ -330,5 +389,9 @@ def read_ply(path: str):
     if not np.all(face["n"] == 3):
         return None  # polygons: trimesh's triangulation
     vertices = np.column_stack([vertex[c] for c in "xyz"]).astype(np.float64)
-    normals = np.column_stack([vertex[c] for c in ("nx", "ny", "nz")]).astype(np.float64) if "nx" in vertex.dtype.names else None
+    normals = (
+        np.column_stack([vertex[c] for c in ("nx", "ny", "nz")]).astype(np.float64)
+        if "nx" in vertex.dtype.names
+        else None
+    )
     return vertices, face["i"].astype(np.int64), normals, None

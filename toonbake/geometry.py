@@ -124,7 +124,9 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     return result.reshape(n_faces, 3, 3)
 
 
-def shading_normals(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, crease_angle: float) -> np.ndarray:
+def shading_normals(
+    vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None, crease_angle: float
+) -> np.ndarray:
     """(F, 3, 3) float32 a mesh's normals per corner: its file's ``normals``
     (V, 3), else :func:`corner_normals` with ``crease_angle``. float32 halves
     the memory traffic of the per-hit lookup and is as precise as Embree's
@@ -237,7 +239,15 @@ def edge_neighbours(vertices: np.ndarray, faces: np.ndarray, welded: np.ndarray 
     return out.reshape(-1, 3)
 
 
-def unfold_across(vertices: np.ndarray, faces: np.ndarray, corner_uv: np.ndarray, face: np.ndarray, edge: np.ndarray, other: np.ndarray, welded: np.ndarray | None = None):
+def unfold_across(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    corner_uv: np.ndarray,
+    face: np.ndarray,
+    edge: np.ndarray,
+    other: np.ndarray,
+    welded: np.ndarray | None = None,
+):
     """The triangle ``other`` across edge ``edge`` of ``face`` (all (M,)),
     rotated about the shared edge into ``face``'s plane and mapped into its
     UV chart by ``face``'s own affine 3D -> UV map (the chart's scale and

@@ -425,7 +425,9 @@ def glb_bytes(
     if alpha_mode == "MASK":
         mat["alphaCutoff"] = float(alpha_cutoff)
     if normal_texture is not None:
-        images.append({"bufferView": buf.add(normal_texture), "mimeType": tangent_mime, "name": "tangent-space normal map"})
+        images.append(
+            {"bufferView": buf.add(normal_texture), "mimeType": tangent_mime, "name": "tangent-space normal map"}
+        )
         textures.append({"sampler": 0, "source": len(images) - 1, "name": "tangent-space normal map"})
         mat["normalTexture"] = {"index": len(textures) - 1, "texCoord": 0}
     if normal_map is not None:
@@ -446,11 +448,20 @@ def glb_bytes(
         "scene": 0,
         "scenes": [{"nodes": [0], "name": name}],
         "nodes": [node],
-        "meshes": [{"name": name, "primitives": [{"attributes": attributes, "indices": index_accessor, "material": 0, "mode": _TRIANGLES}]}],
+        "meshes": [
+            {
+                "name": name,
+                "primitives": [
+                    {"attributes": attributes, "indices": index_accessor, "material": 0, "mode": _TRIANGLES}
+                ],
+            }
+        ],
         "materials": [mat],
         "textures": textures,
         "images": images,
-        "samplers": [{"magFilter": _LINEAR, "minFilter": _LINEAR_MIPMAP_LINEAR, "wrapS": _CLAMP_TO_EDGE, "wrapT": _CLAMP_TO_EDGE}],
+        "samplers": [
+            {"magFilter": _LINEAR, "minFilter": _LINEAR_MIPMAP_LINEAR, "wrapS": _CLAMP_TO_EDGE, "wrapT": _CLAMP_TO_EDGE}
+        ],
         "accessors": accessors,
         "bufferViews": buf.views,
     }
@@ -502,7 +513,9 @@ def read_embeddable(path: str | os.PathLike, *, option: str = "--texture", min_c
         raise ImageError(f"{option} {exc}") from None
     channels = image.pixels.shape[2]
     if channels < min_channels:
-        raise ImageError(f"{source}: has {channels} channel{'s' if channels > 1 else ''}; a normal map needs RGB or RGBA")
+        raise ImageError(
+            f"{source}: has {channels} channel{'s' if channels > 1 else ''}; a normal map needs RGB or RGBA"
+        )
     return EmbeddedImage(data, mime, image.width, image.height, channels, image.bits)
 
 
@@ -564,7 +577,21 @@ def check_document(document: dict, binary: bytes, *, source: str = "GLB data") -
             raise MeshError(f"{source}: glTF {where} is {json.dumps(value)}, not an integer{limit}")
         return value
 
-    tables = {key: items(key) for key in ("scenes", "nodes", "meshes", "accessors", "bufferViews", "buffers", "materials", "textures", "images", "samplers")}
+    tables = {
+        key: items(key)
+        for key in (
+            "scenes",
+            "nodes",
+            "meshes",
+            "accessors",
+            "bufferViews",
+            "buffers",
+            "materials",
+            "textures",
+            "images",
+            "samplers",
+        )
+    }
 
     def ref(value, key: str, where: str) -> int:
         return integer(value, where, high=len(tables[key]))
@@ -596,7 +623,11 @@ def check_document(document: dict, binary: bytes, *, source: str = "GLB data") -
                 ref(prim["material"], "materials", f"{where}.material")
     for i, material in enumerate(tables["materials"]):
         pbr = material.get("pbrMetallicRoughness", {})
-        slots = {**{f"pbrMetallicRoughness.{k}": v for k, v in pbr.items()}, **material} if isinstance(pbr, dict) else material
+        slots = (
+            {**{f"pbrMetallicRoughness.{k}": v for k, v in pbr.items()}, **material}
+            if isinstance(pbr, dict)
+            else material
+        )
         for name, slot in slots.items():
             if name.endswith("Texture") and isinstance(slot, dict):
                 ref(slot.get("index"), "textures", f"materials[{i}].{name}.index")
@@ -617,7 +648,9 @@ def check_document(document: dict, binary: bytes, *, source: str = "GLB data") -
         length = integer(view.get("byteLength"), f"bufferViews[{i}].byteLength", low=1)
         stride = integer(view["byteStride"], f"bufferViews[{i}].byteStride", low=4) if "byteStride" in view else None
         if buffer == 0 and "uri" not in tables["buffers"][0] and start + length > len(binary):
-            raise MeshError(f"{source}: glTF bufferViews[{i}] (bytes {start}..{start + length}) runs past the {len(binary)}-byte BIN chunk")
+            raise MeshError(
+                f"{source}: glTF bufferViews[{i}] (bytes {start}..{start + length}) runs past the {len(binary)}-byte BIN chunk"
+            )
         views.append((length, stride))
     for i, acc in enumerate(tables["accessors"]):
         where = f"accessors[{i}]"
@@ -666,7 +699,9 @@ def check_tangents(tangents: np.ndarray, count: int, *, source: str = "tangents"
         raise MeshError(f"{source}: tangents are not all finite")
     length = np.linalg.norm(t[:, :3], axis=1)
     if len(t) and np.abs(length - 1.0).max() > 1e-3:
-        raise MeshError(f"{source}: tangents are not unit vectors (length {float(length.min()):g} to {float(length.max()):g})")
+        raise MeshError(
+            f"{source}: tangents are not unit vectors (length {float(length.min()):g} to {float(length.max()):g})"
+        )
     if not np.isin(t[:, 3], (-1.0, 1.0)).all():
         raise MeshError(f"{source}: the bitangent sign (4th value) must be +1 or -1")
     out = t.copy()
@@ -698,7 +733,9 @@ def object_to_tangent_map(mesh: Mesh, pixels: np.ndarray) -> tuple[Mesh, np.ndar
     from toonbake.tangent import corner_tangents, split_tangent_seams, tangent_frame, tangent_space_normals
 
     if mesh.uvs is None:
-        raise MeshError("the mesh has no texture coordinates (vt): convert on the low mesh the bake wrote (NAME.low.obj)")
+        raise MeshError(
+            "the mesh has no texture coordinates (vt): convert on the low mesh the bake wrote (NAME.low.obj)"
+        )
     pixels = np.asarray(pixels, dtype=np.float32)
     if pixels.ndim != 3 or pixels.shape[2] < 3:
         raise ImageError("the object-space normal map needs RGB or RGBA")

@@ -68,6 +68,7 @@ def match_names(low_names, high_names) -> list[np.ndarray]:
     lonely_low = [n for n, p in zip(low_names, pairs) if len(p) == 0]
     lonely_high = [n for j, n in enumerate(high_names) if j not in used]
     if lonely_low or lonely_high:
+
         def show(names):
             return ", ".join(repr(n) if n else "(one unnamed object)" for n in names) or "none"
 
@@ -115,7 +116,9 @@ class GroupScenes:
         self.high_names, high_group = _objects(high)
         if by_index:
             if len(self.low_names) != len(self.high_names):
-                raise MeshError(f"--split objects: {len(self.low_names)} low objects for {len(self.high_names)} high ones")
+                raise MeshError(
+                    f"--split objects: {len(self.low_names)} low objects for {len(self.high_names)} high ones"
+                )
             self.pairs = [np.array([k], np.int64) for k in range(len(self.low_names))]
         else:
             self.pairs = match_names(self.low_names, self.high_names)
@@ -156,7 +159,13 @@ class GroupScenes:
             sel = np.flatnonzero(group == g)
             r = np.concatenate([sel, sel + n]) if rays.two_sided else sel
             sub = SampleRays(
-                rays.origins[r], rays.directions[r], rays.tfar[r], rays.two_sided, rays.offset, rays.normal[sel], None if rays.reach is None else rays.reach[sel]
+                rays.origins[r],
+                rays.directions[r],
+                rays.tfar[r],
+                rays.two_sided,
+                rays.offset,
+                rays.normal[sel],
+                None if rays.reach is None else rays.reach[sel],
             )
             scene = self.scenes[g]
             t0 = time.perf_counter()
@@ -175,7 +184,9 @@ class GroupScenes:
             self.texel_group.setdefault(int(g), []).append(np.unique(texel[sel[in_chart]]))
         hit = prim >= 0
         wrong_side = np.sort(np.concatenate(wrong)) if wrong else np.zeros(0, np.int64)
-        return SampleHits(prim, u, v, dist, normals[hit], cast=cast, rejected=rejected, wrong_side=wrong_side, seconds=seconds)
+        return SampleHits(
+            prim, u, v, dist, normals[hit], cast=cast, rejected=rejected, wrong_side=wrong_side, seconds=seconds
+        )
 
     def occlusion(self, prim, points, normals, geometric, ids, **options):
         """:func:`toonbake.ao.occlusion` at hits on the high triangles
@@ -251,7 +262,13 @@ def split_low(high, settings):
     objects = []
     for (vertices, faces), n in zip(parts, budget):
         objects.append(decimate(vertices, faces, int(n)) if n < len(faces) else (vertices, faces))
-    unwrapped = unwrap_objects(objects, resolution=settings.size, padding=chart_gutter(settings), crease_angle=settings.crease_angle, charts=settings.charts)
+    unwrapped = unwrap_objects(
+        objects,
+        resolution=settings.size,
+        padding=chart_gutter(settings),
+        crease_angle=settings.crease_angle,
+        charts=settings.charts,
+    )
     vertices, faces, normals, uvs, base = [], [], [], [], 0
     for (v, f), uw in zip(objects, unwrapped):
         vertices.append(v[uw.source])

@@ -81,7 +81,7 @@ class Image:
         return self.pixels.shape[1]
 
 
-def _config() -> "oiio.ImageSpec":
+def _config() -> oiio.ImageSpec:
     config = oiio.ImageSpec()
     config.attribute("oiio:UnassociatedAlpha", 1)
     return config
@@ -164,7 +164,9 @@ def read_image(path: str | os.PathLike) -> Image:
     if not ok:
         # libpng's own line says more than OpenImageIO's "PNG library error".
         reason = printed + _error_lines(buf)
-        raise ImageError(f"{path}: cannot read image ({reason[0] if printed else reason[-1] if reason else 'unknown format'})")
+        raise ImageError(
+            f"{path}: cannot read image ({reason[0] if printed else reason[-1] if reason else 'unknown format'})"
+        )
     if spec.width <= 0 or spec.height <= 0 or spec.nchannels <= 0:
         raise ImageError(f"{path}: image is empty")
     if pixels is None or buf.has_error:
@@ -199,8 +201,7 @@ def format_for(path: str | os.PathLike) -> str:
         return FORMATS[ext]
     except KeyError:
         raise ImageError(
-            f"{os.fspath(path)}: unknown image extension {ext or '(none)'!r}; "
-            f"use one of {', '.join(sorted(FORMATS))}"
+            f"{os.fspath(path)}: unknown image extension {ext or '(none)'!r}; use one of {', '.join(sorted(FORMATS))}"
         ) from None
 
 

@@ -168,6 +168,7 @@ def facing(normals, side, index, out):
 # the envelope). Only rows holding texels to fill are swept, and a column's
 # candidate farther than the fill's reach from a row is no candidate there.
 
+
 @kernel(parallel=True)
 def column_nearest(known, reach, feat):
     """``feat[r, c]``: the known row of column c nearest row r within
@@ -248,6 +249,7 @@ def row_nearest(column, target, rows, max_distance, nearest):
 # numpy form's, term by term, so samples, barycentrics and the owner of a
 # shared sample are the same to the last bit.
 
+
 @kernel
 def row_spans(p, height, width, tri, row, c0, c1, ok):
     """For pixel-space triangles ``p`` (T, 3, 2) float64: each of their
@@ -311,7 +313,9 @@ def _rank(b1, b2, first_wins, overlap_depth):
 
 
 @kernel
-def claim_samples(tri, row, c0, c1, coef, offsets, width, own_label, texel_label, first_wins, overlap_depth, winner, shared):
+def claim_samples(
+    tri, row, c0, c1, coef, offsets, width, own_label, texel_label, first_wins, overlap_depth, winner, shared
+):
     """First pass of :func:`toonbake.raster.rasterize`: ``winner[key]`` (-1
     before) the triangle owning each claimed sample key ``texel * k + sid``
     (the deepest, by ``_rank``; ties: the lower triangle), ``shared[key]``
@@ -357,8 +361,29 @@ def claim_samples(tri, row, c0, c1, coef, offsets, width, own_label, texel_label
 
 
 @kernel
-def emit_samples(tri, row, c0, c1, cuts, coef, offsets, width, own_label, texel_label, winner, shared,
-                 texel_out, sid_out, tri_out, bary_out, inv_key, inv_tri, inv_depth, touch_texel, touch_tri):
+def emit_samples(
+    tri,
+    row,
+    c0,
+    c1,
+    cuts,
+    coef,
+    offsets,
+    width,
+    own_label,
+    texel_label,
+    winner,
+    shared,
+    texel_out,
+    sid_out,
+    tri_out,
+    bary_out,
+    inv_key,
+    inv_tri,
+    inv_depth,
+    touch_texel,
+    touch_tri,
+):
     """Second pass: the owned samples in the numpy form's order (chunks of
     spans ``cuts``, in each the sample points one after another, spans in
     order): texel, sub-sample point, triangle, barycentrics (float32 of the
@@ -517,6 +542,7 @@ def seam_owners(ring, ring_label, covered, points, n_points, label, out):
 # whole-map float64 (T, 3) arrays and their temporaries; this writes the
 # float32 RGBA in one pass, the same arithmetic (|s| as ((x x + y y) + z z),
 # as numpy's norm sums, s / max(|s|, 1e-300), then (n + 1) / 2 rounded once).
+
 
 @kernel
 def _unit(sums, hit, s, k):

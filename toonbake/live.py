@@ -92,7 +92,9 @@ def ramp_texture(ramp, edge_ramp=None) -> np.ndarray:
     return out
 
 
-def stencil_texture(pixels: np.ndarray, *, silhouette: bool, seam_rings: int = 0, edge_step: float = 1.0) -> np.ndarray | None:
+def stencil_texture(
+    pixels: np.ndarray, *, silhouette: bool, seam_rings: int = 0, edge_step: float = 1.0
+) -> np.ndarray | None:
     """The stencil's validity ``(H, W)`` float32 for an atlas with seam rings
     (None when the shader's own rule, seen where alpha > 0, is the whole
     story: billboards, atlases without rings).
@@ -167,7 +169,11 @@ def inputs(
 
     pixels = toon.check_normal_map(pixels)
     ramps.check_filter(style.filter)
-    for name, on in (("edge_width", style.edge_width > 0), ("despeckle", style.despeckle), ("merge_lines", style.merge_lines)):
+    for name, on in (
+        ("edge_width", style.edge_width > 0),
+        ("despeckle", style.despeckle),
+        ("merge_lines", style.merge_lines),
+    ):
         if on:
             raise OptionError(name, "is not evaluated per fragment; the shader draws the stencil's lines only")
     ndl = style.ramp.ndl if style.ndl is None else style.ndl
@@ -178,9 +184,13 @@ def inputs(
     if len(directions) > MAX_LIGHTS:
         raise OptionError("light", f"the shader takes at most {MAX_LIGHTS} lights, not {len(directions)}")
     v = toon.view_vector(toon.DEFAULT_VIEW if view is None else view)
-    toon.check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
+    toon.check_controls(
+        specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color
+    )
 
-    textures = {"u_normal_map": _rgba(pixels, "normal map") if pixels.shape[2] == 3 else np.ascontiguousarray(pixels[:, :, :4])}
+    textures = {
+        "u_normal_map": _rgba(pixels, "normal map") if pixels.shape[2] == 3 else np.ascontiguousarray(pixels[:, :, :4])
+    }
     stencil = stencil_texture(pixels, silhouette=silhouette, seam_rings=style.seam_rings, edge_step=step)
     if stencil is not None:
         textures["u_stencil"] = _rgba(stencil, "stencil")
@@ -188,7 +198,9 @@ def inputs(
     if albedo is not None:
         textures["u_albedo"] = _rgba(albedo, "albedo")
     if occlusion is not None:
-        textures["u_occlusion"] = _rgba(np.asarray(occlusion, np.float32)[..., 0] if np.ndim(occlusion) == 3 else occlusion, "occlusion")
+        textures["u_occlusion"] = _rgba(
+            np.asarray(occlusion, np.float32)[..., 0] if np.ndim(occlusion) == 3 else occlusion, "occlusion"
+        )
 
     padded = np.zeros((MAX_LIGHTS, 3))
     padded[: len(directions)] = directions

@@ -47,8 +47,9 @@ The life of a map in a bake (every hook but :meth:`Map.image` optional):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -260,7 +261,9 @@ class Tangent(Map):
 
         super().__init__(inputs)
         low = inputs.low
-        self.frame = TangentFrame(corners=inputs.extras[self.name]["corners"], normals=low.normals.astype(np.float32), faces=low.faces)
+        self.frame = TangentFrame(
+            corners=inputs.extras[self.name]["corners"], normals=low.normals.astype(np.float32), faces=low.faces
+        )
 
     def sample(self, hits):
         from toonbake.tangent import tangent_space_normals
@@ -306,14 +309,25 @@ class AmbientOcclusion(Map):
         self.rays_cast += len(hits.ids) * s.ao_rays
         options = dict(rays=s.ao_rays, distance=self.distance, offset=AO_OFFSET * self.inputs.diagonal)
         if self.inputs.groups is not None:  # bake groups: only the group's own high objects occlude
-            return self.inputs.groups.occlusion(hits.prim, hits.points, hits.normals, hits.geometric, hits.ids, **options)
+            return self.inputs.groups.occlusion(
+                hits.prim, hits.points, hits.normals, hits.geometric, hits.ids, **options
+            )
         return ao.occlusion(self.inputs.scene, hits.points, hits.normals, hits.geometric, hits.ids, **options)
 
     def image(self, texels, values):
-        return _shape(texels.filled(values, 1.0), texels.size), {"rays": int(self.settings.ao_rays), "distance": float(self.distance)}
+        return _shape(texels.filled(values, 1.0), texels.size), {
+            "rays": int(self.settings.ao_rays),
+            "distance": float(self.distance),
+        }
 
     def report(self):
-        return {"ao": {"rays_per_sample": int(self.settings.ao_rays), "distance": float(self.distance), "rays_cast": int(self.rays_cast)}}
+        return {
+            "ao": {
+                "rays_per_sample": int(self.settings.ao_rays),
+                "distance": float(self.distance),
+                "rays_cast": int(self.rays_cast),
+            }
+        }
 
 
 class Curvature(Map):
@@ -352,7 +366,11 @@ class Curvature(Map):
         automatic = radius is None
         if automatic:
             radius = curvature.auto_radius(h[texels.covered.reshape(-1)], fallback=diagonal)
-        info = {"radius": float(radius), "radius_source": "auto (99th percentile of |H|)" if automatic else "option", "method": "cotangent Laplace-Beltrami, mixed Voronoi areas"}
+        info = {
+            "radius": float(radius),
+            "radius_source": "auto (99th percentile of |H|)" if automatic else "option",
+            "method": "cotangent Laplace-Beltrami, mixed Voronoi areas",
+        }
         return curvature.encode(h, radius).reshape(texels.size, texels.size, 1), info
 
 
@@ -449,7 +467,10 @@ class Thickness(Map):
 
     def sample(self, hits):
         n = np.asarray(hits.normals, np.float32)
-        g = hits.geometric * np.where(np.einsum("ij,ij->i", hits.geometric, n) < 0, np.float32(-1.0), np.float32(1.0))[:, None]
+        g = (
+            hits.geometric
+            * np.where(np.einsum("ij,ij->i", hits.geometric, n) < 0, np.float32(-1.0), np.float32(1.0))[:, None]
+        )
         offset = np.float32(AO_OFFSET * self.inputs.diagonal)
         behind = self.inputs.scene.intersect(hits.points - offset * g, -n, self.inputs.diagonal)
         return np.where(behind.prim >= 0, behind.t + float(offset), 0.0)
@@ -491,8 +512,14 @@ class Lines(Map):
         corners = uvs[low.faces]
         segments = np.stack([corners[face, edge], corners[face, (edge + 1) % 3]], axis=1)
         width = auto_edge_step(size, size)
-        mask = line_mask(segments, size, size, line_width=width) if len(segments) else np.zeros((size, size), np.float32)
-        return mask[..., None], {"crease_angle": float(crease_angle), "width": float(width), "edges": int(len(segments) // 2)}
+        mask = (
+            line_mask(segments, size, size, line_width=width) if len(segments) else np.zeros((size, size), np.float32)
+        )
+        return mask[..., None], {
+            "crease_angle": float(crease_angle),
+            "width": float(width),
+            "edges": int(len(segments) // 2),
+        }
 
 
 def _lerp_ramp(t: np.ndarray, stops: np.ndarray) -> np.ndarray:
@@ -518,7 +545,9 @@ class Misses(Map):
 
     def image(self, texels, values):
         covered, miss = texels.covered, texels.miss_fraction
-        return np.where(covered, miss, 0.0).astype(np.float32)[..., None], {"texels_missed": int((covered & (miss >= 1)).sum())}
+        return np.where(covered, miss, 0.0).astype(np.float32)[..., None], {
+            "texels_missed": int((covered & (miss >= 1)).sum())
+        }
 
     @classmethod
     def png(cls, pixels, info, coverage, missed):
@@ -538,7 +567,10 @@ class Distance(Map):
         hit_texel = (counts > 0).reshape(size, size)
         mean = (texels.sums["height"][0] / np.maximum(counts, 1)).reshape(size, size)
         d = np.where(hit_texel, mean / max_distance, 0.0)
-        info = {"search_distance": float(max_distance), "max_abs": float(np.abs(d[hit_texel]).max()) if hit_texel.any() else 0.0}
+        info = {
+            "search_distance": float(max_distance),
+            "max_abs": float(np.abs(d[hit_texel]).max()) if hit_texel.any() else 0.0,
+        }
         return d.astype(np.float32)[..., None], info
 
     @classmethod
@@ -556,7 +588,22 @@ def _check_length(param: str, value) -> None:
 
 
 #: The registry: every map, in the order outputs (and ``--maps`` lists) go.
-MAPS: dict[str, type[Map]] = {m.name: m for m in (Normals, Tangent, AmbientOcclusion, Curvature, Height, Position, Albedo, Thickness, Lines, Misses, Distance)}
+MAPS: dict[str, type[Map]] = {
+    m.name: m
+    for m in (
+        Normals,
+        Tangent,
+        AmbientOcclusion,
+        Curvature,
+        Height,
+        Position,
+        Albedo,
+        Thickness,
+        Lines,
+        Misses,
+        Distance,
+    )
+}
 #: Every map's name, in the order outputs are listed.
 MAP_NAMES = tuple(MAPS)
 #: Maps written as EXR only.
@@ -615,7 +662,9 @@ def file_suffixes(maps) -> list[str]:
     return out
 
 
-def png_pixels(name: str, pixels: np.ndarray, info: dict, coverage: np.ndarray, missed: np.ndarray | None = None) -> np.ndarray:
+def png_pixels(
+    name: str, pixels: np.ndarray, info: dict, coverage: np.ndarray, missed: np.ndarray | None = None
+) -> np.ndarray:
     """What ``NAME.<name>.png`` stores for a baked map (values in [0, 1]).
 
     ``pixels`` : the EXR's float32 (H, W, C); ``info`` : the map's report

@@ -126,13 +126,31 @@ class Mesh:
         """(F, 3, 3) float64: the positions of each face's corners."""
         return self.vertices[self.faces]
 
-    def replace(self, **changes) -> "Mesh":
+    def replace(self, **changes) -> Mesh:
         """A copy with ``changes``. New vertices drop per-vertex colours not
         given with them (they belonged to the old vertices)."""
-        fields = dict(vertices=self.vertices, faces=self.faces, normals=self.normals, uvs=self.uvs, colour=self.colour, groups=self.groups, face_group=self.face_group)
-        if "vertices" in changes and "colour" not in changes and self.colour is not None and self.colour.vertex is not None:
+        fields = dict(
+            vertices=self.vertices,
+            faces=self.faces,
+            normals=self.normals,
+            uvs=self.uvs,
+            colour=self.colour,
+            groups=self.groups,
+            face_group=self.face_group,
+        )
+        if (
+            "vertices" in changes
+            and "colour" not in changes
+            and self.colour is not None
+            and self.colour.vertex is not None
+        ):
             fields["colour"] = None
-        if "faces" in changes and "face_group" not in changes and self.face_group is not None and len(changes["faces"]) != len(self.face_group):
+        if (
+            "faces" in changes
+            and "face_group" not in changes
+            and self.face_group is not None
+            and len(changes["faces"]) != len(self.face_group)
+        ):
             fields["groups"] = fields["face_group"] = None  # other faces: the objects are unknown
         fields.update(changes)
         return Mesh(**fields)
@@ -313,7 +331,14 @@ def _obj_groups(path: str, source, mesh: Mesh) -> tuple[tuple[str, ...], np.ndar
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            scene = trimesh.load(io.BytesIO(text), file_type="obj", process=False, split_objects=True, group_material=False, skip_materials=True)
+            scene = trimesh.load(
+                io.BytesIO(text),
+                file_type="obj",
+                process=False,
+                split_objects=True,
+                group_material=False,
+                skip_materials=True,
+            )
     except Exception:
         return None
     if not isinstance(scene, trimesh.Scene):
@@ -362,7 +387,11 @@ def _source(path: str, ext: str) -> io.BytesIO | None:
         if count is not None and len(data) == 84 + 50 * count:
             return None  # binary; its 80-byte header is never decoded as text
         if not data.lstrip()[:5].lower() == b"solid":
-            declared = f"the {count} triangles its header declares need {84 + 50 * count}" if count is not None else "a binary STL needs at least 84"
+            declared = (
+                f"the {count} triangles its header declares need {84 + 50 * count}"
+                if count is not None
+                else "a binary STL needs at least 84"
+            )
             raise MeshError(f"{path}: not an STL file (not ASCII 'solid ...', and {len(data)} bytes where {declared})")
     try:
         data.decode("utf-8")
@@ -424,7 +453,9 @@ def _validated_arrays(path: str, vertices, faces, normals, uv) -> Mesh:
     if not np.all(np.isfinite(vertices)):
         raise MeshError(f"{path}: non-finite vertex coordinates (NaN or inf)")
     if np.abs(vertices).max() > MAX_COORDINATE:
-        raise MeshError(f"{path}: vertex coordinates up to {np.abs(vertices).max():.3g}, beyond the {MAX_COORDINATE:g} float32 ray casting can take")
+        raise MeshError(
+            f"{path}: vertex coordinates up to {np.abs(vertices).max():.3g}, beyond the {MAX_COORDINATE:g} float32 ray casting can take"
+        )
     corners = vertices[faces]
     area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1).sum()
     if not area > 0:
@@ -458,7 +489,9 @@ def _check_collada_indices(path: str) -> None:
         bad = _NOT_DIGIT.search(m.group(2))
         if bad:
             token = bad.group(0).decode("latin-1")[:20]
-            raise MeshError(f"{path}: cannot read mesh (<{m.group(1).decode()}> holds {token!r} where an index belongs)")
+            raise MeshError(
+                f"{path}: cannot read mesh (<{m.group(1).decode()}> holds {token!r} where an index belongs)"
+            )
 
 
 def _load_assimp(path: str):
@@ -501,7 +534,10 @@ def _load_assimp(path: str):
     groups = None
     unique = list(dict.fromkeys(names))  # node names in file order; a node's meshes are one object
     if len(unique) >= 2:
-        groups = (tuple(unique), np.repeat(np.array([unique.index(n) for n in names], np.int32), [len(p[1]) for p in parts]))
+        groups = (
+            tuple(unique),
+            np.repeat(np.array([unique.index(n) for n in names], np.int32), [len(p[1]) for p in parts]),
+        )
     return (*_welded(vertices, faces, normals, uvs), groups)
 
 
@@ -529,7 +565,9 @@ def _scene_parts(path: str, scene):
                 try:
                     inverse = np.linalg.inv(linear)
                 except np.linalg.LinAlgError:
-                    raise MeshError(f"{path}: cannot read mesh (node {str(node.name)!r} has a singular transform)") from None
+                    raise MeshError(
+                        f"{path}: cannot read mesh (node {str(node.name)!r} has a singular transform)"
+                    ) from None
                 n = np.frombuffer(m.normals, dtype=np.float32).reshape(-1, 3).astype(np.float64) @ inverse
             t = None
             if m.texcoords and m.num_uv_components and m.num_uv_components[0] >= 2:
@@ -581,7 +619,9 @@ def _load_ply_strips(path: str):
         vertex = ply["vertex"].data
         names = vertex.dtype.names
         vertices = np.stack([vertex[c] for c in ("x", "y", "z")], axis=1)
-        normals = np.stack([vertex[c] for c in ("nx", "ny", "nz")], axis=1) if {"nx", "ny", "nz"} <= set(names) else None
+        normals = (
+            np.stack([vertex[c] for c in ("nx", "ny", "nz")], axis=1) if {"nx", "ny", "nz"} <= set(names) else None
+        )
         uvs = None
         for u, v in (("s", "t"), ("u", "v"), ("texture_u", "texture_v")):
             if u in names and v in names:

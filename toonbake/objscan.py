@@ -113,7 +113,25 @@ def decimal(mant, sig, e10, pow10):
 
 
 @kernel
-def scan(data, fill, counts, cols, v, vt, vn, slow_at, slow_to, corner_v, corner_t, corner_n, face_len, marks_at, marks_faces, marks_kind, pow10):
+def scan(
+    data,
+    fill,
+    counts,
+    cols,
+    v,
+    vt,
+    vn,
+    slow_at,
+    slow_to,
+    corner_v,
+    corner_t,
+    corner_n,
+    face_len,
+    marks_at,
+    marks_faces,
+    marks_kind,
+    pow10,
+):
     """Scan OBJ text once. With ``fill`` False only count (``counts``:
     v, vt, vn, faces, corners, marks, slow numbers; ``cols``: the row lengths
     of v, vt, vn and the corner form, -2 when they differ); with ``fill``
@@ -155,11 +173,27 @@ def scan(data, fill, counts, cols, v, vt, vn, slow_at, slow_to, corner_v, corner
             kind = KIND_O
         elif klen == 1 and data[i] == 103:
             kind = KIND_G
-        elif klen == 6 and data[i] == 117 and data[i + 1] == 115 and data[i + 2] == 101 and data[i + 3] == 109 and data[i + 4] == 116 and data[i + 5] == 108:
+        elif (
+            klen == 6
+            and data[i] == 117
+            and data[i + 1] == 115
+            and data[i + 2] == 101
+            and data[i + 3] == 109
+            and data[i + 4] == 116
+            and data[i + 5] == 108
+        ):
             kind = KIND_MTL  # usemtl
         elif klen == 1 and data[i] == 115:
             kind = 10  # s: smoothing group, ignored
-        elif klen == 6 and data[i] == 109 and data[i + 1] == 116 and data[i + 2] == 108 and data[i + 3] == 108 and data[i + 4] == 105 and data[i + 5] == 98:
+        elif (
+            klen == 6
+            and data[i] == 109
+            and data[i + 1] == 116
+            and data[i + 2] == 108
+            and data[i + 3] == 108
+            and data[i + 4] == 105
+            and data[i + 5] == 98
+        ):
             kind = 10  # mtllib: read by the colour code, not here
         if kind == -9 or j >= n or data[j] != 32:
             return -(line + 1)
@@ -276,7 +310,6 @@ def scan(data, fill, counts, cols, v, vt, vn, slow_at, slow_to, corner_v, corner
             mant = 0
             sig = 0
             digits = 0
-            point = 0
             while i < n and 48 <= data[i] <= 57:
                 if mant != 0 or data[i] != 48:
                     sig += 1
@@ -296,7 +329,6 @@ def scan(data, fill, counts, cols, v, vt, vn, slow_at, slow_to, corner_v, corner
                         scale -= 1
                     digits += 1
                     i += 1
-                point = 1
             if digits == 0:
                 return -(line + 1)
             exp = 0

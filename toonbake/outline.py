@@ -217,7 +217,9 @@ def crease_edges(vertices: np.ndarray, faces: np.ndarray, angle: float) -> np.nd
     key = np.minimum(a, b) * (len(unique) + 1) + np.maximum(a, b)
     order = np.argsort(key, kind="stable")
     k = key[order]
-    first = np.flatnonzero((k[1:] == k[:-1]) & np.r_[True, k[1:-1] != k[:-2]])  # the first two faces of each shared edge
+    first = np.flatnonzero(
+        (k[1:] == k[:-1]) & np.r_[True, k[1:-1] != k[:-2]]
+    )  # the first two faces of each shared edge
     e0, e1 = order[first], order[first + 1]
     sharp = np.einsum("ij,ij->i", fn[e0 // 3], fn[e1 // 3]) < math.cos(math.radians(angle))
     e = e0[sharp]
@@ -281,7 +283,13 @@ def line_coverage(scene, camera, surface, lines: Lines) -> np.ndarray:
             normals = one.interpolate(scene.corner_normals)[:, :, 0]
             normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), 1e-30)
             marked = outline_pixels(
-                scene.points(one)[:, :, 0], face_normals[prim], normals, directions.reshape(height, width, 3), hit, welded[prim], radius=camera.frame.radius
+                scene.points(one)[:, :, 0],
+                face_normals[prim],
+                normals,
+                directions.reshape(height, width, 3),
+                hit,
+                welded[prim],
+                radius=camera.frame.radius,
             )
             out[:, :, k] = falloff(marked, lines.width)
         if pieces is not None:

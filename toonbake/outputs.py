@@ -73,7 +73,7 @@ class OutputSet:
                 pass
         self._pending.clear()
 
-    def __enter__(self) -> "OutputSet":
+    def __enter__(self) -> OutputSet:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -95,8 +95,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from toonbake import outline, ramps
-from toonbake.camera import BLOCK_RAYS as _BLOCK_RAYS
 from toonbake.camera import (  # noqa: F401 (the camera and trace, re-exported under preview's names)
+    BLOCK_RAYS as _BLOCK_RAYS,
     DEFAULT_FOV,
     PROJECTIONS,
     Camera,
@@ -105,18 +105,26 @@ from toonbake.camera import (  # noqa: F401 (the camera and trace, re-exported u
     View,
     as_view,
     block_bytes,
+    check_budget as _check_budget,
     check_projection,
     framing_sphere,
     make_camera,
+    unit as _unit,
 )
-from toonbake.camera import check_budget as _check_budget
-from toonbake.camera import unit as _unit
 from toonbake.conventions import NO_NORMAL, decode_normals, encode_normals
 from toonbake.errors import ImageError, MeshError, OptionError
 from toonbake.meshio import Mesh
 from toonbake.outline import Lines
-from toonbake.toon import DEFAULT_VIEW as ATLAS_VIEW
-from toonbake.toon import MIN_NORMAL_LENGTH, Style, light_list, light_vector, resolve_edge_step, seam_ring, toon_colour
+from toonbake.toon import (
+    DEFAULT_VIEW as ATLAS_VIEW,
+    MIN_NORMAL_LENGTH,
+    Style,
+    light_list,
+    light_vector,
+    resolve_edge_step,
+    seam_ring,
+    toon_colour,
+)
 
 SHADINGS = ("fragment", "atlas")
 #: A three-quarter view from above: shows the form better than the front.
@@ -218,7 +226,16 @@ def _average_samples(values: np.ndarray, hit: np.ndarray) -> np.ndarray:
     return np.divide(total, count, out=np.zeros(total.shape, np.float64), where=count > 0).astype(np.float32)
 
 
-def render_texture(scene: MeshScene, camera: Camera, texture: np.ndarray, *, normal_map: np.ndarray | None = None, samples: int = 1, surface: Surface | None = None, lines: Lines | None = None) -> Render:
+def render_texture(
+    scene: MeshScene,
+    camera: Camera,
+    texture: np.ndarray,
+    *,
+    normal_map: np.ndarray | None = None,
+    samples: int = 1,
+    surface: Surface | None = None,
+    lines: Lines | None = None,
+) -> Render:
     """The mesh (with UVs) textured with ``texture`` ``(h, w, 3|4)``
     display values: a toon atlas, or a normal map shaded by
     :func:`shade_atlas` (``--shading atlas``). ``normal_map`` (encoded, as
@@ -290,7 +307,16 @@ def normal_image(normals: np.ndarray, coverage: np.ndarray) -> np.ndarray:
     return image
 
 
-def render_normals(scene: MeshScene, camera: Camera, style: Style, light, *, samples: int = 1, surface: Surface | None = None, lines: Lines | None = None) -> Render:
+def render_normals(
+    scene: MeshScene,
+    camera: Camera,
+    style: Style,
+    light,
+    *,
+    samples: int = 1,
+    surface: Surface | None = None,
+    lines: Lines | None = None,
+) -> Render:
     """The mesh shaded from its own interpolated normals, ``--shading
     atlas`` (module notes); ``lines`` drawn over it."""
     surface = surface or scene.trace(camera, samples=samples)
@@ -299,13 +325,23 @@ def render_normals(scene: MeshScene, camera: Camera, style: Style, light, *, sam
     # (exact for orthographic; the centre ray's for perspective). No UVs here:
     # albedo and occlusion textures do not apply to mesh normals.
     plain = replace(style, albedo=None, occlusion=None)
-    rgba = shade_atlas(normal_image(normals, coverage), plain, light, silhouette=False, view=tuple(camera.frame.direction))
+    rgba = shade_atlas(
+        normal_image(normals, coverage), plain, light, silhouette=False, view=tuple(camera.frame.direction)
+    )
     if lines is not None and lines.any:
         rgba = _resolve(scene, camera, surface, np.broadcast_to(rgba[:, :, None, :3], surface.prim.shape + (3,)), lines)
     return Render(rgba, normals, coverage, surface)
 
 
-def shade_normals(normals: np.ndarray, style: Style, light, *, view: np.ndarray | None = None, albedo: np.ndarray | None = None, occlusion: np.ndarray | None = None) -> np.ndarray:
+def shade_normals(
+    normals: np.ndarray,
+    style: Style,
+    light,
+    *,
+    view: np.ndarray | None = None,
+    albedo: np.ndarray | None = None,
+    occlusion: np.ndarray | None = None,
+) -> np.ndarray:
     """Eq. 3 per sample: unit normals ``(N, 3)`` to ramp colours ``(N, 3)``
     float32 (a zero normal takes the colour at N.L = 0).
 
@@ -315,14 +351,26 @@ def shade_normals(normals: np.ndarray, style: Style, light, *, view: np.ndarray 
     ``(N, 3)`` and ``occlusion`` ``(N,)`` sampled at the fragments."""
     directions, intensities = light_list(light)
     bands = style.bands
-    if len(intensities) != 1 or intensities[0] != 1.0 or albedo is not None or occlusion is not None or any(
-        bands[k] is not None for k in ("shadow_color", "specular", "rim")
+    if (
+        len(intensities) != 1
+        or intensities[0] != 1.0
+        or albedo is not None
+        or occlusion is not None
+        or any(bands[k] is not None for k in ("shadow_color", "specular", "rim"))
     ):
         normals = np.asarray(normals, dtype=np.float32)
         view = ATLAS_VIEW if view is None else np.asarray(view, np.float32)
         return toon_colour(
-            normals.T, directions, intensities, ramp=style.ramp, filter=style.filter, ndl=style.ndl,
-            view=view if np.ndim(view) == 1 else np.ascontiguousarray(view.T), albedo=albedo, occlusion=occlusion, **bands,
+            normals.T,
+            directions,
+            intensities,
+            ramp=style.ramp,
+            filter=style.filter,
+            ndl=style.ndl,
+            view=view if np.ndim(view) == 1 else np.ascontiguousarray(view.T),
+            albedo=albedo,
+            occlusion=occlusion,
+            **bands,
         )
     light = directions[0]
     ndl = np.asarray(normals, dtype=np.float32) @ light_vector(light).astype(np.float32)
@@ -342,7 +390,16 @@ def check_shading(shading: str) -> None:
         raise OptionError("shading", f"{shading!r} is not one of {', '.join(SHADINGS)}")
 
 
-def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, *, silhouette: bool = False, grown: np.ndarray | None = None, view: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def fragment_shade(
+    normal_map: np.ndarray,
+    uv: np.ndarray,
+    style: Style,
+    light,
+    *,
+    silhouette: bool = False,
+    grown: np.ndarray | None = None,
+    view: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Eqs. 1-5 at each fragment (module notes, "Fragment shading"), with
     the toon controls of ``style``: ``view`` ``(N, 3)`` unit vectors towards
     the camera (or ``(3,)``), albedo and occlusion sampled bilinearly at ``uv``.
@@ -388,7 +445,9 @@ def fragment_shade(normal_map: np.ndarray, uv: np.ndarray, style: Style, light, 
             light,
             view=None if view is None else (view if np.ndim(view) == 1 else view[b0 : b0 + len(block)]),
             albedo=None if style.albedo is None else sample_bilinear(style.albedo[:, :, :3], block),
-            occlusion=None if style.occlusion is None else sample_bilinear(np.asarray(style.occlusion, np.float32)[:, :, None], block)[:, 0],
+            occlusion=None
+            if style.occlusion is None
+            else sample_bilinear(np.asarray(style.occlusion, np.float32)[:, :, None], block)[:, 0],
         )
         if style.edge_ramp is not None:
             x = np.where(valid[:, None], centre[:, :3], 0.0)
@@ -510,7 +569,9 @@ def render_fragment(
     else:
         grown = grown if grown is not None else grown_weight(normal_map, style, silhouette=silhouette)
         per_sample = np.zeros(hit.shape + (3,), np.float32)
-        colour[hit], per_sample[hit] = fragment_shade(normal_map, scene.uvs(surface)[hit], style, light, silhouette=silhouette, grown=grown, view=view)
+        colour[hit], per_sample[hit] = fragment_shade(
+            normal_map, scene.uvs(surface)[hit], style, light, silhouette=silhouette, grown=grown, view=view
+        )
         normals = _unit(per_sample.sum(axis=2))
     return Render(_resolve(scene, camera, surface, colour, lines), normals, surface.coverage, surface)
 

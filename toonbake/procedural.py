@@ -57,11 +57,48 @@ def quad(extent: float = 1.0, z: float = 0.0) -> Mesh:
 def icosphere(subdivisions: int, radius: float = 1.0) -> Mesh:
     """A unit icosphere with exact radial normals (no UVs)."""
     phi = (1 + 5**0.5) / 2
-    v = np.array([[-1, phi, 0], [1, phi, 0], [-1, -phi, 0], [1, -phi, 0], [0, -1, phi], [0, 1, phi],
-                  [0, -1, -phi], [0, 1, -phi], [phi, 0, -1], [phi, 0, 1], [-phi, 0, -1], [-phi, 0, 1]], dtype=np.float64)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
-                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
-                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]], dtype=np.int64)
+    v = np.array(
+        [
+            [-1, phi, 0],
+            [1, phi, 0],
+            [-1, -phi, 0],
+            [1, -phi, 0],
+            [0, -1, phi],
+            [0, 1, phi],
+            [0, -1, -phi],
+            [0, 1, -phi],
+            [phi, 0, -1],
+            [phi, 0, 1],
+            [-phi, 0, -1],
+            [-phi, 0, 1],
+        ],
+        dtype=np.float64,
+    )
+    f = np.array(
+        [
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ],
+        dtype=np.int64,
+    )
     v /= np.linalg.norm(v, axis=1)[:, None]
     for _ in range(subdivisions):
         edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
@@ -71,8 +108,14 @@ def icosphere(subdivisions: int, radius: float = 1.0) -> Mesh:
         m = inverse.reshape(3, -1).T + len(v)  # midpoints of edges 01, 12, 20
         v = np.concatenate([v, mid])
         a, b, c = f[:, 0], f[:, 1], f[:, 2]
-        f = np.concatenate([np.stack([a, m[:, 0], m[:, 2]], 1), np.stack([b, m[:, 1], m[:, 0]], 1),
-                            np.stack([c, m[:, 2], m[:, 1]], 1), m])
+        f = np.concatenate(
+            [
+                np.stack([a, m[:, 0], m[:, 2]], 1),
+                np.stack([b, m[:, 1], m[:, 0]], 1),
+                np.stack([c, m[:, 2], m[:, 1]], 1),
+                m,
+            ]
+        )
     return Mesh(vertices=v * radius, faces=f, normals=v.copy())
 
 
@@ -106,7 +149,9 @@ def _smoothstep(e0, e1, x):
     return t * t * (3 - 2 * t)
 
 
-def brick_height(x, y, *, rows: int = 8, bricks: int = 4, mortar: float = 0.012, bevel: float = 0.02, depth: float = 0.03):
+def brick_height(
+    x, y, *, rows: int = 8, bricks: int = 4, mortar: float = 0.012, bevel: float = 0.02, depth: float = 0.03
+):
     """Height of a carved brick wall over the unit square: bricks of
     1/bricks x 1/rows in a running bond, mortar grooves ``depth`` deep with
     bevelled edges, and a faint deterministic chisel texture on each brick."""
@@ -177,7 +222,9 @@ def noisy_rock(n: int = 204, *, seed: int = 7) -> Mesh:
     return Mesh(vertices=dirs * r[:, None] * [1.0, 0.7, 0.85], faces=faces)
 
 
-def holed_plate(holes: int = 3, *, side: int = 64, rings: int = 24, layers: int = 12, radius: float = 0.5, thickness: float = 0.4) -> Mesh:
+def holed_plate(
+    holes: int = 3, *, side: int = 64, rings: int = 24, layers: int = 12, radius: float = 0.5, thickness: float = 0.4
+) -> Mesh:
     """A mechanical part: a flat bar of ``holes`` square tiles, each pierced
     by a round through-hole (genus = holes), all edges sharp 90-degree
     creases. Tile i spans x in [2i-1, 2i+1], y in [-1, 1]; z in
@@ -188,9 +235,14 @@ def holed_plate(holes: int = 3, *, side: int = 64, rings: int = 24, layers: int 
     one = np.ones(side)
     # The square's boundary, counter-clockwise from (1, -1); sides sampled
     # alike so neighbouring tiles share their points exactly.
-    square = np.concatenate([
-        np.stack([one, -1 + 2 * k], 1), np.stack([1 - 2 * k, one], 1),
-        np.stack([-one, 1 - 2 * k], 1), np.stack([-1 + 2 * k, -one], 1)])
+    square = np.concatenate(
+        [
+            np.stack([one, -1 + 2 * k], 1),
+            np.stack([1 - 2 * k, one], 1),
+            np.stack([-one, 1 - 2 * k], 1),
+            np.stack([-1 + 2 * k, -one], 1),
+        ]
+    )
     n = len(square)
     circle = radius * square / np.linalg.norm(square, axis=1)[:, None]
     t = np.linspace(0.0, 1.0, rings + 1)
@@ -208,7 +260,9 @@ def holed_plate(holes: int = 3, *, side: int = 64, rings: int = 24, layers: int 
         r, c = np.meshgrid(np.arange(rows - 1), np.arange(c1), indexing="ij")
         a = r * cols + c
         b = r * cols + (c + 1) % cols
-        return np.concatenate([np.stack([a, b, b + cols], -1).reshape(-1, 3), np.stack([a, b + cols, a + cols], -1).reshape(-1, 3)])
+        return np.concatenate(
+            [np.stack([a, b, b + cols], -1).reshape(-1, 3), np.stack([a, b + cols, a + cols], -1).reshape(-1, 3)]
+        )
 
     face_tris = grid(rings + 1, n, True)
     wall_z = np.linspace(-h, h, layers + 1)
@@ -315,7 +369,10 @@ def prop(n: int = 40, *, low_n: int = 6) -> tuple[Mesh, Mesh]:
         if detail:
             x, z = slab[:, 0], slab[:, 2]
             # Grooves a few grid cells wide (0.07 each side): narrower ones alias into zigzags.
-            groove = np.maximum(_smoothstep(0.07, 0.0, np.abs(np.mod(x + 0.25, 0.5) - 0.25)), _smoothstep(0.07, 0.0, np.abs(np.mod(z + 0.25, 0.5) - 0.25)))
+            groove = np.maximum(
+                _smoothstep(0.07, 0.0, np.abs(np.mod(x + 0.25, 0.5) - 0.25)),
+                _smoothstep(0.07, 0.0, np.abs(np.mod(z + 0.25, 0.5) - 0.25)),
+            )
             slab[:, 1] -= 0.03 * groove * _smoothstep(0.3, 0.8, dirs[:, 1])
         slab += [0.0, 0.16, 0.0]
         # Stone: lumps of low frequency (its form) and high (detail).
@@ -332,7 +389,12 @@ def prop(n: int = 40, *, low_n: int = 6) -> tuple[Mesh, Mesh]:
         crystal = np.stack([dirs[:, 0] * scale, 0.62 * dirs[:, 1], dirs[:, 2] * scale], axis=1)
         crystal = _turn_z(crystal, -22.0) + [0.42, 0.86, -0.05]
         suffix = "_high" if detail else "_low"
-        return objects({f"{name}{suffix}": Mesh(vertices=v, faces=faces) for name, v in (("Slab", slab), ("Stone", stone), ("Crystal", crystal))})
+        return objects(
+            {
+                f"{name}{suffix}": Mesh(vertices=v, faces=faces)
+                for name, v in (("Slab", slab), ("Stone", stone), ("Crystal", crystal))
+            }
+        )
 
     return make(n, True), make(low_n, False)
 

@@ -289,7 +289,9 @@ def rasterize(
     # sample points one after another), so the output is the same array.
     winner = np.full(n_texels * k, -1, np.int32)
     shared = np.zeros(n_texels * k, bool)
-    n_keys, n_involved, n_unclaimed = kernels.claim_samples(tri, row, c0, c1, coef, offsets, width, own_label, texel_label, first_wins, OVERLAP_DEPTH, winner, shared)
+    n_keys, n_involved, n_unclaimed = kernels.claim_samples(
+        tri, row, c0, c1, coef, offsets, width, own_label, texel_label, first_wins, OVERLAP_DEPTH, winner, shared
+    )
     per_span = (c1 - c0 + 1) * k
     bounds = np.searchsorted(np.cumsum(per_span), np.arange(_CHUNK, per_span.sum() + _CHUNK, _CHUNK))
     cuts = np.r_[0, bounds[:-1] + 1, len(tri)] if len(bounds) else np.array([0, len(tri)])
@@ -305,8 +307,29 @@ def rasterize(
     inv_depth = np.empty(n_involved)
     touch_texel = np.empty(n_unclaimed, np.int64)
     touch_tri = np.empty(n_unclaimed, np.int32)
-    n_touch = kernels.emit_samples(tri, row, c0, c1, cuts.astype(np.int64), coef, offsets, width, own_label, texel_label, winner, shared,
-                                   texel, sample_id, triangle, bary, inv_key, inv_tri, inv_depth, touch_texel, touch_tri)
+    n_touch = kernels.emit_samples(
+        tri,
+        row,
+        c0,
+        c1,
+        cuts.astype(np.int64),
+        coef,
+        offsets,
+        width,
+        own_label,
+        texel_label,
+        winner,
+        shared,
+        texel,
+        sample_id,
+        triangle,
+        bary,
+        inv_key,
+        inv_tri,
+        inv_depth,
+        touch_texel,
+        touch_tri,
+    )
     del winner, shared
     overlap_texels, overlap_pair = _overlaps(inv_key, inv_tri.astype(np.int64), inv_depth, k)
 
@@ -407,10 +430,19 @@ class SeamSamples:
     root_bary: np.ndarray
 
     @classmethod
-    def none(cls, height: int, width: int) -> "SeamSamples":
+    def none(cls, height: int, width: int) -> SeamSamples:
         """No seam samples on a ``width x height`` map."""
         s = np.zeros(0, np.int64)
-        return cls(s, s.astype(np.int32), np.zeros((0, 3), np.float32), np.zeros((height, width), bool), s.astype(np.int16), s.astype(bool), s.astype(np.int32), np.zeros((0, 3), np.float32))
+        return cls(
+            s,
+            s.astype(np.int32),
+            np.zeros((0, 3), np.float32),
+            np.zeros((height, width), bool),
+            s.astype(np.int16),
+            s.astype(bool),
+            s.astype(np.int32),
+            np.zeros((0, 3), np.float32),
+        )
 
 
 def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
@@ -442,7 +474,11 @@ def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
     seam[seams.texel[gutter]] = True
     order = [raster.texel[keep_chart], seams.texel[extra], seams.texel[gutter]]
     pick = lambda a, b: np.concatenate([a[keep_chart], b[extra], b[gutter]])
-    basis = (int(keep_chart.sum()), np.concatenate([seams.root[extra], seams.root[gutter]]), np.concatenate([seams.root_bary[extra], seams.root_bary[gutter]]))
+    basis = (
+        int(keep_chart.sum()),
+        np.concatenate([seams.root[extra], seams.root[gutter]]),
+        np.concatenate([seams.root_bary[extra], seams.root_bary[gutter]]),
+    )
     return Raster(
         width=raster.width,
         height=raster.height,
@@ -469,13 +505,23 @@ def chart_labels(faces: np.ndarray) -> np.ndarray:
     faces = np.asarray(faces, dtype=np.int64)
     n_faces, n_vertices = len(faces), int(faces.max()) + 1
     rows = np.repeat(np.arange(n_faces), 3)
-    graph = coo_matrix((np.ones(len(rows), np.int8), (rows, faces.reshape(-1) + n_faces)), shape=(n_faces + n_vertices,) * 2)
+    graph = coo_matrix(
+        (np.ones(len(rows), np.int8), (rows, faces.reshape(-1) + n_faces)), shape=(n_faces + n_vertices,) * 2
+    )
     _, labels = connected_components(graph, directed=False)
     return labels[:n_faces].astype(np.int64)
 
 
 def rasterize_seams(
-    vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, raster: Raster, *, rings: int, samples: int = 1, crease_angle: float = 60.0, threads: int = 2
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    uvs: np.ndarray,
+    raster: Raster,
+    *,
+    rings: int,
+    samples: int = 1,
+    crease_angle: float = 60.0,
+    threads: int = 2,
 ) -> SeamSamples:
     """The seam-aware gutter (../docs/method.md): samples for the gutter
     texels within ``rings`` texels (Chebyshev: the ``2 rings + 1`` window) of
@@ -534,7 +580,13 @@ def rasterize_seams(
         uv, corners, other, owner_chart, root = uv[ok], corners[ok], other[ok], owner_chart[ok], root[ok]
         if not len(other):
             break
-        uv_list.append(uv), corner_list.append(corners), tri_list.append(other), owner_list.append(owner_chart), root_list.append(root)
+        (
+            uv_list.append(uv),
+            corner_list.append(corners),
+            tri_list.append(other),
+            owner_list.append(owner_chart),
+            root_list.append(root),
+        )
         rows = np.arange(len(other))
         own_uv = np.empty((len(other), 3, 2))
         for j in range(3):
@@ -542,7 +594,9 @@ def rasterize_seams(
         far = corners[:, 2]
         if pivot is None:  # both ends of the border edge start a fan
             pivot_corner = np.concatenate([corners[:, 0], corners[:, 1]])
-            other, far, own_uv, owner_chart, root = (np.concatenate([a, a]) for a in (other, far, own_uv, owner_chart, root))
+            other, far, own_uv, owner_chart, root = (
+                np.concatenate([a, a]) for a in (other, far, own_uv, owner_chart, root)
+            )
         else:
             pivot_corner = np.argmax(wf[other] == pivot[ok][:, None], axis=1)
         pivot = wf[other, pivot_corner]
@@ -575,7 +629,15 @@ def rasterize_seams(
     # Each ring texel belongs to the chart nearest it (the rule shade's
     # stencil uses too); labels here are chart + 1, 0 for none.
     owner = np.empty(covered.size, np.int32)
-    kernels.seam_owners(ring.reshape(-1), ring_owners(label, ring).reshape(-1), covered.reshape(-1), points, len(sample_offsets(samples)), label.reshape(-1), owner)
+    kernels.seam_owners(
+        ring.reshape(-1),
+        ring_owners(label, ring).reshape(-1),
+        covered.reshape(-1),
+        points,
+        len(sample_offsets(samples)),
+        label.reshape(-1),
+        owner,
+    )
     del label, points
     owner = owner.reshape(height, width)
     # Edge 0 of an unfolded triangle is the edge it was unfolded across: the
@@ -594,7 +656,16 @@ def rasterize_seams(
     inst = seams.triangle
     point = np.einsum("nk,nkj->nj", seams.bary.astype(np.float64), uv[inst])
     root_bary = _barycentric(uvs[faces[root[inst]]], point).astype(np.float32)
-    return SeamSamples(seams.texel, other[inst].astype(np.int32), bary, ring, seams.sample_id, crease[inst], root[inst].astype(np.int32), root_bary)
+    return SeamSamples(
+        seams.texel,
+        other[inst].astype(np.int32),
+        bary,
+        ring,
+        seams.sample_id,
+        crease[inst],
+        root[inst].astype(np.int32),
+        root_bary,
+    )
 
 
 def line_mask(segments: np.ndarray, width: int, height: int, *, line_width: float, chunk: int = 1 << 20) -> np.ndarray:

@@ -93,7 +93,13 @@ class RayScene:
         def cast(piece):
             a, b = piece
             # run() overwrites the dists array it is given: pass a copy.
-            return self._scene.run(origins[a:b], directions[a:b], dists=tfar[a:b].copy(), query=query, output=1 if query == "INTERSECT" else None)
+            return self._scene.run(
+                origins[a:b],
+                directions[a:b],
+                dists=tfar[a:b].copy(),
+                query=query,
+                output=1 if query == "INTERSECT" else None,
+            )
 
         if self.threads > 1 and len(pieces) > 1:
             with ThreadPoolExecutor(self.threads) as pool:

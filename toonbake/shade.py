@@ -109,7 +109,9 @@ def shade(
     ramp = as_ramp(ramp)  # a bad ramp or light fails before the work
     light_list(light)
     view_vector(view)
-    check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
+    check_controls(
+        specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color
+    )
     prepared = prepare(
         pixels,
         edge_ramp=edge_ramp,

@@ -13,7 +13,9 @@ from toonbake.geometry import weld
 DECIMATORS = ("fast-simplification", "meshoptimizer")
 
 
-def decimate(vertices: np.ndarray, faces: np.ndarray, face_count: int, *, decimator: str = DECIMATORS[0]) -> tuple[np.ndarray, np.ndarray]:
+def decimate(
+    vertices: np.ndarray, faces: np.ndarray, face_count: int, *, decimator: str = DECIMATORS[0]
+) -> tuple[np.ndarray, np.ndarray]:
     """Simplify to about ``face_count`` faces by quadric edge collapse.
 
     The surface is welded first: files split vertices at UV and normal seams,
@@ -57,7 +59,10 @@ def _meshoptimizer(points: np.ndarray, tris: np.ndarray, face_count: int):
     try:
         import meshoptimizer
     except ImportError:
-        raise OptionError("decimator", "meshoptimizer needs the meshoptimizer package (pip install 'toonbake[meshoptimizer]'; it builds from source)") from None
+        raise OptionError(
+            "decimator",
+            "meshoptimizer needs the meshoptimizer package (pip install 'toonbake[meshoptimizer]'; it builds from source)",
+        ) from None
 
     indices = np.ascontiguousarray(tris, dtype=np.uint32).reshape(-1)
     positions = np.ascontiguousarray(points, dtype=np.float32)

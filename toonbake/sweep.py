@@ -186,6 +186,5 @@ def sidecar(lights: list[SweepLight], paths: list[str], *, relative_to: str) -> 
     ]
 
 
-
 # toonbake.sweep(...) calls toonbake.api.sweep (see toonbake/__init__.py, "Public API").
 __import__("toonbake")._callable_stage(__name__)

@@ -383,7 +383,9 @@ def tangent_frame(mesh: Mesh, corners: np.ndarray) -> TangentFrame:
     )
 
 
-def tangent_space_normals(frame: TangentFrame, tri: np.ndarray, bary: np.ndarray, normals: np.ndarray, *, green: str = "up") -> np.ndarray:
+def tangent_space_normals(
+    frame: TangentFrame, tri: np.ndarray, bary: np.ndarray, normals: np.ndarray, *, green: str = "up"
+) -> np.ndarray:
     """(N, 3) float32 unit tangent-space normals of object-space ``normals``
     (N, 3) at low-mesh samples (triangle ``tri`` (N,), ``bary`` (N, 3)).
 
@@ -399,7 +401,9 @@ def tangent_space_normals(frame: TangentFrame, tri: np.ndarray, bary: np.ndarray
     if n > _CHUNK:  # chunks whose temporaries stay in cache: twice as fast
         out = np.empty((n, 3), np.float32)
         for a in range(0, n, _CHUNK):
-            out[a : a + _CHUNK] = tangent_space_normals(frame, tri[a : a + _CHUNK], bary[a : a + _CHUNK], normals[a : a + _CHUNK], green=green)
+            out[a : a + _CHUNK] = tangent_space_normals(
+                frame, tri[a : a + _CHUNK], bary[a : a + _CHUNK], normals[a : a + _CHUNK], green=green
+            )
         return out
     b = np.asarray(bary, dtype=np.float32)
     corner = frame.packed[tri]  # (N, 3, 8)

@@ -515,7 +515,11 @@ def merged_lines(weight: np.ndarray, edge_step: float = 1.0, region: np.ndarray 
             darkest = np.ones_like(out)
             for k in range(1, reach + 1):
                 dy, dx = sign * k * uy, sign * k * ux
-                np.minimum(darkest, np.where(shifted(padded_line, dy, dx)[:, :, None], shifted(padded, dy, dx), 1.0), out=darkest)
+                np.minimum(
+                    darkest,
+                    np.where(shifted(padded_line, dy, dx)[:, :, None], shifted(padded, dy, dx), 1.0),
+                    out=darkest,
+                )
             sides.append(darkest)
         lighter = np.maximum(*sides)
         between = (sides[0].mean(axis=2) < 0.5) & (sides[1].mean(axis=2) < 0.5) & ~line
@@ -733,7 +737,11 @@ def check_controls(*, specular=None, rim=None, shadow_color=None, specular_color
         raise OptionError("specular", f"must be in (0, 1), not {float(specular):g}")
     if rim is not None and not (0.0 < float(rim) <= 1.0):
         raise OptionError("rim", f"must be in (0, 1], not {float(rim):g}")
-    for option, colour in (("shadow_color", shadow_color), ("specular_color", specular_color), ("rim_color", rim_color)):
+    for option, colour in (
+        ("shadow_color", shadow_color),
+        ("specular_color", specular_color),
+        ("rim_color", rim_color),
+    ):
         if colour is None:
             continue
         c = np.asarray(colour, dtype=np.float64).reshape(-1)
@@ -770,7 +778,9 @@ def toon_colour(
     ndl = ramp.ndl if ndl is None else ndl
     if ndl not in NDL_MAPPINGS:
         raise OptionError("ndl", f"{ndl!r} is not one of {', '.join(NDL_MAPPINGS)}")
-    check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
+    check_controls(
+        specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color
+    )
     normals = np.asarray(normals, dtype=np.float32)
     directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
     intensities = np.asarray(intensities, dtype=np.float64).reshape(-1)
@@ -808,7 +818,11 @@ def toon_colour(
     if specular is not None:
         best = np.full(normals.shape[1:], -np.inf, np.float32)
         for direction in directions:
-            half = direction + view if view.ndim == 1 else direction.astype(np.float32).reshape((3,) + (1,) * (view.ndim - 1)) + view
+            half = (
+                direction + view
+                if view.ndim == 1
+                else direction.astype(np.float32).reshape((3,) + (1,) * (view.ndim - 1)) + view
+            )
             length = np.sqrt(np.sum(half * half, axis=0))
             if view.ndim == 1:
                 if length < 1e-12:
@@ -827,8 +841,10 @@ def toon_colour(
 
 
 def _has_controls(intensities, controls: dict) -> bool:
-    return len(intensities) != 1 or intensities[0] != 1.0 or any(
-        controls[name] is not None for name in ("albedo", "occlusion", "shadow_color", "specular", "rim")
+    return (
+        len(intensities) != 1
+        or intensities[0] != 1.0
+        or any(controls[name] is not None for name in ("albedo", "occlusion", "shadow_color", "specular", "rim"))
     )
 
 
@@ -872,11 +888,15 @@ def shade_prepared(
     normals, factor, offset = prepared.normals, prepared.factor, prepared.offset
     out = np.empty(factor.shape, np.float32)
     if _has_controls(intensities, controls):
-        check_controls(specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color)
+        check_controls(
+            specular=specular, rim=rim, shadow_color=shadow_color, specular_color=specular_color, rim_color=rim_color
+        )
         view = view_vector(view)
         shape = prepared.shape
         albedo = None if albedo is None else texel_map(albedo, shape, what="albedo map")
-        occlusion = None if occlusion is None else texel_map(occlusion, shape, what="occlusion map", channels=1)[:, :, 0]
+        occlusion = (
+            None if occlusion is None else texel_map(occlusion, shape, what="occlusion map", channels=1)[:, :, 0]
+        )
 
         def toon_band(r0: int, r1: int) -> None:
             colour = toon_colour(
@@ -988,4 +1008,6 @@ class Style:
         extra = dict(self.bands, albedo=self.albedo, occlusion=self.occlusion)
         if view is not None:
             extra["view"] = tuple(view)
-        return shade_prepared(prepared, light, ramp=self.ramp, filter=self.filter, ndl=self.ndl, jobs=self.jobs, **extra)
+        return shade_prepared(
+            prepared, light, ramp=self.ramp, filter=self.filter, ndl=self.ndl, jobs=self.jobs, **extra
+        )

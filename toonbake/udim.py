@@ -146,7 +146,12 @@ def combined_stats(results: dict) -> dict:
             for key in ("texels", "samples", "missed"):
                 group[key] = int(sum(r.stats["groups"][g][key] for r in results.values()))
     stats["tiles"] = [
-        {"tile": int(t), **{k: r.stats[k] for k in _PER_TILE}, "coverage": r.stats["atlas"]["coverage"], "map_info": r.map_info}
+        {
+            "tile": int(t),
+            **{k: r.stats[k] for k in _PER_TILE},
+            "coverage": r.stats["atlas"]["coverage"],
+            "map_info": r.map_info,
+        }
         for t, r in results.items()
     ]
     return stats

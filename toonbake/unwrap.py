@@ -19,7 +19,6 @@ import numpy as np
 from toonbake.errors import MeshError
 from toonbake.geometry import corner_normals, crease_edges, edge_neighbours, face_normals
 
-
 #: Largest resolution the packer works at (see :func:`unwrap`).
 PACK_RESOLUTION = 1024
 #: Chart presets (``--charts``): sets of xatlas ChartOptions fields; the
@@ -109,7 +108,9 @@ def chart_options(charts: str | float | dict) -> tuple[dict, ...]:
         try:
             charts = float(charts)
         except ValueError:
-            raise ValueError(f"unknown chart preset {charts!r} (expected {', '.join(CHART_PRESETS)} or a cost > 0)") from None
+            raise ValueError(
+                f"unknown chart preset {charts!r} (expected {', '.join(CHART_PRESETS)} or a cost > 0)"
+            ) from None
     cost = float(charts)
     if not cost > 0 or not np.isfinite(cost):
         raise ValueError(f"chart cost must be a finite number > 0, not {charts!r}")
@@ -172,7 +173,9 @@ def unwrap_objects(
     whole atlas's."""
     import xatlas
 
-    merge = merge_stretch if merge_stretch is not None else MERGE_STRETCH.get(charts) if isinstance(charts, str) else None
+    merge = (
+        merge_stretch if merge_stretch is not None else MERGE_STRETCH.get(charts) if isinstance(charts, str) else None
+    )
     split, inputs, area = [], [], 0.0
     for vertices, faces in objects:
         vertices = np.asarray(vertices, dtype=np.float64)
@@ -181,7 +184,12 @@ def unwrap_objects(
         area += float((0.5 * np.linalg.norm(face_normals(vertices, faces), axis=1)).sum())
         positions, normals, split_faces, source = _split_at_creases(vertices, faces, crease_angle)
         split.append(
-            (np.ascontiguousarray(positions, dtype=np.float32), np.ascontiguousarray(split_faces, dtype=np.uint32), np.ascontiguousarray(normals, dtype=np.float32), source)
+            (
+                np.ascontiguousarray(positions, dtype=np.float32),
+                np.ascontiguousarray(split_faces, dtype=np.uint32),
+                np.ascontiguousarray(normals, dtype=np.float32),
+                source,
+            )
         )
     if not area > 0:
         raise MeshError("cannot unwrap a mesh of zero area")
@@ -212,11 +220,19 @@ def unwrap_objects(
                 chart_of = np.empty(len(faces), dtype=np.int64)
                 for c in range(atlas.get_mesh_chart_count(m)):
                     chart_of[np.asarray(atlas.get_mesh_chart(m, c).faces, dtype=np.int64)] = c
-                uv_source, faces1, chart_uv, n = merge_charts(vertices, faces, chart_of, uv_source, faces1, chart_uv, crease_angle=crease_angle, max_stretch=merge)
+                uv_source, faces1, chart_uv, n = merge_charts(
+                    vertices, faces, chart_of, uv_source, faces1, chart_uv, crease_angle=crease_angle, max_stretch=merge
+                )
             else:
                 n = atlas.get_mesh_chart_count(m)
             count += int(n)
-            meshes.append((uv_source, np.ascontiguousarray(chart_uv, dtype=np.float32), np.ascontiguousarray(faces1, dtype=np.uint32)))
+            meshes.append(
+                (
+                    uv_source,
+                    np.ascontiguousarray(chart_uv, dtype=np.float32),
+                    np.ascontiguousarray(faces1, dtype=np.uint32),
+                )
+            )
         if merge is None:
             count = int(atlas.chart_count)
         if best is None or count < best[0]:
@@ -247,7 +263,10 @@ def unwrap_objects(
         """The packed UVs of every object scaled to reach the map's edges
         (uniformly, then the slack axis stretched by at most max_stretch),
         and that scale."""
-        uvs = [np.asarray(packed.get_mesh(m)[2], dtype=np.float64) * [packed.width / pack_res, packed.height / pack_res] for m in range(len(chart_meshes))]
+        uvs = [
+            np.asarray(packed.get_mesh(m)[2], dtype=np.float64) * [packed.width / pack_res, packed.height / pack_res]
+            for m in range(len(chart_meshes))
+        ]
         extent = np.max([u.max(axis=0) for u in uvs], axis=0)
         fill = max((1.0 - margin) / extent.max(), 1.0)
         stretch = np.clip((1.0 - margin) / (extent * fill), 1.0, max_stretch)
@@ -284,11 +303,19 @@ def unwrap_objects(
         covered = 0.0
         for m, u in enumerate(uvs):
             c = u[np.asarray(found[1].get_mesh(m)[1], dtype=np.int64).reshape(-1, 3)]
-            covered += 0.5 * np.abs((c[:, 1, 0] - c[:, 0, 0]) * (c[:, 2, 1] - c[:, 0, 1]) - (c[:, 1, 1] - c[:, 0, 1]) * (c[:, 2, 0] - c[:, 0, 0])).sum()
+            covered += (
+                0.5
+                * np.abs(
+                    (c[:, 1, 0] - c[:, 0, 0]) * (c[:, 2, 1] - c[:, 0, 1])
+                    - (c[:, 1, 1] - c[:, 0, 1]) * (c[:, 2, 0] - c[:, 0, 0])
+                ).sum()
+            )
         if best is None or covered > best[0]:
             best = (covered, found[0] * scale, found[1], uvs)
     if best is None:
-        raise MeshError(f"--size {resolution}: xatlas could not pack the low mesh's {charts} charts into a {pack_res}x{pack_res} map; use a larger --size or fewer --faces")
+        raise MeshError(
+            f"--size {resolution}: xatlas could not pack the low mesh's {charts} charts into a {pack_res}x{pack_res} map; use a larger --size or fewer --faces"
+        )
     _, tpu, packed, uvs = best
     tpu *= resolution / pack_res
     out = []

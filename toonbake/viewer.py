@@ -158,7 +158,11 @@ def camera_matrices(camera: Camera, *, zoom: float = 1.0) -> dict:
         proj[2, 2], proj[2, 3], proj[3, 3] = -2.0 / (far - near), -(far + near) / (far - near), 1.0
 
     def flat(a):
-        return [float(x) + 0.0 for x in np.asarray(a, dtype=np.float64).T.reshape(-1)] if np.ndim(a) == 2 else [float(x) + 0.0 for x in a]
+        return (
+            [float(x) + 0.0 for x in np.asarray(a, dtype=np.float64).T.reshape(-1)]
+            if np.ndim(a) == 2
+            else [float(x) + 0.0 for x in a]
+        )
 
     return {"view": flat(view), "projection": flat(proj), "eye": flat(eye), "direction": flat(d)}
 
@@ -317,11 +321,15 @@ def build_page(
             "centre": [float(c) + 0.0 for c in camera.frame.centre],
             "radius": float(camera.frame.radius),
             "half_extent": float(camera.frame.half_extent),
-            "distance": float(camera.distance) if camera.projection == "perspective" else 2.0 * float(camera.frame.radius),
+            "distance": float(camera.distance)
+            if camera.projection == "perspective"
+            else 2.0 * float(camera.frame.radius),
         },
         "matrices": camera_matrices(camera),
         "light": [float(x) + 0.0 for x in directions[0]],
-        "ramps": [{"name": r.name, "size": r.size, "ndl": ramp_module.NDL_MAPPINGS.index(style.ndl or r.ndl)} for r in ramps],
+        "ramps": [
+            {"name": r.name, "size": r.size, "ndl": ramp_module.NDL_MAPPINGS.index(style.ndl or r.ndl)} for r in ramps
+        ],
         "textures": textures,
         "uniforms": uniforms,
         "has_edge_ramp": style.edge_ramp is not None and normal_map is not None,
@@ -365,9 +373,16 @@ def _template(title: str, config: dict, shaders: dict, blobs: dict) -> str:
     import html as html_escape
 
     script = _asset("viewer_assets", "viewer.js")
-    blob_tags = "\n".join(f'<script type="application/octet-stream" id="blob-{name}">{_blob(blobs[name])}</script>' for name in sorted(blobs))
+    blob_tags = "\n".join(
+        f'<script type="application/octet-stream" id="blob-{name}">{_blob(blobs[name])}</script>'
+        for name in sorted(blobs)
+    )
     w, h = config["width"], config["height"]
-    checker = "" if config["background"] is not None else "background:repeating-conic-gradient(#ccc 0 25%,#fff 0 50%) 0 0/16px 16px;"
+    checker = (
+        ""
+        if config["background"] is not None
+        else "background:repeating-conic-gradient(#ccc 0 25%,#fff 0 50%) 0 0/16px 16px;"
+    )
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">
 <!-- no request leaves the page (unsafe-eval: for test drivers that evaluate strings) -->

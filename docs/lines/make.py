@@ -45,14 +45,34 @@ def bake_and_preview(tool: str, mesh: str, out: str, size: int, view: str, faces
         args += ["--faces", faces]
     run(*args)
     picture = os.path.join(out, f"{name}.{size}.preview.png")
-    run(tool, "preview", os.path.join(out, f"{name}.low.obj"), "--normal-map", os.path.join(out, f"{name}.normals.png"),
-        "--ramp", "three-tone", "--view", view, "--size", SIZE, "--samples", 4, "--background", "#ffffff", "-o", picture, "-q")
+    run(
+        tool,
+        "preview",
+        os.path.join(out, f"{name}.low.obj"),
+        "--normal-map",
+        os.path.join(out, f"{name}.normals.png"),
+        "--ramp",
+        "three-tone",
+        "--view",
+        view,
+        "--size",
+        SIZE,
+        "--samples",
+        4,
+        "--background",
+        "#ffffff",
+        "-o",
+        picture,
+        "-q",
+    )
     return picture
 
 
 def sheet(paths: list[str], labels: list[str], out: str, columns: int) -> None:
     frames = [read_image(p).pixels for p in paths]
-    frames = [np.concatenate([f, np.ones(f.shape[:2] + (1,), np.float32)], axis=2) if f.shape[2] == 3 else f for f in frames]
+    frames = [
+        np.concatenate([f, np.ones(f.shape[:2] + (1,), np.float32)], axis=2) if f.shape[2] == 3 else f for f in frames
+    ]
     write_image(out, labelled_sheet(frames, labels, columns, color=(0.1, 0.1, 0.1)), dtype="uint8", colorspace="srgb")
 
 
@@ -66,13 +86,20 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as work:
         run(sys.executable, os.path.join(ROOT, "samples", "generate.py"), work)
         for name, view in SAMPLES.items():
-            pictures = [bake_and_preview(tool, os.path.join(work, f"{name}.obj"), os.path.join(work, label), 1024, view) for label, tool in tools]
+            pictures = [
+                bake_and_preview(tool, os.path.join(work, f"{name}.obj"), os.path.join(work, label), 1024, view)
+                for label, tool in tools
+            ]
             sheet(pictures, [label for label, _ in tools], os.path.join(HERE, f"{name}.png"), len(pictures))
         if os.path.isfile(options.bunny):
             pictures, labels = [], []
             for label, tool in tools:
                 for size in (1024, 2048):
-                    pictures.append(bake_and_preview(tool, options.bunny, os.path.join(work, f"{label}-{size}"), size, "30,15", faces=3000))
+                    pictures.append(
+                        bake_and_preview(
+                            tool, options.bunny, os.path.join(work, f"{label}-{size}"), size, "30,15", faces=3000
+                        )
+                    )
                     labels.append(f"{label}, {size}^2 map")
             sheet(pictures, labels, os.path.join(HERE, "bunny.png"), 2)
 

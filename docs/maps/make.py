@@ -85,7 +85,9 @@ def main() -> None:
                                        "--curvature", os.path.join(tmp, f"{name}.curvature.png"), *shading], check=True)  # fmt: skip
             tiles = {m: view(name, m, tmp) for m in MAPS}
             shaded = read_image(toon).pixels
-            tiles["toon + curvature lines"] = (np.clip(shaded[..., :3] * shaded[..., 3:4], 0, 1) * 255 + 0.5).astype(np.uint8)
+            tiles["toon + curvature lines"] = (np.clip(shaded[..., :3] * shaded[..., 3:4], 0, 1) * 255 + 0.5).astype(
+                np.uint8
+            )
         sheet(tiles, args.size).save(os.path.join(args.out, f"{name}.png"), optimize=True)
     print(f"wrote {', '.join(f'{n}.png' for n in SAMPLES)} into {args.out}")
 

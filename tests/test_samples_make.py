@@ -151,13 +151,15 @@ def test_a_broken_mesh_fails_and_leaves_no_target(tmp_path):
     make(folder, "meshes")
     part = folder / "build" / "part.obj"
     part.write_text("v 0 0 0\nthis is not a mesh\n")
-    r = make(folder, "-k", check=False)
+    # The bakes are where a broken mesh fails; the rest of the set only adds
+    # time (the whole set, serially, was 88 s of this suite).
+    r = make(folder, "-k", "-j2", "bakes", check=False)
     assert r.returncode != 0
     assert "toonbake: error: build/part.obj" in r.stderr
     b = folder / "build"
     assert not list(b.glob("part.normals.*")) and not (b / "part.low.obj").exists()
     assert (b / "rock.normals.exr").is_file()  # -k: the other samples still built
-    assert make(folder, "-q", check=False).returncode != 0  # nothing failed looks fresh
+    assert make(folder, "-q", "bakes", check=False).returncode != 0  # nothing failed looks fresh
     assert not [p for p in b.rglob(".*") if p.is_file()]
 
 

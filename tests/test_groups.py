@@ -201,6 +201,21 @@ def test_match_names_ao_sees_only_the_groups_objects(tmp_path):
     assert np.array_equal(grouped.maps["ao"][..., 0][covered], np.ones(covered.sum(), np.float32))
 
 
+def test_match_names_thickness_sees_only_the_groups_objects(tmp_path):
+    """Baked together, the ray behind plate B (z = 0.1) meets plate A 0.1
+    below; in bake groups A is not B's, and an open sheet has nothing behind."""
+    high = load_mesh(_stacked_plates(tmp_path))
+    low = load_mesh(_write(tmp_path / "low.obj", [("a_low", _low(0.0, 0.0)), ("b_low", _low(0.1, 0.5))]))
+    settings = BakeSettings(size=32, maps=("thickness",), max_distance=0.05)
+    grouped = bake(high, low=low, settings=BakeSettings(**{**settings.__dict__, "match": "names"}))
+    merged = bake(high, low=low, settings=settings)
+    right = np.broadcast_to((np.arange(32) + 0.5)[None, :] / 32 > 0.5, (32, 32))  # object B's half of the map
+    covered = merged.normals[..., 3] > 0
+    t = merged.maps["thickness"][..., 0][covered & right]
+    assert t.size and np.abs(t - 0.1).max() < 1e-5  # float32 rays over a unit-size scene
+    assert not grouped.maps["thickness"][..., 0][covered].any()
+
+
 def test_split_budget_shares_faces_by_count():
     from toonbake.groups import SPLIT_MIN_FACES, split_budget
 

@@ -201,6 +201,27 @@ class GroupScenes:
             ao[sel] = occlusion(self.scenes[g].scene, points[sel], normals[sel], geometric[sel], ids[sel], **options)
         return ao
 
+    def intersect(self, prim, origins, directions, tfar):
+        """Rays of a map's own (``thickness``) from hits on the high
+        triangles ``prim`` (N,), each cast in its group's scene, as
+        :meth:`toonbake.rays.RayScene.intersect`: other groups' objects are
+        not there to hit."""
+        from toonbake.rays import Hits
+
+        n = len(prim)
+        out = Hits(
+            prim=np.full(n, -1, np.int64),
+            u=np.zeros(n, np.float32),
+            v=np.zeros(n, np.float32),
+            t=np.full(n, np.inf, np.float32),
+        )
+        scene = self.face_scene[prim]
+        for g in np.unique(scene):
+            sel = np.flatnonzero(scene == g)
+            h = self.scenes[g].intersect(origins[sel], directions[sel], tfar)
+            out.prim[sel], out.u[sel], out.v[sel], out.t[sel] = h.prim, h.u, h.v, h.t
+        return out
+
     def report(self) -> list[dict]:
         """The report's ``groups``: per low object, its high objects, faces,
         covered texels, chart samples and the samples that missed."""

@@ -472,7 +472,11 @@ class Thickness(Map):
             * np.where(np.einsum("ij,ij->i", hits.geometric, n) < 0, np.float32(-1.0), np.float32(1.0))[:, None]
         )
         offset = np.float32(AO_OFFSET * self.inputs.diagonal)
-        behind = self.inputs.scene.intersect(hits.points - offset * g, -n, self.inputs.diagonal)
+        origins = hits.points - offset * g
+        if self.inputs.groups is not None:  # bake groups: only the group's own high objects are behind
+            behind = self.inputs.groups.intersect(hits.prim, origins, -n, self.inputs.diagonal)
+        else:
+            behind = self.inputs.scene.intersect(origins, -n, self.inputs.diagonal)
         return np.where(behind.prim >= 0, behind.t + float(offset), 0.0)
 
     def image(self, texels, values):

@@ -92,6 +92,18 @@ def _split(options: dict) -> tuple[dict, dict]:
     return {k: v for k, v in options.items() if k in stencil}, {k: v for k, v in options.items() if k in colour}
 
 
+def _from_header(pixels, attributes, silhouette, seam_rings):
+    """``silhouette`` and ``seam_rings`` as given, or (None) as the map's
+    header and alpha say, as the commands read them."""
+    from toonbake import shade
+
+    if silhouette is None:
+        silhouette = shade.detect_silhouette(pixels, attributes)
+    if seam_rings is None:
+        seam_rings = shade.header_seam_rings(attributes)
+    return silhouette, seam_rings
+
+
 def _prepare(normal_map, edge, options: dict, *, silhouette, seam_rings):
     """:func:`toonbake.shade.prepare` of a normal map with the command's defaults."""
     from toonbake import shade
@@ -99,10 +111,7 @@ def _prepare(normal_map, edge, options: dict, *, silhouette, seam_rings):
     pixels, attributes = _normal_map(normal_map)
     stencil = dict(options)
     stencil.setdefault("edge_step", "auto")
-    if silhouette is None:
-        silhouette = shade.detect_silhouette(pixels, attributes)
-    if seam_rings is None:
-        seam_rings = shade.header_seam_rings(attributes)
+    silhouette, seam_rings = _from_header(pixels, attributes, silhouette, seam_rings)
     return shade.prepare(pixels, edge_ramp=edge, silhouette=silhouette, seam_rings=seam_rings, **stencil)
 
 
@@ -403,8 +412,7 @@ def preview(
     if normal_map is not None:
         previews.require_uvs(mesh, "the low mesh")
         pixels, attributes = _normal_map(normal_map)
-        silhouette = shading.detect_silhouette(pixels, attributes) if silhouette is None else silhouette
-        seam_rings = shading.header_seam_rings(attributes) if seam_rings is None else seam_rings
+        silhouette, seam_rings = _from_header(pixels, attributes, silhouette, seam_rings)
     look = previews.Style(shade_ramp, edge, seam_rings=seam_rings or 0, **style)
     shading.light_list(light)
     scene = previews.MeshScene(mesh, crease_angle=crease_angle)

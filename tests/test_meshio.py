@@ -89,7 +89,11 @@ def test_spot_keeps_its_uvs_paired_with_the_right_positions():
         ("garbage\n", "no mesh found"),
         ("v 0 0 0\nv 1 0 inf\nv 0 1 0\nf 1 2 3\n", "non-finite"),
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"),
-        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n", "cannot read mesh"),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n",
+            r"cannot read mesh \(a face index is out of range; the list it indexes holds 3\)",
+        ),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n", r"a face index is out of range; the list it indexes holds 3\)$"),
         ("v 0 0 0\nv 0 0 0\nv 0 0 0\nf 1 2 3\n", "zero total area"),
     ],
 )

@@ -229,7 +229,12 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     except Exception as exc:  # trimesh raises anything from ValueError to IndexError
         reason = str(exc).strip().splitlines()
         detail = reason[0] if reason else ""
-        if not isinstance(exc, (ValueError, OSError)) or not detail:
+        bounds = re.fullmatch(r"index (-?\d+) is out of bounds for axis 0 with size (\d+)", detail)
+        if isinstance(exc, IndexError) and bounds:
+            # numpy's words for a face index past the end of the vertex (or
+            # UV/normal) list: say it in the file's terms.
+            detail = f"a face index is out of range; the list it indexes holds {bounds.group(2)}"
+        elif not isinstance(exc, (ValueError, OSError)) or not detail:
             # "1" (a KeyError) or "" (an AssertionError) alone says nothing.
             detail = f"{type(exc).__name__}: {detail}" if detail else type(exc).__name__
         raise MeshError(f"{path}: cannot read mesh ({detail})") from None

@@ -111,3 +111,31 @@ def test_threads_and_chunks_do_not_change_the_result():
     inside = (origins[:, 0] >= 0) & (origins[:, 0] <= 1) & (origins[:, 1] >= 0) & (origins[:, 1] <= 1)
     np.testing.assert_array_equal(one.hit[~inside], False)
     assert one.hit[inside].mean() > 0.999  # rays exactly on the border may go either way
+
+
+def test_hits_are_embreexs_own_results_over_several_chunks_and_tfar_is_left_alone():
+    """The hits stored chunk by chunk in the worker threads are embreex's
+    results for the whole batch at once, converted as documented (prim
+    int64, misses at u = v = 0, t = inf), and the caller's tfar is not the
+    array Embree writes into."""
+    sphere = procedural.icosphere(3)
+    scene = RayScene(sphere.vertices, sphere.faces, threads=2)
+    n = 2 * _CHUNK_RAYS + 77  # three chunks, the last one short
+    rng = np.random.default_rng(11)
+    origins = rng.uniform(-1.5, 1.5, size=(n, 3))
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    tfar = rng.uniform(0.1, 2.0, size=n).astype(np.float32)
+    before = tfar.copy()
+    got = scene.intersect(origins, d, tfar)
+    np.testing.assert_array_equal(tfar, before)
+    raw = scene._scene.run(origins.astype(np.float32), d.astype(np.float32), dists=tfar.copy(), output=1)
+    hit = raw["primID"] >= 0
+    for chunk in (hit[:_CHUNK_RAYS], hit[-77:]):  # hits and misses, in the short chunk too
+        assert chunk.any() and not chunk.all()
+    assert got.prim.dtype == np.int64 and got.t.dtype == np.float64 and got.u.dtype == np.float32
+    np.testing.assert_array_equal(got.prim, raw["primID"])
+    np.testing.assert_array_equal(got.u, np.where(hit, raw["u"], 0))
+    np.testing.assert_array_equal(got.v, np.where(hit, raw["v"], 0))
+    np.testing.assert_array_equal(got.t, np.where(hit, raw["tfar"].astype(np.float64), np.inf))
+    np.testing.assert_array_equal(scene.occluded(origins, d, tfar), hit)

@@ -583,3 +583,21 @@ def miss_fractions(texel, counts, out):
     for t in range(len(out)):
         n = out[t]
         out[t] = np.float32(1.0 - counts[t] / max(n, np.float32(1.0))) if n > 0 else np.float32(0.0)
+
+
+@kernel
+def store_hits(prim, u, v, tfar, out_prim, out_u, out_v, out_t):
+    """One chunk of Embree's hits (``prim`` int32 -1 on a miss, ``u``,
+    ``v``, ``tfar`` float32) into a batch's arrays: ``out_prim`` int64,
+    ``out_u``/``out_v`` 0 and ``out_t`` (float64) inf on a miss."""
+    for i in range(len(prim)):
+        p = prim[i]
+        out_prim[i] = p
+        if p >= 0:
+            out_u[i] = u[i]
+            out_v[i] = v[i]
+            out_t[i] = tfar[i]
+        else:
+            out_u[i] = 0
+            out_v[i] = 0
+            out_t[i] = np.inf

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from toonbake import kernels
+
 _CHUNK_RAYS = 1 << 16  # per run() call: small enough to balance two threads
 
 
@@ -78,10 +80,10 @@ class RayScene:
         self.commit_seconds = time.perf_counter() - t0
         self.face_count = len(faces)
 
-    def _run(self, origins, directions, tfar, query):
+    def _cast(self, origins, directions, tfar, query, store):
+        """Cast the rays in chunks on the thread pool; ``store(a, b, result)``
+        takes each chunk's result, in the worker thread that cast it."""
         n = len(origins)
-        if n == 0:
-            return None
         if np.ndim(tfar) == 0:
             tfar = np.full(n, tfar, dtype=np.float32)
         origins = np.ascontiguousarray(origins, dtype=np.float32)
@@ -93,37 +95,48 @@ class RayScene:
         def cast(piece):
             a, b = piece
             # run() overwrites the dists array it is given: pass a copy.
-            return self._scene.run(
+            result = self._scene.run(
                 origins[a:b],
                 directions[a:b],
                 dists=tfar[a:b].copy(),
                 query=query,
                 output=1 if query == "INTERSECT" else None,
             )
+            store(a, b, result)
 
         if self.threads > 1 and len(pieces) > 1:
             with ThreadPoolExecutor(self.threads) as pool:
-                return list(pool.map(cast, pieces))
-        return [cast(p) for p in pieces]
+                list(pool.map(cast, pieces))
+        else:
+            for p in pieces:
+                cast(p)
 
     def intersect(self, origins: np.ndarray, directions: np.ndarray, tfar) -> Hits:
         """Nearest hit along each ray within ``[0, tfar]`` (scalar or (N,)).
         Both sides of a triangle are hit (no culling). Directions should be
         unit length for ``t`` to be a distance."""
-        results = self._run(origins, directions, tfar, "INTERSECT")
-        if results is None:
-            empty = np.zeros(0)
-            return Hits(np.zeros(0, np.int64), empty, empty, empty)
-        prim = np.concatenate([r["primID"] for r in results]).astype(np.int64)
-        hit = prim >= 0
-        t = np.where(hit, np.concatenate([r["tfar"] for r in results]).astype(np.float64), np.inf)
-        u = np.concatenate([r["u"] for r in results])
-        v = np.concatenate([r["v"] for r in results])
-        return Hits(prim=prim, u=np.where(hit, u, np.float32(0)), v=np.where(hit, v, np.float32(0)), t=t)
+        n = len(origins)
+        prim = np.empty(n, np.int64)
+        u, v = np.empty(n, np.float32), np.empty(n, np.float32)
+        t = np.empty(n, np.float64)
+
+        def store(a, b, r):
+            # Each chunk's hits go straight into the batch's arrays in the
+            # thread that cast them (a kernel without the GIL): no serial
+            # concatenation and conversion of the whole batch afterwards.
+            kernels.store_hits(r["primID"], r["u"], r["v"], r["tfar"], prim[a:b], u[a:b], v[a:b], t[a:b])
+
+        if n:
+            self._cast(origins, directions, tfar, "INTERSECT", store)
+        return Hits(prim=prim, u=u, v=v, t=t)
 
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar) -> np.ndarray:
         """(N,) bool: whether anything lies along each ray within ``[0, tfar]``."""
-        results = self._run(origins, directions, tfar, "OCCLUDED")
-        if results is None:
-            return np.zeros(0, dtype=bool)
-        return np.concatenate(results) >= 0
+        out = np.zeros(len(origins), dtype=bool)
+
+        def store(a, b, r):
+            np.greater_equal(r, 0, out=out[a:b])
+
+        if len(out):
+            self._cast(origins, directions, tfar, "OCCLUDED", store)
+        return out

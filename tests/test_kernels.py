@@ -312,6 +312,16 @@ def test_the_normal_map_from_the_sums_is_the_numpy_form():
     rows = np.empty((100, 3))
     kernels.unit_rows(sums, hit, source[:100], rows)
     assert np.array_equal(rows, unit[source[:100]])
+    # The backfacing count as _statistics wrote it in numpy; low normal sums
+    # about half against the texels' normals, some exactly across them.
+    low_sums = (rng.normal(size=(3, t)) * 3).astype(np.float32)
+    low_sums[:, :50] = 0
+    inside = covered.nonzero()[0]
+    final = np.empty((len(inside), 3))
+    kernels.unit_rows(sums, hit, source[inside], final)
+    want_back = int((np.einsum("ij,ji->i", final, low_sums[:, inside]) < 0).sum())
+    assert 0.3 * len(inside) < want_back < 0.7 * len(inside)
+    assert kernels.count_backfacing(sums, hit, source, covered, low_sums) == want_back
     sample_count = counts + rng.integers(0, 3, size=t)
     texel = rng.permutation(np.repeat(np.arange(t), sample_count))
     want_miss = np.where(sample_count > 0, 1.0 - counts / np.maximum(np.bincount(texel, minlength=t), 1), 0.0).astype(

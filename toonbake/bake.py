@@ -1406,10 +1406,7 @@ def _statistics(
     distances = traced.distances
     # Covered texels whose final normal (filled ones too) faces into the low
     # surface, against the mean low normal of their samples.
-    inside = covered.nonzero()[0]
-    final = np.empty((len(inside), 3))
-    kernels.unit_rows(traced.sums, padded.hit, padded.source[inside], final)
-    backfacing = int((np.einsum("ij,ji->i", final, traced.low_sums[:, inside]) < 0).sum())
+    backfacing = int(kernels.count_backfacing(traced.sums, padded.hit, padded.source, covered, traced.low_sums))
     sections = {}
     for name in maps:
         sections.update(instances[name].report())

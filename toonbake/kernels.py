@@ -41,7 +41,7 @@ def corner_points_normals(vertices, normals, faces, tri, bary, point, normal, le
         length[i] = np.sqrt(normal[i, 0] * normal[i, 0] + normal[i, 1] * normal[i, 1] + normal[i, 2] * normal[i, 2])
 
 
-@kernel
+@kernel(parallel=True)
 def two_sided_rays(point, normal, length, eps, origins, directions):
     """Normalise ``normal`` (N, 3) in place by ``length`` (at least 1e-30)
     and write the two rays of each sample: ``origins[i] = point - eps n``
@@ -49,7 +49,7 @@ def two_sided_rays(point, normal, length, eps, origins, directions):
     inwards (``-n``)."""
     n_samples = len(point)
     tiny = np.float32(1e-30)
-    for i in range(n_samples):
+    for i in prange(n_samples):
         scale = max(length[i], tiny)
         for k in range(3):
             d = normal[i, k] / scale
@@ -601,3 +601,22 @@ def store_hits(prim, u, v, tfar, out_prim, out_u, out_v, out_t):
             out_u[i] = 0
             out_v[i] = 0
             out_t[i] = np.inf
+
+
+@kernel
+def count_backfacing(sums, hit, source, covered, low_sums):
+    """The covered texels t (``covered`` (T,) bool) whose final normal, the
+    unit normal of texel ``source[t]``'s sums (T, 3) float64, has a negative
+    dot product with ``low_sums[:, t]`` ((3, T) float32, the sum of its
+    samples' low normals): :func:`unit_rows` and the row-wise dot product
+    in one pass, without their (covered, 3) temporaries."""
+    n = 0
+    for t in range(len(covered)):
+        if covered[t]:
+            s = source[t]
+            d = _unit(sums, hit, s, 0) * np.float64(low_sums[0, t])
+            d += _unit(sums, hit, s, 1) * np.float64(low_sums[1, t])
+            d += _unit(sums, hit, s, 2) * np.float64(low_sums[2, t])
+            if d < 0:
+                n += 1
+    return n

@@ -133,6 +133,7 @@ def auto_case(high_path, faces, size, runs, threads, tmp):
     assert sum(len(c[0]) for c in chunks) == result.stats["rays"]["cast"]
     v32 = np.ascontiguousarray(high.vertices, np.float32)
     f32 = np.ascontiguousarray(high.faces, np.int32)
+    parts = automatic_parts(high, settings)
     del high, result
     command = [_toonbake(), high_path, "--faces", str(faces), "--size", str(size), "--out-dir", tmp, "--name", "auto", "--quiet"]
     if threads:
@@ -153,8 +154,31 @@ def auto_case(high_path, faces, size, runs, threads, tmp):
         "floor_s": _median_dict(floors),
         "stages_s": _median_dict(stages),
         "process_vs_floor": round(statistics.median(ratio), 3),
+        "automatic_s": parts,
         "runs": {"process_s": [round(w, 3) for w in wall]},
     }
+
+
+def automatic_parts(high, settings):
+    """Seconds of the automatic path's own steps, once each, in this
+    process: decimation (welding included), the unwrap, and the unwrap with
+    one packing variant instead of :data:`toonbake.unwrap.PACK_VARIANTS`'
+    three (the difference is what the other two cost)."""
+    from toonbake.bake import chart_gutter, target_faces
+    from toonbake.simplify import decimate
+    from toonbake.unwrap import unwrap
+
+    t0 = time.perf_counter()
+    vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings))
+    t1 = time.perf_counter()
+    options = dict(
+        resolution=settings.size, padding=chart_gutter(settings), crease_angle=settings.crease_angle, charts=settings.charts
+    )
+    unwrap(vertices, faces, **options)
+    t2 = time.perf_counter()
+    unwrap(vertices, faces, pack_tries=1, **options)
+    t3 = time.perf_counter()
+    return {"decimate": round(t1 - t0, 3), "unwrap": round(t2 - t1, 3), "unwrap_one_packing": round(t3 - t2, 3)}
 
 
 def _toonbake():
@@ -213,6 +237,8 @@ def main() -> None:
                 f"process {r['process_s']:.3f} vs {f['floor']:.3f} (upload {f['upload']:.3f}, commit {f['commit']:.3f}, rays {f['rays']:.3f})"
             )
         print(f"    stages: {json.dumps(r['stages_s'])}")
+        if "automatic_s" in r:
+            print(f"    automatic path's steps alone: {json.dumps(r['automatic_s'])}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from toonbake import procedural
 from toonbake.raster import rasterize
@@ -165,3 +166,47 @@ def test_lscm_and_stretch_are_exact_on_a_plane_and_conformal_on_a_cap():
     used, local = np.unique(s.faces[keep], return_inverse=True)
     l2, _ = stretch(s.vertices[used], lscm(s.vertices[used], local.reshape(-1, 3)), local.reshape(-1, 3))
     assert 1.0 < l2 < 1.05
+
+
+def test_packing_variants_searched_in_forked_processes_give_the_same_uvs(monkeypatch):
+    """Large meshes search the PACK_VARIANTS side by side in forked
+    processes; the layout is the serial one, byte for byte."""
+    import toonbake.unwrap as unwrap_module
+
+    s = procedural.icosphere(3)
+    v, f = s.vertices, s.faces
+    monkeypatch.setattr(unwrap_module, "PARALLEL_PACK_FACES", 10**12)
+    serial = unwrap(v, f, resolution=256, padding=2)
+    monkeypatch.setattr(unwrap_module, "PARALLEL_PACK_FACES", 0)
+    forked = unwrap(v, f, resolution=256, padding=2)
+    for name in ("source", "faces", "uvs"):
+        assert getattr(forked, name).tobytes() == getattr(serial, name).tobytes()
+    assert (forked.texels_per_unit, forked.utilization, forked.charts) == (
+        serial.texels_per_unit,
+        serial.utilization,
+        serial.charts,
+    )
+
+
+def test_forked_map_keeps_the_order_raises_the_childs_error_and_redoes_a_dead_child():
+    import os
+
+    from toonbake.unwrap import _forked_map
+
+    parent = os.getpid()
+    assert _forked_map(lambda x: (x * x, os.getpid() == parent), [3, 4, 5]) == [(9, True), (16, False), (25, False)]
+
+    def fail(x):
+        if x == 2:
+            raise ValueError("no fit")
+        return x
+
+    with pytest.raises(RuntimeError, match="ValueError: no fit"):
+        _forked_map(fail, [1, 2])
+
+    def die(x):
+        if os.getpid() != parent:
+            os._exit(3)  # as an out-of-memory kill would end it
+        return x + 1
+
+    assert _forked_map(die, [1, 2, 3]) == [2, 3, 4]

@@ -12,6 +12,9 @@ atlas that a square map then wastes.
 
 from __future__ import annotations
 
+import os
+import pickle
+import signal
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +66,87 @@ PACK_VARIANTS = (
     {"rotate_charts_to_axis": False, "bilinear": True},
     {"rotate_charts_to_axis": True, "bilinear": False, "blockAlign": True},
 )
+
+
+#: Meshes of at least this many faces search the PACK_VARIANTS side by side
+#: (:func:`_forked_map`); smaller ones pack in milliseconds, less than a fork.
+PARALLEL_PACK_FACES = 4000
+
+
+@dataclass(frozen=True)
+class _Packed:
+    """What the unwrap reads of a packed ``xatlas.Atlas`` (its ``get_mesh``
+    arrays, size, count and utilization), as plain arrays: an Atlas cannot
+    be pickled back from the process that packed it."""
+
+    meshes: tuple
+    width: int
+    height: int
+    atlas_count: int
+    utilization: float
+
+    @classmethod
+    def of(cls, atlas, count: int) -> _Packed:
+        return cls(
+            tuple(tuple(np.asarray(a) for a in atlas.get_mesh(m)) for m in range(count)),
+            int(atlas.width),
+            int(atlas.height),
+            int(atlas.atlas_count),
+            float(atlas.utilization),
+        )
+
+    def get_mesh(self, m: int):
+        return self.meshes[m]
+
+
+def _forked_map(fn, items) -> list:
+    """``[fn(x) for x in items]``, every item after the first in a forked
+    child while this process does the first. xatlas holds the GIL, so
+    threads would take turns; the packing variants are independent, cost
+    about the same, and while the low mesh is unwrapped the bake's main
+    process waits, so a second core is free. The results are pickled back
+    (they must not depend on which process made them: each is the same
+    deterministic computation). A child that dies is redone here."""
+    if len(items) < 2 or (os.cpu_count() or 1) < 2 or not hasattr(os, "fork"):
+        return [fn(x) for x in items]
+    children = []
+    try:
+        for x in items[1:]:
+            r, w = os.pipe()
+            pid = os.fork()
+            if pid == 0:  # the child: compute, send, leave without cleanup of the parent's state
+                os.close(r)
+                try:
+                    try:
+                        data = pickle.dumps(("ok", fn(x)))
+                    except BaseException as exc:  # the parent re-raises it
+                        data = pickle.dumps(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+                    with os.fdopen(w, "wb") as fh:
+                        fh.write(data)
+                finally:
+                    os._exit(0)
+            os.close(w)
+            children.append((pid, r))
+        out = [fn(items[0])]
+        for (pid, r), x in zip(children, items[1:]):
+            with os.fdopen(r, "rb") as fh:
+                data = fh.read()
+            os.waitpid(pid, 0)
+            children[children.index((pid, r))] = (None, None)
+            status, value = pickle.loads(data) if data else ("died", None)
+            if status == "error":
+                raise value
+            out.append(value if status == "ok" else fn(x))
+        return out
+    finally:
+        for pid, r in children:
+            if pid is not None:
+                os.close(r)
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                    os.waitpid(pid, 0)
+                except ProcessLookupError:
+                    pass
 
 
 @dataclass(frozen=True)
@@ -279,8 +363,8 @@ def unwrap_objects(
     # keeping the layout that covers most of the map (+2-4% measured).
     s_max = float(np.sqrt(pack_res * pack_res / area))
     margin = 0.5 * pack_pad / pack_res
-    best = None
-    for variant in PACK_VARIANTS[: max(1, pack_tries)]:
+
+    def search(variant):
         found = None
         # Gutters are a large part of a small map: below half of s_max, look
         # again lower down.
@@ -296,6 +380,15 @@ def unwrap_objects(
                     hi = mid
             if found is not None:
                 break
+        return None if found is None else (found[0], _Packed.of(found[1], len(chart_meshes)))
+
+    variants = PACK_VARIANTS[: max(1, pack_tries)]
+    if sum(len(m[2]) for m in chart_meshes) >= PARALLEL_PACK_FACES:
+        founds = _forked_map(search, variants)
+    else:
+        founds = [search(variant) for variant in variants]
+    best = None
+    for found in founds:
         if found is None:
             continue
         uvs, scale = layout(found[1])

@@ -135,7 +135,19 @@ def auto_case(high_path, faces, size, runs, threads, tmp):
     f32 = np.ascontiguousarray(high.faces, np.int32)
     parts = automatic_parts(high, settings)
     del high, result
-    command = [_toonbake(), high_path, "--faces", str(faces), "--size", str(size), "--out-dir", tmp, "--name", "auto", "--quiet"]
+    command = [
+        _toonbake(),
+        high_path,
+        "--faces",
+        str(faces),
+        "--size",
+        str(size),
+        "--out-dir",
+        tmp,
+        "--name",
+        "auto",
+        "--quiet",
+    ]
     if threads:
         command += ["--threads", str(threads)]
     wall, floors, stages = [], [], []
@@ -172,7 +184,10 @@ def automatic_parts(high, settings):
     vertices, faces = decimate(high.vertices, high.faces, target_faces(len(high.faces), settings))
     t1 = time.perf_counter()
     options = dict(
-        resolution=settings.size, padding=chart_gutter(settings), crease_angle=settings.crease_angle, charts=settings.charts
+        resolution=settings.size,
+        padding=chart_gutter(settings),
+        crease_angle=settings.crease_angle,
+        charts=settings.charts,
     )
     unwrap(vertices, faces, **options)
     t2 = time.perf_counter()

@@ -6,7 +6,12 @@ embreex quirks handled here:
   (about 1-3.5 us per face) and holds the GIL while doing so; the BVH itself
   is built on the first ``run`` (the commit). :class:`RayScene` times both.
 * ``run`` casts one ray at a time (``rtcIntersect1``) but releases the GIL,
-  so batches are cut into chunks cast on a thread pool.
+  so batches are cut into chunks cast on a thread pool. Each chunk's
+  result (fresh int32/float32 arrays, ``Ng`` too) is stored into the
+  batch's arrays by a GIL-free kernel in the thread that cast it: converted
+  and concatenated serially afterwards, it cost 0.1-0.3 s of a 2048^2 bake
+  (the ray phase at 0.82 of raw embreex on the same rays; now ~1.0,
+  bench/bench_floors.py).
 * ``run(dists=array)`` writes the hit distances *into* the array it was
   given; every chunk gets its own copy.
 * Everything is float32 / int32 on the Embree side; callers use float64.

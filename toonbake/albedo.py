@@ -126,6 +126,9 @@ def obj_texture(path: str) -> Colour | None:
     has none. Only a single material: trimesh packs several materials'
     textures into one atlas and moves the UVs, which this texture would not
     follow."""
+    with open(path, "rb") as fh:
+        if b"mtllib" not in fh.read():
+            return None  # no material library, no texture: spares a large file's line scan
     base = os.path.dirname(path)
     libraries, used = [], []
     for key, value in _obj_lines(path, ("mtllib", "usemtl")):

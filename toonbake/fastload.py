@@ -145,6 +145,8 @@ def _read_obj(data: bytes):
         marks_kind,
         _POW10,
     )
+    ns = int(counts[6])  # the slow numbers, exactly
+    slow_at, slow_to = slow_at[:ns], slow_to[:ns]
     if ns:
         values = _numbers(_slow_text(buf, slow_at))
         if len(values) != ns:

@@ -456,9 +456,7 @@ def _validated_arrays(path: str, vertices, faces, normals, uv) -> Mesh:
         raise MeshError(
             f"{path}: vertex coordinates up to {np.abs(vertices).max():.3g}, beyond the {MAX_COORDINATE:g} float32 ray casting can take"
         )
-    corners = vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1).sum()
-    if not area > 0:
+    if not _has_area(vertices, faces):
         raise MeshError(f"{path}: zero total area")
 
     if normals is not None:
@@ -474,6 +472,19 @@ def _validated_arrays(path: str, vertices, faces, normals, uv) -> Mesh:
             raise MeshError(f"{path}: non-finite texture coordinates")
         uvs = uv
     return Mesh(vertices=vertices, faces=faces, normals=normals, uvs=uvs)
+
+
+def _has_area(vertices: np.ndarray, faces: np.ndarray, chunk: int = 4096) -> bool:
+    """True when the total area is positive, i.e. some face's is (the
+    vertices are finite and bounded, so no sum overflows or is NaN): faces
+    are looked at a chunk at a time, and a mesh is nearly always done after
+    its first chunk instead of computing every face's area."""
+    for start in range(0, len(faces), chunk):
+        corners = vertices[faces[start : start + chunk]]
+        twice = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+        if np.any(twice > 0):
+            return True
+    return False
 
 
 _COLLADA_INDEX_LIST = re.compile(rb"<(p|v|vcount)(?:\s[^>]*)?>([^<]*)<")

@@ -133,7 +133,8 @@ def scan(
     pow10,
 ):
     """Scan OBJ text once. With ``fill`` False only count (``counts``:
-    v, vt, vn, faces, corners, marks, slow numbers; ``cols``: the row lengths
+    v, vt, vn, faces, corners, marks, and numbers as an upper bound of
+    the slow ones, which are counted exactly while filling; ``cols``: the row lengths
     of v, vt, vn and the corner form, -2 when they differ); with ``fill``
     True also write the arrays sized from the counts. Returns 0, or the
     byte offset + 1 of the first thing it does not take on, negated."""
@@ -351,7 +352,9 @@ def scan(
             if i < n and not (data[i] == 32 or data[i] == 9 or data[i] == 10 or data[i] == 13):
                 return -(line + 1)
             e10 = exp + scale
-            fast, value = decimal(mant, sig, e10, pow10)
+            # Counting, every number is a possible slow one (an upper bound
+            # to size the slow arrays with): the exact parse runs once.
+            fast, value = decimal(mant, sig, e10, pow10) if fill else (False, 0.0)
             if fill and count < width:
                 at = row * width + count
                 if fast:

@@ -365,3 +365,78 @@ def test_a_read_only_install_caches_its_kernels_in_the_user_cache(tmp_path):
     assert list((cache / "numba").rglob("*.nbi"))
     assert "data loaded" in second.stdout and "data saved" not in second.stdout
     assert first.stdout.splitlines()[-1] == second.stdout.splitlines()[-1]
+
+
+def reference_corner_normals(vertices, faces, crease_angle):
+    """toonbake.geometry.corner_normals as it was written in numpy."""
+    from toonbake.geometry import _scatter_add, _unit, _vertex_sums, face_normals, weld
+
+    unique, index = weld(vertices)
+    wf = index[faces]
+    fn = face_normals(unique, wf)
+    fu = _unit(fn)
+    result = _unit(_vertex_sums(len(unique), wf, fn))[wf]
+    if crease_angle >= 180.0:
+        return result
+    off = np.einsum("fj,fkj->fk", fu, result) < np.cos(np.radians(crease_angle) / 2.0)
+    sharp_vertex = np.zeros(len(unique), dtype=bool)
+    sharp_vertex[wf[off]] = True
+    corner_v = wf.reshape(-1)
+    sel = np.flatnonzero(sharp_vertex[corner_v])
+    if len(sel) == 0:
+        return result
+    result = result.reshape(-1, 3)
+    order = sel[np.argsort(corner_v[sel], kind="stable")]
+    verts = corner_v[order]
+    starts = np.flatnonzero(np.r_[True, verts[1:] != verts[:-1]])
+    sizes = np.diff(np.r_[starts, len(order)])
+    group = np.repeat(np.arange(len(starts)), sizes)
+    pair_count = sizes[group]
+    a = np.repeat(np.arange(len(order)), pair_count)
+    first = np.repeat(starts[group], pair_count)
+    b = first + (np.arange(len(a)) - np.repeat(np.cumsum(pair_count) - pair_count, pair_count))
+    fa, fb = order[a] // 3, order[b] // 3
+    keep = np.einsum("ij,ij->i", fu[fa], fu[fb]) >= np.cos(np.radians(crease_angle))
+    result[order] = _unit(_scatter_add(a[keep], fn[fb[keep]], len(order)))
+    return result.reshape(len(faces), 3, 3)
+
+
+def _split_box():
+    """A box with its corners split per face (as files with UVs have them),
+    mirror-symmetric, creased at 90 degrees."""
+    corners = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    vertices, faces = [], []
+    for q in quads:
+        base = len(vertices)
+        vertices.extend(corners[list(q)])
+        faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    return np.array(vertices), np.array(faces, np.int64)
+
+
+@pytest.mark.parametrize("crease_angle", [30.0, 60.0, 180.0])
+def test_corner_normals_are_the_numpy_form(crease_angle):
+    from toonbake.geometry import corner_normals
+
+    rng = np.random.default_rng(3)
+    sphere = procedural.icosphere(3)
+    bumpy = sphere.vertices * (1 + 0.05 * rng.standard_normal((len(sphere.vertices), 1)))
+    for vertices, faces in (_split_box(), (sphere.vertices, sphere.faces), (bumpy, sphere.faces)):
+        got = corner_normals(vertices, faces, crease_angle)
+        assert np.array_equal(got, reference_corner_normals(vertices, faces, crease_angle))
+
+
+def test_weld_groups_are_welds_groups_on_mirrored_and_split_vertices():
+    from toonbake.geometry import weld, weld_groups
+
+    rng = np.random.default_rng(5)
+    half = rng.uniform(-1, 1, (500, 3))
+    mirrored = np.vstack([half, half * [-1, 1, -1], half * [-1, -1, 1], [[0.0, 0.0, 0.0], [-0.0, 0.0, -0.0]]])
+    for vertices in (mirrored, mirrored[rng.integers(0, len(mirrored), 3000)], _split_box()[0]):
+        unique, index = weld_groups(vertices)
+        assert np.array_equal(unique[index], vertices + 0.0)
+        w_unique, w_index = weld(vertices)
+        assert len(unique) == len(w_unique)
+        # the same partition: labels map one to one
+        pairs = np.unique(np.stack([index, w_index], axis=1), axis=0)
+        assert len(pairs) == len(unique)

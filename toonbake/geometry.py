@@ -38,6 +38,37 @@ def weld(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return vs[np.concatenate([[True], ~same])], index
 
 
+def weld_groups(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`weld`'s groups of exactly coincident positions, numbered in
+    an order of their own: ``(unique (U, 3), index (V,))`` as weld's, for
+    what depends only on the groups (sums over each welded vertex).
+
+    weld's hash cancels the sign of x against that of z, so on a mirror-
+    symmetric mesh every (x, y, z), (-x, y, -z) pair collides and it falls
+    back to its row sort (several times slower); this hash mixes each
+    coordinate in after the last, and falls back to weld itself on a collision.
+    """
+    v = np.ascontiguousarray(vertices, dtype=np.float64) + 0.0  # -0.0 == 0.0
+    if len(v) == 0:
+        return v.reshape(0, 3), np.zeros(0, dtype=np.int64)
+    bits = v.view(np.uint64).reshape(-1, 3)
+    h = bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)
+    for column, factor in ((1, 0xC2B2AE3D27D4EB4F), (2, 0x165667B19E3779F9)):
+        h ^= h >> np.uint64(31)
+        h *= np.uint64(0xBF58476D1CE4E5B9)
+        h ^= bits[:, column] * np.uint64(factor)
+    h ^= h >> np.uint64(29)
+    order = np.argsort(h)  # any order of equal hashes: equal rows are one group whichever comes first
+    hs, vs = h[order], v[order]
+    same = hs[1:] == hs[:-1]
+    if not np.array_equal(vs[1:][same], vs[:-1][same]):
+        return weld(vertices)
+    group = np.concatenate([[0], np.cumsum(~same)])
+    index = np.empty(len(v), dtype=np.int64)
+    index[order] = group
+    return vs[np.concatenate([[True], ~same])], index
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise cross product of (N, 3) arrays (np.cross is several times
     slower on long arrays)."""
@@ -86,20 +117,20 @@ def corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_angle: float)
     regions get ordinary smooth normals. ``crease_angle >= 180`` is fully
     smooth. Only vertices that have such a crease pay for the pairwise test.
     """
-    unique, index = weld(vertices)
-    wf = index[faces]  # (F, 3) welded vertex per corner
-    fn = face_normals(unique, wf)
-    fu = _unit(fn)
-    n_faces = len(faces)
-    smooth = _unit(_vertex_sums(len(unique), wf, fn))
-    result = smooth[wf]  # (F, 3, 3)
-    if crease_angle >= 180.0:
-        return result
+    from toonbake.kernels import smooth_corner_normals
 
+    unique, index = weld_groups(vertices)  # the results do not depend on the groups' numbering
+    wf = index[faces]  # (F, 3) welded vertex per corner
+    n_faces = len(faces)
     # A vertex all of whose faces lie within crease/2 of its smooth normal has
     # all pairwise angles within crease: no split possible there.
-    half = np.cos(np.radians(crease_angle) / 2.0)
-    off = np.einsum("fj,fkj->fk", fu, result) < half
+    half = np.cos(np.radians(crease_angle) / 2.0) if crease_angle < 180.0 else -np.inf
+    fn = np.empty((n_faces, 3))
+    result = np.empty((n_faces, 3, 3))  # each corner's smooth normal
+    off = np.empty((n_faces, 3), np.bool_)
+    if not smooth_corner_normals(unique, wf, half, fn, result, off):
+        return result
+    fu = _unit(fn)
     sharp_vertex = np.zeros(len(unique), dtype=bool)
     sharp_vertex[wf[off]] = True
     corner_v = wf.reshape(-1)

@@ -583,3 +583,59 @@ def miss_fractions(texel, counts, out):
     for t in range(len(out)):
         n = out[t]
         out[t] = np.float32(1.0 - counts[t] / max(n, np.float32(1.0))) if n > 0 else np.float32(0.0)
+
+
+@kernel
+def _unit3(x, y, z):
+    """A row over its length (0 where the length is 0), as
+    :func:`toonbake.geometry._unit` computes it: numpy's einsum sums a row
+    of three in two SIMD lanes, (x x + z z) + y y."""
+    length = np.sqrt((x * x + z * z) + y * y)
+    if length > 0:
+        return x / length, y / length, z / length
+    return 0.0, 0.0, 0.0
+
+
+@kernel
+def smooth_corner_normals(vertices, faces, cos_half, fn, result, off):
+    """The smooth part of :func:`toonbake.geometry.corner_normals` on the
+    welded mesh (``vertices`` (U, 3) float64, ``faces`` (F, 3)) in one pass
+    per step, without its whole-array temporaries: ``fn`` (F, 3) the face
+    normals (twice the area long), ``result`` (F, 3, 3) each corner's unit
+    area-weighted vertex normal, ``off`` (F, 3) the corners whose face
+    normal is ``cos_half`` or further from it. Returns whether any is.
+
+    The vertex sums add the faces corner by corner (all first corners, then
+    all second ones, then all third ones, in face order), as numpy's three
+    ``bincount`` sums and their total do, so the results are its bits."""
+    n_faces, n_vertices = len(faces), len(vertices)
+    for f in range(n_faces):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
+        e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+        fn[f, 0] = e1y * e2z - e1z * e2y
+        fn[f, 1] = e1z * e2x - e1x * e2z
+        fn[f, 2] = e1x * e2y - e1y * e2x
+    sums = np.zeros((3, n_vertices, 3))
+    for k in range(3):
+        for f in range(n_faces):
+            w = faces[f, k]
+            for j in range(3):
+                sums[k, w, j] += fn[f, j]
+    unit = np.empty((n_vertices, 3))
+    for w in range(n_vertices):
+        x = (sums[0, w, 0] + sums[1, w, 0]) + sums[2, w, 0]
+        y = (sums[0, w, 1] + sums[1, w, 1]) + sums[2, w, 1]
+        z = (sums[0, w, 2] + sums[1, w, 2]) + sums[2, w, 2]
+        unit[w, 0], unit[w, 1], unit[w, 2] = _unit3(x, y, z)
+    anyoff = False
+    for f in range(n_faces):
+        ux, uy, uz = _unit3(fn[f, 0], fn[f, 1], fn[f, 2])
+        for k in range(3):
+            w = faces[f, k]
+            rx, ry, rz = unit[w, 0], unit[w, 1], unit[w, 2]
+            result[f, k, 0], result[f, k, 1], result[f, k, 2] = rx, ry, rz
+            o = ux * rx + uy * ry + uz * rz < cos_half
+            off[f, k] = o
+            anyoff |= o
+    return anyoff

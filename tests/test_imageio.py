@@ -172,3 +172,23 @@ def test_png_zlib_level_changes_size_not_pixels(tmp_path):
         sizes[level] = (tmp_path / f"{level}.png").stat().st_size
         assert np.array_equal(read_image(tmp_path / f"{level}.png").pixels, read_image(tmp_path / "1.png").pixels)
     assert sizes["9"] < sizes["1"]
+
+
+@pytest.mark.parametrize("dtype", ["uint8", "uint16", "float"])
+def test_quantize_compiled_is_the_numpy_form(dtype):
+    """The compiled loop (taken where numba is loaded) gives numpy's values
+    exactly: NaN and -inf to 0, +inf and > 1 to the top, ties of rint to even."""
+    import toonbake.kernels  # noqa: F401  (loaded: quantize takes the compiled loop)
+    from toonbake import imageio
+
+    rng = np.random.default_rng(7)
+    pixels = rng.uniform(-0.2, 1.2, (300, 300, 4)).astype(np.float32)
+    maxval = 255 if dtype == "uint8" else 65535
+    pixels.reshape(-1)[:8] = [np.nan, np.inf, -np.inf, -0.0, 0.5 / maxval, 1.5 / maxval, 1.0, 0.0]
+    assert pixels.size >= imageio._COMPILED_QUANTIZE
+    got = imageio.quantize(pixels, dtype)
+    finite = np.nan_to_num(pixels, nan=0.0)
+    want = finite if dtype == "float" else np.rint(np.clip(finite, 0.0, 1.0) * np.float32(maxval)).astype(got.dtype)
+    assert got.dtype == want.dtype and np.array_equal(got, want)
+    clean = np.clip(np.nan_to_num(pixels), 0, 1)
+    assert np.array_equal(imageio.quantize(clean, "float"), clean)

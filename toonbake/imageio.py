@@ -46,6 +46,8 @@ PIXEL_TYPES = {
     "float": oiio.FLOAT,
 }
 _MAXVAL = {"uint8": 255.0, "uint16": 65535.0}
+#: Pixel values from which :func:`quantize` runs its compiled loop (where numba is loaded anyway).
+_COMPILED_QUANTIZE = 1 << 16
 
 #: EXR codec: lossless ZIP (16-scanline blocks) at zlib level 1: on a
 #: 2048^2 float normal map (bench/bench_io.py, a shared machine) as fast as
@@ -207,8 +209,18 @@ def format_for(path: str | os.PathLike) -> str:
 
 def quantize(pixels: np.ndarray, dtype: str) -> np.ndarray:
     """float [0, 1] to the stored integer type (round to nearest), or float
-    types unchanged. NaN becomes 0."""
-    pixels = np.nan_to_num(np.asarray(pixels, dtype=np.float32), nan=0.0)
+    types unchanged. NaN becomes 0 (and infinities the largest floats)."""
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if dtype not in _MAXVAL and np.isfinite(pixels).all():
+        return pixels  # nothing to replace: no copy of a whole map
+    if dtype in _MAXVAL and pixels.size >= _COMPILED_QUANTIZE and "toonbake.kernels" in sys.modules:
+        # The bake has the compiled loops loaded: one pass, the same values.
+        from toonbake.kernels import quantize_unit
+
+        out = np.empty(pixels.shape, np.uint8 if dtype == "uint8" else np.uint16)
+        quantize_unit(np.ascontiguousarray(pixels).reshape(-1), np.float32(_MAXVAL[dtype]), out.reshape(-1))
+        return out
+    pixels = np.nan_to_num(pixels, nan=0.0)
     if dtype in _MAXVAL:
         scaled = np.rint(np.clip(pixels, 0.0, 1.0) * _MAXVAL[dtype])
         return scaled.astype(np.uint8 if dtype == "uint8" else np.uint16)

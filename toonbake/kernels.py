@@ -639,3 +639,18 @@ def smooth_corner_normals(vertices, faces, cos_half, fn, result, off):
             off[f, k] = o
             anyoff |= o
     return anyoff
+
+
+@kernel(parallel=True)
+def quantize_unit(pixels, maxval, out):
+    """``out[i] = rint(clip(pixels[i], 0, 1) * maxval)`` over flat float32
+    ``pixels`` (NaN as 0) into an unsigned integer ``out``: numpy's
+    ``nan_to_num``, ``clip``, multiply (in float32), ``rint`` and cast, in
+    one pass instead of four whole-image temporaries."""
+    for i in prange(len(pixels)):
+        x = pixels[i]
+        if x != x or x < 0:
+            x = np.float32(0.0)
+        elif x > 1:
+            x = np.float32(1.0)
+        out[i] = np.rint(x * maxval)

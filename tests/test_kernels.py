@@ -440,3 +440,25 @@ def test_weld_groups_are_welds_groups_on_mirrored_and_split_vertices():
         # the same partition: labels map one to one
         pairs = np.unique(np.stack([index, w_index], axis=1), axis=0)
         assert len(pairs) == len(unique)
+
+
+def test_chart_labels_are_scipys_connected_components():
+    """The union-find numbers the charts as scipy's connected_components of
+    the face-vertex graph did (first face first), unused vertices included."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from toonbake.raster import chart_labels
+
+    rng = np.random.default_rng(11)
+    for trial in range(30):
+        n_vertices = int(rng.integers(3, 400))
+        faces = rng.integers(0, n_vertices, (int(rng.integers(1, 300)), 3))
+        n_faces = len(faces)
+        rows = np.repeat(np.arange(n_faces), 3)
+        graph = coo_matrix(
+            (np.ones(len(rows), np.int8), (rows, faces.reshape(-1) + n_faces)), shape=(n_faces + n_vertices,) * 2
+        )
+        want = connected_components(graph, directed=False)[1][:n_faces]
+        got = chart_labels(faces)
+        assert got.dtype == np.int64 and np.array_equal(got, want)

@@ -654,3 +654,36 @@ def quantize_unit(pixels, maxval, out):
         elif x > 1:
             x = np.float32(1.0)
         out[i] = np.rint(x * maxval)
+
+
+@kernel
+def _root(parent, x):
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]  # path halving
+        x = parent[x]
+    return x
+
+
+@kernel
+def face_components(faces, n_vertices, out):
+    """``out[f]`` the connected component of face ``f`` (faces sharing a
+    vertex index are connected), numbered by each component's first face,
+    as scipy's ``connected_components`` of the face-vertex graph numbers
+    them (faces are its first nodes): a union-find over the vertices."""
+    parent = np.arange(n_vertices)
+    for f in range(len(faces)):
+        a = _root(parent, faces[f, 0])
+        for k in range(1, faces.shape[1]):
+            b = _root(parent, faces[f, k])
+            if a != b:
+                if b < a:
+                    a, b = b, a
+                parent[b] = a
+    label = np.full(n_vertices, -1, np.int64)
+    count = 0
+    for f in range(len(faces)):
+        r = _root(parent, faces[f, 0])
+        if label[r] < 0:
+            label[r] = count
+            count += 1
+        out[f] = label[r]

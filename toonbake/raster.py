@@ -498,18 +498,13 @@ def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
 
 def chart_labels(faces: np.ndarray) -> np.ndarray:
     """(F,) int64 chart of each face: faces sharing a vertex index (a UV-split
-    mesh splits vertices at chart borders) are one chart."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    faces = np.asarray(faces, dtype=np.int64)
-    n_faces, n_vertices = len(faces), int(faces.max()) + 1
-    rows = np.repeat(np.arange(n_faces), 3)
-    graph = coo_matrix(
-        (np.ones(len(rows), np.int8), (rows, faces.reshape(-1) + n_faces)), shape=(n_faces + n_vertices,) * 2
-    )
-    _, labels = connected_components(graph, directed=False)
-    return labels[:n_faces].astype(np.int64)
+    mesh splits vertices at chart borders) are one chart, numbered in the
+    order of their first faces (:func:`toonbake.kernels.face_components`)."""
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    labels = np.empty(len(faces), np.int64)
+    if len(faces):
+        kernels.face_components(faces, int(faces.max()) + 1, labels)
+    return labels
 
 
 def rasterize_seams(

@@ -462,3 +462,39 @@ def test_chart_labels_are_scipys_connected_components():
         want = connected_components(graph, directed=False)[1][:n_faces]
         got = chart_labels(faces)
         assert got.dtype == np.int64 and np.array_equal(got, want)
+
+
+def numpy_ring_owners(labels, ring):
+    """toonbake.conventions.ring_owners' numpy form (what shade runs)."""
+    import sys
+
+    saved = sys.modules.pop("toonbake.kernels")
+    try:
+        from toonbake.conventions import ring_owners
+
+        return ring_owners(labels, ring)
+    finally:
+        sys.modules["toonbake.kernels"] = saved
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_ring_owners_compiled_is_the_numpy_form(seed):
+    """Charts with gutters of every width between them (ties in the middle
+    of odd ones), rings several texels wide, labels in any order."""
+    import toonbake.kernels  # noqa: F401  (loaded: ring_owners takes the compiled loop)
+    from toonbake.conventions import ring_owners
+
+    rng = np.random.default_rng(seed)
+    for trial in range(12):
+        h, w = rng.integers(8, 90, size=2)
+        seeds = rng.uniform(size=(h, w)) < rng.uniform(0.01, 0.1)
+        charts = ndimage.binary_dilation(seeds, iterations=int(rng.integers(1, 4)))
+        labels, _ = ndimage.label(charts)
+        labels = rng.permutation(labels.max() + 1)[labels] * charts  # any numbering, 0 outside
+        labels = labels.astype([np.int32, np.int64][trial % 2])
+        grown = ndimage.binary_dilation(charts, np.ones((3, 3), bool), iterations=int(rng.integers(1, 6)))
+        ring = grown & ~charts
+        got = ring_owners(labels, ring)
+        want = numpy_ring_owners(labels, ring)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+        assert (got[charts] == labels[charts]).all()

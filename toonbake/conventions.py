@@ -48,6 +48,8 @@ Up axes
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 #: A texel or pixel with no normal: the encoded zero vector (0.5 grey) with
@@ -188,10 +190,19 @@ def ring_owners(labels: np.ndarray, ring: np.ndarray) -> np.ndarray:
     the work is in the gutters alone. A texel as near to two charts as to
     one (the middle of an odd gutter) belongs to neither, whatever the
     labels' numbering (the bake's and shade's differ): it keeps 0, as do
-    ring texels no chart reaches. Returns a new array."""
+    ring texels no chart reaches. Returns a new array.
+
+    Where numba is loaded anyway (the bake), a compiled loop does the same
+    passes (:func:`toonbake.kernels.ring_owners`, the same labels); shade
+    keeps the numpy form rather than import it."""
     padded = np.pad(labels, 1)
     i, j = np.nonzero(ring)
     i, j = i + 1, j + 1
+    if "toonbake.kernels" in sys.modules and np.issubdtype(padded.dtype, np.signedinteger):
+        from toonbake.kernels import ring_owners as compiled
+
+        compiled(padded, i.astype(np.int64), j.astype(np.int64))
+        return padded[1:-1, 1:-1]
     none = np.iinfo(padded.dtype).max
     while len(i):
         highest = padded[i - 1, j - 1].copy()

@@ -687,3 +687,43 @@ def face_components(faces, n_vertices, out):
             label[r] = count
             count += 1
         out[f] = label[r]
+
+
+@kernel
+def ring_owners(padded, i, j):
+    """:func:`toonbake.conventions.ring_owners` on ``padded`` (the labels
+    with a border of one 0 texel), in place: ``i``, ``j`` (n,) int64 the
+    ring texels (padded coordinates; overwritten). Each pass reads every
+    remaining texel's 3x3 neighbourhood before it writes any (the numpy
+    form's whole-array pass), gives the texels one chart reaches that
+    chart's label, drops those two or more reach (they keep 0), and goes on
+    with the rest until a pass reaches none."""
+    n = len(i)
+    owner = np.empty(n, padded.dtype)
+    while n:
+        reached = False
+        for k in range(n):
+            highest = padded[i[k] - 1, j[k] - 1]
+            lowest = highest
+            for dy in range(-1, 2):
+                for dx in range(-1, 2):
+                    near = padded[i[k] + dy, j[k] + dx]
+                    if near > highest:
+                        highest = near
+                    if near > 0 and (lowest <= 0 or near < lowest):
+                        lowest = near
+            if highest > 0:
+                reached = True
+                owner[k] = highest if lowest == highest else 0
+            else:
+                owner[k] = -1
+        if not reached:
+            break
+        m = 0
+        for k in range(n):
+            if owner[k] < 0:
+                i[m], j[m] = i[k], j[k]
+                m += 1
+            elif owner[k] > 0:
+                padded[i[k], j[k]] = owner[k]
+        n = m

@@ -641,13 +641,15 @@ def smooth_corner_normals(vertices, faces, cos_half, fn, result, off):
     return anyoff
 
 
-@kernel(parallel=True)
+@kernel
 def quantize_unit(pixels, maxval, out):
     """``out[i] = rint(clip(pixels[i], 0, 1) * maxval)`` over flat float32
     ``pixels`` (NaN as 0) into an unsigned integer ``out``: numpy's
     ``nan_to_num``, ``clip``, multiply (in float32), ``rint`` and cast, in
-    one pass instead of four whole-image temporaries."""
-    for i in prange(len(pixels)):
+    one pass instead of four whole-image temporaries. Serial: it runs on a
+    writer thread beside the other image's compression, and a parallel
+    kernel's first compile costs several times a serial one's."""
+    for i in range(len(pixels)):
         x = pixels[i]
         if x != x or x < 0:
             x = np.float32(0.0)

@@ -7,6 +7,7 @@ on stderr; the traceback only with ``--debug``.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import traceback
@@ -86,7 +87,25 @@ def main(argv: list[str] | None = None) -> None:
             name = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
             _fail(f"{name}{exc.strerror or exc}", 1)
         _fail(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)", 1)
-    sys.exit(code if isinstance(code, int) else 0)
+    code = code if isinstance(code, int) else 0
+    if argv is None and code == 0:
+        _finish()
+    sys.exit(code)
+
+
+def _finish() -> None:
+    """End the process of a command that succeeded (the console script's)
+    now: its outputs are renamed into place and its worker processes
+    joined, and the interpreter's own teardown (freeing a bake's hundreds
+    of MB of arrays and numba's loaded machine code, module by module)
+    costs 0.3-0.6 s of the process's time for nothing. Falls back to the
+    ordinary exit when the output streams cannot be flushed."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        return
+    os._exit(0)
 
 
 if __name__ == "__main__":

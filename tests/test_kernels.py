@@ -451,7 +451,7 @@ def test_chart_labels_are_scipys_connected_components():
     from toonbake.raster import chart_labels
 
     rng = np.random.default_rng(11)
-    for trial in range(30):
+    for _ in range(30):
         n_vertices = int(rng.integers(3, 400))
         faces = rng.integers(0, n_vertices, (int(rng.integers(1, 300)), 3))
         n_faces = len(faces)

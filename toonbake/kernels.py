@@ -611,8 +611,9 @@ def smooth_corner_normals(vertices, faces, cos_half, fn, result, off):
     n_faces, n_vertices = len(faces), len(vertices)
     for f in range(n_faces):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-        e1x, e1y, e1z = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
-        e2x, e2y, e2z = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+        ax, ay, az = vertices[a, 0], vertices[a, 1], vertices[a, 2]
+        e1x, e1y, e1z = vertices[b, 0] - ax, vertices[b, 1] - ay, vertices[b, 2] - az
+        e2x, e2y, e2z = vertices[c, 0] - ax, vertices[c, 1] - ay, vertices[c, 2] - az
         fn[f, 0] = e1y * e2z - e1z * e2y
         fn[f, 1] = e1z * e2x - e1x * e2z
         fn[f, 2] = e1x * e2y - e1y * e2x

@@ -620,3 +620,149 @@ def count_backfacing(sums, hit, source, covered, low_sums):
             if d < 0:
                 n += 1
     return n
+
+
+def _unit3(x, y, z):
+    """A row over its length (0 where the length is 0), as
+    :func:`toonbake.geometry._unit` computes it: numpy's einsum sums a row
+    of three in two SIMD lanes, (x x + z z) + y y."""
+    length = np.sqrt((x * x + z * z) + y * y)
+    if length > 0:
+        return x / length, y / length, z / length
+    return 0.0, 0.0, 0.0
+
+
+@kernel
+def smooth_corner_normals(vertices, faces, cos_half, fn, result, off):
+    """The smooth part of :func:`toonbake.geometry.corner_normals` on the
+    welded mesh (``vertices`` (U, 3) float64, ``faces`` (F, 3)) in one pass
+    per step, without its whole-array temporaries: ``fn`` (F, 3) the face
+    normals (twice the area long), ``result`` (F, 3, 3) each corner's unit
+    area-weighted vertex normal, ``off`` (F, 3) the corners whose face
+    normal is ``cos_half`` or further from it. Returns whether any is.
+
+    The vertex sums add the faces corner by corner (all first corners, then
+    all second ones, then all third ones, in face order), as numpy's three
+    ``bincount`` sums and their total do, so the results are its bits."""
+    n_faces, n_vertices = len(faces), len(vertices)
+    for f in range(n_faces):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        ax, ay, az = vertices[a, 0], vertices[a, 1], vertices[a, 2]
+        e1x, e1y, e1z = vertices[b, 0] - ax, vertices[b, 1] - ay, vertices[b, 2] - az
+        e2x, e2y, e2z = vertices[c, 0] - ax, vertices[c, 1] - ay, vertices[c, 2] - az
+        fn[f, 0] = e1y * e2z - e1z * e2y
+        fn[f, 1] = e1z * e2x - e1x * e2z
+        fn[f, 2] = e1x * e2y - e1y * e2x
+    sums = np.zeros((3, n_vertices, 3))
+    for k in range(3):
+        for f in range(n_faces):
+            w = faces[f, k]
+            for j in range(3):
+                sums[k, w, j] += fn[f, j]
+    unit = np.empty((n_vertices, 3))
+    for w in range(n_vertices):
+        x = (sums[0, w, 0] + sums[1, w, 0]) + sums[2, w, 0]
+        y = (sums[0, w, 1] + sums[1, w, 1]) + sums[2, w, 1]
+        z = (sums[0, w, 2] + sums[1, w, 2]) + sums[2, w, 2]
+        unit[w, 0], unit[w, 1], unit[w, 2] = _unit3(x, y, z)
+    anyoff = False
+    for f in range(n_faces):
+        ux, uy, uz = _unit3(fn[f, 0], fn[f, 1], fn[f, 2])
+        for k in range(3):
+            w = faces[f, k]
+            rx, ry, rz = unit[w, 0], unit[w, 1], unit[w, 2]
+            result[f, k, 0], result[f, k, 1], result[f, k, 2] = rx, ry, rz
+            o = ux * rx + uy * ry + uz * rz < cos_half
+            off[f, k] = o
+            anyoff |= o
+    return anyoff
+
+
+@kernel
+def quantize_unit(pixels, maxval, out):
+    """``out[i] = rint(clip(pixels[i], 0, 1) * maxval)`` over flat float32
+    ``pixels`` (NaN as 0) into an unsigned integer ``out``: numpy's
+    ``nan_to_num``, ``clip``, multiply (in float32), ``rint`` and cast, in
+    one pass instead of four whole-image temporaries. Serial: it runs on a
+    writer thread beside the other image's compression, and a parallel
+    kernel's first compile costs several times a serial one's."""
+    for i in range(len(pixels)):
+        x = pixels[i]
+        if x != x or x < 0:
+            x = np.float32(0.0)
+        elif x > 1:
+            x = np.float32(1.0)
+        out[i] = np.rint(x * maxval)
+
+
+@kernel
+def _root(parent, x):
+    while parent[x] != x:
+        parent[x] = parent[parent[x]]  # path halving
+        x = parent[x]
+    return x
+
+
+@kernel
+def face_components(faces, n_vertices, out):
+    """``out[f]`` the connected component of face ``f`` (faces sharing a
+    vertex index are connected), numbered by each component's first face,
+    as scipy's ``connected_components`` of the face-vertex graph numbers
+    them (faces are its first nodes): a union-find over the vertices."""
+    parent = np.arange(n_vertices)
+    for f in range(len(faces)):
+        a = _root(parent, faces[f, 0])
+        for k in range(1, faces.shape[1]):
+            b = _root(parent, faces[f, k])
+            if a != b:
+                if b < a:
+                    a, b = b, a
+                parent[b] = a
+    label = np.full(n_vertices, -1, np.int64)
+    count = 0
+    for f in range(len(faces)):
+        r = _root(parent, faces[f, 0])
+        if label[r] < 0:
+            label[r] = count
+            count += 1
+        out[f] = label[r]
+
+
+@kernel
+def ring_owners(padded, i, j):
+    """:func:`toonbake.conventions.ring_owners` on ``padded`` (the labels
+    with a border of one 0 texel), in place: ``i``, ``j`` (n,) int64 the
+    ring texels (padded coordinates; overwritten). Each pass reads every
+    remaining texel's 3x3 neighbourhood before it writes any (the numpy
+    form's whole-array pass), gives the texels one chart reaches that
+    chart's label, drops those two or more reach (they keep 0), and goes on
+    with the rest until a pass reaches none."""
+    n = len(i)
+    owner = np.empty(n, padded.dtype)
+    while n:
+        reached = False
+        for k in range(n):
+            highest = padded[i[k] - 1, j[k] - 1]
+            lowest = highest
+            for dy in range(-1, 2):
+                for dx in range(-1, 2):
+                    near = padded[i[k] + dy, j[k] + dx]
+                    if near > highest:
+                        highest = near
+                    if near > 0 and (lowest <= 0 or near < lowest):
+                        lowest = near
+            if highest > 0:
+                reached = True
+                owner[k] = highest if lowest == highest else 0
+            else:
+                owner[k] = -1
+        if not reached:
+            break
+        m = 0
+        for k in range(n):
+            if owner[k] < 0:
+                i[m], j[m] = i[k], j[k]
+                m += 1
+            elif owner[k] > 0:
+                padded[i[k], j[k]] = owner[k]
+        n = m

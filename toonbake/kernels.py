@@ -622,6 +622,7 @@ def count_backfacing(sums, hit, source, covered, low_sums):
     return n
 
 
+@kernel
 def _unit3(x, y, z):
     """A row over its length (0 where the length is 0), as
     :func:`toonbake.geometry._unit` computes it: numpy's einsum sums a row

@@ -54,7 +54,6 @@ FALLBACK = {
     "lines": QUAD + "l 1 2\nf 1 2 3\n",
     "a trailing comment": QUAD + "f 1 2 3 # tri\n",
     "index 0": QUAD + "f 0 1 2\n",
-    "index out of range": QUAD + "f 1 2 9\n",
     "mixed corner forms": QUAD + UVS + "f 1/1 2/2 3/3\nf 1 3 4\n",
     "uniform pentagons": QUAD + "f 1 2 3 4 5\n",
     "a face of two corners": QUAD + "f 1 2\nf 1 2 3 4\n",
@@ -94,6 +93,19 @@ def test_unusual_obj_forms_go_to_trimesh(tmp_path, monkeypatch, name):
     path = tmp_path / "m.obj"
     path.write_bytes(FALLBACK[name].encode("latin-1"))
     assert fastload.read_obj(path.read_bytes()) is None
+
+
+@pytest.mark.parametrize(
+    "face,message",
+    [
+        ("f 1 2 9", "a face names vertex 9, but the file has 5 vertices"),
+        ("f 1 2 -6", "a face names vertex -6, but the file has 5 vertices"),
+        ("f 1/1 2/2 3/6", "a face names UV 6, but the file has 5 UVs"),
+    ],
+)
+def test_an_index_past_its_list_is_a_broken_file_not_an_unusual_one(face, message):
+    with pytest.raises(fastload.BadIndex, match=f"^{message}$"):
+        fastload.read_obj((QUAD + UVS + face + "\n").encode())
 
 
 def test_objects_are_found_and_ordered_by_name():

@@ -91,9 +91,16 @@ def test_spot_keeps_its_uvs_paired_with_the_right_positions():
         ("v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"),
         (
             "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n",
-            r"cannot read mesh \(a face index is out of range; the list it indexes holds 3\)",
+            r"cannot read mesh \(a face names vertex 7, but the file has 3 vertices\)$",
         ),
-        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n", r"a face index is out of range; the list it indexes holds 3\)$"),
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -4\n", r"a face names vertex -4, but the file has 3 vertices\)$"),
+        # trimesh would drop the UVs (or normals) of a face naming one past the
+        # list, and a --low mesh would be unwrapped anew without a word.
+        ("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/2\n", r"a face names UV 2, but the file has 1 UV\)$"),
+        (
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//-2\n",
+            r"a face names normal -2, but the file has 1 normal\)$",
+        ),
         ("v 0 0 0\nv 0 0 0\nv 0 0 0\nf 1 2 3\n", "zero total area"),
     ],
 )

@@ -57,6 +57,12 @@ class _Unusual(Exception):
     """A form the fast reader leaves to trimesh."""
 
 
+class BadIndex(ValueError):
+    """A face index past the list it names: the file is broken. (trimesh
+    drops the file's UVs or normals for a bad UV or normal index, silently;
+    a ``--low`` mesh would then be unwrapped anew without a word.)"""
+
+
 def read_obj(data: bytes):
     """The arrays trimesh's OBJ reader would give, or None (module notes).
 
@@ -179,9 +185,15 @@ def _read_obj(data: bytes):
     fv = corner[0]
     ft = corner[1] if has_t else None
     fn = corner[2] if has_n else None
-    for idx, count in ((fv, nv), (ft, nvt), (fn, nvn)):
+    for idx, count, one, many in (
+        (fv, nv, "vertex", "vertices"),
+        (ft, nvt, "UV", "UVs"),
+        (fn, nvn, "normal", "normals"),
+    ):
         if idx is not None and (idx.min() < -count or idx.max() >= count):
-            raise _Unusual("index out of range")  # trimesh's own error message
+            bad = int(idx[(idx < -count) | (idx >= count)][0])
+            named = bad + 1 if bad >= 0 else bad  # as the file writes it: 1-based or from the end
+            raise BadIndex(f"a face names {one} {named}, but the file has {count} {one if count == 1 else many}")
     lengths = np.unique(face_len)
     if len(lengths) == 1:
         d = int(lengths[0])

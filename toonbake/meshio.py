@@ -261,7 +261,10 @@ def _load_fast(path: str, ext: str) -> Mesh | None:
         return None
     with open(path, "rb") as fh:
         data = fh.read()
-    arrays = fastload.read_obj(data)
+    try:
+        arrays = fastload.read_obj(data)
+    except fastload.BadIndex as exc:
+        raise MeshError(f"{path}: cannot read mesh ({exc})") from None
     if arrays is None:
         return None
     vertices, faces, normals, uvs, marks, in_file_order = arrays

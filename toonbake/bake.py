@@ -34,6 +34,7 @@ would not overlap it) and computes what it needs of the high mesh alone
 from __future__ import annotations
 
 import inspect
+import math
 import multiprocessing
 import os
 import pickle
@@ -972,6 +973,30 @@ def fill_sources(
     return index, padded
 
 
+def fill_pairs(
+    hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, padding: int
+) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
+    """:func:`fill_sources` as pairs, where the index is not the texel
+    itself: ``(targets (n,) int64, sources (n,) int64, m, padded (H, W))``,
+    the first ``m`` targets the missed texels (filled from the nearest texel
+    that hit), then the gutter texels within ``padding`` (from the nearest
+    ``covered`` texel's source). No source is itself a target.
+    Costs what the fills hold, not a whole-map index (:func:`fill_sources`'s
+    is 8 bytes a texel)."""
+    empty = np.zeros(0, np.int64)
+    t1, s1 = empty, empty
+    if missed.any():
+        s1, filled = nearest_known(hit, missed & ~hit)
+        t1 = np.flatnonzero(filled)  # row-major, the order of nearest_known's indices
+        del filled
+    s2, padded = nearest_known(covered, ~covered, padding)
+    t2 = np.flatnonzero(padded)
+    if len(t1) and len(s2):  # a gutter texel nearest a filled one takes that one's source
+        pos = np.minimum(np.searchsorted(t1, s2), len(t1) - 1)
+        s2 = np.where(t1[pos] == s2, s1[pos], s2)
+    return np.concatenate([t1, t2]), np.concatenate([s1, s2]), len(t1), padded
+
+
 def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     """(F, 3, 3) float32 the high mesh's normals per corner: its file's, else
     computed. float32 halves the memory traffic of the per-hit lookup and is
@@ -1137,7 +1162,14 @@ def bake(
         )
         say("padding")
         with watch("padding"):
-            padded = _pad(traced, raster, samples, settings, [name for name in maps if name in samples.layout])
+            padded = _pad(
+                traced,
+                raster,
+                samples,
+                settings,
+                [name for name in maps if name in samples.layout],
+                where=maps != ("normals",),
+            )
         with watch("maps" if maps != ("normals",) else None):
             texels = Texels(
                 size=settings.size,
@@ -1227,28 +1259,48 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene):
 class _Traced:
     """Stages 3-5: per texel (T = size^2), what its samples hit, and the counts.
 
-    sums : (T, 3) float64 sample normals; counts : (T,) int64 hits
-    low_sums : (3, T) float32 the samples' low normals
+    Stored compactly (:mod:`toonbake.kernels`, "Compact per-texel
+    accumulation"): a texel of one sample keeps its hit normal (or, if it
+    missed, its low normal) as float32 in ``rgba``, the normal map encoded
+    there in place by :func:`_pad`; only texels of several samples have
+    float64 sums. The float64 sum of one float32 normal is that normal, so
+    the map is the dense float64 sums' to the last bit.
+
+    rgba : (T, 4) float32 as above; counts : (T,) unsigned hits
+    samples : (T,) float32 samples per texel, turned into the fraction of
+        them that found no surface (0 without samples) by :func:`_pad`
+    multi : (M,) int64 sorted texels of several samples; multi_sums (M, 3)
+        float64 their hit normals, multi_low (M, 3) float32 their samples' low normals
+    backfacing : covered texels that hit whose normal faces into the low surface
     channel_sums : (C, T) float64 the maps' per-sample values (channel-major)
-    distances : (N_hit,) float64 |distance| of each hit to the low surface
-    miss_fraction : (T,) float32 the fraction of each texel's samples that
-        found no surface (0 without samples); sample_count : chart and seam
-        samples traced
+    hit_distance_sum, hit_distance_max : of each hit's |distance| to the low surface
+    sample_count : chart and seam samples traced
     """
 
-    sums: np.ndarray
+    rgba: np.ndarray
     counts: np.ndarray
-    low_sums: np.ndarray
+    samples: np.ndarray
+    multi: np.ndarray
+    multi_sums: np.ndarray
+    multi_low: np.ndarray
     channel_sums: np.ndarray
-    distances: np.ndarray
     samples_total: int
+    backfacing: int = 0
+    hits: int = 0
+    hit_distance_sum: float = 0.0
+    hit_distance_max: float = 0.0
     cast: int = 0
     rejected: int = 0
     wrong_side: int = 0
     missed: int = 0
     seam_missed: int = 0
-    miss_fraction: np.ndarray | None = None
     sample_count: int = 0
+
+
+def _count_dtype(samples: int):
+    """The smallest unsigned type holding a texel's hit count: at most
+    ``samples`` (a texel's chart and seam samples share its sample points)."""
+    return np.uint8 if samples < 255 else np.uint16 if samples < 65535 else np.uint32
 
 
 def _trace(
@@ -1257,20 +1309,26 @@ def _trace(
     """Stages 3-5 over blocks of samples: the search rays
     (:func:`sample_rays`), their hits (:func:`nearest_hits`, or each bake
     group's), and the hits' normals and maps' values summed per texel
-    (:func:`accumulate`). ``rays`` are the seconds of the ray casting alone.
-    ``advance(done, total)`` is called after each block (samples done)."""
+    (compactly, see :class:`_Traced`). ``rays`` are the seconds of the ray
+    casting alone. ``advance(done, total)`` is called after each block (samples done)."""
     n_texels = raster.covered.size
     low_normals = ray_normals(lowmesh)
+    per_texel = np.zeros(n_texels, np.float32)
+    kernels.count_samples(raster.texel, per_texel)
+    multi = np.flatnonzero(per_texel > 1)
     out = _Traced(
-        sums=np.zeros((n_texels, 3)),
-        counts=np.zeros(n_texels, dtype=np.int64),
-        low_sums=np.zeros((3, n_texels), np.float32),  # the low normals of the texels' samples
+        rgba=np.empty((n_texels, 4), np.float32),
+        counts=np.zeros(n_texels, _count_dtype(int(per_texel.max(initial=0)))),
+        samples=per_texel,
+        multi=multi,
+        multi_sums=np.zeros((len(multi), 3)),
+        multi_low=np.zeros((len(multi), 3), np.float32),
         channel_sums=np.zeros((samples.channels, n_texels)),  # channel-major: each channel's adds are contiguous
-        distances=np.zeros(0),
         samples_total=int(raster.chart_samples),
     )
+    covered = raster.covered.reshape(-1)
     step = _SIDE_STEP * diagonal
-    distances = []
+    distance_sums = []
     for s in range(0, len(raster.texel), _BLOCK_SAMPLES):
         block = slice(s, s + _BLOCK_SAMPLES)
         with watch("ray_setup"):
@@ -1304,22 +1362,36 @@ def _trace(
             out.wrong_side += int((chosen.wrong_side < chart).sum())
             out.missed += int((~hit[:chart]).sum())
             out.seam_missed += int((~hit[chart:]).sum())
-            texel = raster.texel[block][hit]
-            accumulate(out.sums, out.counts, texel, chosen.normals)
-            accumulate_channels(out.low_sums, raster.texel[block], rays.normal)
-            distances.append(np.abs(chosen.distance[hit]))
+            out.backfacing += kernels.accumulate_texels(
+                raster.texel[block],
+                hit,
+                np.ascontiguousarray(chosen.normals, np.float32),
+                np.ascontiguousarray(rays.normal, np.float32),
+                per_texel,
+                covered,
+                multi,
+                out.rgba,
+                out.counts,
+                out.multi_sums,
+                out.multi_low,
+            )
+            d = np.abs(chosen.distance[hit])
+            if len(d):
+                out.hits += len(d)
+                distance_sums.append(d.sum())
+                out.hit_distance_max = max(out.hit_distance_max, float(d.max()))
         # Rays cast again past wrong-side hits are ray casting too.
         watch.add("rays", chosen.seconds)
         watch.add("normals", -chosen.seconds)
         if samples.channels:
-            accumulate_channels(out.channel_sums, texel, samples.sample(chosen, rays, raster, block, s))
+            accumulate_channels(out.channel_sums, raster.texel[block][hit], samples.sample(chosen, rays, raster, block, s))
         if advance is not None:
             advance(min(s + _BLOCK_SAMPLES, len(raster.texel)), len(raster.texel))
-    if distances:
-        out.distances = np.concatenate(distances)
-    # Counted here, where the samples are: the later stages do without them.
-    out.miss_fraction = np.zeros(n_texels, np.float32)
-    kernels.miss_fractions(raster.texel, out.counts, out.miss_fraction)
+    # Per-block sums (no array of every hit's distance), summed exactly.
+    out.hit_distance_sum = math.fsum(distance_sums)
+    out.backfacing += kernels.multi_backfacing(
+        multi, out.multi_sums, out.multi_low, out.counts, covered, out.rgba, per_texel
+    )
     out.sample_count = len(raster.texel)
     return out
 
@@ -1344,13 +1416,17 @@ class _Padded:
     """Stage 6: the normal map and the maps' texel values, missed texels
     and gutters filled.
 
-    source : (T,) the texel each texel's normal comes from (:func:`fill_sources`);
-    hit : (T,) bool texels with a hit; rgba : (H, W, 4) float32 the normal map
-    where : (n,) flat indices of the chart and padded texels
+    targets, sources : (n,) int64 the texels filled and the texel each
+    takes its value from (:func:`fill_pairs`); hit : (T,) bool texels with
+    a hit; rgba : (H, W, 4) float32 the normal map
+    where : (n,) flat indices of the chart and padded texels (for the maps
+    other than the normal map; empty without them)
     values : map name -> (n, channels) float32 at ``where``
+    backfacing : covered texels whose final normal faces into the low surface
     """
 
-    source: np.ndarray
+    targets: np.ndarray
+    sources: np.ndarray
     hit: np.ndarray
     rgba: np.ndarray
     miss_fraction: np.ndarray
@@ -1359,42 +1435,59 @@ class _Padded:
     missed: np.ndarray
     padded: np.ndarray
     seam: np.ndarray
+    backfacing: int = 0
 
 
-def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names) -> _Padded:
+def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names, *, where: bool = True) -> _Padded:
     """Stage 6: each texel's mean normal; texels whose samples all missed
     take the nearest texel that hit, gutters the nearest chart (or seam)
-    texel, by one index (:func:`fill_sources`) that every map's values
-    (``names``) are gathered with."""
+    texel, by one set of fills (:func:`fill_pairs`) that every map's values
+    (``names``) are gathered with. The normal map is encoded in place in
+    ``traced.rgba`` and ``traced.samples`` becomes the miss fractions.
+    ``where``: the maps other than the normal map need :attr:`_Padded.where`."""
     size = settings.size
     hit_texel = traced.counts > 0
-    texel_missed = raster.covered.reshape(-1) & ~hit_texel
+    covered = raster.covered.reshape(-1)
+    texel_missed = covered & ~hit_texel
     # Seam texels that hit hold the surface across the seam; they pad the
     # rest of the gutter as chart texels do.
     seam = np.zeros_like(raster.covered) if raster.seam is None else raster.seam & hit_texel.reshape(size, size)
     known = raster.covered | seam
     # Missed chart texels take the nearest chart texel that hit (a seam
     # texel is another part of the surface), the gutter the nearest known one.
-    source, padded = fill_sources(
+    targets, sources, n_missed, padded = fill_pairs(
         hit_texel.reshape(size, size) & raster.covered, known, texel_missed.reshape(size, size), settings.padding
     )
-    # The maps' texel values where charts and padding are, padded by the same fills.
-    where = np.flatnonzero((known | padded).reshape(-1))
-    values = samples.texel_values(traced.channel_sums, traced.counts, hit_texel, source[where], names) if names else {}
-    # The normal map straight from the sums (no whole-map float64 normals).
-    rgba = np.empty((size, size, 4), dtype=np.float32)
-    kernels.encode_filled_normals(traced.sums, hit_texel, source, raster.covered.reshape(-1), rgba.reshape(-1, 4))
-    miss_fraction = traced.miss_fraction.reshape(size, size)
+    where_ = np.flatnonzero((known | padded).reshape(-1)) if (where or names) else np.zeros(0, np.int64)
+    values = {}
+    if names:
+        # The maps' texel values where charts and padding are, padded by the same fills.
+        source = where_.copy()
+        source[np.searchsorted(where_, targets)] = sources
+        values = samples.texel_values(traced.channel_sums, traced.counts, hit_texel, source, names)
+        del source
+    t = traced
+    # The missed chart texels' final normals are their sources': whether
+    # they face in is read before the map is encoded over their low normals.
+    backfacing = t.backfacing + kernels.filled_backfacing(
+        targets[:n_missed], sources[:n_missed], t.rgba, t.samples, t.multi, t.multi_sums, t.multi_low
+    )
+    # The normal map in place, from the compact sums (no whole-map float64 normals).
+    kernels.encode_texels(t.rgba, t.counts, t.samples, t.multi, t.multi_sums, covered)
+    kernels.copy_rgb(t.rgba, targets, sources)
+    kernels.to_miss_fractions(t.counts, t.samples)
     return _Padded(
-        source=source,
+        targets=targets,
+        sources=sources,
         hit=hit_texel,
-        rgba=rgba,
-        miss_fraction=miss_fraction,
-        where=where,
+        rgba=t.rgba.reshape(size, size, 4),
+        miss_fraction=t.samples.reshape(size, size),
+        where=where_,
         values=values,
         missed=texel_missed,
         padded=padded,
         seam=seam,
+        backfacing=backfacing,
     )
 
 
@@ -1403,13 +1496,10 @@ def _statistics(
 ) -> BakeStats:
     lowmesh = prepared.mesh
     covered = raster.covered.reshape(-1)
-    distances = traced.distances
     # Covered texels whose final normal (filled ones too) faces into the low
-    # surface, against the mean low normal of their samples.
-    inside = covered.nonzero()[0]
-    final = np.empty((len(inside), 3))
-    kernels.unit_rows(traced.sums, padded.hit, padded.source[inside], final)
-    backfacing = int((np.einsum("ij,ji->i", final, traced.low_sums[:, inside]) < 0).sum())
+    # surface, against the mean low normal of their samples (counted by
+    # _trace and _pad, where the normals are).
+    backfacing = int(padded.backfacing)
     sections = {}
     for name in maps:
         sections.update(instances[name].report())
@@ -1443,8 +1533,8 @@ def _statistics(
         ),
         distance=DistanceStats(
             max=float(max_distance),
-            hit_mean=float(distances.mean()) if len(distances) else 0.0,
-            hit_max=float(distances.max()) if len(distances) else 0.0,
+            hit_mean=traced.hit_distance_sum / traced.hits if traced.hits else 0.0,
+            hit_max=traced.hit_distance_max,
         ),
         atlas=AtlasStats(
             source="xatlas" if prepared.unwrapped else "input",

@@ -583,3 +583,142 @@ def miss_fractions(texel, counts, out):
     for t in range(len(out)):
         n = out[t]
         out[t] = np.float32(1.0 - counts[t] / max(n, np.float32(1.0))) if n > 0 else np.float32(0.0)
+
+
+# Compact per-texel accumulation (bake._trace, bake._pad). With one sample
+# in a texel (nearly every texel with --samples 1) the float64 sum of its
+# one float32 normal is that normal, exactly: it is kept as float32 in the
+# normal map's own RGB until the map is encoded there, in place. Only the
+# texels with several samples (``multi``, sorted) keep float64 sums, in a
+# table of their own. ``samples`` (T,) float32 counts each texel's samples
+# (exact far beyond any count); ``counts`` its hits.
+
+
+@kernel
+def _slot(multi, t):
+    return np.searchsorted(multi, t)
+
+
+@kernel
+def _raw_unit(rgba, samples, multi, multi_sums, t):
+    """The unit mean normal of hit texel t (``_unit``'s arithmetic), as a tuple."""
+    if samples[t] == 1:
+        x, y, z = np.float64(rgba[t, 0]), np.float64(rgba[t, 1]), np.float64(rgba[t, 2])
+    else:
+        s = _slot(multi, t)
+        x, y, z = multi_sums[s, 0], multi_sums[s, 1], multi_sums[s, 2]
+    length = max(np.sqrt(x * x + y * y + z * z), 1e-300)
+    return x / length, y / length, z / length
+
+
+@kernel
+def count_samples(texel, samples):
+    """``samples[texel[i]] += 1`` (float32 (T,) zeros)."""
+    for i in range(len(texel)):
+        samples[texel[i]] += 1
+
+
+@kernel
+def accumulate_texels(texel, hit, normals, low, samples, covered, multi, rgba, counts, multi_sums, multi_low):
+    """One block of samples into the compact texel store: sample i (texel
+    ``texel[i]``, low normal ``low[i]``, a hit where ``hit[i]``, whose
+    normal is the next row of ``normals`` (N_hit, 3) float32). A texel of
+    one sample keeps that hit normal in ``rgba[t, :3]`` (or, when it missed,
+    its low normal); a texel of several adds the hit normal to its float64
+    ``multi_sums`` row and its low normal to ``multi_low`` (float32, as the
+    dense sums added them). Returns how many covered one-sample texels hit
+    a normal facing into the low surface (their final normal is their own)."""
+    back = 0
+    j = 0
+    for i in range(len(texel)):
+        t = texel[i]
+        if samples[t] == 1:
+            if hit[i]:
+                for k in range(3):
+                    rgba[t, k] = normals[j, k]
+                counts[t] += 1
+                j += 1
+                if covered[t]:
+                    x, y, z = _raw_unit(rgba, samples, multi, multi_sums, t)
+                    if x * low[i, 0] + y * low[i, 1] + z * low[i, 2] < 0:
+                        back += 1
+            else:
+                for k in range(3):
+                    rgba[t, k] = low[i, k]
+        else:
+            s = _slot(multi, t)
+            if hit[i]:
+                for k in range(3):
+                    multi_sums[s, k] += np.float64(normals[j, k])
+                counts[t] += 1
+                j += 1
+            for k in range(3):
+                multi_low[s, k] += low[i, k]
+    return back
+
+
+@kernel
+def multi_backfacing(multi, multi_sums, multi_low, counts, covered, rgba, samples):
+    """How many covered texels of several samples that hit have a mean
+    normal facing into the low surface (against their low normals' sum)."""
+    back = 0
+    for s in range(len(multi)):
+        t = multi[s]
+        if counts[t] > 0 and covered[t]:
+            x, y, z = _raw_unit(rgba, samples, multi, multi_sums, t)
+            if x * multi_low[s, 0] + y * multi_low[s, 1] + z * multi_low[s, 2] < 0:
+                back += 1
+    return back
+
+
+@kernel
+def filled_backfacing(targets, sources, rgba, samples, multi, multi_sums, multi_low):
+    """How many missed chart texels ``targets`` whose normal comes from
+    ``sources`` (hit texels) face into the low surface; read before the
+    map is encoded (a missed one-sample texel holds its low normal)."""
+    back = 0
+    for i in range(len(targets)):
+        t = targets[i]
+        x, y, z = _raw_unit(rgba, samples, multi, multi_sums, sources[i])
+        if samples[t] == 1:
+            d = x * rgba[t, 0] + y * rgba[t, 1] + z * rgba[t, 2]
+        else:
+            s = _slot(multi, t)
+            d = x * multi_low[s, 0] + y * multi_low[s, 1] + z * multi_low[s, 2]
+        if d < 0:
+            back += 1
+    return back
+
+
+@kernel(parallel=True)
+def encode_texels(rgba, counts, samples, multi, multi_sums, covered):
+    """The normal map in place: RGB of each texel that hit its encoded unit
+    mean normal, (n + 1) / 2 rounded once (``encode_filled_normals``'s
+    arithmetic), grey where none did; A ``covered``."""
+    for t in prange(len(counts)):
+        if counts[t] > 0:
+            x, y, z = _raw_unit(rgba, samples, multi, multi_sums, t)
+            rgba[t, 0] = np.float32((x + 1.0) * 0.5)
+            rgba[t, 1] = np.float32((y + 1.0) * 0.5)
+            rgba[t, 2] = np.float32((z + 1.0) * 0.5)
+        else:
+            for k in range(3):
+                rgba[t, k] = np.float32(0.5)
+        rgba[t, 3] = np.float32(covered[t])
+
+
+@kernel
+def copy_rgb(rgba, targets, sources):
+    """``rgba[targets[i], :3] = rgba[sources[i], :3]`` (the fills, after encoding)."""
+    for i in range(len(targets)):
+        for k in range(3):
+            rgba[targets[i], k] = rgba[sources[i], k]
+
+
+@kernel
+def to_miss_fractions(counts, samples):
+    """``samples`` (T,) float32 counts -> in place ``1 - counts / samples``
+    (0 without samples), in float64 as ``miss_fractions``."""
+    for t in range(len(samples)):
+        n = samples[t]
+        samples[t] = np.float32(1.0 - np.float64(counts[t]) / np.float64(max(n, np.float32(1.0)))) if n > 0 else 0.0

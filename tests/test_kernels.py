@@ -365,3 +365,76 @@ def test_a_read_only_install_caches_its_kernels_in_the_user_cache(tmp_path):
     assert list((cache / "numba").rglob("*.nbi"))
     assert "data loaded" in second.stdout and "data saved" not in second.stdout
     assert first.stdout.splitlines()[-1] == second.stdout.splitlines()[-1]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_compact_texel_store_is_the_dense_float64_sums_map(seed):
+    # _trace/_pad keep a one-sample texel's float32 normal in the map's own
+    # RGB and float64 sums only for texels of several samples; the map, the
+    # miss fractions and the backfacing count must be the dense sums' (the
+    # numpy form: float64 sums, float32 low-normal sums, fill_sources'
+    # index, encode_filled_normals, the einsum sign test) bit for bit.
+    from toonbake import kernels
+
+    rng = np.random.default_rng(seed)
+    h = w = 48
+    t = h * w
+    covered = np.zeros((h, w), bool)
+    covered[8:40, 6:30] = True
+    covered[12:20, 34:44] = True
+    n_samples = np.where(covered.reshape(-1), rng.choice([1, 1, 1, 2, 3], size=t), 0)
+    ring = ~covered & (rng.uniform(size=(h, w)) < 0.1)
+    n_samples[ring.reshape(-1)] = 1  # seam samples in the gutter
+    texel = np.repeat(np.arange(t), n_samples)
+    texel = np.concatenate([texel[: len(texel) // 2], rng.permutation(texel[len(texel) // 2 :])])
+    hit = rng.uniform(size=len(texel)) < 0.9
+    normals = rng.normal(size=(len(texel), 3)).astype(np.float32)
+    normals[5] = 0  # a zero sum
+    low = rng.normal(size=(len(texel), 3)).astype(np.float32)
+    # The dense numpy form.
+    sums = np.zeros((t, 3))
+    counts = np.zeros(t, np.int64)
+    low_sums = np.zeros((t, 3), np.float32)
+    np.add.at(sums, texel[hit], normals[hit].astype(np.float64))
+    np.add.at(counts, texel[hit], 1)
+    np.add.at(low_sums, texel, low)
+    hit_texel = counts > 0
+    seam = ring & hit_texel.reshape(h, w)
+    known = covered | seam
+    missed = covered & ~hit_texel.reshape(h, w)
+    source, padded = bake.fill_sources(hit_texel.reshape(h, w) & covered, known, missed, 4)
+    want = np.empty((t, 4), np.float32)
+    kernels.encode_filled_normals(sums, hit_texel, source, covered.reshape(-1), want)
+    inside = covered.reshape(-1).nonzero()[0]
+    final = np.empty((len(inside), 3))
+    kernels.unit_rows(sums, hit_texel, source[inside], final)
+    want_back = int((np.einsum("ij,ji->i", final, low_sums[inside].T) < 0).sum())
+    want_miss = np.zeros(t, np.float32)
+    kernels.miss_fractions(texel, counts, want_miss)
+    # The compact form, in two blocks as _trace and _pad run it.
+    per_texel = np.zeros(t, np.float32)
+    kernels.count_samples(texel, per_texel)
+    multi = np.flatnonzero(per_texel > 1)
+    rgba = np.empty((t, 4), np.float32)
+    got_counts = np.zeros(t, np.uint8)
+    multi_sums, multi_low = np.zeros((len(multi), 3)), np.zeros((len(multi), 3), np.float32)
+    back = 0
+    for block in (slice(0, 700), slice(700, None)):
+        back += kernels.accumulate_texels(
+            texel[block], hit[block], normals[block][hit[block]], low[block], per_texel, covered.reshape(-1),
+            multi, rgba, got_counts, multi_sums, multi_low,
+        )  # fmt: skip
+    back += kernels.multi_backfacing(multi, multi_sums, multi_low, got_counts, covered.reshape(-1), rgba, per_texel)
+    assert np.array_equal(got_counts, counts)
+    targets, sources, m, got_padded = bake.fill_pairs(hit_texel.reshape(h, w) & covered, known, missed, 4)
+    assert np.array_equal(got_padded, padded)
+    dense = np.arange(t)
+    dense[targets] = sources
+    assert np.array_equal(dense, source) and m == missed.sum() and len(multi) and m
+    back += kernels.filled_backfacing(targets[:m], sources[:m], rgba, per_texel, multi, multi_sums, multi_low)
+    kernels.encode_texels(rgba, got_counts, per_texel, multi, multi_sums, covered.reshape(-1))
+    kernels.copy_rgb(rgba, targets, sources)
+    kernels.to_miss_fractions(got_counts, per_texel)
+    assert np.array_equal(rgba, want)
+    assert np.array_equal(per_texel, want_miss)
+    assert back == want_back and 0 < back < len(inside)

@@ -371,27 +371,48 @@ def target_faces(high_faces: int, settings: BakeSettings) -> int:
 
 
 def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int, maps=("normals",)) -> int:
-    """An upper estimate of the bake's peak memory, before allocating any of it."""
+    """An upper estimate of the bake's peak memory (this process and the
+    forked low-mesh process together), before allocating any of it: the
+    high mesh's part, which lives through the bake, and the largest of the
+    stages' peaks, from the arrays each holds at once (bytes per texel T
+    and per sample, at most ``samples`` a texel, chart and seam together)."""
     texels = size * size
-    # Raster sample + rasteriser temporaries, + 26 for the seam-aware gutter:
-    # chart and seam samples together are at most `samples` per texel, and
-    # joining them copies the sample arrays once (with their sample ids).
-    per_sample = 24 + 40 + 26
-    per_texel = 4 * 4 * 4 + 4 * 3 + 8 * 2 + 16  # RGBA buffers, sums, EDT indices, masks
-    block = _BLOCK_SAMPLES * 2 * 120  # two rays per sample in flight
-    high = high_faces * (72 + 24 + 48) + high_vertices * (24 + 16 + 24)
+    n_samples = texels * samples
+    # A sample: texel (int64), triangle (int32), barycentrics (3 float32),
+    # sub-sample id (int16); one of the seam-aware gutter also its chart
+    # face's basis (int32 + 3 float32): bounded as if every sample were one.
+    sample = 8 + 4 + 12 + 2 + 16
+    # Rasterising (in the forked process): the chart samples beside their
+    # join with the seam samples, the seam pass's int32 label, point and
+    # owner maps, and the masks (covered, ring, seam and their temporaries).
+    raster = n_samples * (sample + 26) + texels * (3 * 4 + 6)
+    # The hand-back: the samples in the shared-memory file and read back.
+    handback = 2 * n_samples * sample + 2 * texels
+    # Tracing: the samples, the normal map accumulating (RGBA float32),
+    # samples (float32) and hits (at most 4 bytes) per texel, the masks, a
+    # block of rays in flight; texels of several samples also float64 sums.
+    block = _BLOCK_SAMPLES * 2 * 120
+    per_texel = 16 + 4 + 4 + 2
+    if samples > 1:
+        per_texel += 24 + 12 + 8  # sums, low-normal sums, the texel's index
     kinds = [MAPS[m] for m in maps if m in MAPS]
     extra = sum(m.channels for m in kinds)
     if extra:
-        # Per channel: texel sums, the padded image and its copy (float64),
-        # the float32 map; per sample in a block: its values in flight.
+        # Per channel: texel sums (float64), the padded values, the float32
+        # map and its copies; per sample in a block: its values in flight.
         per_texel += extra * (8 + 8 + 8 + 4) + 16
         block += _BLOCK_SAMPLES * extra * 16
-    per_texel += 12  # float32 low-normal sums, for texels.backfacing
+    if len(kinds) > 1:
+        per_texel += 8  # the chart and padded texels' indices, for the other maps
+    trace = n_samples * sample + texels * per_texel + block
+    # Padding: the same texel arrays, the fill's masks and its int32 column
+    # and row maps (the samples are freed); writing needs less again.
+    pad = texels * (per_texel + 4 + 4 + 6)
+    high = high_faces * (72 + 24 + 48) + high_vertices * (24 + 16 + 24)
     if any("points" in m.needs for m in kinds):
         high += high_faces * 36  # float32 corner positions
     high += sum(m.high_bytes(high_faces, high_vertices) for m in kinds)
-    return int(texels * samples * per_sample + texels * per_texel + block + high)
+    return int(high + max(raster, handback, trace, pad))
 
 
 def check_settings(settings: BakeSettings) -> tuple[str, ...]:
@@ -1152,11 +1173,12 @@ def bake(
         )
         _check_misses(traced, settings, max_distance)
         # The samples are traced: free them (the rest reads the coverage).
+        # New empty arrays, not [:0] views, which would keep them alive.
         raster = replace(
             raster,
-            texel=raster.texel[:0],
-            triangle=raster.triangle[:0],
-            bary=raster.bary[:0],
+            texel=np.zeros(0, raster.texel.dtype),
+            triangle=np.zeros(0, raster.triangle.dtype),
+            bary=np.zeros((0, 3), raster.bary.dtype),
             sample_id=None,
             basis=None,
         )

@@ -56,6 +56,9 @@ EXR_COMPRESSION = "zip:1"
 #: PNG zlib level, with the "up" filter (bench/bench_io.py).
 PNG_LEVEL = 1
 
+#: Values per strip when integer images are quantised and written by rows.
+_STRIP_VALUES = 1 << 22
+
 #: Extensions toonbake writes, by what they hold.
 FORMATS = {".png": "png", ".exr": "openexr", ".tif": "tiff", ".tiff": "tiff"}
 
@@ -208,7 +211,10 @@ def format_for(path: str | os.PathLike) -> str:
 def quantize(pixels: np.ndarray, dtype: str) -> np.ndarray:
     """float [0, 1] to the stored integer type (round to nearest), or float
     types unchanged. NaN becomes 0."""
-    pixels = np.nan_to_num(np.asarray(pixels, dtype=np.float32), nan=0.0)
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if dtype not in _MAXVAL and not np.isnan(pixels.min(initial=0.0)):
+        return pixels  # nothing to replace: no copy (an 8192^2 RGBA map is 1 GiB)
+    pixels = np.nan_to_num(pixels, nan=0.0)
     if dtype in _MAXVAL:
         scaled = np.rint(np.clip(pixels, 0.0, 1.0) * _MAXVAL[dtype])
         return scaled.astype(np.uint8 if dtype == "uint8" else np.uint16)
@@ -298,11 +304,18 @@ def write_image(
     out = oiio.ImageOutput.create(fmt)
     if out is None:
         raise ImageError(f"{path}: cannot create a {fmt} writer ({oiio.geterror()})")
-    data = np.ascontiguousarray(quantize(pixels, dtype))
     try:
         if not out.open(path, spec):
             raise ImageError(f"{path}: cannot open for writing ({out.geterror()})")
-        if not out.write_image(data):
+        if dtype in _MAXVAL and fmt == "png":
+            # Quantised in strips of rows (the same bytes, scanline by
+            # scanline): no whole-map copies of an 8192^2 map's floats.
+            rows = max(1, _STRIP_VALUES // max(1, width * channels))
+            for y in range(0, height, rows):
+                strip = np.ascontiguousarray(quantize(pixels[y : y + rows], dtype))
+                if not out.write_scanlines(y, y + len(strip), 0, strip):
+                    raise ImageError(f"{path}: cannot write image ({out.geterror()})")
+        elif not out.write_image(np.ascontiguousarray(quantize(pixels, dtype))):
             raise ImageError(f"{path}: cannot write image ({out.geterror()})")
     finally:
         closed = out.close()

@@ -1,13 +1,16 @@
 """Peak memory of the bake beside `--max-memory`'s estimate.
 
-    python bench/bench_memory.py [--sizes 1024,2048,4096,8192] [--faces 5000]
+    python bench/bench_memory.py [--sizes 1024,2048,4096,8192] [--faces 5000] [--pair HIGH LOW]
 
 The bumpy pair of bench/bench_bake.py (a ~330k-face bumpy icosphere, its
-own decimated and unwrapped low mesh, as `--low` bakes it), one fresh
-process per map size: the process's peak RSS (ru_maxrss) over its RSS
-before the bake, the forked low-mesh process's, the whole-process peak,
-the estimate (toonbake.bake.estimate_bytes) and the bake's seconds. The
-estimate must be at least both peaks over the baseline.
+own decimated and unwrapped low mesh, as `--low` bakes it), or the meshes
+of `--pair`, one fresh process per map size: the process's peak RSS
+(ru_maxrss) over its RSS before the bake, the forked low-mesh process's,
+and the whole job's: the largest sum, sampled every 20 ms, of both
+processes' proportional set sizes (shared pages counted once) and the
+shared memory the low-mesh process hands its result back in, over the
+same baseline; the estimate (toonbake.bake.estimate_bytes) and the bake's
+seconds. The estimate must be at least every one of these peaks.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 
 PROBE = """
 import json, resource, sys, time
@@ -36,11 +41,53 @@ print(json.dumps(dict(size=size, base=base, peak=peak, own=peak - base, child=ch
 """
 
 
+def _kb(path: str, key: str) -> int:
+    try:
+        with open(path) as f:
+            for line in f:
+                if line.startswith(key):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
+def _tree(pid: int) -> list:
+    todo, seen = [pid], []
+    while todo:
+        p = todo.pop()
+        seen.append(p)
+        try:
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as f:
+                    todo += [int(x) for x in f.read().split()]
+        except OSError:
+            pass
+    return seen
+
+
+def job_peak(proc: subprocess.Popen, every: float = 0.02) -> list:
+    """Sample the process tree of ``proc`` until it ends: [peak of PSS sum + Shmem growth]."""
+    shm0 = _kb("/proc/meminfo", "Shmem:")
+    peak = [0]
+
+    def run():
+        while proc.poll() is None:
+            pss = sum(_kb(f"/proc/{p}/smaps_rollup", "Pss:") for p in _tree(proc.pid))
+            peak[0] = max(peak[0], pss + max(0, _kb("/proc/meminfo", "Shmem:") - shm0))
+            time.sleep(every)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return peak, thread
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="1024,2048,4096,8192")
     parser.add_argument("--faces", type=int, default=5000, help="faces of the low mesh")
     parser.add_argument("--subdivisions", type=int, default=7, help="of the bumpy icosphere (7: 328k faces)")
+    parser.add_argument("--pair", nargs=2, metavar=("HIGH", "LOW"), help="bake these meshes (LOW with UVs) instead")
     parser.add_argument(
         "--max-memory-gib", type=float, default=0, help="--max-memory for the bakes [default: the bake's]"
     )
@@ -53,27 +100,35 @@ def main() -> None:
 
     mib = 1 << 20
     with tempfile.TemporaryDirectory() as tmp:
-        high_path, low_path = os.path.join(tmp, "high.obj"), os.path.join(tmp, "low.obj")
-        high = bumpy_sphere(args.subdivisions)
-        write_obj(high_path, high)
-        low = bake(high, settings=BakeSettings(size=512, faces=args.faces)).low.mesh
-        write_obj(low_path, low)
+        if args.pair:
+            high_path, low_path = args.pair
+        else:
+            high_path, low_path = os.path.join(tmp, "high.obj"), os.path.join(tmp, "low.obj")
+            high = bumpy_sphere(args.subdivisions)
+            write_obj(high_path, high)
+            low = bake(high, settings=BakeSettings(size=512, faces=args.faces)).low.mesh
+            write_obj(low_path, low)
         print(
-            f"{'size':>5} {'base MiB':>9} {'bake MiB':>9} {'child MiB':>9} {'peak MiB':>9} {'estimate':>9} {'est/bake':>8} {'bake s':>7}"
+            f"{'size':>5} {'base MiB':>9} {'bake MiB':>9} {'child MiB':>9} {'job MiB':>9} {'peak MiB':>9} {'estimate':>9} {'est/job':>8} {'bake s':>7}"
         )
         for size in map(int, args.sizes.split(",")):
-            out = subprocess.run(
+            proc = subprocess.Popen(
                 [sys.executable, "-c", PROBE, high_path, low_path, str(size), str(args.max_memory_gib)],
-                capture_output=True,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
                 text=True,
             )
-            if out.returncode:
-                print(f"{size:5d} failed: {out.stderr.strip().splitlines()[-1]}")
+            peak, sampler = job_peak(proc)
+            stdout, stderr = proc.communicate()
+            sampler.join()
+            if proc.returncode:
+                print(f"{size:5d} failed: {stderr.strip().splitlines()[-1]}")
                 continue
-            r = json.loads(out.stdout.strip().splitlines()[-1])
+            r = json.loads(stdout.strip().splitlines()[-1])
+            job = peak[0] - r["base"]
             print(
-                f"{size:5d} {r['base'] / mib:9.0f} {r['own'] / mib:9.0f} {r['child'] / mib:9.0f} {r['peak'] / mib:9.0f} {r['estimate'] / mib:9.0f} "
-                f"{r['estimate'] / max(r['own'], r['child']):8.2f} {r['seconds']:7.1f}",
+                f"{size:5d} {r['base'] / mib:9.0f} {r['own'] / mib:9.0f} {r['child'] / mib:9.0f} {job / mib:9.0f} {r['peak'] / mib:9.0f} "
+                f"{r['estimate'] / mib:9.0f} {r['estimate'] / max(r['own'], r['child'], job):8.2f} {r['seconds']:7.1f}",
                 flush=True,
             )
             print("      stages: " + ", ".join(f"{k} {v:.2f}" for k, v in r["stages"].items()), flush=True)

@@ -427,11 +427,14 @@ uw = unwrap(l.vertices, l.faces, resolution=2048, padding=4)
 low = Mesh(vertices=l.vertices[uw.source], faces=uw.faces, uvs=uw.uvs)
 # numba's kernels compiled (on a cold cache: not measured) and loaded, as
 # in any bake; big enough to run every stage (gutter fill, seams).
-bake(high, low=low, settings=BakeSettings(size=256))
+# overlap: the low mesh rasterised in a forked process, as for large high
+# meshes (its peak is RUSAGE_CHILDREN's).
+overlap = sys.platform.startswith("linux")
+bake(high, low=low, settings=BakeSettings(size=256, overlap=overlap))
 for size in (1024, 2048):  # increasing: ru_maxrss is the peak so far
     with open("/proc/self/statm") as f:
         base = int(f.read().split()[1]) * 4096
-    bake(high, low=low, settings=BakeSettings(size=size))
+    bake(high, low=low, settings=BakeSettings(size=size, overlap=overlap))
     own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base
     child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024 - base
     print(size, own, child, estimate_bytes(size, 1, len(high.faces), len(high.vertices)))

@@ -370,6 +370,12 @@ def target_faces(high_faces: int, settings: BakeSettings) -> int:
     return n
 
 
+#: A bake's working memory beyond the arrays :func:`estimate_bytes` counts:
+#: the compiled kernels loaded, their thread pool, allocator slack (the
+#: memory test's small bakes measured up to ~150 MiB over their arrays).
+_RUNTIME_BYTES = 128 << 20
+
+
 def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int, maps=("normals",)) -> int:
     """An upper estimate of the bake's peak memory (this process and the
     forked low-mesh process together), before allocating any of it: the
@@ -412,7 +418,7 @@ def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int,
     if any("points" in m.needs for m in kinds):
         high += high_faces * 36  # float32 corner positions
     high += sum(m.high_bytes(high_faces, high_vertices) for m in kinds)
-    return int(high + max(raster, handback, trace, pad))
+    return int(high + max(raster, handback, trace, pad) + _RUNTIME_BYTES)
 
 
 def check_settings(settings: BakeSettings) -> tuple[str, ...]:

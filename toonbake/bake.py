@@ -1412,7 +1412,9 @@ def _trace(
         watch.add("rays", chosen.seconds)
         watch.add("normals", -chosen.seconds)
         if samples.channels:
-            accumulate_channels(out.channel_sums, raster.texel[block][hit], samples.sample(chosen, rays, raster, block, s))
+            accumulate_channels(
+                out.channel_sums, raster.texel[block][hit], samples.sample(chosen, rays, raster, block, s)
+            )
         if advance is not None:
             advance(min(s + _BLOCK_SAMPLES, len(raster.texel)), len(raster.texel))
     # Per-block sums (no array of every hit's distance), summed exactly.

@@ -117,7 +117,7 @@ class Texels:
     where : (n,) flat indices of the texels inside charts and their padding
     covered : (H, W) bool chart texels
     miss_fraction : (H, W) float32 fraction of each texel's samples that missed
-    counts : (T,) int64 hits per texel
+    counts : (T,) unsigned int hits per texel (the smallest type holding them)
     sums : map name -> (channels, T) float64 raw (unpadded) per-texel sums of
         the sampled maps' values
     normals : (H, W, 4) float32 the normal map

@@ -54,7 +54,7 @@ from toonbake.dilate import nearest_known
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.maps import AO_OFFSET, MAPS, BakeInputs, Hits, Texels, check_options, parse_maps, sampled
 from toonbake.meshio import Mesh
-from toonbake.raster import rasterize, rasterize_seams, with_seams
+from toonbake.raster import join_seams, rasterize, rasterize_seams
 
 #: Default search distance, as a fraction of the high mesh's bounding-box diagonal.
 DEFAULT_DISTANCE_FRACTION = 0.04
@@ -566,7 +566,9 @@ def texel_samples(low: Mesh, settings: BakeSettings, seconds: dict | None = None
             samples=settings.samples,
             crease_angle=settings.crease_angle,
         )
-        raster = with_seams(raster, seams)
+        parts = [raster, seams]
+        del raster, seams  # join_seams frees each chart sample array as it joins it
+        raster = join_seams(parts)
     if seconds is not None:
         seconds["raster"] = t1 - t0
         if rings:

@@ -453,6 +453,16 @@ def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
     sample gives way to them), so the texel is sampled where the stencil
     and a bilinear lookup assume. Across a crease a chart texel keeps its
     own side's samples: it must render as its own face."""
+    return join_seams([raster, seams])
+
+
+def join_seams(parts: list) -> Raster:
+    """:func:`with_seams` of ``parts = [raster, seams]``, emptying the list:
+    each sample array of the two is freed as soon as its joined array is
+    made (when nothing else holds it), and written into the joined array
+    without a masked copy, so the chart samples and their join are not all
+    in memory at once (at 8192^2, 1 GiB of samples)."""
+    raster, seams = parts.pop(0), parts.pop(0)
     n = raster.width * raster.height
     covered = raster.covered.reshape(-1)
     inside = covered[seams.texel]
@@ -466,33 +476,47 @@ def with_seams(raster: Raster, seams: SeamSamples) -> Raster:
     key = raster.texel[own].astype(np.int64) * points + raster.sample_id[own]
     seam_key = seams.texel.astype(np.int64) * points + seams.sample_id
     extra = candidate & ~np.isin(seam_key, key)
+    del concerned, own, key, seam_key
     resampled = np.zeros(n, dtype=bool)
     resampled[seams.texel[extra]] = True
     keep_chart = ~((raster.sample_id < 0) & resampled[raster.texel])
+    del resampled
     gutter = ~inside
     seam = np.zeros(n, dtype=bool)
     seam[seams.texel[gutter]] = True
-    order = [raster.texel[keep_chart], seams.texel[extra], seams.texel[gutter]]
-    pick = lambda a, b: np.concatenate([a[keep_chart], b[extra], b[gutter]])
+    n_chart, n_extra = int(keep_chart.sum()), int(extra.sum())
     basis = (
-        int(keep_chart.sum()),
+        n_chart,
         np.concatenate([seams.root[extra], seams.root[gutter]]),
         np.concatenate([seams.root_bary[extra], seams.root_bary[gutter]]),
     )
-    return Raster(
+    names = ("bary", "texel", "triangle", "sample_id")  # largest first
+    chart = {name: getattr(raster, name) for name in names}
+    across = {name: getattr(seams, name) for name in names}
+    meta = dict(
         width=raster.width,
         height=raster.height,
-        texel=np.concatenate(order),
-        triangle=pick(raster.triangle, seams.triangle),
-        bary=pick(raster.bary, seams.bary),
         covered=raster.covered,
         centre_covered=raster.centre_covered,
-        seam=seam.reshape(raster.height, raster.width),
-        chart_samples=int(keep_chart.sum() + extra.sum()),
-        sample_id=pick(raster.sample_id, seams.sample_id),
-        basis=basis,
         overlap_texels=raster.overlap_texels,
         overlap_pair=raster.overlap_pair,
+    )
+    del raster, seams
+    joined = {}
+    for name in names:
+        a, b = chart.pop(name), across.pop(name)
+        out = np.empty((n_chart + n_extra + int(gutter.sum()),) + a.shape[1:], a.dtype)
+        np.compress(keep_chart, a, axis=0, out=out[:n_chart])
+        del a  # freed here, unless the caller still holds it
+        out[n_chart : n_chart + n_extra] = b[extra]
+        out[n_chart + n_extra :] = b[gutter]
+        joined[name] = out
+    return Raster(
+        **meta,
+        **joined,
+        seam=seam.reshape(meta["height"], meta["width"]),
+        chart_samples=n_chart + n_extra,
+        basis=basis,
     )
 
 

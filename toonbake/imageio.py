@@ -58,6 +58,9 @@ EXR_COMPRESSION = "zip:1"
 #: PNG zlib level, with the "up" filter (bench/bench_io.py).
 PNG_LEVEL = 1
 
+#: Values per strip when integer images are quantised and written by rows.
+_STRIP_VALUES = 1 << 22
+
 #: Extensions toonbake writes, by what they hold.
 FORMATS = {".png": "png", ".exr": "openexr", ".tif": "tiff", ".tiff": "tiff"}
 
@@ -211,8 +214,8 @@ def quantize(pixels: np.ndarray, dtype: str) -> np.ndarray:
     """float [0, 1] to the stored integer type (round to nearest), or float
     types unchanged. NaN becomes 0 (and infinities the largest floats)."""
     pixels = np.asarray(pixels, dtype=np.float32)
-    if dtype not in _MAXVAL and np.isfinite(pixels).all():
-        return pixels  # nothing to replace: no copy of a whole map
+    if dtype not in _MAXVAL and np.isfinite(pixels.min(initial=0.0)) and np.isfinite(pixels.max(initial=0.0)):
+        return pixels  # nothing to replace (min/max see NaN and inf): no copy of a whole map
     if dtype in _MAXVAL and pixels.size >= _COMPILED_QUANTIZE and "toonbake.kernels" in sys.modules:
         # The bake has the compiled loops loaded: one pass, the same values.
         from toonbake.kernels import quantize_unit
@@ -310,11 +313,18 @@ def write_image(
     out = oiio.ImageOutput.create(fmt)
     if out is None:
         raise ImageError(f"{path}: cannot create a {fmt} writer ({oiio.geterror()})")
-    data = np.ascontiguousarray(quantize(pixels, dtype))
     try:
         if not out.open(path, spec):
             raise ImageError(f"{path}: cannot open for writing ({out.geterror()})")
-        if not out.write_image(data):
+        if dtype in _MAXVAL and fmt == "png":
+            # Quantised in strips of rows (the same bytes, scanline by
+            # scanline): no whole-map copies of an 8192^2 map's floats.
+            rows = max(1, _STRIP_VALUES // max(1, width * channels))
+            for y in range(0, height, rows):
+                strip = np.ascontiguousarray(quantize(pixels[y : y + rows], dtype))
+                if not out.write_scanlines(y, y + len(strip), 0, strip):
+                    raise ImageError(f"{path}: cannot write image ({out.geterror()})")
+        elif not out.write_image(np.ascontiguousarray(quantize(pixels, dtype))):
             raise ImageError(f"{path}: cannot write image ({out.geterror()})")
     finally:
         closed = out.close()

@@ -163,3 +163,27 @@ def test_lscm_and_stretch_are_exact_on_a_plane_and_conformal_on_a_cap():
     used, local = np.unique(s.faces[keep], return_inverse=True)
     l2, _ = stretch(s.vertices[used], lscm(s.vertices[used], local.reshape(-1, 3)), local.reshape(-1, 3))
     assert 1.0 < l2 < 1.05
+
+
+def test_merge_charts_stops_at_max_charts_and_unfolds_a_plane_isometrically():
+    """On a flat 8x8 grid cut into 16 square charts, merging stops at
+    max_charts (every union of a plane unfolds), or runs to one chart; each
+    merged chart is the plane itself (LSCM is exact on it: Sander L2 1)."""
+    from toonbake.unwrap import merge_charts, stretch
+
+    n = 8
+    x, y = np.meshgrid(np.arange(n + 1.0), np.arange(n + 1.0), indexing="ij")
+    v = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    a = (i * (n + 1) + j).ravel()
+    f = np.concatenate([np.stack([a, a + n + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + 1], 1)])
+    block = np.tile(((i // 2) * (n // 2) + j // 2).ravel(), 2)
+    # Each face its own UV triangle (the charts left unmerged keep these).
+    uv_faces = np.arange(3 * len(f)).reshape(-1, 3)
+    for compact in (False, True):
+        for limit, expected in ((4, 4), (0, 1)):
+            source, out, uv, count = merge_charts(v, f, block, f.reshape(-1), uv_faces, v[f.reshape(-1), :2], crease_angle=60.0, max_stretch=1.1, max_charts=limit, compact=compact)
+            assert count == expected
+            assert np.array_equal(v[source][out], v[f])
+            l2, _ = stretch(v[source], uv, out)
+            assert abs(l2 - 1.0) < 1e-9

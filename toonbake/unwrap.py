@@ -58,6 +58,24 @@ CHART_PRESETS = {
 #: Presets whose xatlas charts are then merged (:func:`merge_charts`), with
 #: the bound on each merged chart's L2 stretch.
 MERGE_STRETCH = {"auto": 1.1}
+#: Merging stops at this share of xatlas's own chart count (the first option
+#: set's): every merge past it makes larger, more ragged charts that pack
+#: worse (measured: merging to the end gives spot 17 charts at 0.554
+#: coverage, stopping at half 23 at 0.592). 0 merges while unions unfold.
+MERGE_TARGET = 0.5
+#: Merge order: the most compact union first (the smallest perimeter^2 /
+#: area), rather than the longest shared border; +1-6 points of coverage
+#: on the scans at the same count.
+MERGE_COMPACT = True
+#: Merged charts are packed again with xatlas's exhaustive placement at this
+#: bitmap size (0: not), BRUTE_STEPS bisection steps between the random
+#: placement's scale and BRUTE_REACH times it (see :func:`unwrap`).
+BRUTE_RESOLUTION = 512
+BRUTE_REACH = 1.25
+BRUTE_STEPS = 6
+#: Without bilinear's extra texel (which at the half-size bitmap would be two
+#: texels of the map): the gutter is the padding alone.
+BRUTE_VARIANT = {"rotate_charts_to_axis": True, "bilinear": False, "bruteForce": True}
 #: xatlas pack options tried in turn (the best layout is kept).
 PACK_VARIANTS = (
     {"rotate_charts_to_axis": True, "bilinear": True},
@@ -157,6 +175,7 @@ def unwrap(
     free.padding = 0
     free.texels_per_unit = 0.0
     best = None
+    first_count = None
     for fields in chart_options(charts):
         atlas = xatlas.Atlas()
         atlas.add_mesh(positions32, indices, normals32)
@@ -169,11 +188,13 @@ def unwrap(
         # Chart UVs in mesh units (xatlas normalised them by its atlas size).
         chart_uv = np.asarray(uv1, dtype=np.float64) * [atlas.width, atlas.height] / atlas.texels_per_unit
         candidate = (int(atlas.chart_count), source[np.asarray(vmap1, dtype=np.int64)], faces1, chart_uv)
+        if first_count is None:
+            first_count = candidate[0]
         if merge is not None:
             chart_of = np.empty(len(faces), dtype=np.int64)
             for c in range(atlas.get_mesh_chart_count(0)):
                 chart_of[np.asarray(atlas.get_mesh_chart(0, c).faces, dtype=np.int64)] = c
-            uv_source, faces1, chart_uv, count = merge_charts(vertices, faces, chart_of, candidate[1], faces1, chart_uv, crease_angle=crease_angle, max_stretch=merge)
+            uv_source, faces1, chart_uv, count = merge_charts(vertices, faces, chart_of, candidate[1], faces1, chart_uv, crease_angle=crease_angle, max_stretch=merge, max_charts=int(MERGE_TARGET * first_count), compact=MERGE_COMPACT)
             candidate = (count, uv_source, faces1, chart_uv)
         if best is None or candidate[0] < best[0]:
             best = candidate
@@ -187,12 +208,12 @@ def unwrap(
     pack_res = min(int(resolution), PACK_RESOLUTION)
     pack_pad = max(1, int(round(padding * pack_res / resolution)))
 
-    def pack(tpu: float, variant: dict):
+    def pack(tpu: float, variant: dict, res: int = pack_res, pad: int = pack_pad):
         packed = xatlas.Atlas()
         packed.add_uv_mesh(chart_uv32, chart_idx)
         options = xatlas.PackOptions()
-        options.resolution = pack_res
-        options.padding = pack_pad
+        options.resolution = res
+        options.padding = pad
         options.texels_per_unit = float(tpu)
         options.rotate_charts = True
         for key, value in variant.items():
@@ -200,11 +221,11 @@ def unwrap(
         packed.generate(xatlas.ChartOptions(), options)
         return packed
 
-    def layout(packed):
+    def layout(packed, res: int = pack_res):
         """The packed UVs scaled to reach the map's edges (uniformly, then
         the slack axis stretched by at most max_stretch), and that scale."""
         _, _, uvs = packed.get_mesh(0)
-        uvs = np.asarray(uvs, dtype=np.float64) * [packed.width / pack_res, packed.height / pack_res]
+        uvs = np.asarray(uvs, dtype=np.float64) * [packed.width / res, packed.height / res]
         extent = uvs.max(axis=0)
         fill = max((1.0 - margin) / extent.max(), 1.0)
         stretch = np.clip((1.0 - margin) / (extent * fill), 1.0, max_stretch)
@@ -237,16 +258,35 @@ def unwrap(
         if found is None:
             continue
         uvs, scale = layout(found[1])
-        # Chart area in map units: the covered fraction of the map.
-        c = uvs[np.asarray(found[1].get_mesh(0)[1], dtype=np.int64).reshape(-1, 3)]
-        covered = 0.5 * np.abs((c[:, 1, 0] - c[:, 0, 0]) * (c[:, 2, 1] - c[:, 0, 1]) - (c[:, 1, 1] - c[:, 0, 1]) * (c[:, 2, 0] - c[:, 0, 0])).sum()
+        covered = _covered(uvs, found[1])
         if best is None or covered > best[0]:
-            best = (covered, found[0] * scale, found[1], uvs)
+            best = (covered, found[0] * scale * resolution / pack_res, found[1], uvs, variant, found[0])
+    if best is not None and merge is not None and BRUTE_RESOLUTION:
+        # Merged charts are few, large and ragged: the packer's random
+        # placement leaves wide gaps between them; its exhaustive search
+        # closes some (suzanne +3, homer at 6000 faces +2 points of
+        # coverage) but costs ~70x (9 s a try at 1024^2 for 23 charts). So
+        # search at a coarser bitmap, the gutter scaled to match, a few
+        # bisection steps above the scale the random placement reached.
+        res = min(BRUTE_RESOLUTION, pack_res)
+        pad = max(1, int(round(pack_pad * res / pack_res)))
+        variant = BRUTE_VARIANT
+        lo, hi = best[5] * res / pack_res, best[5] * res / pack_res * BRUTE_REACH
+        for _ in range(BRUTE_STEPS):
+            mid = 0.5 * (lo + hi)
+            packed = pack(mid, variant, res, pad)
+            if packed.atlas_count == 1:
+                lo = mid
+                uvs, scale = layout(packed, res)
+                covered = _covered(uvs, packed)
+                if covered > best[0]:
+                    best = (covered, mid * scale * resolution / res, packed, uvs, variant, best[5])
+            else:
+                hi = mid
     if best is None:
         raise MeshError(f"--size {resolution}: xatlas could not pack the low mesh's {chart_count} charts into a {pack_res}x{pack_res} map; use a larger --size or fewer --faces")
-    _, tpu, packed, uvs = best
+    _, tpu, packed, uvs, _, _ = best
     vmap2, out_faces, _ = packed.get_mesh(0)
-    tpu *= resolution / pack_res
     return Unwrapped(
         source=uv_source[np.asarray(vmap2, dtype=np.int64)],
         faces=np.asarray(out_faces, dtype=np.int64).reshape(-1, 3),
@@ -255,6 +295,12 @@ def unwrap(
         texels_per_unit=float(tpu),
         utilization=float(packed.utilization),
     )
+
+
+def _covered(uvs: np.ndarray, packed) -> float:
+    """The charts' area in map units: the covered fraction of the map."""
+    c = uvs[np.asarray(packed.get_mesh(0)[1], dtype=np.int64).reshape(-1, 3)]
+    return float(np.abs(_signed_areas(c.reshape(-1, 2), np.arange(3 * len(c)).reshape(-1, 3))).sum())
 
 
 def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -449,14 +495,17 @@ class _Patches:
         return corner, source, uv
 
 
-def merge_charts(vertices, faces, chart_of, uv_source, uv_faces, uv, *, crease_angle: float, max_stretch: float):
+def merge_charts(vertices, faces, chart_of, uv_source, uv_faces, uv, *, crease_angle: float, max_stretch: float, max_charts: int = 0, compact: bool = False):
     """Fewer charts: merge adjacent charts while the union still unfolds.
 
     Greedy, in the order of the longest shared border relative to the
-    smaller chart's size (sqrt of its area), each union is re-flattened by
-    :func:`lscm` and kept if it is one piece with no flipped face, no
-    crossing border and Sander L2 stretch <= ``max_stretch``. Crease edges
-    (over ``crease_angle``) never join charts, so they stay seams.
+    smaller chart's size (sqrt of its area), or with ``compact`` of the
+    union's 3D perimeter^2 / area (the most compact union first), each
+    union is re-flattened by :func:`lscm` and kept if it is one piece with no
+    flipped face, no crossing border and Sander L2 stretch <=
+    ``max_stretch``; merging stops once ``max_charts`` charts are left.
+    Crease edges (over ``crease_angle``) never join charts, so they stay
+    seams.
 
     chart_of : (F,) int64 chart of each face; uv_source (n,), uv_faces
     (F, 3), uv (n, 2): the charts' UV mesh (input vertex of each UV vertex,
@@ -475,17 +524,27 @@ def merge_charts(vertices, faces, chart_of, uv_source, uv_faces, uv, *, crease_a
     border = {c: {} for c in members}
     for (x, y), length in zip(key.tolist(), shared_length.tolist()):
         border[x][y] = border[y][x] = length
+    # Each chart's 3D perimeter: its faces' edges less the edges joining
+    # two of its faces (seen once from each side).
+    edges = np.linalg.norm(np.roll(vertices[faces], -1, axis=1) - vertices[faces], axis=2).sum(axis=1)
+    inner = ca == cb
+    perimeter = np.bincount(chart_of, weights=edges, minlength=len(members)) - np.bincount(ca[inner], weights=patches.edge_length[inner], minlength=len(members))
+    perimeter = dict(enumerate(perimeter.tolist()))
     version = dict.fromkeys(members, 0)
     heap = []
 
     def push(x, y):
         x, y = min(x, y), max(x, y)
-        heapq.heappush(heap, (-border[x][y] / np.sqrt(min(area[x], area[y])), x, y, version[x], version[y]))
+        if compact:
+            priority = (perimeter[x] + perimeter[y] - 2 * border[x][y]) ** 2 / (area[x] + area[y])
+        else:
+            priority = -border[x][y] / np.sqrt(min(area[x], area[y]))
+        heapq.heappush(heap, (priority, x, y, version[x], version[y]))
 
     for x, y in key.tolist():
         push(x, y)
     flat = {}
-    while heap:
+    while heap and len(members) > max_charts:
         _, x, y, vx, vy = heapq.heappop(heap)
         if x not in members or y not in members or version[x] != vx or version[y] != vy:
             continue  # stale: one of the two changed since
@@ -493,6 +552,7 @@ def merge_charts(vertices, faces, chart_of, uv_source, uv_faces, uv, *, crease_a
         result = patches.flatten(union, max_stretch)
         if result is None:
             continue
+        perimeter[x] += perimeter.pop(y) - 2 * border[x][y]
         members[x], area[x], flat[x] = union, area[x] + area[y], result
         del members[y], area[y]
         flat.pop(y, None)

@@ -141,7 +141,7 @@ def _charts(value):
 )
 @click.option("--miss-mask", type=click.Path(dir_okay=False), help="Also write a PNG of each texel's missed-sample fraction.")
 @crease_angle_option("Where normals are computed (HIGH without normals; chart seams), faces meeting at more than this many degrees are not smoothed together.")
-@click.option("--charts", default="xatlas", show_default=True, callback=lambda ctx, param, value: _charts(value), help="Unwrapping (no UVs in the low mesh): xatlas (its defaults), grown (10-45% fewer charts on scans, more UV stretch), fewer (tries more chart options, slower), auto (xatlas's charts merged while they unfold with Sander L2 stretch <= 1.1: half the charts or fewer on scans, but 1-11 points less map coverage, so not the default), or a number: xatlas's chart max_cost (larger: fewer charts). Creases are seams whichever.")
+@click.option("--charts", default="xatlas", show_default=True, callback=lambda ctx, param, value: _charts(value), help="Unwrapping (no UVs in the low mesh): xatlas (its defaults), grown (10-45% fewer charts on scans, more UV stretch), fewer (tries more chart options, slower), auto (xatlas's charts merged, most compact union first, while they unfold with Sander L2 stretch <= 1.1, down to half as many: on scans 3-8 points less map coverage, except suzanne +3, so not the default), or a number: xatlas's chart max_cost (larger: fewer charts). Creases are seams whichever.")
 @click.option("--out-dir", type=click.Path(file_okay=False), default=".", show_default=True, help="Folder for the outputs (created if missing).")
 @click.option("--name", help="Output name stem [default: HIGH's file stem].")
 @threads_option

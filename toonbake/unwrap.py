@@ -260,7 +260,7 @@ def unwrap(
         uvs, scale = layout(found[1])
         covered = _covered(uvs, found[1])
         if best is None or covered > best[0]:
-            best = (covered, found[0] * scale * resolution / pack_res, found[1], uvs, variant, found[0])
+            best = (covered, found[0] * scale * (resolution / pack_res), found[1], uvs, variant, found[0])
     if best is not None and merge is not None and BRUTE_RESOLUTION:
         # Merged charts are few, large and ragged: the packer's random
         # placement leaves wide gaps between them; its exhaustive search
@@ -280,7 +280,7 @@ def unwrap(
                 uvs, scale = layout(packed, res)
                 covered = _covered(uvs, packed)
                 if covered > best[0]:
-                    best = (covered, mid * scale * resolution / res, packed, uvs, variant, best[5])
+                    best = (covered, mid * scale * (resolution / res), packed, uvs, variant, best[5])
             else:
                 hi = mid
     if best is None:

@@ -66,6 +66,9 @@ MERGE_TARGET = 0.5
 #: area), rather than the longest shared border; +1-6 points of coverage
 #: on the scans at the same count.
 MERGE_COMPACT = True
+#: Merged charts are packed by toonbake's own packer (toonbake.packing),
+#: the others by xatlas's.
+OWN_PACKER = True
 #: xatlas pack options tried in turn (the best layout is kept).
 PACK_VARIANTS = (
     {"rotate_charts_to_axis": True, "bilinear": True},
@@ -261,6 +264,8 @@ def unwrap_objects(
         if best is None or count < best[0]:
             best = (count, meshes)
     charts, chart_meshes = best
+    if merge is not None and OWN_PACKER:
+        return _pack_own(chart_meshes, charts, resolution=resolution, padding=padding, max_stretch=max_stretch)
 
     # Packing cost grows with the resolution (0.2 s a try at 2048^2); the
     # layout does not need texel precision beyond 1024, so larger maps are
@@ -355,6 +360,32 @@ def unwrap_objects(
             )
         )
     return out
+
+
+def _pack_own(chart_meshes, charts: int, *, resolution: int, padding: int, max_stretch: float) -> list[Unwrapped]:
+    """The objects' charts packed together by :func:`toonbake.packing.pack_charts`."""
+    from toonbake.packing import pack_charts
+
+    sizes = [len(uv) for _, uv, _ in chart_meshes]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    uv = np.concatenate([np.asarray(uv, dtype=np.float64) for _, uv, _ in chart_meshes])
+    faces = np.concatenate([np.asarray(f, dtype=np.int64) + o for (_, _, f), o in zip(chart_meshes, offsets)])
+    packed = pack_charts(uv, faces, resolution=resolution, padding=padding, max_stretch=max_stretch)
+    if packed is None:
+        raise MeshError(
+            f"--size {resolution}: the low mesh's {charts} charts fit no {resolution}x{resolution} map; use a larger --size or fewer --faces"
+        )
+    return [
+        Unwrapped(
+            source=uv_source,
+            faces=np.asarray(f, dtype=np.int64),
+            uvs=packed.uvs[offsets[m] : offsets[m + 1]],
+            charts=charts,
+            texels_per_unit=packed.texels_per_unit,
+            utilization=packed.coverage,
+        )
+        for m, (uv_source, _, f) in enumerate(chart_meshes)
+    ]
 
 
 def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:

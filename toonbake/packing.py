@@ -1,0 +1,398 @@
+"""Packing UV charts onto one square map: toonbake's own packer (pure
+numpy/scipy), used for merged charts (``--charts auto``).
+
+Merged charts are few, large and ragged; xatlas's packer places them by
+random trials and leaves wide gaps. Here each chart is turned to its
+minimum-area bounding rectangle (rotating calipers on its convex hull),
+rasterised conservatively (every texel its triangles touch) and placed
+largest first on an occupancy bitmap, at whichever of 0/90/180/270 degrees
+and free position keeps the packed square smallest (then the chart's far
+corner nearest the origin), so small charts nest in the concavities of
+large ones. Charts are turned, never mirrored: a mirror would flip the
+tangent frame. Placed charts occupy their mask dilated by the gutter (a
+square of side 2*gutter+1), so between two charts' texels lie at least
+``gutter`` free ones. The search is a compiled scan (:mod:`toonbake.jit`)
+that skips each occupied run at once (an FFT cross-correlation of the
+occupancy and the mask gives the same positions, 3-5x slower). The scale
+(texels per mesh unit) is the largest at which everything fits, found by
+bisection on a coarse bitmap, then refined on a finer one, whose layout is
+scaled to reach the map's edges.
+
+Conventions: a mask's ``[i, j]`` is the texel ``x in [i, i+1), y in [j,
+j+1)`` (axis 0 is u); texel coordinates have their origin at the map's
+corner where u = v = 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from toonbake.jit import kernel
+
+#: Bitmap sides the scale is searched at, coarse then fine (capped at the
+#: map's resolution): the coarse one's FFTs cost a sixth of the fine one's.
+SEARCH_GRID = 256
+FINE_GRID = 512
+#: Bisection steps on the coarse bitmap; refinement tries on the fine one.
+SEARCH_STEPS = 7
+FINE_STEPS = 4
+
+
+@dataclass(frozen=True)
+class Packed:
+    """A packing.
+
+    uvs : (n, 2) float64 in [0, 1], every UV vertex's packed position
+    texels_per_unit : texels of the ``resolution`` map per mesh unit (the
+        geometric mean of u and v where the slack axis was stretched)
+    coverage : the charts' area over the map's
+    """
+
+    uvs: np.ndarray
+    texels_per_unit: float
+    coverage: float
+
+
+def chart_labels(faces: np.ndarray, n: int) -> np.ndarray:
+    """(n,) int64 chart of each of the n UV vertices (vertices joined by
+    faces), numbered by each chart's lowest vertex."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    a = faces.reshape(-1)
+    b = np.roll(faces, -1, axis=1).reshape(-1)
+    labels = connected_components(sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)[1]
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    return np.argsort(np.argsort(first))[inverse].astype(np.int64)
+
+
+def min_area_angle(points: np.ndarray) -> float:
+    """The angle (radians) to turn ``points`` (k, 2) by so that their
+    minimum-area bounding rectangle is axis-aligned: one of the convex
+    hull's edge directions (rotating calipers), the first on a tie; 0 for
+    fewer than 3 points or collinear ones."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if len(points) < 3:
+        return 0.0
+    try:
+        hull = points[ConvexHull(points).vertices]
+    except QhullError:
+        return 0.0
+    edge = np.roll(hull, -1, axis=0) - hull
+    theta = np.arctan2(edge[:, 1], edge[:, 0])
+    c, s = np.cos(theta), np.sin(theta)
+    # Hull points in each edge's frame: x along the edge, y across it.
+    x = c[:, None] * hull[None, :, 0] + s[:, None] * hull[None, :, 1]
+    y = -s[:, None] * hull[None, :, 0] + c[:, None] * hull[None, :, 1]
+    area = np.ptp(x, axis=1) * np.ptp(y, axis=1)
+    return float(-theta[int(np.argmin(area))])
+
+
+def rotate(points: np.ndarray, angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return points @ np.array([[c, s], [-s, c]])
+
+
+def touched(triangles: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(W, H) bool: the texels whose square meets one of ``triangles``
+    (T, 3, 2) float64 in texel coordinates (conservative rasterisation)."""
+    mask = np.zeros(shape, dtype=np.bool_)
+    _touch(np.ascontiguousarray(triangles, dtype=np.float64), mask)
+    return mask
+
+
+@kernel
+def _touch(triangles, mask):
+    """Separating axes: each triangle's box, then its edges' normals (the
+    square's farthest corner along each inward normal must not lie outside
+    the edge). Either winding; a degenerate face touches what its segment
+    does."""
+    w, h = mask.shape
+    for t in range(triangles.shape[0]):
+        tri = triangles[t]
+        e1x, e1y = tri[1, 0] - tri[0, 0], tri[1, 1] - tri[0, 1]
+        e2x, e2y = tri[2, 0] - tri[0, 0], tri[2, 1] - tri[0, 1]
+        sign = -1.0 if e1x * e2y - e1y * e2x < 0 else 1.0
+        i0 = max(0, int(np.floor(min(tri[0, 0], tri[1, 0], tri[2, 0]))))
+        i1 = min(w - 1, int(np.floor(max(tri[0, 0], tri[1, 0], tri[2, 0]))))
+        j0 = max(0, int(np.floor(min(tri[0, 1], tri[1, 1], tri[2, 1]))))
+        j1 = min(h - 1, int(np.floor(max(tri[0, 1], tri[1, 1], tri[2, 1]))))
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                inside = True
+                for e in range(3):
+                    px, py = tri[e, 0], tri[e, 1]
+                    nx = (py - tri[(e + 1) % 3, 1]) * sign
+                    ny = (tri[(e + 1) % 3, 0] - px) * sign
+                    half = 0.5 * (abs(nx) + abs(ny))
+                    if nx * (i + 0.5 - px) + ny * (j + 0.5 - py) + half < -1e-9 * half:
+                        inside = False
+                        break
+                if inside:
+                    mask[i, j] = True
+
+
+def _dilate(mask: np.ndarray, gutter: int) -> np.ndarray:
+    """``mask`` grown by ``gutter`` texels on every side (square element),
+    in a frame ``gutter`` texels larger on each side."""
+    from scipy.ndimage import maximum_filter
+
+    out = np.zeros((mask.shape[0] + 2 * gutter, mask.shape[1] + 2 * gutter), dtype=bool)
+    out[gutter : gutter + mask.shape[0], gutter : gutter + mask.shape[1]] = mask
+    return maximum_filter(out, size=2 * gutter + 1, mode="constant") if gutter else out
+
+
+class _Charts:
+    """The charts of a UV mesh in their canonical pose: turned to the
+    minimum-area rectangle, corner at the origin, at the surface's scale."""
+
+    def __init__(self, uv: np.ndarray, faces: np.ndarray):
+        label = chart_labels(faces, len(uv))
+        self.count = int(label.max()) + 1
+        face_chart = label[faces[:, 0]]
+        self.vertices = [np.flatnonzero(label == c) for c in range(self.count)]
+        self.pose = np.empty_like(uv)
+        self.faces = []
+        area = np.zeros(self.count)
+        for c, members in enumerate(self.vertices):
+            local = np.full(len(uv), -1, dtype=np.int64)
+            local[members] = np.arange(len(members))
+            f = local[faces[face_chart == c]]
+            p = rotate(uv[members], min_area_angle(uv[members]))
+            self.pose[members] = p - p.min(axis=0)
+            e1, e2 = p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]]
+            area[c] = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+            self.faces.append(f)
+        self.area = area
+        # Largest first (the first chart on a tie).
+        # Largest area first (the first chart on a tie); measured against
+        # the largest box or the longest side first: 1-4 points more
+        # coverage on the scans.
+        self.order = np.argsort(-area, kind="stable")
+
+
+@kernel
+def _cost(x, y, w, h, ex, ey, grid):
+    """A position's cost: the packed square's side, then the chart's far
+    corner's (max(x + w, y + h)), then x + y; it grows with x and with y."""
+    return (max(max(ex, x + w), max(ey, y + h)) * 2 * grid + max(x + w, y + h)) * 2 * grid + x + y
+
+
+@kernel
+def _best_position(run, cells, w, h, ex, ey, bound):
+    """The free position of the mask ``cells`` ((k, 2) int64, its box w x h)
+    with the lowest :func:`_cost` (the first in x-major order on a tie), if
+    below ``bound``: (cost, x, y), or (bound, -1, -1). ``run`` (G, G) int32
+    is the occupancy as the length of the occupied run starting at each
+    texel upwards (0: free). The cost grows with x and with y, so a column's
+    scan stops at its first free position or at one no better than the
+    best so far; a position refused at an occupied cell moves up past that
+    cell's run (every position in between collides there too)."""
+    grid = run.shape[0]
+    best, bx, by = bound, -1, -1
+    for x in range(grid - w + 1):
+        if _cost(x, 0, w, h, ex, ey, grid) >= best:
+            break
+        y = 0
+        while y <= grid - h:
+            cost = _cost(x, y, w, h, ex, ey, grid)
+            if cost >= best:
+                break
+            skip = 0
+            for c in range(cells.shape[0]):
+                skip = run[x + cells[c, 0], y + cells[c, 1]]
+                if skip:
+                    break
+            if skip == 0:
+                best, bx, by = cost, x, y
+                break
+            y += skip
+    return best, bx, by
+
+
+@kernel
+def _runs(occupied, run, x0, x1):
+    """``run`` of the columns x0 <= x < x1 from ``occupied`` (see
+    :func:`_best_position`)."""
+    h = occupied.shape[1]
+    for x in range(x0, x1):
+        r = 0
+        for y in range(h - 1, -1, -1):
+            r = r + 1 if occupied[x, y] else 0
+            run[x, y] = r
+
+
+def _cells(mask: np.ndarray) -> np.ndarray:
+    """(k, 2) int64 the mask's texels, its border first (a collision is
+    usually found there)."""
+    from scipy.ndimage import binary_erosion
+
+    inner = binary_erosion(mask, border_value=0)
+    return np.concatenate([np.argwhere(mask & ~inner), np.argwhere(inner)]).astype(np.int64)
+
+
+def _turned(cells: np.ndarray, size, turns: int) -> np.ndarray:
+    """``cells`` of a mask of ``size`` (W, H) as those of np.rot90(mask, turns)."""
+    w, h = int(size[0]), int(size[1])
+    for _ in range(turns):
+        cells = np.stack([h - 1 - cells[:, 1], cells[:, 0]], axis=1)
+        w, h = h, w
+    return np.ascontiguousarray(cells)
+
+
+def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int):
+    """Pack every chart at ``scale`` texels per unit on a ``grid`` square
+    bitmap; None if one does not fit, else each chart's vertices in texel
+    coordinates (chart: (k, 2) float64) and the packed extent (x, y)."""
+    occupied = np.zeros((grid, grid), dtype=np.bool_)
+    occupied[:margin], occupied[grid - margin :] = True, True
+    occupied[:, :margin], occupied[:, grid - margin :] = True, True
+    run = np.zeros((grid, grid), dtype=np.int32)
+    _runs(occupied, run, 0, grid)
+    extent = np.array([margin, margin])
+    placement = {}
+    never = np.iinfo(np.int64).max
+    for c in charts.order.tolist():
+        p = charts.pose[charts.vertices[c]] * scale
+        reach = p.max(axis=0)
+        size = np.floor(reach).astype(np.int64) + 1
+        if size.max() > grid - 2 * margin:
+            return None
+        # Centred in its box: no vertex on the box's edge, whichever turn.
+        p = p + 0.5 * (size - reach)
+        mask = touched(p[charts.faces[c]], (int(size[0]), int(size[1])))
+        best = (never, -1, -1, 0)
+        cells = _cells(mask)
+        for turns in range(4):
+            w, h = (mask.shape[0], mask.shape[1]) if turns % 2 == 0 else (mask.shape[1], mask.shape[0])
+            turned = _turned(cells, mask.shape, turns)
+            cost, x, y = _best_position(run, turned, w, h, extent[0], extent[1], best[0])
+            if x >= 0:
+                best = (cost, x, y, turns)
+        _, x, y, turns = best
+        if x < 0:
+            return None
+        m = np.rot90(mask, turns)
+        grown = _dilate(m, gutter)
+        x0, y0 = x - gutter, y - gutter
+        sx, sy = max(0, -x0), max(0, -y0)
+        ex, ey = min(grown.shape[0], grid - x0), min(grown.shape[1], grid - y0)
+        occupied[x0 + sx : x0 + ex, y0 + sy : y0 + ey] |= grown[sx:ex, sy:ey]
+        _runs(occupied, run, x0 + sx, x0 + ex)
+        extent = np.maximum(extent, [x + m.shape[0], y + m.shape[1]])
+        for _ in range(turns):
+            # A quarter turn anticlockwise inside the box, as np.rot90 turns
+            # the mask: (x, y) -> (H - y, x), the box now H x W.
+            p = np.stack([size[1] - p[:, 1], p[:, 0]], axis=1)
+            size = size[::-1]
+        placement[c] = p + [x, y]
+    return placement, extent
+
+
+def pack_charts(
+    uv: np.ndarray,
+    faces: np.ndarray,
+    *,
+    resolution: int,
+    padding: int,
+    max_stretch: float = 1.2,
+    search_grid: int | None = None,
+    fine_grid: int | None = None,
+) -> Packed | None:
+    """Pack the charts of a UV mesh onto a ``resolution``-square map with
+    ``padding`` free texels between charts.
+
+    uv : (n, 2) float64 charts at the surface's scale (mesh units); faces
+    (F, 3) int64 into uv; a chart is a set of vertices joined by faces.
+    The packed square is scaled to reach the map's far edges (uniformly,
+    then its slack axis stretched by at most ``max_stretch``). Returns None
+    when the charts fit at no scale."""
+    uv = np.asarray(uv, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    search_grid = SEARCH_GRID if search_grid is None else search_grid
+    fine_grid = FINE_GRID if fine_grid is None else fine_grid
+    charts = _Charts(uv, faces)
+    total = float(charts.area.sum())
+    if not total > 0:
+        return None
+
+    def attempt(scale, grid):
+        if grid == resolution:
+            # The map itself: its conservative texels are the bitmap's, so
+            # the gutter is the padding, and the layout stays on the texel
+            # grid (no scaling to the edges, which would move charts
+            # across texel borders).
+            gutter, fill = padding, False
+        else:
+            # Charts whose bitmap texels are g apart are at least g bitmap
+            # texels apart, but their texels on a k-times finer map can be
+            # as close as g*k - 2 free ones (either chart may touch one
+            # more at its edge): g*k > padding + 1.
+            gutter, fill = int((padding + 1) * grid // resolution) + 1, True
+        margin = (gutter + 1) // 2
+        placed = _place(charts, scale, grid, gutter, margin)
+        if placed is None:
+            return None
+        placement, extent = placed
+        stretch = np.ones(2)
+        if fill:
+            # Scale up to the far edges: gaps only widen.
+            stretch = (
+                (grid - margin)
+                / float(extent.max())
+                * np.clip(extent.max() / extent.astype(np.float64), 1.0, max_stretch)
+            )
+        effective = scale * float(np.sqrt(stretch.prod()))
+        return effective * resolution / grid, (placement, grid, stretch)
+
+    # Coarse: bisection between a scale that fills the map completely
+    # (never fits) and a fraction of it, for a first estimate.
+    grid = min(search_grid, resolution)
+    top = np.sqrt(grid * grid / total)
+    lo, hi = 0.3 * top, top
+    best = None
+    for _ in range(SEARCH_STEPS):
+        mid = 0.5 * (lo + hi)
+        found = attempt(mid, grid)
+        if found is None:
+            hi = mid
+        else:
+            lo = mid
+            if best is None or found[0] > best[0]:
+                best = found
+    if best is None:
+        for scale in 0.3 * top * 0.5 ** np.arange(1, 8):
+            best = attempt(scale, grid)
+            if best is not None:
+                break
+        if best is None:
+            return None
+    # Fine: bisection about the coarse estimate on the finer bitmap, whose
+    # layout is the one returned; lower down if nothing fits there.
+    fine = min(fine_grid, resolution)
+    if fine > grid:
+        start = best[0] * fine / resolution
+        coarse, best = best, None
+        for lo, hi in ((0.9 * start, 1.15 * start), (0.5 * start, 0.9 * start)):
+            for _ in range(FINE_STEPS):
+                mid = 0.5 * (lo + hi)
+                found = attempt(mid, fine)
+                if found is None:
+                    hi = mid
+                else:
+                    lo = mid
+                    if best is None or found[0] > best[0]:
+                        best = found
+            if best is not None:
+                break
+        best = best or coarse
+    tpu, (placement, grid, stretch) = best
+    texel = np.empty_like(uv)
+    for c, p in placement.items():
+        texel[charts.vertices[c]] = p
+    return Packed(
+        uvs=texel * stretch / grid, texels_per_unit=float(tpu), coverage=float(total * tpu * tpu / resolution**2)
+    )

@@ -124,7 +124,8 @@ STAGES = {
         "ao",
         "curvature",  # the maps as plug-ins, and the two whose samples need rays or the high mesh's curvature
         "unwrap",
-        "simplify",  # bake's "prepare the low mesh": decimate, then unwrap (groups does both per object)
+        "packing",
+        "simplify",  # bake's "prepare the low mesh": decimate, then unwrap and pack (groups does both per object)
         "groups",
         "udim",  # --match names and UDIM tiles: bake() per group / per tile, and bake() asks them back
         "bakefiles",  # write_bake: the files of a BakeResult

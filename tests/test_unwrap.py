@@ -184,8 +184,128 @@ def test_merge_charts_stops_at_max_charts_and_unfolds_a_plane_isometrically():
     uv_faces = np.arange(3 * len(f)).reshape(-1, 3)
     for compact in (False, True):
         for limit, expected in ((4, 4), (0, 1)):
-            source, out, uv, count = merge_charts(v, f, block, f.reshape(-1), uv_faces, v[f.reshape(-1), :2], crease_angle=60.0, max_stretch=1.1, max_charts=limit, compact=compact)
+            source, out, uv, count = merge_charts(
+                v,
+                f,
+                block,
+                f.reshape(-1),
+                uv_faces,
+                v[f.reshape(-1), :2],
+                crease_angle=60.0,
+                max_stretch=1.1,
+                max_charts=limit,
+                compact=compact,
+            )
             assert count == expected
             assert np.array_equal(v[source][out], v[f])
             l2, _ = stretch(v[source], uv, out)
             assert abs(l2 - 1.0) < 1e-9
+
+
+def test_touched_texels_are_the_squares_a_triangle_meets():
+    """Conservative rasterisation over half-open texels [i, i+1) x [j,
+    j+1): a texel-aligned square [1, 3] x [2, 4] meets texels 1-3 by 2-4
+    (its far edges count); a thin sliver covers no texel centre but every
+    texel it passes through."""
+    from toonbake.packing import touched
+
+    square = np.array([[[1.0, 2.0], [3.0, 2.0], [3.0, 4.0]], [[1.0, 2.0], [3.0, 4.0], [1.0, 4.0]]])
+    mask = touched(square, (6, 6))
+    expected = np.zeros((6, 6), dtype=bool)
+    expected[1:4, 2:5] = True
+    assert np.array_equal(mask, expected)
+    # Clockwise winding is the same triangle.
+    assert np.array_equal(touched(square[:, ::-1], (6, 6)), expected)
+    sliver = np.array([[[0.2, 0.5], [5.8, 0.55], [5.8, 0.56]]])
+    m = touched(sliver, (6, 2))
+    assert m[:, 0].all() and not m[:, 1].any()
+
+
+def test_touched_is_conservative_and_tight_on_random_triangles():
+    """Every point of a triangle lies in a touched texel, and every touched
+    texel's square (grown by a hair, for the samples' spacing) holds one."""
+    from toonbake.packing import touched
+
+    rng = np.random.default_rng(3)
+    a, b = np.meshgrid(np.linspace(0, 1, 401), np.linspace(0, 1, 401))
+    keep = a + b <= 1
+    a, b = a[keep], b[keep]
+    for _ in range(20):
+        t = rng.uniform(0.5, 9.5, size=(1, 3, 2))
+        mask = touched(t, (10, 10))
+        p = t[0, 0] * (1 - a - b)[:, None] + t[0, 1] * a[:, None] + t[0, 2] * b[:, None]
+        assert mask[np.floor(p[:, 0]).astype(int), np.floor(p[:, 1]).astype(int)].all()
+        near = np.zeros_like(mask)
+        for dx in (-0.03, 0.03):
+            for dy in (-0.03, 0.03):
+                q = np.clip(np.floor(p + [dx, dy]).astype(int), 0, 9)
+                near[q[:, 0], q[:, 1]] = True
+        assert not (mask & ~near).any()
+
+
+def test_min_area_angle_aligns_a_turned_rectangle():
+    """The minimum-area rectangle of a turned 3 x 1 rectangle (and points
+    inside it) is the rectangle itself: area 3 after turning back."""
+    from toonbake.packing import min_area_angle, rotate
+
+    rng = np.random.default_rng(0)
+    box = np.concatenate([[[0, 0], [3, 0], [3, 1], [0, 1]], rng.uniform([0, 0], [3, 1], size=(30, 2))])
+    for theta in (0.0, 0.3, 1.2, -2.0):
+        p = rotate(box, theta) + [5.0, -2.0]
+        q = rotate(p, min_area_angle(p))
+        assert abs(np.ptp(q, axis=0).prod() - 3.0) < 1e-9
+
+
+def _charts_for_packing():
+    """Twelve charts of assorted sizes and shapes (L-shapes, strips,
+    triangles), each its own vertices, at the surface's scale."""
+    rng = np.random.default_rng(7)
+    uv, faces = [], []
+    ell = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 3], [0, 3], [1, 0], [0, 1]], dtype=np.float64)
+    ell_faces = np.array([[0, 6, 7], [6, 3, 7], [6, 1, 2], [6, 2, 3], [7, 3, 4], [7, 4, 5]])
+    strip = np.array([[0, 0], [4, 0], [4, 0.5], [0, 0.5]], dtype=np.float64)
+    tri = np.array([[0, 0], [1, 0], [0.3, 0.8]])
+    for k in range(12):
+        shape, f = [(ell, ell_faces), (strip, np.array([[0, 1, 2], [0, 2, 3]])), (tri, np.array([[0, 1, 2]]))][k % 3]
+        p = shape * rng.uniform(0.3, 1.5) + rng.uniform(-5, 5, size=2)
+        faces.append(f + sum(len(u) for u in uv))
+        uv.append(p)
+    return np.concatenate(uv), np.concatenate(faces)
+
+
+def test_pack_charts_keeps_charts_apart_inside_the_map_unmirrored_and_deterministic():
+    """At the map's resolution the conservative texels of every chart,
+    dilated by the padding, meet no other chart's; all UVs lie in [0, 1];
+    each chart keeps its shape up to a turn (no mirror: signed areas keep
+    their sign), one uniform scale and the slack axis's stretch; the
+    coverage reported is the charts' area at that scale; reruns give the
+    same bytes."""
+    from scipy.ndimage import maximum_filter
+
+    from toonbake.packing import chart_labels, pack_charts, touched
+
+    uv, faces = _charts_for_packing()
+    for resolution, padding in ((256, 2), (1024, 4)):
+        packed = pack_charts(uv, faces, resolution=resolution, padding=padding)
+        assert packed.uvs.min() >= 0 and packed.uvs.max() <= 1
+        label = chart_labels(faces, len(uv))
+        face_chart = label[faces[:, 0]]
+        assert label.max() + 1 == 12
+        claimed = np.zeros((resolution, resolution), dtype=bool)
+        for c in range(12):
+            mine = touched(packed.uvs[faces[face_chart == c]] * resolution, (resolution, resolution))
+            assert not (mine & claimed).any()
+            claimed |= maximum_filter(mine, size=2 * padding + 1, mode="constant")
+        before, after = uv[faces], packed.uvs[faces]
+
+        def signed(t):
+            e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+            return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+        assert np.array_equal(np.sign(signed(before)), np.sign(signed(after)))
+        # Area ratios: one scale for all, times at most 1.2 (the slack axis).
+        ratio = signed(after) / signed(before) * (resolution / packed.texels_per_unit) ** 2
+        assert ratio.min() > 0.999 / 1.2 and ratio.max() < 1.2 * 1.001
+        assert abs(packed.coverage - np.abs(signed(before)).sum() * (packed.texels_per_unit / resolution) ** 2) < 1e-12
+        again = pack_charts(uv, faces, resolution=resolution, padding=padding)
+        assert again.uvs.tobytes() == packed.uvs.tobytes()

@@ -97,8 +97,9 @@ def rotate(points: np.ndarray, angle: float) -> np.ndarray:
 
 
 def touched(triangles: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """(W, H) bool: the texels whose square meets one of ``triangles``
-    (T, 3, 2) float64 in texel coordinates (conservative rasterisation)."""
+    """(W, H) bool: the texels whose (half-open) square meets one of
+    ``triangles`` (T, 3, 2) float64 in texel coordinates (conservative
+    rasterisation)."""
     mask = np.zeros(shape, dtype=np.bool_)
     _touch(np.ascontiguousarray(triangles, dtype=np.float64), mask)
     return mask

@@ -224,6 +224,11 @@ def unwrap_objects(
         atlas.generate(copts, free)
         if first_count is None:
             first_count = int(atlas.chart_count)
+        raw = [atlas.get_mesh_chart_count(m) for m in range(len(inputs))]
+        # Each object's share of the merge target, by its share of xatlas's charts.
+        targets = [int(MERGE_TARGET * first_count * r / max(1, atlas.chart_count)) for r in raw]
+        if merge is not None and best is not None and sum(min(r, t) for r, t in zip(raw, targets)) >= best[0]:
+            continue  # merging stops at the target: this set cannot end with fewer charts (merging costs seconds)
         count, meshes = 0, []
         for m, (vertices, faces) in enumerate(inputs):
             vmap1, faces1, uv1 = atlas.get_mesh(m)
@@ -235,8 +240,6 @@ def unwrap_objects(
                 chart_of = np.empty(len(faces), dtype=np.int64)
                 for c in range(atlas.get_mesh_chart_count(m)):
                     chart_of[np.asarray(atlas.get_mesh_chart(m, c).faces, dtype=np.int64)] = c
-                # Each object's share of the target, by its share of xatlas's charts.
-                target = int(MERGE_TARGET * first_count * atlas.get_mesh_chart_count(m) / max(1, atlas.chart_count))
                 uv_source, faces1, chart_uv, n = merge_charts(
                     vertices,
                     faces,
@@ -246,7 +249,7 @@ def unwrap_objects(
                     chart_uv,
                     crease_angle=crease_angle,
                     max_stretch=merge,
-                    max_charts=target,
+                    max_charts=targets[m],
                     compact=MERGE_COMPACT,
                 )
             else:

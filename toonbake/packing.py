@@ -320,19 +320,19 @@ def pack_charts(
     if not total > 0:
         return None
 
-    def attempt(scale, grid):
-        if grid == resolution:
-            # The map itself: its conservative texels are the bitmap's, so
-            # the gutter is the padding, and the layout stays on the texel
-            # grid (no scaling to the edges, which would move charts
+    def attempt(scale, grid, fill):
+        if not fill:
+            # On the map itself: its conservative texels are the bitmap's,
+            # so the gutter is the padding, and the layout stays on the
+            # texel grid (not scaled to the edges, which would move charts
             # across texel borders).
-            gutter, fill = padding, False
+            gutter = padding
         else:
             # Charts whose bitmap texels are g apart are at least g bitmap
-            # texels apart, but their texels on a k-times finer map can be
-            # as close as g*k - 2 free ones (either chart may touch one
-            # more at its edge): g*k > padding + 1.
-            gutter, fill = int((padding + 1) * grid // resolution) + 1, True
+            # texels apart, also once scaled up; but their texels on a map
+            # k times finer can be as close as g*k - 2 free ones (either
+            # chart may touch one more at its edge): g*k > padding + 1.
+            gutter = int((padding + 1) * grid // resolution) + 1
         margin = (gutter + 1) // 2
         placed = _place(charts, scale, grid, gutter, margin)
         if placed is None:
@@ -347,50 +347,52 @@ def pack_charts(
                 * np.clip(extent.max() / extent.astype(np.float64), 1.0, max_stretch)
             )
         effective = scale * float(np.sqrt(stretch.prod()))
-        return effective * resolution / grid, (placement, grid, stretch)
+        return effective * resolution / grid, (placement, grid, stretch), scale
 
-    # Coarse: bisection between a scale that fills the map completely
-    # (never fits) and a fraction of it, for a first estimate.
-    grid = min(search_grid, resolution)
-    top = np.sqrt(grid * grid / total)
-    lo, hi = 0.3 * top, top
-    best = None
-    for _ in range(SEARCH_STEPS):
-        mid = 0.5 * (lo + hi)
-        found = attempt(mid, grid)
-        if found is None:
-            hi = mid
-        else:
-            lo = mid
-            if best is None or found[0] > best[0]:
-                best = found
-    if best is None:
-        for scale in 0.3 * top * 0.5 ** np.arange(1, 8):
-            best = attempt(scale, grid)
-            if best is not None:
-                break
-        if best is None:
-            return None
-    # Fine: bisection about the coarse estimate on the finer bitmap, whose
-    # layout is the one returned; lower down if nothing fits there.
+    def search(grid, fill, lo, hi, steps, best):
+        """Bisection of the scale in [lo, hi]: the largest fit seen (fits
+        are not monotonic in the scale), or ``best`` if none is larger."""
+        for _ in range(steps):
+            mid = 0.5 * (lo + hi)
+            found = attempt(mid, grid, fill)
+            if found is None:
+                hi = mid
+            else:
+                lo = mid
+                if best is None or found[0] > best[0]:
+                    best = found
+        return best
+
+    # On the map's own grid both layouts are tried: on the texel grid with
+    # the padding as gutter, or scaled to the edges with a wider one (on
+    # small maps either can win).
+    coarse = min(search_grid, resolution)
     fine = min(fine_grid, resolution)
-    if fine > grid:
-        start = best[0] * fine / resolution
-        coarse, best = best, None
-        for lo, hi in ((0.9 * start, 1.15 * start), (0.5 * start, 0.9 * start)):
-            for _ in range(FINE_STEPS):
-                mid = 0.5 * (lo + hi)
-                found = attempt(mid, fine)
-                if found is None:
-                    hi = mid
-                else:
-                    lo = mid
-                    if best is None or found[0] > best[0]:
-                        best = found
-            if best is not None:
-                break
-        best = best or coarse
-    tpu, (placement, grid, stretch) = best
+    # Coarse: bisection between a scale that fills the map completely
+    # (never fits) and a fraction of it, for a first estimate; lower down
+    # if nothing fits there.
+    top = np.sqrt(coarse * coarse / total)
+    best = None
+    for fill in (True, False) if fine == coarse == resolution else (True,):
+        best = search(coarse, fill, 0.3 * top, top, SEARCH_STEPS, best)
+    for scale in 0.3 * top * 0.5 ** np.arange(1, 8):
+        if best is not None:
+            break
+        best = attempt(scale, coarse, True)
+    if best is None:
+        return None
+    # Fine: bisection about the coarse estimate on the finer bitmap, whose
+    # layout is the one returned.
+    if fine > coarse:
+        start = best[2] * fine / coarse
+        coarse_best, best = best, None
+        for fill in (True, False) if fine == resolution else (True,):
+            found = search(fine, fill, 0.9 * start, 1.15 * start, FINE_STEPS, None)
+            found = found or search(fine, fill, 0.5 * start, 0.9 * start, FINE_STEPS, None)
+            if found is not None and (best is None or found[0] > best[0]):
+                best = found
+        best = best or coarse_best
+    tpu, (placement, grid, stretch), _ = best
     texel = np.empty_like(uv)
     for c, p in placement.items():
         texel[charts.vertices[c]] = p

@@ -37,7 +37,15 @@ SEARCH_GRID = 256
 FINE_GRID = 512
 #: Bisection steps on the coarse bitmap; refinement tries on the fine one.
 SEARCH_STEPS = 7
+#: Placement rules (:func:`_cost`) tried on the fine bitmap, the better
+#: layout kept: which packs tighter varies by mesh (homer at 6000 faces
+#: 0.641 / 0.651 coverage, spot 0.682 / 0.665).
+RULES = (1, 0)
 FINE_STEPS = 4
+#: Maps up to this size are packed a last time on their own grid
+#: (EXACT_STEPS bisection steps; see :func:`pack_charts`).
+EXACT_GRID = 1024
+EXACT_STEPS = 3
 
 
 @dataclass(frozen=True)
@@ -176,14 +184,19 @@ class _Charts:
 
 
 @kernel
-def _cost(x, y, w, h, ex, ey, grid):
-    """A position's cost: the packed square's side, then the chart's far
-    corner's (max(x + w, y + h)), then x + y; it grows with x and with y."""
-    return (max(max(ex, x + w), max(ey, y + h)) * 2 * grid + max(x + w, y + h)) * 2 * grid + x + y
+def _cost(x, y, w, h, ex, ey, grid, rule):
+    """A position's cost: the packed square's side, then (``rule`` 1) the
+    chart's far corner's max(x + w, y + h), then x + y; it grows with x and
+    with y."""
+    square = max(max(ex, x + w), max(ey, y + h))
+    if rule == 2:
+        return (square * grid + y) * grid + x
+    corner = max(x + w, y + h) if rule == 1 else 0
+    return (square * 2 * grid + corner) * 2 * grid + x + y
 
 
 @kernel
-def _best_position(run, cells, w, h, ex, ey, bound):
+def _best_position(run, cells, w, h, ex, ey, bound, rule):
     """The free position of the mask ``cells`` ((k, 2) int64, its box w x h)
     with the lowest :func:`_cost` (the first in x-major order on a tie), if
     below ``bound``: (cost, x, y), or (bound, -1, -1). ``run`` (G, G) int32
@@ -195,11 +208,11 @@ def _best_position(run, cells, w, h, ex, ey, bound):
     grid = run.shape[0]
     best, bx, by = bound, -1, -1
     for x in range(grid - w + 1):
-        if _cost(x, 0, w, h, ex, ey, grid) >= best:
+        if _cost(x, 0, w, h, ex, ey, grid, rule) >= best:
             break
         y = 0
         while y <= grid - h:
-            cost = _cost(x, y, w, h, ex, ey, grid)
+            cost = _cost(x, y, w, h, ex, ey, grid, rule)
             if cost >= best:
                 break
             skip = 0
@@ -244,10 +257,12 @@ def _turned(cells: np.ndarray, size, turns: int) -> np.ndarray:
     return np.ascontiguousarray(cells)
 
 
-def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int):
+def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int, rule: int = 1, aspect=None):
     """Pack every chart at ``scale`` texels per unit on a ``grid`` square
-    bitmap; None if one does not fit, else each chart's vertices in texel
-    coordinates (chart: (k, 2) float64) and the packed extent (x, y)."""
+    bitmap (``aspect`` (2,): the map's u and v scaled by these besides,
+    after the chart's turn); None if one does not fit, else each chart's
+    vertices in texel coordinates (chart: (k, 2) float64) and the packed
+    extent (x, y)."""
     occupied = np.zeros((grid, grid), dtype=np.bool_)
     occupied[:margin], occupied[grid - margin :] = True, True
     occupied[:, :margin], occupied[:, grid - margin :] = True, True
@@ -257,26 +272,18 @@ def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int):
     placement = {}
     never = np.iinfo(np.int64).max
     for c in charts.order.tolist():
-        p = charts.pose[charts.vertices[c]] * scale
-        reach = p.max(axis=0)
-        size = np.floor(reach).astype(np.int64) + 1
-        if size.max() > grid - 2 * margin:
+        poses = _poses(charts.pose[charts.vertices[c]] * scale, charts.faces[c], aspect)
+        if poses is None or min(max(m.shape) for _, m, _ in poses) > grid - 2 * margin:
             return None
-        # Centred in its box: no vertex on the box's edge, whichever turn.
-        p = p + 0.5 * (size - reach)
-        mask = touched(p[charts.faces[c]], (int(size[0]), int(size[1])))
         best = (never, -1, -1, 0)
-        cells = _cells(mask)
-        for turns in range(4):
-            w, h = (mask.shape[0], mask.shape[1]) if turns % 2 == 0 else (mask.shape[1], mask.shape[0])
-            turned = _turned(cells, mask.shape, turns)
-            cost, x, y = _best_position(run, turned, w, h, extent[0], extent[1], best[0])
+        for turns, (_, m, cells) in enumerate(poses):
+            cost, x, y = _best_position(run, cells, m.shape[0], m.shape[1], extent[0], extent[1], best[0], rule)
             if x >= 0:
                 best = (cost, x, y, turns)
         _, x, y, turns = best
         if x < 0:
             return None
-        m = np.rot90(mask, turns)
+        p, m, _ = poses[turns]
         grown = _dilate(m, gutter)
         x0, y0 = x - gutter, y - gutter
         sx, sy = max(0, -x0), max(0, -y0)
@@ -284,13 +291,42 @@ def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int):
         occupied[x0 + sx : x0 + ex, y0 + sy : y0 + ey] |= grown[sx:ex, sy:ey]
         _runs(occupied, run, x0 + sx, x0 + ex)
         extent = np.maximum(extent, [x + m.shape[0], y + m.shape[1]])
-        for _ in range(turns):
-            # A quarter turn anticlockwise inside the box, as np.rot90 turns
-            # the mask: (x, y) -> (H - y, x), the box now H x W.
-            p = np.stack([size[1] - p[:, 1], p[:, 0]], axis=1)
-            size = size[::-1]
         placement[c] = p + [x, y]
     return placement, extent
+
+
+def _poses(p: np.ndarray, faces: np.ndarray, aspect):
+    """A chart's four turns: (points (k, 2) in its box, mask, cells) each,
+    the points centred in the box (no vertex on its edge)."""
+
+    def boxed(q):
+        q = q - q.min(axis=0)
+        reach = q.max(axis=0)
+        size = np.floor(reach).astype(np.int64) + 1
+        return q + 0.5 * (size - reach), size
+
+    if aspect is not None:
+        out = []
+        for turns in range(4):
+            q = p.copy()
+            for _ in range(turns):
+                q = np.stack([-q[:, 1], q[:, 0]], axis=1)
+            q, size = boxed(q * aspect)
+            mask = touched(q[faces], (int(size[0]), int(size[1])))
+            out.append((q, mask, _cells(mask)))
+        return out
+    # Without an aspect the turns are exact quarter turns of one mask.
+    p, size = boxed(p)
+    mask = touched(p[faces], (int(size[0]), int(size[1])))
+    cells = _cells(mask)
+    out = []
+    for turns in range(4):
+        out.append((p, np.rot90(mask, turns), _turned(cells, mask.shape, turns)))
+        # A quarter turn anticlockwise inside the box, as np.rot90 turns
+        # the mask: (x, y) -> (H - y, x), the box now H x W.
+        p = np.stack([size[1] - p[:, 1], p[:, 0]], axis=1)
+        size = size[::-1]
+    return out
 
 
 def pack_charts(
@@ -320,7 +356,7 @@ def pack_charts(
     if not total > 0:
         return None
 
-    def attempt(scale, grid, fill):
+    def attempt(scale, grid, fill, rule=RULES[0], aspect=None):
         if not fill:
             # On the map itself: its conservative texels are the bitmap's,
             # so the gutter is the padding, and the layout stays on the
@@ -334,7 +370,7 @@ def pack_charts(
             # chart may touch one more at its edge): g*k > padding + 1.
             gutter = int((padding + 1) * grid // resolution) + 1
         margin = (gutter + 1) // 2
-        placed = _place(charts, scale, grid, gutter, margin)
+        placed = _place(charts, scale, grid, gutter, margin, rule, aspect)
         if placed is None:
             return None
         placement, extent = placed
@@ -346,15 +382,15 @@ def pack_charts(
                 / float(extent.max())
                 * np.clip(extent.max() / extent.astype(np.float64), 1.0, max_stretch)
             )
-        effective = scale * float(np.sqrt(stretch.prod()))
-        return effective * resolution / grid, (placement, grid, stretch), scale
+        effective = scale * float(np.sqrt(stretch.prod() * (1.0 if aspect is None else np.prod(aspect))))
+        return effective * resolution / grid, (placement, grid, stretch), scale, rule
 
-    def search(grid, fill, lo, hi, steps, best):
+    def search(grid, fill, lo, hi, steps, best, rule=RULES[0], aspect=None):
         """Bisection of the scale in [lo, hi]: the largest fit seen (fits
         are not monotonic in the scale), or ``best`` if none is larger."""
         for _ in range(steps):
             mid = 0.5 * (lo + hi)
-            found = attempt(mid, grid, fill)
+            found = attempt(mid, grid, fill, rule, aspect)
             if found is None:
                 hi = mid
             else:
@@ -387,12 +423,33 @@ def pack_charts(
         start = best[2] * fine / coarse
         coarse_best, best = best, None
         for fill in (True, False) if fine == resolution else (True,):
-            found = search(fine, fill, 0.9 * start, 1.15 * start, FINE_STEPS, None)
-            found = found or search(fine, fill, 0.5 * start, 0.9 * start, FINE_STEPS, None)
-            if found is not None and (best is None or found[0] > best[0]):
-                best = found
+            for rule in RULES:
+                found = search(fine, fill, 0.9 * start, 1.15 * start, FINE_STEPS, None, rule)
+                found = found or search(fine, fill, 0.5 * start, 0.9 * start, FINE_STEPS, None, rule)
+                if found is not None and (best is None or found[0] > best[0]):
+                    best = found
         best = best or coarse_best
-    tpu, (placement, grid, stretch), _ = best
+    if fine < resolution <= EXACT_GRID:
+        # Again on the map's own grid, the charts already stretched as the
+        # fine layout was: the gutter is then the padding itself, not the
+        # fine bitmap's safe one (homer: +2 points of coverage).
+        _, (_, grid, stretch), scale, _ = best
+        aspect = stretch / stretch.min()
+        start = scale * stretch.min() * resolution / grid
+        for rule in RULES:
+            # Secant-like steps: after a fit, the scale that would have
+            # reached the edges; after a miss, a little less.
+            scale = start
+            for _ in range(EXACT_STEPS):
+                found = attempt(scale, resolution, False, rule, aspect)
+                if found is None:
+                    scale *= 0.985
+                    continue
+                if found[0] > best[0]:
+                    best = found
+                reach = max(p.max(axis=0).max() for p in found[1][0].values())
+                scale *= (resolution - (padding + 1) // 2) / reach
+    tpu, (placement, grid, stretch), _, _ = best
     texel = np.empty_like(uv)
     for c, p in placement.items():
         texel[charts.vertices[c]] = p

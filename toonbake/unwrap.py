@@ -52,6 +52,7 @@ CHART_PRESETS = {
         {},
         {"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},
         {"max_cost": 8.0},
+        {"normal_seam_weight": 0.0},
     ),
 }
 #: Presets whose xatlas charts are then merged (:func:`merge_charts`), with

@@ -16,7 +16,10 @@ that skips each occupied run at once (an FFT cross-correlation of the
 occupancy and the mask gives the same positions, 3-5x slower). The scale
 (texels per mesh unit) is the largest at which everything fits, found by
 bisection on a coarse bitmap, then refined on a finer one, whose layout is
-scaled to reach the map's edges.
+scaled to reach the map's edges (its gutter widened so that it still holds
+on the map); maps up to :data:`EXACT_GRID` are then packed once more on
+their own grid, the charts stretched as the fine layout was, with the
+padding itself as the gutter.
 
 Conventions: a mask's ``[i, j]`` is the texel ``x in [i, i+1), y in [j,
 j+1)`` (axis 0 is u); texel coordinates have their origin at the map's
@@ -43,7 +46,7 @@ SEARCH_STEPS = 7
 RULES = (1, 0)
 FINE_STEPS = 4
 #: Maps up to this size are packed a last time on their own grid
-#: (EXACT_STEPS bisection steps; see :func:`pack_charts`).
+#: (EXACT_STEPS tries per placement rule; see :func:`pack_charts`).
 EXACT_GRID = 1024
 EXACT_STEPS = 3
 
@@ -422,8 +425,11 @@ def pack_charts(
     if fine > coarse:
         start = best[2] * fine / coarse
         coarse_best, best = best, None
+        exact = fine < resolution <= EXACT_GRID
         for fill in (True, False) if fine == resolution else (True,):
-            for rule in RULES:
+            # With a last pass on the map's grid (which tries every rule),
+            # the fine layout gives it its start: one rule is enough.
+            for rule in RULES[:1] if exact else RULES:
                 found = search(fine, fill, 0.9 * start, 1.15 * start, FINE_STEPS, None, rule)
                 found = found or search(fine, fill, 0.5 * start, 0.9 * start, FINE_STEPS, None, rule)
                 if found is not None and (best is None or found[0] > best[0]):

@@ -216,6 +216,11 @@ def unwrap_objects(
     best = None
     first_count = None
     for fields in chart_options(charts):
+        if merge is not None and best is not None and best[0] <= int(MERGE_TARGET * first_count):
+            # Merged down to the target: the later (growing) option sets
+            # are not segmented (seconds each); they would win only with
+            # fewer than half xatlas's charts of their own.
+            break
         atlas = xatlas.Atlas()
         for positions32, indices, normals32, _ in split:
             atlas.add_mesh(positions32, indices, normals32)

@@ -13,7 +13,7 @@ tangent frame. Placed charts occupy their mask dilated by the gutter (a
 square of side 2*gutter+1), so between two charts' texels lie at least
 ``gutter`` free ones. The search is a compiled scan (:mod:`toonbake.jit`)
 that skips each occupied run at once (an FFT cross-correlation of the
-occupancy and the mask gives the same positions, 3-5x slower). The scale
+occupancy and the mask gives the same positions, 2-3x slower). The scale
 (texels per mesh unit) is the largest at which everything fits, found by
 bisection on a coarse bitmap, then refined on a finer one, whose layout is
 scaled to reach the map's edges (its gutter widened so that it still holds
@@ -35,7 +35,7 @@ import numpy as np
 from toonbake.jit import kernel
 
 #: Bitmap sides the scale is searched at, coarse then fine (capped at the
-#: map's resolution): the coarse one's FFTs cost a sixth of the fine one's.
+#: map's resolution): a scan's cost grows with the bitmap's area.
 SEARCH_GRID = 256
 FINE_GRID = 512
 #: Bisection steps on the coarse bitmap; refinement tries on the fine one.

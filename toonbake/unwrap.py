@@ -55,11 +55,24 @@ CHART_PRESETS = {
         {},
         {"max_cost": 8.0, "normal_seam_weight": 0.0, "max_iterations": 4},
         {"max_cost": 8.0},
+        {"normal_seam_weight": 0.0},
     ),
 }
 #: Presets whose xatlas charts are then merged (:func:`merge_charts`), with
 #: the bound on each merged chart's L2 stretch.
 MERGE_STRETCH = {"auto": 1.1}
+#: Merging stops at this share of xatlas's own chart count (the first option
+#: set's): every merge past it makes larger, more ragged charts that pack
+#: worse (measured: merging to the end gives spot 17 charts at 0.554
+#: coverage, stopping at half 23 at 0.592). 0 merges while unions unfold.
+MERGE_TARGET = 0.5
+#: Merge order: the most compact union first (the smallest perimeter^2 /
+#: area), rather than the longest shared border; +1-6 points of coverage
+#: on the scans at the same count.
+MERGE_COMPACT = True
+#: Merged charts are packed by toonbake's own packer (toonbake.packing),
+#: the others by xatlas's.
+OWN_PACKER = True
 #: xatlas pack options tried in turn (the best layout is kept).
 PACK_VARIANTS = (
     {"rotate_charts_to_axis": True, "bilinear": True},
@@ -285,7 +298,13 @@ def unwrap_objects(
     free.padding = 0
     free.texels_per_unit = 0.0
     best = None
+    first_count = None
     for fields in chart_options(charts):
+        if merge is not None and best is not None and best[0] <= int(MERGE_TARGET * first_count):
+            # Merged down to the target: the later (growing) option sets
+            # are not segmented (seconds each); they would win only with
+            # fewer than half xatlas's charts of their own.
+            break
         atlas = xatlas.Atlas()
         for positions32, indices, normals32, _ in split:
             atlas.add_mesh(positions32, indices, normals32)
@@ -293,6 +312,13 @@ def unwrap_objects(
         for key, value in fields.items():
             setattr(copts, key, value)
         atlas.generate(copts, free)
+        if first_count is None:
+            first_count = int(atlas.chart_count)
+        raw = [atlas.get_mesh_chart_count(m) for m in range(len(inputs))]
+        # Each object's share of the merge target, by its share of xatlas's charts.
+        targets = [int(MERGE_TARGET * first_count * r / max(1, atlas.chart_count)) for r in raw]
+        if merge is not None and best is not None and sum(min(r, t) for r, t in zip(raw, targets)) >= best[0]:
+            continue  # merging stops at the target: this set cannot end with fewer charts (merging costs seconds)
         count, meshes = 0, []
         for m, (vertices, faces) in enumerate(inputs):
             vmap1, faces1, uv1 = atlas.get_mesh(m)
@@ -305,7 +331,16 @@ def unwrap_objects(
                 for c in range(atlas.get_mesh_chart_count(m)):
                     chart_of[np.asarray(atlas.get_mesh_chart(m, c).faces, dtype=np.int64)] = c
                 uv_source, faces1, chart_uv, n = merge_charts(
-                    vertices, faces, chart_of, uv_source, faces1, chart_uv, crease_angle=crease_angle, max_stretch=merge
+                    vertices,
+                    faces,
+                    chart_of,
+                    uv_source,
+                    faces1,
+                    chart_uv,
+                    crease_angle=crease_angle,
+                    max_stretch=merge,
+                    max_charts=targets[m],
+                    compact=MERGE_COMPACT,
                 )
             else:
                 n = atlas.get_mesh_chart_count(m)
@@ -322,6 +357,8 @@ def unwrap_objects(
         if best is None or count < best[0]:
             best = (count, meshes)
     charts, chart_meshes = best
+    if merge is not None and OWN_PACKER:
+        return _pack_own(chart_meshes, charts, resolution=resolution, padding=padding, max_stretch=max_stretch)
 
     # Packing cost grows with the resolution (0.2 s a try at 2048^2); the
     # layout does not need texel precision beyond 1024, so larger maps are
@@ -425,6 +462,32 @@ def unwrap_objects(
             )
         )
     return out
+
+
+def _pack_own(chart_meshes, charts: int, *, resolution: int, padding: int, max_stretch: float) -> list[Unwrapped]:
+    """The objects' charts packed together by :func:`toonbake.packing.pack_charts`."""
+    from toonbake.packing import pack_charts
+
+    sizes = [len(uv) for _, uv, _ in chart_meshes]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    uv = np.concatenate([np.asarray(uv, dtype=np.float64) for _, uv, _ in chart_meshes])
+    faces = np.concatenate([np.asarray(f, dtype=np.int64) + o for (_, _, f), o in zip(chart_meshes, offsets)])
+    packed = pack_charts(uv, faces, resolution=resolution, padding=padding, max_stretch=max_stretch)
+    if packed is None:
+        raise MeshError(
+            f"--size {resolution}: the low mesh's {charts} charts fit no {resolution}x{resolution} map; use a larger --size or fewer --faces"
+        )
+    return [
+        Unwrapped(
+            source=uv_source,
+            faces=np.asarray(f, dtype=np.int64),
+            uvs=packed.uvs[offsets[m] : offsets[m + 1]],
+            charts=charts,
+            texels_per_unit=packed.texels_per_unit,
+            utilization=packed.coverage,
+        )
+        for m, (uv_source, _, f) in enumerate(chart_meshes)
+    ]
 
 
 def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -619,14 +682,29 @@ class _Patches:
         return corner, source, uv
 
 
-def merge_charts(vertices, faces, chart_of, uv_source, uv_faces, uv, *, crease_angle: float, max_stretch: float):
+def merge_charts(
+    vertices,
+    faces,
+    chart_of,
+    uv_source,
+    uv_faces,
+    uv,
+    *,
+    crease_angle: float,
+    max_stretch: float,
+    max_charts: int = 0,
+    compact: bool = False,
+):
     """Fewer charts: merge adjacent charts while the union still unfolds.
 
     Greedy, in the order of the longest shared border relative to the
-    smaller chart's size (sqrt of its area), each union is re-flattened by
-    :func:`lscm` and kept if it is one piece with no flipped face, no
-    crossing border and Sander L2 stretch <= ``max_stretch``. Crease edges
-    (over ``crease_angle``) never join charts, so they stay seams.
+    smaller chart's size (sqrt of its area), or with ``compact`` of the
+    union's 3D perimeter^2 / area (the most compact union first), each
+    union is re-flattened by :func:`lscm` and kept if it is one piece with no
+    flipped face, no crossing border and Sander L2 stretch <=
+    ``max_stretch``; merging stops once ``max_charts`` charts are left.
+    Crease edges (over ``crease_angle``) never join charts, so they stay
+    seams.
 
     chart_of : (F,) int64 chart of each face; uv_source (n,), uv_faces
     (F, 3), uv (n, 2): the charts' UV mesh (input vertex of each UV vertex,
@@ -645,17 +723,29 @@ def merge_charts(vertices, faces, chart_of, uv_source, uv_faces, uv, *, crease_a
     border = {c: {} for c in members}
     for (x, y), length in zip(key.tolist(), shared_length.tolist()):
         border[x][y] = border[y][x] = length
+    # Each chart's 3D perimeter: its faces' edges less the edges joining
+    # two of its faces (seen once from each side).
+    edges = np.linalg.norm(np.roll(vertices[faces], -1, axis=1) - vertices[faces], axis=2).sum(axis=1)
+    inner = ca == cb
+    perimeter = np.bincount(chart_of, weights=edges, minlength=len(members)) - np.bincount(
+        ca[inner], weights=patches.edge_length[inner], minlength=len(members)
+    )
+    perimeter = dict(enumerate(perimeter.tolist()))
     version = dict.fromkeys(members, 0)
     heap = []
 
     def push(x, y):
         x, y = min(x, y), max(x, y)
-        heapq.heappush(heap, (-border[x][y] / np.sqrt(min(area[x], area[y])), x, y, version[x], version[y]))
+        if compact:
+            priority = (perimeter[x] + perimeter[y] - 2 * border[x][y]) ** 2 / (area[x] + area[y])
+        else:
+            priority = -border[x][y] / np.sqrt(min(area[x], area[y]))
+        heapq.heappush(heap, (priority, x, y, version[x], version[y]))
 
     for x, y in key.tolist():
         push(x, y)
     flat = {}
-    while heap:
+    while heap and len(members) > max_charts:
         _, x, y, vx, vy = heapq.heappop(heap)
         if x not in members or y not in members or version[x] != vx or version[y] != vy:
             continue  # stale: one of the two changed since
@@ -663,6 +753,7 @@ def merge_charts(vertices, faces, chart_of, uv_source, uv_faces, uv, *, crease_a
         result = patches.flatten(union, max_stretch)
         if result is None:
             continue
+        perimeter[x] += perimeter.pop(y) - 2 * border[x][y]
         members[x], area[x], flat[x] = union, area[x] + area[y], result
         del members[y], area[y]
         flat.pop(y, None)

@@ -571,3 +571,19 @@ def test_the_compact_texel_store_is_the_dense_float64_sums_map(seed):
     assert np.array_equal(rgba, want)
     assert np.array_equal(per_texel, want_miss)
     assert back == want_back and 0 < back < len(inside)
+
+
+def test_numba_starts_without_importing_scipy_linalg_which_stays_importable():
+    # toonbake.jit builds numba's CPU target with its BLAS probe hidden
+    # (0.3 s of start-up); scipy.linalg must still import afterwards.
+    code = (
+        "import sys, numpy as np\n"
+        "from toonbake import kernels\n"
+        "out = np.zeros(4, np.uint16)\n"
+        "kernels.quantize_unit(np.full(4, 0.5, np.float32), np.float32(65535), out)\n"
+        "assert out.tolist() == [32768] * 4, out\n"
+        "assert 'scipy.linalg' not in sys.modules, 'scipy.linalg imported'\n"
+        "import scipy.linalg\n"
+        "assert abs(scipy.linalg.det(np.eye(2) * 2) - 4) < 1e-12\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

@@ -14,9 +14,37 @@ together) run truly in parallel.
 
 from __future__ import annotations
 
+import sys
+
 import numba
 
 prange = numba.prange
+
+
+def _start_without_blas() -> None:
+    """Build numba's CPU target now, without its BLAS probe.
+
+    Building the target (on the first kernel call otherwise) imports
+    numba's array maths, which imports ``scipy.linalg.cython_blas`` only to
+    learn whether ``np.dot`` can be compiled: 0.3 s of a 5 s bake, and no
+    kernel here uses BLAS (``np.dot``, ``@`` or ``np.linalg`` in a kernel
+    would now fail to compile, loudly). The module is hidden only while the
+    target is built; scipy stays importable for everything else. Where
+    scipy.linalg is loaded already, nothing is hidden."""
+    key = "scipy.linalg.cython_blas"
+    hide = key not in sys.modules
+    if hide:
+        sys.modules[key] = None  # import of a None entry raises ImportError
+    try:
+        numba.core.registry.cpu_target.target_context.refresh()
+    except AttributeError:  # another numba's internals: its first call builds it, as before
+        pass
+    finally:
+        if hide and sys.modules.get(key, 0) is None:
+            del sys.modules[key]
+
+
+_start_without_blas()
 
 
 def kernel(fn=None, *, parallel: bool = False, fastmath: bool = False):

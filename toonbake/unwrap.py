@@ -472,7 +472,11 @@ def _pack_own(chart_meshes, charts: int, *, resolution: int, padding: int, max_s
     offsets = np.concatenate([[0], np.cumsum(sizes)])
     uv = np.concatenate([np.asarray(uv, dtype=np.float64) for _, uv, _ in chart_meshes])
     faces = np.concatenate([np.asarray(f, dtype=np.int64) + o for (_, _, f), o in zip(chart_meshes, offsets)])
-    packed = pack_charts(uv, faces, resolution=resolution, padding=padding, max_stretch=max_stretch)
+    # Two texels more than the bake asks: xatlas's packer (PACK_VARIANTS,
+    # bilinear) leaves one more around every chart, and the bake's gutter
+    # (bake._gutter) counts on it: two charts' seam rings (two each on small
+    # maps) must not meet, or the Laplacian draws specks along the gutter.
+    packed = pack_charts(uv, faces, resolution=resolution, padding=padding + 2, max_stretch=max_stretch)
     if packed is None:
         raise MeshError(
             f"--size {resolution}: the low mesh's {charts} charts fit no {resolution}x{resolution} map; use a larger --size or fewer --faces"

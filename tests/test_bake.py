@@ -3,7 +3,7 @@ import pytest
 from conftest import angle_deg, grid_interpolate
 
 from toonbake import procedural
-from toonbake.bake import BakeSettings, bake, estimate_bytes, target_faces, texel_samples
+from toonbake.bake import _RUNTIME_BYTES, BakeSettings, bake, estimate_bytes, target_faces, texel_samples
 from toonbake.conventions import texel_centers_uv
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
 from toonbake.meshio import Mesh
@@ -455,4 +455,7 @@ def test_the_memory_estimate_bounds_the_measured_peak():
     assert [r[0] for r in rows] == [1024, 2048]
     for size, own, child, estimate in rows:
         assert own <= estimate and child <= estimate, (size, own, child, estimate)
-        assert estimate < 3 * own, (size, own, estimate)  # an upper bound, not a refusal of bakes that fit
+        # An upper bound, not a refusal of bakes that fit: within 3x of the
+        # peak but for the fixed allowance for runtime working memory (which
+        # dominates at small sizes).
+        assert estimate - _RUNTIME_BYTES < 3 * own, (size, own, estimate)

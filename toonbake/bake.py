@@ -372,9 +372,11 @@ def target_faces(high_faces: int, settings: BakeSettings) -> int:
 
 
 #: A bake's working memory beyond the arrays :func:`estimate_bytes` counts:
-#: the compiled kernels loaded, their thread pool, allocator slack (the
-#: memory test's small bakes measured up to ~150 MiB over their arrays).
-_RUNTIME_BYTES = 128 << 20
+#: the compiled kernels loaded, their thread pool, Embree's builder, the
+#: per-thread allocator arenas. The memory test's 1024^2 bake peaks at
+#: ~150 MB in all (its arrays' estimate: 330 MB) but once reached 470 MB
+#: on a busy machine (a fresh CI clone, not reproduced since).
+_RUNTIME_BYTES = 256 << 20
 
 
 def estimate_bytes(size: int, samples: int, high_faces: int, high_vertices: int, maps=("normals",)) -> int:

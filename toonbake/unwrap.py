@@ -81,6 +81,9 @@ PACK_VARIANTS = (
 )
 
 
+#: Whether merged option sets (``--charts auto``) are segmented and merged
+#: side by side (see :func:`unwrap_objects`); the charts are the same.
+PARALLEL_MERGE = True
 #: Meshes of at least this many faces search the PACK_VARIANTS side by side
 #: (:func:`_forked_map`); smaller ones pack in milliseconds, less than a fork.
 PARALLEL_PACK_FACES = 4000
@@ -120,8 +123,26 @@ def _forked_map(fn, items) -> list:
     process waits, so a second core is free. The results are pickled back
     (they must not depend on which process made them: each is the same
     deterministic computation). A child that dies is redone here."""
+    return list(_forked(fn, items))
+
+
+def _forked_chunks(fn, items):
+    """:func:`_forked_map` lazily, as many items at a time as there are
+    cores: a consumer that stops early (closes the generator) leaves the
+    later items undone and the running children killed, so speculative
+    work only ever takes the otherwise idle cores."""
+    width = max(1, os.cpu_count() or 1)
+    for i in range(0, len(items), width):
+        yield from _forked(fn, items[i : i + width])
+
+
+def _forked(fn, items):
+    """The generator behind :func:`_forked_map`: every child forked at the
+    first ``next``, the results then in order."""
     if len(items) < 2 or (os.cpu_count() or 1) < 2 or not hasattr(os, "fork"):
-        return [fn(x) for x in items]
+        for x in items:
+            yield fn(x)
+        return
     children = []
     try:
         for x in items[1:]:
@@ -140,7 +161,7 @@ def _forked_map(fn, items) -> list:
                     os._exit(0)
             os.close(w)
             children.append((pid, r))
-        out = [fn(items[0])]
+        yield fn(items[0])
         for (pid, r), x in zip(children, items[1:]):
             with os.fdopen(r, "rb") as fh:
                 data = fh.read()
@@ -149,8 +170,7 @@ def _forked_map(fn, items) -> list:
             status, value = pickle.loads(data) if data else ("died", None)
             if status == "error":
                 raise value
-            out.append(value if status == "ok" else fn(x))
-        return out
+            yield value if status == "ok" else fn(x)
     finally:
         for pid, r in children:
             if pid is not None:
@@ -297,14 +317,8 @@ def unwrap_objects(
     free.resolution = 0
     free.padding = 0
     free.texels_per_unit = 0.0
-    best = None
-    first_count = None
-    for fields in chart_options(charts):
-        if merge is not None and best is not None and best[0] <= int(MERGE_TARGET * first_count):
-            # Merged down to the target: the later (growing) option sets
-            # are not segmented (seconds each); they would win only with
-            # fewer than half xatlas's charts of their own.
-            break
+
+    def generate(fields):
         atlas = xatlas.Atlas()
         for positions32, indices, normals32, _ in split:
             atlas.add_mesh(positions32, indices, normals32)
@@ -312,13 +326,18 @@ def unwrap_objects(
         for key, value in fields.items():
             setattr(copts, key, value)
         atlas.generate(copts, free)
-        if first_count is None:
-            first_count = int(atlas.chart_count)
+        return atlas
+
+    def segment(atlas, first_count, bound=None):
+        """One option set's charts: (xatlas's chart count, the fewest
+        charts merging could end with, (count, meshes) or None when that is
+        no fewer than ``bound``)."""
         raw = [atlas.get_mesh_chart_count(m) for m in range(len(inputs))]
         # Each object's share of the merge target, by its share of xatlas's charts.
         targets = [int(MERGE_TARGET * first_count * r / max(1, atlas.chart_count)) for r in raw]
-        if merge is not None and best is not None and sum(min(r, t) for r, t in zip(raw, targets)) >= best[0]:
-            continue  # merging stops at the target: this set cannot end with fewer charts (merging costs seconds)
+        floor = sum(min(r, t) for r, t in zip(raw, targets))
+        if merge is not None and bound is not None and floor >= bound:
+            return int(atlas.chart_count), floor, None
         count, meshes = 0, []
         for m, (vertices, faces) in enumerate(inputs):
             vmap1, faces1, uv1 = atlas.get_mesh(m)
@@ -354,8 +373,43 @@ def unwrap_objects(
             )
         if merge is None:
             count = int(atlas.chart_count)
-        if best is None or count < best[0]:
-            best = (count, meshes)
+        return int(atlas.chart_count), floor, (count, meshes)
+
+    sets = chart_options(charts)
+    first = generate(sets[0])
+    first_count = int(first.chart_count)
+    ahead = None
+    if merge is not None and len(sets) > 1 and PARALLEL_MERGE:
+        # Merging costs seconds per option set (LSCM per candidate union):
+        # the sets are segmented and merged side by side, a core's worth at
+        # a time (_forked_chunks), each in full, as the loop below would
+        # (a set's charts do not depend on the others'); the loop then
+        # decides from them as it would have in turn, so the charts are the
+        # same, only sooner, and a set it never reaches is dropped.
+        ahead = _forked_chunks(
+            lambda i: segment(first if i == 0 else generate(sets[i]), first_count), list(range(len(sets)))
+        )
+    best = None
+    try:
+        for i, fields in enumerate(sets):
+            if merge is not None and best is not None and best[0] <= int(MERGE_TARGET * first_count):
+                # Merged down to the target: the later (growing) option sets
+                # are not segmented (seconds each); they would win only with
+                # fewer than half xatlas's charts of their own.
+                break
+            bound = best[0] if best is not None else None
+            if ahead is not None:
+                _, floor, found = next(ahead)
+            else:
+                _, floor, found = segment(first if i == 0 else generate(fields), first_count, bound)
+            if merge is not None and bound is not None and floor >= bound:
+                continue  # merging stops at the target: this set cannot end with fewer charts (merging costs seconds)
+            count, meshes = found
+            if best is None or count < best[0]:
+                best = (count, meshes)
+    finally:
+        if ahead is not None:
+            ahead.close()  # the sets not reached: their children killed
     charts, chart_meshes = best
     if merge is not None and OWN_PACKER:
         return _pack_own(chart_meshes, charts, resolution=resolution, padding=padding, max_stretch=max_stretch)

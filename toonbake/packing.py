@@ -49,6 +49,9 @@ FINE_STEPS = 4
 #: (EXACT_STEPS tries per placement rule; see :func:`pack_charts`).
 EXACT_GRID = 1024
 EXACT_STEPS = 3
+#: Whether independent trials (the fine bitmap's rules, the map grid's
+#: rules) run side by side in forked processes; the layout is the same.
+PARALLEL = True
 
 
 @dataclass(frozen=True)
@@ -332,6 +335,16 @@ def _poses(p: np.ndarray, faces: np.ndarray, aspect):
     return out
 
 
+def _side_by_side(fn, items) -> list:
+    """``[fn(x) for x in items]``, the items in forked processes at once
+    (toonbake.unwrap's :func:`_forked_map`): the packer's independent
+    trials are a scan each, seconds on the map's own grid, while the
+    unwrap's caller waits."""
+    from toonbake.unwrap import _forked_map
+
+    return _forked_map(fn, items) if PARALLEL else [fn(x) for x in items]
+
+
 def pack_charts(
     uv: np.ndarray,
     faces: np.ndarray,
@@ -426,14 +439,23 @@ def pack_charts(
         start = best[2] * fine / coarse
         coarse_best, best = best, None
         exact = fine < resolution <= EXACT_GRID
-        for fill in (True, False) if fine == resolution else (True,):
-            # With a last pass on the map's grid (which tries every rule),
-            # the fine layout gives it its start: one rule is enough.
-            for rule in RULES[:1] if exact else RULES:
-                found = search(fine, fill, 0.9 * start, 1.15 * start, FINE_STEPS, None, rule)
-                found = found or search(fine, fill, 0.5 * start, 0.9 * start, FINE_STEPS, None, rule)
-                if found is not None and (best is None or found[0] > best[0]):
-                    best = found
+        def refine(trial):
+            fill, rule = trial
+            found = search(fine, fill, 0.9 * start, 1.15 * start, FINE_STEPS, None, rule)
+            return found or search(fine, fill, 0.5 * start, 0.9 * start, FINE_STEPS, None, rule)
+
+        # With a last pass on the map's grid (which tries every rule), the
+        # fine layout gives it its start: one rule is enough.
+        trials = [
+            (fill, rule)
+            for fill in ((True, False) if fine == resolution else (True,))
+            for rule in (RULES[:1] if exact else RULES)
+        ]
+        # The trials are independent: side by side (forked), the best
+        # then picked in their order, as one after the other would.
+        for found in _side_by_side(refine, trials):
+            if found is not None and (best is None or found[0] > best[0]):
+                best = found
         best = best or coarse_best
     if fine < resolution <= EXACT_GRID:
         # Again on the map's own grid, the charts already stretched as the
@@ -442,19 +464,28 @@ def pack_charts(
         _, (_, grid, stretch), scale, _ = best
         aspect = stretch / stretch.min()
         start = scale * stretch.min() * resolution / grid
-        for rule in RULES:
+
+        def steps(rule):
+            """The fits of one rule's tries, in order."""
             # Secant-like steps: after a fit, the scale that would have
             # reached the edges; after a miss, a little less.
-            scale = start
+            fits, scale = [], start
             for _ in range(EXACT_STEPS):
                 found = attempt(scale, resolution, False, rule, aspect)
                 if found is None:
                     scale *= 0.985
                     continue
-                if found[0] > best[0]:
-                    best = found
+                fits.append(found)
                 reach = max(p.max(axis=0).max() for p in found[1][0].values())
                 scale *= (resolution - (padding + 1) // 2) / reach
+            return fits
+
+        # Each rule's steps depend on its own fits only: side by side, the
+        # best then picked in order, as one rule after the other would.
+        for fits in _side_by_side(steps, list(RULES)):
+            for found in fits:
+                if found[0] > best[0]:
+                    best = found
     tpu, (placement, grid, stretch), _, _ = best
     texel = np.empty_like(uv)
     for c, p in placement.items():

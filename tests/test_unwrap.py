@@ -244,6 +244,29 @@ def test_touched_is_conservative_and_tight_on_random_triangles():
         assert not (mask & ~near).any()
 
 
+def test_mask_cells_list_the_border_first_then_the_inside():
+    """A 4 x 3 block's cells: its 10 border texels (a 4-neighbour outside
+    it) in row-major order, then its 2 inner ones; a one-texel-wide mask is
+    all border; and on random blobs the split is scipy's binary erosion
+    (default cross, border 0), each part row-major."""
+    from scipy.ndimage import binary_dilation, binary_erosion
+
+    from toonbake.packing import _cells
+
+    block = np.zeros((6, 5), dtype=bool)
+    block[1:5, 1:4] = True
+    cells = _cells(block)
+    assert cells.dtype == np.int64 and len(cells) == 12
+    assert cells[-2:].tolist() == [[2, 2], [3, 2]]
+    assert cells[:10].tolist() == [[i, j] for i in range(1, 5) for j in range(1, 4) if (i, j) not in ((2, 2), (3, 2))]
+    assert len(_cells(np.ones((1, 7), dtype=bool))) == 7
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        mask = binary_dilation(rng.random(tuple(rng.integers(1, 30, 2))) < 0.05, iterations=2)
+        inner = binary_erosion(mask, border_value=0)
+        assert np.array_equal(_cells(mask), np.concatenate([np.argwhere(mask & ~inner), np.argwhere(inner)]))
+
+
 def test_min_area_angle_aligns_a_turned_rectangle():
     """The minimum-area rectangle of a turned 3 x 1 rectangle (and points
     inside it) is the rectangle itself: area 3 after turning back."""

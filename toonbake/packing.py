@@ -248,10 +248,32 @@ def _runs(occupied, run, x0, x1):
 def _cells(mask: np.ndarray) -> np.ndarray:
     """(k, 2) int64 the mask's texels, its border first (a collision is
     usually found there)."""
-    from scipy.ndimage import binary_erosion
+    # One compiled pass instead of scipy's erosion and two argwheres (a
+    # thousand masks a packing): the same cells in the same order.
+    cells = np.empty((int(np.count_nonzero(mask)), 2), dtype=np.int64)
+    _border_first(np.ascontiguousarray(mask, dtype=np.bool_), cells)
+    return cells
 
-    inner = binary_erosion(mask, border_value=0)
-    return np.concatenate([np.argwhere(mask & ~inner), np.argwhere(inner)]).astype(np.int64)
+
+@kernel
+def _border_first(mask, cells):
+    """``cells`` (k, 2) the mask's k texels in row-major order, those with a
+    4-neighbour outside the mask (or the frame) first, then the others (as
+    scipy's binary_erosion with its default cross and border 0 splits
+    them)."""
+    w, h = mask.shape
+    n = 0
+    for inner_pass in range(2):
+        for i in range(w):
+            for j in range(h):
+                if not mask[i, j]:
+                    continue
+                inner = i > 0 and i < w - 1 and j > 0 and j < h - 1
+                inner = inner and mask[i - 1, j] and mask[i + 1, j] and mask[i, j - 1] and mask[i, j + 1]
+                if inner == (inner_pass == 1):
+                    cells[n, 0] = i
+                    cells[n, 1] = j
+                    n += 1
 
 
 def _turned(cells: np.ndarray, size, turns: int) -> np.ndarray:

@@ -464,6 +464,30 @@ def test_chart_labels_are_scipys_connected_components():
         assert got.dtype == np.int64 and np.array_equal(got, want)
 
 
+def test_node_components_number_components_by_their_lowest_node():
+    """A path 4-2-0 and a pair 3-1 (node 5 alone): labels 0, 1, 0, 1, 0, 2;
+    on random graphs the partition is scipy's connected_components', each
+    component numbered by its lowest node (isolated nodes and self-loops
+    included)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from toonbake.kernels import node_components
+
+    out = np.empty(6, dtype=np.int64)
+    node_components(np.array([4, 2, 3]), np.array([2, 0, 1]), out)
+    assert out.tolist() == [0, 1, 0, 1, 0, 2]
+    rng = np.random.default_rng(12)
+    for _ in range(30):
+        n = int(rng.integers(1, 300))
+        a, b = rng.integers(0, n, (2, int(rng.integers(0, 300))))
+        labels = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)[1]
+        _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+        out = np.empty(n, dtype=np.int64)
+        node_components(a, b, out)
+        assert np.array_equal(out, np.argsort(np.argsort(first))[inverse])
+
+
 def numpy_ring_owners(labels, ring):
     """toonbake.conventions.ring_owners' numpy form (what shade runs)."""
     import sys

@@ -711,6 +711,30 @@ def face_components(faces, n_vertices, out):
 
 
 @kernel
+def node_components(a, b, out):
+    """``out[i]`` the connected component of node ``i`` of ``len(out)``
+    nodes joined by the edges ``(a[e], b[e])``, numbered in order of each
+    component's lowest node: a union-find (toonbake.unwrap's charts, a few
+    hundred small graphs per merge, where scipy's setup is the cost)."""
+    parent = np.arange(len(out))
+    for e in range(len(a)):
+        x = _root(parent, a[e])
+        y = _root(parent, b[e])
+        if x != y:
+            if y < x:
+                x, y = y, x
+            parent[y] = x
+    label = np.full(len(out), -1, np.int64)
+    count = 0
+    for i in range(len(out)):
+        r = _root(parent, i)
+        if label[r] < 0:
+            label[r] = count
+            count += 1
+        out[i] = label[r]
+
+
+@kernel
 def ring_owners(padded, i, j):
     """:func:`toonbake.conventions.ring_owners` on ``padded`` (the labels
     with a border of one 0 texel), in place: ``i``, ``j`` (n,) int64 the

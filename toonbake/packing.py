@@ -461,6 +461,7 @@ def pack_charts(
         start = best[2] * fine / coarse
         coarse_best, best = best, None
         exact = fine < resolution <= EXACT_GRID
+
         def refine(trial):
             fill, rule = trial
             found = search(fine, fill, 0.9 * start, 1.15 * start, FINE_STEPS, None, rule)

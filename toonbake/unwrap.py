@@ -547,14 +547,11 @@ def _pack_own(chart_meshes, charts: int, *, resolution: int, padding: int, max_s
 def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(n,) int64 connected-component label of each of n nodes joined by the
     edges (a, b), numbered in order of each component's lowest node."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
+    from toonbake.kernels import node_components
 
-    graph = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
-    labels = connected_components(graph, directed=False)[1]
-    # Renumber by first appearance, so that labels do not depend on scipy's.
-    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
-    return np.argsort(np.argsort(first))[inverse].astype(np.int64)
+    labels = np.empty(n, dtype=np.int64)
+    node_components(np.ascontiguousarray(a, dtype=np.int64), np.ascontiguousarray(b, dtype=np.int64), labels)
+    return labels
 
 
 def _local_frames(p: np.ndarray, f: np.ndarray):

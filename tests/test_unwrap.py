@@ -244,27 +244,26 @@ def test_touched_is_conservative_and_tight_on_random_triangles():
         assert not (mask & ~near).any()
 
 
-def test_mask_cells_list_the_border_first_then_the_inside():
-    """A 4 x 3 block's cells: its 10 border texels (a 4-neighbour outside
-    it) in row-major order, then its 2 inner ones; a one-texel-wide mask is
-    all border; and on random blobs the split is scipy's binary erosion
-    (default cross, border 0), each part row-major."""
-    from scipy.ndimage import binary_dilation, binary_erosion
+def test_mask_spans_are_its_texels_column_by_column():
+    """A mask's spans (column, first row, length) cover exactly its texels,
+    column by column and upwards: an L of a 3-texel column and a 1-texel
+    foot, with a hole splitting a column into two spans."""
+    from toonbake.packing import _spans
 
-    from toonbake.packing import _cells
-
-    block = np.zeros((6, 5), dtype=bool)
-    block[1:5, 1:4] = True
-    cells = _cells(block)
-    assert cells.dtype == np.int64 and len(cells) == 12
-    assert cells[-2:].tolist() == [[2, 2], [3, 2]]
-    assert cells[:10].tolist() == [[i, j] for i in range(1, 5) for j in range(1, 4) if (i, j) not in ((2, 2), (3, 2))]
-    assert len(_cells(np.ones((1, 7), dtype=bool))) == 7
+    mask = np.zeros((3, 5), dtype=bool)
+    mask[0, 0:3] = True
+    mask[1, 0] = True
+    mask[2, [0, 1, 3, 4]] = True
+    assert _spans(mask).tolist() == [[0, 0, 3], [1, 0, 1], [2, 0, 2], [2, 3, 2]]
+    rebuilt = np.zeros_like(mask)
     rng = np.random.default_rng(5)
-    for _ in range(50):
-        mask = binary_dilation(rng.random(tuple(rng.integers(1, 30, 2))) < 0.05, iterations=2)
-        inner = binary_erosion(mask, border_value=0)
-        assert np.array_equal(_cells(mask), np.concatenate([np.argwhere(mask & ~inner), np.argwhere(inner)]))
+    for _ in range(20):
+        mask = rng.random(tuple(rng.integers(1, 30, 2))) < 0.5
+        rebuilt = np.zeros_like(mask)
+        for i, lo, n in _spans(mask):
+            assert not rebuilt[i, lo : lo + n].any()
+            rebuilt[i, lo : lo + n] = True
+        assert np.array_equal(rebuilt, mask)
 
 
 def test_min_area_angle_aligns_a_turned_rectangle():

@@ -202,15 +202,18 @@ def _cost(x, y, w, h, ex, ey, grid, rule):
 
 
 @kernel
-def _best_position(run, cells, w, h, ex, ey, bound, rule):
-    """The free position of the mask ``cells`` ((k, 2) int64, its box w x h)
-    with the lowest :func:`_cost` (the first in x-major order on a tie), if
-    below ``bound``: (cost, x, y), or (bound, -1, -1). ``run`` (G, G) int32
-    is the occupancy as the length of the occupied run starting at each
-    texel upwards (0: free). The cost grows with x and with y, so a column's
-    scan stops at its first free position or at one no better than the
-    best so far; a position refused at an occupied cell moves up past that
-    cell's run (every position in between collides there too)."""
+def _best_position(run, free, spans, w, h, ex, ey, bound, rule):
+    """The free position of a mask (its box w x h, its texels the column
+    spans ``spans`` (k, 3) int64: column, first row, length) with the lowest
+    :func:`_cost` (the first in x-major order on a tie), if below
+    ``bound``: (cost, x, y), or (bound, -1, -1). ``run`` and ``free`` (G, G)
+    int32 are the occupancy as the length of the occupied (``run``) or free
+    (``free``) run starting at each texel upwards, so a span is tested with
+    two reads instead of one per texel. The cost grows with x and with y, so
+    a column's scan stops at its first free position or at one no better
+    than the best so far; a position refused at an occupied texel moves up
+    until the span is past that texel's run (every position in between
+    collides there too)."""
     grid = run.shape[0]
     best, bx, by = bound, -1, -1
     for x in range(grid - w + 1):
@@ -222,9 +225,16 @@ def _best_position(run, cells, w, h, ex, ey, bound, rule):
             if cost >= best:
                 break
             skip = 0
-            for c in range(cells.shape[0]):
-                skip = run[x + cells[c, 0], y + cells[c, 1]]
+            for s in range(spans.shape[0]):
+                c, r = x + spans[s, 0], y + spans[s, 1]
+                skip = run[c, r]
                 if skip:
+                    break
+                f = free[c, r]
+                if f < spans[s, 2]:
+                    # Occupied at r + f, inside the span: move the span's
+                    # start past that run.
+                    skip = f + run[c, r + f]
                     break
             if skip == 0:
                 best, bx, by = cost, x, y
@@ -234,55 +244,51 @@ def _best_position(run, cells, w, h, ex, ey, bound, rule):
 
 
 @kernel
-def _runs(occupied, run, x0, x1):
-    """``run`` of the columns x0 <= x < x1 from ``occupied`` (see
-    :func:`_best_position`)."""
+def _runs(occupied, run, free, x0, x1):
+    """``run`` and ``free`` of the columns x0 <= x < x1 from ``occupied``
+    (see :func:`_best_position`)."""
     h = occupied.shape[1]
     for x in range(x0, x1):
         r = 0
+        f = 0
         for y in range(h - 1, -1, -1):
-            r = r + 1 if occupied[x, y] else 0
+            if occupied[x, y]:
+                r, f = r + 1, 0
+            else:
+                r, f = 0, f + 1
             run[x, y] = r
+            free[x, y] = f
 
 
-def _cells(mask: np.ndarray) -> np.ndarray:
-    """(k, 2) int64 the mask's texels, its border first (a collision is
-    usually found there)."""
-    # One compiled pass instead of scipy's erosion and two argwheres (a
-    # thousand masks a packing): the same cells in the same order.
-    cells = np.empty((int(np.count_nonzero(mask)), 2), dtype=np.int64)
-    _border_first(np.ascontiguousarray(mask, dtype=np.bool_), cells)
-    return cells
+def _spans(mask: np.ndarray) -> np.ndarray:
+    """(k, 3) int64 the mask's texels as runs along axis 1: column, first
+    row, length (column by column, upwards)."""
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    spans = np.empty((_count_spans(mask), 3), dtype=np.int64)
+    _fill_spans(mask, spans)
+    return spans
 
 
 @kernel
-def _border_first(mask, cells):
-    """``cells`` (k, 2) the mask's k texels in row-major order, those with a
-    4-neighbour outside the mask (or the frame) first, then the others (as
-    scipy's binary_erosion with its default cross and border 0 splits
-    them)."""
-    w, h = mask.shape
+def _count_spans(mask):
     n = 0
-    for inner_pass in range(2):
-        for i in range(w):
-            for j in range(h):
-                if not mask[i, j]:
-                    continue
-                inner = i > 0 and i < w - 1 and j > 0 and j < h - 1
-                inner = inner and mask[i - 1, j] and mask[i + 1, j] and mask[i, j - 1] and mask[i, j + 1]
-                if inner == (inner_pass == 1):
-                    cells[n, 0] = i
-                    cells[n, 1] = j
+    for i in range(mask.shape[0]):
+        for j in range(mask.shape[1]):
+            if mask[i, j] and (j == 0 or not mask[i, j - 1]):
+                n += 1
+    return n
+
+
+@kernel
+def _fill_spans(mask, spans):
+    n = 0
+    for i in range(mask.shape[0]):
+        for j in range(mask.shape[1]):
+            if mask[i, j]:
+                if j == 0 or not mask[i, j - 1]:
+                    spans[n, 0], spans[n, 1], spans[n, 2] = i, j, 0
                     n += 1
-
-
-def _turned(cells: np.ndarray, size, turns: int) -> np.ndarray:
-    """``cells`` of a mask of ``size`` (W, H) as those of np.rot90(mask, turns)."""
-    w, h = int(size[0]), int(size[1])
-    for _ in range(turns):
-        cells = np.stack([h - 1 - cells[:, 1], cells[:, 0]], axis=1)
-        w, h = h, w
-    return np.ascontiguousarray(cells)
+                spans[n - 1, 2] += 1
 
 
 def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int, rule: int = 1, aspect=None):
@@ -295,7 +301,8 @@ def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int, r
     occupied[:margin], occupied[grid - margin :] = True, True
     occupied[:, :margin], occupied[:, grid - margin :] = True, True
     run = np.zeros((grid, grid), dtype=np.int32)
-    _runs(occupied, run, 0, grid)
+    free = np.zeros((grid, grid), dtype=np.int32)
+    _runs(occupied, run, free, 0, grid)
     extent = np.array([margin, margin])
     placement = {}
     never = np.iinfo(np.int64).max
@@ -304,8 +311,8 @@ def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int, r
         if poses is None or min(max(m.shape) for _, m, _ in poses) > grid - 2 * margin:
             return None
         best = (never, -1, -1, 0)
-        for turns, (_, m, cells) in enumerate(poses):
-            cost, x, y = _best_position(run, cells, m.shape[0], m.shape[1], extent[0], extent[1], best[0], rule)
+        for turns, (_, m, spans) in enumerate(poses):
+            cost, x, y = _best_position(run, free, spans, m.shape[0], m.shape[1], extent[0], extent[1], best[0], rule)
             if x >= 0:
                 best = (cost, x, y, turns)
         _, x, y, turns = best
@@ -317,14 +324,14 @@ def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int, r
         sx, sy = max(0, -x0), max(0, -y0)
         ex, ey = min(grown.shape[0], grid - x0), min(grown.shape[1], grid - y0)
         occupied[x0 + sx : x0 + ex, y0 + sy : y0 + ey] |= grown[sx:ex, sy:ey]
-        _runs(occupied, run, x0 + sx, x0 + ex)
+        _runs(occupied, run, free, x0 + sx, x0 + ex)
         extent = np.maximum(extent, [x + m.shape[0], y + m.shape[1]])
         placement[c] = p + [x, y]
     return placement, extent
 
 
 def _poses(p: np.ndarray, faces: np.ndarray, aspect):
-    """A chart's four turns: (points (k, 2) in its box, mask, cells) each,
+    """A chart's four turns: (points (k, 2) in its box, mask, spans) each,
     the points centred in the box (no vertex on its edge)."""
 
     def boxed(q):
@@ -341,15 +348,15 @@ def _poses(p: np.ndarray, faces: np.ndarray, aspect):
                 q = np.stack([-q[:, 1], q[:, 0]], axis=1)
             q, size = boxed(q * aspect)
             mask = touched(q[faces], (int(size[0]), int(size[1])))
-            out.append((q, mask, _cells(mask)))
+            out.append((q, mask, _spans(mask)))
         return out
     # Without an aspect the turns are exact quarter turns of one mask.
     p, size = boxed(p)
     mask = touched(p[faces], (int(size[0]), int(size[1])))
-    cells = _cells(mask)
     out = []
     for turns in range(4):
-        out.append((p, np.rot90(mask, turns), _turned(cells, mask.shape, turns)))
+        turned = np.rot90(mask, turns)
+        out.append((p, turned, _spans(turned)))
         # A quarter turn anticlockwise inside the box, as np.rot90 turns
         # the mask: (x, y) -> (H - y, x), the box now H x W.
         p = np.stack([size[1] - p[:, 1], p[:, 0]], axis=1)

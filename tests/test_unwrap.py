@@ -354,6 +354,47 @@ def test_packing_variants_searched_in_forked_processes_give_the_same_uvs(monkeyp
     )
 
 
+def test_auto_charts_segmented_merged_and_packed_in_forked_processes_give_the_same_uvs(monkeypatch):
+    """charts="auto" segments and merges its option sets side by side and
+    the packer runs its rules side by side (forked); the UVs are the serial
+    ones, byte for byte, on a map small enough for the map-grid pass (512:
+    EXACT_GRID) and on one above it."""
+    import toonbake.packing as packing_module
+    import toonbake.unwrap as unwrap_module
+
+    v, f = _bumpy_sculpt(600)
+    for size in (512, 1100):
+        monkeypatch.setattr(unwrap_module, "PARALLEL_MERGE", False)
+        monkeypatch.setattr(packing_module, "PARALLEL", False)
+        serial = unwrap(v, f, resolution=size, padding=2, charts="auto")
+        monkeypatch.setattr(unwrap_module, "PARALLEL_MERGE", True)
+        monkeypatch.setattr(packing_module, "PARALLEL", True)
+        forked = unwrap(v, f, resolution=size, padding=2, charts="auto")
+        for name in ("source", "faces", "uvs"):
+            assert getattr(forked, name).tobytes() == getattr(serial, name).tobytes()
+        assert (forked.texels_per_unit, forked.utilization, forked.charts) == (
+            serial.texels_per_unit,
+            serial.utilization,
+            serial.charts,
+        )
+
+
+def test_forked_chunks_keep_the_order_and_stop_when_closed():
+    """_forked_chunks yields _forked_map's results in order; closed after
+    the first (this process's own), it kills the children working on the
+    rest (a minute's sleep each) instead of waiting for them."""
+    import time
+
+    from toonbake.unwrap import _forked_chunks
+
+    assert list(_forked_chunks(lambda x: x + 1, list(range(5)))) == [1, 2, 3, 4, 5]
+    results = _forked_chunks(lambda x: time.sleep(60) if x else "first", [0, 1, 2, 3])
+    t0 = time.perf_counter()
+    assert next(results) == "first"
+    results.close()
+    assert time.perf_counter() - t0 < 20
+
+
 def test_forked_map_keeps_the_order_raises_the_childs_error_and_redoes_a_dead_child():
     import os
 

@@ -49,6 +49,9 @@ FINE_STEPS = 4
 #: (EXACT_STEPS tries per placement rule; see :func:`pack_charts`).
 EXACT_GRID = 1024
 EXACT_STEPS = 3
+#: Whether independent trials (the fine bitmap's rules, the map grid's
+#: rules) run side by side in forked processes; the layout is the same.
+PARALLEL = True
 
 
 @dataclass(frozen=True)
@@ -199,15 +202,18 @@ def _cost(x, y, w, h, ex, ey, grid, rule):
 
 
 @kernel
-def _best_position(run, cells, w, h, ex, ey, bound, rule):
-    """The free position of the mask ``cells`` ((k, 2) int64, its box w x h)
-    with the lowest :func:`_cost` (the first in x-major order on a tie), if
-    below ``bound``: (cost, x, y), or (bound, -1, -1). ``run`` (G, G) int32
-    is the occupancy as the length of the occupied run starting at each
-    texel upwards (0: free). The cost grows with x and with y, so a column's
-    scan stops at its first free position or at one no better than the
-    best so far; a position refused at an occupied cell moves up past that
-    cell's run (every position in between collides there too)."""
+def _best_position(run, free, spans, w, h, ex, ey, bound, rule):
+    """The free position of a mask (its box w x h, its texels the column
+    spans ``spans`` (k, 3) int64: column, first row, length) with the lowest
+    :func:`_cost` (the first in x-major order on a tie), if below
+    ``bound``: (cost, x, y), or (bound, -1, -1). ``run`` and ``free`` (G, G)
+    int32 are the occupancy as the length of the occupied (``run``) or free
+    (``free``) run starting at each texel upwards, so a span is tested with
+    two reads instead of one per texel. The cost grows with x and with y, so
+    a column's scan stops at its first free position or at one no better
+    than the best so far; a position refused at an occupied texel moves up
+    until the span is past that texel's run (every position in between
+    collides there too)."""
     grid = run.shape[0]
     best, bx, by = bound, -1, -1
     for x in range(grid - w + 1):
@@ -219,9 +225,16 @@ def _best_position(run, cells, w, h, ex, ey, bound, rule):
             if cost >= best:
                 break
             skip = 0
-            for c in range(cells.shape[0]):
-                skip = run[x + cells[c, 0], y + cells[c, 1]]
+            for s in range(spans.shape[0]):
+                c, r = x + spans[s, 0], y + spans[s, 1]
+                skip = run[c, r]
                 if skip:
+                    break
+                f = free[c, r]
+                if f < spans[s, 2]:
+                    # Occupied at r + f, inside the span: move the span's
+                    # start past that run.
+                    skip = f + run[c, r + f]
                     break
             if skip == 0:
                 best, bx, by = cost, x, y
@@ -231,33 +244,51 @@ def _best_position(run, cells, w, h, ex, ey, bound, rule):
 
 
 @kernel
-def _runs(occupied, run, x0, x1):
-    """``run`` of the columns x0 <= x < x1 from ``occupied`` (see
-    :func:`_best_position`)."""
+def _runs(occupied, run, free, x0, x1):
+    """``run`` and ``free`` of the columns x0 <= x < x1 from ``occupied``
+    (see :func:`_best_position`)."""
     h = occupied.shape[1]
     for x in range(x0, x1):
         r = 0
+        f = 0
         for y in range(h - 1, -1, -1):
-            r = r + 1 if occupied[x, y] else 0
+            if occupied[x, y]:
+                r, f = r + 1, 0
+            else:
+                r, f = 0, f + 1
             run[x, y] = r
+            free[x, y] = f
 
 
-def _cells(mask: np.ndarray) -> np.ndarray:
-    """(k, 2) int64 the mask's texels, its border first (a collision is
-    usually found there)."""
-    from scipy.ndimage import binary_erosion
+def _spans(mask: np.ndarray) -> np.ndarray:
+    """(k, 3) int64 the mask's texels as runs along axis 1: column, first
+    row, length (column by column, upwards)."""
+    mask = np.ascontiguousarray(mask, dtype=np.bool_)
+    spans = np.empty((_count_spans(mask), 3), dtype=np.int64)
+    _fill_spans(mask, spans)
+    return spans
 
-    inner = binary_erosion(mask, border_value=0)
-    return np.concatenate([np.argwhere(mask & ~inner), np.argwhere(inner)]).astype(np.int64)
+
+@kernel
+def _count_spans(mask):
+    n = 0
+    for i in range(mask.shape[0]):
+        for j in range(mask.shape[1]):
+            if mask[i, j] and (j == 0 or not mask[i, j - 1]):
+                n += 1
+    return n
 
 
-def _turned(cells: np.ndarray, size, turns: int) -> np.ndarray:
-    """``cells`` of a mask of ``size`` (W, H) as those of np.rot90(mask, turns)."""
-    w, h = int(size[0]), int(size[1])
-    for _ in range(turns):
-        cells = np.stack([h - 1 - cells[:, 1], cells[:, 0]], axis=1)
-        w, h = h, w
-    return np.ascontiguousarray(cells)
+@kernel
+def _fill_spans(mask, spans):
+    n = 0
+    for i in range(mask.shape[0]):
+        for j in range(mask.shape[1]):
+            if mask[i, j]:
+                if j == 0 or not mask[i, j - 1]:
+                    spans[n, 0], spans[n, 1], spans[n, 2] = i, j, 0
+                    n += 1
+                spans[n - 1, 2] += 1
 
 
 def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int, rule: int = 1, aspect=None):
@@ -270,7 +301,8 @@ def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int, r
     occupied[:margin], occupied[grid - margin :] = True, True
     occupied[:, :margin], occupied[:, grid - margin :] = True, True
     run = np.zeros((grid, grid), dtype=np.int32)
-    _runs(occupied, run, 0, grid)
+    free = np.zeros((grid, grid), dtype=np.int32)
+    _runs(occupied, run, free, 0, grid)
     extent = np.array([margin, margin])
     placement = {}
     never = np.iinfo(np.int64).max
@@ -279,8 +311,8 @@ def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int, r
         if poses is None or min(max(m.shape) for _, m, _ in poses) > grid - 2 * margin:
             return None
         best = (never, -1, -1, 0)
-        for turns, (_, m, cells) in enumerate(poses):
-            cost, x, y = _best_position(run, cells, m.shape[0], m.shape[1], extent[0], extent[1], best[0], rule)
+        for turns, (_, m, spans) in enumerate(poses):
+            cost, x, y = _best_position(run, free, spans, m.shape[0], m.shape[1], extent[0], extent[1], best[0], rule)
             if x >= 0:
                 best = (cost, x, y, turns)
         _, x, y, turns = best
@@ -292,14 +324,14 @@ def _place(charts: _Charts, scale: float, grid: int, gutter: int, margin: int, r
         sx, sy = max(0, -x0), max(0, -y0)
         ex, ey = min(grown.shape[0], grid - x0), min(grown.shape[1], grid - y0)
         occupied[x0 + sx : x0 + ex, y0 + sy : y0 + ey] |= grown[sx:ex, sy:ey]
-        _runs(occupied, run, x0 + sx, x0 + ex)
+        _runs(occupied, run, free, x0 + sx, x0 + ex)
         extent = np.maximum(extent, [x + m.shape[0], y + m.shape[1]])
         placement[c] = p + [x, y]
     return placement, extent
 
 
 def _poses(p: np.ndarray, faces: np.ndarray, aspect):
-    """A chart's four turns: (points (k, 2) in its box, mask, cells) each,
+    """A chart's four turns: (points (k, 2) in its box, mask, spans) each,
     the points centred in the box (no vertex on its edge)."""
 
     def boxed(q):
@@ -316,20 +348,30 @@ def _poses(p: np.ndarray, faces: np.ndarray, aspect):
                 q = np.stack([-q[:, 1], q[:, 0]], axis=1)
             q, size = boxed(q * aspect)
             mask = touched(q[faces], (int(size[0]), int(size[1])))
-            out.append((q, mask, _cells(mask)))
+            out.append((q, mask, _spans(mask)))
         return out
     # Without an aspect the turns are exact quarter turns of one mask.
     p, size = boxed(p)
     mask = touched(p[faces], (int(size[0]), int(size[1])))
-    cells = _cells(mask)
     out = []
     for turns in range(4):
-        out.append((p, np.rot90(mask, turns), _turned(cells, mask.shape, turns)))
+        turned = np.rot90(mask, turns)
+        out.append((p, turned, _spans(turned)))
         # A quarter turn anticlockwise inside the box, as np.rot90 turns
         # the mask: (x, y) -> (H - y, x), the box now H x W.
         p = np.stack([size[1] - p[:, 1], p[:, 0]], axis=1)
         size = size[::-1]
     return out
+
+
+def _side_by_side(fn, items) -> list:
+    """``[fn(x) for x in items]``, the items in forked processes at once
+    (toonbake.unwrap's :func:`_forked_map`): the packer's independent
+    trials are a scan each, seconds on the map's own grid, while the
+    unwrap's caller waits."""
+    from toonbake.unwrap import _forked_map
+
+    return _forked_map(fn, items) if PARALLEL else [fn(x) for x in items]
 
 
 def pack_charts(
@@ -426,14 +468,24 @@ def pack_charts(
         start = best[2] * fine / coarse
         coarse_best, best = best, None
         exact = fine < resolution <= EXACT_GRID
-        for fill in (True, False) if fine == resolution else (True,):
-            # With a last pass on the map's grid (which tries every rule),
-            # the fine layout gives it its start: one rule is enough.
-            for rule in RULES[:1] if exact else RULES:
-                found = search(fine, fill, 0.9 * start, 1.15 * start, FINE_STEPS, None, rule)
-                found = found or search(fine, fill, 0.5 * start, 0.9 * start, FINE_STEPS, None, rule)
-                if found is not None and (best is None or found[0] > best[0]):
-                    best = found
+
+        def refine(trial):
+            fill, rule = trial
+            found = search(fine, fill, 0.9 * start, 1.15 * start, FINE_STEPS, None, rule)
+            return found or search(fine, fill, 0.5 * start, 0.9 * start, FINE_STEPS, None, rule)
+
+        # With a last pass on the map's grid (which tries every rule), the
+        # fine layout gives it its start: one rule is enough.
+        trials = [
+            (fill, rule)
+            for fill in ((True, False) if fine == resolution else (True,))
+            for rule in (RULES[:1] if exact else RULES)
+        ]
+        # The trials are independent: side by side (forked), the best
+        # then picked in their order, as one after the other would.
+        for found in _side_by_side(refine, trials):
+            if found is not None and (best is None or found[0] > best[0]):
+                best = found
         best = best or coarse_best
     if fine < resolution <= EXACT_GRID:
         # Again on the map's own grid, the charts already stretched as the
@@ -442,19 +494,28 @@ def pack_charts(
         _, (_, grid, stretch), scale, _ = best
         aspect = stretch / stretch.min()
         start = scale * stretch.min() * resolution / grid
-        for rule in RULES:
+
+        def steps(rule):
+            """The fits of one rule's tries, in order."""
             # Secant-like steps: after a fit, the scale that would have
             # reached the edges; after a miss, a little less.
-            scale = start
+            fits, scale = [], start
             for _ in range(EXACT_STEPS):
                 found = attempt(scale, resolution, False, rule, aspect)
                 if found is None:
                     scale *= 0.985
                     continue
-                if found[0] > best[0]:
-                    best = found
+                fits.append(found)
                 reach = max(p.max(axis=0).max() for p in found[1][0].values())
                 scale *= (resolution - (padding + 1) // 2) / reach
+            return fits
+
+        # Each rule's steps depend on its own fits only: side by side, the
+        # best then picked in order, as one rule after the other would.
+        for fits in _side_by_side(steps, list(RULES)):
+            for found in fits:
+                if found[0] > best[0]:
+                    best = found
     tpu, (placement, grid, stretch), _, _ = best
     texel = np.empty_like(uv)
     for c, p in placement.items():

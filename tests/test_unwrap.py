@@ -408,8 +408,31 @@ def test_forked_map_keeps_the_order_raises_the_childs_error_and_redoes_a_dead_ch
             raise ValueError("no fit")
         return x
 
-    with pytest.raises(RuntimeError, match="ValueError: no fit"):
+    # The child's own exception comes back (a MeshError keeps its one-line
+    # message for the CLI); one that cannot be pickled as a RuntimeError.
+    with pytest.raises(ValueError, match="^no fit$"):
         _forked_map(fail, [1, 2])
+    from toonbake.errors import MeshError
+
+    def bad_mesh(x):
+        if x == 2:
+            raise MeshError("low.obj: no faces")
+        return x
+
+    with pytest.raises(MeshError, match="^low.obj: no faces$"):
+        _forked_map(bad_mesh, [1, 2])
+
+    class Odd(Exception):
+        def __init__(self, a, b):
+            super().__init__(a)
+
+    def odd(x):
+        if x == 2:
+            raise Odd("strange", 0)
+        return x
+
+    with pytest.raises(RuntimeError, match="Odd: strange"):
+        _forked_map(odd, [1, 2])
 
     def die(x):
         if os.getpid() != parent:

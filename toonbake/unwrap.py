@@ -115,6 +115,18 @@ class _Packed:
         return self.meshes[m]
 
 
+def _pickled_error(exc: BaseException) -> bytes:
+    """A forked child's exception for the parent to re-raise: itself when it
+    survives pickling (toonbake's own errors, so a bad mesh still gets its
+    one-line message), else a RuntimeError naming it."""
+    try:
+        data = pickle.dumps(("error", exc))
+        pickle.loads(data)
+        return data
+    except Exception:
+        return pickle.dumps(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+
+
 def _forked_map(fn, items) -> list:
     """``[fn(x) for x in items]``, every item after the first in a forked
     child while this process does the first. xatlas holds the GIL, so
@@ -154,7 +166,7 @@ def _forked(fn, items):
                     try:
                         data = pickle.dumps(("ok", fn(x)))
                     except BaseException as exc:  # the parent re-raises it
-                        data = pickle.dumps(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+                        data = _pickled_error(exc)
                     with os.fdopen(w, "wb") as fh:
                         fh.write(data)
                 finally:

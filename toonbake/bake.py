@@ -41,7 +41,6 @@ import pickle
 import signal
 import sys
 import tempfile
-import threading
 import time
 import traceback
 from contextlib import contextmanager
@@ -1262,14 +1261,11 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene):
     high_extras = {}
     try:
         say("uploading the high mesh to Embree")
-        # The high normals' kernels release the GIL; embreex's upload holds
-        # it (a per-element copy): the two run side by side.
-        normals = _Timed(high_corner_normals, high, settings.crease_angle)
         if scene is None:
             scene = RayScene(high.vertices, high.faces, threads=settings.threads)
             watch.add("scene", scene.upload_seconds + scene.commit_seconds)
-        corner_n = normals.result()
-        watch.add("high_normals", normals.seconds)
+        with watch("high_normals"):
+            corner_n = high_corner_normals(high, settings.crease_angle)
         # Here, while the low mesh is made beside (it takes longer than
         # the upload on large meshes), not in that process.
         for name in maps:
@@ -1289,31 +1285,6 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene):
             beside.cancel()
     watch.update(child_seconds)
     return prepared, raster, {**extras, **high_extras}, scene, corner_n
-
-
-class _Timed:
-    """``fn(*args)`` on a thread of its own, its seconds kept; ``result()``
-    joins it (and raises what it raised)."""
-
-    def __init__(self, fn, *args):
-        self.seconds = 0.0
-        self._out = self._error = None
-        self._thread = threading.Thread(target=self._run, args=(fn, args), daemon=True)
-        self._thread.start()
-
-    def _run(self, fn, args):
-        t0 = time.perf_counter()
-        try:
-            self._out = fn(*args)
-        except BaseException as exc:  # re-raised in the caller's thread
-            self._error = exc
-        self.seconds = time.perf_counter() - t0
-
-    def result(self):
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
-        return self._out
 
 
 @dataclass

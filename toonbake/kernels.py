@@ -686,6 +686,18 @@ def _root(parent, x):
 
 
 @kernel
+def _union(parent, x, y):
+    """Join the sets of x and y under the lower root (so that labels come
+    out numbered as the callers document)."""
+    x = _root(parent, x)
+    y = _root(parent, y)
+    if x != y:
+        if y < x:
+            x, y = y, x
+        parent[y] = x
+
+
+@kernel
 def face_components(faces, n_vertices, out):
     """``out[f]`` the connected component of face ``f`` (faces sharing a
     vertex index are connected), numbered by each component's first face,
@@ -693,13 +705,8 @@ def face_components(faces, n_vertices, out):
     them (faces are its first nodes): a union-find over the vertices."""
     parent = np.arange(n_vertices)
     for f in range(len(faces)):
-        a = _root(parent, faces[f, 0])
         for k in range(1, faces.shape[1]):
-            b = _root(parent, faces[f, k])
-            if a != b:
-                if b < a:
-                    a, b = b, a
-                parent[b] = a
+            _union(parent, faces[f, 0], faces[f, k])
     label = np.full(n_vertices, -1, np.int64)
     count = 0
     for f in range(len(faces)):
@@ -718,12 +725,7 @@ def node_components(a, b, out):
     hundred small graphs per merge, where scipy's setup is the cost)."""
     parent = np.arange(len(out))
     for e in range(len(a)):
-        x = _root(parent, a[e])
-        y = _root(parent, b[e])
-        if x != y:
-            if y < x:
-                x, y = y, x
-            parent[y] = x
+        _union(parent, a[e], b[e])
     label = np.full(len(out), -1, np.int64)
     count = 0
     for i in range(len(out)):

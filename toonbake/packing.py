@@ -72,14 +72,13 @@ class Packed:
 def chart_labels(faces: np.ndarray, n: int) -> np.ndarray:
     """(n,) int64 chart of each of the n UV vertices (vertices joined by
     faces), numbered by each chart's lowest vertex."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
+    from toonbake.kernels import node_components
 
-    a = faces.reshape(-1)
-    b = np.roll(faces, -1, axis=1).reshape(-1)
-    labels = connected_components(sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)[1]
-    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
-    return np.argsort(np.argsort(first))[inverse].astype(np.int64)
+    a = np.ascontiguousarray(faces.reshape(-1), dtype=np.int64)
+    b = np.ascontiguousarray(np.roll(faces, -1, axis=1).reshape(-1), dtype=np.int64)
+    labels = np.empty(n, dtype=np.int64)
+    node_components(a, b, labels)
+    return labels
 
 
 def min_area_angle(points: np.ndarray) -> float:

@@ -248,7 +248,7 @@ def test_tangent_exports_are_byte_identical(run, baked_tangent, tmp_path):
         ),
         (
             ["--normal-map", "tangent", "--normals", "D/rock.tangent.png", "--tangents", "D/short.txt"],
-            "tangents for 401 vertices",
+            "tangents for {low_vertices} vertices",
         ),
         (["--normal-map", "tangent", "--normals", "D/down.png"], "green-down tangent map"),
         (["--rim", "0.3"], "--rim is an MToon parameter: it needs --material mtoon"),
@@ -272,6 +272,8 @@ def test_tangent_bad_input(run, baked_tangent, tmp_path, args, message):
             attributes={"toonbake:map": "tangent", "toonbake:tangent_green": "down"},
         )
     resolved = [str(a).replace("D/", f"{d}/") for a in args]
+    if "{low_vertices}" in message:  # the low mesh's own count, whatever its unwrap
+        message = message.format(low_vertices=len(read_tangents(d / "rock.low.tangents.txt")))
     r = run("export", d / "rock.low.obj", "--texture", d / "rock.toon.png", *resolved, "-o", tmp_path / "x.glb")
     assert r.code in (1, 2) and r.err.startswith("toonbake: error: ") and r.err.count("\n") == 1, r.err
     assert message in r.err, r.err

@@ -153,7 +153,7 @@ class BakeSettings:
     faces: int | None = None
     ratio: float | None = None
     crease_angle: float = 60.0
-    charts: str | float = "xatlas"  # toonbake.unwrap.CHART_PRESETS name, or xatlas max_cost
+    charts: str | float = "auto"  # toonbake.unwrap.CHART_PRESETS name, or xatlas max_cost
     threads: int | None = None
     max_memory: int = 8 << 30
     overlap: bool | None = None  # None: when the high mesh is large
@@ -1005,13 +1005,17 @@ def fill_sources(
 
 
 def fill_pairs(
-    hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, padding: int
+    hit: np.ndarray, covered: np.ndarray, missed: np.ndarray, padding: int, own=None
 ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     """:func:`fill_sources` as pairs, where the index is not the texel
     itself: ``(targets (n,) int64, sources (n,) int64, m, padded (H, W))``,
     the first ``m`` targets the missed texels (filled from the nearest texel
     that hit), then the gutter texels within ``padding`` (from the nearest
     ``covered`` texel's source). No source is itself a target.
+    ``own``: ``(targets, sources)`` flat, seam-ring texels and the nearest
+    texel of their own chart (:func:`toonbake.raster.own_chart_fill`): such
+    a target takes that one (when it is ``covered``), not the nearest of
+    any chart.
     Costs what the fills hold, not a whole-map index (:func:`fill_sources`'s
     is 8 bytes a texel)."""
     empty = np.zeros(0, np.int64)
@@ -1022,6 +1026,11 @@ def fill_pairs(
         del filled
     s2, padded = nearest_known(covered, ~covered, padding)
     t2 = np.flatnonzero(padded)
+    if own is not None and len(own[0]) and len(t2):
+        ot, os_ = own
+        pos = np.minimum(np.searchsorted(t2, ot), len(t2) - 1)
+        ok = (t2[pos] == ot) & covered.reshape(-1)[os_]
+        s2[pos[ok]] = os_[ok]
     if len(t1) and len(s2):  # a gutter texel nearest a filled one takes that one's source
         pos = np.minimum(np.searchsorted(t1, s2), len(t1) - 1)
         s2 = np.where(t1[pos] == s2, s1[pos], s2)
@@ -1490,7 +1499,11 @@ def _pad(traced: _Traced, raster, samples, settings: BakeSettings, names, *, whe
     # Missed chart texels take the nearest chart texel that hit (a seam
     # texel is another part of the surface), the gutter the nearest known one.
     targets, sources, n_missed, padded = fill_pairs(
-        hit_texel.reshape(size, size) & raster.covered, known, texel_missed.reshape(size, size), settings.padding
+        hit_texel.reshape(size, size) & raster.covered,
+        known,
+        texel_missed.reshape(size, size),
+        settings.padding,
+        own=raster.own_fill,
     )
     where_ = np.flatnonzero((known | padded).reshape(-1)) if (where or names) else np.zeros(0, np.int64)
     values = {}

@@ -913,3 +913,26 @@ def to_miss_fractions(counts, samples):
     for t in range(len(samples)):
         n = samples[t]
         samples[t] = np.float32(1.0 - np.float64(counts[t]) / np.float64(max(n, np.float32(1.0)))) if n > 0 else 0.0
+
+
+@kernel
+def own_chart_sources(targets, owner, label, ring, reached, width, offsets, sources):
+    """For each seam-ring texel ``targets[k]`` (flat) that no seam sample
+    reached: the nearest texel of its own chart (``owner[t]`` the chart's
+    index), a chart texel (``label`` = chart + 1) or a reached ring texel of
+    that chart, searched in ``offsets`` (m, 2) (dy, dx) order (nearest
+    first); ``sources[k]`` is it, or stays -1. One thread (the forked
+    low-mesh process)."""
+    height = len(owner) // width
+    for k in range(len(targets)):
+        t = targets[k]
+        o = owner[t]
+        r, c = t // width, t % width
+        for m in range(offsets.shape[0]):
+            rr, cc = r + offsets[m, 0], c + offsets[m, 1]
+            if rr < 0 or rr >= height or cc < 0 or cc >= width:
+                continue
+            n = rr * width + cc
+            if label[n] == o + 1 or (ring[n] and reached[n] and owner[n] == o):
+                sources[k] = n
+                break

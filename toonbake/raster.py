@@ -69,6 +69,7 @@ class Raster:
         samples ``start`` on lie across a seam; a tangent basis for them is
         their chart's, continued: ``triangle`` is the chart's face they were
         unfolded from, ``bary`` their (extrapolated) barycentrics in it
+    own_fill : None, or the seam rings' :attr:`SeamSamples.own_fill`
     """
 
     width: int
@@ -84,6 +85,7 @@ class Raster:
     basis: tuple | None = None
     overlap_texels: int = 0
     overlap_pair: tuple | None = None
+    own_fill: tuple | None = None
 
     def __post_init__(self):
         if self.chart_samples is None:
@@ -417,7 +419,9 @@ class SeamSamples:
     int32 the chart's face it was unfolded from, root_bary : (S, 3)
     float32 its barycentrics in that face's UV triangle (outside it). Chart texels
     the chart covers only partly get samples here too, at their points
-    outside the chart.
+    outside the chart. own_fill : (targets, sources) (n,) int64 flat, the
+    ring texels no sample reached and the nearest texel of their own chart
+    (:func:`own_chart_fill`).
     """
 
     texel: np.ndarray
@@ -428,6 +432,7 @@ class SeamSamples:
     crease: np.ndarray
     root: np.ndarray
     root_bary: np.ndarray
+    own_fill: tuple = (np.zeros(0, np.int64), np.zeros(0, np.int64))
 
     @classmethod
     def none(cls, height: int, width: int) -> SeamSamples:
@@ -501,6 +506,7 @@ def join_seams(parts: list) -> Raster:
         overlap_texels=raster.overlap_texels,
         overlap_pair=raster.overlap_pair,
     )
+    own_fill = seams.own_fill
     del raster, seams
     joined = {}
     for name in names:
@@ -517,6 +523,7 @@ def join_seams(parts: list) -> Raster:
         seam=seam.reshape(meta["height"], meta["width"]),
         chart_samples=n_chart + n_extra,
         basis=basis,
+        own_fill=own_fill,
     )
 
 
@@ -657,7 +664,7 @@ def rasterize_seams(
         label.reshape(-1),
         owner,
     )
-    del label, points
+    del points
     owner = owner.reshape(height, width)
     # Edge 0 of an unfolded triangle is the edge it was unfolded across: the
     # chart's border for the first step (its samples move onto the
@@ -666,6 +673,8 @@ def rasterize_seams(
     rim = np.zeros((len(uv), 3), dtype=bool)
     rim[:, 0] = True
     seams = rasterize(uv, width, height, samples=samples, border=rim, threads=threads, owners=(owner_chart, owner))
+    own_fill = own_chart_fill(ring, owner, label, seams.texel, rings)
+    del label
     bary = np.empty_like(seams.bary)
     # Barycentrics over the unfolded corners -> over the neighbour's own corners.
     rows = np.arange(len(seams.triangle))
@@ -684,7 +693,37 @@ def rasterize_seams(
         crease[inst],
         root[inst].astype(np.int32),
         root_bary,
+        own_fill,
     )
+
+
+def own_chart_fill(ring, owner, label, reached_texels, rings: int):
+    """The ring texels no seam sample reached (a fan too small for the ring,
+    the tip of a texel-thin chart) with the nearest texel of the chart they
+    belong to: ``(targets, sources)`` (n,) int64 flat. Padded from the
+    nearest known texel of any chart instead, such a texel can take a
+    neighbouring chart's seam ring across a narrow gutter, and the stencil
+    of its own ring (which counts it as its chart's) then draws a speck of
+    line there. ring (H, W) bool; owner (H, W) int32, a ring texel's chart
+    (-1: none); label (H, W) int32, a chart texel's chart + 1 (0: none);
+    reached_texels the seam samples' texels. Nearest in the Euclidean
+    distance, ties in (dy, dx) order; the chart is within ``rings``
+    (Chebyshev) of every texel it owns, so the square window is enough."""
+    height, width = ring.shape
+    flat_ring = ring.reshape(-1)
+    reached = np.zeros(flat_ring.size, dtype=bool)
+    reached[reached_texels] = True
+    owner = owner.reshape(-1)
+    targets = np.flatnonzero(flat_ring & ~reached & (owner >= 0))
+    sources = np.full(len(targets), -1, dtype=np.int64)
+    if len(targets):
+        d = np.arange(-rings, rings + 1)
+        dy, dx = (a.reshape(-1) for a in np.meshgrid(d, d, indexing="ij"))
+        order = np.lexsort((dx, dy, dy * dy + dx * dx))[1:]  # nearest first, not the texel itself
+        offsets = np.ascontiguousarray(np.stack([dy[order], dx[order]], axis=1), dtype=np.int64)
+        kernels.own_chart_sources(targets, owner, label.reshape(-1), flat_ring, reached, width, offsets, sources)
+    keep = sources >= 0
+    return targets[keep], sources[keep]
 
 
 def line_mask(segments: np.ndarray, width: int, height: int, *, line_width: float, chunk: int = 1 << 20) -> np.ndarray:

@@ -411,19 +411,23 @@ def unwrap_objects(
                 break
             bound = best[0] if best is not None else None
             if ahead is not None:
-                _, floor, found = next(ahead)
+                raw, floor, found = next(ahead)
             else:
-                _, floor, found = segment(first if i == 0 else generate(fields), first_count, bound)
+                raw, floor, found = segment(first if i == 0 else generate(fields), first_count, bound)
             if merge is not None and bound is not None and floor >= bound:
                 continue  # merging stops at the target: this set cannot end with fewer charts (merging costs seconds)
             count, meshes = found
             if best is None or count < best[0]:
-                best = (count, meshes)
+                best = (count, meshes, raw)
     finally:
         if ahead is not None:
             ahead.close()  # the sets not reached: their children killed
-    charts, chart_meshes = best
-    if merge is not None and OWN_PACKER:
+    charts, chart_meshes, raw = best
+    # Charts that merging left as xatlas made them (a box: creases are
+    # seams, so nothing merges) are packed as --charts xatlas packs them:
+    # xatlas's packer lays out few equal charts better (a cube's six faces
+    # 3 x 2, not a staircase), and the layout is then xatlas's own.
+    if merge is not None and OWN_PACKER and charts < raw:
         return _pack_own(chart_meshes, charts, resolution=resolution, padding=padding, max_stretch=max_stretch)
 
     # Packing cost grows with the resolution (0.2 s a try at 2048^2); the

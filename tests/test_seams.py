@@ -221,3 +221,64 @@ def test_the_cli_records_the_rings_in_the_header_and_the_report(tmp_path):
     )
     report = json.loads((tmp_path / "plain.bake.json").read_text())
     assert report["seam_rings"] == 0 and report["texels"]["seam"] == 0
+
+
+def test_unreached_ring_texels_take_their_own_charts_nearest_texel():
+    """A ring texel no seam sample reaches (the tip of a texel-thin chart)
+    is padded from its own chart, never from a neighbour's ring across a
+    narrow gutter, which the stencil would read as that chart's surface and
+    draw a speck of line at. Here on the ring of a 128^2 sphere atlas
+    (where `--charts auto` packs thin charts' tips close to their
+    neighbours): every target's source is its chart's, and no texel of that
+    chart (covered, or a reached ring texel) is nearer."""
+    from toonbake.conventions import ring_owners
+    from toonbake.raster import own_chart_fill
+    from toonbake.unwrap import unwrap
+
+    s = procedural.icosphere(4)
+    uw = unwrap(s.vertices, s.faces, resolution=128, padding=2, charts="auto")
+    v, f, uv = s.vertices[uw.source], uw.faces, uw.uvs
+    r = rasterize(uv[f], 128, 128, border=geometry.boundary_edges(f))
+    seams = rasterize_seams(v, f, uv, r, rings=2)
+    targets, sources = seams.own_fill
+    assert len(targets) > 0 and np.array_equal(np.unique(targets), targets)
+    # Chart of every chart texel (+1) and owner of every ring texel, recomputed.
+    label = np.zeros(128 * 128, np.int64)
+    label[r.texel] = chart_labels(f)[r.triangle] + 1
+    owner = ring_owners(label.reshape(128, 128), seams.ring).reshape(-1) - 1
+    reached = np.zeros(128 * 128, bool)
+    reached[seams.texel] = True
+    assert not reached[targets].any() and seams.ring.reshape(-1)[targets].all()
+    own = owner[targets]
+    assert np.all(own >= 0)
+    of = np.where(label > 0, label - 1, np.where(seams.ring.reshape(-1) & reached, owner, -1))
+    assert np.array_equal(of[sources], own)
+    for t, s_, o in zip(targets, sources, own):
+        candidates = np.flatnonzero(of == o)
+        d2 = (candidates // 128 - t // 128) ** 2 + (candidates % 128 - t % 128) ** 2
+        assert (s_ // 128 - t // 128) ** 2 + (s_ % 128 - t % 128) ** 2 == d2.min()
+    # Direct: the one texel between two charts' rings, as near to both.
+    ring = np.array([[False, True, True, True, False]])
+    got = own_chart_fill(
+        ring, np.array([[-1, 0, 0, 1, -1]], np.int32), np.array([[1, 0, 0, 0, 2]], np.int32), np.array([1, 3]), 2
+    )
+    assert [a.tolist() for a in got] == [[2], [1]]  # texel 2 (chart 0, unreached) from texel 1, not 3
+
+
+def test_fill_pairs_pads_own_fill_targets_from_their_own_chart():
+    """bake.fill_pairs with ``own``: the listed gutter texels take the given
+    source (when it is known) instead of their nearest known texel; others
+    are unchanged."""
+    from toonbake.bake import fill_pairs
+
+    known = np.zeros((1, 7), bool)
+    known[0, [0, 3]] = True  # texel 0 one chart's, texel 3 a neighbour's ring
+    hit = known.copy()
+    missed = np.zeros_like(known)
+    base = dict(zip(*(a.tolist() for a in fill_pairs(hit, known, missed, 3)[:2])))
+    assert base[2] == 3
+    got = fill_pairs(hit, known, missed, 3, own=(np.array([2, 4]), np.array([0, 6])))
+    pairs = dict(zip(got[0].tolist(), got[1].tolist()))
+    assert pairs[2] == 0  # its own chart's, though texel 3 is nearer
+    assert pairs[4] == 3  # texel 6 is no known texel: the nearest stays
+    assert pairs[1] == base[1] and pairs[5] == base[5]

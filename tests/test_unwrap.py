@@ -440,3 +440,17 @@ def test_forked_map_keeps_the_order_raises_the_childs_error_and_redoes_a_dead_ch
         return x + 1
 
     assert _forked_map(die, [1, 2, 3]) == [2, 3, 4]
+
+
+def test_auto_packs_unmerged_charts_as_xatlas_does():
+    """A box's charts cannot merge (creases are seams): "auto" then packs
+    them with xatlas's packer, so its layout is --charts xatlas's (six
+    faces 3 x 2 rather than a staircase of squares that covers less)."""
+    import trimesh
+
+    box = trimesh.creation.box(extents=(2, 2, 2))
+    v, f = np.asarray(box.vertices, float), np.asarray(box.faces, np.int64)
+    auto = unwrap(v, f, resolution=64, padding=2, charts="auto")
+    plain = unwrap(v, f, resolution=64, padding=2, charts="xatlas")
+    assert auto.charts == plain.charts == 6
+    assert np.array_equal(auto.uvs, plain.uvs) and np.array_equal(auto.faces, plain.faces)

@@ -108,7 +108,8 @@ class BakeSettings:
     crease_angle : float
         Degrees: sharper edges of a mesh without normals keep hard normals.
     charts : str or float
-        A :data:`toonbake.unwrap.CHART_PRESETS` name, or xatlas's max_cost.
+        A :data:`toonbake.unwrap.CHART_PRESETS` name (default "auto": xatlas's
+        charts merged to about half), or xatlas's max_cost.
     threads : int or None
         Embree threads (None: every core). Does not change the result.
     max_memory : int

@@ -32,9 +32,10 @@ PACK_RESOLUTION = 1024
 #: normal-seam term keeps charts off vertices whose copies differ in normal,
 #: here the crease cuts, which are topological cuts already: 0 lets organic
 #: charts grow up to them (a third fewer charts on the bunny), but doubles
-#: the charts of CAD meshes (fandisk), so "grown" tries both. The default
-#: stays xatlas's own: "grown" costs UV stretch on some scans (the bunny's
-#: doubles) and a few points of coverage (bench/bench_charts.py). The count
+#: the charts of CAD meshes (fandisk), so "grown" tries both; it costs UV
+#: stretch on some scans (the bunny's doubles) and a few points of coverage
+#: (bench/bench_charts.py). The default is "auto" (half xatlas's charts,
+#: merged, at about its coverage: see MERGE_STRETCH). The count
 #: is chaotic in the options (a larger cost can give more charts on one mesh
 #: and fewer on the next); "fewer" tries more sets. bench/bench_charts.py
 #: measures them.
@@ -266,7 +267,9 @@ def unwrap(
     after :func:`merge_charts`, bound :data:`MERGE_STRETCH`, overridden by
     ``merge_stretch``), or a number: xatlas's
     ``max_cost`` (larger: fewer, larger, more distorted charts; xatlas's own
-    default is 2), or a dict of xatlas ChartOptions fields (for experiments)."""
+    default is 2), or a dict of xatlas ChartOptions fields (for experiments).
+    The default here is xatlas's own; the bake's is "auto"
+    (:class:`toonbake.bake.BakeSettings`)."""
     return unwrap_objects(
         [(vertices, faces)],
         resolution=resolution,

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import mmap
 import multiprocessing
 import os
 import pickle
@@ -639,17 +640,25 @@ def _spilled(value, spill):
     """``value`` pickled with its arrays' bytes out of band (pickle protocol
     5) in the shared-memory file ``spill``: a pipe moves the raster's
     hundreds of MB at a few hundred MB/s through 64 KiB writes, a tmpfs
-    file at memory speed, and the parent maps it instead of copying."""
+    file at memory speed, and the parent maps it instead of copying. Each
+    buffer starts on a page of its own, so each is mapped on its own."""
     if spill is None:
         return value
     buffers = []
     data = pickle.dumps(value, protocol=5, buffer_callback=buffers.append)
     sizes = []
     with os.fdopen(os.dup(spill.fileno()), "wb") as fh:
+        offset = 0
         for b in buffers:
             raw = b.raw()
             fh.write(raw)
             sizes.append(raw.nbytes)
+            offset += raw.nbytes
+            pad = -offset % mmap.ALLOCATIONGRANULARITY
+            if pad:
+                fh.seek(pad, os.SEEK_CUR)
+                offset += pad
+        fh.truncate(offset)
     return _Spilled(data, sizes)
 
 
@@ -659,15 +668,20 @@ class _Spilled:
     sizes: list
 
     def load(self, spill):
-        # Read back into memory of our own (at memory speed), so the file's
-        # pages go when it is closed and each array is freed on its own.
+        """The value, each array over a private (copy-on-write) map of its
+        own pages of the file: no copy (the raster at 2048^2 is ~100 MB,
+        0.15 s to read back), written pages are copied as written, and
+        each array's pages go when it is freed (the file is unlinked: its
+        pages live as long as a map of them)."""
         buffers = []
-        with os.fdopen(os.dup(spill.fileno()), "rb") as fh:
-            fh.seek(0)  # (the child's writes moved the offset both share)
-            for size in self.sizes:
-                b = np.empty(size, np.uint8)
-                fh.readinto(memoryview(b))
-                buffers.append(memoryview(b))
+        offset = 0
+        fd = spill.fileno()
+        for size in self.sizes:
+            if size:
+                buffers.append(memoryview(mmap.mmap(fd, size, offset=offset, access=mmap.ACCESS_COPY)))
+            else:
+                buffers.append(memoryview(bytearray()))
+            offset += size + (-(offset + size) % mmap.ALLOCATIONGRANULARITY)
         return pickle.loads(self.data, buffers=buffers)
 
 

@@ -9,9 +9,12 @@ multiply-adds: LLVM does not contract without fast-math flags), so the
 results are the numpy forms' to the last bit; tests/test_kernels.py checks.
 
 Compiled by :mod:`toonbake.jit` (numba, cached on disk). Only the kernels
-with the most work per element run on threads (``parallel=True``): a
-parallel kernel costs several times a serial one's compile on first use,
-and the memory-bound gathers gain little from a second core.
+with the most work per element, and those on the bake's path between ray
+blocks, where the second core would otherwise wait (the per-hit choice and
+the texel store: 0.40 -> 0.27 s at 2048^2), run on threads
+(``parallel=True``): a parallel kernel costs several times a serial one's
+compile on first use, and elsewhere the memory-bound gathers gain little
+from a second core.
 """
 
 from __future__ import annotations
@@ -134,13 +137,13 @@ def add_channels(sums, texel, values):
             sums[k, t] += values[i, k]
 
 
-@kernel
+@kernel(parallel=True)
 def nearest_of_two(t, prim, u, v, ray, out_prim, out_u, out_v, out_t):
     """Per sample i of N (two rays each: i outwards, N + i inwards, ``t``
     inf where a ray missed): the ray with the nearer hit (ties outwards)
     and that hit's triangle, barycentrics and distance."""
     n = len(ray)
-    for i in range(n):
+    for i in prange(n):
         r = np.int64(i)
         if t[i + n] < t[i]:
             r += n
@@ -809,7 +812,6 @@ def count_samples(texel, samples):
         samples[texel[i]] += 1
 
 
-@kernel
 def accumulate_texels(texel, hit, normals, low, samples, covered, multi, rgba, counts, multi_sums, multi_low):
     """One block of samples into the compact texel store: sample i (texel
     ``texel[i]``, low normal ``low[i]``, a hit where ``hit[i]``, whose
@@ -818,34 +820,63 @@ def accumulate_texels(texel, hit, normals, low, samples, covered, multi, rgba, c
     its low normal); a texel of several adds the hit normal to its float64
     ``multi_sums`` row and its low normal to ``multi_low`` (float32, as the
     dense sums added them). Returns how many covered one-sample texels hit
-    a normal facing into the low surface (their final normal is their own)."""
-    back = 0
-    j = 0
-    for i in range(len(texel)):
-        t = texel[i]
-        if samples[t] == 1:
-            if hit[i]:
-                for k in range(3):
-                    rgba[t, k] = normals[j, k]
-                counts[t] += 1
-                j += 1
-                if covered[t]:
-                    x, y, z = _raw_unit(rgba, samples, multi, multi_sums, t)
-                    if x * low[i, 0] + y * low[i, 1] + z * low[i, 2] < 0:
-                        back += 1
-            else:
-                for k in range(3):
-                    rgba[t, k] = low[i, k]
-        else:
-            s = _slot(multi, t)
-            if hit[i]:
-                for k in range(3):
-                    multi_sums[s, k] += np.float64(normals[j, k])
-                counts[t] += 1
-                j += 1
-            for k in range(3):
-                multi_low[s, k] += low[i, k]
+    a normal facing into the low surface (their final normal is their own).
+
+    The one-sample texels (nearly all at one sample a texel) on threads:
+    each is written by its one sample, so no two threads share a texel;
+    then the samples of texels of several, in sample order on one thread,
+    so their float64 sums add up as the serial loop added them."""
+    row = np.cumsum(hit, dtype=np.int64)
+    row -= 1  # each hit's row of normals
+    several = np.empty(len(texel), np.bool_)
+    back = _accumulate_single(texel, hit, row, normals, low, samples, covered, rgba, counts, several)
+    _accumulate_several(texel, hit, row, normals, low, several, multi, counts, multi_sums, multi_low)
     return back
+
+
+@kernel(parallel=True)
+def _accumulate_single(texel, hit, row, normals, low, samples, covered, rgba, counts, several):
+    """:func:`accumulate_texels`'s one-sample texels; ``several[i]``: sample
+    i's texel has several samples (left for :func:`_accumulate_several`)."""
+    back = 0
+    for i in prange(len(texel)):
+        t = texel[i]
+        if samples[t] != 1:
+            several[i] = True
+            continue
+        several[i] = False
+        if hit[i]:
+            j = row[i]
+            for k in range(3):
+                rgba[t, k] = normals[j, k]
+            counts[t] += 1
+            if covered[t]:
+                # _raw_unit's one-sample arithmetic, from the float32 just stored.
+                x, y, z = np.float64(rgba[t, 0]), np.float64(rgba[t, 1]), np.float64(rgba[t, 2])
+                length = max(np.sqrt(x * x + y * y + z * z), 1e-300)
+                if x / length * low[i, 0] + y / length * low[i, 1] + z / length * low[i, 2] < 0:
+                    back += 1
+        else:
+            for k in range(3):
+                rgba[t, k] = low[i, k]
+    return back
+
+
+@kernel
+def _accumulate_several(texel, hit, row, normals, low, several, multi, counts, multi_sums, multi_low):
+    """:func:`accumulate_texels`'s texels of several samples, in sample order."""
+    for i in range(len(texel)):
+        if not several[i]:
+            continue
+        t = texel[i]
+        s = _slot(multi, t)
+        if hit[i]:
+            j = row[i]
+            for k in range(3):
+                multi_sums[s, k] += np.float64(normals[j, k])
+            counts[t] += 1
+        for k in range(3):
+            multi_low[s, k] += low[i, k]
 
 
 @kernel

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import time
@@ -89,6 +90,9 @@ class MapsType(click.ParamType):
 
 #: Warn when more than this fraction of the covered texels face into the low surface.
 BACKFACING_WARN = 0.001
+#: HIGH files from this size on (an OBJ of ~100k faces) have --low rasterised
+#: beside their loading (toonbake.bake.start_low); smaller ones load too fast to hide it.
+EARLY_LOW_BYTES = 4 << 20
 #: The options that only mean something for one map.
 MAP_OPTIONS = {"green": "tangent", "ao_rays": "ao", "ao_distance": "ao", "curvature_radius": "curvature"}
 
@@ -359,32 +363,6 @@ def bake(
     from toonbake.errors import BakeError
     from toonbake.meshio import load_mesh
 
-    progress = Progress(quiet)
-    t_total = time.perf_counter()
-    seconds = {}
-    t0 = time.perf_counter()
-    progress("loading meshes")
-    high_mesh = load_mesh(high)
-    if "albedo" in maps:
-        from toonbake.albedo import require_colour
-
-        require_colour(high_mesh, high)  # before the bake, naming the file
-    seconds["load_high"] = time.perf_counter() - t0
-    low_mesh = cage_mesh = None
-    tiles = None
-    if low_path:
-        t0 = time.perf_counter()
-        low_mesh = load_mesh(low_path)
-        seconds["load_low"] = time.perf_counter() - t0
-        tiles = _udim_tiles(low_path, miss_mask, low_mesh)
-        if tiles:
-            plan_for(tiles)
-    if match:
-        from toonbake.groups import check_names
-
-        check_names(low_mesh, high_mesh)  # before the bake: it lists every object without a partner
-    if cage_path:
-        cage_mesh = load_mesh(cage_path)
     distance, relative = max_distance
     ao_length, ao_relative = ao_distance
     settings = BakeSettings(
@@ -414,13 +392,53 @@ def bake(
         split=split,
         decimator=decimator,
     )
+    progress = Progress(quiet)
+    t_total = time.perf_counter()
+    seconds = {}
+    t0 = time.perf_counter()
+    progress("loading meshes")
+    # A large bake onto a given low mesh rasterises it in a process of its
+    # own from now on, on the core the high mesh's loading leaves idle.
+    started = None
+    if low_path and not cage_path and os.path.getsize(high) >= EARLY_LOW_BYTES:
+        from toonbake.bake import start_low
+
+        started = start_low(functools.partial(load_mesh, low_path), settings)
+        if started is not None:
+            ctx.call_on_close(started.cancel)  # a failure before the bake takes it ends it (a no-op after)
+    high_mesh = load_mesh(high)
+    if "albedo" in maps:
+        from toonbake.albedo import require_colour
+
+        require_colour(high_mesh, high)  # before the bake, naming the file
+    seconds["load_high"] = time.perf_counter() - t0
+    low_mesh = cage_mesh = None
+    tiles = None
+    if low_path:
+        t0 = time.perf_counter()
+        low_mesh = load_mesh(low_path)
+        seconds["load_low"] = time.perf_counter() - t0
+        tiles = _udim_tiles(low_path, miss_mask, low_mesh)
+        if tiles:
+            plan_for(tiles)
+            if started is not None:
+                started.cancel()  # the tiles are baked one by one
+                started = None
+    if match:
+        from toonbake.groups import check_names
+
+        check_names(low_mesh, high_mesh)  # before the bake: it lists every object without a partner
+    if cage_path:
+        cage_mesh = load_mesh(cage_path)
     try:
         if tiles:
             from toonbake import udim
 
             results = udim.bake_tiles(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
         else:
-            results = run_bake(high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress)
+            results = run_bake(
+                high_mesh, low=low_mesh, cage=cage_mesh, settings=settings, progress=progress, started=started
+            )
     except BakeError as exc:
         if low_path and str(exc).startswith("--low: "):  # the library knows the option, not the file
             raise BakeError(f"--low {low_path}: {str(exc)[7:]}") from None

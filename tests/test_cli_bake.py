@@ -280,3 +280,41 @@ def test_decimator_meshoptimizer_bakes_the_automatic_path(run, mesh_dir, tmp_pat
     assert all(tuple(v) in high_rows for v in low.vertices.tolist())
     r = run("bake", mesh_dir / "relief.obj", "--decimator", "nope", "--out-dir", tmp_path / "x")
     assert r.code == 2 and "--decimator" in r.err
+
+
+def test_low_rasterised_beside_the_high_meshs_load_bakes_the_same(run, tmp_path, monkeypatch):
+    """From EARLY_LOW_BYTES of HIGH on, --low is loaded and rasterised in a
+    forked process while this one loads HIGH: the outputs are the same bytes
+    as rasterising it in the bake, and a --low that cannot be read is still
+    one line naming it, with nothing written and no process left behind."""
+    import multiprocessing
+
+    import toonbake_cli.bake as cli_bake
+
+    from toonbake import procedural
+    from toonbake.meshio import write_obj
+
+    high = tmp_path / "rock.obj"
+    write_obj(high, procedural.noisy_rock(12))
+    made = tmp_path / "made"
+    assert run("bake", high, "--faces", 400, "--size", 64, "--out-dir", made, "-q").code == 0
+    low = made / "rock.low.obj"
+    outputs = {}
+    for name, threshold in (("inline", 1 << 62), ("beside", 0)):
+        monkeypatch.setattr(cli_bake, "EARLY_LOW_BYTES", threshold)
+        out = tmp_path / name
+        r = run("bake", high, "--low", low, "--size", 64, "--out-dir", out, "-q")
+        assert r.code == 0, r.err
+        outputs[name] = out
+        seconds = json.loads((out / "rock.bake.json").read_text())["seconds"]
+        assert ("low_beside" in seconds) == (name == "beside")
+    assert_same_outputs(
+        outputs["inline"], outputs["beside"], ["rock.normals.exr", "rock.normals.png", "rock.bake.json"]
+    )
+    junk = tmp_path / "junk.obj"
+    junk.write_text("this is not a mesh\n")
+    bad = tmp_path / "bad"
+    r = run("bake", high, "--low", junk, "--size", 64, "--out-dir", bad, "-q")
+    assert r.code == 1 and r.err.count("\n") == 1 and r.err.startswith("toonbake: error: ") and "junk.obj" in r.err
+    assert not bad.exists() or files_in(bad) == []
+    assert multiprocessing.active_children() == []

@@ -622,6 +622,27 @@ def _prepare_and_rasterize(high, low, settings, tile=None):
     return prepared, raster, extras, watch.seconds
 
 
+def start_low(load, settings: BakeSettings):
+    """Stages 1-2 of a bake onto a given low mesh, started now in a forked
+    process, so that they run on the second core while the caller loads
+    the high mesh (the import and the parse are one-core work): ``load()``
+    reads the low mesh there (the same arrays the caller's own load gives).
+    Pass the handle to :func:`bake` as ``started`` (an untiled bake with
+    these ``settings``), or call its ``cancel()``; None where processes
+    are not forked (not Linux)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    return _Beside(_load_and_rasterize, (load, settings))
+
+
+def _load_and_rasterize(load, settings):
+    t0 = time.perf_counter()
+    low = load()
+    prepared, raster, extras, seconds = _prepare_and_rasterize(None, low, settings)
+    seconds["low_beside"] = time.perf_counter() - t0  # the whole of the child's work, load included
+    return prepared, raster, extras, seconds
+
+
 def _child_main(conn, fn, args, spill=None):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent ends us on Ctrl-C
     try:
@@ -1086,6 +1107,7 @@ def bake(
     progress=None,
     tile: int | None = None,
     scene=None,
+    started=None,
 ) -> BakeResult:
     """Bake the object-space normal map of ``high`` onto ``low`` (or onto
     ``high`` decimated and unwrapped), and the other maps of ``settings.maps``.
@@ -1118,6 +1140,9 @@ def bake(
         loops over them).
     scene : toonbake.rays.RayScene, optional
         A ray scene of ``high`` already built (the tiles share one).
+    started : optional
+        :func:`start_low`'s handle: stages 1-2 onto ``low`` already running
+        beside (``low`` given, no ``tile``).
 
     Returns
     -------
@@ -1171,7 +1196,7 @@ def bake(
     watch = Stopwatch()
     with watch("bake"):
         prepared, raster, extras, scene, corner_n = _prepare(
-            high, low, settings, maps, watch, say, tile=tile, scene=scene
+            high, low, settings, maps, watch, say, tile=tile, scene=scene, started=started
         )
         lowmesh = prepared.mesh
         check_overlap(raster, settings, given=not prepared.unwrapped)
@@ -1269,7 +1294,7 @@ def bake(
     )
 
 
-def _prepare(high, low, settings, maps, watch, say, *, tile, scene):
+def _prepare(high, low, settings, maps, watch, say, *, tile, scene, started=None):
     """Stages 1-2, with the high mesh's part of the bake beside them: the
     low mesh prepared and rasterised (in a forked process when the high
     mesh is large) while this process uploads the high mesh to Embree and
@@ -1281,7 +1306,10 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene):
     overlap = settings.overlap
     if overlap is None:
         overlap = len(high.faces) >= _OVERLAP_MIN_FACES and sys.platform.startswith("linux")
-    beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile)) if overlap else None
+    if started is not None:
+        beside = started  # stages 1-2 onto the given low mesh, since before the high mesh was loaded
+    else:
+        beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile)) if overlap else None
     high_extras = {}
     try:
         say("uploading the high mesh to Embree")

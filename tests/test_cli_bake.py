@@ -290,7 +290,6 @@ def test_low_rasterised_beside_the_high_meshs_load_bakes_the_same(run, tmp_path,
     import multiprocessing
 
     import toonbake_cli.bake as cli_bake
-
     from toonbake import procedural
     from toonbake.meshio import write_obj
 

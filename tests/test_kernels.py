@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from toonbake import bake, procedural
+from toonbake import bake, kernels, procedural
 from toonbake.dilate import fill_nearest, nearest_known
 from toonbake.meshio import Mesh
 from toonbake.raster import rasterize
@@ -424,6 +424,36 @@ def test_corner_normals_are_the_numpy_form(crease_angle):
     for vertices, faces in (_split_box(), (sphere.vertices, sphere.faces), (bumpy, sphere.faces)):
         got = corner_normals(vertices, faces, crease_angle)
         assert np.array_equal(got, reference_corner_normals(vertices, faces, crease_angle))
+
+
+@pytest.mark.parametrize("crease_angle", [30.0, 60.0, 180.0])
+def test_high_normals_in_one_call_are_corner_normals_or_decline(crease_angle):
+    """bake's high normals beside the upload (one compiled call, its own
+    weld): float32 corner_normals bit for bit where no corner is a crease,
+    else it declines (status 2) and the numpy path splits the vertices."""
+    from toonbake.bake import high_corner_normals
+    from toonbake.geometry import corner_normals
+    from toonbake.meshio import Mesh
+
+    rng = np.random.default_rng(3)
+    sphere = procedural.icosphere(3)
+    bumpy = sphere.vertices * (1 + 0.05 * rng.standard_normal((len(sphere.vertices), 1)))
+    mirrored = np.vstack([sphere.vertices, sphere.vertices * [-1, 1, -1]])
+    cases = [_split_box(), (sphere.vertices, sphere.faces), (bumpy, sphere.faces)]
+    cases.append((mirrored, np.vstack([sphere.faces, sphere.faces + len(sphere.vertices)])))
+    for vertices, faces in cases:
+        want = corner_normals(vertices, faces, crease_angle).astype(np.float32)
+        out = np.empty((len(faces), 3, 3), np.float32)
+        half = np.cos(np.radians(crease_angle) / 2.0) if crease_angle < 180.0 else -np.inf
+        status = kernels.welded_smooth_normals(np.ascontiguousarray(vertices, float), faces, half, out)
+        assert status in (0, 2)
+        if vertices is cases[0][0] and crease_angle < 180.0:
+            assert status == 2  # the box's corners are creases
+        if vertices is sphere.vertices or vertices is mirrored or crease_angle >= 180.0:
+            assert status == 0  # smooth (the mirrored copy: weld_groups' colliding pairs)
+        if status == 0:
+            assert np.array_equal(out, want)
+        assert np.array_equal(high_corner_normals(Mesh(vertices=vertices, faces=faces), crease_angle), want)
 
 
 def test_weld_groups_are_welds_groups_on_mirrored_and_split_vertices():

@@ -1079,7 +1079,27 @@ def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     as precise as the hits themselves."""
     if high.normals is not None:
         return high.normals.astype(np.float32)[high.faces]
+    smooth = _smooth_high_normals(high, crease_angle)
+    if smooth is not None:
+        return smooth
     return geometry.corner_normals(high.vertices, high.faces, crease_angle).astype(np.float32)
+
+
+def procedural_triangle() -> Mesh:
+    """One triangle, of the dtypes a loaded mesh has (a kernel's warm-up)."""
+    return Mesh(vertices=np.eye(3), faces=np.arange(3, dtype=np.int64).reshape(1, 3))
+
+
+def _smooth_high_normals(high: Mesh, crease_angle: float) -> np.ndarray | None:
+    """:func:`high_corner_normals` of a mesh without normals in one compiled
+    call that holds no GIL (:func:`toonbake.kernels.welded_smooth_normals`),
+    or None where it has a crease corner (or a weld hash collision): then
+    the numpy path splits them."""
+    faces = np.ascontiguousarray(high.faces, dtype=np.int64)
+    out = np.empty((len(faces), 3, 3), np.float32)
+    half = np.cos(np.radians(crease_angle) / 2.0) if crease_angle < 180.0 else -np.inf
+    vertices = np.ascontiguousarray(high.vertices, dtype=np.float64)
+    return out if kernels.welded_smooth_normals(vertices, faces, half, out) == 0 else None
 
 
 def stage_reporter(progress):
@@ -1311,13 +1331,38 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene, started=None
     else:
         beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile)) if overlap else None
     high_extras = {}
+    normals = None
     try:
+        if scene is None and high.normals is None:
+            # Computed on a thread while embreex copies the mesh: that copy
+            # holds the GIL throughout, and the normals are one compiled
+            # call that holds none (its result waits for the GIL to return,
+            # but the work is done by then). Started after the fork above:
+            # a forked child must not inherit a running thread.
+            import threading
+            from concurrent.futures import ThreadPoolExecutor
+
+            # The kernel is loaded here first (numba's cache load is Python
+            # work, which the upload would hold up), and the upload starts
+            # once the thread is on its way into it.
+            _smooth_high_normals(procedural_triangle(), settings.crease_angle)
+            going = threading.Event()
+
+            def corner_normals_beside():
+                going.set()
+                return high_corner_normals(high, settings.crease_angle)
+
+            normals = ThreadPoolExecutor(max_workers=1)
+            corner_future = normals.submit(corner_normals_beside)
+            going.wait()
         say("uploading the high mesh to Embree")
         if scene is None:
             scene = RayScene(high.vertices, high.faces, threads=settings.threads)
             watch.add("scene", scene.upload_seconds + scene.commit_seconds)
         with watch("high_normals"):
-            corner_n = high_corner_normals(high, settings.crease_angle)
+            corner_n = (
+                corner_future.result() if normals is not None else high_corner_normals(high, settings.crease_angle)
+            )
         # Here, while the low mesh is made beside (it takes longer than
         # the upload on large meshes), not in that process.
         for name in maps:
@@ -1333,6 +1378,8 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene, started=None
             say("preparing and rasterising the low mesh")
             prepared, raster, extras, child_seconds = _prepare_and_rasterize(high, low, settings, tile)
     finally:
+        if normals is not None:
+            normals.shutdown(wait=True)
         if beside is not None:
             beside.cancel()
     watch.update(child_seconds)

@@ -967,3 +967,69 @@ def own_chart_sources(targets, owner, label, ring, reached, width, offsets, sour
             if label[n] == o + 1 or (ring[n] and reached[n] and owner[n] == o):
                 sources[k] = n
                 break
+
+
+# High-mesh corner normals in one call that holds no GIL (bake._prepare runs
+# it on a thread while embreex's upload, which holds the GIL throughout,
+# copies the mesh): the weld of geometry.weld_groups and the smooth part of
+# geometry.corner_normals. Any exact grouping of coincident positions gives
+# the same sums (each welded vertex adds its faces corner by corner in face
+# order, whatever its number), so the result is corner_normals' to the bit.
+
+
+@kernel
+def welded_smooth_normals(vertices, faces, cos_half, out):
+    """``out`` (F, 3, 3) float32 the corner normals of
+    :func:`toonbake.geometry.corner_normals` where no corner is a crease
+    corner: vertices (V, 3) float64 welded where exactly equal (-0.0 as
+    0.0), by weld_groups' hash. Returns 0 when ``out`` holds them, 1 on a
+    hash collision of unequal positions and 2 when some corner's face is
+    ``cos_half`` or further from its vertex normal (the caller then takes
+    the numpy path, which splits such vertices)."""
+    n = len(vertices)
+    v = np.empty((n, 3))
+    h = np.empty(n, np.uint64)
+    for i in range(n):
+        for k in range(3):
+            v[i, k] = vertices[i, k] + 0.0
+        bits = v[i].view(np.uint64)
+        x = bits[0] * np.uint64(0x9E3779B97F4A7C15)
+        x ^= x >> np.uint64(31)
+        x *= np.uint64(0xBF58476D1CE4E5B9)
+        x ^= bits[1] * np.uint64(0xC2B2AE3D27D4EB4F)
+        x ^= x >> np.uint64(31)
+        x *= np.uint64(0xBF58476D1CE4E5B9)
+        x ^= bits[2] * np.uint64(0x165667B19E3779F9)
+        x ^= x >> np.uint64(29)
+        h[i] = x
+    order = np.argsort(h)
+    index = np.empty(n, np.int64)
+    groups = 0
+    for r in range(n):
+        i = order[r]
+        if r > 0 and h[i] == h[order[r - 1]]:
+            j = order[r - 1]
+            if v[i, 0] != v[j, 0] or v[i, 1] != v[j, 1] or v[i, 2] != v[j, 2]:
+                return 1
+            index[i] = index[j]
+        else:
+            index[i] = groups
+            groups += 1
+    unique = np.empty((groups, 3))
+    for i in range(n):
+        for k in range(3):
+            unique[index[i], k] = v[i, k]
+    wf = np.empty(faces.shape, np.int64)
+    for f in range(len(faces)):
+        for k in range(3):
+            wf[f, k] = index[faces[f, k]]
+    fn = np.empty((len(faces), 3))
+    result = np.empty((len(faces), 3, 3))
+    off = np.empty((len(faces), 3), np.bool_)
+    if smooth_corner_normals(unique, wf, cos_half, fn, result, off):
+        return 2
+    for f in range(len(faces)):
+        for k in range(3):
+            for j in range(3):
+                out[f, k, j] = np.float32(result[f, k, j])
+    return 0

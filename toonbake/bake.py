@@ -1085,7 +1085,7 @@ def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     return geometry.corner_normals(high.vertices, high.faces, crease_angle).astype(np.float32)
 
 
-def procedural_triangle() -> Mesh:
+def _one_triangle() -> Mesh:
     """One triangle, of the dtypes a loaded mesh has (a kernel's warm-up)."""
     return Mesh(vertices=np.eye(3), faces=np.arange(3, dtype=np.int64).reshape(1, 3))
 
@@ -1345,7 +1345,7 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene, started=None
             # The kernel is loaded here first (numba's cache load is Python
             # work, which the upload would hold up), and the upload starts
             # once the thread is on its way into it.
-            _smooth_high_normals(procedural_triangle(), settings.crease_angle)
+            _smooth_high_normals(_one_triangle(), settings.crease_angle)
             going = threading.Event()
 
             def corner_normals_beside():

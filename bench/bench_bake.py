@@ -37,6 +37,21 @@ def bumpy_sphere(subdivisions: int) -> Mesh:
     return Mesh(vertices=n * (1 + bump)[:, None], faces=s.faces)
 
 
+def compile_bytecode() -> None:
+    """Byte-compile toonbake's modules, as ``pip install`` does for an
+    installed package, before timing whole processes: an editable install
+    run with PYTHONDONTWRITEBYTECODE=1 (this machine's shell) would compile
+    every module from source in every process (0.3-0.4 s of a bake's
+    start-up, measured), which no installed copy pays."""
+    import compileall
+
+    import toonbake
+    import toonbake_cli
+
+    for package in (toonbake, toonbake_cli):
+        compileall.compile_dir(os.path.dirname(package.__file__), quiet=1)
+
+
 def raw_floor(high: Mesh, rays_list, threads: int):
     """Bare embreex: upload, commit, and the same rays cast in 64k chunks on
     a thread pool, float32 arrays prepared outside the timing."""

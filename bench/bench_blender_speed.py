@@ -29,7 +29,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
-from bench_bake import bumpy_sphere  # noqa: E402
+from bench_bake import bumpy_sphere, compile_bytecode  # noqa: E402
 
 from toonbake.meshio import write_obj  # noqa: E402
 
@@ -56,6 +56,7 @@ def main() -> None:
     parser.add_argument("--blender-max-size", type=int, default=4096, help="larger maps: toonbake only")
     parser.add_argument("--json")
     args = parser.parse_args()
+    compile_bytecode()  # as an installed package has it
     toonbake = [sys.executable, "-m", "toonbake_cli.main"]
     reference = os.path.join(HERE, "blender_reference.py")
     rows = []

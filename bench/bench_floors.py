@@ -40,7 +40,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from bench_bake import bumpy_sphere  # noqa: E402
+from bench_bake import bumpy_sphere, compile_bytecode  # noqa: E402
 
 from toonbake import rays as rays_module  # noqa: E402
 from toonbake.bake import BakeSettings, bake  # noqa: E402
@@ -213,6 +213,7 @@ def main() -> None:
     parser.add_argument("--skip", choices=("low", "auto"), action="append", default=[])
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args()
+    compile_bytecode()  # the automatic case times a whole process, as an installed package runs
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         if "low" not in args.skip:

@@ -334,6 +334,51 @@ def test_pack_charts_keeps_charts_apart_inside_the_map_unmirrored_and_determinis
         assert again.uvs.tobytes() == packed.uvs.tobytes()
 
 
+def test_pack_charts_scales_u_and_v_apart_when_one_chart_spans_the_map(monkeypatch):
+    """A strip as long as the map limits the scale along its own axis
+    only: on the map's grid (1024, padding 4) the other axis is scaled
+    further, at most max_stretch more, so allowing a stretch covers more
+    of the map; either way the charts keep the gutter apart, stay in [0,
+    1], and the forked rules give the serial UVs byte for byte."""
+    from scipy.ndimage import maximum_filter
+
+    import toonbake.packing as packing_module
+    from toonbake.packing import chart_labels, pack_charts, touched
+
+    strip = np.array([[0, 0], [12, 0], [12, 1], [0, 1]], dtype=np.float64)
+    square = np.array([[0, 0], [1.5, 0], [1.5, 1.5], [0, 1.5]], dtype=np.float64)
+    uv = [strip] + [square + [3 * k, 5] for k in range(16)]
+    faces = np.concatenate([np.array([[0, 1, 2], [0, 2, 3]]) + 4 * k for k in range(len(uv))])
+    uv = np.concatenate(uv)
+    resolution, padding = 1024, 4
+    packed = pack_charts(uv, faces, resolution=resolution, padding=padding, max_stretch=1.2)
+    uniform = pack_charts(uv, faces, resolution=resolution, padding=padding, max_stretch=1.0)
+    label = chart_labels(faces, len(uv))
+    face_chart = label[faces[:, 0]]
+    for p in (packed, uniform):
+        assert p.uvs.min() >= 0 and p.uvs.max() <= 1
+        claimed = np.zeros((resolution, resolution), dtype=bool)
+        for c in range(len(np.unique(label))):
+            mine = touched(p.uvs[faces[face_chart == c]] * resolution, (resolution, resolution))
+            assert not (mine & claimed).any()
+            claimed |= maximum_filter(mine, size=2 * padding + 1, mode="constant")
+    # Texels per unit along each map axis, from the strip's turned box
+    # (its sides are the chart's u or v, a quarter turn apart).
+    box = np.ptp(packed.uvs[:4], axis=0) * resolution
+    long_axis = int(np.argmax(box))
+    along, across = box[long_axis] / 12, box[1 - long_axis] / 1
+    assert 1.0 < across / along <= 1.2 + 1e-9
+    assert abs(np.sqrt(along * across) - packed.texels_per_unit) < 1e-6 * packed.texels_per_unit
+    # The strip reaches (nearly) across the map: its axis is the limit.
+    assert box[long_axis] > resolution - 4 * padding
+    assert packed.coverage > uniform.coverage
+    box_u = np.ptp(uniform.uvs[:4], axis=0) * resolution
+    assert abs(box_u.max() / 12 - box_u.min()) < 1e-6 * box_u.min()
+    monkeypatch.setattr(packing_module, "PARALLEL", False)
+    serial = pack_charts(uv, faces, resolution=resolution, padding=padding, max_stretch=1.2)
+    assert serial.uvs.tobytes() == packed.uvs.tobytes()
+
+
 def test_packing_variants_searched_in_forked_processes_give_the_same_uvs(monkeypatch):
     """Large meshes search the PACK_VARIANTS side by side in forked
     processes; the layout is the serial one, byte for byte."""

@@ -18,8 +18,9 @@ occupancy and the mask gives the same positions, 2-3x slower). The scale
 bisection on a coarse bitmap, then refined on a finer one, whose layout is
 scaled to reach the map's edges (its gutter widened so that it still holds
 on the map); maps up to :data:`EXACT_GRID` are then packed once more on
-their own grid, the charts stretched as the fine layout was, with the
-padding itself as the gutter.
+their own grid, with the padding itself as the gutter, starting from the
+fine layout's stretch and then scaled along u and v apart towards the
+map's edges (the slack axis at most ``max_stretch`` more).
 
 Conventions: a mask's ``[i, j]`` is the texel ``x in [i, i+1), y in [j,
 j+1)`` (axis 0 is u); texel coordinates have their origin at the map's
@@ -46,9 +47,11 @@ SEARCH_STEPS = 7
 RULES = (1, 0)
 FINE_STEPS = 4
 #: Maps up to this size are packed a last time on their own grid
-#: (EXACT_STEPS tries per placement rule; see :func:`pack_charts`).
+#: (EXACT_STEPS tries per placement rule; see :func:`pack_charts`: a miss
+#: goes halfway back to the last fit, whose next try is then often the
+#: best, so one more than the 3 of uniform steps).
 EXACT_GRID = 1024
-EXACT_STEPS = 3
+EXACT_STEPS = 4
 #: Whether independent trials (the fine bitmap's rules, the map grid's
 #: rules) run side by side in forked processes; the layout is the same.
 PARALLEL = True
@@ -496,17 +499,27 @@ def pack_charts(
 
         def steps(rule):
             """The fits of one rule's tries, in order."""
-            # Secant-like steps: after a fit, the scale that would have
-            # reached the edges; after a miss, a little less.
-            fits, scale = [], start
+            # Secant-like steps, u and v apart: after a fit, the scales
+            # (texels per unit along u and v) that would have reached each
+            # edge, the larger at most max_stretch times the smaller; after
+            # a miss, halfway back to the last fit (a little less before
+            # one). One chart can span the map (homer at 600 faces: its
+            # longest chart is the map's width at the scale that fits), so
+            # that u cannot grow while v still has room: scaling both
+            # alike, from the fine layout's stretch, left that room empty
+            # (homer: 0.620 -> 0.627 of the map in chart area, 0.635 ->
+            # 0.642 of its texels covered).
+            fits, target, last = [], start * aspect, None
             for _ in range(EXACT_STEPS):
-                found = attempt(scale, resolution, False, rule, aspect)
+                scale = float(target.min())
+                found = attempt(scale, resolution, False, rule, target / scale)
                 if found is None:
-                    scale *= 0.985
+                    target = target * 0.985 if last is None else 0.5 * (last + target)
                     continue
                 fits.append(found)
-                reach = max(p.max(axis=0).max() for p in found[1][0].values())
-                scale *= (resolution - (padding + 1) // 2) / reach
+                reach = np.max([p.max(axis=0) for p in found[1][0].values()], axis=0)
+                last, target = target, target * (resolution - (padding + 1) // 2) / reach
+                target = np.minimum(target, target.min() * max_stretch)
             return fits
 
         # Each rule's steps depend on its own fits only: side by side, the

@@ -74,6 +74,10 @@ MERGE_COMPACT = True
 #: Merged charts are packed by toonbake's own packer (toonbake.packing),
 #: the others by xatlas's.
 OWN_PACKER = True
+#: ... once merging has removed more than this share of xatlas's charts
+#: (measured, own / xatlas packer: rock 33 -> 30 charts 0.580 / 0.606,
+#: bumpy 28 -> 17 0.570 / 0.516, 15 -> 9 0.600 / 0.603).
+OWN_PACKER_MERGED = 0.25
 #: xatlas pack options tried in turn (the best layout is kept).
 PACK_VARIANTS = (
     {"rotate_charts_to_axis": True, "bilinear": True},
@@ -426,11 +430,13 @@ def unwrap_objects(
         if ahead is not None:
             ahead.close()  # the sets not reached: their children killed
     charts, chart_meshes, raw = best
-    # Charts that merging left as xatlas made them (a box: creases are
-    # seams, so nothing merges) are packed as --charts xatlas packs them:
-    # xatlas's packer lays out few equal charts better (a cube's six faces
-    # 3 x 2, not a staircase), and the layout is then xatlas's own.
-    if merge is not None and OWN_PACKER and charts < raw:
+    # Charts that merging left (nearly) as xatlas made them (a box: creases
+    # are seams, so nothing merges; a noisy rock: 33 -> 30) are packed as
+    # --charts xatlas packs them: xatlas's packer lays out xatlas's own
+    # charts better (a cube's six faces 3 x 2, not a staircase; the rock
+    # 0.606 against 0.580 of the map), toonbake's the few large ragged
+    # ones merging makes (homer 0.642 against 0.548).
+    if merge is not None and OWN_PACKER and charts < (1.0 - OWN_PACKER_MERGED) * raw:
         return _pack_own(chart_meshes, charts, resolution=resolution, padding=padding, max_stretch=max_stretch)
 
     # Packing cost grows with the resolution (0.2 s a try at 2048^2); the

@@ -216,7 +216,7 @@ def _charts(value):
     default="auto",
     show_default=True,
     callback=lambda ctx, param, value: _charts(value),
-    help="Unwrapping (no UVs in the low mesh): auto (xatlas's charts merged while they unfold with Sander L2 stretch <= 1.1, down to half as many, packed by toonbake's own packer: on scans half the charts at -0.4 to +10 points of map coverage, for 1-3x xatlas's unwrap time), xatlas (its defaults and packer), grown (10-45% fewer charts on scans, more UV stretch), fewer (tries more chart options, slower), or a number: xatlas's chart max_cost (larger: fewer charts). Creases are seams whichever.",
+    help="Unwrapping (no UVs in the low mesh): auto (xatlas's charts merged while they unfold with Sander L2 stretch <= 1.1, down to half as many, packed by toonbake's own packer: on the shared scans at bake's face counts half the charts at +0.3 to +10 points of map coverage, for 1-3x xatlas's unwrap time), xatlas (its defaults and packer), grown (10-45% fewer charts on scans, more UV stretch), fewer (tries more chart options, slower), or a number: xatlas's chart max_cost (larger: fewer charts). Creases are seams whichever.",
 )
 @click.option(
     "--out-dir",

@@ -45,28 +45,23 @@ def weld_groups(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     weld's hash cancels the sign of x against that of z, so on a mirror-
     symmetric mesh every (x, y, z), (-x, y, -z) pair collides and it falls
-    back to its row sort (several times slower); this hash mixes each
-    coordinate in after the last, and falls back to weld itself on a collision.
+    back to its row sort (several times slower); this one is
+    :func:`toonbake.kernels.weld_groups_of` (the bake's high normals weld
+    with it too), which falls back to weld itself on a collision.
     """
-    v = np.ascontiguousarray(vertices, dtype=np.float64) + 0.0  # -0.0 == 0.0
+    from toonbake.kernels import weld_groups_of
+
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
     if len(v) == 0:
-        return v.reshape(0, 3), np.zeros(0, dtype=np.int64)
-    bits = v.view(np.uint64).reshape(-1, 3)
-    h = bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)
-    for column, factor in ((1, 0xC2B2AE3D27D4EB4F), (2, 0x165667B19E3779F9)):
-        h ^= h >> np.uint64(31)
-        h *= np.uint64(0xBF58476D1CE4E5B9)
-        h ^= bits[:, column] * np.uint64(factor)
-    h ^= h >> np.uint64(29)
-    order = np.argsort(h)  # any order of equal hashes: equal rows are one group whichever comes first
-    hs, vs = h[order], v[order]
-    same = hs[1:] == hs[:-1]
-    if not np.array_equal(vs[1:][same], vs[:-1][same]):
-        return weld(vertices)
-    group = np.concatenate([[0], np.cumsum(~same)])
+        return v.reshape(0, 3) + 0.0, np.zeros(0, dtype=np.int64)
+    plus = np.empty_like(v)
     index = np.empty(len(v), dtype=np.int64)
-    index[order] = group
-    return vs[np.concatenate([[True], ~same])], index
+    groups = weld_groups_of(v, plus, index)
+    if groups < 0:
+        return weld(vertices)
+    unique = np.empty((groups, 3))
+    unique[index] = plus
+    return unique, index
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

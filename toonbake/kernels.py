@@ -710,14 +710,7 @@ def face_components(faces, n_vertices, out):
     for f in range(len(faces)):
         for k in range(1, faces.shape[1]):
             _union(parent, faces[f, 0], faces[f, k])
-    label = np.full(n_vertices, -1, np.int64)
-    count = 0
-    for f in range(len(faces)):
-        r = _root(parent, faces[f, 0])
-        if label[r] < 0:
-            label[r] = count
-            count += 1
-        out[f] = label[r]
+    _number_components(parent, faces[:, 0], out)
 
 
 @kernel
@@ -729,14 +722,21 @@ def node_components(a, b, out):
     parent = np.arange(len(out))
     for e in range(len(a)):
         _union(parent, a[e], b[e])
-    label = np.full(len(out), -1, np.int64)
+    _number_components(parent, np.arange(len(out)), out)
+
+
+@kernel
+def _number_components(parent, nodes, out):
+    """``out[k]`` the component of ``nodes[k]`` in the union-find
+    ``parent``, components numbered in the order they are first met."""
+    label = np.full(len(parent), -1, np.int64)
     count = 0
-    for i in range(len(out)):
-        r = _root(parent, i)
+    for k in range(len(nodes)):
+        r = _root(parent, nodes[k])
         if label[r] < 0:
             label[r] = count
             count += 1
-        out[i] = label[r]
+        out[k] = label[r]
 
 
 @kernel
@@ -969,25 +969,25 @@ def own_chart_sources(targets, owner, label, ring, reached, width, offsets, sour
                 break
 
 
-# High-mesh corner normals in one call that holds no GIL (bake._prepare runs
-# it on a thread while embreex's upload, which holds the GIL throughout,
-# copies the mesh): the weld of geometry.weld_groups and the smooth part of
-# geometry.corner_normals. Any exact grouping of coincident positions gives
-# the same sums (each welded vertex adds its faces corner by corner in face
-# order, whatever its number), so the result is corner_normals' to the bit.
+# The weld of geometry.weld_groups, and high-mesh corner normals in one call
+# that holds no GIL (bake._prepare runs it on a thread while embreex's
+# upload, which holds the GIL throughout, copies the mesh): that weld and
+# the smooth part of geometry.corner_normals. Any exact grouping of
+# coincident positions gives the same sums (each welded vertex adds its
+# faces corner by corner in face order, whatever its number), so the result
+# is corner_normals' to the bit.
 
 
 @kernel
-def welded_smooth_normals(vertices, faces, cos_half, out):
-    """``out`` (F, 3, 3) float32 the corner normals of
-    :func:`toonbake.geometry.corner_normals` where no corner is a crease
-    corner: vertices (V, 3) float64 welded where exactly equal (-0.0 as
-    0.0), by weld_groups' hash. Returns 0 when ``out`` holds them, 1 on a
-    hash collision of unequal positions and 2 when some corner's face is
-    ``cos_half`` or further from its vertex normal (the caller then takes
-    the numpy path, which splits such vertices)."""
+def weld_groups_of(vertices, v, index):
+    """:func:`toonbake.geometry.weld_groups`' grouping: ``v`` (V, 3) float64
+    gets ``vertices + 0.0`` (-0.0 as 0.0), ``index`` (V,) each vertex's
+    group of exactly equal positions, numbered in the order of their
+    hashes. Returns the group count, or -1 when two unequal positions share
+    a hash (the caller falls back to geometry.weld's row sort). The hash
+    mixes each coordinate in after the last, so mirror pairs (x, y, z),
+    (-x, y, -z) do not collide as they do in weld's."""
     n = len(vertices)
-    v = np.empty((n, 3))
     h = np.empty(n, np.uint64)
     for i in range(n):
         for k in range(3):
@@ -1003,18 +1003,35 @@ def welded_smooth_normals(vertices, faces, cos_half, out):
         x ^= x >> np.uint64(29)
         h[i] = x
     order = np.argsort(h)
-    index = np.empty(n, np.int64)
     groups = 0
     for r in range(n):
         i = order[r]
         if r > 0 and h[i] == h[order[r - 1]]:
             j = order[r - 1]
             if v[i, 0] != v[j, 0] or v[i, 1] != v[j, 1] or v[i, 2] != v[j, 2]:
-                return 1
+                return -1
             index[i] = index[j]
         else:
             index[i] = groups
             groups += 1
+    return groups
+
+
+@kernel
+def welded_smooth_normals(vertices, faces, cos_half, out):
+    """``out`` (F, 3, 3) float32 the corner normals of
+    :func:`toonbake.geometry.corner_normals` where no corner is a crease
+    corner, on the vertices welded by :func:`weld_groups_of`. Returns 0
+    when ``out`` holds them, 1 on a hash collision of unequal positions and
+    2 when some corner's face is ``cos_half`` or further from its vertex
+    normal (the caller then takes the numpy path, which splits such
+    vertices)."""
+    n = len(vertices)
+    v = np.empty((n, 3))
+    index = np.empty(n, np.int64)
+    groups = weld_groups_of(vertices, v, index)
+    if groups < 0:
+        return 1
     unique = np.empty((groups, 3))
     for i in range(n):
         for k in range(3):

@@ -448,36 +448,28 @@ def test_forked_map_keeps_the_order_raises_the_childs_error_and_redoes_a_dead_ch
     parent = os.getpid()
     assert _forked_map(lambda x: (x * x, os.getpid() == parent), [3, 4, 5]) == [(9, True), (16, False), (25, False)]
 
-    def fail(x):
-        if x == 2:
-            raise ValueError("no fit")
-        return x
-
-    # The child's own exception comes back (a MeshError keeps its one-line
-    # message for the CLI); one that cannot be pickled as a RuntimeError.
-    with pytest.raises(ValueError, match="^no fit$"):
-        _forked_map(fail, [1, 2])
     from toonbake.errors import MeshError
 
-    def bad_mesh(x):
-        if x == 2:
-            raise MeshError("low.obj: no faces")
-        return x
+    def raising_at_2(exc):
+        def fn(x):
+            if x == 2:
+                raise exc
+            return x
 
-    with pytest.raises(MeshError, match="^low.obj: no faces$"):
-        _forked_map(bad_mesh, [1, 2])
+        return fn
 
     class Odd(Exception):
         def __init__(self, a, b):
             super().__init__(a)
 
-    def odd(x):
-        if x == 2:
-            raise Odd("strange", 0)
-        return x
-
+    # The child's own exception comes back (a MeshError keeps its one-line
+    # message for the CLI); one that cannot be pickled as a RuntimeError.
+    with pytest.raises(ValueError, match="^no fit$"):
+        _forked_map(raising_at_2(ValueError("no fit")), [1, 2])
+    with pytest.raises(MeshError, match="^low.obj: no faces$"):
+        _forked_map(raising_at_2(MeshError("low.obj: no faces")), [1, 2])
     with pytest.raises(RuntimeError, match="Odd: strange"):
-        _forked_map(odd, [1, 2])
+        _forked_map(raising_at_2(Odd("strange", 0)), [1, 2])
 
     def die(x):
         if os.getpid() != parent:

@@ -164,14 +164,101 @@ def test_exr_codecs_are_lossless_for_float(tmp_path, compression):
     assert read_image(tmp_path / "m.exr").attributes["compression"] == compression.split(":")[0]
 
 
-def test_png_zlib_level_changes_size_not_pixels(tmp_path):
+def test_png_deflate_level_changes_size_not_pixels(tmp_path):
     pixels = np.tile(np.linspace(0, 1, 256, dtype=np.float32)[None, :, None], (64, 1, 4))
     sizes = {}
-    for level in ("1", "9"):
+    for level in ("0", "3"):
         write_image(tmp_path / f"{level}.png", pixels, dtype="uint16", compression=level)
         sizes[level] = (tmp_path / f"{level}.png").stat().st_size
-        assert np.array_equal(read_image(tmp_path / f"{level}.png").pixels, read_image(tmp_path / "1.png").pixels)
-    assert sizes["9"] < sizes["1"]
+        assert np.array_equal(read_image(tmp_path / f"{level}.png").pixels, read_image(tmp_path / "0.png").pixels)
+    assert sizes["3"] != sizes["0"]  # ISA-L level 3 is not always smaller on tiny inputs
+    for bad in ("4", "9", "fast"):
+        with pytest.raises(ValueError, match="PNG compression must be one of 0, 1, 2, 3"):
+            write_image(tmp_path / "bad.png", pixels, dtype="uint16", compression=bad)
+
+
+def _png_chunks(data: bytes) -> list:
+    """(type, body) of each chunk of a PNG, checking every CRC."""
+    import struct
+    import zlib
+
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    chunks, i = [], 8
+    while i < len(data):
+        (n,) = struct.unpack(">I", data[i : i + 4])
+        kind, body = data[i + 4 : i + 8], data[i + 8 : i + 8 + n]
+        assert struct.unpack(">I", data[i + 8 + n : i + 12 + n])[0] == zlib.crc32(kind + body)
+        chunks.append((kind, body))
+        i += 12 + n
+    return chunks
+
+
+@pytest.mark.parametrize("channels", [1, 2, 3, 4])
+@pytest.mark.parametrize("dtype", ["uint8", "uint16"])
+@pytest.mark.parametrize("colorspace", ["srgb", "linear"])
+def test_png_is_what_decoders_read(tmp_path, channels, dtype, colorspace):
+    """The hand-assembled PNG (toonbake.pngfile) decodes, in OpenImageIO and
+    independently in Pillow and zlib, to exactly the quantised values, with
+    its colour space and text attributes (Latin-1 and not) read back as
+    written, in strips of rows that cross the 16-bit samples' byte order."""
+    import zlib
+
+    from PIL import Image as PILImage
+
+    from toonbake import imageio
+
+    rng = np.random.default_rng(channels)
+    pixels = rng.uniform(-0.1, 1.1, (37, 23, channels)).astype(np.float32)
+    pixels[0, 0, 0] = np.nan
+    maxval = imageio._MAXVAL[dtype]
+    want = np.rint(np.clip(np.nan_to_num(pixels, nan=0.0), 0, 1) * np.float32(maxval))
+    path = tmp_path / "a.png"
+    attrs = {"toonbake:kind": "atlas", "Software": "toonbake", "note": "ünïcode €"}
+    old = imageio._STRIP_VALUES
+    imageio._STRIP_VALUES = 5 * 23 * channels  # 5-row strips: the "up" filter crosses strips
+    try:
+        write_image(path, pixels, dtype=dtype, colorspace=colorspace, attributes=attrs)
+    finally:
+        imageio._STRIP_VALUES = old
+    back = read_image(path)
+    assert np.array_equal(np.rint(back.pixels * maxval), want)
+    assert back.bits == (16 if dtype == "uint16" else 8)
+    assert back.attributes["oiio:ColorSpace"] == imageio.COLORSPACES[colorspace]
+    assert {k: back.attributes[k] for k in attrs} == attrs
+    # The same through decoders that are not OpenImageIO: zlib and the filter by hand, and Pillow.
+    chunks = _png_chunks(path.read_bytes())
+    assert [k for k, _ in chunks][0] == b"IHDR" and chunks[-1] == (b"IEND", b"")
+    raw = np.frombuffer(zlib.decompress(b"".join(b for k, b in chunks if k == b"IDAT")), np.uint8)
+    rows = raw.reshape(37, -1)
+    assert (rows[:, 0] == 2).all()  # the "up" filter on every row
+    rows = np.cumsum(rows[:, 1:], axis=0, dtype=np.uint8)  # undo "up": running sums modulo 256
+    decoded = rows.view(">u2" if dtype == "uint16" else np.uint8).reshape(37, 23, channels)
+    assert np.array_equal(decoded, want)
+    if dtype == "uint8":  # Pillow reads 16-bit colour as 8-bit
+        img = PILImage.open(path)
+        assert np.array_equal(np.asarray(img).reshape(37, 23, channels), want)
+
+
+def test_png_rows_compiled_are_the_numpy_bytes():
+    """png_rows' compiled kernel (taken where the bake loaded numba) writes
+    the numpy form's bytes, for a first strip and for one that re-quantises
+    the row above."""
+    import toonbake.kernels  # noqa: F401
+    from toonbake import imageio
+
+    rng = np.random.default_rng(3)
+    pixels = rng.uniform(-0.2, 1.2, (300, 120, 4)).astype(np.float32)
+    pixels.reshape(-1)[:5] = [np.nan, np.inf, -np.inf, 0.5 / 65535, 1.5 / 255]
+    for dtype in ("uint8", "uint16"):
+        for first, count in ((0, 300), (0, 150), (150, 150), (1, 299)):
+            compiled = imageio.png_rows(pixels, first, count, dtype)
+            old = imageio._COMPILED_QUANTIZE
+            imageio._COMPILED_QUANTIZE = 1 << 62
+            try:
+                plain = imageio.png_rows(pixels, first, count, dtype)
+            finally:
+                imageio._COMPILED_QUANTIZE = old
+            assert compiled.dtype == plain.dtype == np.uint8 and np.array_equal(compiled, plain), (dtype, first)
 
 
 @pytest.mark.parametrize("dtype", ["uint8", "uint16", "float"])

@@ -13,6 +13,7 @@ BACKENDS = {
     "plyfile": "meshio.py",
     "fast_simplification": "simplify.py",
     "numba": "jit.py",
+    "isal": "pngfile.py",
     "click": None,
 }
 
@@ -102,6 +103,7 @@ FOUNDATIONS = {
     "kernels",
     "dilate",  # numba and the compiled loops; gutter padding (bake and the glTF export pad)
     "imageio",
+    "pngfile",
     "textures",
     "animation",
     "outputs",  # images, the maps laid over a normal map, sheets/APNG/GIF, output sets

@@ -55,7 +55,8 @@ _COMPILED_QUANTIZE = 1 << 16
 #: alternating runs), its file 1% smaller; zips, piz and rle are slower or
 #: larger (half floats are ``dtype="half"``).
 EXR_COMPRESSION = "zip:1"
-#: PNG zlib level, with the "up" filter (bench/bench_io.py).
+#: PNG deflate level (ISA-L's 0-3, :mod:`toonbake.pngfile`), with the "up"
+#: filter (bench/bench_io.py).
 PNG_LEVEL = 1
 
 #: Values per strip when integer images are quantised and written by rows.
@@ -300,14 +301,8 @@ def write_image(
         spec.attribute("compression", compression or EXR_COMPRESSION)
         spec.attribute("DateTime", "")
     if fmt == "png":
-        # libpng's adaptive filtering at zlib level 6 spends ~3 s on a 2048^2
-        # 16-bit map; the "up" filter at level 1 takes ~0.8 s and, on smooth
-        # maps, compresses as well or better. Level 1 kept (bench/bench_io.py
-        # on a shared machine): levels 2-4 were within run-to-run noise of it
-        # at 2048^2 (4: 14% smaller) but up to 2.3x slower at 4096^2; 5 and
-        # up take 2-15x as long for at most 18% smaller files.
-        spec.attribute("png:filter", 32)
-        spec.attribute("png:compressionLevel", int(compression or PNG_LEVEL))
+        _write_png(path, pixels, dtype, colorspace, attributes, compression)
+        return
     for key, value in sorted((attributes or {}).items()):
         spec.attribute(key, str(value))
     out = oiio.ImageOutput.create(fmt)
@@ -316,20 +311,75 @@ def write_image(
     try:
         if not out.open(path, spec):
             raise ImageError(f"{path}: cannot open for writing ({out.geterror()})")
-        if dtype in _MAXVAL and fmt == "png":
-            # Quantised in strips of rows (the same bytes, scanline by
-            # scanline): no whole-map copies of an 8192^2 map's floats.
-            rows = max(1, _STRIP_VALUES // max(1, width * channels))
-            for y in range(0, height, rows):
-                strip = np.ascontiguousarray(quantize(pixels[y : y + rows], dtype))
-                if not out.write_scanlines(y, y + len(strip), 0, strip):
-                    raise ImageError(f"{path}: cannot write image ({out.geterror()})")
-        elif not out.write_image(np.ascontiguousarray(quantize(pixels, dtype))):
+        if not out.write_image(np.ascontiguousarray(quantize(pixels, dtype))):
             raise ImageError(f"{path}: cannot write image ({out.geterror()})")
     finally:
         closed = out.close()
     if not closed:
         raise ImageError(f"{path}: cannot finish writing ({out.geterror()})")
+
+
+def png_rows(pixels: np.ndarray, first: int, count: int, dtype: str) -> np.ndarray:
+    """PNG scanlines ``first .. first + count`` of ``pixels`` ((H, W, C)
+    float [0, 1]) as ``dtype`` ("uint8" or "uint16"), "up"-filtered: a
+    ``(count, 1 + W*C*bytes)`` uint8 array, each row the filter byte 2 and
+    then its big-endian samples, as :func:`quantize` rounds them, minus the
+    row above's bytes modulo 256. "Up" costs next to nothing and on smooth
+    maps deflates as well as libpng's adaptive choice, which took ~3 s on a
+    2048^2 16-bit map. Compiled where the bake has numba loaded, numpy
+    otherwise: the same bytes (tests/test_imageio.py)."""
+    lo = max(first - 1, 0)
+    block = np.asarray(pixels[lo : first + count], dtype=np.float32)
+    height, width = block.shape[:2]
+    block = block.reshape(height, -1)
+    wide = dtype == "uint16"
+    out = np.empty((count, 1 + block.shape[1] * (2 if wide else 1)), np.uint8)
+    if block.size >= _COMPILED_QUANTIZE and "toonbake.kernels" in sys.modules:
+        from toonbake.kernels import png_up_rows
+
+        png_up_rows(np.ascontiguousarray(block), first - lo, np.float32(_MAXVAL[dtype]), wide, out)
+        return out
+    q = quantize(block, dtype)
+    raw = q.astype(">u2" if wide else np.uint8).view(np.uint8).reshape(height, -1)
+    out[:, 0] = 2
+    out[:, 1:] = raw[first - lo :]
+    if first - lo:
+        out[:, 1:] -= raw[:count]
+    elif count > 1:
+        out[1:, 1:] -= raw[: count - 1]
+    return out
+
+
+def _write_png(path: str, pixels: np.ndarray, dtype: str, colorspace: str, attributes, compression) -> None:
+    """:func:`write_image` for PNG, in strips of rows (no whole-map integer
+    or float copies of an 8192^2 map), through :mod:`toonbake.pngfile`."""
+    from toonbake import pngfile
+
+    height, width, channels = pixels.shape
+    try:
+        level = PNG_LEVEL if compression is None else int(compression)
+    except ValueError:
+        level = None
+    if level not in pngfile.LEVELS:
+        raise ValueError(f"PNG compression must be one of {', '.join(map(str, pngfile.LEVELS))}, not {compression!r}")
+    rows = max(1, _STRIP_VALUES // max(1, width * channels))
+    strips = (png_rows(pixels, y, min(rows, height - y), dtype) for y in range(0, height, rows))
+    text = {key: str(value) for key, value in (attributes or {}).items()}
+    try:
+        with open(path, "wb") as fh:
+            pngfile.write_png(
+                fh,
+                width,
+                height,
+                channels,
+                16 if dtype == "uint16" else 8,
+                strips,
+                colorspace=colorspace,
+                text=text,
+                level=level,
+            )
+    except OSError as e:
+        raise ImageError(f"{path}: cannot write image ({e.strerror or e})") from None
 
 
 def write_images(jobs, *, threads: int | None = None, done=None) -> None:

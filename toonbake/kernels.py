@@ -664,6 +664,16 @@ def smooth_corner_normals(vertices, faces, cos_half, fn, result, off):
 
 
 @kernel
+def _unit_level(x, maxval):
+    """rint(clip(x, 0, 1) * maxval) of one float32 (NaN as 0), in float32."""
+    if x != x or x < 0:
+        x = np.float32(0.0)
+    elif x > 1:
+        x = np.float32(1.0)
+    return np.rint(x * maxval)
+
+
+@kernel
 def quantize_unit(pixels, maxval, out):
     """``out[i] = rint(clip(pixels[i], 0, 1) * maxval)`` over flat float32
     ``pixels`` (NaN as 0) into an unsigned integer ``out``: numpy's
@@ -672,12 +682,30 @@ def quantize_unit(pixels, maxval, out):
     writer thread beside the other image's compression, and a parallel
     kernel's first compile costs several times a serial one's."""
     for i in range(len(pixels)):
-        x = pixels[i]
-        if x != x or x < 0:
-            x = np.float32(0.0)
-        elif x > 1:
-            x = np.float32(1.0)
-        out[i] = np.rint(x * maxval)
+        out[i] = _unit_level(pixels[i], maxval)
+
+
+@kernel(parallel=True)
+def png_up_rows(pixels, first, maxval, wide, out):
+    """PNG scanlines with the "up" filter (type 2) for rows ``first ..
+    first + len(out)`` of ``pixels`` ((H, W*C) float32): each out row is
+    the byte 2, then the row's samples quantised as :func:`quantize_unit`
+    does, big-endian (two bytes each where ``wide``), each byte minus the
+    byte above it modulo 256 (the row above ``first`` re-quantised; zeros
+    above row 0). Quantising, byte order and filter in one parallel pass
+    over the float map, with no integer copy of it."""
+    n = pixels.shape[1]
+    for r in prange(out.shape[0]):
+        y = first + r
+        out[r, 0] = 2
+        for i in range(n):
+            q = np.int64(_unit_level(pixels[y, i], maxval))
+            p = np.int64(_unit_level(pixels[y - 1, i], maxval)) if y > 0 else np.int64(0)
+            if wide:
+                out[r, 1 + 2 * i] = ((q >> 8) - (p >> 8)) & 255
+                out[r, 2 + 2 * i] = ((q & 255) - (p & 255)) & 255
+            else:
+                out[r, 1 + i] = (q - p) & 255
 
 
 @kernel

@@ -113,13 +113,35 @@ def test_threads_and_chunks_do_not_change_the_result():
     assert one.hit[inside].mean() > 0.999  # rays exactly on the border may go either way
 
 
-def test_hits_are_embreexs_own_results_over_several_chunks_and_tfar_is_left_alone():
-    """The hits stored chunk by chunk in the worker threads are embreex's
-    results for the whole batch at once, converted as documented (prim
-    int64, misses at u = v = 0, t = inf), and the caller's tfar is not the
-    array Embree writes into."""
+@pytest.fixture(params=["native", "embreex"])
+def backend(request, monkeypatch):
+    """Each RayScene backend: the library called directly, and embreex's
+    classes (the fallback where that library cannot be found)."""
+    from toonbake import rays
+
+    if request.param == "embreex":
+        monkeypatch.setattr(rays, "native", lambda: None)
+    return request.param
+
+
+def test_the_wheels_library_is_called_directly():
+    """On an installed embreex wheel the native backend is the one in use."""
+    mesh = procedural.quad()
+    assert RayScene(mesh.vertices, mesh.faces).backend == "native"
+
+
+def test_hits_are_embreexs_own_results_over_several_chunks_and_tfar_is_left_alone(backend):
+    """Either backend's hits are, bit for bit, those of a bare embreex scene
+    of the same mesh on the whole batch at once (several chunks of either
+    backend's work), converted as documented (prim int64, misses at u = v
+    = 0, t = inf); occlusion agrees; the caller's tfar is not the array
+    Embree writes into."""
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
     sphere = procedural.icosphere(3)
     scene = RayScene(sphere.vertices, sphere.faces, threads=2)
+    assert scene.backend == backend
     n = 2 * _CHUNK_RAYS + 77  # three chunks, the last one short
     rng = np.random.default_rng(11)
     origins = rng.uniform(-1.5, 1.5, size=(n, 3))
@@ -129,7 +151,9 @@ def test_hits_are_embreexs_own_results_over_several_chunks_and_tfar_is_left_alon
     before = tfar.copy()
     got = scene.intersect(origins, d, tfar)
     np.testing.assert_array_equal(tfar, before)
-    raw = scene._scene.run(origins.astype(np.float32), d.astype(np.float32), dists=tfar.copy(), output=1)
+    bare = rtcore_scene.EmbreeScene()
+    _keep = TriangleMesh(bare, sphere.vertices.astype(np.float32), sphere.faces.astype(np.int32))  # noqa: F841
+    raw = bare.run(origins.astype(np.float32), d.astype(np.float32), dists=tfar.copy(), output=1)
     hit = raw["primID"] >= 0
     for chunk in (hit[:_CHUNK_RAYS], hit[-77:]):  # hits and misses, in the short chunk too
         assert chunk.any() and not chunk.all()
@@ -139,3 +163,13 @@ def test_hits_are_embreexs_own_results_over_several_chunks_and_tfar_is_left_alon
     np.testing.assert_array_equal(got.v, np.where(hit, raw["v"], 0))
     np.testing.assert_array_equal(got.t, np.where(hit, raw["tfar"].astype(np.float64), np.inf))
     np.testing.assert_array_equal(scene.occluded(origins, d, tfar), hit)
+    one = RayScene(sphere.vertices, sphere.faces, threads=1).intersect(origins, d, tfar)
+    np.testing.assert_array_equal(one.prim, got.prim)
+    np.testing.assert_array_equal(one.t, got.t)
+
+
+def test_an_empty_scene_misses_everything(backend):
+    scene = RayScene(np.zeros((0, 3)), np.zeros((0, 3), np.int64))
+    hits = scene.intersect(np.zeros((2, 3)), np.tile([0.0, 0.0, 1.0], (2, 1)), 1.0)
+    assert (hits.prim == -1).all() and np.isinf(hits.t).all()
+    assert not scene.occluded(np.zeros((2, 3)), np.tile([0.0, 0.0, 1.0], (2, 1)), 1.0).any()

@@ -61,3 +61,43 @@ def kernel(fn=None, *, parallel: bool = False, fastmath: bool = False):
 def threads() -> int:
     """The number of threads parallel kernels use."""
     return numba.get_num_threads()
+
+
+#: numba's type system, for :func:`external` signatures.
+types = numba.types
+
+
+def external(name: str, signature):
+    """A C function callable from kernels as ``name`` with numba
+    ``signature``. Kernels refer to it by that symbol name, not by address,
+    so they cache like any other; :func:`bind` gives the name its address
+    in each process before the first such kernel runs."""
+    return numba.types.ExternalFunction(name, signature)
+
+
+def bind(name: str, address: int) -> None:
+    """Resolve the symbol ``name`` of :func:`external` to ``address`` (a C
+    function pointer) in this process."""
+    import llvmlite.binding as llvm  # numba's own code generator
+
+    llvm.add_symbol(name, address)
+
+
+def thread_limit(n: int | None):
+    """A context in which kernels' parallel loops use ``n`` threads (None:
+    numba's default)."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def scope():
+        if n is None:
+            yield
+            return
+        before = numba.get_num_threads()
+        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
+        try:
+            yield
+        finally:
+            numba.set_num_threads(before)
+
+    return scope()

@@ -148,6 +148,23 @@ def test_forked_low_preparation_gives_the_same_result(relief):
     assert np.array_equal(a.normals, b.normals)
 
 
+def test_low_with_uvs_rasterised_on_a_thread_gives_the_same_result(relief):
+    """A given low mesh with UVs is rasterised on a thread beside the upload
+    (overlap); the maps, the tangent map's too, are those of rasterising it
+    inline, and the thread is gone afterwards."""
+    import threading
+
+    low = bake(relief, settings=BakeSettings(size=32, faces=600, allow_misses=True)).low.mesh
+    s = BakeSettings(size=32, allow_misses=True, maps=("normals", "tangent"))
+    before = threading.active_count()
+    inline = bake(relief, low=low, settings=BakeSettings(**{**s.__dict__, "overlap": False}))
+    beside = bake(relief, low=low, settings=BakeSettings(**{**s.__dict__, "overlap": True}))
+    for name in inline.maps:
+        assert np.array_equal(inline.maps[name], beside.maps[name]), name
+    assert inline.stats["texels"] == beside.stats["texels"]
+    assert threading.active_count() == before
+
+
 def test_face_targets_and_memory_budget():
     assert target_faces(100_000, BakeSettings()) == 5000
     assert target_faces(1_000_000, BakeSettings()) == 8000
@@ -427,8 +444,9 @@ uw = unwrap(l.vertices, l.faces, resolution=2048, padding=4)
 low = Mesh(vertices=l.vertices[uw.source], faces=uw.faces, uvs=uw.uvs)
 # numba's kernels compiled (on a cold cache: not measured) and loaded, as
 # in any bake; big enough to run every stage (gutter fill, seams).
-# overlap: the low mesh rasterised in a forked process, as for large high
-# meshes (its peak is RUSAGE_CHILDREN's).
+# overlap: the low mesh rasterised beside the upload, as for large high
+# meshes (on a thread for this low mesh with UVs; a forked process's peak
+# would be RUSAGE_CHILDREN's).
 overlap = sys.platform.startswith("linux")
 bake(high, low=low, settings=BakeSettings(size=256, overlap=overlap))
 for size in (1024, 2048):  # increasing: ru_maxrss is the peak so far

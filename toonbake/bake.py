@@ -25,10 +25,13 @@ low mesh), what it adds per sample to the texel sums of stage 5 (all are
 padded by the one fill of stage 6), and how its image is made.
 
 For large high meshes the low-mesh preparation and rasterisation (and the
-low mesh's tangents, when asked for) run in a forked process while this one
-uploads the high mesh to Embree (the upload holds the GIL, so a thread
-would not overlap it) and computes what it needs of the high mesh alone
-(its normals, and its curvature when asked for).
+low mesh's tangents, when asked for) run beside the high mesh's Embree
+upload and what the bake needs of the high mesh alone (its normals, and its
+curvature when asked for): on a thread when a low mesh with UVs is given
+(rasterising is compiled code without the GIL), in a forked process when
+the low mesh is decimated or unwrapped (fast-simplification and xatlas
+hold the GIL). Kernels that run in a forked process are serial ones:
+GNU OpenMP, behind numba's parallel loops, is not safe across a fork.
 """
 
 from __future__ import annotations
@@ -116,8 +119,9 @@ class BakeSettings:
     max_memory : int
         Bytes: a bake estimated to need more (:func:`estimate_bytes`) fails.
     overlap : bool or None
-        Prepare the low mesh in a forked process while the high mesh is
-        uploaded (None: when it is large). Does not change the result.
+        Prepare the low mesh beside the high mesh's upload, on a thread or
+        in a forked process (see the module notes; None: when the high mesh
+        is large). Does not change the result.
     maps : tuple of str
         The maps to bake, names of :data:`toonbake.maps.MAPS`.
     green : {"up", "down"}
@@ -704,6 +708,26 @@ class _Spilled:
                 buffers.append(memoryview(bytearray()))
             offset += size + (-(offset + size) % mmap.ALLOCATIONGRANULARITY)
         return pickle.loads(self.data, buffers=buffers)
+
+
+class _Alongside:
+    """Run ``fn(*args)`` on a thread of this process while the caller works on."""
+
+    def __init__(self, fn, args):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(max_workers=1)
+        self._future = self._pool.submit(fn, *args)
+
+    def result(self):
+        try:
+            return self._future.result()
+        finally:
+            self._pool.shutdown(wait=True)
+
+    def cancel(self):
+        self._future.cancel()
+        self._pool.shutdown(wait=True)
 
 
 class _Beside:
@@ -1316,8 +1340,9 @@ def bake(
 
 def _prepare(high, low, settings, maps, watch, say, *, tile, scene, started=None):
     """Stages 1-2, with the high mesh's part of the bake beside them: the
-    low mesh prepared and rasterised (in a forked process when the high
-    mesh is large) while this process uploads the high mesh to Embree and
+    low mesh prepared and rasterised (when the high mesh is large, on a
+    thread for a given low mesh with UVs, else in a forked process) while
+    this process uploads the high mesh to Embree and
     computes its normals and the maps' data of it
     (:meth:`toonbake.maps.Map.prepare_high`). Returns ``(prepared, raster,
     extras, scene, corner_normals)``."""
@@ -1329,7 +1354,18 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene, started=None
     if started is not None:
         beside = started  # stages 1-2 onto the given low mesh, since before the high mesh was loaded
     else:
-        beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile)) if overlap else None
+        if not overlap:
+            beside = None
+        elif low is not None and low.uvs is not None:
+            # A given low mesh with UVs is only rasterised, by kernels that
+            # hold no GIL, and the Embree upload holds none either now
+            # (toonbake.rays): a thread does it, without a fork, a hand-back
+            # through shared memory or a child loading the kernels again
+            # (bake() / floor 1.92-1.96 -> 1.49-1.55, bench/bench_floors.py).
+            # Nothing forks while it runs: it neither unwraps nor decimates.
+            beside = _Alongside(_prepare_and_rasterize, (high, low, settings, tile))
+        else:
+            beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile))
     high_extras = {}
     normals = None
     try:

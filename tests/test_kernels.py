@@ -201,6 +201,26 @@ def test_a_second_process_loads_the_kernels_from_the_cache(tmp_path):
     assert "data loaded" in out and "data saved" not in out
 
 
+def test_preloading_loads_cached_kernels_and_compiles_nothing(tmp_path):
+    """jit.preloading: in a fresh process, a kernel whose machine code is in
+    the cache is loaded within the block (its signature is there after it),
+    with no compilation (NUMBA_DEBUG_CACHE: no save)."""
+    call = "kernels.add_rows(np.zeros((4, 3)), np.zeros(4, np.int64), np.arange(4), np.ones((4, 3), np.float32))"
+    code = (
+        "import sys, numpy as np; from toonbake import jit, kernels\n"
+        "if sys.argv[1] == 'call':\n    " + call + "\n"
+        "else:\n"
+        "    assert not kernels.add_rows.signatures\n"
+        "    with jit.preloading([kernels.add_rows]):\n        pass\n"
+        "    assert len(kernels.add_rows.signatures) >= 1, kernels.add_rows.signatures\n"
+        "    print('ok')\n"
+    )
+    env = dict(os.environ, NUMBA_DEBUG_CACHE="1")
+    subprocess.run([sys.executable, "-c", code, "call"], env=env, check=True, capture_output=True)
+    out = subprocess.run([sys.executable, "-c", code, "load"], env=env, check=True, capture_output=True, text=True)
+    assert out.stdout.strip().endswith("ok") and "data saved" not in out.stdout, out.stdout + out.stderr
+
+
 def raster_fields(r):
     return {
         f: getattr(r, f)

@@ -52,7 +52,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from toonbake import geometry, kernels
+from toonbake import geometry, jit, kernels
 from toonbake.conventions import auto_edge_step, seam_rings
 from toonbake.dilate import nearest_known
 from toonbake.errors import BakeError, BudgetError, MeshError, OptionError
@@ -1338,6 +1338,33 @@ def bake(
     )
 
 
+def _trace_kernels() -> list:
+    """The compiled kernels stages 3-6 and the PNG writer call, in order of
+    first use (for :func:`toonbake.jit.preloading`)."""
+    from toonbake.rays import _intersect
+
+    k = kernels
+    return [
+        k.corner_points_normals,
+        k.interpolate_unit,
+        k.two_sided_rays,
+        _intersect,
+        k.nearest_of_two,
+        k.facing,
+        k.count_samples,
+        k._accumulate_single,
+        k._accumulate_several,
+        k.multi_backfacing,
+        k.filled_backfacing,
+        k.row_nearest,
+        k.column_nearest,
+        k.copy_rgb,
+        k.to_miss_fractions,
+        k.encode_texels,
+        k.png_up_rows,
+    ]
+
+
 def _prepare(high, low, settings, maps, watch, say, *, tile, scene, started=None):
     """Stages 1-2, with the high mesh's part of the bake beside them: the
     low mesh prepared and rasterised (when the high mesh is large, on a
@@ -1407,7 +1434,8 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene, started=None
                 high_extras[name] = data
         if beside is not None:
             say("simplifying, unwrapping and rasterising the low mesh")
-            with watch("wait_low"):
+            # The trace's kernels are loaded meanwhile, on the core this wait leaves idle.
+            with watch("wait_low"), jit.preloading(_trace_kernels()):
                 prepared, raster, extras, child_seconds = beside.result()
             beside = None
         else:

@@ -14,6 +14,7 @@ together) run truly in parallel.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 
 import numba
@@ -86,7 +87,6 @@ def bind(name: str, address: int) -> None:
 def thread_limit(n: int | None):
     """A context in which kernels' parallel loops use ``n`` threads (None:
     numba's default)."""
-    import contextlib
 
     @contextlib.contextmanager
     def scope():
@@ -101,3 +101,44 @@ def thread_limit(n: int | None):
             numba.set_num_threads(before)
 
     return scope()
+
+
+def _cached_signatures(dispatcher) -> list:
+    """The signatures of ``dispatcher`` that its on-disk cache holds for
+    this machine and this source (numba's cache index; [] where its
+    internals differ)."""
+    try:
+        cache = dispatcher._cache
+        index = cache._cache_file._load_index()
+        codegen = dispatcher.targetctx.codegen()
+        return [key[0] for key in index if cache._index_key(key[0], codegen) == key]
+    except Exception:  # another numba's internals: the first calls load them, as before
+        return []
+
+
+@contextlib.contextmanager
+def preloading(dispatchers):
+    """Within the block, a thread loads the cached machine code of
+    ``dispatchers`` (numba does it at each one's first call otherwise: about
+    8 ms a kernel, 30 ms for the first parallel one). For a block that
+    waits (on a forked process, say) with a core to spare: at 2048^2 the
+    bake's trace kernels loaded during its wait for the low mesh took
+    0.25 s off the whole process (median of 6 alternating runs). Only
+    signatures the cache holds are loaded, so nothing is compiled; the
+    thread is joined when the block ends."""
+    import threading
+
+    def load():
+        for dispatcher in dispatchers:
+            for sig in _cached_signatures(dispatcher):
+                try:
+                    dispatcher.compile(sig)
+                except Exception:  # its first call loads (or compiles) it, as before
+                    pass
+
+    thread = threading.Thread(target=load, name="toonbake-preload", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        thread.join()

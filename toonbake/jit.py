@@ -116,6 +116,17 @@ def _cached_signatures(dispatcher) -> list:
         return []
 
 
+def load_cached(dispatchers) -> None:
+    """Load the cached machine code of ``dispatchers`` now (only signatures
+    the cache holds: nothing is compiled)."""
+    for dispatcher in dispatchers:
+        for sig in _cached_signatures(dispatcher):
+            try:
+                dispatcher.compile(sig)
+            except Exception:  # its first call loads (or compiles) it, as before
+                pass
+
+
 @contextlib.contextmanager
 def preloading(dispatchers):
     """Within the block, a thread loads the cached machine code of
@@ -128,15 +139,7 @@ def preloading(dispatchers):
     thread is joined when the block ends."""
     import threading
 
-    def load():
-        for dispatcher in dispatchers:
-            for sig in _cached_signatures(dispatcher):
-                try:
-                    dispatcher.compile(sig)
-                except Exception:  # its first call loads (or compiles) it, as before
-                    pass
-
-    thread = threading.Thread(target=load, name="toonbake-preload", daemon=True)
+    thread = threading.Thread(target=load_cached, args=(list(dispatchers),), name="toonbake-preload", daemon=True)
     thread.start()
     try:
         yield

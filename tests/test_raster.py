@@ -129,3 +129,23 @@ def test_samples_on_a_chart_border_move_just_inside_it():
     assert shift[~on_border.any(axis=1)].max() < 1e-6  # the shared diagonal is not a border
     inside = (p1 > 0.5 + BORDER_INSET - 1e-4) & (p1 < n - 0.5 - BORDER_INSET + 1e-4)
     assert inside.all()
+
+
+@pytest.mark.parametrize(
+    "dtype,shape", [(np.float32, (3,)), (np.int64, ()), (np.int32, ()), (np.int16, ()), (np.float64, (2, 3))]
+)
+def test_compress_rows_is_numpys_compress(dtype, shape):
+    """The join's compiled row copy equals np.compress along the first axis,
+    for every dtype and row shape it sees, with runs at both ends, all rows
+    kept, none kept and no rows."""
+    from toonbake.raster import compress_rows
+
+    rng = np.random.default_rng(len(shape))
+    for n, p in ((1000, 0.3), (1000, 0.0), (1000, 1.0), (0, 0.5), (7, 0.5)):
+        a = (rng.random((n, *shape)) * 1000).astype(dtype)
+        keep = rng.random(n) >= p
+        if n == 1000 and 0 < p < 1:
+            keep[0] = keep[-1] = False
+        out = np.empty((int(keep.sum()), *shape), dtype)
+        compress_rows(keep, a, out)
+        assert np.array_equal(out, np.compress(keep, a, axis=0))

@@ -664,6 +664,30 @@ def smooth_corner_normals(vertices, faces, cos_half, fn, result, off):
 
 
 @kernel
+def copy_kept(keep, row_bytes, src, out):
+    """``out`` = the rows of ``src`` where ``keep``, as raw bytes: ``src``
+    and ``out`` are flat uint8 views of C-contiguous arrays of rows of
+    ``row_bytes`` bytes. numpy's ``compress(keep, a, axis=0)``, one
+    signature for every dtype and row shape, copying each run of kept rows
+    as one block (the bake's join keeps all but ~0.3% of its chart
+    samples: 0.14 s -> a memcpy for 10M rows of 12 bytes)."""
+    j = 0
+    n = len(keep)
+    i = 0
+    while i < n:
+        if not keep[i]:
+            i += 1
+            continue
+        start = i
+        while i < n and keep[i]:
+            i += 1
+        size = (i - start) * row_bytes
+        out[j : j + size] = src[start * row_bytes : start * row_bytes + size]
+        j += size
+    return j // row_bytes
+
+
+@kernel
 def _unit_level(x, maxval):
     """rint(clip(x, 0, 1) * maxval) of one float32 (NaN as 0), in float32."""
     if x != x or x < 0:

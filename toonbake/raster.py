@@ -512,7 +512,7 @@ def join_seams(parts: list) -> Raster:
     for name in names:
         a, b = chart.pop(name), across.pop(name)
         out = np.empty((n_chart + n_extra + int(gutter.sum()),) + a.shape[1:], a.dtype)
-        np.compress(keep_chart, a, axis=0, out=out[:n_chart])
+        compress_rows(keep_chart, a, out[:n_chart])
         del a  # freed here, unless the caller still holds it
         out[n_chart : n_chart + n_extra] = b[extra]
         out[n_chart + n_extra :] = b[gutter]
@@ -525,6 +525,20 @@ def join_seams(parts: list) -> Raster:
         basis=basis,
         own_fill=own_fill,
     )
+
+
+def compress_rows(keep: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:
+    """``out[:] = a[keep]`` along the first axis (``np.compress``) for
+    C-contiguous ``a`` and ``out``, by :func:`toonbake.kernels.copy_kept`."""
+    if not (a.flags.c_contiguous and out.flags.c_contiguous) or a.dtype != out.dtype:
+        np.compress(keep, a, axis=0, out=out)
+        return
+    row_bytes = a.itemsize * int(np.prod(a.shape[1:], dtype=np.int64))
+    flat_in = a.reshape(-1).view(np.uint8)
+    flat_out = out.reshape(-1).view(np.uint8)
+    rows = kernels.copy_kept(np.ascontiguousarray(keep, dtype=np.bool_), row_bytes, flat_in, flat_out)
+    if rows != len(out):
+        raise ValueError(f"compress_rows: {rows} rows kept for an out of {len(out)}")
 
 
 def chart_labels(faces: np.ndarray) -> np.ndarray:

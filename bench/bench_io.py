@@ -12,7 +12,7 @@ file's bytes (``np.fromfile``).
 
 Writing: one baked-like normal map (RGBA float32, smooth normals of a bumpy
 sphere in chart-like islands, alpha = coverage) at 2048^2 and 4096^2: EXR
-codecs and PNG zlib levels (time and size), and the bake's EXR + PNG pair
+codecs, PNG deflate levels beside libpng (time and size), and the bake's EXR + PNG pair
 written one after the other and in parallel (``write_images``). Floor: an
 uncompressed EXR of the same pixels.
 """
@@ -150,6 +150,23 @@ def normal_map(size):
     return rgba
 
 
+def _libpng_write(path, pixels):
+    """The 16-bit PNG as OpenImageIO's libpng writer makes it (zlib level 1,
+    the "up" filter): the writer toonbake.pngfile replaced, for comparison."""
+    import OpenImageIO as oiio
+
+    from toonbake.imageio import quantize
+
+    height, width, channels = pixels.shape
+    spec = oiio.ImageSpec(width, height, channels, oiio.UINT16)
+    spec.attribute("png:filter", 32)
+    spec.attribute("png:compressionLevel", 1)
+    out = oiio.ImageOutput.create(path)
+    out.open(path, spec)
+    out.write_image(quantize(pixels, "uint16"))
+    out.close()
+
+
 def bench_write(tmp, sizes, repeat):
     for size in sizes:
         pixels = normal_map(size)
@@ -171,18 +188,24 @@ def bench_write(tmp, sizes, repeat):
                 f"{'EXR half ' + codec + (' (lossy)' if codec == 'dwaa' else ''):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}",
                 flush=True,
             )
-        # Every level at the first size; the slow top levels only there.
-        for level in range(1, 10) if size == sizes[0] else (1, 2, 3, 4, 6):
+        # toonbake's PNG writer (ISA-L deflate, levels 0-3) beside libpng
+        # through OpenImageIO (zlib level 1, "up" filter), which it replaced.
+        for level in (0, 1, 2, 3):
             t = best(lambda: write_image(png, pixels, dtype="uint16", compression=str(level)), repeat)
             print(
-                f"{'PNG16 zlib ' + str(level):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(png) / 1e6:6.1f} {os.path.getsize(png) / floor_size:5.2f}",
+                f"{'PNG16 ISA-L ' + str(level):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(png) / 1e6:6.1f} {os.path.getsize(png) / floor_size:5.2f}",
                 flush=True,
             )
+        t = best(lambda: _libpng_write(png, pixels), repeat)
+        print(
+            f"{'PNG16 libpng zlib 1':24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(png) / 1e6:6.1f} {os.path.getsize(png) / floor_size:5.2f}",
+            flush=True,
+        )
         pair = [(exr, pixels, {"dtype": "float"}), (png, pixels, {"dtype": "uint16"})]
         serial = best(lambda: write_images(pair, threads=1), repeat)
         parallel = best(lambda: write_images(pair), repeat)
         print(
-            f"pair EXR zip:1 + PNG16 level 1: serial {serial:.3f} s ({serial / floor:.2f} floor), parallel {parallel:.3f} s ({parallel / floor:.2f} floor), speedup {serial / parallel:.2f}"
+            f"pair EXR zip:1 + PNG16 ISA-L 1: serial {serial:.3f} s ({serial / floor:.2f} floor), parallel {parallel:.3f} s ({parallel / floor:.2f} floor), speedup {serial / parallel:.2f}"
         )
 
 

@@ -132,7 +132,8 @@ def test_samples_on_a_chart_border_move_just_inside_it():
 
 
 @pytest.mark.parametrize(
-    "dtype,shape", [(np.float32, (3,)), (np.int64, ()), (np.int32, ()), (np.int16, ()), (np.float64, (2, 3))]
+    "dtype,shape",
+    [(np.float32, (3,)), (np.int64, ()), (np.int32, ()), (np.int16, ()), (np.int8, ()), (np.float64, (2, 3))],
 )
 def test_compress_rows_is_numpys_compress(dtype, shape):
     """The join's compiled row copy equals np.compress along the first axis,

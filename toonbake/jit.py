@@ -84,25 +84,6 @@ def bind(name: str, address: int) -> None:
     llvm.add_symbol(name, address)
 
 
-def thread_limit(n: int | None):
-    """A context in which kernels' parallel loops use ``n`` threads (None:
-    numba's default)."""
-
-    @contextlib.contextmanager
-    def scope():
-        if n is None:
-            yield
-            return
-        before = numba.get_num_threads()
-        numba.set_num_threads(max(1, min(int(n), numba.config.NUMBA_NUM_THREADS)))
-        try:
-            yield
-        finally:
-            numba.set_num_threads(before)
-
-    return scope()
-
-
 def _cached_signatures(dispatcher) -> list:
     """The signatures of ``dispatcher`` that its on-disk cache holds for
     this machine and this source (numba's cache index; [] where its

@@ -664,27 +664,22 @@ def smooth_corner_normals(vertices, faces, cos_half, fn, result, off):
 
 
 @kernel
-def copy_kept(keep, row_bytes, src, out):
-    """``out`` = the rows of ``src`` where ``keep``, as raw bytes: ``src``
-    and ``out`` are flat uint8 views of C-contiguous arrays of rows of
-    ``row_bytes`` bytes. numpy's ``compress(keep, a, axis=0)``, one
-    signature for every dtype and row shape, copying each run of kept rows
-    as one block (the bake's join keeps all but ~0.3% of its chart
-    samples: 0.14 s -> a memcpy for 10M rows of 12 bytes)."""
+def copy_kept(keep, row_words, src, out):
+    """``out`` = the rows of ``src`` where ``keep``, word for word: ``src``
+    and ``out`` are flat unsigned views of C-contiguous arrays whose rows are
+    ``row_words`` words. numpy's ``compress(keep, a, axis=0)`` in one pass,
+    one compiled signature per word size (the bake's join keeps all but
+    ~0.3% of its chart samples: 10M rows of 12 bytes 0.12 s -> 0.05 s). A
+    plain loop: a slice assignment per run was faster still but took 5 s
+    to compile. Returns the rows written."""
     j = 0
-    n = len(keep)
-    i = 0
-    while i < n:
-        if not keep[i]:
-            i += 1
-            continue
-        start = i
-        while i < n and keep[i]:
-            i += 1
-        size = (i - start) * row_bytes
-        out[j : j + size] = src[start * row_bytes : start * row_bytes + size]
-        j += size
-    return j // row_bytes
+    for i in range(len(keep)):
+        if keep[i]:
+            at = i * row_words
+            for w in range(row_words):
+                out[j + w] = src[at + w]
+            j += row_words
+    return j // max(row_words, 1)
 
 
 @kernel
@@ -709,17 +704,19 @@ def quantize_unit(pixels, maxval, out):
         out[i] = _unit_level(pixels[i], maxval)
 
 
-@kernel(parallel=True)
+@kernel
 def png_up_rows(pixels, first, maxval, wide, out):
     """PNG scanlines with the "up" filter (type 2) for rows ``first ..
     first + len(out)`` of ``pixels`` ((H, W*C) float32): each out row is
     the byte 2, then the row's samples quantised as :func:`quantize_unit`
     does, big-endian (two bytes each where ``wide``), each byte minus the
     byte above it modulo 256 (the row above ``first`` re-quantised; zeros
-    above row 0). Quantising, byte order and filter in one parallel pass
-    over the float map, with no integer copy of it."""
+    above row 0). Quantising, byte order and filter in one pass over the
+    float map, with no integer copy of it. Serial: it runs on a writer
+    thread beside the EXR's compression (0.03 s a 2048^2 map), and a
+    parallel kernel took 1.9 s to compile against 0.3 s."""
     n = pixels.shape[1]
-    for r in prange(out.shape[0]):
+    for r in range(out.shape[0]):
         y = first + r
         out[r, 0] = 2
         for i in range(n):

@@ -529,14 +529,20 @@ def join_seams(parts: list) -> Raster:
 
 def compress_rows(keep: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:
     """``out[:] = a[keep]`` along the first axis (``np.compress``) for
-    C-contiguous ``a`` and ``out``, by :func:`toonbake.kernels.copy_kept`."""
-    if not (a.flags.c_contiguous and out.flags.c_contiguous) or a.dtype != out.dtype:
+    C-contiguous ``a`` and ``out``, by :func:`toonbake.kernels.copy_kept`
+    over the rows as 4- or 2-byte words."""
+    row_bytes = a.itemsize * int(np.prod(a.shape[1:], dtype=np.int64))
+    word = np.uint32 if row_bytes % 4 == 0 else np.uint16 if row_bytes % 2 == 0 else None
+    if word is None or not (a.flags.c_contiguous and out.flags.c_contiguous) or a.dtype != out.dtype or not row_bytes:
         np.compress(keep, a, axis=0, out=out)
         return
-    row_bytes = a.itemsize * int(np.prod(a.shape[1:], dtype=np.int64))
-    flat_in = a.reshape(-1).view(np.uint8)
-    flat_out = out.reshape(-1).view(np.uint8)
-    rows = kernels.copy_kept(np.ascontiguousarray(keep, dtype=np.bool_), row_bytes, flat_in, flat_out)
+    size = np.dtype(word).itemsize
+    rows = kernels.copy_kept(
+        np.ascontiguousarray(keep, dtype=np.bool_),
+        row_bytes // size,
+        a.reshape(-1).view(word),
+        out.reshape(-1).view(word),
+    )
     if rows != len(out):
         raise ValueError(f"compress_rows: {rows} rows kept for an out of {len(out)}")
 

@@ -13,8 +13,8 @@ classes, which remain the fallback where that library cannot be found
   arrays in place (``rtcSetSharedGeometryBuffer``): 0.01 s.
 * ``run`` casts one ray at a time with the GIL released, so batches had to
   be cut into chunks on a thread pool and each chunk's fresh result arrays
-  converted; here one parallel kernel casts a batch and writes the
-  :class:`Hits` arrays directly.
+  converted; here a kernel without the GIL casts each piece of a batch on
+  the scene's threads and writes the :class:`Hits` arrays directly.
 
 The scene is made exactly as embreex makes it (a new device, scene flag
 ROBUST, the default build quality, float3 vertices with a 16-byte stride,
@@ -36,10 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from toonbake import jit, kernels
-from toonbake.jit import kernel, prange
+from toonbake.jit import kernel
 
 _CHUNK_RAYS = 1 << 16  # per embreex run() call (the fallback): small enough to balance two threads
-_KERNEL_CHUNK = 4096  # rays per parallel iteration of the native kernels
+_KERNEL_CHUNK = 1 << 15  # rays per native kernel call on a thread: small enough to balance two
 
 # Embree 4's constants (rtcore_common.h, rtcore_buffer.h, rtcore_scene.h).
 _INVALID_ID = 0xFFFFFFFF
@@ -144,32 +144,31 @@ def _set_ray(slot, bits, origins, directions, tfar, i):
     bits[17], bits[18], bits[19] = _INVALID_ID, _INVALID_ID, _INVALID_ID
 
 
-@kernel(parallel=True)
-def _intersect(scene, origins, directions, tfar, prim, u, v, t):
-    """Nearest hits of float32 rays into ``prim`` (int64, -1 on a miss),
-    ``u``/``v`` (float32, 0 on a miss) and ``t`` (float64, inf on a miss)."""
-    n = len(origins)
-    for c in prange((n + _KERNEL_CHUNK - 1) // _KERNEL_CHUNK):
-        slot, bits = _ray_slot()
-        for i in range(c * _KERNEL_CHUNK, min(n, (c + 1) * _KERNEL_CHUNK)):
-            _set_ray(slot, bits, origins, directions, tfar, i)
-            _INTERSECT1(scene, slot.ctypes.data, 0)
-            if bits[18] == _INVALID_ID:
-                prim[i], u[i], v[i], t[i] = -1, 0.0, 0.0, np.inf
-            else:
-                prim[i], u[i], v[i], t[i] = bits[17], slot[15], slot[16], slot[8]
+@kernel
+def _intersect(scene, origins, directions, tfar, first, stop, prim, u, v, t):
+    """Nearest hits of float32 rays ``first .. stop`` into ``prim`` (int64,
+    -1 on a miss), ``u``/``v`` (float32, 0 on a miss) and ``t`` (float64,
+    inf on a miss). Serial, without the GIL: :meth:`RayScene._pieces` runs
+    pieces on its threads (a parallel kernel took 2.7 s more to compile)."""
+    slot, bits = _ray_slot()
+    for i in range(first, stop):
+        _set_ray(slot, bits, origins, directions, tfar, i)
+        _INTERSECT1(scene, slot.ctypes.data, 0)
+        if bits[18] == _INVALID_ID:
+            prim[i], u[i], v[i], t[i] = -1, 0.0, 0.0, np.inf
+        else:
+            prim[i], u[i], v[i], t[i] = bits[17], slot[15], slot[16], slot[8]
 
 
-@kernel(parallel=True)
-def _occluded(scene, origins, directions, tfar, out):
-    """Whether anything lies along each ray (Embree 4 sets tfar to -inf)."""
-    n = len(origins)
-    for c in prange((n + _KERNEL_CHUNK - 1) // _KERNEL_CHUNK):
-        slot, bits = _ray_slot()
-        for i in range(c * _KERNEL_CHUNK, min(n, (c + 1) * _KERNEL_CHUNK)):
-            _set_ray(slot, bits, origins, directions, tfar, i)
-            _OCCLUDED1(scene, slot.ctypes.data, 0)
-            out[i] = slot[8] < 0
+@kernel
+def _occluded(scene, origins, directions, tfar, first, stop, out):
+    """Whether anything lies along rays ``first .. stop`` (Embree 4 sets
+    tfar to -inf)."""
+    slot, bits = _ray_slot()
+    for i in range(first, stop):
+        _set_ray(slot, bits, origins, directions, tfar, i)
+        _OCCLUDED1(scene, slot.ctypes.data, 0)
+        out[i] = slot[8] < 0
 
 
 def default_threads() -> int:
@@ -273,6 +272,18 @@ class RayScene:
         directions = np.ascontiguousarray(directions, dtype=np.float32)
         return origins, directions, tfar
 
+    def _pieces(self, n: int, run) -> None:
+        """``run(a, b)`` over pieces of ``range(n)`` on the scene's threads
+        (the native kernels hold no GIL)."""
+        bounds = list(range(0, n, _KERNEL_CHUNK)) + [n]
+        pieces = list(zip(bounds[:-1], bounds[1:]))
+        if self.threads > 1 and len(pieces) > 1:
+            with ThreadPoolExecutor(self.threads) as pool:
+                list(pool.map(lambda p: run(*p), pieces))
+        else:
+            for p in pieces:
+                run(*p)
+
     def _cast(self, origins, directions, tfar, query, store):
         """Cast the rays in chunks on the thread pool; ``store(a, b, result)``
         takes each chunk's result, in the worker thread that cast it."""
@@ -316,8 +327,8 @@ class RayScene:
             kernels.store_hits(r["primID"], r["u"], r["v"], r["tfar"], prim[a:b], u[a:b], v[a:b], t[a:b])
 
         if n and self.backend == "native":
-            with jit.thread_limit(self.threads):
-                _intersect(self._handle, *self._rays(origins, directions, tfar), prim, u, v, t)
+            o, d, f = self._rays(origins, directions, tfar)
+            self._pieces(n, lambda a, b: _intersect(self._handle, o, d, f, a, b, prim, u, v, t))
         elif n:
             self._cast(origins, directions, tfar, "INTERSECT", store)
         return Hits(prim=prim, u=u, v=v, t=t)
@@ -330,8 +341,8 @@ class RayScene:
             np.greater_equal(r, 0, out=out[a:b])
 
         if len(out) and self.backend == "native":
-            with jit.thread_limit(self.threads):
-                _occluded(self._handle, *self._rays(origins, directions, tfar), out)
+            o, d, f = self._rays(origins, directions, tfar)
+            self._pieces(len(out), lambda a, b: _occluded(self._handle, o, d, f, a, b, out))
         elif len(out):
             self._cast(origins, directions, tfar, "OCCLUDED", store)
         return out

@@ -279,3 +279,38 @@ def test_quantize_compiled_is_the_numpy_form(dtype):
     assert got.dtype == want.dtype and np.array_equal(got, want)
     clean = np.clip(np.nan_to_num(pixels), 0, 1)
     assert np.array_equal(imageio.quantize(clean, "float"), clean)
+
+
+def test_png_the_compiled_rows_decode_to_the_values(tmp_path):
+    """A map large enough for the compiled row kernel (the bake's path),
+    written through toonbake.pngfile in several strips, reads back as the
+    quantised values."""
+    import toonbake.kernels  # noqa: F401  (loaded: png_rows takes the compiled kernel)
+    from toonbake import imageio
+
+    rng = np.random.default_rng(5)
+    pixels = rng.uniform(-0.1, 1.1, (300, 257, 4)).astype(np.float32)
+    assert pixels[:100].size >= imageio._COMPILED_QUANTIZE
+    old = imageio._STRIP_VALUES
+    imageio._STRIP_VALUES = 100 * 257 * 4
+    try:
+        write_image(tmp_path / "big.png", pixels, dtype="uint16")
+    finally:
+        imageio._STRIP_VALUES = old
+    want = np.rint(np.clip(pixels, 0, 1) * np.float32(65535))
+    assert np.array_equal(np.rint(read_image(tmp_path / "big.png").pixels * 65535), want)
+
+
+@pytest.mark.parametrize(
+    "channels,attributes,match",
+    [
+        (5, {}, "1 to 4 channels"),
+        (3, {"k€y": "v"}, "not Latin-1"),
+        (3, {"": "v"}, "1-79"),
+        (3, {"a" * 80: "v"}, "1-79"),
+    ],
+)
+def test_png_refuses_what_it_cannot_hold_before_writing(tmp_path, channels, attributes, match):
+    with pytest.raises(ValueError, match=match):
+        write_image(tmp_path / "x.png", np.zeros((4, 4, channels), np.float32), dtype="uint8", attributes=attributes)
+    assert not (tmp_path / "x.png").exists()

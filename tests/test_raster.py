@@ -150,3 +150,5 @@ def test_compress_rows_is_numpys_compress(dtype, shape):
         out = np.empty((int(keep.sum()), *shape), dtype)
         compress_rows(keep, a, out)
         assert np.array_equal(out, np.compress(keep, a, axis=0))
+    with pytest.raises(ValueError, match="compress_rows"):
+        compress_rows(np.ones(3, bool), np.zeros((3, 3), np.float32), np.zeros((2, 3), np.float32))

@@ -126,8 +126,30 @@ def backend(request, monkeypatch):
 
 def test_the_wheels_library_is_called_directly():
     """On an installed embreex wheel the native backend is the one in use."""
+    import os
+
+    if os.environ.get("TOONBAKE_EMBREE") == "embreex":
+        pytest.skip("TOONBAKE_EMBREE=embreex asks for embreex's classes")
     mesh = procedural.quad()
     assert RayScene(mesh.vertices, mesh.faces).backend == "native"
+
+
+def test_the_scene_keeps_its_own_copy_of_the_mesh(backend):
+    """Embree reads the scene's arrays in place: changing or freeing the
+    caller's afterwards changes nothing."""
+    mesh = procedural.quad()
+    vertices, faces = mesh.vertices.copy(), mesh.faces.astype(np.uint32)
+    scene = RayScene(vertices, faces)
+    origins = grid_points(8, 0.0, 1.0, 1.0)
+    down = np.tile([0.0, 0.0, -1.0], (len(origins), 1))
+    before = scene.intersect(origins, down, 5.0)
+    vertices[:] = 100.0
+    faces[:] = 0
+    del vertices, faces
+    after = scene.intersect(origins, down, 5.0)
+    assert before.hit.all()
+    for a, b in zip((before.prim, before.u, before.v, before.t), (after.prim, after.u, after.v, after.t), strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_hits_are_embreexs_own_results_over_several_chunks_and_tfar_is_left_alone(backend):

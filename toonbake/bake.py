@@ -1341,14 +1341,17 @@ def bake(
 def _trace_kernels() -> list:
     """The compiled kernels stages 3-6 and the PNG writer call, in order of
     first use (for :func:`toonbake.jit.preloading`)."""
-    from toonbake.rays import _intersect
+    from toonbake import rays
 
     k = kernels
+    # The ray kernel only once Embree's symbols are bound: loaded unbound,
+    # it could never link (native() binds them; None: embreex casts).
+    cast = [rays._intersect] if rays.native() is not None else []
     return [
         k.corner_points_normals,
         k.interpolate_unit,
         k.two_sided_rays,
-        _intersect,
+        *cast,
         k.nearest_of_two,
         k.facing,
         k.count_samples,

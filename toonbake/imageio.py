@@ -1,4 +1,5 @@
-"""Image files through OpenImageIO: the only module that imports it.
+"""Image files through OpenImageIO: the only module that imports it (PNG
+files are written by :mod:`toonbake.pngfile` and read here).
 
 OpenImageIO does not raise: ``create`` returns None, ``open``/``write_image``
 return False and the reason waits in ``geterror()``. Those become
@@ -6,7 +7,8 @@ return False and the reason waits in ``geterror()``. Those become
 
 * PNG alpha is *associated* by default (pixels are premultiplied on read and
   un-premultiplied on write), which destroys the RGB of alpha-0 gutter texels
-  of a normal map. Every read and write sets ``oiio:UnassociatedAlpha``.
+  of a normal map. Every read and write here sets ``oiio:UnassociatedAlpha``
+  (PNG stores straight alpha, as toonbake.pngfile writes it).
 * libpng reports some failures itself with ``fprintf(stderr, ...)`` before
   OpenImageIO sees them (a corrupt deflate stream: "libpng error: IDAT:
   invalid distance too far back"), a stray second line beside the command's
@@ -265,8 +267,9 @@ def write_image(
         An OpenImageIO format name instead of the extension's.
     compression : str or None
         The EXR codec (``"zip"``, ``"zips"``, ``"piz"``, ..., optionally
-        ``"zip:LEVEL"``) or the PNG zlib level (``"1"`` to ``"9"``); None for
-        :data:`EXR_COMPRESSION` / :data:`PNG_LEVEL`.
+        ``"zip:LEVEL"``) or the PNG deflate level (ISA-L's ``"0"`` to ``"3"``;
+        others are a ValueError); None for :data:`EXR_COMPRESSION` /
+        :data:`PNG_LEVEL`.
 
     Returns
     -------
@@ -356,6 +359,7 @@ def _write_png(path: str, pixels: np.ndarray, dtype: str, colorspace: str, attri
     from toonbake import pngfile
 
     height, width, channels = pixels.shape
+    pngfile.check(channels, attributes or {})  # before the file is opened: nothing half-written
     try:
         level = PNG_LEVEL if compression is None else int(compression)
     except ValueError:
@@ -385,12 +389,13 @@ def _write_png(path: str, pixels: np.ndarray, dtype: str, colorspace: str, attri
 def write_images(jobs, *, threads: int | None = None, done=None) -> None:
     """Write several images at once: ``jobs`` is a sequence of ``(path,
     pixels, options)``, ``options`` the keyword arguments of
-    :func:`write_image`. OpenImageIO releases the GIL while it compresses,
-    so an EXR and a PNG of one map are written in the time of the slower
-    one. Each file is exactly what :func:`write_image` writes (compression
-    is deterministic); the first error (in ``jobs`` order) is raised after
-    every write has finished. ``done(n, total)``, if given, is called (in
-    this thread) as the n-th image is finished, for progress.
+    :func:`write_image`. OpenImageIO and ISA-L release the GIL while they
+    compress, so an EXR and a PNG of one map are written in the time of the
+    slower one. Each file is exactly what :func:`write_image` writes
+    (compression is deterministic); the first error (in ``jobs`` order) is
+    raised after every write has finished. ``done(n, total)``, if given, is
+    called (in the thread that called this) as the n-th image is finished,
+    for progress.
     """
     from concurrent.futures import ThreadPoolExecutor, as_completed
 

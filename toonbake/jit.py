@@ -71,8 +71,10 @@ types = numba.types
 def external(name: str, signature):
     """A C function callable from kernels as ``name`` with numba
     ``signature``. Kernels refer to it by that symbol name, not by address,
-    so they cache like any other; :func:`bind` gives the name its address
-    in each process before the first such kernel runs."""
+    so they cache like any other; :func:`bind` must give the name its
+    address in each process before any such kernel is compiled or loaded
+    from the cache (LLVM resolves the symbol then: unbound, the process
+    aborts)."""
     return numba.types.ExternalFunction(name, signature)
 
 

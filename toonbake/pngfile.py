@@ -44,12 +44,28 @@ def _chunk(kind: bytes, body: bytes) -> bytes:
     return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(body, zlib.crc32(kind)))
 
 
+def check(channels: int, text: dict) -> None:
+    """ValueError unless a PNG can hold ``channels`` and ``text``'s keys
+    (keywords are 1-79 Latin-1 characters without NUL, PNG 1.2 section 4.2.7)."""
+    if channels not in _COLOUR_TYPE:
+        raise ValueError(f"PNG holds 1 to 4 channels, not {channels}")
+    for key in text:
+        try:
+            raw = str(key).encode("latin-1")
+        except UnicodeEncodeError:
+            raise ValueError(f"PNG text keyword {key!r} is not Latin-1") from None
+        if not 1 <= len(raw) <= 79 or b"\0" in raw:
+            raise ValueError(f"PNG text keyword {key!r} must be 1-79 characters without NUL")
+
+
 def _text(key: str, value: str) -> bytes:
-    """tEXt (Latin-1), or iTXt (UTF-8) for text Latin-1 cannot hold."""
+    """tEXt (Latin-1), or iTXt (its text UTF-8; the keyword is Latin-1 in
+    both) for text Latin-1 cannot hold."""
+    keyword = key.encode("latin-1")
     try:
-        return _chunk(b"tEXt", key.encode("latin-1") + b"\0" + value.encode("latin-1"))
+        return _chunk(b"tEXt", keyword + b"\0" + value.encode("latin-1"))
     except UnicodeEncodeError:
-        return _chunk(b"iTXt", key.encode("utf-8") + b"\0\0\0\0\0" + value.encode("utf-8"))
+        return _chunk(b"iTXt", keyword + b"\0\0\0\0\0" + value.encode("utf-8"))
 
 
 def write_png(
@@ -59,7 +75,9 @@ def write_png(
     scanlines (each row its filter-type byte, then the row's bytes) in
     order, as bytes-like objects; they are deflated as one zlib stream at
     ISA-L ``level`` and stored in IDAT chunks. ``text`` becomes tEXt chunks
-    in key order. The same inputs give the same bytes."""
+    (iTXt for values Latin-1 cannot hold) in key order. The same inputs give
+    the same bytes."""
+    check(channels, text)
     if level not in LEVELS:
         raise ValueError(f"PNG deflate level must be one of {LEVELS}, not {level!r}")
     fh.write(_SIGNATURE)

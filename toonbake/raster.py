@@ -536,9 +536,15 @@ def compress_rows(keep: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:
     if word is None or not (a.flags.c_contiguous and out.flags.c_contiguous) or a.dtype != out.dtype or not row_bytes:
         np.compress(keep, a, axis=0, out=out)
         return
+    keep = np.ascontiguousarray(keep, dtype=np.bool_)
+    if len(keep) != len(a) or int(np.count_nonzero(keep)) != len(out):
+        # numba does not check bounds: refuse before writing, as np.compress would
+        raise ValueError(
+            f"compress_rows: {len(keep)} flags for {len(a)} rows, {int(np.count_nonzero(keep))} kept for {len(out)}"
+        )
     size = np.dtype(word).itemsize
     rows = kernels.copy_kept(
-        np.ascontiguousarray(keep, dtype=np.bool_),
+        keep,
         row_bytes // size,
         a.reshape(-1).view(word),
         out.reshape(-1).view(word),

@@ -10,7 +10,7 @@ classes, which remain the fallback where that library cannot be found
 * ``TriangleMesh`` copies vertices and indices element by element (about
   1-3.5 us per face) holding the GIL: 0.36-0.5 s for the 328k-face bench
   mesh on this project's machine. Here Embree reads this module's own
-  arrays in place (``rtcSetSharedGeometryBuffer``): 0.01 s.
+  arrays in place (``rtcSetSharedGeometryBuffer``): 0.003 s.
 * ``run`` casts one ray at a time with the GIL released, so batches had to
   be cut into chunks on a thread pool and each chunk's fresh result arrays
   converted; here a kernel without the GIL casts each piece of a batch on
@@ -220,7 +220,7 @@ class RayScene:
             # Embree reads these arrays in place for the scene's life.
             self._vertices = np.zeros((len(vertices), 4), np.float32)
             self._vertices[:, :3] = vertices
-            self._faces = np.ascontiguousarray(faces, dtype=np.uint32)
+            self._faces = np.array(faces, dtype=np.uint32)  # a copy: the caller may change theirs
             if len(self._faces):
                 geometry = lib.rtcNewGeometry(self._device, _GEOMETRY_TRIANGLE)
                 lib.rtcSetSharedGeometryBuffer(

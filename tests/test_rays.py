@@ -117,10 +117,14 @@ def test_threads_and_chunks_do_not_change_the_result():
 def backend(request, monkeypatch):
     """Each RayScene backend: the library called directly, and embreex's
     classes (the fallback where that library cannot be found)."""
+    import os
+
     from toonbake import rays
 
     if request.param == "embreex":
         monkeypatch.setattr(rays, "native", lambda: None)
+    elif os.environ.get("TOONBAKE_EMBREE") == "embreex":
+        pytest.skip("TOONBAKE_EMBREE=embreex asks for embreex's classes")
     return request.param
 
 

@@ -1109,11 +1109,6 @@ def high_corner_normals(high: Mesh, crease_angle: float) -> np.ndarray:
     return geometry.corner_normals(high.vertices, high.faces, crease_angle).astype(np.float32)
 
 
-def _one_triangle() -> Mesh:
-    """One triangle, of the dtypes a loaded mesh has (a kernel's warm-up)."""
-    return Mesh(vertices=np.eye(3), faces=np.arange(3, dtype=np.int64).reshape(1, 3))
-
-
 def _smooth_high_normals(high: Mesh, crease_angle: float) -> np.ndarray | None:
     """:func:`high_corner_normals` of a mesh without normals in one compiled
     call that holds no GIL (:func:`toonbake.kernels.welded_smooth_normals`),
@@ -1383,44 +1378,30 @@ def _prepare(high, low, settings, maps, watch, say, *, tile, scene, started=None
         overlap = len(high.faces) >= _OVERLAP_MIN_FACES and sys.platform.startswith("linux")
     if started is not None:
         beside = started  # stages 1-2 onto the given low mesh, since before the high mesh was loaded
+    elif not overlap:
+        beside = None
+    elif low is not None and low.uvs is not None:
+        # A given low mesh with UVs is only rasterised, by kernels that
+        # hold no GIL, and the Embree upload holds none either now
+        # (toonbake.rays): a thread does it, without a fork, a hand-back
+        # through shared memory or a child loading the kernels again
+        # (bake() / floor 1.92-1.96 -> 1.49-1.55, bench/bench_floors.py).
+        # Nothing forks while it runs: it neither unwraps nor decimates.
+        beside = _Alongside(_prepare_and_rasterize, (high, low, settings, tile))
     else:
-        if not overlap:
-            beside = None
-        elif low is not None and low.uvs is not None:
-            # A given low mesh with UVs is only rasterised, by kernels that
-            # hold no GIL, and the Embree upload holds none either now
-            # (toonbake.rays): a thread does it, without a fork, a hand-back
-            # through shared memory or a child loading the kernels again
-            # (bake() / floor 1.92-1.96 -> 1.49-1.55, bench/bench_floors.py).
-            # Nothing forks while it runs: it neither unwraps nor decimates.
-            beside = _Alongside(_prepare_and_rasterize, (high, low, settings, tile))
-        else:
-            beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile))
+        beside = _Beside(_prepare_and_rasterize, (high, low, settings, tile))
     high_extras = {}
     normals = None
     try:
         if scene is None and high.normals is None:
-            # Computed on a thread while embreex copies the mesh: that copy
-            # holds the GIL throughout, and the normals are one compiled
-            # call that holds none (its result waits for the GIL to return,
-            # but the work is done by then). Started after the fork above:
-            # a forked child must not inherit a running thread.
-            import threading
+            # Computed on a thread while Embree builds the scene (its commit
+            # releases the GIL; the normals are one compiled call that holds
+            # none). Started after the fork above: a forked child must not
+            # inherit a running thread.
             from concurrent.futures import ThreadPoolExecutor
 
-            # The kernel is loaded here first (numba's cache load is Python
-            # work, which the upload would hold up), and the upload starts
-            # once the thread is on its way into it.
-            _smooth_high_normals(_one_triangle(), settings.crease_angle)
-            going = threading.Event()
-
-            def corner_normals_beside():
-                going.set()
-                return high_corner_normals(high, settings.crease_angle)
-
             normals = ThreadPoolExecutor(max_workers=1)
-            corner_future = normals.submit(corner_normals_beside)
-            going.wait()
+            corner_future = normals.submit(high_corner_normals, high, settings.crease_angle)
         say("uploading the high mesh to Embree")
         if scene is None:
             scene = RayScene(high.vertices, high.faces, threads=settings.threads)

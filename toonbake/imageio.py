@@ -333,7 +333,7 @@ def png_rows(pixels: np.ndarray, first: int, count: int, dtype: str) -> np.ndarr
     otherwise: the same bytes (tests/test_imageio.py)."""
     lo = max(first - 1, 0)
     block = np.asarray(pixels[lo : first + count], dtype=np.float32)
-    height, width = block.shape[:2]
+    height = len(block)
     block = block.reshape(height, -1)
     wide = dtype == "uint16"
     out = np.empty((count, 1 + block.shape[1] * (2 if wide else 1)), np.uint8)
@@ -359,16 +359,14 @@ def _write_png(path: str, pixels: np.ndarray, dtype: str, colorspace: str, attri
     from toonbake import pngfile
 
     height, width, channels = pixels.shape
-    pngfile.check(channels, attributes or {})  # before the file is opened: nothing half-written
     try:
         level = PNG_LEVEL if compression is None else int(compression)
     except ValueError:
-        level = None
-    if level not in pngfile.LEVELS:
-        raise ValueError(f"PNG compression must be one of {', '.join(map(str, pngfile.LEVELS))}, not {compression!r}")
+        level = compression  # not a level: check names it
+    text = {key: str(value) for key, value in (attributes or {}).items()}
+    pngfile.check(channels, text, level)  # before the file is opened: nothing half-written
     rows = max(1, _STRIP_VALUES // max(1, width * channels))
     strips = (png_rows(pixels, y, min(rows, height - y), dtype) for y in range(0, height, rows))
-    text = {key: str(value) for key, value in (attributes or {}).items()}
     try:
         with open(path, "wb") as fh:
             pngfile.write_png(

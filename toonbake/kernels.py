@@ -671,7 +671,7 @@ def copy_kept(keep, row_words, src, out):
     one compiled signature per word size (the bake's join keeps all but
     ~0.3% of its chart samples: 10M rows of 12 bytes 0.12 s -> 0.05 s). A
     plain loop: a slice assignment per run was faster still but took 5 s
-    to compile. Returns the rows written."""
+    to compile."""
     j = 0
     for i in range(len(keep)):
         if keep[i]:
@@ -679,7 +679,6 @@ def copy_kept(keep, row_words, src, out):
             for w in range(row_words):
                 out[j + w] = src[at + w]
             j += row_words
-    return j // max(row_words, 1)
 
 
 @kernel
@@ -1019,8 +1018,8 @@ def own_chart_sources(targets, owner, label, ring, reached, width, offsets, sour
 
 
 # The weld of geometry.weld_groups, and high-mesh corner normals in one call
-# that holds no GIL (bake._prepare runs it on a thread while embreex's
-# upload, which holds the GIL throughout, copies the mesh): that weld and
+# that holds no GIL (bake._prepare runs it on a thread while Embree builds
+# the scene): that weld and
 # the smooth part of geometry.corner_normals. Any exact grouping of
 # coincident positions gives the same sums (each welded vertex adds its
 # faces corner by corner in face order, whatever its number), so the result

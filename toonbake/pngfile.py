@@ -44,9 +44,12 @@ def _chunk(kind: bytes, body: bytes) -> bytes:
     return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(body, zlib.crc32(kind)))
 
 
-def check(channels: int, text: dict) -> None:
+def check(channels: int, text: dict, level) -> None:
     """ValueError unless a PNG can hold ``channels`` and ``text``'s keys
-    (keywords are 1-79 Latin-1 characters without NUL, PNG 1.2 section 4.2.7)."""
+    (keywords are 1-79 Latin-1 characters without NUL, PNG 1.2 section
+    4.2.7) and ``level`` is one of :data:`LEVELS`."""
+    if level not in LEVELS:
+        raise ValueError(f"PNG compression must be one of {', '.join(map(str, LEVELS))}, not {level!r}")
     if channels not in _COLOUR_TYPE:
         raise ValueError(f"PNG holds 1 to 4 channels, not {channels}")
     for key in text:
@@ -77,9 +80,7 @@ def write_png(
     ISA-L ``level`` and stored in IDAT chunks. ``text`` becomes tEXt chunks
     (iTXt for values Latin-1 cannot hold) in key order. The same inputs give
     the same bytes."""
-    check(channels, text)
-    if level not in LEVELS:
-        raise ValueError(f"PNG deflate level must be one of {LEVELS}, not {level!r}")
+    check(channels, text, level)
     fh.write(_SIGNATURE)
     fh.write(_chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, bits, _COLOUR_TYPE[channels], 0, 0, 0)))
     for kind, body in _COLOUR_CHUNKS[colorspace]:

@@ -543,14 +543,12 @@ def compress_rows(keep: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:
             f"compress_rows: {len(keep)} flags for {len(a)} rows, {int(np.count_nonzero(keep))} kept for {len(out)}"
         )
     size = np.dtype(word).itemsize
-    rows = kernels.copy_kept(
+    kernels.copy_kept(
         keep,
         row_bytes // size,
         a.reshape(-1).view(word),
         out.reshape(-1).view(word),
     )
-    if rows != len(out):
-        raise ValueError(f"compress_rows: {rows} rows kept for an out of {len(out)}")
 
 
 def chart_labels(faces: np.ndarray) -> np.ndarray:
@@ -735,7 +733,7 @@ def own_chart_fill(ring, owner, label, reached_texels, rings: int):
     reached_texels the seam samples' texels. Nearest in the Euclidean
     distance, ties in (dy, dx) order; the chart is within ``rings``
     (Chebyshev) of every texel it owns, so the square window is enough."""
-    height, width = ring.shape
+    width = ring.shape[1]
     flat_ring = ring.reshape(-1)
     reached = np.zeros(flat_ring.size, dtype=bool)
     reached[reached_texels] = True

@@ -68,7 +68,6 @@ def _library_path(package_dir: str) -> str | None:
         os.path.join(package_dir, os.pardir, "embreex.libs"),
         os.path.join(package_dir, ".dylibs"),
         package_dir,
-        os.path.join(package_dir, os.pardir, "embreex.libs", os.pardir),
     ):
         found = sorted(glob.glob(os.path.join(folder, "*embree4*")))
         found = [f for f in found if f.endswith((".so", ".dylib", ".dll")) or ".so." in f]
@@ -272,10 +271,10 @@ class RayScene:
         directions = np.ascontiguousarray(directions, dtype=np.float32)
         return origins, directions, tfar
 
-    def _pieces(self, n: int, run) -> None:
-        """``run(a, b)`` over pieces of ``range(n)`` on the scene's threads
-        (the native kernels hold no GIL)."""
-        bounds = list(range(0, n, _KERNEL_CHUNK)) + [n]
+    def _pieces(self, n: int, run, chunk: int) -> None:
+        """``run(a, b)`` over pieces of ``range(n)`` of ``chunk`` rays, on
+        the scene's threads (both backends' casts release the GIL)."""
+        bounds = list(range(0, n, chunk)) + [n]
         pieces = list(zip(bounds[:-1], bounds[1:]))
         if self.threads > 1 and len(pieces) > 1:
             with ThreadPoolExecutor(self.threads) as pool:
@@ -285,15 +284,12 @@ class RayScene:
                 run(*p)
 
     def _cast(self, origins, directions, tfar, query, store):
-        """Cast the rays in chunks on the thread pool; ``store(a, b, result)``
-        takes each chunk's result, in the worker thread that cast it."""
-        n = len(origins)
+        """Cast the rays through embreex in chunks on the thread pool;
+        ``store(a, b, result)`` takes each chunk's result, in the worker
+        thread that cast it."""
         origins, directions, tfar = self._rays(origins, directions, tfar)
-        bounds = list(range(0, n, _CHUNK_RAYS)) + [n]
-        pieces = list(zip(bounds[:-1], bounds[1:]))
 
-        def cast(piece):
-            a, b = piece
+        def cast(a, b):
             # run() overwrites the dists array it is given: pass a copy.
             result = self._scene.run(
                 origins[a:b],
@@ -304,12 +300,7 @@ class RayScene:
             )
             store(a, b, result)
 
-        if self.threads > 1 and len(pieces) > 1:
-            with ThreadPoolExecutor(self.threads) as pool:
-                list(pool.map(cast, pieces))
-        else:
-            for p in pieces:
-                cast(p)
+        self._pieces(len(origins), cast, _CHUNK_RAYS)
 
     def intersect(self, origins: np.ndarray, directions: np.ndarray, tfar) -> Hits:
         """Nearest hit along each ray within ``[0, tfar]`` (scalar or (N,)).
@@ -328,7 +319,7 @@ class RayScene:
 
         if n and self.backend == "native":
             o, d, f = self._rays(origins, directions, tfar)
-            self._pieces(n, lambda a, b: _intersect(self._handle, o, d, f, a, b, prim, u, v, t))
+            self._pieces(n, lambda a, b: _intersect(self._handle, o, d, f, a, b, prim, u, v, t), _KERNEL_CHUNK)
         elif n:
             self._cast(origins, directions, tfar, "INTERSECT", store)
         return Hits(prim=prim, u=u, v=v, t=t)
@@ -342,7 +333,7 @@ class RayScene:
 
         if len(out) and self.backend == "native":
             o, d, f = self._rays(origins, directions, tfar)
-            self._pieces(len(out), lambda a, b: _occluded(self._handle, o, d, f, a, b, out))
+            self._pieces(len(out), lambda a, b: _occluded(self._handle, o, d, f, a, b, out), _KERNEL_CHUNK)
         elif len(out):
             self._cast(origins, directions, tfar, "OCCLUDED", store)
         return out

@@ -12,7 +12,8 @@ file's bytes (``np.fromfile``).
 
 Writing: one baked-like normal map (RGBA float32, smooth normals of a bumpy
 sphere in chart-like islands, alpha = coverage) at 2048^2 and 4096^2: EXR
-codecs, PNG deflate levels beside libpng (time and size), and the bake's EXR + PNG pair
+codecs (toonbake.exrfile at ISA-L levels 0-3 beside OpenImageIO's), PNG deflate
+levels beside libpng (time and size), and the bake's EXR + PNG pair
 written one after the other and in parallel (``write_images``). Floor: an
 uncompressed EXR of the same pixels.
 """
@@ -176,7 +177,27 @@ def bench_write(tmp, sizes, repeat):
         print(flush=True)
         print(f"{size}^2: floor (uncompressed float EXR) {floor:.3f} s, {floor_size / 1e6:.1f} MB")
         print(f"{'file':24} {'s':>6} {'/floor':>6} {'MB':>6} {'size':>5}")
-        for codec in ("zip:1", "zip", "zip:4", "zips", "piz", "rle"):
+        # toonbake's EXR writer (ZIP deflated by ISA-L on every core, the
+        # default), at each level, beside OpenImageIO's codecs (OpenEXR).
+        from toonbake import imageio
+
+        default = imageio.EXR_LEVEL
+        for level in (0, 1, 2, 3):
+            imageio.EXR_LEVEL = level
+            try:
+                t = best(lambda: write_image(exr, pixels, dtype="float"), repeat)
+            finally:
+                imageio.EXR_LEVEL = default
+            print(
+                f"{'EXR float ISA-L ' + str(level):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}",
+                flush=True,
+            )
+        t = best(lambda: write_image(exr, pixels, dtype="half"), repeat)
+        print(
+            f"{'EXR half ISA-L ' + str(default):24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}",
+            flush=True,
+        )
+        for codec in ("zip", "zips", "piz", "rle"):
             t = best(lambda: write_image(exr, pixels, dtype="float", compression=codec), repeat)
             print(
                 f"{'EXR float ' + codec:24} {t:6.3f} {t / floor:6.2f} {os.path.getsize(exr) / 1e6:6.1f} {os.path.getsize(exr) / floor_size:5.2f}",
@@ -205,7 +226,7 @@ def bench_write(tmp, sizes, repeat):
         serial = best(lambda: write_images(pair, threads=1), repeat)
         parallel = best(lambda: write_images(pair), repeat)
         print(
-            f"pair EXR zip:1 + PNG16 ISA-L 1: serial {serial:.3f} s ({serial / floor:.2f} floor), parallel {parallel:.3f} s ({parallel / floor:.2f} floor), speedup {serial / parallel:.2f}"
+            f"pair EXR ISA-L {default} + PNG16 ISA-L 1: serial {serial:.3f} s ({serial / floor:.2f} floor), parallel {parallel:.3f} s ({parallel / floor:.2f} floor), speedup {serial / parallel:.2f}"
         )
 
 

@@ -1,3 +1,5 @@
+import struct
+
 import numpy as np
 import pytest
 
@@ -314,3 +316,175 @@ def test_png_refuses_what_it_cannot_hold_before_writing(tmp_path, channels, attr
     with pytest.raises(ValueError, match=match):
         write_image(tmp_path / "x.png", np.zeros((4, 4, channels), np.float32), dtype="uint8", attributes=attributes)
     assert not (tmp_path / "x.png").exists()
+
+
+def _exr_chunks(data: bytes):
+    """An EXR's header attributes {name: (type, value bytes)} and its chunks
+    [(y, stored bytes)], parsed by hand (OpenEXR file layout)."""
+    assert struct.unpack("<ii", data[:8]) == (20000630, 2)
+    i, header = 8, {}
+    while data[i] != 0:
+        end = data.index(b"\0", i)
+        name = data[i:end].decode()
+        i = end + 1
+        end = data.index(b"\0", i)
+        kind = data[i:end].decode()
+        (size,) = struct.unpack("<i", data[end + 1 : end + 5])
+        header[name] = (kind, data[end + 5 : end + 5 + size])
+        i = end + 5 + size
+    i += 1
+    x0, y0, x1, y1 = struct.unpack("<4i", header["dataWindow"][1])
+    count = (y1 - y0 + 16) // 16
+    offsets = struct.unpack(f"<{count}Q", data[i : i + 8 * count])
+    chunks = []
+    for offset in offsets:
+        y, size = struct.unpack("<ii", data[offset : offset + 8])
+        chunks.append((y, data[offset + 8 : offset + 8 + size]))
+    return header, chunks
+
+
+@pytest.mark.parametrize("channels", [1, 2, 3, 4])
+@pytest.mark.parametrize("dtype", ["half", "float"])
+def test_exr_is_what_openexr_writes(tmp_path, channels, dtype):
+    """The hand-assembled EXR (toonbake.exrfile) reads back in OpenImageIO
+    (OpenEXR's reader) as exactly the file OpenImageIO's own writer makes
+    of the same pixels: the same values (NaN and infinities replaced as
+    quantize does, floats past half's range as infinities), channel names,
+    colour space and attributes; and zlib with the ZIP predictor undone by
+    hand decodes it to the same samples."""
+    import zlib
+
+    from toonbake import imageio
+
+    rng = np.random.default_rng(channels)
+    # Smooth (deflate shrinks it) and rough: 37 lines, so the last chunk is short.
+    pixels = (np.linspace(-2, 3, 37 * 21 * channels).reshape(37, 21, channels)).astype(np.float32)
+    pixels[20:] = rng.uniform(-2, 3, (17, 21, channels))
+    pixels.reshape(-1)[:6] = [np.nan, np.inf, -np.inf, 1e6, 1e-9, -0.0]
+    attrs = {"toonbake:kind": "atlas", "Software": "toonbake", "toonbake:note": "ünïcode €"}
+    for colorspace in ("linear", "srgb"):
+        ours, theirs = tmp_path / f"ours.{colorspace}.exr", tmp_path / f"theirs.{colorspace}.exr"
+        write_image(ours, pixels, dtype=dtype, colorspace=colorspace, attributes=attrs)
+        write_image(theirs, pixels, dtype=dtype, colorspace=colorspace, attributes=attrs, compression="zip")
+        a, b = read_image(ours), read_image(theirs)
+        assert np.array_equal(a.pixels, b.pixels) and a.bits == b.bits == (16 if dtype == "half" else 32)
+        del a.attributes["oiio:SourcePath"], b.attributes["oiio:SourcePath"]
+        assert a.attributes == b.attributes
+        assert a.attributes["oiio:ColorSpace"] == imageio.COLORSPACES[colorspace]
+    header, chunks = _exr_chunks(ours.read_bytes())
+    names = imageio._EXR_NAMES[channels]
+    assert header["compression"] == ("compression", b"\x03")
+    assert [y for y, _ in chunks] == [0, 16, 32]
+    with np.errstate(over="ignore"):
+        want = imageio.quantize(pixels, dtype).astype("<f2" if dtype == "half" else "<f4")
+    order = sorted(range(channels), key=lambda c: names[c])
+    deflated = 0
+    for y, stored in chunks:
+        lines = want[y : y + 16]
+        if len(stored) == lines.nbytes:  # not smaller deflated: stored raw, as OpenEXR does
+            raw = np.frombuffer(stored, np.uint8)
+        else:
+            deflated += 1
+            split = np.frombuffer(zlib.decompress(stored), np.uint8)
+            split = np.cumsum(np.concatenate([split[:1], split[1:] - np.uint8(128)]), dtype=np.uint8)
+            raw = np.empty_like(split)
+            raw[0::2], raw[1::2] = split[: len(split) // 2], split[len(split) // 2 :]
+        planar = raw.view(lines.dtype).reshape(len(lines), channels, 21)
+        assert np.array_equal(planar.transpose(0, 2, 1), lines[:, :, order]), y
+    assert deflated >= 1
+
+
+def test_exr_chunks_compiled_are_the_numpy_bytes():
+    """exr_chunk's compiled kernel (taken where the bake loaded numba) gives
+    the numpy form's bytes, for float and half, full and short chunks."""
+    import toonbake.kernels  # noqa: F401
+    from toonbake import exrfile, imageio
+
+    rng = np.random.default_rng(4)
+    pixels = rng.uniform(-1, 2, (40, 300, 4)).astype(np.float32)
+    order = exrfile.channel_order(imageio._EXR_NAMES[4])
+    for dtype in ("half", "float"):
+        for first in (0, 16, 32):
+            compiled = imageio.exr_chunk(pixels, first, order, dtype)
+            old = imageio._COMPILED_QUANTIZE
+            imageio._COMPILED_QUANTIZE = 1 << 62
+            try:
+                plain = imageio.exr_chunk(pixels, first, order, dtype)
+            finally:
+                imageio._COMPILED_QUANTIZE = old
+            assert compiled.dtype == plain.dtype == np.uint8 and np.array_equal(compiled, plain), (dtype, first)
+            # unprepare undoes it: the raw chunk starts with channel A's samples of the first line.
+            a = pixels[first, :, 3].astype("<f2" if dtype == "half" else "<f4").view(np.uint8)
+            assert np.array_equal(exrfile.unprepare(compiled)[: len(a)], a)
+
+
+def test_exr_incompressible_chunks_are_stored_raw(tmp_path):
+    """Noise does not deflate smaller: those chunks are stored raw, as
+    OpenEXR stores them, and still read back bit for bit."""
+    rng = np.random.default_rng(9)
+    pixels = rng.integers(0, 2**32, (32, 64, 4), dtype=np.uint64).astype(np.uint32).view(np.float32)
+    pixels = np.where(np.isfinite(pixels), pixels, 0).astype(np.float32)
+    write_image(tmp_path / "noise.exr", pixels, dtype="float")
+    _, chunks = _exr_chunks((tmp_path / "noise.exr").read_bytes())
+    assert all(len(stored) == 16 * 64 * 4 * 4 for _, stored in chunks)  # raw: exactly the samples' bytes
+    assert np.array_equal(read_image(tmp_path / "noise.exr").pixels.view(np.uint32), pixels.view(np.uint32))
+
+
+def test_exr_bytes_do_not_depend_on_threads(tmp_path):
+    """The same file whether the chunks deflate on one thread or several,
+    and run to run."""
+    from toonbake import exrfile, imageio
+
+    pixels = np.random.default_rng(2).uniform(0, 1, (100, 50, 4)).astype(np.float32)
+    order = exrfile.channel_order(imageio._EXR_NAMES[4])
+    outputs = []
+    for threads in (1, 2, 3, 2):
+        with open(tmp_path / f"{len(outputs)}.exr", "wb") as fh:
+            exrfile.write_exr(
+                fh,
+                50,
+                100,
+                imageio._EXR_NAMES[4],
+                "float",
+                lambda y: imageio.exr_chunk(pixels, y, order, "float"),
+                attributes={"toonbake:kind": "x"},
+                level=imageio.EXR_LEVEL,
+                threads=threads,
+            )
+        outputs.append((tmp_path / f"{len(outputs)}.exr").read_bytes())
+    assert all(o == outputs[0] for o in outputs)
+
+
+def test_exr_names_openimageio_would_change_go_through_it(tmp_path):
+    """Attributes OpenImageIO renames (ImageDescription -> comments) or a
+    codec asked for by name keep OpenImageIO's writer, so such files are
+    still what it writes; toonbake's own are written by toonbake.exrfile."""
+    from toonbake import imageio
+
+    assert imageio._native_exr(4, "float", {"toonbake:kind": "a", "Software": "s"}, None)
+    assert not imageio._native_exr(4, "float", {"ImageDescription": "a"}, None)
+    assert not imageio._native_exr(4, "float", {}, "piz")
+    assert not imageio._native_exr(5, "float", {}, None)
+    assert not imageio._native_exr(4, "uint16", {}, None)
+    assert not imageio._native_exr(4, "float", {"toonbake:" + "x" * 30: "a"}, None)
+    write_image(
+        tmp_path / "d.exr", np.zeros((4, 4, 3), np.float32), dtype="half", attributes={"ImageDescription": "hi"}
+    )
+    assert read_image(tmp_path / "d.exr").attributes["ImageDescription"] == "hi"
+
+
+@pytest.mark.parametrize(
+    "names,pixel_type,attributes,level,match",
+    [
+        (("R",), "float", {}, 7, "level"),
+        (("R",), "uint", {}, 2, "pixel type"),
+        (("R", "R"), "float", {}, 2, "distinct"),
+        (("R",), "float", {"a" * 32: "v"}, 2, "1-31"),
+        (("R",), "float", {"k": 3}, 2, "string"),
+    ],
+)
+def test_exrfile_refuses_what_it_cannot_write(tmp_path, names, pixel_type, attributes, level, match):
+    from toonbake import exrfile
+
+    with pytest.raises(ValueError, match=match):
+        exrfile.check(names, pixel_type, attributes, level)

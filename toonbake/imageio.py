@@ -51,12 +51,16 @@ _MAXVAL = {"uint8": 255.0, "uint16": 65535.0}
 #: Pixel values from which :func:`quantize` runs its compiled loop (where numba is loaded anyway).
 _COMPILED_QUANTIZE = 1 << 16
 
-#: EXR codec: lossless ZIP (16-scanline blocks) at zlib level 1: on a
-#: 2048^2 float normal map (bench/bench_io.py, a shared machine) as fast as
-#: the default level or faster in every run (17% in the median of four
-#: alternating runs), its file 1% smaller; zips, piz and rle are slower or
-#: larger (half floats are ``dtype="half"``).
-EXR_COMPRESSION = "zip:1"
+#: EXR codec when OpenImageIO writes the file (a codec asked for by name,
+#: see :func:`_native_exr`): lossless ZIP (16-scanline blocks). zips, piz
+#: and rle are slower or larger (bench/bench_io.py); OpenImageIO does not
+#: pass a zip level on (zip:1, 2, 4 and 6 give the same file).
+EXR_COMPRESSION = "zip"
+#: ISA-L deflate level of the EXRs :mod:`toonbake.exrfile` writes (the
+#: default): on a 2048^2 float normal map, level 2 takes 0.19 s on two
+#: threads and gives a file 1% larger than OpenImageIO's 0.58 s one; level
+#: 1 is no faster and 1.5% larger, 3 is 1.6x slower for 0.003% (bench/bench_io.py).
+EXR_LEVEL = 2
 #: PNG deflate level (ISA-L's 0-3, :mod:`toonbake.pngfile`), with the "up"
 #: filter (bench/bench_io.py).
 PNG_LEVEL = 1
@@ -266,10 +270,11 @@ def write_image(
     format : str or None
         An OpenImageIO format name instead of the extension's.
     compression : str or None
-        The EXR codec (``"zip"``, ``"zips"``, ``"piz"``, ..., optionally
-        ``"zip:LEVEL"``) or the PNG deflate level (ISA-L's ``"0"`` to ``"3"``;
-        others are a ValueError); None for :data:`EXR_COMPRESSION` /
-        :data:`PNG_LEVEL`.
+        The EXR codec (``"zip"``, ``"zips"``, ``"piz"``, ...: OpenImageIO
+        writes the file) or the PNG deflate level (ISA-L's ``"0"`` to
+        ``"3"``; others are a ValueError); None for the defaults: EXR ZIP
+        deflated by ISA-L at :data:`EXR_LEVEL` (:mod:`toonbake.exrfile`),
+        PNG at :data:`PNG_LEVEL`.
 
     Returns
     -------
@@ -305,6 +310,9 @@ def write_image(
         spec.attribute("DateTime", "")
     if fmt == "png":
         _write_png(path, pixels, dtype, colorspace, attributes, compression)
+        return
+    if fmt == "openexr" and _native_exr(channels, dtype, attributes, compression):
+        _write_exr(path, pixels, dtype, colorspace, attributes)
         return
     for key, value in sorted((attributes or {}).items()):
         spec.attribute(key, str(value))
@@ -379,6 +387,78 @@ def _write_png(path: str, pixels: np.ndarray, dtype: str, colorspace: str, attri
                 colorspace=colorspace,
                 text=text,
                 level=level,
+            )
+    except OSError as e:
+        raise ImageError(f"{path}: cannot write image ({e.strerror or e})") from None
+
+
+#: Channel names OpenImageIO gives 1 to 4 channels (for :func:`_write_exr`).
+_EXR_NAMES = {1: ("Y",), 2: ("R", "G"), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}
+
+
+def _native_exr(channels: int, dtype: str, attributes, compression) -> bool:
+    """Whether :mod:`toonbake.exrfile` writes this EXR: the default codec
+    (any other one asked for is OpenImageIO's), float or half, 1-4
+    channels, and attributes OpenImageIO would store as plain strings under
+    their own names (toonbake's and ``Software``; it renames or drops some
+    others, so those files stay its own)."""
+    if compression is not None or dtype not in ("half", "float") or channels not in _EXR_NAMES:
+        return False
+    return all(
+        (key == "Software" or key.startswith("toonbake:")) and len(key.encode()) <= 31 for key in attributes or {}
+    )
+
+
+def exr_chunk(pixels: np.ndarray, first: int, order: np.ndarray, dtype: str) -> np.ndarray:
+    """The EXR scanlines ``first .. first + 16`` of ``pixels`` ((H, W, C)
+    float32 as stored) as :mod:`toonbake.exrfile` deflates them: uint8, the
+    lines channel by channel in ``order``, samples little-endian float or
+    half, prepared for ZIP (even bytes, odd bytes, byte deltas + 128).
+    Compiled where the bake has numba loaded, numpy otherwise: the same
+    bytes (tests/test_imageio.py)."""
+    from toonbake.exrfile import LINES
+
+    with np.errstate(over="ignore"):  # floats past half's range become infinities, as OpenEXR makes them
+        block = np.ascontiguousarray(pixels[first : first + LINES], dtype="<f2" if dtype == "half" else "<f4")
+    lines, width, channels = block.shape
+    src = block.view(np.uint8).reshape(lines, width, channels, block.itemsize)
+    out = np.empty(src.size, np.uint8)
+    if block.size >= _COMPILED_QUANTIZE // 16 and "toonbake.kernels" in sys.modules:
+        from toonbake.kernels import exr_zip_chunk
+
+        exr_zip_chunk(block.view("<u2").reshape(lines, width, channels, -1), order, out)
+        return out
+    raw = src[:, :, order].transpose(0, 2, 1, 3).reshape(-1)
+    split = np.concatenate((raw[0::2], raw[1::2]))
+    out[0] = split[0]
+    out[1:] = split[1:] - split[:-1] + np.uint8(128)  # uint8: modulo 256
+    return out
+
+
+def _write_exr(path: str, pixels: np.ndarray, dtype: str, colorspace: str, attributes) -> None:
+    """:func:`write_image` for EXR by :mod:`toonbake.exrfile` (ZIP, ISA-L
+    level :data:`EXR_LEVEL`), chunk by chunk (no whole-map copy unless
+    NaN or infinities are replaced, as :func:`quantize` does)."""
+    from toonbake import exrfile
+
+    height, width, channels = pixels.shape
+    names = _EXR_NAMES[channels]
+    text = {key: str(value) for key, value in (attributes or {}).items()}
+    text["colorInteropID"] = COLORSPACES[colorspace]  # what OpenImageIO writes for oiio:ColorSpace
+    exrfile.check(names, dtype, text, EXR_LEVEL)  # before the file is opened: nothing half-written
+    pixels = quantize(pixels, dtype)
+    order = exrfile.channel_order(names)
+    try:
+        with open(path, "wb") as fh:
+            exrfile.write_exr(
+                fh,
+                width,
+                height,
+                names,
+                dtype,
+                lambda y: exr_chunk(pixels, y, order, dtype),
+                attributes=text,
+                level=EXR_LEVEL,
             )
     except OSError as e:
         raise ImageError(f"{path}: cannot write image ({e.strerror or e})") from None

@@ -729,6 +729,35 @@ def png_up_rows(pixels, first, maxval, wide, out):
 
 
 @kernel
+def exr_zip_chunk(src, order, out):
+    """One OpenEXR ZIP chunk's bytes as the codec deflates them
+    (:mod:`toonbake.exrfile`), from ``src`` ((lines, W, C, B) uint16: the
+    lines' pixels, each sample's bytes little-endian, B pairs of them). The raw
+    chunk is the lines one after another, each channel by channel
+    (channels ``order[0]``, ``order[1]``, ...); ``out`` gets its even
+    bytes, then its odd ones, each minus the one before plus 128, modulo
+    256 (the first as it is). One pass over the pixels, then one over
+    ``out``. Serial: chunks run on the writer's threads."""
+    lines, w, c, b = src.shape
+    half = len(out) // 2
+    q = 0
+    for r in range(lines):
+        for k in range(c):
+            ch = order[k]
+            for x in range(w):
+                for j in range(b):  # each pair of bytes: the first to the even half, the second to the odd
+                    v = src[r, x, ch, j]
+                    out[q] = v & 255
+                    out[half + q] = v >> 8
+                    q += 1
+    previous = np.int64(out[0])
+    for i in range(1, len(out)):
+        current = np.int64(out[i])
+        out[i] = (current - previous + 128) & 255
+        previous = current
+
+
+@kernel
 def _root(parent, x):
     while parent[x] != x:
         parent[x] = parent[parent[x]]  # path halving

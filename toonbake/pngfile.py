@@ -1,5 +1,4 @@
-"""PNG files from filtered rows, deflated by ISA-L: the one module that
-imports isal.
+"""PNG files from filtered rows, deflated by ISA-L (:mod:`toonbake.deflate`).
 
 Why not OpenImageIO's PNG writer (libpng): libpng deflates with zlib on one
 thread, 0.5-0.6 s for a 2048^2 16-bit RGBA normal map on this project's
@@ -16,10 +15,10 @@ from __future__ import annotations
 import struct
 import zlib
 
-from isal import isal_zlib
+from toonbake import deflate
 
 #: ISA-L deflate levels accepted (0 fastest, 3 smallest).
-LEVELS = (0, 1, 2, 3)
+LEVELS = deflate.LEVELS
 #: Bytes per IDAT chunk (any size is valid; decoders stream them alike).
 _IDAT_BYTES = 1 << 18
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -88,7 +87,7 @@ def write_png(
     for key in sorted(text):
         fh.write(_text(key, str(text[key])))
     pending = bytearray()
-    deflate = isal_zlib.compressobj(level)
+    stream = deflate.compressobj(level)
 
     def flush(final: bool) -> None:
         while len(pending) >= _IDAT_BYTES or (final and pending):
@@ -96,8 +95,8 @@ def write_png(
             del pending[:_IDAT_BYTES]
 
     for strip in strips:
-        pending += deflate.compress(strip)
+        pending += stream.compress(strip)
         flush(False)
-    pending += deflate.flush()
+    pending += stream.flush()
     flush(True)
     fh.write(_chunk(b"IEND", b""))

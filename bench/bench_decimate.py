@@ -4,7 +4,9 @@ normal error of a bake onto the decimated mesh.
     python bench/bench_decimate.py [--quick] [--size N]
 
 For each mesh (the shared meshes, the 328k- and 1.3M-face bumpy spheres of
-bench_bake.py) and each of :data:`toonbake.simplify.DECIMATORS`:
+bench_bake.py) and each of :data:`toonbake.simplify.DECIMATORS` (where
+installed), and for the large meshes fast-simplification in one pass
+("fast-simplification 1", against toonbake's two stages):
 
 * seconds to decimate (best of --repeat);
 * Hausdorff distance both ways, as a fraction of the bounding-box
@@ -36,7 +38,7 @@ from toonbake import geometry  # noqa: E402
 from toonbake.bake import BakeSettings, bake  # noqa: E402
 from toonbake.meshio import Mesh, load_mesh  # noqa: E402
 from toonbake.raster import rasterize  # noqa: E402
-from toonbake.simplify import DECIMATORS, decimate  # noqa: E402
+from toonbake.simplify import decimate  # noqa: E402
 
 SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "meshes")
 
@@ -158,14 +160,31 @@ def main():
     if not args.quick:
         cases.append(("bumpy s8 (1.3M)", bumpy_sphere(8), 8000))
     rows = []
+    import toonbake.simplify as simplify
+
+    two_stage = simplify.TWO_STAGE_FACES
+    # fast-simplification as toonbake runs it (two stages on large meshes)
+    # and in one pass, and meshoptimizer where it is installed.
+    variants = [("fast-simplification", two_stage), ("fast-simplification", None)]
+    try:
+        import meshoptimizer  # noqa: F401
+
+        variants.append(("meshoptimizer", two_stage))
+    except ImportError:
+        print("meshoptimizer is not installed: left out")
     for name, high, target in cases:
-        for decimator in DECIMATORS:
+        for decimator, stages in variants:
+            if stages is None and len(high.faces) < two_stage:
+                continue  # one stage anyway
+            simplify.TWO_STAGE_FACES = two_stage if stages is not None else 1 << 62
             rng = np.random.default_rng(0)
             seconds = float("inf")
             for _ in range(args.repeat):
                 t0 = time.perf_counter()
                 v, f = decimate(high.vertices, high.faces, target, decimator=decimator)
                 seconds = min(seconds, time.perf_counter() - t0)
+            simplify.TWO_STAGE_FACES = two_stage
+            decimator = decimator if stages is not None else decimator + " 1"
             low = Mesh(vertices=v, faces=f)
             h = hausdorff(high, low, args.samples, rng)
             e = bake_error(high, low, args.size)

@@ -13,7 +13,7 @@ BACKENDS = {
     "plyfile": "meshio.py",
     "fast_simplification": "simplify.py",
     "numba": "jit.py",
-    "isal": "pngfile.py",
+    "isal": "deflate.py",
     "click": None,
 }
 
@@ -101,9 +101,12 @@ FOUNDATIONS = {
     "tangent",  # mesh arrays, views and traces, Embree, UV rasters, MikkTSpace
     "jit",
     "kernels",
+    "forks",
     "dilate",  # numba and the compiled loops; gutter padding (bake and the glTF export pad)
     "imageio",
     "pngfile",
+    "exrfile",
+    "deflate",
     "textures",
     "animation",
     "outputs",  # images, the maps laid over a normal map, sheets/APNG/GIF, output sets

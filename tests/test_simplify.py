@@ -38,3 +38,42 @@ def test_missing_meshoptimizer_is_an_option_error(monkeypatch):
     s = procedural.icosphere(2)
     with pytest.raises(OptionError, match="decimator: meshoptimizer needs"):
         decimate(s.vertices, s.faces, 50, decimator="meshoptimizer")
+
+
+def test_two_stage_decimation_keeps_the_surface_closed_and_as_close(monkeypatch):
+    """Large meshes decimate in two stages, their halves side by side
+    (TWO_STAGE_FACES, lowered here for an 82k-face bumpy sphere): the halves
+    join along the cut into a closed surface (every edge on two faces, one
+    piece), at the face count, the same run to run, and on average closer
+    to the bumpy sphere than fast-simplification in one pass (as measured
+    on the bench's 328k- and 1.3M-face spheres)."""
+    from toonbake import simplify
+
+    s = procedural.icosphere(6)  # 81920 faces
+
+    def bumpy(u):
+        return 1 + 0.02 * np.sin(20 * u[:, 0]) * np.sin(20 * u[:, 1]) * np.sin(20 * u[:, 2])
+
+    def mean_error(v, f):
+        """Mean radial distance to the bumpy sphere of area-uniform samples of (v, f)."""
+        rng = np.random.default_rng(0)
+        c = v[f]
+        area = np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+        face = rng.choice(len(f), 50000, p=area / area.sum())
+        r1, r2 = np.sqrt(rng.random(50000)), rng.random(50000)
+        p = (1 - r1)[:, None] * c[face, 0] + (r1 * (1 - r2))[:, None] * c[face, 1] + (r1 * r2)[:, None] * c[face, 2]
+        r = np.linalg.norm(p, axis=1)
+        return np.abs(r - bumpy(p / r[:, None])).mean()
+
+    v0 = s.vertices * bumpy(s.vertices)[:, None]
+    one_v, one_f = decimate(v0, s.faces, 2000)
+    monkeypatch.setattr(simplify, "TWO_STAGE_FACES", 1000)
+    v, f = decimate(v0, s.faces, 2000)
+    again = decimate(v0, s.faces, 2000)
+    assert np.array_equal(v, again[0]) and np.array_equal(f, again[1])
+    assert abs(len(f) - 2000) <= 10
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert (counts == 2).all()  # closed: the cut welded shut, no seam left open
+    assert len(v) - len(counts) + len(f) == 2  # Euler characteristic of a sphere: one piece, no handles
+    assert mean_error(v, f) < mean_error(one_v, one_f)  # 0.0017 against 0.0027

@@ -425,15 +425,15 @@ def test_auto_charts_segmented_merged_and_packed_in_forked_processes_give_the_sa
 
 
 def test_forked_chunks_keep_the_order_and_stop_when_closed():
-    """_forked_chunks yields _forked_map's results in order; closed after
+    """forked_chunks yields forked_map's results in order; closed after
     the first (this process's own), it kills the children working on the
     rest (a minute's sleep each) instead of waiting for them."""
     import time
 
-    from toonbake.unwrap import _forked_chunks
+    from toonbake.forks import forked_chunks
 
-    assert list(_forked_chunks(lambda x: x + 1, list(range(5)))) == [1, 2, 3, 4, 5]
-    results = _forked_chunks(lambda x: time.sleep(60) if x else "first", [0, 1, 2, 3])
+    assert list(forked_chunks(lambda x: x + 1, list(range(5)))) == [1, 2, 3, 4, 5]
+    results = forked_chunks(lambda x: time.sleep(60) if x else "first", [0, 1, 2, 3])
     t0 = time.perf_counter()
     assert next(results) == "first"
     results.close()
@@ -443,10 +443,10 @@ def test_forked_chunks_keep_the_order_and_stop_when_closed():
 def test_forked_map_keeps_the_order_raises_the_childs_error_and_redoes_a_dead_child():
     import os
 
-    from toonbake.unwrap import _forked_map
+    from toonbake.forks import forked_map
 
     parent = os.getpid()
-    assert _forked_map(lambda x: (x * x, os.getpid() == parent), [3, 4, 5]) == [(9, True), (16, False), (25, False)]
+    assert forked_map(lambda x: (x * x, os.getpid() == parent), [3, 4, 5]) == [(9, True), (16, False), (25, False)]
 
     from toonbake.errors import MeshError
 
@@ -465,18 +465,18 @@ def test_forked_map_keeps_the_order_raises_the_childs_error_and_redoes_a_dead_ch
     # The child's own exception comes back (a MeshError keeps its one-line
     # message for the CLI); one that cannot be pickled as a RuntimeError.
     with pytest.raises(ValueError, match="^no fit$"):
-        _forked_map(raising_at_2(ValueError("no fit")), [1, 2])
+        forked_map(raising_at_2(ValueError("no fit")), [1, 2])
     with pytest.raises(MeshError, match="^low.obj: no faces$"):
-        _forked_map(raising_at_2(MeshError("low.obj: no faces")), [1, 2])
+        forked_map(raising_at_2(MeshError("low.obj: no faces")), [1, 2])
     with pytest.raises(RuntimeError, match="Odd: strange"):
-        _forked_map(raising_at_2(Odd("strange", 0)), [1, 2])
+        forked_map(raising_at_2(Odd("strange", 0)), [1, 2])
 
     def die(x):
         if os.getpid() != parent:
             os._exit(3)  # as an out-of-memory kill would end it
         return x + 1
 
-    assert _forked_map(die, [1, 2, 3]) == [2, 3, 4]
+    assert forked_map(die, [1, 2, 3]) == [2, 3, 4]
 
 
 def test_auto_packs_unmerged_charts_as_xatlas_does():

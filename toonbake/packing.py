@@ -368,12 +368,12 @@ def _poses(p: np.ndarray, faces: np.ndarray, aspect):
 
 def _side_by_side(fn, items) -> list:
     """``[fn(x) for x in items]``, the items in forked processes at once
-    (toonbake.unwrap's :func:`_forked_map`): the packer's independent
+    (:func:`toonbake.forks.forked_map`): the packer's independent
     trials are a scan each, seconds on the map's own grid, while the
     unwrap's caller waits."""
-    from toonbake.unwrap import _forked_map
+    from toonbake.forks import forked_map
 
-    return _forked_map(fn, items) if PARALLEL else [fn(x) for x in items]
+    return forked_map(fn, items) if PARALLEL else [fn(x) for x in items]
 
 
 def pack_charts(

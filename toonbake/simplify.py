@@ -38,9 +38,7 @@ def decimate(
     if decimator == "meshoptimizer":
         points, tris = _meshoptimizer(unique, welded, int(face_count))
     else:
-        import fast_simplification
-
-        points, tris = fast_simplification.simplify(unique, welded, target_count=int(face_count))
+        points, tris = _fast_simplification(unique, welded, int(face_count))
     points = np.asarray(points, dtype=np.float64)
     tris = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
     c = points[tris]
@@ -50,6 +48,52 @@ def decimate(
     if len(tris) == 0:
         raise MeshError("decimation left no faces")
     return points[used], remap.reshape(-1, 3)
+
+
+#: Welded meshes of at least this many faces, decimated to at most 1/32 of
+#: them, are decimated by fast-simplification in two stages
+#: (:func:`_fast_simplification`).
+TWO_STAGE_FACES = 200_000
+#: The first stage's face count, as a multiple of the target.
+FIRST_STAGE = 4
+
+
+def _fast_simplification(points: np.ndarray, tris: np.ndarray, face_count: int):
+    """fast-simplification's quadric collapse, for large meshes in two
+    stages: the two halves of the mesh (either side of the median face
+    centroid along its longest axis) each to ``FIRST_STAGE * face_count / 2``
+    faces side by side (:func:`toonbake.forks.forked_map`), the cut between
+    them kept (``preserve_border``), then the joined halves to
+    ``face_count``. Measured on the bumpy spheres (bench/bench_decimate.py):
+    1.3M -> 8000 faces in 1.75 s instead of 3.1 s, 328k -> 5000 in 0.63 s
+    instead of 0.89 s, and closer to the high mesh both times (Hausdorff
+    max 0.0019 against 0.0036 of the diagonal, mean 0.00018 against
+    0.00026): one pass from a million faces collapses on an error
+    threshold that grows per sweep, and reaches the target with the later,
+    coarser thresholds."""
+    import fast_simplification
+
+    if len(tris) < TWO_STAGE_FACES or len(tris) < 32 * face_count:
+        return fast_simplification.simplify(points, tris, target_count=face_count)
+    from toonbake.forks import forked_map
+
+    axis = int(np.argmax(np.ptp(points, axis=0)))
+    centre = points[:, axis][tris].sum(axis=1)  # 3x the centroid's coordinate
+    left = centre < np.median(centre)
+    share = FIRST_STAGE * face_count // 2
+
+    def half(side: bool):
+        faces = tris[left == side]
+        used = np.zeros(len(points), dtype=bool)
+        used[faces] = True
+        local = np.cumsum(used) - 1
+        return fast_simplification.simplify(points[used], local[faces], target_count=share, preserve_border=True)
+
+    (pa, fa), (pb, fb) = forked_map(half, [True, False])
+    # The cut's vertices are the input's, unmoved on both sides: they weld.
+    joined, index = weld(np.concatenate([pa, pb]))
+    faces = index[np.concatenate([fa, np.asarray(fb) + len(pa)])]
+    return fast_simplification.simplify(joined, faces, target_count=face_count)
 
 
 def _meshoptimizer(points: np.ndarray, tris: np.ndarray, face_count: int):

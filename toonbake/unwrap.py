@@ -12,14 +12,12 @@ atlas that a square map then wastes.
 
 from __future__ import annotations
 
-import os
-import pickle
-import signal
 from dataclasses import dataclass
 
 import numpy as np
 
 from toonbake.errors import MeshError
+from toonbake.forks import forked_chunks, forked_map
 from toonbake.geometry import corner_normals, crease_edges, edge_neighbours, face_normals
 
 #: Largest resolution the packer works at (see :func:`unwrap`).
@@ -90,7 +88,7 @@ PACK_VARIANTS = (
 #: side by side (see :func:`unwrap_objects`); the charts are the same.
 PARALLEL_MERGE = True
 #: Meshes of at least this many faces search the PACK_VARIANTS side by side
-#: (:func:`_forked_map`); smaller ones pack in milliseconds, less than a fork.
+#: (:func:`toonbake.forks.forked_map`); smaller ones pack in milliseconds, less than a fork.
 PARALLEL_PACK_FACES = 4000
 
 
@@ -118,85 +116,6 @@ class _Packed:
 
     def get_mesh(self, m: int):
         return self.meshes[m]
-
-
-def _pickled_error(exc: BaseException) -> bytes:
-    """A forked child's exception for the parent to re-raise: itself when it
-    survives pickling (toonbake's own errors, so a bad mesh still gets its
-    one-line message), else a RuntimeError naming it."""
-    try:
-        data = pickle.dumps(("error", exc))
-        pickle.loads(data)
-        return data
-    except Exception:
-        return pickle.dumps(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
-
-
-def _forked_map(fn, items) -> list:
-    """``[fn(x) for x in items]``, every item after the first in a forked
-    child while this process does the first. xatlas holds the GIL, so
-    threads would take turns; the packing variants are independent, cost
-    about the same, and while the low mesh is unwrapped the bake's main
-    process waits, so a second core is free. The results are pickled back
-    (they must not depend on which process made them: each is the same
-    deterministic computation). A child that dies is redone here."""
-    return list(_forked(fn, items))
-
-
-def _forked_chunks(fn, items):
-    """:func:`_forked_map` lazily, as many items at a time as there are
-    cores: a consumer that stops early (closes the generator) leaves the
-    later items undone and the running children killed, so speculative
-    work only ever takes the otherwise idle cores."""
-    width = max(1, os.cpu_count() or 1)
-    for i in range(0, len(items), width):
-        yield from _forked(fn, items[i : i + width])
-
-
-def _forked(fn, items):
-    """The generator behind :func:`_forked_map`: every child forked at the
-    first ``next``, the results then in order."""
-    if len(items) < 2 or (os.cpu_count() or 1) < 2 or not hasattr(os, "fork"):
-        for x in items:
-            yield fn(x)
-        return
-    children = []
-    try:
-        for x in items[1:]:
-            r, w = os.pipe()
-            pid = os.fork()
-            if pid == 0:  # the child: compute, send, leave without cleanup of the parent's state
-                os.close(r)
-                try:
-                    try:
-                        data = pickle.dumps(("ok", fn(x)))
-                    except BaseException as exc:  # the parent re-raises it
-                        data = _pickled_error(exc)
-                    with os.fdopen(w, "wb") as fh:
-                        fh.write(data)
-                finally:
-                    os._exit(0)
-            os.close(w)
-            children.append((pid, r))
-        yield fn(items[0])
-        for (pid, r), x in zip(children, items[1:]):
-            with os.fdopen(r, "rb") as fh:
-                data = fh.read()
-            os.waitpid(pid, 0)
-            children[children.index((pid, r))] = (None, None)
-            status, value = pickle.loads(data) if data else ("died", None)
-            if status == "error":
-                raise value
-            yield value if status == "ok" else fn(x)
-    finally:
-        for pid, r in children:
-            if pid is not None:
-                os.close(r)
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                    os.waitpid(pid, 0)
-                except ProcessLookupError:
-                    pass
 
 
 @dataclass(frozen=True)
@@ -401,11 +320,11 @@ def unwrap_objects(
     if merge is not None and len(sets) > 1 and PARALLEL_MERGE:
         # Merging costs seconds per option set (LSCM per candidate union):
         # the sets are segmented and merged side by side, a core's worth at
-        # a time (_forked_chunks), each in full, as the loop below would
+        # a time (forked_chunks), each in full, as the loop below would
         # (a set's charts do not depend on the others'); the loop then
         # decides from them as it would have in turn, so the charts are the
         # same, only sooner, and a set it never reaches is dropped.
-        ahead = _forked_chunks(
+        ahead = forked_chunks(
             lambda i: segment(first if i == 0 else generate(sets[i]), first_count), list(range(len(sets)))
         )
     best = None
@@ -500,7 +419,7 @@ def unwrap_objects(
 
     variants = PACK_VARIANTS[: max(1, pack_tries)]
     if sum(len(m[2]) for m in chart_meshes) >= PARALLEL_PACK_FACES:
-        founds = _forked_map(search, variants)
+        founds = forked_map(search, variants)
     else:
         founds = [search(variant) for variant in variants]
     best = None

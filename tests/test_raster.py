@@ -135,14 +135,18 @@ def test_samples_on_a_chart_border_move_just_inside_it():
     "dtype,shape",
     [(np.float32, (3,)), (np.int64, ()), (np.int32, ()), (np.int16, ()), (np.int8, ()), (np.float64, (2, 3))],
 )
-def test_compress_rows_is_numpys_compress(dtype, shape):
+@pytest.mark.parametrize("halves", [False, True])
+def test_compress_rows_is_numpys_compress(dtype, shape, halves, monkeypatch):
     """The join's compiled row copy equals np.compress along the first axis,
     for every dtype and row shape it sees, with runs at both ends, all rows
-    kept, none kept and no rows."""
+    kept, none kept and no rows; in one pass and in two halves on two
+    threads (large joins)."""
+    from toonbake import raster
     from toonbake.raster import compress_rows
 
+    monkeypatch.setattr(raster, "_HALVES_FROM", 2 if halves else 1 << 62)
     rng = np.random.default_rng(len(shape))
-    for n, p in ((1000, 0.3), (1000, 0.0), (1000, 1.0), (0, 0.5), (7, 0.5)):
+    for n, p in ((1000, 0.3), (1000, 0.0), (1000, 1.0), (0, 0.5), (7, 0.5), (2, 0.5)):
         a = (rng.random((n, *shape)) * 1000).astype(dtype)
         keep = rng.random(n) >= p
         if n == 1000 and 0 < p < 1:
@@ -152,3 +156,20 @@ def test_compress_rows_is_numpys_compress(dtype, shape):
         assert np.array_equal(out, np.compress(keep, a, axis=0))
     with pytest.raises(ValueError, match="compress_rows"):
         compress_rows(np.ones(3, bool), np.zeros((3, 3), np.float32), np.zeros((2, 3), np.float32))
+
+
+def test_square_dilate_in_two_bands_is_one_pass(monkeypatch):
+    """The gutter ring's dilation in two bands of rows on two threads marks
+    the texels the one-pass kernel marks, for rings 1-3, odd heights and a
+    band barely taller than the rings."""
+    from toonbake import kernels, raster
+
+    monkeypatch.setattr(raster, "_HALVES_FROM", 1)
+    rng = np.random.default_rng(8)
+    for shape in ((64, 64), (37, 50), (15, 9), (1, 300)):
+        mask = rng.random(shape) > 0.97
+        mask[0, 0] = mask[-1, -1] = True
+        for radius in (1, 2, 3):
+            want = np.empty_like(mask)
+            kernels.square_dilate(mask, radius, want)
+            assert np.array_equal(raster.square_dilate(mask, radius), want), (shape, radius)

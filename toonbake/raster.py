@@ -37,6 +37,11 @@ from toonbake import kernels
 from toonbake.conventions import ring_owners, uv_to_pixel
 
 _CHUNK = 1 << 19  # candidate sample points per chunk (bounds memory, balances threads)
+#: Rows (samples, texels) from which the row copies and the ring dilation
+#: run in two halves on two threads (serial kernels without the GIL: the
+#: bake rasterises in a forked process too, where numba's own thread pool
+#: must not run). The halves are exact: each writes rows of its own.
+_HALVES_FROM = 1 << 20
 #: Samples closer than this (in texels) to a chart's border edge are moved to
 #: this distance inside it (see :func:`rasterize`).
 BORDER_INSET = 0.02
@@ -543,12 +548,67 @@ def compress_rows(keep: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:
             f"compress_rows: {len(keep)} flags for {len(a)} rows, {int(np.count_nonzero(keep))} kept for {len(out)}"
         )
     size = np.dtype(word).itemsize
-    kernels.copy_kept(
-        keep,
-        row_bytes // size,
-        a.reshape(-1).view(word),
-        out.reshape(-1).view(word),
+    words = row_bytes // size
+    src, dst = a.reshape(-1).view(word), out.reshape(-1).view(word)
+    if len(keep) < _HALVES_FROM:
+        kernels.copy_kept(keep, words, src, dst)
+        return
+    # Two halves of the rows, each into its own part of out (its kept rows
+    # start after the first half's).
+    mid = len(keep) // 2
+    start = int(np.count_nonzero(keep[:mid]))
+    _both(
+        lambda: kernels.copy_kept(keep[:mid], words, src[: mid * words], dst[: start * words]),
+        lambda: kernels.copy_kept(keep[mid:], words, src[mid * words :], dst[start * words :]),
     )
+
+
+def _both(first, second) -> None:
+    """Run ``first`` on a new thread and ``second`` here; re-raise either's error."""
+    import threading
+
+    error = []
+
+    def run():
+        try:
+            first()
+        except BaseException as exc:  # re-raised below, in the caller's thread
+            error.append(exc)
+
+    worker = threading.Thread(target=run)
+    worker.start()
+    try:
+        second()
+    finally:
+        worker.join()
+    if error:
+        raise error[0]
+
+
+def square_dilate(mask: np.ndarray, radius: int) -> np.ndarray:
+    """(H, W) bool: some ``mask`` texel within ``radius`` rows and columns
+    (:func:`toonbake.kernels.square_dilate`), large maps in two bands of
+    rows on two threads, each band with the ``radius`` rows beyond it that
+    reach into it (the same texels as one pass)."""
+    out = np.empty_like(mask, dtype=np.bool_)
+    height = mask.shape[0]
+    if mask.size < _HALVES_FROM or height < 4 * radius + 2:
+        kernels.square_dilate(mask, radius, out)
+        return out
+    mid = height // 2
+    lower = np.empty((height - mid + radius, mask.shape[1]), np.bool_)
+
+    def top():
+        upper = np.empty((mid + radius, mask.shape[1]), np.bool_)
+        kernels.square_dilate(mask[: mid + radius], radius, upper)
+        out[:mid] = upper[:mid]
+
+    def bottom():
+        kernels.square_dilate(mask[mid - radius :], radius, lower)
+        out[mid:] = lower[radius:]
+
+    _both(top, bottom)
+    return out
 
 
 def chart_labels(faces: np.ndarray) -> np.ndarray:
@@ -665,8 +725,7 @@ def rasterize_seams(
     crease = np.einsum("ij,ij->i", fn[root], fn[other]) < np.cos(np.radians(crease_angle))
 
     covered = raster.covered
-    ring = np.empty_like(covered)
-    kernels.square_dilate(covered, rings, ring)
+    ring = square_dilate(covered, rings)
     ring &= ~covered
     label = np.zeros(covered.size, dtype=np.int32)
     points = np.zeros(covered.size, dtype=np.int32)

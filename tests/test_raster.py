@@ -173,3 +173,31 @@ def test_square_dilate_in_two_bands_is_one_pass(monkeypatch):
             want = np.empty_like(mask)
             kernels.square_dilate(mask, radius, want)
             assert np.array_equal(raster.square_dilate(mask, radius), want), (shape, radius)
+
+
+@pytest.mark.parametrize("samples", [1, 4])
+def test_two_threads_rasterise_the_one_pass_arrays(monkeypatch, samples):
+    """The claim pass in two bands of rows and the emit pass in two ranges
+    of chunks, on two threads, give the one-pass arrays exactly and in the
+    same order (overlapping triangles, shared keys, edge samples, small
+    chunks), with and without texel owners."""
+    import toonbake.raster as raster
+
+    rng = np.random.default_rng(11)
+    tris = rng.uniform(0, 1, size=(300, 3, 2))
+    labels = rng.integers(-1, 3, size=(48, 48))
+    runs = []
+    for parallel in (False, True):
+        monkeypatch.setattr(raster, "_CHUNK", 997)
+        monkeypatch.setattr(raster, "_HALVES_FROM", 16 if parallel else 1 << 62)
+        monkeypatch.setattr(raster, "_PARALLEL_EMIT_SAMPLES", 1 << 24 if parallel else -1)
+        runs.append(
+            (
+                rasterize(tris, 48, 48, samples=samples),
+                rasterize(tris, 48, 48, samples=samples, owners=(np.arange(300) % 3, labels)),
+            )
+        )
+    for a, b in zip(*runs):
+        for name in ("texel", "triangle", "bary", "sample_id", "covered"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert (a.overlap_texels, a.centre_covered) == (b.overlap_texels, b.centre_covered)

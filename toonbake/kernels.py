@@ -392,8 +392,9 @@ def emit_samples(
     order): texel, sub-sample point, triangle, barycentrics (float32 of the
     float64 plane values, b0 = 1 - b1 - b2 before rounding); the claims on
     shared keys (key, triangle, depth), and the candidates none of whose
-    points is inside whose texel has no sample at all. Returns the number
-    of those last."""
+    points is inside whose texel has no sample at all. Returns how many of
+    those last, of samples and of shared claims it wrote (a range of chunks
+    at a time: :func:`toonbake.raster.rasterize` runs two on two threads)."""
     k = len(offsets)
     owned = len(own_label) > 0
     n = 0
@@ -442,7 +443,7 @@ def emit_samples(
                         bary_out[n, 1] = np.float32(b1)
                         bary_out[n, 2] = np.float32(b2)
                         n += 1
-    return e
+    return e, n, m
 
 
 @kernel

@@ -42,6 +42,11 @@ _CHUNK = 1 << 19  # candidate sample points per chunk (bounds memory, balances t
 #: bake rasterises in a forked process too, where numba's own thread pool
 #: must not run). The halves are exact: each writes rows of its own.
 _HALVES_FROM = 1 << 20
+#: Samples up to which the rasteriser's second pass runs in two ranges of
+#: chunks on two threads (a 4096^2 map at one sample a texel); the second
+#: range's samples are held apart for a moment (0.2 GiB at this size), so
+#: larger maps keep one pass and their memory.
+_PARALLEL_EMIT_SAMPLES = 1 << 24
 #: Samples closer than this (in texels) to a chart's border edge are moved to
 #: this distance inside it (see :func:`rasterize`).
 BORDER_INSET = 0.02
@@ -296,9 +301,34 @@ def rasterize(
     # sample points one after another), so the output is the same array.
     winner = np.full(n_texels * k, -1, np.int32)
     shared = np.zeros(n_texels * k, bool)
-    n_keys, n_involved, n_unclaimed = kernels.claim_samples(
-        tri, row, c0, c1, coef, offsets, width, own_label, texel_label, first_wins, OVERLAP_DEPTH, winner, shared
-    )
+
+    def claim(spans):
+        return kernels.claim_samples(
+            tri[spans],
+            row[spans],
+            c0[spans],
+            c1[spans],
+            coef,
+            offsets,
+            width,
+            own_label,
+            texel_label,
+            first_wins,
+            OVERLAP_DEPTH,
+            winner,
+            shared,
+        )
+
+    if len(tri) * k >= _HALVES_FROM // 16 and height > 1:
+        # Two bands of rows on two threads: a key's claims all come from its
+        # own row's spans, and its owner does not depend on their order, so
+        # the counts add up and the owners are one pass's.
+        top = row < height // 2
+        counts = []
+        _both(lambda: counts.append(claim(top)), lambda: counts.append(claim(~top)))
+        n_keys, n_involved, n_unclaimed = (int(a + b) for a, b in zip(*counts))
+    else:
+        n_keys, n_involved, n_unclaimed = claim(slice(None))
     per_span = (c1 - c0 + 1) * k
     bounds = np.searchsorted(np.cumsum(per_span), np.arange(_CHUNK, per_span.sum() + _CHUNK, _CHUNK))
     cuts = np.r_[0, bounds[:-1] + 1, len(tri)] if len(bounds) else np.array([0, len(tri)])
@@ -314,30 +344,36 @@ def rasterize(
     inv_depth = np.empty(n_involved)
     touch_texel = np.empty(n_unclaimed, np.int64)
     touch_tri = np.empty(n_unclaimed, np.int32)
-    n_touch = kernels.emit_samples(
-        tri,
-        row,
-        c0,
-        c1,
-        cuts.astype(np.int64),
-        coef,
-        offsets,
-        width,
-        own_label,
-        texel_label,
-        winner,
-        shared,
-        texel,
-        sample_id,
-        triangle,
-        bary,
-        inv_key,
-        inv_tri,
-        inv_depth,
-        touch_texel,
-        touch_tri,
-    )
-    del winner, shared
+    cuts = cuts.astype(np.int64)
+
+    def emit(chunks, outputs):
+        return kernels.emit_samples(
+            tri, row, c0, c1, cuts[chunks], coef, offsets, width, own_label, texel_label, winner, shared, *outputs
+        )
+
+    outputs = (texel, sample_id, triangle, bary, inv_key, inv_tri, inv_depth, touch_texel, touch_tri)
+    half = (len(cuts) - 1) // 2
+    if half and n_keys <= _PARALLEL_EMIT_SAMPLES:
+        # The chunks in two ranges on two threads, the second into arrays
+        # of its own (at most its candidates' samples) copied in after the
+        # first's: the order of one pass, with the samples of one more
+        # range in memory for a moment (so only up to _PARALLEL_EMIT_SAMPLES).
+        room = int(per_span[cuts[half] :].sum())  # its candidates: each writes at most one row of each output
+        second = tuple(np.empty((min(room, len(a)),) + a.shape[1:], a.dtype) for a in outputs)
+        done = {}
+        _both(
+            lambda: done.__setitem__(0, emit(slice(0, half + 1), outputs)),
+            lambda: done.__setitem__(1, emit(slice(half, None), second)),
+        )
+        (e1, n1, m1), (e2, n2, m2) = done[0], done[1]
+        for start, stop, group in ((n1, n2, slice(0, 4)), (m1, m2, slice(4, 7)), (e1, e2, slice(7, 9))):
+            for a, b in zip(outputs[group], second[group]):
+                a[start : start + stop] = b[:stop]
+        n_touch = e1 + e2
+        del second
+    else:
+        n_touch = emit(slice(None), outputs)[0]
+    winner = shared = None  # freed (the closures above see these names)
     overlap_texels, overlap_pair = _overlaps(inv_key, inv_tri.astype(np.int64), inv_depth, k)
 
     if k == 1:

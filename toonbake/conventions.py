@@ -195,14 +195,21 @@ def ring_owners(labels: np.ndarray, ring: np.ndarray) -> np.ndarray:
     Where numba is loaded anyway (the bake), a compiled loop does the same
     passes (:func:`toonbake.kernels.ring_owners`, the same labels); shade
     keeps the numpy form rather than import it."""
+    if "toonbake.kernels" in sys.modules and np.issubdtype(np.asarray(labels).dtype, np.signedinteger):
+        from toonbake.kernels import ring_owners as compiled
+        from toonbake.kernels import ring_texels
+
+        padded = np.zeros((labels.shape[0] + 2, labels.shape[1] + 2), labels.dtype)
+        padded[1:-1, 1:-1] = labels  # np.pad does the same, 3x slower
+        ring = np.ascontiguousarray(ring, dtype=np.bool_)
+        count = int(np.count_nonzero(ring))
+        i, j = np.empty(count, np.int64), np.empty(count, np.int64)
+        ring_texels(ring, i, j)
+        compiled(padded, i, j)
+        return padded[1:-1, 1:-1]
     padded = np.pad(labels, 1)
     i, j = np.nonzero(ring)
     i, j = i + 1, j + 1
-    if "toonbake.kernels" in sys.modules and np.issubdtype(padded.dtype, np.signedinteger):
-        from toonbake.kernels import ring_owners as compiled
-
-        compiled(padded, i.astype(np.int64), j.astype(np.int64))
-        return padded[1:-1, 1:-1]
     none = np.iinfo(padded.dtype).max
     while len(i):
         highest = padded[i - 1, j - 1].copy()

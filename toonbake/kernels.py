@@ -818,6 +818,20 @@ def _number_components(parent, nodes, out):
 
 
 @kernel
+def ring_texels(ring, i, j):
+    """``i``, ``j``: the rows and columns of ``ring``'s set texels, plus one
+    (coordinates in the labels padded by one texel), in row-major order
+    (``np.nonzero``'s, without its two index passes over the map)."""
+    n = 0
+    for r in range(ring.shape[0]):
+        for c in range(ring.shape[1]):
+            if ring[r, c]:
+                i[n] = r + 1
+                j[n] = c + 1
+                n += 1
+
+
+@kernel
 def ring_owners(padded, i, j):
     """:func:`toonbake.conventions.ring_owners` on ``padded`` (the labels
     with a border of one 0 texel), in place: ``i``, ``j`` (n,) int64 the

@@ -488,3 +488,10 @@ def test_exrfile_refuses_what_it_cannot_write(tmp_path, names, pixel_type, attri
 
     with pytest.raises(ValueError, match=match):
         exrfile.check(names, pixel_type, attributes, level)
+
+
+@pytest.mark.parametrize("shape", [(0, 4, 4), (4, 0, 4)])
+def test_an_empty_exr_is_an_error_and_no_file(tmp_path, shape):
+    with pytest.raises(ImageError, match="at least 1x1"):
+        write_image(tmp_path / "e.exr", np.zeros(shape, np.float32), dtype="float")
+    assert not (tmp_path / "e.exr").exists()

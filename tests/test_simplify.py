@@ -77,3 +77,20 @@ def test_two_stage_decimation_keeps_the_surface_closed_and_as_close(monkeypatch)
     assert (counts == 2).all()  # closed: the cut welded shut, no seam left open
     assert len(v) - len(counts) + len(f) == 2  # Euler characteristic of a sphere: one piece, no handles
     assert mean_error(v, f) < mean_error(one_v, one_f)  # 0.0017 against 0.0027
+
+
+def test_two_stage_decimation_of_a_flat_plane_splits_by_rank():
+    """Most faces' centroids on the median (a dense flat plane under a tall
+    spike: z is the longest axis and nearly every centroid sits at z = 0)
+    still make two halves, by rank: the decimation reaches its count."""
+    n = 320
+    x, y = np.meshgrid(np.arange(n + 1), np.arange(n + 1))
+    v = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1).astype(float)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+    f = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    v = np.vstack([v, [[0, 0, 1000], [1, 0, 1000], [0, 1, 1000]]])  # z becomes the longest axis: most centroids at 0
+    f = np.vstack([f, [[len(v) - 3, len(v) - 2, len(v) - 1]]])
+    out_v, out_f = decimate(v, f, 5000)
+    assert abs(len(out_f) - 5000) <= 50
+    assert np.abs(out_v[:, 2]).max() <= 1000

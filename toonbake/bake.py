@@ -1360,6 +1360,7 @@ def _trace_kernels() -> list:
         k.to_miss_fractions,
         k.encode_texels,
         k.png_up_rows,
+        k.exr_zip_chunk,
     ]
 
 

@@ -196,9 +196,10 @@ def ring_owners(labels: np.ndarray, ring: np.ndarray) -> np.ndarray:
     passes (:func:`toonbake.kernels.ring_owners`, the same labels); shade
     keeps the numpy form rather than import it."""
     if "toonbake.kernels" in sys.modules and np.issubdtype(np.asarray(labels).dtype, np.signedinteger):
-        from toonbake.kernels import ring_owners as compiled
-        from toonbake.kernels import ring_texels
+        from toonbake.kernels import ring_owners as compiled, ring_texels
 
+        if np.shape(ring) != np.shape(labels):
+            raise ValueError(f"ring_owners: a ring of {np.shape(ring)} for labels of {np.shape(labels)}")
         padded = np.zeros((labels.shape[0] + 2, labels.shape[1] + 2), labels.dtype)
         padded[1:-1, 1:-1] = labels  # np.pad does the same, 3x slower
         ring = np.ascontiguousarray(ring, dtype=np.bool_)

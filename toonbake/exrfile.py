@@ -4,8 +4,9 @@ on every core.
 Why not OpenImageIO's EXR writer (OpenEXR): it deflates a 2048^2 float
 RGBA normal map in 0.58 s on this project's machine, the largest single
 cost of writing a bake, and it ignores the zip level it is given. The
-same blocks deflated by ISA-L at level 2 on two threads take 0.19 s, for a
-file 1% larger (bench/bench_io.py). What is written here is only the
+same blocks deflated by ISA-L at level 2 on two threads take 0.16 s
+against its 0.50 s (a quiet run of bench/bench_io.py), for a file 1%
+larger. What is written here is only the
 container (OpenEXR file layout, version 2, single-part scanline): the
 magic and version, the header attributes OpenImageIO writes for
 toonbake's images (the required ones, ``colorInteropID`` for the colour
@@ -38,6 +39,8 @@ PIXEL_TYPES = {"half": (1, 2), "float": (2, 4)}
 _MAGIC = 20000630
 _VERSION = 2
 _ZIP_COMPRESSION = 3
+#: Default threads at most (each holds two chunks in flight).
+_THREADS = 8
 #: Longest attribute name without the "long names" flag (OpenEXR 2).
 _NAME_BYTES = 31
 
@@ -104,8 +107,8 @@ def write_exr(
     level: int,
     threads: int | None = None,
 ) -> None:
-    """Write an EXR to the binary file ``fh`` (seekable: the offset table
-    is written last). ``chunk(y)`` returns the lines ``y .. y + 16`` (fewer
+    """Write an EXR to the binary file ``fh``, opened at its start
+    (seekable: the offset table is written last). ``chunk(y)`` returns the lines ``y .. y + 16`` (fewer
     at the bottom) as uint8, prepared for deflate: the raw bytes (line by
     line, channel by channel in :func:`channel_order`, little-endian) split
     into even and odd bytes and delta-coded
@@ -114,9 +117,13 @@ def write_exr(
     core), a few ahead of the one being written, and written in order.
     The same inputs give the same bytes."""
     check(names, pixel_type, attributes, level)
+    if width < 1 or height < 1:
+        raise ValueError(f"an EXR holds at least 1x1 pixels, not {width}x{height}")
+    base = fh.tell()
+    if base != 0:
+        raise ValueError("write_exr writes a whole file: fh must be at its start (the offsets are the file's)")
     header = _header(width, height, names, pixel_type, attributes)
     starts = range(0, height, LINES)
-    base = fh.tell()
     fh.write(header)
     fh.write(bytes(8 * len(starts)))  # the offset table, filled in below
     offset = base + len(header) + 8 * len(starts)
@@ -127,15 +134,20 @@ def write_exr(
         packed = deflate.compress(prepared, level)
         return packed if len(packed) < len(prepared) else unprepare(prepared).tobytes()
 
-    workers = max(1, threads or os.cpu_count() or 1)
+    workers = max(1, threads or min(os.cpu_count() or 1, _THREADS))
     with ThreadPoolExecutor(max_workers=workers) as pool:
         pending = deque()
-        for y in starts:
-            pending.append((y, pool.submit(make, y)))
-            if len(pending) > 2 * workers:  # bounded: an 8192^2 map's chunks are not all held at once
+        try:
+            for y in starts:
+                pending.append((y, pool.submit(make, y)))
+                if len(pending) > 2 * workers:  # bounded: an 8192^2 map's chunks are not all held at once
+                    offset = _put(fh, *_done(pending.popleft()), offset, offsets)
+            while pending:
                 offset = _put(fh, *_done(pending.popleft()), offset, offsets)
-        while pending:
-            offset = _put(fh, *_done(pending.popleft()), offset, offsets)
+        except BaseException:
+            for _, future in pending:
+                future.cancel()  # the chunks not started: a failed write stops here
+            raise
     end = fh.tell()
     fh.seek(base + len(header))
     fh.write(struct.pack(f"<{len(offsets)}Q", *offsets))

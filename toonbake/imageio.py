@@ -1,5 +1,6 @@
 """Image files through OpenImageIO: the only module that imports it (PNG
-files are written by :mod:`toonbake.pngfile` and read here).
+files and the default EXRs are written by :mod:`toonbake.pngfile` and
+:mod:`toonbake.exrfile`, and every file is read here).
 
 OpenImageIO does not raise: ``create`` returns None, ``open``/``write_image``
 return False and the reason waits in ``geterror()``. Those become
@@ -311,7 +312,7 @@ def write_image(
     if fmt == "png":
         _write_png(path, pixels, dtype, colorspace, attributes, compression)
         return
-    if fmt == "openexr" and _native_exr(channels, dtype, attributes, compression):
+    if fmt == "openexr" and _native_exr(channels, dtype, attributes, compression, (height, width)):
         _write_exr(path, pixels, dtype, colorspace, attributes)
         return
     for key, value in sorted((attributes or {}).items()):
@@ -396,7 +397,7 @@ def _write_png(path: str, pixels: np.ndarray, dtype: str, colorspace: str, attri
 _EXR_NAMES = {1: ("Y",), 2: ("R", "G"), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}
 
 
-def _native_exr(channels: int, dtype: str, attributes, compression) -> bool:
+def _native_exr(channels: int, dtype: str, attributes, compression, shape=(1, 1)) -> bool:
     """Whether :mod:`toonbake.exrfile` writes this EXR: the default codec
     (any other one asked for is OpenImageIO's), float or half, 1-4
     channels, and attributes OpenImageIO would store as plain strings under
@@ -404,6 +405,8 @@ def _native_exr(channels: int, dtype: str, attributes, compression) -> bool:
     others, so those files stay its own)."""
     if compression is not None or dtype not in ("half", "float") or channels not in _EXR_NAMES:
         return False
+    if min(shape) < 1:
+        return False  # OpenImageIO refuses an empty image, before it opens the file
     return all(
         (key == "Software" or key.startswith("toonbake:")) and len(key.encode()) <= 31 for key in attributes or {}
     )

@@ -269,9 +269,12 @@ def rasterize(
     (mirrored halves then bake from one side, not texel by texel from
     either). Such texels are counted in :attr:`Raster.overlap_texels`.
 
-    ``threads`` is accepted as before and unused: the compiled passes run
-    on one thread (they must list the samples in one order, and the bake
-    rasterises in a forked process, where numba's threads must not run).
+    ``threads`` is accepted as before and unused. The compiled passes are
+    serial kernels (the bake rasterises in a forked process too, where
+    numba's thread pool must not run); large rasters run each in two
+    halves on two Python threads (:data:`_HALVES_FROM`), the claims in two
+    bands of rows, the samples in two ranges of chunks written in one
+    pass's order, so the arrays are the one-pass arrays.
     """
     uv_corners = np.asarray(uv_corners, dtype=np.float64)
     p_all = uv_to_pixel(uv_corners, width, height)

@@ -65,10 +65,10 @@ def _fast_simplification(points: np.ndarray, tris: np.ndarray, face_count: int):
     faces side by side (:func:`toonbake.forks.forked_map`), the cut between
     them kept (``preserve_border``), then the joined halves to
     ``face_count``. Measured on the bumpy spheres (bench/bench_decimate.py):
-    1.3M -> 8000 faces in 1.75 s instead of 3.1 s, 328k -> 5000 in 0.63 s
-    instead of 0.89 s, and closer to the high mesh both times (Hausdorff
-    max 0.0019 against 0.0036 of the diagonal, mean 0.00018 against
-    0.00026): one pass from a million faces collapses on an error
+    1.3M -> 8000 faces in 2.3-3.8 s instead of 3.6-6.0 s, 328k -> 5000 in
+    0.85 s instead of 1.02 s, and closer to the high mesh both times
+    (Hausdorff 0.0019 against 0.0036 of the diagonal, the baked normals'
+    p99 error 0.084 against 0.149 degrees): one pass from a million faces collapses on an error
     threshold that grows per sweep, and reaches the target with the later,
     coarser thresholds."""
     import fast_simplification
@@ -81,6 +81,11 @@ def _fast_simplification(points: np.ndarray, tris: np.ndarray, face_count: int):
     centre = points[:, axis][tris].sum(axis=1)  # 3x the centroid's coordinate
     left = centre < np.median(centre)
     share = FIRST_STAGE * face_count // 2
+    if abs(2 * int(np.count_nonzero(left)) - len(tris)) > len(tris) // 8:
+        # Many centroids on the median (a flat ground plane): halves by rank
+        # instead, ties in face order, so neither half is too small.
+        left = np.zeros(len(tris), dtype=bool)
+        left[np.argsort(centre, kind="stable")[: len(tris) // 2]] = True
 
     def half(side: bool):
         faces = tris[left == side]

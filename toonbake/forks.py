@@ -6,6 +6,9 @@ fast-simplification), so threads would take turns; a forked child shares
 the parent's arrays for free and pickles back only its result. Children
 must not start OpenMP thread pools the parent has started (GNU OpenMP is
 not fork-safe): what runs in them is serial, or its pool is the child's own.
+The parent may have other threads running (Embree's, a writer's); a child
+only runs the item's native code and pickles its result, touching no lock
+those threads could hold.
 """
 
 from __future__ import annotations

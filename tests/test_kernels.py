@@ -143,6 +143,17 @@ def test_hit_interpolation_and_accumulation_are_the_numpy_forms(pair):
     want = c[:, 0] + u[:, None] * (c[:, 1] - c[:, 0]) + v[:, None] * (c[:, 2] - c[:, 0])
     want = want / np.maximum(np.sqrt(np.einsum("ij,ij->i", want, want)), 1e-30)[:, None]
     assert np.array_equal(bake.hit_normals(corner_n, prim, u, v), want)
+    # At an index of the arrays: the values of gathering them first.
+    index = np.sort(rng.choice(m, 2000, replace=False))
+    assert np.array_equal(bake.hit_normals(corner_n, prim, u, v, index=index), want[index])
+
+    # The signed distances of the nearer of two rays: numpy's float32 np.where.
+    ray = rng.integers(0, 2 * m, m)
+    dist = rng.uniform(0, 0.1, m).astype(np.float32)
+    offset = 1e-4 * 1.7320508
+    expect = np.where(ray < m, dist - offset, offset - dist)
+    kernels.side_distances(ray, m, np.float32(offset), dist)
+    assert expect.dtype == dist.dtype and np.array_equal(dist, expect)
 
     cp = high.vertices.astype(np.float32)[high.faces]
     c = cp[prim]

@@ -918,7 +918,7 @@ def nearest_hits(
         prim, u, v, dist = hits.prim.copy(), hits.u.copy(), hits.v.copy(), hits.t.copy()
     hit_index = np.flatnonzero(prim >= 0)
     hit = prim >= 0
-    normals = hit_normals(corner_normals, prim[hit_index], u[hit_index], v[hit_index])
+    normals = hit_normals(corner_normals, prim, u, v, index=hit_index)
     facing = np.empty(len(hit_index), np.bool_)
     kernels.facing(normals, rays.normal, hit_index, facing)
     cast = rejected = 0
@@ -981,14 +981,27 @@ def nearest_hits(
         where = np.searchsorted(np.flatnonzero(hit), take)
         normals[where] = cn[jr, m[right]]
     if k == 2:
-        dist = np.where(ray < n, dist - rays.offset, rays.offset - dist)
+        if dist.dtype == np.float32:
+            kernels.side_distances(ray, n, np.float32(rays.offset), dist)
+        else:
+            dist = np.where(ray < n, dist - rays.offset, rays.offset - dist)
     return SampleHits(prim, u, v, dist, normals, cast=cast, rejected=rejected, wrong_side=wrong_side, seconds=seconds)
 
 
-def hit_normals(high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+def hit_normals(
+    high_corner_normals: np.ndarray, prim: np.ndarray, u: np.ndarray, v: np.ndarray, *, index: np.ndarray | None = None
+) -> np.ndarray:
     """Stage 4: (N, 3) float32 unit normals of the high mesh at hits
-    (``prim >= 0``; ``u``, ``v`` Embree's barycentrics)."""
+    (``prim >= 0``; ``u``, ``v`` Embree's barycentrics), or at the hits
+    ``index`` of those arrays (the same as gathering them first)."""
     dtype = high_corner_normals.dtype
+    if index is not None:
+        index = np.asarray(index, dtype=np.int64)
+        if np.asarray(u).dtype == dtype and np.asarray(v).dtype == dtype:
+            out = np.empty((len(index), 3), dtype)
+            kernels.interpolate_unit_at(high_corner_normals, prim, u, v, index, dtype.type(1e-30), out)
+            return out
+        prim, u, v = prim[index], u[index], v[index]
     out = np.empty((len(prim), 3), dtype)
     kernels.interpolate_unit(
         high_corner_normals, np.asarray(prim), np.asarray(u, dtype), np.asarray(v, dtype), dtype.type(1e-30), out
@@ -1345,6 +1358,8 @@ def _trace_kernels() -> list:
     return [
         k.corner_points_normals,
         k.interpolate_unit,
+        k.interpolate_unit_at,
+        k.side_distances,
         k.two_sided_rays,
         *cast,
         k.nearest_of_two,

@@ -82,6 +82,38 @@ def interpolate_unit(corners, prim, u, v, tiny, out):
         out[i, 2] = z / s
 
 
+@kernel(parallel=True)
+def interpolate_unit_at(corners, prim, u, v, index, tiny, out):
+    """:func:`interpolate_unit` of the hits ``index`` (``out[i]`` from
+    ``prim[index[i]]``, ``u[index[i]]``, ``v[index[i]]``): the same values
+    without gathering the three arrays first."""
+    for i in prange(len(index)):
+        j = index[i]
+        c = corners[prim[j]]
+        ui = u[j]
+        vi = v[j]
+        x = c[0, 0] + ui * (c[1, 0] - c[0, 0]) + vi * (c[2, 0] - c[0, 0])
+        y = c[0, 1] + ui * (c[1, 1] - c[0, 1]) + vi * (c[2, 1] - c[0, 1])
+        z = c[0, 2] + ui * (c[1, 2] - c[0, 2]) + vi * (c[2, 2] - c[0, 2])
+        s = max(np.sqrt(x * x + y * y + z * z), tiny)
+        out[i, 0] = x / s
+        out[i, 1] = y / s
+        out[i, 2] = z / s
+
+
+@kernel(parallel=True)
+def side_distances(ray, n, offset, dist):
+    """In place, per sample: its hit's distance from the low surface, signed
+    (``dist - offset`` for the outward ray ``ray < n``, ``offset - dist``
+    for the inward one), in ``dist``'s float32 as numpy's ``np.where`` of
+    the two."""
+    for i in prange(len(dist)):
+        if ray[i] < n:
+            dist[i] = dist[i] - offset
+        else:
+            dist[i] = offset - dist[i]
+
+
 @kernel
 def interpolate_points(corners, prim, u, v, point, geometric):
     """Hit points ``c0 + u e1 + v e2`` of the triangles ``corners[prim]``

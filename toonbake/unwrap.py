@@ -12,6 +12,8 @@ atlas that a square map then wastes.
 
 from __future__ import annotations
 
+import os
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -314,22 +316,44 @@ def unwrap_objects(
         return int(atlas.chart_count), floor, (count, meshes)
 
     sets = chart_options(charts)
-    first = generate(sets[0])
-    first_count = int(first.chart_count)
     ahead = None
+    first_count = None
     if merge is not None and len(sets) > 1 and PARALLEL_MERGE:
         # Merging costs seconds per option set (LSCM per candidate union):
         # the sets are segmented and merged side by side, a core's worth at
         # a time (forked_chunks), each in full, as the loop below would
         # (a set's charts do not depend on the others'); the loop then
         # decides from them as it would have in turn, so the charts are the
-        # same, only sooner, and a set it never reaches is dropped.
-        ahead = forked_chunks(
-            lambda i: segment(first if i == 0 else generate(sets[i]), first_count), list(range(len(sets)))
-        )
+        # same, only sooner, and a set it never reaches is dropped. The
+        # first chunk's children segment their sets while this process
+        # segments the first one (xatlas's charts grow faster than the
+        # faces: seconds at 8000); their merge targets need its chart
+        # count, which they read from a pipe once it is known.
+        known = {}
+        r_fd, w_fd = os.pipe()
+        waiting = min(max(1, os.cpu_count() or 1), len(sets)) - 1  # the first chunk's children
+
+        def task(i):
+            if i == 0:
+                atlas = generate(sets[0])
+                known["count"] = int(atlas.chart_count)
+                os.write(w_fd, struct.pack("<q", known["count"]) * waiting)
+                return segment(atlas, known["count"])
+            atlas = generate(sets[i])
+            count = known.get("count")
+            if count is None:  # a child of the first chunk, forked before the first set was segmented
+                count = struct.unpack("<q", os.read(r_fd, 8))[0]
+            return segment(atlas, count)
+
+        ahead = forked_chunks(task, list(range(len(sets))))
+    else:
+        first = generate(sets[0])
+        first_count = int(first.chart_count)
     best = None
     try:
         for i, fields in enumerate(sets):
+            if first_count is None and i > 0:
+                first_count = known["count"]  # set by the first set's task, run in this process
             if merge is not None and best is not None and best[0] <= int(MERGE_TARGET * first_count):
                 # Merged down to the target: the later (growing) option sets
                 # are not segmented (seconds each); they would win only with
@@ -348,6 +372,8 @@ def unwrap_objects(
     finally:
         if ahead is not None:
             ahead.close()  # the sets not reached: their children killed
+            os.close(r_fd)
+            os.close(w_fd)
     charts, chart_meshes, raw = best
     # Charts that merging left (nearly) as xatlas made them (a box: creases
     # are seams, so nothing merges; a noisy rock: 33 -> 30) are packed as

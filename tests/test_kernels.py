@@ -147,13 +147,15 @@ def test_hit_interpolation_and_accumulation_are_the_numpy_forms(pair):
     index = np.sort(rng.choice(m, 2000, replace=False))
     assert np.array_equal(bake.hit_normals(corner_n, prim, u, v, index=index), want[index])
 
-    # The signed distances of the nearer of two rays: numpy's float32 np.where.
+    # The signed distances of the nearer of two rays: numpy's np.where, in
+    # the hits' float64 (Embree's t as RayScene returns it) and in float32.
     ray = rng.integers(0, 2 * m, m)
-    dist = rng.uniform(0, 0.1, m).astype(np.float32)
-    offset = 1e-4 * 1.7320508
-    expect = np.where(ray < m, dist - offset, offset - dist)
-    kernels.side_distances(ray, m, np.float32(offset), dist)
-    assert expect.dtype == dist.dtype and np.array_equal(dist, expect)
+    offset = float(np.float32(1e-4 * 1.7320508))  # as sample_rays keeps it
+    for dtype in (np.float64, np.float32):
+        dist = rng.uniform(0, 0.1, m).astype(dtype)
+        expect = np.where(ray < m, dist - offset, offset - dist)
+        kernels.side_distances(ray, m, dist.dtype.type(offset), dist)
+        assert expect.dtype == dist.dtype and np.array_equal(dist, expect)
 
     cp = high.vertices.astype(np.float32)[high.faces]
     c = cp[prim]

@@ -981,10 +981,7 @@ def nearest_hits(
         where = np.searchsorted(np.flatnonzero(hit), take)
         normals[where] = cn[jr, m[right]]
     if k == 2:
-        if dist.dtype == np.float32:
-            kernels.side_distances(ray, n, np.float32(rays.offset), dist)
-        else:
-            dist = np.where(ray < n, dist - rays.offset, rays.offset - dist)
+        kernels.side_distances(ray, n, dist.dtype.type(rays.offset), dist)
     return SampleHits(prim, u, v, dist, normals, cast=cast, rejected=rejected, wrong_side=wrong_side, seconds=seconds)
 
 

@@ -105,8 +105,8 @@ def interpolate_unit_at(corners, prim, u, v, index, tiny, out):
 def side_distances(ray, n, offset, dist):
     """In place, per sample: its hit's distance from the low surface, signed
     (``dist - offset`` for the outward ray ``ray < n``, ``offset - dist``
-    for the inward one), in ``dist``'s float32 as numpy's ``np.where`` of
-    the two."""
+    for the inward one), in ``dist``'s dtype (``offset`` given in it), as
+    numpy's ``np.where`` of the two."""
     for i in prange(len(dist)):
         if ray[i] < n:
             dist[i] = dist[i] - offset

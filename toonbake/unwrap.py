@@ -342,7 +342,11 @@ def unwrap_objects(
             atlas = generate(sets[i])
             count = known.get("count")
             if count is None:  # a child of the first chunk, forked before the first set was segmented
-                count = struct.unpack("<q", os.read(r_fd, 8))[0]
+                os.close(w_fd)  # so that a parent that dies gives end-of-file, not a wait for ever
+                data = os.read(r_fd, 8)
+                if len(data) != 8:
+                    raise RuntimeError("the unwrap's first option set ended without its chart count")
+                count = struct.unpack("<q", data)[0]
             return segment(atlas, count)
 
         ahead = forked_chunks(task, list(range(len(sets))))
@@ -371,9 +375,11 @@ def unwrap_objects(
                 best = (count, meshes, raw)
     finally:
         if ahead is not None:
-            ahead.close()  # the sets not reached: their children killed
-            os.close(r_fd)
-            os.close(w_fd)
+            try:
+                ahead.close()  # the sets not reached: their children killed
+            finally:
+                os.close(r_fd)
+                os.close(w_fd)
     charts, chart_meshes, raw = best
     # Charts that merging left (nearly) as xatlas made them (a box: creases
     # are seams, so nothing merges; a noisy rock: 33 -> 30) are packed as

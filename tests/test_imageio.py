@@ -241,6 +241,19 @@ def test_png_is_what_decoders_read(tmp_path, channels, dtype, colorspace):
         assert np.array_equal(np.asarray(img).reshape(37, 23, channels), want)
 
 
+def _numpy_form(call):
+    """``call()`` with imageio's compiled row and chunk kernels out of reach
+    (its numpy forms taken instead)."""
+    from toonbake import imageio
+
+    old = imageio._COMPILED_QUANTIZE
+    imageio._COMPILED_QUANTIZE = 1 << 62
+    try:
+        return call()
+    finally:
+        imageio._COMPILED_QUANTIZE = old
+
+
 def test_png_rows_compiled_are_the_numpy_bytes():
     """png_rows' compiled kernel (taken where the bake loaded numba) writes
     the numpy form's bytes, for a first strip and for one that re-quantises
@@ -254,12 +267,7 @@ def test_png_rows_compiled_are_the_numpy_bytes():
     for dtype in ("uint8", "uint16"):
         for first, count in ((0, 300), (0, 150), (150, 150), (1, 299)):
             compiled = imageio.png_rows(pixels, first, count, dtype)
-            old = imageio._COMPILED_QUANTIZE
-            imageio._COMPILED_QUANTIZE = 1 << 62
-            try:
-                plain = imageio.png_rows(pixels, first, count, dtype)
-            finally:
-                imageio._COMPILED_QUANTIZE = old
+            plain = _numpy_form(lambda: imageio.png_rows(pixels, first, count, dtype))
             assert compiled.dtype == plain.dtype == np.uint8 and np.array_equal(compiled, plain), (dtype, first)
 
 
@@ -406,12 +414,7 @@ def test_exr_chunks_compiled_are_the_numpy_bytes():
     for dtype in ("half", "float"):
         for first in (0, 16, 32):
             compiled = imageio.exr_chunk(pixels, first, order, dtype)
-            old = imageio._COMPILED_QUANTIZE
-            imageio._COMPILED_QUANTIZE = 1 << 62
-            try:
-                plain = imageio.exr_chunk(pixels, first, order, dtype)
-            finally:
-                imageio._COMPILED_QUANTIZE = old
+            plain = _numpy_form(lambda: imageio.exr_chunk(pixels, first, order, dtype))
             assert compiled.dtype == plain.dtype == np.uint8 and np.array_equal(compiled, plain), (dtype, first)
             # unprepare undoes it: the raw chunk starts with channel A's samples of the first line.
             a = pixels[first, :, 3].astype("<f2" if dtype == "half" else "<f4").view(np.uint8)

@@ -64,22 +64,26 @@ def two_sided_rays(point, normal, length, eps, origins, directions):
             directions[n_samples + i, k] = -d
 
 
+@kernel
+def _unit_lerp(c, ui, vi, tiny, out, i):
+    """``out[i]`` the unit vector along ``c0 + u (c1 - c0) + v (c2 - c0)``
+    of one triangle's corner values ``c`` (3, 3), its length at least ``tiny``."""
+    x = c[0, 0] + ui * (c[1, 0] - c[0, 0]) + vi * (c[2, 0] - c[0, 0])
+    y = c[0, 1] + ui * (c[1, 1] - c[0, 1]) + vi * (c[2, 1] - c[0, 1])
+    z = c[0, 2] + ui * (c[1, 2] - c[0, 2]) + vi * (c[2, 2] - c[0, 2])
+    s = max(np.sqrt(x * x + y * y + z * z), tiny)
+    out[i, 0] = x / s
+    out[i, 1] = y / s
+    out[i, 2] = z / s
+
+
 @kernel(parallel=True)
 def interpolate_unit(corners, prim, u, v, tiny, out):
     """``out[i]`` the unit vector along ``c0 + u (c1 - c0) + v (c2 - c0)``
     of the corner values ``corners[prim[i]]`` (F, 3, 3), its length taken
     as at least ``tiny`` (u, v and tiny of the corners' dtype)."""
     for i in prange(len(prim)):
-        c = corners[prim[i]]
-        ui = u[i]
-        vi = v[i]
-        x = c[0, 0] + ui * (c[1, 0] - c[0, 0]) + vi * (c[2, 0] - c[0, 0])
-        y = c[0, 1] + ui * (c[1, 1] - c[0, 1]) + vi * (c[2, 1] - c[0, 1])
-        z = c[0, 2] + ui * (c[1, 2] - c[0, 2]) + vi * (c[2, 2] - c[0, 2])
-        s = max(np.sqrt(x * x + y * y + z * z), tiny)
-        out[i, 0] = x / s
-        out[i, 1] = y / s
-        out[i, 2] = z / s
+        _unit_lerp(corners[prim[i]], u[i], v[i], tiny, out, i)
 
 
 @kernel(parallel=True)
@@ -89,16 +93,7 @@ def interpolate_unit_at(corners, prim, u, v, index, tiny, out):
     without gathering the three arrays first."""
     for i in prange(len(index)):
         j = index[i]
-        c = corners[prim[j]]
-        ui = u[j]
-        vi = v[j]
-        x = c[0, 0] + ui * (c[1, 0] - c[0, 0]) + vi * (c[2, 0] - c[0, 0])
-        y = c[0, 1] + ui * (c[1, 1] - c[0, 1]) + vi * (c[2, 1] - c[0, 1])
-        z = c[0, 2] + ui * (c[1, 2] - c[0, 2]) + vi * (c[2, 2] - c[0, 2])
-        s = max(np.sqrt(x * x + y * y + z * z), tiny)
-        out[i, 0] = x / s
-        out[i, 1] = y / s
-        out[i, 2] = z / s
+        _unit_lerp(corners[prim[j]], u[j], v[j], tiny, out, i)
 
 
 @kernel(parallel=True)

@@ -327,8 +327,7 @@ def rasterize(
         # own row's spans, and its owner does not depend on their order, so
         # the counts add up and the owners are one pass's.
         top = row < height // 2
-        counts = []
-        _both(lambda: counts.append(claim(top)), lambda: counts.append(claim(~top)))
+        counts = _both(lambda: claim(top), lambda: claim(~top))
         n_keys, n_involved, n_unclaimed = (int(a + b) for a, b in zip(*counts))
     else:
         n_keys, n_involved, n_unclaimed = claim(slice(None))
@@ -363,12 +362,9 @@ def rasterize(
         # range in memory for a moment (so only up to _PARALLEL_EMIT_SAMPLES).
         room = int(per_span[cuts[half] :].sum())  # its candidates: each writes at most one row of each output
         second = tuple(np.empty((min(room, len(a)),) + a.shape[1:], a.dtype) for a in outputs)
-        done = {}
-        _both(
-            lambda: done.__setitem__(0, emit(slice(0, half + 1), outputs)),
-            lambda: done.__setitem__(1, emit(slice(half, None), second)),
+        (e1, n1, m1), (e2, n2, m2) = _both(
+            lambda: emit(slice(0, half + 1), outputs), lambda: emit(slice(half, None), second)
         )
-        (e1, n1, m1), (e2, n2, m2) = done[0], done[1]
         for start, stop, group in ((n1, n2, slice(0, 4)), (m1, m2, slice(4, 7)), (e1, e2, slice(7, 9))):
             for a, b in zip(outputs[group], second[group]):
                 a[start : start + stop] = b[:stop]
@@ -602,26 +598,29 @@ def compress_rows(keep: np.ndarray, a: np.ndarray, out: np.ndarray) -> None:
     )
 
 
-def _both(first, second) -> None:
-    """Run ``first`` on a new thread and ``second`` here; re-raise either's error."""
+def _both(first, second) -> tuple:
+    """``(first(), second())``, ``first`` on a new thread while ``second``
+    runs here; either's error is raised here once both are done."""
     import threading
 
-    error = []
+    done = []
 
     def run():
         try:
-            first()
+            done.append((True, first()))
         except BaseException as exc:  # re-raised below, in the caller's thread
-            error.append(exc)
+            done.append((False, exc))
 
     worker = threading.Thread(target=run)
     worker.start()
     try:
-        second()
+        theirs = second()
     finally:
         worker.join()
-    if error:
-        raise error[0]
+    ok, mine = done[0]
+    if not ok:
+        raise mine
+    return mine, theirs
 
 
 def square_dilate(mask: np.ndarray, radius: int) -> np.ndarray:
@@ -635,16 +634,16 @@ def square_dilate(mask: np.ndarray, radius: int) -> np.ndarray:
         kernels.square_dilate(mask, radius, out)
         return out
     mid = height // 2
-    lower = np.empty((height - mid + radius, mask.shape[1]), np.bool_)
 
     def top():
-        upper = np.empty((mid + radius, mask.shape[1]), np.bool_)
-        kernels.square_dilate(mask[: mid + radius], radius, upper)
-        out[:mid] = upper[:mid]
+        band = np.empty((mid + radius, mask.shape[1]), np.bool_)
+        kernels.square_dilate(mask[: mid + radius], radius, band)
+        out[:mid] = band[:mid]
 
     def bottom():
-        kernels.square_dilate(mask[mid - radius :], radius, lower)
-        out[mid:] = lower[radius:]
+        band = np.empty((height - mid + radius, mask.shape[1]), np.bool_)
+        kernels.square_dilate(mask[mid - radius :], radius, band)
+        out[mid:] = band[radius:]
 
     _both(top, bottom)
     return out

@@ -203,6 +203,45 @@ def test_merge_charts_stops_at_max_charts_and_unfolds_a_plane_isometrically():
             assert abs(l2 - 1.0) < 1e-9
 
 
+def test_merge_charts_leaves_faces_in_no_chart_as_they_are():
+    """A face labelled -1 (in no chart: xatlas leaves out the faces it
+    ignores) is never merged and keeps its UVs; the charts around it merge
+    as they would without it."""
+    from toonbake.unwrap import merge_charts
+
+    n = 4
+    x, y = np.meshgrid(np.arange(n + 1.0), np.arange(n + 1.0), indexing="ij")
+    v = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    a = (i * (n + 1) + j).ravel()
+    f = np.concatenate([np.stack([a, a + n + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + 1], 1)])
+    block = np.tile(((i // 2) * (n // 2) + j // 2).ravel(), 2)
+    block[5] = -1
+    uv_faces = np.arange(3 * len(f)).reshape(-1, 3)
+    uv = v[f.reshape(-1), :2]
+    source, out, merged_uv, count = merge_charts(
+        v, f, block, f.reshape(-1), uv_faces, uv, crease_angle=60.0, max_stretch=1.1, max_charts=1
+    )
+    assert count == 1
+    assert np.array_equal(v[source][out], v[f])
+    assert np.array_equal(merged_uv[out[5]], uv[uv_faces[5]])
+
+
+@pytest.mark.parametrize("charts", ["auto", "xatlas"])
+def test_a_face_xatlas_ignores_is_unwrapped_with_the_rest(charts):
+    """A sliver face (zero area in xatlas's float32 test, not in float64):
+    xatlas puts it in no chart. The unwrap keeps every face, the UVs in the
+    map; before, its chart label was uninitialised memory and merging asked
+    for gigabytes (the bake's worker killed, out of memory)."""
+    s = procedural.icosphere(3)
+    v = np.vstack([s.vertices, s.vertices[[0]] * (1 + 1e-7)])
+    f = np.vstack([s.faces, [[0, 1, len(v) - 1]]])
+    uw = unwrap(v, f, resolution=256, padding=2, charts=charts)
+    assert np.array_equal(v[uw.source][uw.faces], v[f])
+    assert np.isfinite(uw.uvs).all() and uw.uvs.min() >= 0 and uw.uvs.max() <= 1
+    assert uw.charts < 40
+
+
 def test_touched_texels_are_the_squares_a_triangle_meets():
     """Conservative rasterisation over half-open texels [i, i+1) x [j,
     j+1): a texel-aligned square [1, 3] x [2, 4] meets texels 1-3 by 2-4

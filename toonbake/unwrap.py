@@ -286,7 +286,12 @@ def unwrap_objects(
             chart_uv = np.asarray(uv1, dtype=np.float64) * [atlas.width, atlas.height] / atlas.texels_per_unit
             uv_source = split[m][3][np.asarray(vmap1, dtype=np.int64)]
             if merge is not None:
-                chart_of = np.empty(len(faces), dtype=np.int64)
+                # -1: a face in no chart. xatlas leaves out the faces it
+                # ignores (zero area by its float32 test, which a face of
+                # nonzero float64 area can fail): uninitialised, their
+                # labels were garbage, and one huge label asked for
+                # gigabytes below.
+                chart_of = np.full(len(faces), -1, dtype=np.int64)
                 for c in range(atlas.get_mesh_chart_count(m)):
                     chart_of[np.asarray(atlas.get_mesh_chart(m, c).faces, dtype=np.int64)] = c
                 uv_source, faces1, chart_uv, n = merge_charts(
@@ -737,7 +742,8 @@ def merge_charts(
     Crease edges (over ``crease_angle``) never join charts, so they stay
     seams.
 
-    chart_of : (F,) int64 chart of each face; uv_source (n,), uv_faces
+    chart_of : (F,) int64 chart of each face (-1: in no chart, as xatlas
+    leaves degenerate faces: never merged, its UVs kept); uv_source (n,), uv_faces
     (F, 3), uv (n, 2): the charts' UV mesh (input vertex of each UV vertex,
     faces in the input order, UVs at the surface's scale). Returns the same
     three for the merged charts, and the chart count.
@@ -748,7 +754,7 @@ def merge_charts(
     members = {c: np.flatnonzero(chart_of == c) for c in range(int(chart_of.max()) + 1)}
     area = {c: float(patches.area[m].sum()) for c, m in members.items()}
     ca, cb = chart_of[patches.pair_f], chart_of[patches.pair_g]
-    cross = ca < cb  # each chart pair once (the other side of the edge has ca > cb)
+    cross = (ca < cb) & (ca >= 0)  # each chart pair once (the other side of the edge has ca > cb)
     key, inverse = np.unique(np.stack([ca[cross], cb[cross]], axis=1), axis=0, return_inverse=True)
     shared_length = np.bincount(inverse.reshape(-1), weights=patches.edge_length[cross], minlength=len(key))
     border = {c: {} for c in members}
@@ -757,8 +763,9 @@ def merge_charts(
     # Each chart's 3D perimeter: its faces' edges less the edges joining
     # two of its faces (seen once from each side).
     edges = np.linalg.norm(np.roll(vertices[faces], -1, axis=1) - vertices[faces], axis=2).sum(axis=1)
-    inner = ca == cb
-    perimeter = np.bincount(chart_of, weights=edges, minlength=len(members)) - np.bincount(
+    inner = (ca == cb) & (ca >= 0)
+    charted = chart_of >= 0
+    perimeter = np.bincount(chart_of[charted], weights=edges[charted], minlength=len(members)) - np.bincount(
         ca[inner], weights=patches.edge_length[inner], minlength=len(members)
     )
     perimeter = dict(enumerate(perimeter.tolist()))

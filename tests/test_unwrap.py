@@ -168,19 +168,25 @@ def test_lscm_and_stretch_are_exact_on_a_plane_and_conformal_on_a_cap():
     assert 1.0 < l2 < 1.05
 
 
-def test_merge_charts_stops_at_max_charts_and_unfolds_a_plane_isometrically():
-    """On a flat 8x8 grid cut into 16 square charts, merging stops at
-    max_charts (every union of a plane unfolds), or runs to one chart; each
-    merged chart is the plane itself (LSCM is exact on it: Sander L2 1)."""
-    from toonbake.unwrap import merge_charts, stretch
-
-    n = 8
+def _plane_in_squares(n: int):
+    """A flat n x n grid of unit squares (two faces each) in z = 0, and a
+    chart label per face: the 2 x 2 blocks of squares."""
     x, y = np.meshgrid(np.arange(n + 1.0), np.arange(n + 1.0), indexing="ij")
     v = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
     i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     a = (i * (n + 1) + j).ravel()
     f = np.concatenate([np.stack([a, a + n + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + 1], 1)])
     block = np.tile(((i // 2) * (n // 2) + j // 2).ravel(), 2)
+    return v, f, block
+
+
+def test_merge_charts_stops_at_max_charts_and_unfolds_a_plane_isometrically():
+    """On a flat 8x8 grid cut into 16 square charts, merging stops at
+    max_charts (every union of a plane unfolds), or runs to one chart; each
+    merged chart is the plane itself (LSCM is exact on it: Sander L2 1)."""
+    from toonbake.unwrap import merge_charts, stretch
+
+    v, f, block = _plane_in_squares(8)
     # Each face its own UV triangle (the charts left unmerged keep these).
     uv_faces = np.arange(3 * len(f)).reshape(-1, 3)
     for compact in (False, True):
@@ -209,13 +215,7 @@ def test_merge_charts_leaves_faces_in_no_chart_as_they_are():
     as they would without it."""
     from toonbake.unwrap import merge_charts
 
-    n = 4
-    x, y = np.meshgrid(np.arange(n + 1.0), np.arange(n + 1.0), indexing="ij")
-    v = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
-    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    a = (i * (n + 1) + j).ravel()
-    f = np.concatenate([np.stack([a, a + n + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + 1], 1)])
-    block = np.tile(((i // 2) * (n // 2) + j // 2).ravel(), 2)
+    v, f, block = _plane_in_squares(4)
     block[5] = -1
     uv_faces = np.arange(3 * len(f)).reshape(-1, 3)
     uv = v[f.reshape(-1), :2]

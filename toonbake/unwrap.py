@@ -288,9 +288,7 @@ def unwrap_objects(
             if merge is not None:
                 # -1: a face in no chart. xatlas leaves out the faces it
                 # ignores (zero area by its float32 test, which a face of
-                # nonzero float64 area can fail): uninitialised, their
-                # labels were garbage, and one huge label asked for
-                # gigabytes below.
+                # nonzero float64 area can fail), so not every face is set below.
                 chart_of = np.full(len(faces), -1, dtype=np.int64)
                 for c in range(atlas.get_mesh_chart_count(m)):
                     chart_of[np.asarray(atlas.get_mesh_chart(m, c).faces, dtype=np.int64)] = c

@@ -17,7 +17,10 @@ the bake's threads, every array prepared outside the timing.
   1.3M faces, written as OBJ): (c) the whole process ``toonbake bake HIGH
   --faces 8000 --size 2048`` (wall time of the command, start-up, loading
   and writing included) / (raw upload + commit + raw rays of that mesh at
-  that map's rays), target <= 3.
+  that map's rays), target <= 3. With ``--bounds``, also that command
+  with ``--charts xatlas`` and onto its own low mesh (``--low``), in the
+  same runs against the same floors: what the path costs with the
+  cheapest unwrap, and with no decimation or unwrap.
 
 Runs alternate (bake, floor, bake, floor, ...) so both see the same load on
 a shared machine; each ratio is the median of the per-run ratios, beside
@@ -126,7 +129,7 @@ def low_case(high_path, low_path, size, runs, threads):
     }
 
 
-def auto_case(high_path, faces, size, runs, threads, tmp):
+def auto_case(high_path, faces, size, runs, threads, tmp, bounds=False):
     high = load_mesh(high_path)
     settings = BakeSettings(size=size, faces=faces, samples=1, threads=threads)
     chunks, result = record_rays(high, None, settings)
@@ -135,40 +138,50 @@ def auto_case(high_path, faces, size, runs, threads, tmp):
     f32 = np.ascontiguousarray(high.faces, np.int32)
     parts = automatic_parts(high, settings)
     del high, result
-    command = [
-        _toonbake(),
-        high_path,
-        "--faces",
-        str(faces),
-        "--size",
-        str(size),
-        "--out-dir",
-        tmp,
-        "--name",
-        "auto",
-        "--quiet",
-    ]
+    command = [_toonbake(), "bake", high_path, "--size", str(size), "--out-dir", tmp, "--quiet"]
     if threads:
         command += ["--threads", str(threads)]
-    wall, floors, stages = [], [], []
+    given = os.path.join(tmp, "made-low.obj")
+    variants = {"auto": ["--faces", str(faces), "--name", "auto"]}
+    if bounds:
+        # Lower bounds of the automatic path, in the same runs: xatlas's own
+        # charts (one option set, nothing merged: the cheapest unwrap there
+        # is), and no decimation or unwrap at all (the automatic path's own
+        # low mesh given with --low, as made by the first run).
+        variants["xatlas"] = variants["auto"][:2] + ["--charts", "xatlas", "--name", "xatlas"]
+        variants["given"] = ["--low", given, "--name", "given"]
+    wall, floors, stages = {k: [] for k in variants}, [], {k: [] for k in variants}
     for _ in range(runs):
-        t0 = time.perf_counter()
-        subprocess.run(command[:1] + ["bake"] + command[1:], check=True)
-        wall.append(time.perf_counter() - t0)
-        with open(os.path.join(tmp, "auto.bake.json")) as fh:
-            stages.append(json.load(fh)["seconds"])
+        for key, extra in variants.items():
+            t0 = time.perf_counter()
+            subprocess.run(command + extra, check=True)
+            wall[key].append(time.perf_counter() - t0)
+            with open(os.path.join(tmp, f"{key}.bake.json")) as fh:
+                stages[key].append(json.load(fh)["seconds"])
+            if key == "auto" and not os.path.exists(given):
+                os.replace(os.path.join(tmp, "auto.low.obj"), given)
         floors.append(raw_floor(v32, f32, chunks, threads))
-    ratio = [w / f["floor"] for w, f in zip(wall, floors)]
-    return {
+    ratio = {k: [w / f["floor"] for w, f in zip(wall[k], floors)] for k in variants}
+    out = {
         "case": f"automatic {len(f32)} -> {faces} faces, {size}^2, whole process",
         "rays": sum(len(c[0]) for c in chunks),
-        "process_s": round(statistics.median(wall), 3),
+        "process_s": round(statistics.median(wall["auto"]), 3),
         "floor_s": _median_dict(floors),
-        "stages_s": _median_dict(stages),
-        "process_vs_floor": round(statistics.median(ratio), 3),
+        "stages_s": _median_dict(stages["auto"]),
+        "process_vs_floor": round(statistics.median(ratio["auto"]), 3),
         "automatic_s": parts,
-        "runs": {"process_s": [round(w, 3) for w in wall]},
+        "runs": {"process_s": [round(w, 3) for w in wall["auto"]]},
     }
+    if bounds:
+        out["bounds"] = {
+            k: {
+                "process_s": round(statistics.median(wall[k]), 3),
+                "process_vs_floor": round(statistics.median(ratio[k]), 3),
+                "stages_s": _median_dict(stages[k]),
+            }
+            for k in ("xatlas", "given")
+        }
+    return out
 
 
 def automatic_parts(high, settings):
@@ -211,6 +224,11 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=3, help="alternating runs per case (medians reported)")
     parser.add_argument("--threads", type=int, default=default_threads())
     parser.add_argument("--skip", choices=("low", "auto"), action="append", default=[])
+    parser.add_argument(
+        "--bounds",
+        action="store_true",
+        help="the automatic case also with --charts xatlas and with its own low mesh given (--low), in the same runs",
+    )
     parser.add_argument("--json", help="also write the figures to this file")
     args = parser.parse_args()
     compile_bytecode()  # the automatic case times a whole process, as an installed package runs
@@ -232,7 +250,7 @@ def main() -> None:
             if high is None:
                 high = os.path.join(tmp, "s8.obj")
                 write_obj(high, bumpy_sphere(8))
-            results.append(auto_case(high, args.faces, args.size, args.runs, args.threads, tmp))
+            results.append(auto_case(high, args.faces, args.size, args.runs, args.threads, tmp, args.bounds))
             print(json.dumps(results[-1]), flush=True)
     print()
     print(f"{'floor':52} {'ratio':>7} {'target':>8}  seconds (median of {args.runs} alternating runs)")
@@ -255,6 +273,14 @@ def main() -> None:
         print(f"    stages: {json.dumps(r['stages_s'])}")
         if "automatic_s" in r:
             print(f"    automatic path's steps alone: {json.dumps(r['automatic_s'])}")
+        for key, label in (
+            ("xatlas", "the same with --charts xatlas"),
+            ("given", "the same onto its own low mesh (--low)"),
+        ):
+            if key in r.get("bounds", {}):
+                b = r["bounds"][key]
+                print(f"    {label:48} {b['process_vs_floor']:7.3f} {'':>8}  process {b['process_s']:.3f}")
+                print(f"        stages: {json.dumps(b['stages_s'])}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)

@@ -158,29 +158,28 @@ def auto_case(high_path, faces, size, runs, threads, tmp, bounds=False):
             wall[key].append(time.perf_counter() - t0)
             with open(os.path.join(tmp, f"{key}.bake.json")) as fh:
                 stages[key].append(json.load(fh)["seconds"])
-            if key == "auto" and not os.path.exists(given):
+            if key == "auto" and bounds and not os.path.exists(given):
                 os.replace(os.path.join(tmp, "auto.low.obj"), given)
         floors.append(raw_floor(v32, f32, chunks, threads))
     ratio = {k: [w / f["floor"] for w, f in zip(wall[k], floors)] for k in variants}
+
+    def summary(key):
+        return {
+            "process_s": round(statistics.median(wall[key]), 3),
+            "process_vs_floor": round(statistics.median(ratio[key]), 3),
+            "stages_s": _median_dict(stages[key]),
+        }
+
     out = {
         "case": f"automatic {len(f32)} -> {faces} faces, {size}^2, whole process",
         "rays": sum(len(c[0]) for c in chunks),
-        "process_s": round(statistics.median(wall["auto"]), 3),
         "floor_s": _median_dict(floors),
-        "stages_s": _median_dict(stages["auto"]),
-        "process_vs_floor": round(statistics.median(ratio["auto"]), 3),
+        **summary("auto"),
         "automatic_s": parts,
         "runs": {"process_s": [round(w, 3) for w in wall["auto"]]},
     }
     if bounds:
-        out["bounds"] = {
-            k: {
-                "process_s": round(statistics.median(wall[k]), 3),
-                "process_vs_floor": round(statistics.median(ratio[k]), 3),
-                "stages_s": _median_dict(stages[k]),
-            }
-            for k in ("xatlas", "given")
-        }
+        out["bounds"] = {k: summary(k) for k in ("xatlas", "given")}
     return out
 
 

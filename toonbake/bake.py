@@ -916,8 +916,8 @@ def nearest_hits(
     else:
         ray = np.arange(n)
         prim, u, v, dist = hits.prim.copy(), hits.u.copy(), hits.v.copy(), hits.t.copy()
-    hit_index = np.flatnonzero(prim >= 0)
     hit = prim >= 0
+    hit_index = np.flatnonzero(hit)
     normals = hit_normals(corner_normals, prim, u, v, index=hit_index)
     facing = np.empty(len(hit_index), np.bool_)
     kernels.facing(normals, rays.normal, hit_index, facing)
